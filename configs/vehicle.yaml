@@ -1,0 +1,3 @@
+# The AET vehicle: geometry, limits, masses and the arm calibration block.
+vehicle:
+  name: aet
