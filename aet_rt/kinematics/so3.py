@@ -94,4 +94,5 @@ def angle_between(u: FloatArray, v: FloatArray) -> FloatArray:
     v = np.asarray(v, dtype=np.float64)
     cross = np.linalg.norm(np.cross(u, v), axis=-1)
     dot = np.sum(u * v, axis=-1)
-    return np.arctan2(cross, dot)
+    out: FloatArray = np.arctan2(cross, dot)
+    return out
