@@ -23,3 +23,14 @@ def test_zyx_roundtrip_and_gravity() -> None:
     u = gravity_in_disk(p, r)
     assert np.allclose(u, R.T @ np.array([0.0, 0.0, 1.0]))
     assert np.isclose(angle_between(u, u), 0.0)
+
+
+def test_arm_shape_alpha_beta_roundtrip() -> None:
+    from aet_rt.kinematics.shape import ArmShape
+
+    alpha = np.array([0.3, 1.2, 2.0])
+    beta = np.array([0.1, -2.5, 3.0])
+    s = ArmShape.from_alpha_beta(alpha, beta)
+    assert np.allclose(s.alpha, alpha) and np.allclose(s.beta, beta)
+    assert s.q.shape == (6,)
+    assert not s.w.flags.writeable
