@@ -1,0 +1,361 @@
+"""Device sections: the servo bus, the end-disk IMUs, the flight board and the odometry link.
+
+Values keep the unit their YAML name states (``_us``, ``_steps``, ``_permille``); properties give SI.
+Cross-field rules (unique ids, two servos per section, shared links) live in :mod:`aet_rt.config.checks`.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import re
+from typing import Annotated, Literal
+
+from pydantic import AfterValidator, Field, field_validator, model_validator
+
+from aet_rt.config.base import ConfigModel
+from aet_rt.config.links import LinkKind, LinkSpec, parse_link
+
+# STS baud-code table (register 6): code → baud.
+STS_BAUD_CODES: dict[int, int] = {
+    0: 1_000_000,
+    1: 500_000,
+    2: 250_000,
+    3: 128_000,
+    4: 115_200,
+    5: 76_800,
+    6: 57_600,
+    7: 38_400,
+}
+# WitMotion BAUD register 0x04: code → baud (codes 0/1 from the JY901 manual's 2400..921600 range).
+WIT_BAUD_CODES: dict[int, int] = {
+    0: 2400,
+    1: 4800,
+    2: 9600,
+    3: 19200,
+    4: 38400,
+    5: 57600,
+    6: 115_200,
+    7: 230_400,
+    8: 460_800,
+    9: 921_600,
+}
+# WitMotion RRATE register 0x03: code → output rate (Hz).
+WIT_RRATE_CODES: dict[int, float] = {
+    1: 0.2,
+    2: 0.5,
+    3: 1.0,
+    4: 2.0,
+    5: 5.0,
+    6: 10.0,
+    7: 20.0,
+    8: 50.0,
+    9: 100.0,
+    11: 200.0,
+}
+STEPS_PER_REV = 4096
+
+
+def _link(spec: str) -> str:
+    parse_link(spec)
+    return spec
+
+
+Link = Annotated[str, AfterValidator(_link)]
+
+
+class ServoMode(enum.StrEnum):
+    POSITION = "position"
+    SPEED = "speed"
+
+
+class MotorAxis(enum.StrEnum):
+    R = "r"  # pulls tendons t1/t3
+    P = "p"  # pulls tendons t2/t4
+
+
+class ServoLimits(ConfigModel):
+    """Per-servo limits in the servo's own units (steps, steps/s, 0.1 % of max torque)."""
+
+    position_min_steps: int = Field(default=-30000, ge=-32767, le=32767)
+    position_max_steps: int = Field(default=30000, ge=-32767, le=32767)
+    speed_max_steps_s: int = Field(default=2400, ge=1, le=32767)
+    acceleration_max_steps_s2: int = Field(default=0, ge=0, le=25500, description="register 41 ×100; 0 = servo maximum")
+    torque_limit_permille: int = Field(default=800, ge=0, le=1000)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> ServoLimits:
+        if self.position_min_steps >= self.position_max_steps:
+            raise ValueError("position_min_steps must be below position_max_steps")
+        if self.acceleration_max_steps_s2 % 100:
+            raise ValueError("acceleration_max_steps_s2 must be a multiple of 100 (register 41 unit)")
+        return self
+
+    @property
+    def position_min_rad(self) -> float:
+        return self.position_min_steps * 2 * math.pi / STEPS_PER_REV
+
+    @property
+    def position_max_rad(self) -> float:
+        return self.position_max_steps * 2 * math.pi / STEPS_PER_REV
+
+    @property
+    def speed_max_rad_s(self) -> float:
+        return self.speed_max_steps_s * 2 * math.pi / STEPS_PER_REV
+
+
+class ServoSpec(ConfigModel):
+    id: int = Field(ge=0, le=253, description="0xFE is broadcast")
+    name: str = Field(pattern=r"^[a-z][a-z0-9_]{0,31}$")
+    section: int = Field(ge=1, le=8)
+    axis: MotorAxis
+    mode: ServoMode = ServoMode.SPEED
+    direction: Literal[1, -1] = 1
+    limits: ServoLimits = ServoLimits()
+    return_delay_us: int = Field(
+        default=0, ge=0, le=510, description="register 7 in 2 µs units; 0 for the 500 Hz cycle"
+    )
+    torque_enable: bool = True
+
+    @field_validator("return_delay_us")
+    @classmethod
+    def _even(cls, v: int) -> int:
+        if v % 2:
+            raise ValueError("return_delay_us must be a multiple of 2 µs (register 7 unit)")
+        return v
+
+    @model_validator(mode="after")
+    def _name_agrees(self) -> ServoSpec:
+        m = re.fullmatch(r"s(\d+)_([rp])", self.name)
+        if m and (int(m.group(1)), m.group(2)) != (self.section, self.axis.value):
+            raise ValueError(f"name {self.name!r} disagrees with section {self.section} / axis {self.axis.value}")
+        return self
+
+    @property
+    def return_delay_s(self) -> float:
+        return self.return_delay_us * 1e-6
+
+    @property
+    def return_delay_register(self) -> int:
+        return self.return_delay_us // 2
+
+
+class RetryPolicy(ConfigModel):
+    max_retries: int = Field(
+        default=1, ge=0, le=5, description="per transaction; bounded so a dead servo cannot stall a cycle"
+    )
+    max_retries_per_cycle: int = Field(
+        default=0, ge=0, le=6, description="in-cycle retries; 0: the next cycle re-reads"
+    )
+
+
+def _sts_baud(v: int) -> int:
+    if v not in STS_BAUD_CODES.values():
+        raise ValueError(f"{v} is not an STS baud code value (allowed: {sorted(STS_BAUD_CODES.values())})")
+    return v
+
+
+def _wit_baud(v: int) -> int:
+    if v not in WIT_BAUD_CODES.values():
+        raise ValueError(f"{v} is not a WitMotion baud (allowed: {sorted(WIT_BAUD_CODES.values())})")
+    return v
+
+
+Utilisation = Annotated[float, Field(ge=0.05, le=1.0)]
+
+
+class ServoBusConfig(ConfigModel):
+    link: Link
+    baud: Annotated[int, AfterValidator(_sts_baud)] = 1_000_000
+    servos: tuple[ServoSpec, ...] = Field(min_length=1, max_length=24)
+    # The 500 Hz cycle: one SYNC_WRITE of `sync_write_len` bytes per servo, one SYNC_READ from
+    # `sync_read_address` of `sync_read_len` bytes (56..63: position, speed, load, voltage, temperature).
+    sync_write_address: int = Field(default=46, ge=0, le=255)
+    sync_write_len: int = Field(default=2, ge=1, le=16)
+    sync_read_address: int = Field(default=56, ge=0, le=255)
+    sync_read_len: int = Field(default=8, ge=1, le=32)
+    turnaround_us: float = Field(
+        default=20.0, ge=0, le=5000, description="per reply: servo processing + line turnaround"
+    )
+    adapter_latency_us: float = Field(
+        default=0.0, ge=0, le=20000, description="USB-serial latency before replies are seen"
+    )
+    reply_timeout_margin_us: float = Field(
+        default=300.0, ge=0, le=100000, description="wait beyond the reply's wire time"
+    )
+    retry: RetryPolicy = RetryPolicy()
+    max_utilisation: Utilisation = 0.8
+
+    @property
+    def link_spec(self) -> LinkSpec:
+        return parse_link(self.link)
+
+    @property
+    def reply_timeout_margin_s(self) -> float:
+        return self.reply_timeout_margin_us * 1e-6
+
+
+class ImuProtocol(enum.StrEnum):
+    SERIAL_STREAM = "serial-stream"
+    MODBUS = "modbus"
+
+
+class ImuContent(enum.StrEnum):
+    """WitMotion stream frame types; RSW bit n enables type 0x50+n."""
+
+    TIME = "time"
+    ACC = "acc"
+    GYRO = "gyro"
+    ANGLE = "angle"
+    MAG = "mag"
+    PORT = "port"
+    PRESSURE = "pressure"
+    LONLAT = "lonlat"
+    GPS = "gps"
+    QUATERNION = "quaternion"
+    DOP = "dop"
+
+    @property
+    def frame_type(self) -> int:
+        return 0x50 + list(ImuContent).index(self)
+
+
+# Modbus register blocks (start, count) per content; the others exist only in the stream.
+MODBUS_BLOCKS: dict[ImuContent, tuple[int, int]] = {
+    ImuContent.ACC: (0x34, 3),
+    ImuContent.GYRO: (0x37, 3),
+    ImuContent.MAG: (0x3A, 3),
+    ImuContent.ANGLE: (0x3D, 3),
+    ImuContent.QUATERNION: (0x51, 4),
+}
+
+
+class ImuConfig(ConfigModel):
+    disk: int = Field(ge=1, le=8, description="end disk (section) the IMU sits on")
+    protocol: ImuProtocol = ImuProtocol.SERIAL_STREAM
+    link: Link
+    baud: Annotated[int, AfterValidator(_wit_baud)] = 115_200
+    output_rate_hz: float = Field(default=200.0, ge=0.2, le=200.0, description="stream: RRATE value; modbus: poll rate")
+    content: tuple[ImuContent, ...] = (ImuContent.ACC, ImuContent.GYRO, ImuContent.ANGLE, ImuContent.QUATERNION)
+    modbus_address: int = Field(default=0x50, ge=0x01, le=0xF7)
+    modbus_response_us: float = Field(default=2000.0, ge=0, le=100000, description="device latency before each reply")
+    stale_timeout_s: float = Field(default=0.05, ge=0.001, le=10.0)
+    max_utilisation: Utilisation = 0.8
+
+    @model_validator(mode="after")
+    def _consistent(self) -> ImuConfig:
+        if len(set(self.content)) != len(self.content) or not self.content:
+            raise ValueError("content must list distinct frame types, at least one")
+        if not {ImuContent.ANGLE, ImuContent.QUATERNION} & set(self.content):
+            raise ValueError("content needs 'angle' or 'quaternion': the end-disk pitch/roll come from it")
+        if self.protocol is ImuProtocol.SERIAL_STREAM and self.output_rate_hz not in WIT_RRATE_CODES.values():
+            raise ValueError(
+                f"output_rate_hz {self.output_rate_hz} is not an RRATE value "
+                f"(allowed: {sorted(WIT_RRATE_CODES.values())})"
+            )
+        if self.protocol is ImuProtocol.MODBUS:
+            bad = [c.value for c in self.content if c not in MODBUS_BLOCKS]
+            if bad:
+                raise ValueError(
+                    f"content {bad} is not readable over Modbus (allowed: {[c.value for c in MODBUS_BLOCKS]})"
+                )
+        return self
+
+    @property
+    def rsw_mask(self) -> int:
+        return sum(1 << (c.frame_type - 0x50) for c in self.content)
+
+    @property
+    def rrate_code(self) -> int:
+        return next(code for code, hz in WIT_RRATE_CODES.items() if hz == self.output_rate_hz)
+
+    @property
+    def link_spec(self) -> LinkSpec:
+        return parse_link(self.link)
+
+
+class SigningConfig(ConfigModel):
+    enabled: bool = False
+    key_file: str | None = None
+    key_hex: str | None = Field(default=None, pattern=r"^[0-9a-fA-F]{64}$", description="32-byte secret key")
+    link_id: int = Field(default=0, ge=0, le=255)
+    require_signed: bool = False
+
+    @model_validator(mode="after")
+    def _key(self) -> SigningConfig:
+        if self.enabled and (self.key_file is None) == (self.key_hex is None):
+            raise ValueError("signing enabled: give exactly one of key_file or key_hex")
+        if self.require_signed and not self.enabled:
+            raise ValueError("require_signed needs signing enabled")
+        return self
+
+
+Rate = Annotated[float, Field(gt=0, le=2000)]
+
+
+def _needs_baud_if_serial(link: str, baud: int | None) -> None:
+    if parse_link(link).kind is LinkKind.SERIAL and baud is None:
+        raise ValueError("a serial link needs a baud")
+
+
+class FlightBoardConfig(ConfigModel):
+    link: Link
+    baud: int | None = Field(
+        default=921_600, ge=9600, le=12_000_000, description="UDP: the serial link behind, or null"
+    )
+    system_id: int = Field(default=1, ge=1, le=255)
+    component_id: int = Field(default=191, ge=1, le=255, description="MAV_COMP_ID_ONBOARD_COMPUTER")
+    target_system: int = Field(default=1, ge=1, le=255)
+    target_component: int = Field(default=1, ge=0, le=255)
+    signing: SigningConfig = SigningConfig()
+    message_intervals: dict[str, Rate] = Field(
+        default_factory=lambda: {
+            "RAW_IMU": 1000.0,
+            "ATTITUDE_QUATERNION": 100.0,
+            "LOCAL_POSITION_NED": 50.0,
+            "HEARTBEAT": 1.0,
+            "SYS_STATUS": 2.0,
+        }
+    )
+    outgoing: dict[str, Rate] = Field(default_factory=lambda: {"HEARTBEAT": 1.0, "TIMESYNC": 1.0})
+    setpoint_message: Literal["SET_ATTITUDE_TARGET", "SET_POSITION_TARGET_LOCAL_NED"] = "SET_ATTITUDE_TARGET"
+    heartbeat_timeout_s: float = Field(default=1.5, ge=0.1, le=30.0)
+    max_utilisation: Utilisation = 0.8
+
+    @model_validator(mode="after")
+    def _baud(self) -> FlightBoardConfig:
+        _needs_baud_if_serial(self.link, self.baud)
+        return self
+
+    @property
+    def link_spec(self) -> LinkSpec:
+        return parse_link(self.link)
+
+
+class OdometryConfig(ConfigModel):
+    link: Link
+    baud: int | None = Field(default=None, ge=9600, le=12_000_000)
+    message: Literal["ODOMETRY"] = "ODOMETRY"
+    rate_hz: float = Field(default=200.0, gt=0, le=1000)
+    source_system: int = Field(default=1, ge=1, le=255)
+    source_component: int = Field(default=197, ge=1, le=255, description="MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY")
+    signed: bool = False
+    timeout_s: float = Field(default=0.05, ge=0.005, le=10.0)
+    max_utilisation: Utilisation = 0.8
+
+    @model_validator(mode="after")
+    def _baud(self) -> OdometryConfig:
+        _needs_baud_if_serial(self.link, self.baud)
+        return self
+
+    @property
+    def link_spec(self) -> LinkSpec:
+        return parse_link(self.link)
+
+
+class DevicesConfig(ConfigModel):
+    arm_sections: int = Field(default=3, ge=1, le=8, description="two servos and one end-disk IMU per section")
+    servo_bus: ServoBusConfig
+    imus: tuple[ImuConfig, ...] = Field(min_length=1, max_length=8)
+    flight_board: FlightBoardConfig
+    odometry: OdometryConfig

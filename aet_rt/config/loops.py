@@ -1,0 +1,63 @@
+"""The scheduler's task table: one master tick, every task on an integer divider of it."""
+
+from __future__ import annotations
+
+import math
+
+from pydantic import Field
+
+from aet_rt.config.base import ConfigModel
+
+
+class LoopSpec(ConfigModel):
+    rate_hz: float = Field(gt=0, le=10000)
+    budget_us: float = Field(gt=0, le=100000, description="execution-time budget per run")
+    priority: int = Field(ge=0, le=99, description="higher runs first within a tick")
+    phase: int = Field(
+        default=0, ge=0, le=10000, description="tick offset within the divider, spreads tasks over ticks"
+    )
+
+
+class LoopsConfig(ConfigModel):
+    master_hz: float = Field(default=1000.0, gt=0, le=10000)
+    cpu_utilisation_limit: float = Field(
+        default=0.7, ge=0.05, le=1.0, description="Σ budget × rate, fraction of one core"
+    )
+    tick_utilisation_limit: float = Field(
+        default=0.9, ge=0.05, le=1.0, description="budgets due in one tick / tick period"
+    )
+    ekf: LoopSpec = LoopSpec(rate_hz=1000, budget_us=250, priority=90)
+    speed: LoopSpec = LoopSpec(rate_hz=500, budget_us=300, priority=80)  # tendon speed loop + shape estimation
+    tension: LoopSpec = LoopSpec(rate_hz=200, budget_us=100, priority=70)
+    geometric: LoopSpec = LoopSpec(rate_hz=100, budget_us=200, priority=60, phase=1)
+    position: LoopSpec = LoopSpec(rate_hz=100, budget_us=150, priority=50, phase=3)
+    # 30 Hz does not divide 1 kHz; ÷32 gives 31.25 Hz.
+    publish: LoopSpec = LoopSpec(rate_hz=31.25, budget_us=200, priority=10, phase=7)
+
+    def tasks(self) -> dict[str, LoopSpec]:
+        return {name: getattr(self, name) for name in TASK_NAMES}
+
+    def divider(self, name: str) -> int:
+        """Master ticks per run of task ``name`` (assumes the config passed its checks)."""
+        return round(self.master_hz / self.tasks()[name].rate_hz)
+
+    @property
+    def master_period_s(self) -> float:
+        return 1.0 / self.master_hz
+
+
+TASK_NAMES = ("ekf", "speed", "tension", "geometric", "position", "publish")
+
+
+def exact_divider(master_hz: float, rate_hz: float) -> int | None:
+    """The integer divider ``master/rate``, or None if it is not (within 1e-9) an integer."""
+    ratio = master_hz / rate_hz
+    n = round(ratio)
+    return n if n >= 1 and math.isclose(ratio, n, rel_tol=1e-9, abs_tol=1e-9) else None
+
+
+def nearest_rates(master_hz: float, rate_hz: float) -> tuple[float, float]:
+    """The two achievable rates either side of ``rate_hz`` (for the error message)."""
+    ratio = master_hz / rate_hz
+    lo_div, hi_div = max(1, math.floor(ratio)), max(1, math.ceil(ratio))
+    return master_hz / hi_div, master_hz / lo_div

@@ -1,0 +1,59 @@
+"""The simulated vehicle (``sim:``) and what the HIL emulators serve (``hil:``), with fault injection."""
+
+from __future__ import annotations
+
+from pydantic import Field, model_validator
+
+from aet_rt.config.base import ConfigModel
+from aet_rt.config.devices import Link
+
+Probability = float
+
+
+class LinkOutage(ConfigModel):
+    device: str = Field(pattern=r"^(servo_bus|imu[1-8]|flight_board|odometry)$")
+    at_s: float = Field(ge=0.0, le=1e6)
+    duration_s: float = Field(gt=0.0, le=1e6)
+
+
+class FaultInjection(ConfigModel):
+    """Faults the emulators inject; all off by default."""
+
+    bit_error_rate: float = Field(default=0.0, ge=0.0, le=0.01, description="per bit, on every emulated link")
+    dropped_reply_rate: float = Field(default=0.0, ge=0.0, le=1.0, description="servo replies never sent")
+    late_reply_rate: float = Field(default=0.0, ge=0.0, le=1.0)
+    late_reply_s: float = Field(default=0.001, ge=0.0, le=1.0, description="extra delay of a late reply")
+    unplugged_imus: tuple[int, ...] = Field(default=(), description="end disks whose IMU sends nothing")
+    overloaded_servos: tuple[int, ...] = Field(default=(), description="servo ids that report the overload bit")
+    link_outages: tuple[LinkOutage, ...] = ()
+
+    @model_validator(mode="after")
+    def _ranges(self) -> FaultInjection:
+        if any(not 1 <= d <= 8 for d in self.unplugged_imus):
+            raise ValueError("unplugged_imus lists end disks 1..8")
+        if any(not 0 <= i <= 253 for i in self.overloaded_servos):
+            raise ValueError("overloaded_servos lists servo ids 0..253")
+        return self
+
+
+class SimConfig(ConfigModel):
+    seed: int = Field(default=0, ge=0, le=2**63 - 1)
+    real_time: bool = False
+    physics_hz: float = Field(default=2000.0, gt=0.0, le=100000.0)
+    faults: FaultInjection = FaultInjection()
+
+
+class HilServe(ConfigModel):
+    """Endpoints aet-hil serves: a pty path per byte-stream device, UDP for the MAVLink links."""
+
+    servo_bus: Link
+    imus: dict[int, Link] = Field(description="end disk → link")
+    flight_board: Link
+    odometry: Link
+
+
+class HilConfig(ConfigModel):
+    serve: HilServe
+    seed: int = Field(default=0, ge=0, le=2**63 - 1)
+    physics_hz: float = Field(default=2000.0, gt=0.0, le=100000.0)
+    faults: FaultInjection = FaultInjection()
