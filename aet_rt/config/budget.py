@@ -49,20 +49,20 @@ class BudgetItem:
         u, lim = self.utilisation, self.limit
         per_second = self.period_s == 1.0
         if per_second:
-            head = f"{self.path}: {self.subject} needs {u:.0%} {self.capacity} (limit {lim:.0%})"
+            head = f"{self.path}: {self.subject} needs {_pct(u)} {self.capacity} (limit {_pct(lim)})"
         else:
             head = (
                 f"{self.path}: {self.subject} needs {_t(self.need_s)} of each {_t(self.period_s)} period "
-                f"{self.capacity} ({u:.0%}, limit {lim:.0%})"
+                f"{self.capacity} ({_pct(u)}, limit {_pct(lim)})"
             )
         tail = f" [{self.detail}]" if self.detail else ""
         if self.fits:
             return f"{head} — fits{tail}"
         if u > 1.0:
-            what = "the link" if per_second else f"{_t(self.need_s)} > {_t(self.period_s)}"
-            verdict = f"does not fit: {what}, over by {u - 1:.0%}"
+            what = "over the link's capacity" if per_second else f"{_t(self.need_s)} > {_t(self.period_s)}: over"
+            verdict = f"does not fit: {what} by {_pct(u - 1)}"
         else:
-            verdict = f"does not fit: above the {lim:.0%} limit by {u / lim - 1:.0%}"
+            verdict = f"does not fit: above the {_pct(lim)} limit by {_pct(u / lim - 1)}"
         return f"{head} — {verdict}{tail}"
 
 
@@ -81,6 +81,10 @@ class BudgetReport:
     def text(self) -> str:
         lines = [str(i) for i in self.items] + [f"warning: {w}" for w in self.warnings]
         return "\n".join(lines)
+
+
+def _pct(fraction: float) -> str:
+    return f"{fraction * 100:.0f} %"
 
 
 def _t(seconds: float) -> str:
@@ -197,13 +201,15 @@ def _mavlink_item(
     path: str, subject: str, traffic: dict[str, float], signed: bool, baud: int | None, limit: float
 ) -> BudgetItem:
     known = wire.mavlink_message_names()
-    sized = {name: (wire.frame_size(name, signed), hz) for name, hz in traffic.items() if name in known}
+    sized = {name: (wire.frame_size(name, signed), hz) for name, hz in traffic.items() if name in known and hz > 0}
     bytes_s = sum(size * hz for size, hz in sized.values())
     top = sorted(sized.items(), key=lambda kv: -kv[1][0] * kv[1][1])[:4]
-    detail = ", ".join(f"{name} {size} B × {hz:g} Hz" for name, (size, hz) in top)
     if baud is None:
+        detail = ", ".join(f"{name} {size} B × {hz:g} Hz" for name, (size, hz) in top)
         return BudgetItem(path, subject, 0.0, 1.0, limit, "", f"{bytes_s:.0f} B/s over UDP ({detail})")
-    return BudgetItem(path, subject, wire.wire_time_s(1, baud) * bytes_s, 1.0, limit, f"of a {baud}-baud link", detail)
+    byte_s = wire.wire_time_s(1, baud)
+    detail = ", ".join(f"{name} {size} B × {hz:g} Hz = {_pct(size * hz * byte_s)}" for name, (size, hz) in top)
+    return BudgetItem(path, subject, byte_s * bytes_s, 1.0, limit, f"of a {baud}-baud link", detail)
 
 
 def _mavlink(cfg: AetConfig) -> list[BudgetItem]:

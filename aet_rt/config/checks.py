@@ -145,7 +145,8 @@ def _loop_issues(loops: LoopsConfig) -> list[ConfigIssue]:
                     f"{path}.rate_hz",
                     f"{spec.rate_hz:g} Hz does not divide the {loops.master_hz:g} Hz"
                     f" master tick (÷{loops.master_hz / spec.rate_hz:.3g}); "
-                    f"nearest: {lo:g} Hz or {hi:g} Hz",
+                    f"nearest: {lo:.4g} Hz (÷{round(loops.master_hz / lo)})"
+                    f" or {hi:.4g} Hz (÷{round(loops.master_hz / hi)})",
                 )
             )
         elif spec.phase >= div:

@@ -244,6 +244,11 @@ class ImuConfig(ConfigModel):
 
     @model_validator(mode="after")
     def _consistent(self) -> ImuConfig:
+        if self.stale_timeout_s <= 1.0 / self.output_rate_hz:
+            raise ValueError(
+                f"stale_timeout_s {self.stale_timeout_s:g} s must exceed one output period "
+                f"({1.0 / self.output_rate_hz:g} s) or the IMU is always stale"
+            )
         if len(set(self.content)) != len(self.content) or not self.content:
             raise ValueError("content must list distinct frame types, at least one")
         if not {ImuContent.ANGLE, ImuContent.QUATERNION} & set(self.content):
@@ -290,7 +295,7 @@ class SigningConfig(ConfigModel):
         return self
 
 
-Rate = Annotated[float, Field(gt=0, le=2000)]
+Rate = Annotated[float, Field(ge=0, le=2000, description="Hz; 0 = not requested / not sent")]
 
 
 def _needs_baud_if_serial(link: str, baud: int | None) -> None:
@@ -346,6 +351,10 @@ class OdometryConfig(ConfigModel):
     @model_validator(mode="after")
     def _baud(self) -> OdometryConfig:
         _needs_baud_if_serial(self.link, self.baud)
+        if self.timeout_s <= 1.0 / self.rate_hz:
+            raise ValueError(
+                f"timeout_s {self.timeout_s:g} s must exceed one odometry period ({1.0 / self.rate_hz:g} s)"
+            )
         return self
 
     @property

@@ -1,0 +1,4 @@
+extends: ../sim.yaml
+devices:
+  servo_bus:
+    baud: 500000

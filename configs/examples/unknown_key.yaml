@@ -1,0 +1,4 @@
+extends: ../sim.yaml
+devices:
+  servo_bus:
+    baud_rate: 1000000   # the key is `baud`

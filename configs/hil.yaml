@@ -1,0 +1,51 @@
+# Hardware-in-the-loop: `aet-hil --config configs/hil.yaml` serves the device emulators (real byte protocols) on
+# ptys and UDP; `aet-run --config configs/hil.yaml` opens the same endpoints as if they were the real devices.
+extends: vehicle.yaml
+
+devices:
+  arm_sections: 3
+  servo_bus:
+    link: pty:/tmp/aet-hil/servo_bus     # aet-hil symlinks its pty here
+    baud: 1000000                        # nominal: the emulator paces replies at this wire rate
+    servos:
+      - {id: 1, name: s1_r, section: 1, axis: r}
+      - {id: 2, name: s1_p, section: 1, axis: p}
+      - {id: 3, name: s2_r, section: 2, axis: r}
+      - {id: 4, name: s2_p, section: 2, axis: p}
+      - {id: 5, name: s3_r, section: 3, axis: r}
+      - {id: 6, name: s3_p, section: 3, axis: p}
+    turnaround_us: 50                    # a pty and two processes: slower turnaround than a real bus
+  imus:
+    - {disk: 1, link: "pty:/tmp/aet-hil/imu1", baud: 230400, output_rate_hz: 200}
+    - {disk: 2, link: "pty:/tmp/aet-hil/imu2", baud: 230400, output_rate_hz: 200}
+    - {disk: 3, link: "pty:/tmp/aet-hil/imu3", baud: 230400, output_rate_hz: 200}
+  flight_board:
+    link: udp:127.0.0.1:14550            # the runtime listens; the emulated autopilot sends here
+    baud: 921600                         # budget as if a 921600-baud TELEM port sat behind the UDP bridge
+  odometry:
+    link: udp:127.0.0.1:14560
+    baud: null                           # local process on the companion: no wire limit
+    rate_hz: 200
+
+logging:
+  level: INFO
+
+hil:
+  seed: 7
+  physics_hz: 2000
+  serve:
+    servo_bus: pty:/tmp/aet-hil/servo_bus
+    imus:
+      1: pty:/tmp/aet-hil/imu1
+      2: pty:/tmp/aet-hil/imu2
+      3: pty:/tmp/aet-hil/imu3
+    flight_board: udpout:127.0.0.1:14550
+    odometry: udpout:127.0.0.1:14560
+  faults:                                # all off; override per test run, e.g. with a file that extends this one
+    bit_error_rate: 0.0
+    dropped_reply_rate: 0.0
+    late_reply_rate: 0.0
+    late_reply_s: 0.001
+    unplugged_imus: []
+    overloaded_servos: []
+    link_outages: []
