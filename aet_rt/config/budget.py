@@ -103,6 +103,7 @@ def _servo_bus(cfg: AetConfig) -> tuple[BudgetItem, list[ConfigIssue]]:
     detail = (
         f"sync write {w} B + sync read request {r} B + {n} replies {rep} B = {_t(wire_s)} on the wire; "
         f"{n} × {bus.turnaround_us:g} µs turnaround; return delay {_t(delay_s)}"
+        + (" (set return_delay_us / register 7 to 0)" if delay_s else "")
     )
     if latency_s:
         detail += f"; adapter latency {_t(latency_s)}"
