@@ -34,9 +34,19 @@ def test_sts_sizes_match_protocols_md() -> None:
     assert len(bytes.fromhex("FF FF 01 04 02 38 02 BE")) == wire.instruction_size(2)
 
 
-PROTOCOLS_FRAME_SIZES = {"HEARTBEAT": 21, "SET_ATTITUDE_TARGET": 51, "SET_POSITION_TARGET_LOCAL_NED": 65,
-                         "HIGHRES_IMU": 75, "SCALED_IMU": 36, "RAW_IMU": 41, "ATTITUDE_QUATERNION": 60,
-                         "LOCAL_POSITION_NED": 40, "ODOMETRY": 245, "COMMAND_LONG": 45, "TIMESYNC": 28}
+PROTOCOLS_FRAME_SIZES = {
+    "HEARTBEAT": 21,
+    "SET_ATTITUDE_TARGET": 51,
+    "SET_POSITION_TARGET_LOCAL_NED": 65,
+    "HIGHRES_IMU": 75,
+    "SCALED_IMU": 36,
+    "RAW_IMU": 41,
+    "ATTITUDE_QUATERNION": 60,
+    "LOCAL_POSITION_NED": 40,
+    "ODOMETRY": 245,
+    "COMMAND_LONG": 45,
+    "TIMESYNC": 28,
+}
 
 
 @pytest.mark.parametrize(("name", "size"), PROTOCOLS_FRAME_SIZES.items())
@@ -48,8 +58,9 @@ def test_mavlink_frame_sizes_match_protocols_md(name: str, size: int) -> None:
 def test_frame_size_is_the_packed_length_of_a_full_message() -> None:
     # Independent of the unpacker size: pack a message whose last field is non-zero (no truncation).
     mav = mavlink.MAVLink(None, 1, 191)
-    msg = mavlink.MAVLink_highres_imu_message(1, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 1.0, 2.0, 3.0, 4.0,
-                                              0xFFFF, 7)
+    msg = mavlink.MAVLink_highres_imu_message(
+        1, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 1.0, 2.0, 3.0, 4.0, 0xFFFF, 7
+    )
     assert len(msg.pack(mav)) == wire.frame_size("HIGHRES_IMU", signed=False)
 
 
@@ -102,12 +113,15 @@ def test_imu_at_9600_refused() -> None:
     assert f"needs {need * 100:.0f} % of a 9600-baud link" in text
 
 
-@pytest.mark.parametrize(("baud", "share", "fits"), [(115_200, 0.76, True), (230_400, 0.38, True), (57_600, 1.53, False)])
+@pytest.mark.parametrize(
+    ("baud", "share", "fits"), [(115_200, 0.76, True), (230_400, 0.38, True), (57_600, 1.53, False)]
+)
 def test_imu_stream_shares_match_protocols_md(tmp_path: Path, baud: int, share: float, fits: bool) -> None:
     cfg = load_config(SIM)
     imus = cfg.devices.imus
     body = "devices:\n  imus:\n" + "".join(
-        f"    - {{disk: {i.disk}, link: '{i.link}', baud: {baud}, output_rate_hz: 200}}\n" for i in imus)
+        f"    - {{disk: {i.disk}, link: '{i.link}', baud: {baud}, output_rate_hz: 200}}\n" for i in imus
+    )
     path = write(tmp_path, "c.yaml", body)
     if fits:
         item = next(i for i in budget_report(load_config(path)).items if i.path == "devices.imus[0]")
@@ -118,10 +132,14 @@ def test_imu_stream_shares_match_protocols_md(tmp_path: Path, baud: int, share: 
 
 def test_modbus_round_robin_matches_expected_rates(tmp_path: Path) -> None:
     """PROTOCOLS.md: three Modbus IMUs polled round-robin give ~40–65 Hz each."""
+
     def body(rate: float) -> str:
         return "devices:\n  imus:\n" + "".join(
             f"    - {{disk: {d}, protocol: modbus, link: 'memory:rs485', baud: 115200, output_rate_hz: {rate}, "
-            f"modbus_address: {0x50 + d}, content: [acc, gyro, angle], stale_timeout_s: 0.1}}\n" for d in (1, 2, 3))
+            f"modbus_address: {0x50 + d}, content: [acc, gyro, angle], stale_timeout_s: 0.1}}\n"
+            for d in (1, 2, 3)
+        )
+
     cfg = load_config(write(tmp_path, "ok.yaml", body(20)))
     item = next(i for i in budget_report(cfg).items if "Modbus" in i.subject)
     full_rate = 20 / item.utilisation  # the poll rate per IMU that fills the bus

@@ -81,11 +81,15 @@ def test_unknown_key_named_with_line() -> None:
 
 
 def test_wrong_type(tmp_path: Path) -> None:
-    path = write(tmp_path, "c.yaml", """
+    path = write(
+        tmp_path,
+        "c.yaml",
+        """
         devices:
           servo_bus:
             baud: fast
-        """)
+        """,
+    )
     err = _refused(path)
     assert "integer" in _only(err, "devices.servo_bus.baud")
     assert err.issues[0].line == line_of(path, "baud: fast")
@@ -126,14 +130,21 @@ def test_servo_name_must_agree_with_section_and_axis(tmp_path: Path) -> None:
 
 
 def test_return_delay_must_be_even(tmp_path: Path) -> None:
-    path = write(tmp_path, "c.yaml", "devices:\n  servo_bus:\n" + SERVOS.replace("axis: r}", "axis: r, return_delay_us: 3}", 1))
+    path = write(
+        tmp_path, "c.yaml", "devices:\n  servo_bus:\n" + SERVOS.replace("axis: r}", "axis: r, return_delay_us: 3}", 1)
+    )
     assert "multiple of 2" in _only(_refused(path), "devices.servo_bus.servos[0].return_delay_us")
 
 
 @pytest.mark.parametrize(
     ("link", "reason"),
-    [("bogus:x", "unknown link kind"), ("serial:ttyUSB0", "absolute device path"), ("udp:host", "host:port"),
-     ("udp:0.0.0.0:70000", "1..65535"), ("nocolon", "kind:target")],
+    [
+        ("bogus:x", "unknown link kind"),
+        ("serial:ttyUSB0", "absolute device path"),
+        ("udp:host", "host:port"),
+        ("udp:0.0.0.0:70000", "1..65535"),
+        ("nocolon", "kind:target"),
+    ],
 )
 def test_bad_link_specs(tmp_path: Path, link: str, reason: str) -> None:
     path = write(tmp_path, "c.yaml", f"devices:\n  flight_board:\n    link: '{link}'\n")
@@ -141,30 +152,41 @@ def test_bad_link_specs(tmp_path: Path, link: str, reason: str) -> None:
 
 
 def test_imu_rate_must_be_an_rrate_value(tmp_path: Path) -> None:
-    path = write(tmp_path, "c.yaml", """
+    path = write(
+        tmp_path,
+        "c.yaml",
+        """
         devices:
           imus:
             - {disk: 1, link: "memory:imu1", baud: 230400, output_rate_hz: 150}
             - {disk: 2, link: "memory:imu2", baud: 230400}
             - {disk: 3, link: "memory:imu3", baud: 230400}
-        """)
+        """,
+    )
     assert "RRATE" in _only(_refused(path), "devices.imus[0]")
 
 
 def test_imus_one_per_disk_and_streams_not_shared(tmp_path: Path) -> None:
-    path = write(tmp_path, "c.yaml", """
+    path = write(
+        tmp_path,
+        "c.yaml",
+        """
         devices:
           imus:
             - {disk: 1, link: "memory:imu1", baud: 230400}
             - {disk: 1, link: "memory:imu1", baud: 230400}
             - {disk: 3, link: "memory:imu3", baud: 230400}
-        """)
+        """,
+    )
     text = str(_refused(path))
     assert "duplicate end disk 1" in text and "no IMU for end disk(s) [2]" in text and "only Modbus" in text
 
 
 def test_every_problem_reported_at_once(tmp_path: Path) -> None:
-    path = write(tmp_path, "c.yaml", """
+    path = write(
+        tmp_path,
+        "c.yaml",
+        """
         devices:
           servo_bus:
             baud: 123
@@ -175,10 +197,15 @@ def test_every_problem_reported_at_once(tmp_path: Path) -> None:
             length_gain_kgcm_per_mm: -2
         logging:
           level: LOUD
-        """)
+        """,
+    )
     paths = {i.path for i in _refused(path).issues}
-    assert {"devices.servo_bus.baud", "devices.odometry.rate_hz", "control.arm.length_gain_kgcm_per_mm",
-            "logging.level"} <= paths
+    assert {
+        "devices.servo_bus.baud",
+        "devices.odometry.rate_hz",
+        "control.arm.length_gain_kgcm_per_mm",
+        "logging.level",
+    } <= paths
 
 
 def test_cross_field_and_budget_problems_reported_together() -> None:
@@ -197,7 +224,9 @@ def test_sim_needs_memory_links(tmp_path: Path) -> None:
 
 
 def test_hil_endpoint_mismatch(tmp_path: Path) -> None:
-    path = write(tmp_path, "c.yaml", "hil:\n  serve:\n    servo_bus: pty:/tmp/elsewhere\n", extends=CONFIGS / "hil.yaml")
+    path = write(
+        tmp_path, "c.yaml", "hil:\n  serve:\n    servo_bus: pty:/tmp/elsewhere\n", extends=CONFIGS / "hil.yaml"
+    )
     msg = _only(_refused(path), "hil.serve.servo_bus")
     assert "/tmp/elsewhere" in msg and "/tmp/aet-hil/servo_bus" in msg
 
@@ -213,7 +242,9 @@ def test_unknown_mavlink_message(tmp_path: Path) -> None:
 
 
 def test_extends_merges_and_overrides(tmp_path: Path) -> None:
-    base = write(tmp_path, "base.yaml", "control:\n  arm:\n    length_gain_kgcm_per_mm: 0.7\n    tension_limit_kgcm: 0.9\n")
+    base = write(
+        tmp_path, "base.yaml", "control:\n  arm:\n    length_gain_kgcm_per_mm: 0.7\n    tension_limit_kgcm: 0.9\n"
+    )
     child = write(tmp_path, "child.yaml", "control:\n  arm:\n    tension_limit_kgcm: 0.8\n", extends=base)
     cfg = load_config(child)
     assert cfg.control.arm.length_gain_kgcm_per_mm == 0.7  # from base
