@@ -1,0 +1,103 @@
+"""JSON-ready records of a MAVLink byte stream, for ``aet-decode`` and capture analysis."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from protocols.mavlink.codec import MavlinkCodec
+from protocols.mavlink.dialect import enum_label
+from protocols.mavlink.events import MavlinkCounters, MavlinkEvent, Rejected, SignatureRejected, UnknownMessage
+from protocols.mavlink.signing import SigningConfig
+from protocols.stream import ChecksumMismatch, Located, Skipped, Truncated
+
+Record = dict[str, Any]
+
+
+def _json_value(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)  # "nan", "inf": JSON has no literal for them and MAVLink uses NaN as "unset"
+    if isinstance(value, bytes | bytearray):
+        return value.hex()
+    if isinstance(value, list):
+        return [_json_value(v) for v in value]
+    return value
+
+
+def message_record(offset: int, msg: Any) -> Record:
+    """One decoded frame: header facts, fields (in the units the message defines), units and enum names."""
+    header = msg.get_header()
+    fields = {name: _json_value(msg.format_attr(name)) for name in msg.get_fieldnames()}
+    record: Record = {
+        "offset": offset,
+        "type": msg.get_type(),
+        "msgid": header.msgId,
+        "sysid": header.srcSystem,
+        "compid": header.srcComponent,
+        "seq": header.seq,
+        "length": len(msg.get_msgbuf()),
+        "signed": bool(msg.get_signed()),
+        "fields": fields,
+    }
+    units = {k: v for k, v in msg.fieldunits_by_name.items() if v}
+    if units:
+        record["units"] = units
+    enums = _enum_names(msg, fields)
+    if enums:
+        record["enums"] = enums
+    record["raw"] = bytes(msg.get_msgbuf()).hex()
+    return record
+
+
+def _enum_names(msg: Any, fields: Record) -> Record:
+    names: Record = {}
+    for field, enum_name in msg.fieldenums_by_name.items():
+        value = fields.get(field)
+        if isinstance(value, int):
+            label = enum_label(enum_name, value, msg.fielddisplays_by_name.get(field) == "bitmask")
+            if label is not None:
+                names[field] = label
+    return names
+
+
+def event_record(event: MavlinkEvent) -> Record:
+    """An error event as a record with the same ``offset``/``type``/``raw`` keys as a frame record."""
+    if isinstance(event, Located):
+        return message_record(event.offset, event.frame)
+    record: Record = {"offset": event.offset, "length": len(event.raw)}
+    if isinstance(event, ChecksumMismatch):
+        record.update(type="checksum_error", expected=event.expected, received=event.received)
+    elif isinstance(event, Skipped):
+        record["type"] = "skipped"
+    elif isinstance(event, Truncated):
+        record["type"] = "truncated"
+    elif isinstance(event, SignatureRejected):
+        record.update(type="signature_rejected", msgid=event.msgid, reason=event.reason)
+    elif isinstance(event, UnknownMessage):
+        record.update(type="unknown_message", msgid=event.msgid)
+    elif isinstance(event, Rejected):
+        record.update(type="rejected", reason=event.reason)
+    record["raw"] = event.raw.hex()
+    return record
+
+
+class Dissector:
+    """MAVLink stream → records. ``direction`` is accepted for a uniform CLI; MAVLink frames carry their source."""
+
+    def __init__(self, direction: str | None = None, *, signing: SigningConfig | None = None) -> None:
+        self.direction = direction
+        self._codec = MavlinkCodec(0, 0, signing=signing)
+
+    @property
+    def counters(self) -> MavlinkCounters:
+        return self._codec.counters
+
+    def feed(self, data: bytes | bytearray | memoryview) -> list[Record]:
+        return [event_record(e) for e in self._codec.feed_events(data)]
+
+    def flush(self) -> list[Record]:
+        return [event_record(e) for e in self._codec.flush()]
+
+    def summary(self) -> Record:
+        """Per-source frame and loss counts, beyond the flat counters."""
+        return {"sources": self.counters.sources()}
