@@ -4,7 +4,7 @@
 ``frame_size`` gives the wire size a bus-budget check needs.
 """
 
-from protocols.mavlink.codec import MavlinkCodec, frame_msgid
+from protocols.mavlink.codec import MavlinkCodec, frame_msgid, x25crc_of
 from protocols.mavlink.dialect import (
     MAX_FRAME_LEN,
     dialect,
@@ -45,4 +45,5 @@ __all__ = [
     "min_frame_size",
     "payload_max_len",
     "signing_timestamp",
+    "x25crc_of",
 ]

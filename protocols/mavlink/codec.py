@@ -19,11 +19,10 @@ from protocols.mavlink.dialect import (
     IFLAG_SIGNED,
     SIGNATURE_LEN,
     STX_V2,
-    MAVLinkMessage,
     message_class_by_id,
     x25crc,
 )
-from protocols.mavlink.encoding import encode_error
+from protocols.mavlink.encoding import check_text_fields, encode_error
 from protocols.mavlink.events import (
     MavlinkCounters,
     MavlinkEvent,
@@ -53,15 +52,20 @@ def frame_msgid(raw: bytes | bytearray) -> int:
     return raw[5] if len(raw) >= HEADER_LEN_V1 else -1
 
 
+def x25crc_of(header_and_payload: bytes, msgid: int) -> int:
+    """MAVLink CRC of a frame's bytes after STX up to the CRC, with the message's CRC_EXTRA folded in."""
+    cls = message_class_by_id(msgid)
+    crc = x25crc(header_and_payload)
+    crc.accumulate(bytes([int(cls.crc_extra) if cls is not None else 0]))
+    return int(crc.crc)
+
+
 def _crc_pair(raw: bytes) -> tuple[int, int]:
     """(expected, received) CRC of a frame whose checksum failed."""
     signed = raw[0] == STX_V2 and bool(raw[2] & IFLAG_SIGNED)
     end = len(raw) - (SIGNATURE_LEN if signed else 0)
     received = int.from_bytes(raw[end - CRC_LEN : end], "little")
-    cls = message_class_by_id(frame_msgid(raw))
-    crc = x25crc(raw[1 : end - CRC_LEN])
-    crc.accumulate(bytes([int(cls.crc_extra) if cls is not None else 0]))
-    return int(crc.crc), received
+    return x25crc_of(raw[1 : end - CRC_LEN], frame_msgid(raw)), received
 
 
 class MavlinkCodec:
@@ -117,8 +121,10 @@ class MavlinkCodec:
 
     def encode(self, msg: Any) -> bytes:
         """Pack a message as a MAVLink 2 frame (signed if configured) with this link's next sequence number."""
-        if not isinstance(msg, MAVLinkMessage) or msg.get_type() == _BAD_DATA or not hasattr(msg, "crc_extra"):
+        # Duck-typed: a message generated into any pymavlink dialect module packs the same way.
+        if not all(hasattr(msg, a) for a in ("pack", "crc_extra", "msgname", "get_type")) or msg.id < 0:
             raise EncodeError("msg", msg, "not an encodable MAVLink message")
+        check_text_fields(msg)
         link = self._link
         link.seq = self._seq
         if self._signing is not None:

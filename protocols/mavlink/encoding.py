@@ -30,6 +30,28 @@ def _check_field(msg: Any, index: int, name: str) -> None:
         struct.pack(f"<{char}", value)
 
 
+_TEXT_FIELDS: dict[type, tuple[tuple[str, int], ...]] = {}
+
+
+def _text_fields(cls: type) -> tuple[tuple[str, int], ...]:
+    cached = _TEXT_FIELDS.get(cls)
+    if cached is None:
+        formats = cls.native_format[1:]  # type: ignore[attr-defined]
+        lengths = cls.array_lengths  # type: ignore[attr-defined]
+        names = cls.ordered_fieldnames  # type: ignore[attr-defined]
+        cached = tuple((n, max(1, int(k))) for n, f, k in zip(names, formats, lengths, strict=False) if f == ord("c"))
+        _TEXT_FIELDS[cls] = cached
+    return cached
+
+
+def check_text_fields(msg: Any) -> None:
+    """Refuse text longer than its ``char[N]`` field: pymavlink (struct) would cut it silently."""
+    for name, size in _text_fields(type(msg)):
+        value = getattr(msg, f"_{name}_raw", None)
+        if isinstance(value, bytes | bytearray) and len(value) > size:
+            raise EncodeError(f"{msg.msgname}.{name}", value, f"char[{size}] holds at most {size} bytes")
+
+
 def encode_error(msg: Any, exc: BaseException) -> EncodeError:
     """Translate a pymavlink packing failure into an :class:`EncodeError` naming the field."""
     types = dict(zip(msg.fieldnames, msg.fieldtypes, strict=False))
