@@ -1,0 +1,255 @@
+"""Stream parsers for the STS bus, following :mod:`protocols.stream`.
+
+:class:`HostParser` finds instruction packets (host → bus), :class:`BusParser` status packets (bus → host),
+:class:`RawParser` either kind as raw frames (for the dissector of mixed captures).
+
+The hunt: ``bytes.find`` for ``FF FF``, then ID, LEN and the checksum (a frame's bytes from ID through CHK sum
+to 0xFF mod 256). A candidate that fails (bad ID, impossible LEN, bad checksum, impossible content) costs one
+byte: the scan resumes at the second ``FF``. Every byte fed ends up in exactly one of: a frame, a ``Skipped``
+run, a stripped echo, or the retained tail; ``ChecksumMismatch``/``Oversize``/``Truncated`` events describe
+failed candidates whose bytes are then reported as skipped.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import Any, ClassVar, Generic, TypeVar, cast
+
+from protocols.stream import ChecksumMismatch, Located, Oversize, ParserCounters, Skipped, StreamEvent, Truncated
+from protocols.sts.packets import (
+    BROADCAST_ID,
+    HEADER,
+    INSTRUCTION_BY_CODE,
+    MAX_ID,
+    MAX_LEN,
+    MAX_STATUS_LEN,
+    SERVO_ERROR_BY_CODE,
+    InstructionPacket,
+    StatusPacket,
+    checksum,
+)
+
+F = TypeVar("F")
+
+
+class _Scanner(Generic[F]):
+    """The frame hunt shared by the STS parsers; subclasses say which IDs, LENs and contents are possible."""
+
+    _max_id: ClassVar[int]
+    _max_len: ClassVar[int]
+
+    def __init__(self) -> None:
+        self._buf = b""
+        self._base = 0
+        self.counters = ParserCounters()
+
+    def _make(self, buf: bytes, start: int, end: int) -> F | None:
+        """The frame at ``buf[start:end]`` (checksum already good), or None if its content is impossible."""
+        raise NotImplementedError
+
+    def feed(self, data: bytes | bytearray | memoryview) -> list[F]:
+        """Complete frames found so far, in stream order. Never raises."""
+        return cast(list[F], self._feed(bytes(data), False))
+
+    def feed_events(self, data: bytes | bytearray | memoryview) -> list[StreamEvent[F]]:
+        """Every event with its absolute stream offset. Never raises."""
+        return cast(list[StreamEvent[F]], self._feed(bytes(data), True))
+
+    def flush(self) -> list[StreamEvent[F]]:
+        """End of stream: frames still hidden in the tail, and the partial frame as ``Truncated``."""
+        out: list[Any] = []
+        if self._buf:
+            self._scan(self._buf, out, True, True)
+        return out
+
+    def _feed(self, data: bytes, events: bool) -> list[Any]:
+        out: list[Any] = []
+        self._scan(self._buf + data if self._buf else data, out, events, False)
+        return out
+
+    def _scan(self, buf: bytes, out: list[Any], events: bool, final: bool) -> None:
+        """Hunt frames in ``buf`` (retained tail + new bytes, starting at stream offset ``self._base``)."""
+        counters = self.counters
+        base = self._base
+        max_id = self._max_id
+        max_len = self._max_len
+        make = self._make
+        find = buf.find
+        n = len(buf)
+        acc = scan = 0  # acc: first byte not yet accounted for; scan: where the hunt resumes
+        truncated = False
+        while True:
+            h = find(HEADER, scan)
+            if h < 0:
+                keep = n - 1 if not final and scan < n and buf[n - 1] == 0xFF else n
+                break
+            if h + 4 > n:
+                if not final:
+                    keep = h
+                    break
+                if h + 2 < n and buf[h + 2] > max_id:
+                    scan = h + 1
+                    continue
+                if not truncated:
+                    truncated = True
+                    counters.truncated += 1
+                    if events:
+                        acc = self._skip(buf, acc, h, out)
+                        out.append(Truncated(base + h, buf[h:]))
+                keep = n
+                break
+            if buf[h + 2] > max_id:
+                scan = h + 1
+                continue
+            length = buf[h + 3]
+            if length < 2 or length > max_len:
+                counters.oversize += 1
+                if events:
+                    acc = self._skip(buf, acc, h, out)
+                    out.append(Oversize(base + h, buf[h : h + 4], length))
+                scan = h + 1
+                continue
+            end = h + 4 + length
+            if end > n:
+                if not final:
+                    keep = h
+                    break
+                if not truncated:
+                    truncated = True
+                    counters.truncated += 1
+                    if events:
+                        acc = self._skip(buf, acc, h, out)
+                        out.append(Truncated(base + h, buf[h:]))
+                scan = h + 1
+                continue
+            if sum(buf[h + 2 : end]) & 0xFF != 0xFF:
+                counters.checksum_errors += 1
+                if events:
+                    acc = self._skip(buf, acc, h, out)
+                    out.append(ChecksumMismatch(base + h, buf[h:end], checksum(buf[h + 2 : end - 1]), buf[end - 1]))
+                scan = h + 1
+                continue
+            frame = make(buf, h, end)
+            if frame is None:
+                scan = h + 1
+                continue
+            if h > acc:
+                counters.bytes_skipped += h - acc
+                if events:
+                    out.append(Skipped(base + acc, buf[acc:h]))
+            counters.frames += 1
+            out.append(Located(base + h, frame, buf[h:end]) if events else frame)
+            acc = scan = end
+        if keep > acc:
+            counters.bytes_skipped += keep - acc
+            if events:
+                out.append(Skipped(base + acc, buf[acc:keep]))
+        self._buf = buf[keep:]
+        self._base = base + keep
+
+    def _skip(self, buf: bytes, acc: int, upto: int, out: list[Any]) -> int:
+        """Report ``buf[acc:upto]`` as skipped now, so events stay in offset order; returns the new ``acc``."""
+        if upto > acc:
+            self.counters.bytes_skipped += upto - acc
+            out.append(Skipped(self._base + acc, buf[acc:upto]))
+        return upto
+
+
+class HostParser(_Scanner[InstructionPacket]):
+    """Host → bus: instruction packets (IDs 0–254, LEN ≤ 255, known instruction codes only)."""
+
+    _max_id = BROADCAST_ID
+    _max_len = MAX_LEN
+
+    def _make(self, buf: bytes, start: int, end: int) -> InstructionPacket | None:
+        instruction = INSTRUCTION_BY_CODE[buf[start + 4]]
+        if instruction is None:
+            return None
+        return InstructionPacket(buf[start + 2], instruction, buf[start + 5 : end - 1])
+
+
+class BusParser(_Scanner[StatusPacket]):
+    """Bus → host: status packets (IDs 0–253, LEN ≤ :data:`MAX_STATUS_LEN`, ERR bit 7 clear), with echo stripping.
+
+    On a one-wire bus the host hears its own frames. Call :meth:`expect_echo` with the bytes just written: when
+    they arrive next in the stream they are dropped and counted in ``counters.echoes`` (an echoed READ is also
+    a valid status packet, so the checksum cannot tell). Bytes retained from before the write are finished as a
+    stream of their own (a cut-off reply is ``Truncated``). If the next bytes differ, the expectation is dropped
+    and they are parsed normally. Stripped echoes produce no event; offsets still count their bytes.
+    """
+
+    _max_id = MAX_ID
+    _max_len = MAX_STATUS_LEN
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._echoes: deque[bytes] = deque()
+        self._echo_matched = 0
+
+    def expect_echo(self, data: bytes | bytearray | memoryview) -> None:
+        """The host has just written ``data`` on the bus; expect to hear it back next."""
+        if data:
+            self._echoes.append(bytes(data))
+
+    @property
+    def pending_echoes(self) -> int:
+        return len(self._echoes)
+
+    def _make(self, buf: bytes, start: int, end: int) -> StatusPacket | None:
+        error = buf[start + 4]
+        if error > 0x7F:
+            return None
+        return StatusPacket(buf[start + 2], SERVO_ERROR_BY_CODE[error], buf[start + 5 : end - 1])
+
+    def _feed(self, data: bytes, events: bool) -> list[Any]:
+        if not self._echoes:
+            return super()._feed(data, events)
+        out: list[Any] = []
+        data = self._strip_echoes(data, out, events)
+        if data:
+            self._scan(self._buf + data if self._buf else data, out, events, False)
+        return out
+
+    def _strip_echoes(self, data: bytes, out: list[Any], events: bool) -> bytes:
+        while self._echoes and data:
+            echo = self._echoes[0]
+            matched = self._echo_matched
+            if self._buf and not matched:
+                self._scan(self._buf, out, events, True)
+            want = echo[matched:]
+            if data.startswith(want):
+                self.counters.echoes += 1
+                self._base += len(echo)
+                self._echo_matched = 0
+                self._echoes.popleft()
+                data = data[len(want) :]
+            elif want.startswith(data):
+                self._echo_matched = matched + len(data)
+                data = b""
+            else:
+                self._echoes.popleft()
+                self._echo_matched = 0
+                data = echo[:matched] + data
+        return data
+
+    def flush(self) -> list[StreamEvent[StatusPacket]]:
+        if self._echo_matched:
+            self._buf += self._echoes[0][: self._echo_matched]
+            self._echo_matched = 0
+        self._echoes.clear()
+        return super().flush()
+
+
+class RawParser(_Scanner[bytes]):
+    """Either direction: checksum-valid frames as raw bytes, for mixed one-wire captures.
+
+    A frame is refused only if it can be neither an instruction nor a status packet."""
+
+    _max_id = BROADCAST_ID
+    _max_len = MAX_LEN
+
+    def _make(self, buf: bytes, start: int, end: int) -> bytes | None:
+        code = buf[start + 4]
+        if INSTRUCTION_BY_CODE[code] is None and (code > 0x7F or buf[start + 2] > MAX_ID):
+            return None
+        return buf[start:end]
