@@ -45,7 +45,7 @@ def message_record(offset: int, msg: Any) -> Record:
     enums = _enum_names(msg, fields)
     if enums:
         record["enums"] = enums
-    record["raw"] = bytes(msg.get_msgbuf()).hex()
+    record["bytes"] = bytes(msg.get_msgbuf()).hex(" ")
     return record
 
 
@@ -77,7 +77,7 @@ def event_record(event: MavlinkEvent) -> Record:
         record.update(type="unknown_message", msgid=event.msgid)
     elif isinstance(event, Rejected):
         record.update(type="rejected", reason=event.reason)
-    record["raw"] = event.raw.hex()
+    record["bytes"] = event.raw.hex(" ")
     return record
 
 

@@ -196,7 +196,7 @@ def test_dissector_records_are_json_with_offsets_and_errors() -> None:
     assert [r["type"] for r in frames][:3] == ["HEARTBEAT", "ATTITUDE_QUATERNION", "SCALED_IMU"]
     assert frames[0]["offset"] == 2 + 21 and frames[0]["sysid"] == 1 and frames[0]["seq"] == 0
     assert frames[0]["enums"]["type"] == "MAV_TYPE_QUADROTOR"
-    assert bytes.fromhex(frames[0]["raw"]) == stream[:21]
+    assert bytes.fromhex(frames[0]["bytes"]) == stream[:21]
     odometry = next(r for r in frames if r["type"] == "ODOMETRY")
     assert odometry["fields"]["pose_covariance"][0] == "nan" and odometry["units"]["x"] == "m"
     assert lines[-1]["offset"] == len(data) - 10 and dis.counters.truncated == 1

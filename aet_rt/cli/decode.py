@@ -1,0 +1,175 @@
+"""``aet-decode``: dissect a capture of one device protocol into JSON lines.
+
+Each record is one JSON object per line: the byte offset in the capture, the frame type, fields in engineering
+units and raw, and separate records for checksum errors, resync skips and a truncated tail. ``--summary``
+prints one JSON object of counts instead. The capture is read in chunks, so captures of any size stream.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import io
+import json
+import math
+import sys
+from collections import Counter
+from collections.abc import Iterator
+from typing import IO, Any, Protocol
+
+from aet_rt.cli.hexinput import hex_chunks
+
+CHUNK = 1 << 16
+
+PROTOCOLS: dict[str, tuple[str, str]] = {
+    "sts": ("protocols.sts", "Dissector"),
+    "wit": ("protocols.witmotion", "Dissector"),
+    "wit-modbus": ("protocols.witmotion", "ModbusDissector"),
+    "mavlink": ("protocols.mavlink", "Dissector"),
+}
+"""Protocol name → (module, class), imported only when asked for (python-can ``BACKENDS`` style)."""
+
+
+class DissectorLike(Protocol):
+    def feed(self, data: bytes) -> list[dict[str, Any]]: ...
+
+    def flush(self) -> list[dict[str, Any]]: ...
+
+
+class UsageError(Exception):
+    """Bad arguments or an unreadable input: reported on stderr with exit code 2."""
+
+
+def load_dissector(protocol: str, direction: str | None) -> DissectorLike:
+    try:
+        module_name, class_name = PROTOCOLS[protocol]
+    except KeyError:
+        raise UsageError(f"unknown protocol {protocol!r} (choose from {', '.join(PROTOCOLS)})") from None
+    cls = getattr(importlib.import_module(module_name), class_name)
+    try:
+        dissector: DissectorLike = cls(direction)
+    except ValueError as exc:
+        raise UsageError(f"{protocol}: {exc}") from exc
+    return dissector
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    return value
+
+
+def _default(value: Any) -> Any:
+    if isinstance(value, bytes | bytearray | memoryview):
+        return bytes(value).hex(" ")
+    name = getattr(value, "name", None)
+    if isinstance(name, str):  # enums
+        return name
+    return str(value)
+
+
+def to_json(record: dict[str, Any]) -> str:
+    """One record as a strict JSON line (NaN/inf become strings: JSON has no literal for them)."""
+    try:
+        return json.dumps(record, allow_nan=False, default=_default, separators=(", ", ": "))
+    except ValueError:
+        return json.dumps(_jsonable(record), allow_nan=False, default=_default, separators=(", ", ": "))
+
+
+def _open_chunks(path: str, hex_text: bool) -> Iterator[bytes]:
+    try:
+        if path == "-":
+            binary: IO[bytes] = sys.stdin.buffer
+        else:
+            binary = open(path, "rb")  # noqa: SIM115 - closed below, after streaming
+    except OSError as exc:
+        raise UsageError(f"cannot open {path}: {exc.strerror or exc}") from exc
+    return _chunks(binary, hex_text, close=path != "-")
+
+
+def _chunks(binary: IO[bytes], hex_text: bool, close: bool) -> Iterator[bytes]:
+    try:
+        if hex_text:
+            yield from hex_chunks(io.TextIOWrapper(binary, encoding="utf-8", errors="replace"), CHUNK)
+        else:
+            while chunk := binary.read(CHUNK):
+                yield chunk
+    finally:
+        if close:
+            binary.close()
+
+
+def _counters(dissector: object) -> dict[str, Any]:
+    counters = getattr(dissector, "counters", None)
+    if counters is None:
+        return {}
+    return dict(counters.as_dict() if hasattr(counters, "as_dict") else counters)
+
+
+def _summary(args: argparse.Namespace, dissector: object, types: Counter[str], total: int) -> dict[str, Any]:
+    summary: dict[str, Any] = {
+        "protocol": args.protocol,
+        "file": args.file,
+        "bytes": total,
+        "records": sum(types.values()),
+        "by_type": dict(sorted(types.items())),
+        "counters": _counters(dissector),
+    }
+    extra = getattr(dissector, "summary", None)
+    if callable(extra):
+        summary.update(extra())
+    return summary
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="aet-decode", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--protocol", required=True, choices=sorted(PROTOCOLS), help="device protocol")
+    parser.add_argument("--direction", choices=["host", "bus"], default=None,
+                        help="which side sent the bytes (default: both interleaved where the protocol allows)")
+    parser.add_argument("--summary", action="store_true", help="print only counts per frame type and counters")
+    parser.add_argument("--hex", action="store_true", help="the input is hex text (dump or logic-analyser CSV)")
+    parser.add_argument("file", help="capture file, or - for standard input")
+    return parser
+
+
+def run(args: argparse.Namespace, out: IO[str]) -> int:
+    dissector = load_dissector(args.protocol, args.direction)
+    types: Counter[str] = Counter()
+    total = 0
+    for chunk in _open_chunks(args.file, args.hex):
+        total += len(chunk)
+        records = dissector.feed(chunk)
+        types.update(r.get("type", "?") for r in records)
+        if not args.summary and records:
+            out.write("\n".join(to_json(r) for r in records) + "\n")
+    tail = dissector.flush()
+    types.update(r.get("type", "?") for r in tail)
+    if not args.summary:
+        out.writelines(to_json(r) + "\n" for r in tail)
+    else:
+        out.write(to_json(_summary(args, dissector, types, total)) + "\n")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit code (0 ok, 2 usage or input error)."""
+    parser = _parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    try:
+        return run(args, sys.stdout)
+    except UsageError as exc:
+        print(f"aet-decode: {exc}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:  # `aet-decode ... | head`: the reader left, nothing is wrong
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
