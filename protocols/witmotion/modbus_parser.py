@@ -170,4 +170,3 @@ class ModbusParser:
 
 def _encoded(request: ModbusRequest | None) -> bytes | None:
     return request.encode() if isinstance(request, WriteRequest) else None
-

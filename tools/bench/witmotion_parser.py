@@ -34,8 +34,12 @@ def realistic_stream(seconds: float, seed: int = 7) -> tuple[bytes, int]:
         q = (cr, sr, 0.0, 0.0)
         acc = (rng.gauss(0, 0.05), rng.gauss(0, 0.05), 1 + rng.gauss(0, 0.05))
         gyro = (rng.gauss(0, 2), rng.gauss(0, 2), 30 + rng.gauss(0, 2))
-        for frame in (acceleration_frame(acc), angular_rate_frame(gyro), angle_frame((roll, pitch, yaw)),
-                      quaternion_frame(q)):
+        for frame in (
+            acceleration_frame(acc),
+            angular_rate_frame(gyro),
+            angle_frame((roll, pitch, yaw)),
+            quaternion_frame(q),
+        ):
             chunk = bytearray(encode_frame(frame))
             if rng.random() < 0.005:
                 chunk[rng.randrange(11)] ^= 1 << rng.randrange(8)
@@ -65,15 +69,19 @@ def main() -> None:
     r64, got = rate(data, 64)
     rbig, _ = rate(data, len(data))
     r11, _ = rate(data, 11, repeats=3)
-    print(json.dumps({
-        "stream_bytes": len(data),
-        "frames_expected_min": clean,
-        "frames_decoded": got,
-        "frames_per_s_chunk64": round(r64),
-        "frames_per_s_one_chunk": round(rbig),
-        "frames_per_s_chunk11": round(r11),
-        "goal_frames_per_s": 300000,
-    }))
+    print(
+        json.dumps(
+            {
+                "stream_bytes": len(data),
+                "frames_expected_min": clean,
+                "frames_decoded": got,
+                "frames_per_s_chunk64": round(r64),
+                "frames_per_s_one_chunk": round(rbig),
+                "frames_per_s_chunk11": round(r11),
+                "goal_frames_per_s": 300000,
+            }
+        )
+    )
 
 
 if __name__ == "__main__":
