@@ -169,6 +169,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except BrokenPipeError:  # `aet-decode ... | head`: the reader left, nothing is wrong
         return 0
+    except OSError as exc:  # a read error mid-capture
+        print(f"aet-decode: reading {args.file}: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -4,7 +4,7 @@ The autopilot (1, 1, PX4) streams HEARTBEAT 1 Hz, SCALED_IMU 100 Hz, ATTITUDE_QU
 30 Hz of a hovering vehicle swaying a few degrees; the companion computer (1, 191) sends HEARTBEAT 1 Hz,
 SET_ATTITUDE_TARGET 50 Hz, and COMMAND_LONG (arm, set offboard mode) answered by COMMAND_ACK. One frame is
 corrupted on the wire (a flipped bit) and one autopilot frame is lost (a sequence gap). Seeded: the same
-bytes every run. Usage: ``python tools/captures/gen_mavlink.py [OUT]``.
+bytes every run. Usage: ``python tools/captures/make_mavlink_capture.py [OUT]``.
 """
 
 from __future__ import annotations

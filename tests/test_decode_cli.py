@@ -1,0 +1,161 @@
+"""aet-decode end to end on every capture in tools/captures: JSON lines, offsets, streaming, hex input, errors."""
+
+from __future__ import annotations
+
+import io
+import json
+import re
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import pytest
+from pymavlink.dialects.v20 import common
+
+from aet_rt.cli import decode
+
+CAPTURES = Path(__file__).resolve().parents[1] / "tools" / "captures"
+CASES = [
+    ("sts", "sts_bus.bin", []),
+    ("wit", "wit_stream.bin", []),
+    ("wit-modbus", "wit_modbus.bin", []),
+    ("mavlink", "mavlink_flight.bin", []),
+]
+_HEX_TEXT = re.compile(r"^[0-9a-f]{2}( [0-9a-f]{2})*$")
+
+
+def _run(capsys: pytest.CaptureFixture[str], argv: list[str]) -> tuple[int, list[dict[str, Any]], str]:
+    code = decode.main(argv)
+    captured = capsys.readouterr()
+    return code, [json.loads(line) for line in captured.out.splitlines()], captured.err
+
+
+def _frame_bytes(record: dict[str, Any]) -> bytes | None:
+    """The frame's bytes as a record shows them (each protocol's dissector names the key its own way)."""
+    for key in ("bytes", "hex", "raw"):
+        value = record.get(key)
+        if isinstance(value, str) and _HEX_TEXT.match(value):
+            return bytes.fromhex(value)
+    return None
+
+
+@pytest.mark.parametrize(("protocol", "name", "extra"), CASES)
+def test_records_point_at_their_bytes(capsys: pytest.CaptureFixture[str], protocol: str, name: str,
+                                      extra: list[str]) -> None:
+    path = CAPTURES / name
+    data = path.read_bytes()
+    code, records, err = _run(capsys, ["--protocol", protocol, *extra, str(path)])
+    assert code == 0 and err == ""
+    assert len(records) > 100
+    offsets = [r["offset"] for r in records]
+    assert offsets == sorted(offsets) and 0 <= offsets[0] and offsets[-1] < len(data)
+    with_bytes = 0
+    for record in records:
+        raw = _frame_bytes(record)
+        if raw is not None:
+            assert data[record["offset"] : record["offset"] + len(raw)] == raw, record
+            with_bytes += 1
+    assert with_bytes == len(records)
+    kinds = Counter(r["type"] for r in records)
+    assert kinds["checksum_error"] >= 1  # every capture holds at least one damaged frame
+    assert sum(n for k, n in kinds.items() if k not in {"checksum_error", "skipped", "truncated"}) > 100
+
+
+@pytest.mark.parametrize(("protocol", "name", "extra"), CASES)
+def test_output_does_not_depend_on_read_size(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+                                             protocol: str, name: str, extra: list[str]) -> None:
+    argv = ["--protocol", protocol, *extra, str(CAPTURES / name)]
+    _, whole, _ = _run(capsys, argv)
+    monkeypatch.setattr(decode, "CHUNK", 7)
+    _, chunked, _ = _run(capsys, argv)
+    assert chunked == whole
+
+
+@pytest.mark.parametrize(("protocol", "name", "extra"), CASES)
+def test_summary_counts_match_the_records(capsys: pytest.CaptureFixture[str], protocol: str, name: str,
+                                          extra: list[str]) -> None:
+    path = CAPTURES / name
+    _, records, _ = _run(capsys, ["--protocol", protocol, *extra, str(path)])
+    code, summary, _ = _run(capsys, ["--protocol", protocol, "--summary", *extra, str(path)])
+    assert code == 0 and len(summary) == 1
+    assert summary[0]["by_type"] == dict(Counter(r["type"] for r in records))
+    assert summary[0]["bytes"] == path.stat().st_size
+    assert summary[0]["counters"]["checksum_errors"] == summary[0]["by_type"]["checksum_error"]
+
+
+def test_mavlink_capture_agrees_with_pymavlink(capsys: pytest.CaptureFixture[str]) -> None:
+    path = CAPTURES / "mavlink_flight.bin"
+    ref = common.MAVLink(None, 0, 0)
+    ref.robust_parsing = True
+    expected = [(m.get_type(), m.get_srcSystem(), m.get_srcComponent(), m.get_seq())
+                for m in ref.parse_buffer(path.read_bytes()) or [] if m.get_type() != "BAD_DATA"]
+    _, records, _ = _run(capsys, ["--protocol", "mavlink", str(path)])
+    got = [(r["type"], r["sysid"], r["compid"], r["seq"]) for r in records if "sysid" in r]
+    assert got == expected
+    kinds = {r["type"] for r in records}
+    assert {"HEARTBEAT", "ATTITUDE_QUATERNION", "SCALED_IMU", "ODOMETRY", "SET_ATTITUDE_TARGET", "COMMAND_LONG",
+            "COMMAND_ACK"} <= kinds
+    _, summary, _ = _run(capsys, ["--protocol", "mavlink", "--summary", str(path)])
+    assert summary[0]["sources"]["1:1"]["lost"] == 2  # the corrupted frame and the dropped one
+
+
+def _as_logic_analyser_csv(data: bytes) -> str:
+    lines = ["Time [s],Value,Parity Error,Framing Error"]
+    lines += [f"{i * 1e-5:.6f},0x{b:02X},," for i, b in enumerate(data)]
+    return "\n".join(lines) + "\n"
+
+
+def _as_hex_dump(data: bytes) -> str:
+    return "\n".join(f"{i:08x}: " + data[i : i + 16].hex(" ") for i in range(0, len(data), 16)) + "\n"
+
+
+@pytest.mark.parametrize("render", [_as_logic_analyser_csv, _as_hex_dump, lambda d: d.hex() + "\n"])
+def test_hex_text_input_decodes_like_binary(capsys: pytest.CaptureFixture[str], tmp_path: Path, render: Any) -> None:
+    source = CAPTURES / "mavlink_flight.bin"
+    data = source.read_bytes()[:4000]
+    binary, text = tmp_path / "cap.bin", tmp_path / "cap.txt"
+    binary.write_bytes(data)
+    text.write_text(render(data))
+    _, from_binary, _ = _run(capsys, ["--protocol", "mavlink", str(binary)])
+    _, from_text, _ = _run(capsys, ["--protocol", "mavlink", "--hex", str(text)])
+    assert from_text == from_binary and len(from_text) > 10
+
+
+def test_stdin(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    data = (CAPTURES / "wit_stream.bin").read_bytes()
+
+    class Stdin:
+        buffer = io.BytesIO(data)
+
+    monkeypatch.setattr("sys.stdin", Stdin())
+    code, records, _ = _run(capsys, ["--protocol", "wit", "-"])
+    _, from_file, _ = _run(capsys, ["--protocol", "wit", str(CAPTURES / "wit_stream.bin")])
+    assert code == 0 and records == from_file
+
+
+def test_direction_selects_the_parser(capsys: pytest.CaptureFixture[str]) -> None:
+    path = CAPTURES / "sts_bus.bin"
+    _, mixed, _ = _run(capsys, ["--protocol", "sts", str(path)])
+    _, bus, _ = _run(capsys, ["--protocol", "sts", "--direction", "bus", str(path)])
+    assert Counter(r["type"] for r in bus)["STATUS"] >= Counter(r["type"] for r in mixed)["STATUS"]
+    assert bus != mixed
+
+
+def test_errors_exit_2_with_a_message(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    code, _, err = _run(capsys, ["--protocol", "can", str(CAPTURES / "sts_bus.bin")])
+    assert code == 2 and "can" in err
+    code, _, err = _run(capsys, ["--protocol", "sts", str(tmp_path / "missing.bin")])
+    assert code == 2 and "missing.bin" in err and "Traceback" not in err
+    code, _, err = _run(capsys, ["--protocol", "sts", str(tmp_path)])
+    assert code == 2 and "cannot open" in err
+    code, _, err = _run(capsys, ["--protocol", "mavlink", "--direction", "sideways", "x"])
+    assert code == 2
+
+
+def test_empty_capture(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    empty = tmp_path / "empty.bin"
+    empty.write_bytes(b"")
+    code, records, _ = _run(capsys, ["--protocol", "mavlink", str(empty)])
+    assert code == 0 and records == []
+    code, summary, _ = _run(capsys, ["--protocol", "mavlink", "--summary", str(empty)])
+    assert summary[0]["records"] == 0 and summary[0]["bytes"] == 0
