@@ -121,7 +121,7 @@ class Dissector:
 
 
 def modbus_record(offset: int, frame: ModbusFrame, raw: bytes) -> Record:
-    record: Record = {"offset": offset, "bytes": raw.hex(" "), "address": frame.address}
+    record: Record = {"offset": offset, "type": "", "bytes": raw.hex(" "), "address": frame.address}
     if isinstance(frame, ReadRequest):
         record.update(type="read_request", start=frame.start, start_name=register_name(frame.start), count=frame.count)
         record["raw"] = {"start": frame.start, "count": frame.count}

@@ -103,6 +103,25 @@ REGISTER_MAP: dict[int, RegisterSpec] = {
     Register.Q3: RegisterSpec("q_z", _Q, "1"),
     Register.VERSION: RegisterSpec("version", 1.0, "1", signed=False),
 }
+_SIGNED_CONFIG = {
+    Register.AXOFFSET,
+    Register.AYOFFSET,
+    Register.AZOFFSET,
+    Register.GXOFFSET,
+    Register.GYOFFSET,
+    Register.GZOFFSET,
+    Register.HXOFFSET,
+    Register.HYOFFSET,
+    Register.HZOFFSET,
+}
+# configuration registers: codes and raw offsets, decoded as plain integers under their lower-case names
+REGISTER_MAP.update(
+    {
+        reg: RegisterSpec(reg.name.lower(), 1.0, "1", signed=reg in _SIGNED_CONFIG)
+        for reg in Register
+        if reg < Register.YYMM or reg == Register.KEY
+    }
+)
 
 
 def register_name(address: int) -> str:

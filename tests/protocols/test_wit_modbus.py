@@ -229,3 +229,8 @@ def test_random_garbage_never_raises_and_accounts_every_byte(seed: int) -> None:
     assert used == len(data)
     offsets = [e.offset for e in events]
     assert offsets == sorted(offsets)
+
+
+def test_config_registers_decode_as_codes() -> None:
+    values = decode_registers(0x00, (0, 0, 0x1E, 0x0B, 0x06, -12))
+    assert values == {"save": 0, "calsw": 0, "rsw": 0x1E, "rrate": 0x0B, "baud": 0x06, "axoffset": -12}
