@@ -48,7 +48,7 @@ def test_records_point_at_their_bytes(capsys: pytest.CaptureFixture[str], protoc
     assert code == 0 and err == ""
     assert len(records) > 100
     offsets = [r["offset"] for r in records]
-    assert offsets == sorted(offsets) and 0 <= offsets[0] and offsets[-1] < len(data)
+    assert offsets == sorted(offsets) and offsets[0] >= 0 and offsets[-1] < len(data)
     with_bytes = 0
     for record in records:
         raw = _frame_bytes(record)

@@ -125,6 +125,44 @@ def _summary(args: argparse.Namespace, dissector: object, types: Counter[str], t
     return summary
 
 
+class SkipMerger:
+    """Joins contiguous ``skipped`` records, so the output never depends on where reads split the garbage."""
+
+    def __init__(self) -> None:
+        self._pending: dict[str, Any] | None = None
+
+    def push(self, records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        out: list[dict[str, Any]] = []
+        for record in records:
+            pending = self._pending
+            if record.get("type") == "skipped":
+                if pending is not None and pending["offset"] + pending["length"] == record["offset"]:
+                    self._pending = _join(pending, record)
+                    continue
+                if pending is not None:
+                    out.append(pending)
+                self._pending = dict(record)
+                continue
+            if pending is not None:
+                out.append(pending)
+                self._pending = None
+            out.append(record)
+        return out
+
+    def close(self) -> list[dict[str, Any]]:
+        pending, self._pending = self._pending, None
+        return [] if pending is None else [pending]
+
+
+def _join(first: dict[str, Any], second: dict[str, Any]) -> dict[str, Any]:
+    joined = dict(first)
+    joined["length"] = first["length"] + second["length"]
+    for key, value in second.items():
+        if key not in ("offset", "length", "type") and isinstance(value, str) and isinstance(first.get(key), str):
+            joined[key] = f"{first[key]} {value}".strip()  # the hex text of the bytes
+    return joined
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="aet-decode", description=__doc__.split("\n\n")[0])
     parser.add_argument("--protocol", required=True, choices=sorted(PROTOCOLS), help="device protocol")
@@ -139,14 +177,15 @@ def _parser() -> argparse.ArgumentParser:
 def run(args: argparse.Namespace, out: IO[str]) -> int:
     dissector = load_dissector(args.protocol, args.direction)
     types: Counter[str] = Counter()
+    merger = SkipMerger()
     total = 0
     for chunk in _open_chunks(args.file, args.hex):
         total += len(chunk)
-        records = dissector.feed(chunk)
+        records = merger.push(dissector.feed(chunk))
         types.update(r.get("type", "?") for r in records)
         if not args.summary and records:
             out.write("\n".join(to_json(r) for r in records) + "\n")
-    tail = dissector.flush()
+    tail = merger.push(dissector.flush()) + merger.close()
     types.update(r.get("type", "?") for r in tail)
     if not args.summary:
         out.writelines(to_json(r) + "\n" for r in tail)
