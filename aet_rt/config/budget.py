@@ -14,6 +14,7 @@ from aet_rt.config import wire
 from aet_rt.config.devices import MODBUS_BLOCKS, ImuConfig, ImuProtocol
 from aet_rt.config.errors import ConfigIssue
 from aet_rt.config.loops import TASK_NAMES, exact_divider
+from protocols.errors import EncodeError
 
 if TYPE_CHECKING:
     from aet_rt.config.model import AetConfig
@@ -154,19 +155,23 @@ def _imu_stream(i: int, imu: ImuConfig) -> BudgetItem:
     )
 
 
+_MODBUS_MAX_GAP = 8  # registers
+
+
 def _modbus_poll_s(imu: ImuConfig) -> float:
     """One poll of one IMU: a read per contiguous register block, each with its reply, silences and latency."""
     blocks = sorted(MODBUS_BLOCKS[c] for c in imu.content)
     merged: list[list[int]] = []
     for start, count in blocks:
-        if merged and start <= merged[-1][0] + merged[-1][1]:
+        # Reading across a short gap costs 2 B per register, less than another request, reply and silences.
+        if merged and start <= merged[-1][0] + merged[-1][1] + _MODBUS_MAX_GAP:
             merged[-1][1] = max(merged[-1][1], start + count - merged[-1][0])
         else:
             merged.append([start, count])
     per_char = wire.wire_time_s(1, imu.baud)
     total = 0.0
-    for _, count in merged:
-        n_bytes = wire.modbus_read_request_size() + wire.modbus_read_reply_size(count)
+    for start, count in merged:
+        n_bytes = wire.modbus_read_request_size(start, count) + wire.modbus_read_reply_size(count)
         total += wire.wire_time_s(n_bytes, imu.baud) + 2 * wire.MODBUS_SILENCE_CHARS * per_char
         total += imu.modbus_response_us * 1e-6
     return total
@@ -263,6 +268,12 @@ def _cpu(cfg: AetConfig) -> list[BudgetItem]:
 
 
 def budget_report(cfg: AetConfig) -> BudgetReport:
-    servo, warnings = _servo_bus(cfg)
+    try:
+        servo, warnings = _servo_bus(cfg)
+    except EncodeError as exc:  # e.g. a SYNC_WRITE longer than LEN 255 allows
+        frameless = BudgetItem(
+            "devices.servo_bus", "the servo cycle", float("inf"), 1.0, 1.0, "on this bus", f"no such frame: {exc}"
+        )
+        servo, warnings = frameless, []
     items = [servo, *_imus(cfg), *_mavlink(cfg), *_cpu(cfg)]
     return BudgetReport(tuple(items), tuple(warnings))

@@ -15,44 +15,12 @@ from pydantic import AfterValidator, Field, field_validator, model_validator
 
 from aet_rt.config.base import ConfigModel
 from aet_rt.config.links import LinkKind, LinkSpec, parse_link
+from aet_rt.config.wire import WIT_BAUDS, WIT_OUTPUT_RATES_HZ
+from protocols.sts.table import BAUD_RATES
+from protocols.witmotion.commands import OUTPUT_RATE_HZ
 
-# STS baud-code table (register 6): code → baud.
-STS_BAUD_CODES: dict[int, int] = {
-    0: 1_000_000,
-    1: 500_000,
-    2: 250_000,
-    3: 128_000,
-    4: 115_200,
-    5: 76_800,
-    6: 57_600,
-    7: 38_400,
-}
-# WitMotion BAUD register 0x04: code → baud (codes 0/1 from the JY901 manual's 2400..921600 range).
-WIT_BAUD_CODES: dict[int, int] = {
-    0: 2400,
-    1: 4800,
-    2: 9600,
-    3: 19200,
-    4: 38400,
-    5: 57600,
-    6: 115_200,
-    7: 230_400,
-    8: 460_800,
-    9: 921_600,
-}
-# WitMotion RRATE register 0x03: code → output rate (Hz).
-WIT_RRATE_CODES: dict[int, float] = {
-    1: 0.2,
-    2: 0.5,
-    3: 1.0,
-    4: 2.0,
-    5: 5.0,
-    6: 10.0,
-    7: 20.0,
-    8: 50.0,
-    9: 100.0,
-    11: 200.0,
-}
+# Allowed values come from the protocol layer's tables (STS register 6, WitMotion BAUD 0x04 and RRATE 0x03).
+STS_BAUDS: tuple[int, ...] = BAUD_RATES
 STEPS_PER_REV = 4096
 
 
@@ -150,14 +118,14 @@ class RetryPolicy(ConfigModel):
 
 
 def _sts_baud(v: int) -> int:
-    if v not in STS_BAUD_CODES.values():
-        raise ValueError(f"{v} is not an STS baud code value (allowed: {sorted(STS_BAUD_CODES.values())})")
+    if v not in STS_BAUDS:
+        raise ValueError(f"{v} is not an STS baud code value (allowed: {sorted(STS_BAUDS)})")
     return v
 
 
 def _wit_baud(v: int) -> int:
-    if v not in WIT_BAUD_CODES.values():
-        raise ValueError(f"{v} is not a WitMotion baud (allowed: {sorted(WIT_BAUD_CODES.values())})")
+    if v not in WIT_BAUDS:
+        raise ValueError(f"{v} is not a WitMotion baud (allowed: {list(WIT_BAUDS)})")
     return v
 
 
@@ -253,10 +221,9 @@ class ImuConfig(ConfigModel):
             raise ValueError("content must list distinct frame types, at least one")
         if not {ImuContent.ANGLE, ImuContent.QUATERNION} & set(self.content):
             raise ValueError("content needs 'angle' or 'quaternion': the end-disk pitch/roll come from it")
-        if self.protocol is ImuProtocol.SERIAL_STREAM and self.output_rate_hz not in WIT_RRATE_CODES.values():
+        if self.protocol is ImuProtocol.SERIAL_STREAM and self.output_rate_hz not in WIT_OUTPUT_RATES_HZ:
             raise ValueError(
-                f"output_rate_hz {self.output_rate_hz} is not an RRATE value "
-                f"(allowed: {sorted(WIT_RRATE_CODES.values())})"
+                f"output_rate_hz {self.output_rate_hz} is not an RRATE value (allowed: {list(WIT_OUTPUT_RATES_HZ)})"
             )
         if self.protocol is ImuProtocol.MODBUS:
             bad = [c.value for c in self.content if c not in MODBUS_BLOCKS]
@@ -272,7 +239,7 @@ class ImuConfig(ConfigModel):
 
     @property
     def rrate_code(self) -> int:
-        return next(code for code, hz in WIT_RRATE_CODES.items() if hz == self.output_rate_hz)
+        return int(OUTPUT_RATE_HZ[self.output_rate_hz])
 
     @property
     def link_spec(self) -> LinkSpec:

@@ -11,7 +11,7 @@ import re
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from aet_rt.config import load_config_tree, parse_path, validate_tree
 from aet_rt.config.errors import ConfigError, ConfigIssue
@@ -184,6 +184,15 @@ def _invalid_plan(running: AetConfig, source: str, old_tree: Any, issues: list[C
 Signature = tuple[tuple[int, int, int] | None, ...]
 
 
+class StatResult(Protocol):
+    @property
+    def st_mtime_ns(self) -> int: ...
+    @property
+    def st_size(self) -> int: ...
+    @property
+    def st_ino(self) -> int: ...
+
+
 def _files_of(path: Path) -> tuple[Path, ...]:
     """The file and every file its ``extends:`` chain pulls in."""
     try:
@@ -197,7 +206,7 @@ def _files_of(path: Path) -> tuple[Path, ...]:
 class ConfigFileWatcher:
     """Reports whether the config file (or a file it extends) changed since the last poll."""
 
-    def __init__(self, path: str | Path, stat: Callable[[Path], os.stat_result] = os.stat) -> None:
+    def __init__(self, path: str | Path, stat: Callable[[Path], StatResult] = os.stat) -> None:
         self.path = Path(path)
         self._stat = stat
         self._files = _files_of(self.path)

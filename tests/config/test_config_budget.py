@@ -7,8 +7,7 @@ from pathlib import Path
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from aet_rt.config import ConfigError, load_config
-from aet_rt.config import wire
+from aet_rt.config import ConfigError, load_config, wire
 from aet_rt.config.budget import budget_report
 
 from .helpers import EXAMPLES, SERVOS, SIM, write
