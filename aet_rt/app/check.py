@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+import sys
 from pathlib import Path
 
 from aet_rt.config import AetConfig, ConfigError, load_config
@@ -79,3 +81,17 @@ def check_config(path: str | Path) -> tuple[bool, str]:
         return False, "\n".join(lines)
     lines = [f"{path}: OK", _mode(cfg), *_devices(cfg), *_loops(cfg), *_budget(budget_report(cfg))]
     return True, "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Standalone ``python -m aet_rt.app.check CONFIG``: exit 0 if the config is accepted, 2 if refused."""
+    parser = argparse.ArgumentParser(prog="aet-check", description=__doc__)
+    parser.add_argument("config", type=Path)
+    args = parser.parse_args(argv)
+    ok, report = check_config(args.config)
+    print(report, file=sys.stdout if ok else sys.stderr)
+    return 0 if ok else 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

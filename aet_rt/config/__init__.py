@@ -52,6 +52,7 @@ def validate_tree(data: dict[str, object], sources: SourceMap | None = None) -> 
             loc = tuple(p for p in err["loc"] if isinstance(p, str | int))
             file, line = sources.locate(loc)
             message = "unknown key (not allowed here)" if err["type"] == "extra_forbidden" else err["msg"]
+            message = message.removeprefix("Value error, ")
             issues.append(ConfigIssue(_format_loc(loc), message, file, line))
         raise ConfigError(issues) from None
     except ConfigError as exc:

@@ -267,6 +267,29 @@ def _cpu(cfg: AetConfig) -> list[BudgetItem]:
     return items
 
 
+IMU_MESSAGES = ("HIGHRES_IMU", "RAW_IMU", "SCALED_IMU", "SCALED_IMU2", "SCALED_IMU3")
+
+
+def _ekf_rate_warnings(cfg: AetConfig) -> list[ConfigIssue]:
+    """The EKF may run faster than its IMU (it predicts in between), but say so."""
+    ekf = cfg.loops.ekf.rate_hz
+    rates = {n: hz for n, hz in cfg.devices.flight_board.message_intervals.items() if n in IMU_MESSAGES and hz > 0}
+    fastest = max(rates.values(), default=0.0)
+    if fastest >= ekf:
+        return []
+    what = (
+        f"the fastest IMU message ({max(rates, key=rates.__getitem__)}) comes at {fastest:g} Hz"
+        if rates
+        else ("no IMU message is requested")
+    )
+    return [
+        ConfigIssue(
+            "devices.flight_board.message_intervals",
+            f"the EKF runs at {ekf:g} Hz but {what}: it predicts without a measurement in between",
+        )
+    ]
+
+
 def budget_report(cfg: AetConfig) -> BudgetReport:
     try:
         servo, warnings = _servo_bus(cfg)
@@ -276,4 +299,4 @@ def budget_report(cfg: AetConfig) -> BudgetReport:
         )
         servo, warnings = frameless, []
     items = [servo, *_imus(cfg), *_mavlink(cfg), *_cpu(cfg)]
-    return BudgetReport(tuple(items), tuple(warnings))
+    return BudgetReport(tuple(items), (*warnings, *_ekf_rate_warnings(cfg)))

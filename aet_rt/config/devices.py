@@ -223,7 +223,8 @@ class ImuConfig(ConfigModel):
             raise ValueError("content needs 'angle' or 'quaternion': the end-disk pitch/roll come from it")
         if self.protocol is ImuProtocol.SERIAL_STREAM and self.output_rate_hz not in WIT_OUTPUT_RATES_HZ:
             raise ValueError(
-                f"output_rate_hz {self.output_rate_hz} is not an RRATE value (allowed: {list(WIT_OUTPUT_RATES_HZ)})"
+                f"output_rate_hz {self.output_rate_hz:g} is not an RRATE value (allowed: "
+                f"{', '.join(f'{hz:g}' for hz in WIT_OUTPUT_RATES_HZ)} Hz)"
             )
         if self.protocol is ImuProtocol.MODBUS:
             bad = [c.value for c in self.content if c not in MODBUS_BLOCKS]

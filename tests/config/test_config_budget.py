@@ -163,3 +163,23 @@ def test_udp_odometry_has_no_wire_limit() -> None:
     cfg = load_config(SIM.parent / "hil.yaml")
     item = next(i for i in budget_report(cfg).items if i.path == "devices.odometry")
     assert not item.limited and item.fits and "49000 B/s" in str(item)
+
+
+def test_ekf_faster_than_its_imu_is_a_warning(tmp_path: Path) -> None:
+    path = write(tmp_path, "c.yaml", "devices:\n  flight_board:\n    message_intervals: {RAW_IMU: 250}\n")
+    report = budget_report(load_config(path))
+    assert report.ok
+    assert any("EKF runs at 1000 Hz" in w.message and "RAW_IMU) comes at 250 Hz" in w.message for w in report.warnings)
+    assert not any("EKF" in w.message for w in budget_report(load_config(SIM)).warnings)
+
+
+def test_impossible_sync_write_is_refused_not_crashed(tmp_path: Path) -> None:
+    servos = "".join(
+        f"      - {{id: {2 * s + k + 1}, name: s{s + 1}_{axis}, section: {s + 1}, axis: {axis}}}\n"
+        for s in range(8)
+        for k, axis in enumerate("rp")
+    )
+    imus = "".join(f"    - {{disk: {d}, link: 'memory:imu{d}', baud: 230400}}\n" for d in range(1, 9))
+    body = f"devices:\n  arm_sections: 8\n  servo_bus:\n    sync_write_len: 16\n    servos:\n{servos}  imus:\n{imus}"
+    text = _issue_text(write(tmp_path, "c.yaml", body))
+    assert "devices.servo_bus" in text and "no such frame" in text

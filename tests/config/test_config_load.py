@@ -163,7 +163,8 @@ def test_imu_rate_must_be_an_rrate_value(tmp_path: Path) -> None:
             - {disk: 3, link: "memory:imu3", baud: 230400}
         """,
     )
-    assert "RRATE" in _only(_refused(path), "devices.imus[0]")
+    msg = _only(_refused(path), "devices.imus[0]")
+    assert msg.startswith("output_rate_hz 150 is not an RRATE value") and "125, 200 Hz" in msg
 
 
 def test_imus_one_per_disk_and_streams_not_shared(tmp_path: Path) -> None:
