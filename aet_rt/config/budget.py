@@ -239,6 +239,9 @@ def _mavlink(cfg: AetConfig) -> list[BudgetItem]:
     ]
 
 
+_MAX_HYPERPERIOD = 100_000  # ticks
+
+
 def _cpu(cfg: AetConfig) -> list[BudgetItem]:
     loops = cfg.loops
     tasks = loops.tasks()
@@ -248,16 +251,21 @@ def _cpu(cfg: AetConfig) -> list[BudgetItem]:
     if any(d is None for d in divs.values()):
         return items  # reported by the loop checks; the tick pattern is undefined
     hyper = math.lcm(*(d for d in divs.values() if d is not None))
-    worst_tick, worst_s, worst_names = 0, -1.0, ""
-    for tick in range(hyper):
-        due = [n for n in TASK_NAMES if (tick - tasks[n].phase) % (divs[n] or 1) == 0]
-        load = sum(tasks[n].budget_us for n in due) * 1e-6
-        if load > worst_s:
-            worst_tick, worst_s, worst_names = tick, load, " + ".join(due)
+    if hyper > _MAX_HYPERPERIOD:  # too long to walk: assume every task can coincide (conservative)
+        worst_s = sum(t.budget_us for t in tasks.values()) * 1e-6
+        subject = f"a tick where all tasks coincide (hyperperiod {hyper} ticks not enumerated)"
+    else:
+        worst_tick, worst_s, worst_names = 0, -1.0, ""
+        for tick in range(hyper):
+            due = [n for n in TASK_NAMES if (tick - tasks[n].phase) % (divs[n] or 1) == 0]
+            load = sum(tasks[n].budget_us for n in due) * 1e-6
+            if load > worst_s:
+                worst_tick, worst_s, worst_names = tick, load, " + ".join(due)
+        subject = f"the busiest tick (#{worst_tick} of {hyper}: {worst_names})"
     items.append(
         BudgetItem(
             "loops",
-            f"the busiest tick (#{worst_tick} of {hyper}: {worst_names})",
+            subject,
             worst_s,
             loops.master_period_s,
             loops.tick_utilisation_limit,

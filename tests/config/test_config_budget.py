@@ -183,3 +183,26 @@ def test_impossible_sync_write_is_refused_not_crashed(tmp_path: Path) -> None:
     body = f"devices:\n  arm_sections: 8\n  servo_bus:\n    sync_write_len: 16\n    servos:\n{servos}  imus:\n{imus}"
     text = _issue_text(write(tmp_path, "c.yaml", body))
     assert "devices.servo_bus" in text and "no such frame" in text
+
+
+def test_busiest_tick_uses_phases(tmp_path: Path) -> None:
+    cfg = load_config(SIM)
+    tick = next(i for i in budget_report(cfg).items if "busiest tick" in i.subject)
+    t = cfg.loops
+    # Default phases keep geometric/position/publish off the tick where ekf + speed + tension coincide.
+    assert tick.need_s == pytest.approx((t.ekf.budget_us + t.speed.budget_us + t.tension.budget_us) * 1e-6)
+    path = write(tmp_path, "c.yaml", "loops:\n  geometric: {rate_hz: 100, budget_us: 200, priority: 60, phase: 0}\n")
+    tick = next(i for i in budget_report(load_config(path)).items if "busiest tick" in i.subject)
+    assert "ekf + speed + tension + geometric" in tick.subject
+
+
+def test_coprime_dividers_do_not_walk_a_huge_hyperperiod(tmp_path: Path) -> None:
+    dividers = {"ekf": 7, "speed": 23, "tension": 29, "geometric": 31, "position": 37, "publish": 41}
+    body = "loops:\n  master_hz: 10000\n" + "".join(
+        f"  {name}: {{rate_hz: {10000 / div!r}, budget_us: 10, priority: {90 - k}}}\n"
+        for k, (name, div) in enumerate(dividers.items())
+    )
+    cfg = load_config(write(tmp_path, "c.yaml", body))
+    assert [cfg.loops.divider(n) for n in dividers] == list(dividers.values())
+    tick = next(i for i in budget_report(cfg).items if "coincide" in i.subject)
+    assert "not enumerated" in tick.subject and tick.need_s == pytest.approx(6 * 10e-6)
