@@ -184,10 +184,11 @@ def _imus(cfg: AetConfig) -> list[BudgetItem]:
         if imu.protocol is ImuProtocol.SERIAL_STREAM:
             items.append(_imu_stream(i, imu))
         else:
-            modbus.setdefault(imu.link, []).append((i, imu))
-    for link, group in modbus.items():
+            modbus.setdefault(str(imu.link_spec.endpoint), []).append((i, imu))
+    for group in modbus.values():
         need = sum(_modbus_poll_s(imu) * imu.output_rate_hz for _, imu in group)
         first, imu0 = group[0]
+        link = imu0.link
         disks = ", ".join(str(imu.disk) for _, imu in group)
         items.append(
             BudgetItem(

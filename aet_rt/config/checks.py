@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 
 from aet_rt.config.devices import DevicesConfig, ImuProtocol, MotorAxis
 from aet_rt.config.errors import ConfigIssue
-from aet_rt.config.links import LinkKind
+from aet_rt.config.links import LinkKind, parse_link
 from aet_rt.config.loops import TASK_NAMES, LoopsConfig, exact_divider, nearest_rates
 from aet_rt.config.wire import mavlink_message_names
 
@@ -65,13 +65,14 @@ def _imu_issues(dev: DevicesConfig) -> list[ConfigIssue]:
     missing = sorted(set(range(1, dev.arm_sections + 1)) - set(disks))
     if missing:
         out.append(ConfigIssue(base, f"no IMU for end disk(s) {missing}: one IMU per section"))
-    by_link: dict[str, list[int]] = defaultdict(list)
+    by_link: dict[tuple[object, ...], list[int]] = defaultdict(list)
     for i, imu in enumerate(dev.imus):
-        by_link[imu.link].append(i)
-    for link, idx in by_link.items():
+        by_link[imu.link_spec.endpoint].append(i)
+    for idx in by_link.values():
         if len(idx) < 2:
             continue
         group = [dev.imus[i] for i in idx]
+        link = group[0].link
         if any(g.protocol is ImuProtocol.SERIAL_STREAM for g in group):
             out.append(
                 ConfigIssue(
@@ -94,16 +95,17 @@ def _imu_issues(dev: DevicesConfig) -> list[ConfigIssue]:
 def _link_sharing_issues(dev: DevicesConfig) -> list[ConfigIssue]:
     """No two devices on one link (Modbus IMUs among themselves excepted), no two sockets on one port."""
     out: list[ConfigIssue] = []
-    owners: dict[str, str] = {}
+    owners: dict[tuple[object, ...], str] = {}
     ports: dict[int, str] = {}
     entries = [("devices.servo_bus.link", dev.servo_bus.link)]
     entries += [(f"devices.imus[{i}].link", imu.link) for i, imu in enumerate(dev.imus)]
     entries += [("devices.flight_board.link", dev.flight_board.link), ("devices.odometry.link", dev.odometry.link)]
     for path, link in entries:
-        prev = owners.get(link)
+        endpoint = parse_link(link).endpoint
+        prev = owners.get(endpoint)
         if prev is not None and not (prev.startswith("devices.imus") and path.startswith("devices.imus")):
             out.append(ConfigIssue(path, f"link {link!r} is already used by {prev}"))
-        owners.setdefault(link, path)
+        owners.setdefault(endpoint, path)
     for path, spec in (
         ("devices.flight_board.link", dev.flight_board.link_spec),
         ("devices.odometry.link", dev.odometry.link_spec),
@@ -256,15 +258,13 @@ def _sim_issues(cfg: AetConfig) -> list[ConfigIssue]:
 def _hil_issues(cfg: AetConfig) -> list[ConfigIssue]:
     """What aet-hil serves must be what the runtime opens (same pty path, same UDP port)."""
     assert cfg.hil is not None
-    from aet_rt.config.links import parse_link
-
     serve, dev = cfg.hil.serve, cfg.devices
     out: list[ConfigIssue] = []
 
     def same(path: str, served: str, used: str) -> None:
         a, b = parse_link(served), parse_link(used)
         if a.kind in (LinkKind.PTY, LinkKind.SERIAL, LinkKind.MEMORY):
-            ok = a == b
+            ok = a.endpoint == b.endpoint
         else:
             ok = a.port == b.port and b.kind in (LinkKind.UDP, LinkKind.UDPOUT, LinkKind.TCP)
         if not ok:

@@ -9,12 +9,12 @@ from __future__ import annotations
 import enum
 import math
 import re
-from typing import Annotated, Literal
+from typing import Annotated, Literal, Self
 
 from pydantic import AfterValidator, Field, field_validator, model_validator
 
 from aet_rt.config.base import ConfigModel
-from aet_rt.config.links import LinkKind, LinkSpec, parse_link
+from aet_rt.config.links import LinkKind, LinkSpec, check_link_baud, parse_link, transport_spec
 from aet_rt.config.wire import WIT_BAUDS, WIT_OUTPUT_RATES_HZ
 from protocols.sts.table import BAUD_RATES
 from protocols.witmotion.commands import OUTPUT_RATE_HZ
@@ -159,6 +159,16 @@ class ServoBusConfig(ConfigModel):
         return parse_link(self.link)
 
     @property
+    def transport_link(self) -> str:
+        """The spec the transport opens (``@baud`` added)."""
+        return transport_spec(self.link, self.baud)
+
+    @model_validator(mode="after")
+    def _link_baud(self) -> Self:
+        check_link_baud(self.link, self.baud)
+        return self
+
+    @property
     def reply_timeout_margin_s(self) -> float:
         return self.reply_timeout_margin_us * 1e-6
 
@@ -246,6 +256,16 @@ class ImuConfig(ConfigModel):
     def link_spec(self) -> LinkSpec:
         return parse_link(self.link)
 
+    @property
+    def transport_link(self) -> str:
+        """The spec the transport opens (``@baud`` added)."""
+        return transport_spec(self.link, self.baud)
+
+    @model_validator(mode="after")
+    def _link_baud(self) -> Self:
+        check_link_baud(self.link, self.baud)
+        return self
+
 
 class SigningConfig(ConfigModel):
     enabled: bool = False
@@ -304,6 +324,16 @@ class FlightBoardConfig(ConfigModel):
     def link_spec(self) -> LinkSpec:
         return parse_link(self.link)
 
+    @property
+    def transport_link(self) -> str:
+        """The spec the transport opens (``@baud`` added)."""
+        return transport_spec(self.link, self.baud)
+
+    @model_validator(mode="after")
+    def _link_baud(self) -> Self:
+        check_link_baud(self.link, self.baud)
+        return self
+
 
 class OdometryConfig(ConfigModel):
     link: Link
@@ -328,6 +358,16 @@ class OdometryConfig(ConfigModel):
     @property
     def link_spec(self) -> LinkSpec:
         return parse_link(self.link)
+
+    @property
+    def transport_link(self) -> str:
+        """The spec the transport opens (``@baud`` added)."""
+        return transport_spec(self.link, self.baud)
+
+    @model_validator(mode="after")
+    def _link_baud(self) -> Self:
+        check_link_baud(self.link, self.baud)
+        return self
 
 
 class DevicesConfig(ConfigModel):

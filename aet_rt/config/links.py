@@ -1,6 +1,8 @@
 """Link specifications (``serial:/dev/ttyUSB0``, ``pty:/tmp/aet/servo``, ``memory:servo_bus``, ``udp:0.0.0.0:14550``).
 
-Only the syntax is checked here; opening the link is the transport layer's job.
+The syntax is the transport layer's (``aet_rt.transport.spec``): byte-stream kinds may carry ``@BAUD`` and any
+kind ``?key=value&…`` options. In a config the baud is normally its own field; :func:`transport_spec` puts it
+into the string the transport opens. Only the syntax is checked here; opening the link is the transport's job.
 """
 
 from __future__ import annotations
@@ -27,27 +29,68 @@ class LinkSpec:
     kind: LinkKind
     target: str  # device path, link name, or host
     port: int | None = None  # network kinds only
+    baud: int | None = None  # byte-stream kinds, when the string carries @BAUD
+    query: str = ""  # transport options, passed through unchecked
 
-    def __str__(self) -> str:
-        return f"{self.kind}:{self.target}" + (f":{self.port}" if self.port is not None else "")
+    @property
+    def endpoint(self) -> tuple[LinkKind, str, int | None]:
+        """What identifies the link, without baud or options (for sharing / matching checks)."""
+        return self.kind, self.target, self.port
+
+
+def _kinds() -> str:
+    return ", ".join(k.value for k in LinkKind)
+
+
+def _host_port(spec: str, kind: LinkKind, rest: str) -> tuple[str, int]:
+    if rest.startswith("["):
+        host, close, tail = rest[1:].partition("]")
+        port_text = tail[1:] if close and tail.startswith(":") else ""
+    else:
+        host, _, port_text = rest.rpartition(":")
+    if not host or not port_text.isdigit() or not 0 < int(port_text) < 65536:
+        raise ValueError(f"{kind} link {spec!r} must be '{kind}:host:port' with port 1..65535")
+    return host, int(port_text)
 
 
 def parse_link(spec: str) -> LinkSpec:
     """Parse a link string; raise ``ValueError`` with the reason (pydantic turns it into a located issue)."""
     kind_text, sep, rest = spec.partition(":")
     if not sep or not rest:
-        raise ValueError(f"link {spec!r} must look like 'kind:target' (kinds: {', '.join(k for k in LinkKind)})")
+        raise ValueError(f"link {spec!r} must look like 'kind:target' (kinds: {_kinds()})")
     try:
         kind = LinkKind(kind_text)
     except ValueError:
-        raise ValueError(f"unknown link kind {kind_text!r} (allowed: {', '.join(k for k in LinkKind)})") from None
+        raise ValueError(f"unknown link kind {kind_text!r} (allowed: {_kinds()})") from None
+    rest, _, query = rest.partition("?")
+    if query and not all("=" in item for item in query.split("&")):
+        raise ValueError(f"link options in {spec!r} must be key=value pairs joined by '&'")
     if kind in NETWORK_KINDS:
-        host, sep, port_text = rest.rpartition(":")
-        if not sep or not host or not port_text.isdigit() or not 0 < int(port_text) < 65536:
-            raise ValueError(f"{kind} link {spec!r} must be '{kind}:host:port' with port 1..65535")
-        return LinkSpec(kind, host, int(port_text))
-    if kind in (LinkKind.SERIAL, LinkKind.PTY) and not rest.startswith("/"):
+        host, port = _host_port(spec, kind, rest)
+        return LinkSpec(kind, host, port, query=query)
+    target, at, baud_text = rest.rpartition("@")
+    if not at:
+        target, baud_text = rest, ""
+    if at and (not baud_text.isdigit() or int(baud_text) <= 0):
+        raise ValueError(f"baud in link {spec!r} must be a positive integer")
+    if kind in (LinkKind.SERIAL, LinkKind.PTY) and not target.startswith("/"):
         raise ValueError(f"{kind} link {spec!r} needs an absolute device path")
-    if kind is LinkKind.MEMORY and not rest.replace("_", "").replace("-", "").replace(".", "").isalnum():
-        raise ValueError(f"memory link name {rest!r} may use letters, digits, '_', '-' and '.' only")
-    return LinkSpec(kind, rest)
+    if kind is LinkKind.MEMORY and not target.replace("_", "").replace("-", "").replace(".", "").isalnum():
+        raise ValueError(f"memory link name {target!r} may use letters, digits, '_', '-' and '.' only")
+    return LinkSpec(kind, target, baud=int(baud_text) if at else None, query=query)
+
+
+def check_link_baud(link: str, baud: int | None) -> None:
+    """A baud written into the link string must agree with the baud field (the budget uses the field)."""
+    spec = parse_link(link)
+    if spec.baud is not None and spec.baud != baud:
+        raise ValueError(f"link {link!r} says @{spec.baud} but baud is {baud}: give the baud once, in 'baud'")
+
+
+def transport_spec(link: str, baud: int | None) -> str:
+    """The string to hand to the transport: the link with ``@baud`` added to byte-stream kinds."""
+    spec = parse_link(link)
+    if spec.kind not in BYTE_STREAM_KINDS or spec.baud is not None or baud is None:
+        return link
+    base, q, query = link.partition("?")
+    return f"{base}@{baud}" + (f"?{query}" if q else "")
