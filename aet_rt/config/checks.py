@@ -129,7 +129,6 @@ def _mavlink_name_issues(dev: DevicesConfig) -> list[ConfigIssue]:
 
 def _loop_issues(loops: LoopsConfig) -> list[ConfigIssue]:
     out: list[ConfigIssue] = []
-    prio: dict[int, str] = {}
     for name in TASK_NAMES:
         spec = loops.tasks()[name]
         path = f"loops.{name}"
@@ -153,11 +152,6 @@ def _loop_issues(loops: LoopsConfig) -> list[ConfigIssue]:
             )
         elif spec.phase >= div:
             out.append(ConfigIssue(f"{path}.phase", f"phase {spec.phase} must be below the divider {div}"))
-        if spec.priority in prio:
-            out.append(
-                ConfigIssue(f"{path}.priority", f"priority {spec.priority} already used by {prio[spec.priority]}")
-            )
-        prio.setdefault(spec.priority, name)
     if loops.tension.rate_hz > loops.speed.rate_hz:
         out.append(
             ConfigIssue(

@@ -12,7 +12,9 @@ from aet_rt.config.base import ConfigModel
 class LoopSpec(ConfigModel):
     rate_hz: float = Field(gt=0, le=10000)
     budget_us: float = Field(gt=0, le=100000, description="execution-time budget per run")
-    priority: int = Field(ge=0, le=99, description="higher runs first within a tick")
+    priority: int = Field(
+        default=0, ge=0, le=99, description="order among equal-rate tasks in one tick: lower runs first"
+    )
     phase: int = Field(
         default=0, ge=0, le=10000, description="tick offset within the divider, spreads tasks over ticks"
     )
@@ -26,13 +28,13 @@ class LoopsConfig(ConfigModel):
     tick_utilisation_limit: float = Field(
         default=0.9, ge=0.05, le=1.0, description="budgets due in one tick / tick period"
     )
-    ekf: LoopSpec = LoopSpec(rate_hz=1000, budget_us=250, priority=90)
-    speed: LoopSpec = LoopSpec(rate_hz=500, budget_us=300, priority=80)  # tendon speed loop + shape estimation
-    tension: LoopSpec = LoopSpec(rate_hz=200, budget_us=100, priority=70)
-    geometric: LoopSpec = LoopSpec(rate_hz=100, budget_us=200, priority=60, phase=1)
-    position: LoopSpec = LoopSpec(rate_hz=100, budget_us=150, priority=50, phase=3)
+    ekf: LoopSpec = LoopSpec(rate_hz=1000, budget_us=250, priority=0)
+    speed: LoopSpec = LoopSpec(rate_hz=500, budget_us=300, priority=1)  # tendon speed loop + shape estimation
+    tension: LoopSpec = LoopSpec(rate_hz=200, budget_us=100, priority=2)
+    geometric: LoopSpec = LoopSpec(rate_hz=100, budget_us=200, priority=3, phase=1)
+    position: LoopSpec = LoopSpec(rate_hz=100, budget_us=150, priority=4, phase=3)
     # 30 Hz does not divide 1 kHz; ÷32 gives 31.25 Hz.
-    publish: LoopSpec = LoopSpec(rate_hz=31.25, budget_us=200, priority=10, phase=7)
+    publish: LoopSpec = LoopSpec(rate_hz=31.25, budget_us=200, priority=5, phase=7)
 
     def tasks(self) -> dict[str, LoopSpec]:
         return {name: getattr(self, name) for name in TASK_NAMES}
