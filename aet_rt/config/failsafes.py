@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import enum
+from typing import Any
 
 from pydantic import Field, model_validator
 
-from aet_rt.config.base import ConfigModel
+from aet_rt.config.base import ConfigModel, over_defaults
 
 
 class FailsafeAction(enum.StrEnum):
@@ -42,6 +43,11 @@ class CommandValidation(ConfigModel):
 
 
 class FailsafesConfig(ConfigModel):
+    @model_validator(mode="before")
+    @classmethod
+    def _partial_sections(cls, data: Any) -> Any:
+        return over_defaults(cls, data)
+
     servo_missing_replies: CountInWindow = CountInWindow(count=5, window=50, action=FailsafeAction.HOLD)
     servo_overload: CountInWindow = CountInWindow(count=3, window=10, action=FailsafeAction.RELAX)
     imu_stale: Timeout = Timeout(after_s=0.1, action=FailsafeAction.HOLD)

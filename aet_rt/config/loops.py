@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
-from aet_rt.config.base import ConfigModel
+from aet_rt.config.base import ConfigModel, over_defaults
 
 
 class LoopSpec(ConfigModel):
@@ -21,6 +22,11 @@ class LoopSpec(ConfigModel):
 
 
 class LoopsConfig(ConfigModel):
+    @model_validator(mode="before")
+    @classmethod
+    def _partial_sections(cls, data: Any) -> Any:
+        return over_defaults(cls, data)
+
     master_hz: float = Field(default=1000.0, gt=0, le=10000)
     cpu_utilisation_limit: float = Field(
         default=0.7, ge=0.05, le=1.0, description="Σ budget × rate, fraction of one core"

@@ -1,3 +1,3 @@
 extends: ../sim.yaml
 loops:
-  publish: {rate_hz: 30, budget_us: 200, priority: 10}
+  publish: {rate_hz: 30}

@@ -287,3 +287,14 @@ def test_direct_construction_runs_the_same_checks() -> None:
     good["devices"]["servo_bus"]["baud"] = 500_000
     with pytest.raises(ConfigError, match="servo cycle"):
         AetConfig.model_validate(good)
+
+
+def test_partial_loop_and_failsafe_overrides_keep_the_other_defaults(tmp_path: Path) -> None:
+    path = write(tmp_path, "c.yaml", "loops:\n  tension: {rate_hz: 100}\nfailsafes:\n  imu_stale: {after_s: 0.2}\n")
+    cfg, default = load_config(path), load_config(SIM)
+    assert cfg.loops.tension.rate_hz == 100 and cfg.loops.tension.budget_us == default.loops.tension.budget_us
+    assert (
+        cfg.failsafes.imu_stale.after_s == 0.2 and cfg.failsafes.imu_stale.action == default.failsafes.imu_stale.action
+    )
+    bad = write(tmp_path, "bad.yaml", "loops:\n  tension: {rate_hz: 100, budget_ms: 1}\n")
+    assert "unknown key" in _only(_refused(bad), "loops.tension.budget_ms")

@@ -100,7 +100,7 @@ def test_syntax_error_refused(tmp_path: Path, holder: ConfigHolder) -> None:
 
 
 def test_rate_change_needs_restart(tmp_path: Path, holder: ConfigHolder) -> None:
-    path = write(tmp_path, "new.yaml", "loops:\n  tension: {rate_hz: 100, budget_us: 100, priority: 2}\n")
+    path = write(tmp_path, "new.yaml", "loops:\n  tension: {rate_hz: 100}\n")
     plan = plan_reload(holder.current, path)
     assert not plan.accepted
     assert [(c.path, c.kind) for c in plan.changes] == [("loops.tension.rate_hz", ChangeKind.RESTART)]
