@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
-from aet_rt.config import load_config_tree, parse_path, validate_tree
+from aet_rt.config import load_config_tree, validate_tree
 from aet_rt.config.errors import ConfigError, ConfigIssue
 from aet_rt.config.model import AetConfig
 
@@ -69,14 +69,6 @@ class Change:
 
 
 _MISSING = object()
-
-
-def _leaves(value: Any, path: str = "") -> Iterator[tuple[str, Any]]:
-    if isinstance(value, dict) and value:
-        for k, v in value.items():
-            yield from _leaves(v, f"{path}.{k}" if path else str(k))
-    else:
-        yield path, value
 
 
 def diff(old: Any, new: Any, path: str = "") -> Iterator[tuple[str, Any, Any]]:
@@ -144,15 +136,6 @@ class ReloadPlan:
         return self.new
 
 
-def _value_at(tree: Any, path: str) -> Any:
-    for part in parse_path(path):
-        try:
-            tree = tree[part]
-        except (KeyError, IndexError, TypeError):
-            return None
-    return tree
-
-
 def plan_reload(running: AetConfig, path: str | Path) -> ReloadPlan:
     """Validate ``path`` and classify every difference from ``running``; never raises for a bad file."""
     old_tree = running.model_dump(mode="json")
@@ -165,19 +148,27 @@ def plan_reload(running: AetConfig, path: str | Path) -> ReloadPlan:
     return ReloadPlan(str(path), running, changes, new)
 
 
+def _overlay(old: Any, raw: Any) -> Any:
+    """The raw YAML laid over the running values, so that defaults the file leaves out do not show as changes."""
+    if isinstance(old, dict) and isinstance(raw, dict):
+        return {**old, **{k: _overlay(old.get(k), v) for k, v in raw.items()}}
+    if isinstance(old, list) and isinstance(raw, list) and len(old) == len(raw):
+        return [_overlay(o, r) for o, r in zip(old, raw, strict=True)]
+    return raw
+
+
 def _invalid_plan(running: AetConfig, source: str, old_tree: Any, issues: list[ConfigIssue]) -> ReloadPlan:
     try:
         raw, _ = load_config_tree(source)
     except ConfigError:
         raw = {}
-    bad = {i.path: i.message for i in issues}
+    bad = {i.path: (f"{i.file}:{i.line}: " if i.line is not None else "") + i.message for i in issues}
     changes = []
-    for leaf, value in _leaves(raw):
-        old = _value_at(old_tree, leaf)
+    for leaf, old, new in diff(old_tree, _overlay(old_tree, raw)):
         if leaf in bad:
-            changes.append(Change(leaf, old, value, ChangeKind.INVALID, bad[leaf]))
-        elif old != value:
-            changes.append(Change(leaf, old, value, *classify(leaf)))
+            changes.append(Change(leaf, old, new, ChangeKind.INVALID, bad[leaf]))
+        else:
+            changes.append(Change(leaf, old, new, *classify(leaf)))
     return ReloadPlan(source, running, tuple(changes), None, tuple(issues))
 
 
