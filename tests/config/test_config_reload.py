@@ -81,6 +81,11 @@ def test_invalid_value_refused_and_running_config_unchanged(tmp_path: Path, hold
     assert bad.path == "control.arm.length_gain_kgcm_per_mm" and bad.new == -1
     assert bad.old == running.control.arm.length_gain_kgcm_per_mm
     assert "greater than or equal to 0" in bad.reason
+    assert {c.path: c.kind for c in plan.changes} == {  # nothing the file leaves at its default shows up
+        "control.arm.length_gain_kgcm_per_mm": ChangeKind.INVALID,
+        "control.arm.torque_kp_mm_s_per_kgcm": ChangeKind.IN_FLIGHT,
+    }
+    assert f"{path}:" in bad.reason
     assert "invalid value" in plan.explain()
     with pytest.raises(ReloadRefused):
         plan.apply_to(holder)
