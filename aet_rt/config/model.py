@@ -9,6 +9,8 @@ from __future__ import annotations
 from pydantic import model_validator
 
 from aet_rt.config.base import ConfigModel
+from aet_rt.config.budget import budget_report
+from aet_rt.config.checks import cross_field_issues
 from aet_rt.config.control import ControlConfig
 from aet_rt.config.devices import DevicesConfig
 from aet_rt.config.errors import ConfigError
@@ -30,9 +32,6 @@ class AetConfig(ConfigModel):
 
     @model_validator(mode="after")
     def _whole_config(self) -> AetConfig:
-        from aet_rt.config.budget import budget_report
-        from aet_rt.config.checks import cross_field_issues
-
         issues = cross_field_issues(self) + budget_report(self).issues()
         if issues:
             raise ConfigError(issues)
