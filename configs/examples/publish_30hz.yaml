@@ -1,0 +1,3 @@
+extends: ../sim.yaml
+loops:
+  publish: {rate_hz: 30}
