@@ -1,0 +1,1 @@
+"""Transport layer: the only code that awaits I/O."""

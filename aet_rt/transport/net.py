@@ -1,0 +1,238 @@
+"""UDP and TCP links on asyncio endpoints (MAVLink over UDP/TCP, HIL over a network)."""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from typing import Any
+
+from aet_rt.transport import registry
+from aet_rt.transport.base import LinkInfo, LinkKind
+from aet_rt.transport.errors import LinkClosed, OpenFailed
+from aet_rt.transport.link import LinkBase, StreamProtocol, describe_os_error
+
+log = logging.getLogger(__name__)
+
+Address = tuple[str, int]
+
+
+class TcpLink(LinkBase):
+    """A TCP client connection, or (from :class:`TcpListener`) an accepted one."""
+
+    def __init__(self, host: str, port: int, *, name: str | None = None) -> None:
+        super().__init__(LinkInfo(name or f"tcp:{host}:{port}", LinkKind.TCP))
+        self._host = host
+        self._port = port
+        self._transport: asyncio.Transport | None = None
+
+    @classmethod
+    def _accepted(cls, name: str) -> TcpLink:
+        link = cls("", 0, name=name)
+        return link
+
+    @property
+    def peer_address(self) -> Address | None:
+        return None if self._transport is None else _address(self._transport.get_extra_info("peername"))
+
+    async def _open_impl(self) -> None:
+        loop = asyncio.get_running_loop()
+        try:
+            transport, _ = await loop.create_connection(lambda: StreamProtocol(self), self._host, self._port)
+        except OSError as exc:
+            raise OpenFailed(self.name, *describe_os_error(exc)) from exc
+        self._bind(transport)
+
+    def _bind(self, transport: asyncio.BaseTransport) -> None:
+        assert isinstance(transport, asyncio.Transport)
+        self._transport = transport
+        transport.set_write_buffer_limits(high=0)  # pause_writing whenever bytes wait: drain() = all accepted
+        self._rx.set_flow_control(transport.pause_reading, transport.resume_reading)
+
+    def _send(self, data: bytes) -> None:
+        assert self._transport is not None
+        self._transport.write(data)
+
+    async def _close_impl(self) -> None:
+        if self._transport is not None:
+            self._transport.close()
+            self._transport = None
+            await self._wait_gone()
+
+    def _abort_impl(self) -> None:
+        if self._transport is not None:
+            self._transport.abort()
+            self._transport = None
+
+
+class TcpListener:
+    """A small TCP server: ``await accept()`` yields each incoming connection as an open :class:`TcpLink`."""
+
+    def __init__(self, host: str = "127.0.0.1", port: int = 0) -> None:
+        self._host = host
+        self._port = port
+        self._server: asyncio.Server | None = None
+        self._pending: asyncio.Queue[TcpLink] | None = None
+        self.name = f"tcp-listen:{host}:{port}"
+
+    @property
+    def address(self) -> Address:
+        if self._server is None:
+            raise LinkClosed(self.name, "not listening")
+        return _address(self._server.sockets[0].getsockname())
+
+    async def open(self) -> None:
+        loop = asyncio.get_running_loop()
+        self._pending = asyncio.Queue()
+        try:
+            self._server = await loop.create_server(self._make_protocol, self._host, self._port)
+        except OSError as exc:
+            raise OpenFailed(self.name, *describe_os_error(exc)) from exc
+        self.name = "tcp-listen:{}:{}".format(*self.address)
+        registry.register(self)
+
+    async def accept(self) -> TcpLink:
+        if self._pending is None or self._server is None:
+            raise LinkClosed(self.name, "not listening")
+        return await self._pending.get()
+
+    async def close(self) -> None:
+        self.abort()
+        if self._server is not None:
+            await self._server.wait_closed()
+            self._server = None
+
+    def abort(self) -> None:
+        registry.unregister(self)
+        if self._server is not None:
+            self._server.close()
+        while self._pending is not None and not self._pending.empty():
+            self._pending.get_nowait().abort()  # accepted but never taken: ours to close
+
+    def _make_protocol(self) -> asyncio.Protocol:
+        link = TcpLink._accepted(f"tcp-accepted:{self.name}")
+        return _AcceptProtocol(link, self)
+
+    def _hand_over(self, link: TcpLink) -> None:
+        assert self._pending is not None
+        self._pending.put_nowait(link)
+
+
+class _AcceptProtocol(StreamProtocol):
+    def __init__(self, link: TcpLink, listener: TcpListener) -> None:
+        super().__init__(link)
+        self._tcp = link
+        self._listener = listener
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        link = self._tcp
+        link._bind(transport)
+        peer = link.peer_address
+        if peer is not None:
+            link._rename(f"tcp:{peer[0]}:{peer[1]}")
+        link._mark_open()
+        self._listener._hand_over(link)
+
+
+class UdpLink(LinkBase):
+    """A UDP link. ``local`` binds; ``remote`` fixes the peer. Bound only, it learns the peer from the first
+    datagram (as autopilots and GCSs do) and drops writes until then; with ``follow_peer`` it answers whoever
+    sent last (pymavlink ``udpin`` behaviour) instead of locking to the first sender."""
+
+    def __init__(
+        self,
+        *,
+        local: Address | None = None,
+        remote: Address | None = None,
+        follow_peer: bool = False,
+        name: str | None = None,
+    ) -> None:
+        if local is None and remote is None:
+            raise ValueError("UdpLink needs a local (bind) address, a remote address, or both")
+        default = f"udp:{local[0]}:{local[1]}" if local else f"udpout:{remote[0]}:{remote[1]}"  # type: ignore[index]
+        super().__init__(LinkInfo(name or default, LinkKind.UDP, packetised=True))
+        self._local = local
+        self._remote = remote
+        self._peer: Address | None = remote
+        self._follow = follow_peer
+        self._transport: asyncio.DatagramTransport | None = None
+
+    @property
+    def local_address(self) -> Address:
+        if self._transport is None:
+            raise LinkClosed(self.name, "not open")
+        return _address(self._transport.get_extra_info("sockname"))
+
+    @property
+    def peer(self) -> Address | None:
+        """Where writes go: the fixed remote, the learned peer, or None (writes are dropped)."""
+        return self._peer
+
+    async def _open_impl(self) -> None:
+        loop = asyncio.get_running_loop()
+        try:
+            transport, _ = await loop.create_datagram_endpoint(
+                lambda: _DatagramProtocol(self), local_addr=self._local, remote_addr=self._remote
+            )
+        except OSError as exc:
+            raise OpenFailed(self.name, *describe_os_error(exc)) from exc
+        self._transport = transport
+        if self._local is not None:
+            self._rename("udp:{}:{}".format(*self.local_address))
+
+    def _datagram(self, data: bytes, addr: Any) -> None:
+        sender = _address(addr)
+        if self._remote is None and (self._peer is None or self._follow):
+            if sender != self._peer:
+                log.info("%s: peer is now %s:%d", self.name, *sender)
+            self._peer = sender
+        elif sender != self._peer:
+            self._counters.rx_foreign += 1
+            return
+        self._rx.feed(data)
+
+    def _send(self, data: bytes) -> None:
+        assert self._transport is not None
+        if self._remote is not None:
+            self._transport.sendto(data)
+        elif self._peer is not None:
+            self._transport.sendto(data, self._peer)
+        else:
+            self._counters.tx_dropped_bytes += len(data)
+
+    async def _close_impl(self) -> None:
+        if self._transport is not None:
+            self._abort_impl()
+            await self._wait_gone()
+
+    def _abort_impl(self) -> None:
+        if self._transport is not None:
+            self._transport.close()
+            self._transport = None
+
+
+class _DatagramProtocol(asyncio.DatagramProtocol):
+    def __init__(self, link: UdpLink) -> None:
+        self._link = link
+
+    def datagram_received(self, data: bytes, addr: Any) -> None:
+        self._link._datagram(data, addr)
+
+    def error_received(self, exc: Exception) -> None:
+        # ICMP port unreachable and friends: the peer may simply not be up yet; count, keep the link.
+        self._link._counters.errors += 1
+        log.debug("%s: %s", self._link.name, exc)
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        if exc is not None:
+            self._link._lost(f"socket error: {exc}")
+        self._link._transport_gone()
+
+    def pause_writing(self) -> None:
+        self._link._pause_writing()
+
+    def resume_writing(self) -> None:
+        self._link._resume_writing()
+
+
+def _address(raw: Any) -> Address:
+    return (str(raw[0]), int(raw[1]))

@@ -1,0 +1,142 @@
+"""Serial ports (USB-serial adapters, UARTs, ptys) on pyserial-asyncio, 8N1, tuned for low latency.
+
+USB-serial adapters hold received bytes until their latency timer expires (FTDI: 16 ms by default), which would
+make a 2 ms servo cycle impossible. On Linux we ask for ASYNC_LOW_LATENCY (TIOCSSERIAL, through pyserial) and set
+the FTDI sysfs ``latency_timer`` to 1 ms when it is writable. Either may be refused (ptys, CDC-ACM, no
+permission): we log what was granted and never fail the open for it.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import logging
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import serial
+import serial_asyncio
+
+from aet_rt.transport.base import LinkInfo, LinkKind
+from aet_rt.transport.errors import OpenFailed
+from aet_rt.transport.link import LinkBase, StreamProtocol, describe_os_error
+
+log = logging.getLogger(__name__)
+
+FTDI_LOW_LATENCY_MS = 1
+SYSFS = Path("/sys")
+
+
+@dataclass(frozen=True, slots=True)
+class LatencyReport:
+    """What the low-latency requests achieved on this port (None: not applicable or not known)."""
+
+    async_low_latency: bool | None = None
+    latency_timer_ms: int | None = None
+    notes: tuple[str, ...] = ()
+
+
+class SerialLink(LinkBase):
+    """A serial port at ``baud`` 8N1. ``kind`` is PTY when the path is a pseudo-terminal (no adapter latency)."""
+
+    def __init__(
+        self,
+        port: str,
+        baud: int,
+        *,
+        half_duplex: bool = False,
+        low_latency: bool = True,
+        name: str | None = None,
+        sysfs: Path = SYSFS,
+    ) -> None:
+        kind = LinkKind.PTY if _is_pty_path(port) else LinkKind.SERIAL
+        super().__init__(LinkInfo(name or f"{kind.value}:{port}@{baud}", kind, baud=baud, half_duplex=half_duplex))
+        self._port = port
+        self._low_latency = low_latency
+        self._sysfs = sysfs
+        self._transport: asyncio.Transport | None = None
+        self.latency = LatencyReport()
+
+    @property
+    def port(self) -> str:
+        return self._port
+
+    async def _open_impl(self) -> None:
+        loop = asyncio.get_running_loop()
+        try:
+            transport, _ = await serial_asyncio.create_serial_connection(
+                loop,
+                lambda: StreamProtocol(self),
+                self._port,
+                baudrate=self.info.baud,
+                bytesize=serial.EIGHTBITS,
+                parity=serial.PARITY_NONE,
+                stopbits=serial.STOPBITS_ONE,
+                exclusive=True,
+            )
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise OpenFailed(self._port, *describe_os_error(exc)) from exc
+        self._transport = transport
+        transport.set_write_buffer_limits(high=0)
+        self._rx.set_flow_control(transport.pause_reading, transport.resume_reading)
+        if self._low_latency and self.info.kind is LinkKind.SERIAL:
+            self.latency = tune_low_latency(transport.serial, self._port, self._sysfs)
+            timer = self.latency.latency_timer_ms
+            if timer is not None:
+                self._info = dataclasses.replace(self._info, latency_s=timer / 1000.0)
+            log.info("%s: low latency: %s", self.name, self.latency)
+
+    def _send(self, data: bytes) -> None:
+        assert self._transport is not None
+        self._transport.write(data)
+
+    async def _close_impl(self) -> None:
+        self._abort_impl()
+        await self._wait_gone()
+
+    def _abort_impl(self) -> None:
+        # abort, not close: a close would wait to flush bytes a dead or absent device may never take.
+        if self._transport is not None:
+            self._transport.abort()
+            self._transport = None
+
+
+def tune_low_latency(port: Any, path: str, sysfs: Path = SYSFS) -> LatencyReport:
+    """Ask for ASYNC_LOW_LATENCY and a 1 ms FTDI latency timer; report what was granted."""
+    notes: list[str] = []
+    granted: bool | None
+    try:
+        port.set_low_latency_mode(True)
+        granted = True
+    except (ValueError, NotImplementedError, OSError, AttributeError) as exc:
+        granted = False
+        notes.append(f"ASYNC_LOW_LATENCY refused: {exc}")
+    timer, note = set_ftdi_latency_timer(path, FTDI_LOW_LATENCY_MS, sysfs)
+    if note:
+        notes.append(note)
+    return LatencyReport(granted, timer, tuple(notes))
+
+
+def set_ftdi_latency_timer(path: str, ms: int, sysfs: Path = SYSFS) -> tuple[int | None, str]:
+    """Write the usb-serial ``latency_timer`` of the tty behind ``path``; return (value now in force, note)."""
+    tty = os.path.basename(os.path.realpath(path))
+    knob = sysfs / "bus" / "usb-serial" / "devices" / tty / "latency_timer"
+    try:
+        before = int(knob.read_text().strip())
+    except (OSError, ValueError):
+        return None, ""  # not a usb-serial adapter with a latency timer (CDC-ACM, UART, pty)
+    if before <= ms:
+        return before, ""
+    try:
+        knob.write_text(f"{ms}\n")
+        now = int(knob.read_text().strip())
+    except (OSError, ValueError) as exc:
+        return before, f"latency_timer stays {before} ms: {exc}"
+    return now, "" if now == ms else f"latency_timer asked {ms} ms, got {now} ms"
+
+
+def _is_pty_path(port: str) -> bool:
+    real = os.path.realpath(port)
+    return real.startswith("/dev/pts/") or os.path.basename(real).startswith("pty")
