@@ -1,1 +1,55 @@
-"""Transport layer: the only code that awaits I/O."""
+"""Transport layer: the only code that awaits I/O. One narrow :class:`ByteStream` interface, several links."""
+
+from aet_rt.transport.base import ByteStream, LinkCounters, LinkInfo, LinkKind
+from aet_rt.transport.errors import ConcurrentRead, LinkClosed, OpenFailed, SpecError, TransportError
+from aet_rt.transport.memory import (
+    Direction,
+    Manipulator,
+    MemoryEndpoint,
+    MemoryLink,
+    drop_all,
+    flip_bit,
+    split_at,
+    split_every,
+)
+from aet_rt.transport.net import TcpLink, TcpListener, UdpLink
+from aet_rt.transport.pty import PtyMaster, PtyPair
+from aet_rt.transport.registry import abort_all, open_links
+from aet_rt.transport.serial_link import LatencyReport, SerialLink, set_ftdi_latency_timer, tune_low_latency
+from aet_rt.transport.spec import BACKENDS, LinkSpec, make_link, open_link, parse_spec
+
+__all__ = [
+    "BACKENDS",
+    "ByteStream",
+    "ConcurrentRead",
+    "Direction",
+    "LatencyReport",
+    "LinkClosed",
+    "LinkCounters",
+    "LinkInfo",
+    "LinkKind",
+    "LinkSpec",
+    "Manipulator",
+    "MemoryEndpoint",
+    "MemoryLink",
+    "OpenFailed",
+    "PtyMaster",
+    "PtyPair",
+    "SerialLink",
+    "SpecError",
+    "TcpLink",
+    "TcpListener",
+    "TransportError",
+    "UdpLink",
+    "abort_all",
+    "drop_all",
+    "flip_bit",
+    "make_link",
+    "open_link",
+    "open_links",
+    "parse_spec",
+    "set_ftdi_latency_timer",
+    "split_at",
+    "split_every",
+    "tune_low_latency",
+]

@@ -10,6 +10,7 @@ from aet_rt.transport import registry
 from aet_rt.transport.base import LinkInfo, LinkKind
 from aet_rt.transport.errors import LinkClosed, OpenFailed
 from aet_rt.transport.link import LinkBase, StreamProtocol, describe_os_error
+from aet_rt.transport.spec import LinkSpec
 
 log = logging.getLogger(__name__)
 
@@ -236,3 +237,15 @@ class _DatagramProtocol(asyncio.DatagramProtocol):
 
 def _address(raw: Any) -> Address:
     return (str(raw[0]), int(raw[1]))
+
+
+def udp_from_spec(spec: LinkSpec) -> UdpLink:
+    """Backend factory for ``udp:`` (bind) and ``udpout:`` (fixed peer) specs."""
+    address = (spec.host, spec.port)
+    if spec.scheme == "udp":
+        return UdpLink(local=address, follow_peer=spec.option("follow_peer"))
+    return UdpLink(remote=address)
+
+
+def tcp_from_spec(spec: LinkSpec) -> TcpLink:
+    return TcpLink(spec.host, spec.port)

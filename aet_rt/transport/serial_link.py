@@ -22,6 +22,7 @@ import serial_asyncio
 from aet_rt.transport.base import LinkInfo, LinkKind
 from aet_rt.transport.errors import OpenFailed
 from aet_rt.transport.link import LinkBase, StreamProtocol, describe_os_error
+from aet_rt.transport.spec import LinkSpec
 
 log = logging.getLogger(__name__)
 
@@ -140,3 +141,13 @@ def set_ftdi_latency_timer(path: str, ms: int, sysfs: Path = SYSFS) -> tuple[int
 def _is_pty_path(port: str) -> bool:
     real = os.path.realpath(port)
     return real.startswith("/dev/pts/") or os.path.basename(real).startswith("pty")
+
+
+def serial_from_spec(spec: LinkSpec) -> SerialLink:
+    """Backend factory for ``serial:`` and ``pty:`` specs."""
+    return SerialLink(
+        spec.path,
+        spec.baud if spec.baud is not None else 115200,
+        half_duplex=spec.option("half_duplex"),
+        low_latency=spec.option("low_latency", True),
+    )
