@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from typing import Protocol
 
 
@@ -30,11 +31,17 @@ def open_links() -> list[Resource]:
     return list(_OPEN.values())
 
 
+def abort_one(resource: Resource) -> None:
+    """Abort and forget one resource, best effort: its loop may already be closed."""
+    with contextlib.suppress(RuntimeError):  # "Event loop is closed": the transport's finaliser releases the fd
+        resource.abort()
+    unregister(resource)
+
+
 def abort_all() -> list[str]:
     """Abort every open resource (cleanup after a leak); returns their names."""
     names = []
     for resource in open_links():
         names.append(resource.name)
-        resource.abort()
-        unregister(resource)
+        abort_one(resource)
     return names

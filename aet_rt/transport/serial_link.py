@@ -99,9 +99,13 @@ class SerialLink(LinkBase):
 
     def _abort_impl(self) -> None:
         # abort, not close: a close would wait to flush bytes a dead or absent device may never take.
-        if self._transport is not None:
-            self._transport.abort()
-            self._transport = None
+        transport, self._transport = self._transport, None
+        if transport is None:
+            return
+        try:
+            transport.abort()
+        except RuntimeError:  # loop already closed: release the port ourselves
+            transport.get_extra_info("serial").close()
 
 
 def tune_low_latency(port: Any, path: str, sysfs: Path = SYSFS) -> LatencyReport:
