@@ -81,6 +81,11 @@ class TcpListener:
             raise LinkClosed(self.name, "not listening")
         return _address(self._server.sockets[0].getsockname())
 
+    @property
+    def waiting(self) -> int:
+        """Connections accepted by the OS and not yet taken with :meth:`accept`."""
+        return 0 if self._pending is None else self._pending.qsize()
+
     async def open(self) -> None:
         loop = asyncio.get_running_loop()
         self._pending = asyncio.Queue()
@@ -147,9 +152,12 @@ class UdpLink(LinkBase):
         follow_peer: bool = False,
         name: str | None = None,
     ) -> None:
-        if local is None and remote is None:
+        if local is not None:
+            default = f"udp:{local[0]}:{local[1]}"
+        elif remote is not None:
+            default = f"udpout:{remote[0]}:{remote[1]}"
+        else:
             raise ValueError("UdpLink needs a local (bind) address, a remote address, or both")
-        default = f"udp:{local[0]}:{local[1]}" if local else f"udpout:{remote[0]}:{remote[1]}"  # type: ignore[index]
         super().__init__(LinkInfo(name or default, LinkKind.UDP, packetised=True))
         self._local = local
         self._remote = remote
