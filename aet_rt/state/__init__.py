@@ -1,0 +1,62 @@
+"""The vehicle state: typed, stamped fields with one writer each, read through frozen snapshots."""
+
+from aet_rt.state.errors import FieldValueError, NotOwner, StateError, UnknownField, WriterConflict
+from aet_rt.state.fields import FieldKey, Fields
+from aet_rt.state.records import (
+    N_MOTORS,
+    N_SECTIONS,
+    ArmSetpoint,
+    ArmShape,
+    AttitudeTarget,
+    ControlMode,
+    DeviceHealth,
+    DeviceState,
+    EndDiskAttitude,
+    FlightBoardStatus,
+    ImuSample,
+    MotorDisplacement,
+    Odometry,
+    ServoCommand,
+    ServoFeedback,
+    TendonSetpoint,
+    TensionCorrection,
+    UavAttitude,
+    UavSetpoint,
+)
+from aet_rt.state.stamped import NEVER, Stamped, frozen_array
+from aet_rt.state.store import Publisher, StateStore, VehicleState
+
+__all__ = [
+    "NEVER",
+    "N_MOTORS",
+    "N_SECTIONS",
+    "ArmSetpoint",
+    "ArmShape",
+    "AttitudeTarget",
+    "ControlMode",
+    "DeviceHealth",
+    "DeviceState",
+    "EndDiskAttitude",
+    "FieldKey",
+    "FieldValueError",
+    "Fields",
+    "FlightBoardStatus",
+    "ImuSample",
+    "MotorDisplacement",
+    "NotOwner",
+    "Odometry",
+    "Publisher",
+    "ServoCommand",
+    "ServoFeedback",
+    "Stamped",
+    "StateError",
+    "StateStore",
+    "TendonSetpoint",
+    "TensionCorrection",
+    "UavAttitude",
+    "UavSetpoint",
+    "UnknownField",
+    "VehicleState",
+    "WriterConflict",
+    "frozen_array",
+]

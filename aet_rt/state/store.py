@@ -1,0 +1,163 @@
+"""The vehicle state store: one writer per field, frozen snapshots for readers.
+
+Copy-on-write: a write replaces one field's :class:`Stamped` (itself frozen) in the store; ``snapshot()`` returns
+a frozen :class:`VehicleState`, rebuilt only when something changed since the last call, so every task of a tick
+sees one consistent state that no later write can alter. Single-threaded by design (one event loop).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any, TypeVar, cast
+
+from aet_rt.state.errors import FieldValueError, NotOwner, UnknownField, WriterConflict
+from aet_rt.state.fields import SCALAR_FIELDS, FieldKey, Fields
+from aet_rt.state.records import (
+    ArmSetpoint,
+    ArmShape,
+    AttitudeTarget,
+    ControlMode,
+    DeviceHealth,
+    EndDiskAttitude,
+    FlightBoardStatus,
+    ImuSample,
+    MotorDisplacement,
+    Odometry,
+    ServoCommand,
+    ServoFeedback,
+    TendonSetpoint,
+    TensionCorrection,
+    UavAttitude,
+    UavSetpoint,
+)
+from aet_rt.state.stamped import Stamped
+
+T = TypeVar("T")
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleState:
+    """A consistent, immutable view of every field. ``version`` counts the writes that produced it."""
+
+    version: int
+    servos: tuple[Stamped[ServoFeedback], ...]
+    end_disks: tuple[Stamped[EndDiskAttitude], ...]
+    health: Mapping[str, Stamped[DeviceHealth]]
+    motor_displacement: Stamped[MotorDisplacement]
+    arm_shape: Stamped[ArmShape]
+    uav_attitude: Stamped[UavAttitude]
+    uav_imu: Stamped[ImuSample]
+    odometry: Stamped[Odometry]
+    flight_board: Stamped[FlightBoardStatus]
+    arm_setpoint: Stamped[ArmSetpoint]
+    tendon_setpoint: Stamped[TendonSetpoint]
+    tension_correction: Stamped[TensionCorrection]
+    servo_command: Stamped[ServoCommand]
+    uav_setpoint: Stamped[UavSetpoint]
+    attitude_target: Stamped[AttitudeTarget]
+    mode: Stamped[ControlMode]
+
+    def get(self, key: FieldKey[T]) -> Stamped[T]:
+        """The field ``key`` names (for generic code; tasks normally read attributes)."""
+        value: Any = getattr(self, key.attr)
+        if key.index is None:
+            return cast(Stamped[T], value)
+        try:
+            return cast(Stamped[T], value[key.index])
+        except (IndexError, KeyError, TypeError):
+            raise UnknownField(str(key)) from None
+
+
+class StateStore:
+    """Holds the current value of every field and who may write it."""
+
+    def __init__(self, n_servos: int = 6, n_end_disks: int = 3) -> None:
+        self._n_servos = n_servos
+        self._n_end_disks = n_end_disks
+        keys: list[FieldKey[Any]] = [*SCALAR_FIELDS]
+        keys += [Fields.servo(i) for i in range(n_servos)]
+        keys += [Fields.end_disk(i) for i in range(n_end_disks)]
+        self._values: dict[FieldKey[Any], Stamped[Any]] = {k: Stamped(k.initial) for k in keys}
+        self._owners: dict[FieldKey[Any], str] = {}
+        self._health: list[FieldKey[DeviceHealth]] = []
+        self._version = 0
+        self._snapshot: VehicleState | None = None
+
+    def claim(self, writer: str, keys: Iterable[FieldKey[Any]]) -> Publisher:
+        """Register ``writer`` as the one writer of ``keys``; any field already owned by another raises."""
+        claimed = list(keys)
+        for key in claimed:
+            self._check_known(key, creating=True)
+            owner = self._owners.get(key)
+            if owner is not None and owner != writer:
+                raise WriterConflict(str(key), owner, writer)
+        for key in claimed:
+            if key.attr == "health" and key not in self._values:
+                self._values[key] = Stamped(key.initial)
+                self._health.append(key)
+                self._snapshot = None
+            self._owners[key] = writer
+        return Publisher(self, writer, claimed)
+
+    def owner(self, key: FieldKey[Any]) -> str | None:
+        return self._owners.get(key)
+
+    def owners(self) -> dict[str, str]:
+        """Field name → writer name, for diagnostics."""
+        return {str(k): w for k, w in self._owners.items()}
+
+    def publish(self, writer: str, key: FieldKey[T], value: T, stamp: float, valid: bool = True) -> None:
+        """Write one field as ``writer`` (which must own it)."""
+        owner = self._owners.get(key)
+        if owner != writer:
+            self._check_known(key, creating=False)
+            raise NotOwner(str(key), writer, owner)
+        if not isinstance(value, key.kind):
+            raise FieldValueError(str(key), f"expected {key.kind.__name__}, got {type(value).__name__}")
+        self._values[key] = Stamped(value, float(stamp), bool(valid))
+        self._version += 1
+        self._snapshot = None
+
+    def get(self, key: FieldKey[T]) -> Stamped[T]:
+        self._check_known(key, creating=False)
+        return cast(Stamped[T], self._values[key])
+
+    def snapshot(self) -> VehicleState:
+        if self._snapshot is None:
+            self._snapshot = self._build()
+        return self._snapshot
+
+    def _build(self) -> VehicleState:
+        values = self._values
+        scalars = {k.attr: values[k] for k in SCALAR_FIELDS}
+        return VehicleState(
+            version=self._version,
+            servos=tuple(values[Fields.servo(i)] for i in range(self._n_servos)),
+            end_disks=tuple(values[Fields.end_disk(i)] for i in range(self._n_end_disks)),
+            health=MappingProxyType({cast(str, k.index): values[k] for k in self._health}),
+            **scalars,
+        )
+
+    def _check_known(self, key: FieldKey[Any], *, creating: bool) -> None:
+        if key in self._values or (creating and key.attr == "health" and isinstance(key.index, str)):
+            return
+        raise UnknownField(str(key))
+
+
+class Publisher:
+    """A writer's handle on the fields it claimed (what a task or driver keeps)."""
+
+    def __init__(self, store: StateStore, writer: str, keys: Iterable[FieldKey[Any]]) -> None:
+        self._store = store
+        self.writer = writer
+        self.keys = frozenset(keys)
+
+    def publish(self, key: FieldKey[T], value: T, stamp: float, valid: bool = True) -> None:
+        self._store.publish(self.writer, key, value, stamp, valid)
+
+    def invalidate(self, key: FieldKey[T]) -> None:
+        """Mark ``key`` not trusted, keeping its last value and the stamp that value refers to."""
+        last = self._store.get(key)
+        self._store.publish(self.writer, key, last.value, last.stamp, valid=False)
