@@ -13,7 +13,7 @@ from aet_rt.transport.memory import (
     split_every,
 )
 from aet_rt.transport.net import TcpLink, TcpListener, UdpLink
-from aet_rt.transport.pty import PtyMaster, PtyPair
+from aet_rt.transport.pty import PtyLink, PtyMaster, PtyPair
 from aet_rt.transport.registry import abort_all, open_links
 from aet_rt.transport.serial_link import LatencyReport, SerialLink, set_ftdi_latency_timer, tune_low_latency
 from aet_rt.transport.spec import BACKENDS, LinkSpec, make_link, open_link, parse_spec
@@ -33,6 +33,7 @@ __all__ = [
     "MemoryEndpoint",
     "MemoryLink",
     "OpenFailed",
+    "PtyLink",
     "PtyMaster",
     "PtyPair",
     "SerialLink",

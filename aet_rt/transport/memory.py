@@ -181,6 +181,9 @@ class MemoryLink:
         self._shared_wire = _Wire()
         self.host = MemoryEndpoint(self, "host", echo=echo)
         self.devices: list[MemoryEndpoint] = [MemoryEndpoint(self, "device")]
+        previous = _NAMED.get(name)
+        if previous is not None and any(e.is_open for e in (previous.host, *previous.devices)):
+            raise ValueError(f"a memory link named {name!r} is open; close it or pick another name")
         _NAMED[name] = self
 
     @classmethod

@@ -16,6 +16,7 @@ from aet_rt.transport.base import LinkInfo, LinkKind
 from aet_rt.transport.errors import OpenFailed
 from aet_rt.transport.link import LinkBase, describe_os_error
 from aet_rt.transport.serial_link import SerialLink
+from aet_rt.transport.spec import LinkSpec
 
 _READ_CHUNK = 4096
 
@@ -108,6 +109,13 @@ class PtyMaster(LinkBase):
         self._out.clear()
 
 
+class PtyLink(SerialLink):
+    """A client on an existing pty path (``pty:PATH@BAUD``): a :class:`SerialLink` without adapter tuning."""
+
+    def __init__(self, path: str, baud: int = 115200, *, half_duplex: bool = False) -> None:
+        super().__init__(path, baud, half_duplex=half_duplex, low_latency=False, name=f"pty:{path}@{baud}")
+
+
 class PtyPair:
     """A pty pair: ``master`` is a :class:`ByteStream` for an emulator, ``slave_path`` is for the client.
 
@@ -128,9 +136,9 @@ class PtyPair:
         await self.master.open()
         return self
 
-    def client(self) -> SerialLink:
-        """A :class:`SerialLink` on the slave path (what a driver would open with ``pty:PATH@BAUD``)."""
-        return SerialLink(self.slave_path, self._baud or 115200, half_duplex=self._half_duplex)
+    def client(self) -> PtyLink:
+        """A link on the slave path (what a driver gets from ``open_link("pty:PATH@BAUD")``)."""
+        return PtyLink(self.slave_path, self._baud or 115200, half_duplex=self._half_duplex)
 
     async def close(self) -> None:
         await self.master.close()
@@ -140,3 +148,8 @@ class PtyPair:
 
     async def __aexit__(self, *exc: object) -> None:
         await self.close()
+
+
+def pty_from_spec(spec: LinkSpec) -> PtyLink:
+    """Backend factory for ``pty:PATH[@BAUD]`` specs."""
+    return PtyLink(spec.path, spec.baud if spec.baud is not None else 115200, half_duplex=spec.option("half_duplex"))

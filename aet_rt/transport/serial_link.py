@@ -100,8 +100,8 @@ class SerialLink(LinkBase):
     def _abort_impl(self) -> None:
         # abort, not close: a close would wait to flush bytes a dead or absent device may never take.
         transport, self._transport = self._transport, None
-        if transport is None:
-            return
+        if transport is None or (self._gone is not None and self._gone.done()):
+            return  # already torn down by pyserial-asyncio after a device error
         try:
             transport.abort()
         except RuntimeError:  # loop already closed: release the port ourselves
@@ -148,7 +148,7 @@ def _is_pty_path(port: str) -> bool:
 
 
 def serial_from_spec(spec: LinkSpec) -> SerialLink:
-    """Backend factory for ``serial:`` and ``pty:`` specs."""
+    """Backend factory for ``serial:`` specs."""
     return SerialLink(
         spec.path,
         spec.baud if spec.baud is not None else 115200,

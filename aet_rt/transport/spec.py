@@ -24,7 +24,7 @@ from aet_rt.transport.errors import SpecError
 
 BACKENDS: dict[str, tuple[str, str]] = {
     "serial": ("aet_rt.transport.serial_link", "serial_from_spec"),
-    "pty": ("aet_rt.transport.serial_link", "serial_from_spec"),
+    "pty": ("aet_rt.transport.pty", "pty_from_spec"),
     "udp": ("aet_rt.transport.net", "udp_from_spec"),
     "udpout": ("aet_rt.transport.net", "udp_from_spec"),
     "tcp": ("aet_rt.transport.net", "tcp_from_spec"),
