@@ -36,6 +36,13 @@ class FieldKey(Generic[T]):
     kind: type[T] = field(compare=False)
     initial: T = field(compare=False, repr=False)
     index: int | str | None = None
+    _hash: int = field(init=False, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_hash", hash((self.attr, self.index)))  # keys are hashed on every write
+
+    def __hash__(self) -> int:
+        return self._hash
 
     def __str__(self) -> str:
         return self.attr if self.index is None else f"{self.attr}[{self.index}]"

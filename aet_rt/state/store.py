@@ -8,9 +8,8 @@ sees one consistent state that no later write can alter. Single-threaded by desi
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any, TypeVar, cast
+from typing import Any, NamedTuple, TypeVar, cast
 
 from aet_rt.state.errors import FieldValueError, NotOwner, UnknownField, WriterConflict
 from aet_rt.state.fields import SCALAR_FIELDS, FieldKey, Fields
@@ -37,9 +36,12 @@ from aet_rt.state.stamped import Stamped
 T = TypeVar("T")
 
 
-@dataclass(frozen=True, slots=True)
-class VehicleState:
-    """A consistent, immutable view of every field. ``version`` counts the writes that produced it."""
+class VehicleState(NamedTuple):
+    """A consistent, immutable view of every field. ``version`` counts the writes that produced it.
+
+    A NamedTuple rather than a frozen dataclass: it is rebuilt after every tick's writes, and tuple construction
+    costs a fraction of a frozen dataclass's per-field ``object.__setattr__``.
+    """
 
     version: int
     servos: tuple[Stamped[ServoFeedback], ...]
@@ -76,14 +78,16 @@ class StateStore:
     def __init__(self, n_servos: int = 6, n_end_disks: int = 3) -> None:
         self._n_servos = n_servos
         self._n_end_disks = n_end_disks
-        keys: list[FieldKey[Any]] = [*SCALAR_FIELDS]
-        keys += [Fields.servo(i) for i in range(n_servos)]
-        keys += [Fields.end_disk(i) for i in range(n_end_disks)]
+        self._servo_keys = tuple(Fields.servo(i) for i in range(n_servos))
+        self._disk_keys = tuple(Fields.end_disk(i) for i in range(n_end_disks))
+        keys: list[FieldKey[Any]] = [*SCALAR_FIELDS, *self._servo_keys, *self._disk_keys]
         self._values: dict[FieldKey[Any], Stamped[Any]] = {k: Stamped(k.initial) for k in keys}
         self._owners: dict[FieldKey[Any], str] = {}
         self._health: list[FieldKey[DeviceHealth]] = []
         self._version = 0
         self._snapshot: VehicleState | None = None
+        by_attr = {k.attr: k for k in SCALAR_FIELDS}
+        self._scalar_order = [by_attr[name] for name in VehicleState._fields[4:]]
 
     def claim(self, writer: str, keys: Iterable[FieldKey[Any]]) -> Publisher:
         """Register ``writer`` as the one writer of ``keys``; any field already owned by another raises."""
@@ -131,13 +135,12 @@ class StateStore:
 
     def _build(self) -> VehicleState:
         values = self._values
-        scalars = {k.attr: values[k] for k in SCALAR_FIELDS}
         return VehicleState(
-            version=self._version,
-            servos=tuple(values[Fields.servo(i)] for i in range(self._n_servos)),
-            end_disks=tuple(values[Fields.end_disk(i)] for i in range(self._n_end_disks)),
-            health=MappingProxyType({cast(str, k.index): values[k] for k in self._health}),
-            **scalars,
+            self._version,
+            tuple([values[k] for k in self._servo_keys]),
+            tuple([values[k] for k in self._disk_keys]),
+            MappingProxyType({cast(str, k.index): values[k] for k in self._health}),
+            *[values[k] for k in self._scalar_order],
         )
 
     def _check_known(self, key: FieldKey[Any], *, creating: bool) -> None:

@@ -27,6 +27,7 @@ from aet_rt.state import (
     UnknownField,
     WriterConflict,
 )
+from aet_rt.state.fields import SCALAR_FIELDS
 
 
 def _servo(position: float) -> ServoFeedback:
@@ -87,7 +88,7 @@ def test_snapshot_does_not_change_while_a_task_holds_it() -> None:
     fresh = store.snapshot()
     assert held.end_disks[1].value.pitch_rad == 0.1 and held.end_disks[1].stamp == 1.0
     assert fresh.end_disks[1].value.pitch_rad == 0.3 and fresh.version == held.version + 1
-    with pytest.raises(dataclasses.FrozenInstanceError):
+    with pytest.raises(AttributeError):
         held.end_disks = ()  # type: ignore[misc]
     with pytest.raises(dataclasses.FrozenInstanceError):
         held.end_disks[1].value.pitch_rad = 9.0  # type: ignore[misc]
@@ -171,3 +172,14 @@ def test_snapshot_get_by_key_matches_attributes() -> None:
     assert snap.get(Fields.MODE) is snap.mode
     with pytest.raises(UnknownField):
         snap.get(Fields.health("nobody"))
+
+
+def test_every_scalar_field_lands_in_its_own_snapshot_attribute() -> None:
+    store = StateStore()
+    keys = list(SCALAR_FIELDS)
+    writer = store.claim("everything", keys)
+    for i, key in enumerate(keys):
+        writer.publish(key, key.initial, stamp=float(i))
+    snap = store.snapshot()
+    assert {key.attr: getattr(snap, key.attr).stamp for key in keys} == {k.attr: float(i) for i, k in enumerate(keys)}
+    assert len({key.attr for key in keys}) == len(keys) == len(snap._fields) - 4
