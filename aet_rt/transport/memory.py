@@ -13,7 +13,8 @@ including those already on the wire.
 Topology: the host hears every device; every device hears the host; devices do not hear each other (a bus
 emulator serving several servos can share the one ``device`` endpoint, or each emulator can ``attach()`` its own).
 ``half_duplex`` puts all transmitters on one shared wire, which serialises them; collisions are not modelled.
-``echo`` makes the host hear its own bytes, as a one-wire servo bus adapter does. Closing one end does not close
+``echo`` makes the host hear its own bytes, as a one-wire servo bus adapter does (through its own receive
+impairments, interleaved in wire order with the replies). Closing one end does not close
 the others (it is a wire, not a connection): a reader of the far end waits until its owner cancels or closes it.
 """
 

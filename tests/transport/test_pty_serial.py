@@ -122,3 +122,16 @@ def test_low_latency_refusal_is_a_note(tmp_path: Path) -> None:
     assert report.async_low_latency is False
     assert report.latency_timer_ms is None
     assert "Inappropriate ioctl" in report.notes[0]
+
+
+@pytest.mark.asyncio
+async def test_low_latency_request_on_a_real_pty_is_refused_gracefully() -> None:
+    """TIOCSSERIAL is not supported on a pty: the request must come back as a note, not an exception."""
+    async with PtyPair() as pair:
+        port = serial.Serial(pair.slave_path, 115200, timeout=0)
+        try:
+            report = tune_low_latency(port, pair.slave_path)
+        finally:
+            port.close()
+    assert report.async_low_latency is False
+    assert report.notes and "ASYNC_LOW_LATENCY" in report.notes[0]
