@@ -7,6 +7,7 @@ sees one consistent state that no later write can alter. Single-threaded by desi
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping
 from types import MappingProxyType
 from typing import Any, NamedTuple, TypeVar, cast
@@ -120,6 +121,8 @@ class StateStore:
             raise NotOwner(str(key), writer, owner)
         if not isinstance(value, key.kind):
             raise FieldValueError(str(key), f"expected {key.kind.__name__}, got {type(value).__name__}")
+        if not math.isfinite(stamp):
+            raise FieldValueError(str(key), f"stamp must be a finite clock time, got {stamp}")
         self._values[key] = Stamped(value, float(stamp), bool(valid))
         self._version += 1
         self._snapshot = None

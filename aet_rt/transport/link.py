@@ -66,6 +66,8 @@ class LinkBase:
         return await self._rx.read(max_bytes)
 
     def write(self, data: bytes) -> None:
+        if not isinstance(data, bytes | bytearray | memoryview):
+            raise TypeError(f"{self.name}: write() takes bytes, not {type(data).__name__}")
         self._check_writable()
         if not data:
             return

@@ -75,6 +75,8 @@ def test_unknown_fields_and_wrong_types_are_refused_naming_the_field() -> None:
     with pytest.raises(FieldValueError) as wrong:
         ekf.publish(Fields.UAV_ATTITUDE, _servo(0.0), stamp=1.0)  # type: ignore[arg-type]
     assert wrong.value.field == "uav_attitude"
+    with pytest.raises(FieldValueError, match="stamp"):
+        ekf.publish(Fields.UAV_ATTITUDE, UavAttitude.unknown(), stamp=math.nan)
     assert store.snapshot().version == 0
 
 

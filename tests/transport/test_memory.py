@@ -304,6 +304,20 @@ def test_cancelled_read_loses_nothing_and_reads_are_exclusive() -> None:
     assert run_virtual(main()) == b"abcdef"
 
 
+def test_write_refuses_anything_but_bytes() -> None:
+    async def main() -> None:
+        link = await MemoryLink("types").open()
+        with pytest.raises(TypeError, match="bytes"):
+            link.host.write(5)  # type: ignore[arg-type]  # bytes(5) would silently send five NULs
+        with pytest.raises(TypeError):
+            link.host.write("FF FF")  # type: ignore[arg-type]
+        link.host.write(bytearray(b"ok"))
+        assert await link.device.read() == b"ok"
+        await link.close()
+
+    run_virtual(main())
+
+
 def test_receive_overrun_drops_and_counts() -> None:
     async def main() -> tuple[int, int]:
         link = MemoryLink("overrun", rx_limit=8)
