@@ -26,7 +26,6 @@ class LinkBase:
     def __init__(self, info: LinkInfo, *, rx_limit: int = DEFAULT_RX_LIMIT) -> None:
         self._info = info
         self._counters = LinkCounters()
-        self._rx_limit = rx_limit
         self._rx = RxBuffer(info.name, self._counters, packetised=info.packetised, limit=rx_limit)
         self._phase = _Phase.NEW
         self._lost_reason: str | None = None

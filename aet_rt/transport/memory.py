@@ -98,7 +98,13 @@ class MemoryEndpoint(LinkBase):
     """One end of a :class:`MemoryLink`; a :class:`ByteStream`."""
 
     def __init__(self, link: MemoryLink, role: str, *, echo: bool = False) -> None:
-        info = LinkInfo(f"memory:{link.name}/{role}", LinkKind.MEMORY, baud=link.baud, half_duplex=link.half_duplex)
+        info = LinkInfo(
+            f"memory:{link.name}/{role}",
+            LinkKind.MEMORY,
+            baud=link.baud,
+            half_duplex=link.half_duplex,
+            bits_per_byte=link.bits_per_byte,
+        )
         super().__init__(info, rx_limit=link.rx_limit)
         self.role = role
         self.rx = Direction(rng=random.Random(f"{link.seed}:{role}"))
@@ -209,7 +215,8 @@ class MemoryLink:
         return 0.0 if self.baud is None else self.bits_per_byte / self.baud
 
     def attach(self, role: str) -> MemoryEndpoint:
-        """Another device-side endpoint on the same bus (it hears the host; the host hears it)."""
+        """Another device-side endpoint on the same bus (it hears the host; the host hears it). Attached after
+        :meth:`open`, it must be opened by its user."""
         endpoint = MemoryEndpoint(self, role)
         self.devices.append(endpoint)
         return endpoint

@@ -344,9 +344,23 @@ def test_registry_lists_open_endpoints_until_closed() -> None:
     assert after == []
 
 
+def test_an_open_link_name_cannot_be_taken_twice() -> None:
+    async def main() -> None:
+        first = await MemoryLink("taken").open()
+        with pytest.raises(ValueError, match="taken"):
+            MemoryLink("taken")
+        assert MemoryLink.lookup("taken") is first
+        await first.close()
+        second = MemoryLink("taken")
+        assert MemoryLink.lookup("taken") is second
+
+    run_virtual(main())
+
+
 def test_link_info_reports_wire_facts() -> None:
     link = MemoryLink("facts", 1_000_000, half_duplex=True)
     info = link.host.info
     assert (info.baud, info.half_duplex, info.bytes_per_second) == (1_000_000, True, 100_000.0)
     assert info.wire_time(26) == pytest.approx(260e-6)
     assert MemoryLink("nobaud").host.info.wire_time(1000) == 0.0
+    assert MemoryLink("8n2", 1_000_000, bits_per_byte=11).device.info.wire_time(10) == pytest.approx(110e-6)
