@@ -1,8 +1,11 @@
-"""One contract, every link kind (python-can's Back2BackTestCase idea): each pair is (driver end, far end)."""
+"""One contract, every link kind (python-can's Back2BackTestCase idea): each pair is (driver end, far end).
+
+Real hardware joins opt-in: set AET_SERIAL_PAIR to two cross-wired serial ports (see ``serial_pair``)."""
 
 from __future__ import annotations
 
 import asyncio
+import os
 from collections.abc import AsyncIterator, Awaitable, Callable
 from contextlib import asynccontextmanager
 
@@ -16,6 +19,7 @@ from aet_rt.transport import (
     TcpLink,
     TcpListener,
     UdpLink,
+    open_link,
     open_links,
 )
 
@@ -74,7 +78,27 @@ async def tcp_pair() -> AsyncIterator[Pair]:
         await listener.close()
 
 
+@asynccontextmanager
+async def serial_pair() -> AsyncIterator[Pair]:
+    """Opt-in hardware: two adapters wired TX↔RX, named by AET_SERIAL_PAIR="/dev/ttyUSB0,/dev/ttyUSB1@1000000"."""
+    ports, _, baud = os.environ["AET_SERIAL_PAIR"].partition("@")
+    first, second = ports.split(",")
+    near = await open_link(f"serial:{first}@{baud or 1_000_000}")
+    try:
+        far = await open_link(f"serial:{second}@{baud or 1_000_000}")
+    except BaseException:
+        await near.close()
+        raise
+    try:
+        yield near, far
+    finally:
+        await near.close()
+        await far.close()
+
+
 PAIRS: dict[str, Callable[[], object]] = {"memory": memory_pair, "pty": pty_pair, "udp": udp_pair, "tcp": tcp_pair}
+if os.environ.get("AET_SERIAL_PAIR"):
+    PAIRS["serial"] = serial_pair
 
 
 async def _read_exactly(link: ByteStream, n: int) -> bytes:
