@@ -21,7 +21,7 @@ class TcpLink(LinkBase):
     """A TCP client connection, or (from :class:`TcpListener`) an accepted one."""
 
     def __init__(self, host: str, port: int, *, name: str | None = None) -> None:
-        super().__init__(LinkInfo(name or f"tcp:{host}:{port}", LinkKind.TCP))
+        super().__init__(LinkInfo(name or f"tcp:{_hostport(host, port)}", LinkKind.TCP))
         self._host = host
         self._port = port
         self._transport: asyncio.Transport | None = None
@@ -73,7 +73,7 @@ class TcpListener:
         self._port = port
         self._server: asyncio.Server | None = None
         self._pending: asyncio.Queue[TcpLink] | None = None
-        self.name = f"tcp-listen:{host}:{port}"
+        self.name = f"tcp-listen:{_hostport(host, port)}"
 
     @property
     def address(self) -> Address:
@@ -93,7 +93,7 @@ class TcpListener:
             self._server = await loop.create_server(self._make_protocol, self._host, self._port)
         except OSError as exc:
             raise OpenFailed(self.name, *describe_os_error(exc)) from exc
-        self.name = "tcp-listen:{}:{}".format(*self.address)
+        self.name = f"tcp-listen:{_hostport(*self.address)}"
         registry.register(self)
 
     async def accept(self) -> TcpLink:
@@ -134,7 +134,7 @@ class _AcceptProtocol(StreamProtocol):
         link._bind(transport)
         peer = link.peer_address
         if peer is not None:
-            link._rename(f"tcp:{peer[0]}:{peer[1]}")
+            link._rename(f"tcp:{_hostport(*peer)}")
         link._mark_open()
         self._listener._hand_over(link)
 
@@ -153,9 +153,9 @@ class UdpLink(LinkBase):
         name: str | None = None,
     ) -> None:
         if local is not None:
-            default = f"udp:{local[0]}:{local[1]}"
+            default = f"udp:{_hostport(*local)}"
         elif remote is not None:
-            default = f"udpout:{remote[0]}:{remote[1]}"
+            default = f"udpout:{_hostport(*remote)}"
         else:
             raise ValueError("UdpLink needs a local (bind) address, a remote address, or both")
         super().__init__(LinkInfo(name or default, LinkKind.UDP, packetised=True))
@@ -186,7 +186,7 @@ class UdpLink(LinkBase):
             raise OpenFailed(self.name, *describe_os_error(exc)) from exc
         self._transport = transport
         if self._local is not None:
-            self._rename("udp:{}:{}".format(*self.local_address))
+            self._rename(f"udp:{_hostport(*self.local_address)}")
 
     def _datagram(self, data: bytes, addr: Any) -> None:
         sender = _address(addr)
@@ -241,6 +241,11 @@ class _DatagramProtocol(asyncio.DatagramProtocol):
 
     def resume_writing(self) -> None:
         self._link._resume_writing()
+
+
+def _hostport(host: str, port: int) -> str:
+    """HOST:PORT as a spec writes it (IPv6 in brackets), so a link's name parses back as its spec."""
+    return f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
 
 
 def _address(raw: Any) -> Address:

@@ -7,7 +7,7 @@ import socket
 
 import pytest
 
-from aet_rt.transport import LinkClosed, OpenFailed, TcpLink, TcpListener, UdpLink, open_link
+from aet_rt.transport import LinkClosed, OpenFailed, TcpLink, TcpListener, UdpLink, open_link, parse_spec
 
 GUARD = 5.0  # hang guard only
 
@@ -135,3 +135,27 @@ async def test_closing_a_listener_closes_connections_nobody_accepted() -> None:
         while True:
             await asyncio.wait_for(client.read(), GUARD)
     await client.close()
+
+
+def _ipv6_loopback() -> bool:
+    try:
+        with socket.socket(socket.AF_INET6, socket.SOCK_DGRAM) as s:
+            s.bind(("::1", 0))
+    except OSError:
+        return False
+    return True
+
+
+@pytest.mark.asyncio
+@pytest.mark.skipif(not _ipv6_loopback(), reason="no IPv6 loopback on this machine")
+async def test_udp_over_ipv6_and_names_parse_back_as_specs() -> None:
+    server = await open_link("udp:[::1]:0")
+    assert isinstance(server, UdpLink)
+    assert parse_spec(server.name).host == "::1"
+    assert parse_spec(server.name).port == server.local_address[1]
+    client = UdpLink(remote=server.local_address)
+    await client.open()
+    client.write(b"v6")
+    assert await asyncio.wait_for(server.read(), GUARD) == b"v6"
+    await client.close()
+    await server.close()
