@@ -62,6 +62,10 @@ class VehicleState(NamedTuple):
     attitude_target: Stamped[AttitudeTarget]
     mode: Stamped[ControlMode]
 
+    def stale(self, now: float, max_ages: Mapping[FieldKey[Any], float]) -> tuple[str, ...]:
+        """Names of the fields in ``max_ages`` that are invalid or older than their limit (for the mode logic)."""
+        return tuple(str(key) for key, limit in max_ages.items() if not self.get(key).is_fresh(now, limit))
+
     def get(self, key: FieldKey[T]) -> Stamped[T]:
         """The field ``key`` names (for generic code; tasks normally read attributes)."""
         value: Any = getattr(self, key.attr)

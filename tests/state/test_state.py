@@ -185,3 +185,14 @@ def test_every_scalar_field_lands_in_its_own_snapshot_attribute() -> None:
     snap = store.snapshot()
     assert {key.attr: getattr(snap, key.attr).stamp for key in keys} == {k.attr: float(i) for i, k in enumerate(keys)}
     assert len({key.attr for key in keys}) == len(keys) == len(snap._fields) - 4
+
+
+def test_stale_lists_the_fields_past_their_limits() -> None:
+    store = StateStore()
+    ekf = store.claim("ekf", [Fields.UAV_ATTITUDE])
+    imus = store.claim("imu_array", [Fields.end_disk(i) for i in range(3)])
+    ekf.publish(Fields.UAV_ATTITUDE, UavAttitude(np.array([1.0, 0, 0, 0]), np.zeros(3)), stamp=1.000)
+    imus.publish(Fields.end_disk(0), EndDiskAttitude(0.0, 0.0, 0.0, 0.0), stamp=0.990)
+    limits = {Fields.UAV_ATTITUDE: 0.002, Fields.end_disk(0): 0.005, Fields.end_disk(1): 1.0}
+    assert store.snapshot().stale(1.001, limits) == ("end_disks[0]", "end_disks[1]")
+    assert store.snapshot().stale(1.003, {Fields.UAV_ATTITUDE: 0.002}) == ("uav_attitude",)
