@@ -1,0 +1,82 @@
+"""Scheduler-level statistics: master-tick lateness, skipped ticks, load."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from aet_rt.runtime.stats import LogHistogram, Percentiles, TaskSnapshot
+
+
+@dataclass(frozen=True, slots=True)
+class SchedulerSnapshot:
+    """Master tick figures plus every task's snapshot, in run order."""
+
+    time: float
+    ticks: int
+    skipped_ticks: int
+    window_s: float
+    window_ticks: int
+    window_skipped: int
+    tick_lateness: Percentiles
+    load: float
+    hook_errors: int
+    tasks: tuple[TaskSnapshot, ...]
+
+    def task(self, name: str) -> TaskSnapshot:
+        for t in self.tasks:
+            if t.name == name:
+                return t
+        raise KeyError(name)
+
+
+class SchedulerStats:
+    """Live master-tick statistics."""
+
+    __slots__ = (
+        "busy_s",
+        "hook_errors",
+        "lateness",
+        "skipped_ticks",
+        "ticks",
+        "window_skipped",
+        "window_start",
+        "window_ticks",
+    )
+
+    def __init__(self, now: float) -> None:
+        self.ticks = self.skipped_ticks = self.hook_errors = 0
+        self.lateness = LogHistogram()
+        self.reset_window(now)
+
+    def reset_window(self, now: float) -> None:
+        self.window_start = now
+        self.window_ticks = self.window_skipped = 0
+        self.busy_s = 0.0
+        self.lateness.reset()
+
+    def record_tick(self, lateness: float) -> None:
+        self.ticks += 1
+        self.window_ticks += 1
+        self.lateness.add(lateness)
+
+    def record_skips(self, n: int) -> None:
+        self.skipped_ticks += n
+        self.window_skipped += n
+
+    def record_busy(self, seconds: float) -> None:
+        self.busy_s += seconds
+
+    def snapshot(self, now: float, tasks: tuple[TaskSnapshot, ...]) -> SchedulerSnapshot:
+        window = max(now - self.window_start, 0.0)
+        return SchedulerSnapshot(
+            time=now,
+            ticks=self.ticks,
+            skipped_ticks=self.skipped_ticks,
+            window_s=window,
+            window_ticks=self.window_ticks,
+            window_skipped=self.window_skipped,
+            tick_lateness=self.lateness.summary(),
+            load=self.busy_s / window if window > 0 else 0.0,
+            hook_errors=self.hook_errors,
+            tasks=tasks,
+        )
