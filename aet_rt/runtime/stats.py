@@ -1,7 +1,7 @@
 """In-flight statistics: fixed log-scale histograms and per-task counters, no growing lists.
 
 A ``LogHistogram`` spans 1 µs .. 1 s with ``per_decade`` buckets per decade (40 → each bucket 5.9 % wide), plus an
-underflow bucket [0, 1 µs) and an overflow bucket [1 s, ∞). Quantiles interpolate geometrically inside a bucket and
+bucket for exact zeros (common on virtual time), one for (0, 1 µs) and an overflow bucket [1 s, ∞). Quantiles interpolate geometrically inside a bucket and
 are clamped to the exact observed min/max, so their relative error is below one bucket width.
 """
 
@@ -37,7 +37,7 @@ class LogHistogram:
         self.reset()
 
     def reset(self) -> None:
-        self._counts = [0] * (self._n + 2)
+        self._counts = [0] * (self._n + 3)
         self.count = 0
         self.total = 0.0
         self.max = 0.0
@@ -45,11 +45,12 @@ class LogHistogram:
 
     def add(self, x: float) -> None:
         """Record one sample; negatives count as 0."""
-        if x < self._lo:
-            x = max(x, 0.0)
-            i = 0
+        if x <= 0.0:
+            x, i = 0.0, 0
+        elif x < self._lo:
+            i = 1
         else:
-            i = min(int((math.log(x) - self._log_lo) * self._scale) + 1, self._n + 1)
+            i = min(int((math.log(x) - self._log_lo) * self._scale) + 2, self._n + 2)
         self._counts[i] += 1
         self.count += 1
         self.total += x
@@ -60,11 +61,13 @@ class LogHistogram:
 
     def _edges(self, i: int) -> tuple[float, float]:
         if i == 0:
+            return 0.0, 0.0
+        if i == 1:
             return 0.0, self._lo
-        if i == self._n + 1:
+        if i == self._n + 2:
             return self._hi, max(self.max, self._hi)
-        lower = self._lo * 10.0 ** ((i - 1) / self._per_decade)
-        return lower, self._lo * 10.0 ** (i / self._per_decade)
+        lower = self._lo * 10.0 ** ((i - 2) / self._per_decade)
+        return lower, self._lo * 10.0 ** ((i - 1) / self._per_decade)
 
     def quantile(self, q: float) -> float:
         """Estimated ``q``-quantile (0 ≤ q ≤ 1); 0.0 when empty."""
@@ -76,7 +79,10 @@ class LogHistogram:
             if c and seen + c >= rank:
                 lower, upper = self._edges(i)
                 frac = (rank - seen) / c
-                value = lower + (upper - lower) * frac if lower == 0.0 else lower * (upper / lower) ** frac
+                if lower == 0.0:
+                    value = upper * frac
+                else:
+                    value = lower * (upper / lower) ** frac
                 return min(max(value, self.min), self.max)
             seen += c
         return self.max

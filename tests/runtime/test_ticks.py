@@ -1,0 +1,81 @@
+"""Tick sources: the real timerfd (counts only, no timing asserts) and the virtual grid."""
+
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+
+from aet_rt.runtime import RealClock, Scheduler, TaskSpec, TickSourceError, TimerfdTick, VirtualClock, VirtualTick
+from aet_rt.runtime.testing import virtual_test
+
+
+def test_timerfd_fires_and_counts_expirations() -> None:
+    async def main() -> list[tuple[int, int]]:
+        loop = asyncio.get_running_loop()
+        got: list[tuple[int, int]] = []
+        done = loop.create_future()
+        tick = TimerfdTick(0.002)
+
+        def on_tick(index: int, expirations: int) -> None:
+            got.append((index, expirations))
+            if len(got) == 25 and not done.done():
+                done.set_result(None)
+
+        tick.start(loop, RealClock().now() + 0.002, on_tick)
+        try:
+            await asyncio.wait_for(done, 30.0)
+        finally:
+            tick.stop()
+            tick.stop()  # idempotent
+        return got
+
+    got = asyncio.run(main())
+    assert len(got) == 25
+    assert all(isinstance(n, int) and n >= 1 for _, n in got)
+    indices = [i for i, _ in got]
+    assert indices == sorted(set(indices))
+    assert sum(n for _, n in got) == indices[-1] + 1  # every expired deadline accounted for once
+
+
+def test_scheduler_on_timerfd_accounts_every_tick() -> None:
+    runs: list[int] = []
+    spec = TaskSpec(name="ekf", rate_hz=500, budget_us=1000, fn=lambda ctx: runs.append(ctx.tick))
+
+    async def main() -> None:
+        sched = Scheduler([spec], RealClock())
+        assert isinstance(sched._tick, TimerfdTick)
+        snap = await sched.run(duration=0.1)
+        assert snap.ticks + snap.skipped_ticks == 50
+        assert snap.task("ekf").runs == len(runs) == snap.ticks
+
+    asyncio.run(main())
+
+
+def test_bad_period_is_refused() -> None:
+    for period in (0.0, -1.0, float("inf")):
+        with pytest.raises(TickSourceError):
+            TimerfdTick(period)
+        with pytest.raises(TickSourceError):
+            VirtualTick(period)
+
+
+@virtual_test
+async def test_virtual_tick_reports_expirations_like_a_timerfd(clock: VirtualClock) -> None:
+    got: list[tuple[int, int, float]] = []
+    tick = VirtualTick(0.01)
+    done = clock.loop.create_future()
+
+    def on_tick(index: int, expirations: int) -> None:
+        got.append((index, expirations, clock.now()))
+        if index == 3:
+            clock.advance(0.035)  # the callback overran by 3.5 periods
+        if index >= 8:
+            tick.stop()
+            done.set_result(None)
+
+    tick.start(clock.loop, 1.0, on_tick)
+    await done
+    assert [(i, n) for i, n, _ in got] == [(0, 1), (1, 1), (2, 1), (3, 1), (6, 3), (7, 1), (8, 1)]
+    assert got[4][2] == pytest.approx(1.065)  # runs as soon as possible, not at the grid point
+    assert got[5][2] == pytest.approx(1.07)  # back on the absolute grid
