@@ -1,6 +1,6 @@
 """In-flight statistics: fixed log-scale histograms and per-task counters, no growing lists.
 
-A ``LogHistogram`` spans 1 µs .. 1 s with ``per_decade`` buckets per decade (40 → each bucket 5.9 % wide), plus an
+A ``LogHistogram`` spans 1 µs .. 1 s with ``per_decade`` buckets per decade (40 → each bucket 5.9 % wide), plus a
 bucket for exact zeros (common on virtual time), one for (0, 1 µs) and an overflow bucket [1 s, ∞). Quantiles interpolate geometrically inside a bucket and
 are clamped to the exact observed min/max, so their relative error is below one bucket width.
 """
@@ -79,10 +79,7 @@ class LogHistogram:
             if c and seen + c >= rank:
                 lower, upper = self._edges(i)
                 frac = (rank - seen) / c
-                if lower == 0.0:
-                    value = upper * frac
-                else:
-                    value = lower * (upper / lower) ** frac
+                value = upper * frac if lower == 0.0 else lower * (upper / lower) ** frac
                 return min(max(value, self.min), self.max)
             seen += c
         return self.max

@@ -29,7 +29,9 @@ def noop(ctx: TaskContext) -> None:
     pass
 
 
-def spec(name: str, rate: float, fn: Fn = noop, *, phase: int = 0, priority: int = 0, budget_us: float = 500) -> TaskSpec:
+def spec(
+    name: str, rate: float, fn: Fn = noop, *, phase: int = 0, priority: int = 0, budget_us: float = 500
+) -> TaskSpec:
     return TaskSpec(name=name, rate_hz=rate, budget_us=budget_us, fn=fn, phase=phase, priority=priority)
 
 
