@@ -1,8 +1,9 @@
 """In-flight statistics: fixed log-scale histograms and per-task counters, no growing lists.
 
 A ``LogHistogram`` spans 1 µs .. 1 s with ``per_decade`` buckets per decade (40 → each bucket 5.9 % wide), plus a
-bucket for exact zeros (common on virtual time), one for (0, 1 µs) and an overflow bucket [1 s, ∞). Quantiles interpolate geometrically inside a bucket and
-are clamped to the exact observed min/max, so their relative error is below one bucket width.
+bucket for exact zeros (common on virtual time), one for (0, 1 µs) and an overflow bucket [1 s, ∞). Quantiles
+interpolate geometrically inside a bucket and are clamped to the exact observed min/max, so their relative error is
+below one bucket width.
 """
 
 from __future__ import annotations
