@@ -9,11 +9,15 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import os
+import struct
 from collections.abc import Iterable
 from dataclasses import dataclass
 
 _MCL_CURRENT = 1
 _MCL_FUTURE = 2
+_CPU_DMA_LATENCY = "/dev/cpu_dma_latency"
+# The PM QoS request lasts while this descriptor stays open, so it is kept for the life of the process.
+_latency_fd: int | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -32,6 +36,7 @@ class RealtimeReport:
     scheduling: Grant
     memory_lock: Grant
     affinity: Grant
+    cpu_latency: Grant
     policy: str
     priority: int
 
@@ -106,15 +111,45 @@ def _request_affinity(cpus: Iterable[int] | None) -> Grant:
     return Grant(asked, got == wanted, f"now on cpus {got}")
 
 
+def _request_cpu_latency(max_us: int | None) -> Grant:
+    """Hold a PM QoS request on /dev/cpu_dma_latency (what cyclictest does): keeps CPUs out of deep idle states,
+    whose exit latency otherwise adds tens of µs to every wake-up (KVM guests: haltpoll polls instead of halting)."""
+    global _latency_fd
+    if max_us is None:
+        return Grant("none", False, "not requested")
+    asked = f"cpu_dma_latency {max_us} us"
+    try:
+        fd = os.open(_CPU_DMA_LATENCY, os.O_WRONLY | os.O_CLOEXEC)
+    except OSError as exc:
+        return Grant(asked, False, f"{_CPU_DMA_LATENCY}: {exc.strerror or exc}")
+    try:
+        os.write(fd, struct.pack("i", max_us))
+    except OSError as exc:
+        os.close(fd)
+        return Grant(asked, False, f"write {_CPU_DMA_LATENCY}: {exc.strerror or exc}")
+    if _latency_fd is not None:
+        os.close(_latency_fd)
+    _latency_fd = fd
+    return Grant(asked, True, "held while the process runs")
+
+
 def request_realtime(
-    priority: int | None = 50, *, lock_memory: bool = True, cpus: Iterable[int] | None = None
+    priority: int | None = 50,
+    *,
+    lock_memory: bool = True,
+    cpus: Iterable[int] | None = None,
+    cpu_latency_us: int | None = 0,
 ) -> RealtimeReport:
-    """Ask for SCHED_FIFO ``priority``, locked memory and CPU affinity; never raises for lack of permission."""
+    """Ask for SCHED_FIFO ``priority``, locked memory, CPU affinity and a CPU wake-up latency bound.
+
+    Never raises for lack of permission; the report says what was granted and why not.
+    """
     fifo = _request_fifo(priority)
     mlock = _request_mlock(lock_memory)
     affinity = _request_affinity(cpus)
+    latency = _request_cpu_latency(cpu_latency_us)
     policy, prio = _current_policy()
-    return RealtimeReport(fifo, mlock, affinity, policy, prio)
+    return RealtimeReport(fifo, mlock, affinity, latency, policy, prio)
 
 
 def drop_realtime() -> RealtimeReport:
@@ -126,4 +161,4 @@ def drop_realtime() -> RealtimeReport:
         grant = Grant("SCHED_OTHER 0", False, str(exc))
     none = Grant("none", False, "not requested")
     policy, prio = _current_policy()
-    return RealtimeReport(grant, none, none, policy, prio)
+    return RealtimeReport(grant, none, none, none, policy, prio)
