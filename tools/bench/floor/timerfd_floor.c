@@ -19,7 +19,8 @@
 #include <time.h>
 #include <unistd.h>
 
-#define NBINS 100000 /* 1 us bins up to 100 ms; later wake-ups land in the last bin */
+#define NBINS 200000 /* 1 us bins up to 200 ms; later wake-ups land in the last bin */
+#define STALL_NS 20000000LL /* a wake-up gap this long is a whole-guest stall (reported apart) */
 
 static int64_t now_ns(void) {
     struct timespec ts;
@@ -63,17 +64,20 @@ int main(int argc, char **argv) {
         .it_value = {.tv_sec = first / 1000000000LL, .tv_nsec = first % 1000000000LL},
     };
     if (timerfd_settime(fd, TFD_TIMER_ABSTIME, &its, NULL) != 0) { perror("timerfd_settime"); return 1; }
-    int64_t total = (int64_t)(seconds * 1e9) / period, index = -1, missed = 0, wakes = 0, max_ns = 0;
+    int64_t total = (int64_t)(seconds * 1e9) / period, index = -1, missed = 0, stall_missed = 0, wakes = 0,
+            max_ns = 0;
     double cpu0 = cpu_s();
     int64_t wall0 = now_ns();
     while (index + 1 < total) {
         uint64_t exp;
         if (read(fd, &exp, sizeof exp) != sizeof exp) { if (errno == EINTR) continue; perror("read"); return 1; }
         int64_t t = now_ns();
+        /* lateness versus the deadline we were waiting for (the oldest expired one), as cyclictest measures */
+        int64_t late = t - (first + (index + 1) * period);
         index += (int64_t)exp;
-        missed += (int64_t)exp - 1;
-        int64_t late = t - (first + index * period);
-        if (late >= period) missed++;
+        int64_t miss = (int64_t)exp - 1 + (t - (first + index * period) >= period ? 1 : 0);
+        missed += miss;
+        if (late >= STALL_NS) stall_missed += miss;
         if (late < 0) late = 0;
         if (late > max_ns) max_ns = late;
         long bin = (long)(late / 1000);
@@ -82,11 +86,13 @@ int main(int argc, char **argv) {
     }
     double wall = (now_ns() - wall0) * 1e-9, cpu = cpu_s() - cpu0;
     printf("{\"tool\": \"timerfd_floor.c\", \"deadlines\": %lld, \"wakeups\": %lld, \"p50_us\": %ld, \"p99_us\": %ld, "
-           "\"max_us\": %.1f, \"missed\": %lld, \"missed_pct\": %.4f, \"cpu_pct\": %.2f, \"fifo\": %s, \"mlock\": %s, "
+           "\"max_us\": %.1f, \"missed\": %lld, \"missed_pct\": %.4f, \"missed_in_stalls\": %lld, "
+           "\"missed_excl_stalls_pct\": %.4f, \"cpu_pct\": %.2f, \"fifo\": %s, \"mlock\": %s, "
            "\"cpu_dma_latency\": %s}\n",
            (long long)total, (long long)wakes, quantile_us(bins, (uint64_t)wakes, 0.5),
            quantile_us(bins, (uint64_t)wakes, 0.99), max_ns / 1000.0, (long long)missed,
-           100.0 * (double)missed / (double)total, 100.0 * cpu / wall, fifo_ok ? "true" : "false",
+           100.0 * (double)missed / (double)total, (long long)stall_missed,
+           100.0 * (double)(missed - stall_missed) / (double)total, 100.0 * cpu / wall, fifo_ok ? "true" : "false",
            mlock_ok ? "true" : "false", qos_ok ? "true" : "false");
     return 0;
 }

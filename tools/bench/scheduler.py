@@ -1,0 +1,404 @@
+"""Scheduler benchmark: 1 kHz lateness of the naive asyncio loop, our timerfd scheduler and the machine's floor.
+
+Prints ONE JSON object. For each load (idle, and with CPU hogs in other processes) it measures, in the same run:
+  * naive — four tasks at 1000/500/200/100 Hz, each its own coroutine on asyncio.sleep absolute deadlines;
+  * sched — aet_rt.runtime.Scheduler on the timerfd master tick with the same four tasks and the same work;
+  * floor — cyclictest (rt-tests) if installed, and the C timerfd loop of tools/bench/floor/timerfd_floor.c
+    (compiled here with cc) whenever a compiler exists.
+Each Python configuration runs in its own child process with SCHED_FIFO / mlockall / cpu_dma_latency when granted.
+
+Definitions, the same for every configuration: *lateness* is a wake-up's time minus the deadline it was sleeping
+for (the oldest one not yet served; for cyclictest its own latency histogram). A deadline is *missed* when no
+wake-up served it within one period: a late wake-up misses its deadline, and every deadline that passed meanwhile is
+skipped and missed too (never caught up). Misses inside a wake-up gap ≥ 20 ms are also reported apart as
+``missed_in_stalls``: this shared VM stalls the whole guest for ~100 ms at times, which no guest code can prevent.
+CPU is % of one core (getrusage over the measured run).
+
+usage: PYTHONPATH=. python tools/bench/scheduler.py [--seconds 10] [--hogs 1] [--fifo 50]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import math
+import multiprocessing
+import os
+import platform
+import re
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+
+from aet_rt.runtime import RealClock, Scheduler, TaskContext, TaskSpec, request_realtime  # noqa: E402
+
+PERIOD = 1e-3
+RATES = {"ekf": 1000, "speed": 500, "tension": 200, "geometric": 100}
+PHASES = {"ekf": 0, "speed": 0, "tension": 1, "geometric": 3}
+BUDGET_US = {"ekf": 300, "speed": 200, "tension": 200, "geometric": 400}
+
+
+class Work:
+    """A small, realistic amount of numpy per task (7-state EKF step, 6-servo PI, tension check, 9x6 solve)."""
+
+    def __init__(self) -> None:
+        rng = np.random.default_rng(0)
+        self.x = np.zeros(7)
+        self.x[0] = 1.0
+        self.P = np.eye(7) * 0.1
+        self.F = np.eye(7) + 0.001 * rng.standard_normal((7, 7))
+        self.Q = np.eye(7) * 1e-6
+        self.H = rng.standard_normal((3, 7))
+        self.R = np.eye(3) * 1e-3
+        self.z = rng.standard_normal(3)
+        self.speed_i = np.zeros(6)
+        self.J = rng.standard_normal((9, 6))
+        self.w = rng.standard_normal(9)
+
+    def ekf(self) -> None:
+        x = self.F @ self.x
+        P = self.F @ self.P @ self.F.T + self.Q
+        S = self.H @ P @ self.H.T + self.R
+        K = np.linalg.solve(S, self.H @ P).T
+        self.x = x + K @ (self.z - self.H @ x)
+        self.x[:4] /= np.linalg.norm(self.x[:4])
+        self.P = (np.eye(7) - K @ self.H) @ P
+
+    def speed(self) -> None:
+        err = np.sin(self.x[:6]) - 0.01 * self.speed_i
+        self.speed_i = np.clip(self.speed_i + err * 0.002, -5.0, 5.0)
+        np.clip(2.0 * err + 0.5 * self.speed_i, -3.0, 3.0)
+
+    def tension(self) -> None:
+        load = np.abs(self.speed_i) * 0.3
+        np.where(load < 0.05, 1.0, 0.0).sum()
+
+    def geometric(self) -> None:
+        np.linalg.lstsq(self.J, self.w, rcond=None)
+
+
+def _warm(work: Work) -> None:
+    for _ in range(300):
+        work.ekf(), work.speed(), work.tension(), work.geometric()
+
+
+STALL_S = 20e-3
+
+
+def _summary(
+    lat_s: np.ndarray, deadlines: int, missed: int, stall_missed: int, cpu_s: float, wall_s: float
+) -> dict[str, Any]:
+    us = lat_s * 1e6
+    return {
+        "deadlines": deadlines,
+        "wakeups": int(us.size),
+        "p50_us": round(float(np.percentile(us, 50)), 1) if us.size else None,
+        "p99_us": round(float(np.percentile(us, 99)), 1) if us.size else None,
+        "max_us": round(float(us.max()), 1) if us.size else None,
+        "missed": missed,
+        "missed_pct": round(100.0 * missed / deadlines, 4),
+        "missed_in_stalls": stall_missed,
+        "missed_excl_stalls_pct": round(100.0 * (missed - stall_missed) / deadlines, 4),
+        "cpu_pct": round(100.0 * cpu_s / wall_s, 2),
+    }
+
+
+class Tally:
+    """Lateness samples (preallocated) and miss counts of the 1 kHz task."""
+
+    def __init__(self, n: int) -> None:
+        self.lat = np.empty(n + 16)
+        self.n = self.missed = self.stall_missed = 0
+
+    def wake(self, lateness: float, missed: int) -> None:
+        if self.n < self.lat.size:
+            self.lat[self.n] = lateness
+            self.n += 1
+        self.missed += missed
+        if lateness >= STALL_S:
+            self.stall_missed += missed
+
+    def summary(self, deadlines: int, cpu_s: float, wall_s: float) -> dict[str, Any]:
+        return _summary(self.lat[: self.n], deadlines, self.missed, self.stall_missed, cpu_s, wall_s)
+
+
+def _cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+# --- (a) the naive loop ------------------------------------------------------------------------------------------
+async def _naive_task(rate: float, fn: Any, t0: float, end: float, tally: Tally | None) -> None:
+    loop = asyncio.get_running_loop()
+    period = 1.0 / rate
+    k = 0
+    while t0 + k * period < end:
+        deadline = t0 + k * period
+        await asyncio.sleep(deadline - loop.time())
+        now = loop.time()
+        served = max(k, math.floor((now - t0) / period + 1e-9))  # serve the latest passed deadline, no catch-up
+        if tally is not None:
+            late = now - deadline
+            tally.wake(late, served - k + (1 if now - (t0 + served * period) >= period else 0))
+        fn()
+        k = served + 1
+
+
+async def run_naive(seconds: float, work: Work) -> dict[str, Any]:
+    loop = asyncio.get_running_loop()
+    n = round(seconds * 1000)
+    tally = Tally(n)
+    t0 = loop.time() + 0.05
+    end = t0 + n * PERIOD - PERIOD / 2
+    cpu0, wall0 = _cpu(), time.perf_counter()
+    await asyncio.gather(
+        *(
+            _naive_task(
+                RATES[name], getattr(work, name), t0 + PHASES[name] * PERIOD, end, tally if name == "ekf" else None
+            )
+            for name in RATES
+        )
+    )
+    return tally.summary(n, _cpu() - cpu0, time.perf_counter() - wall0)
+
+
+# --- (b) our scheduler ---------------------------------------------------------------------------------------------
+async def run_sched(seconds: float, work: Work) -> dict[str, Any]:
+    n = round(seconds * 1000)
+    tally = Tally(n)
+    last = [-1]
+
+    def ekf(ctx: TaskContext) -> None:
+        # Lateness versus the oldest deadline not served yet (the one the tick was waiting for).
+        pending = last[0] + 1
+        late = ctx.now - sched.deadline(pending)
+        tally.wake(late, ctx.tick - pending + (1 if ctx.now - ctx.deadline >= PERIOD else 0))
+        last[0] = ctx.tick
+        work.ekf()
+
+    def plain(name: str) -> Any:
+        fn = getattr(work, name)
+        return lambda ctx: fn()
+
+    specs = [
+        TaskSpec(
+            name=name,
+            rate_hz=RATES[name],
+            phase=PHASES[name],
+            budget_us=BUDGET_US[name],
+            fn=ekf if name == "ekf" else plain(name),
+        )
+        for name in RATES
+    ]
+    sched = Scheduler(specs, RealClock())
+    cpu0, wall0 = _cpu(), time.perf_counter()
+    snap = await sched.run(duration=seconds, start_delay=0.05)
+    cpu, wall = _cpu() - cpu0, time.perf_counter() - wall0
+    tally.missed += max(0, n - 1 - last[0])  # ticks skipped at the very end
+    out = tally.summary(n, cpu, wall)
+    ekf_snap = snap.task("ekf")
+    out["in_flight_stats"] = {  # the scheduler's own histograms, as a cross-check of the exact figures above
+        "tick_p50_us": round(snap.tick_lateness.p50 * 1e6, 1),
+        "tick_p99_us": round(snap.tick_lateness.p99 * 1e6, 1),
+        "ekf_p99_us": round(ekf_snap.lateness.p99 * 1e6, 1),
+        "skipped_ticks": snap.skipped_ticks,
+        "load_pct": round(100 * snap.load, 2),
+    }
+    out["exec_p50_us"] = {t.name: round(t.exec_time.p50 * 1e6, 1) for t in snap.tasks}
+    out["exec_p99_us"] = {t.name: round(t.exec_time.p99 * 1e6, 1) for t in snap.tasks}
+    out["overruns"] = {t.name: t.overruns for t in snap.tasks}
+    out["achieved_hz"] = {t.name: round(t.achieved_hz, 2) for t in snap.tasks}
+    return out
+
+
+def child_main(kind: str, seconds: float, fifo: int) -> None:
+    report = request_realtime(fifo if fifo > 0 else None, lock_memory=fifo > 0, cpu_latency_us=0 if fifo > 0 else None)
+    work = Work()
+    _warm(work)
+    result = asyncio.run(run_naive(seconds, work) if kind == "naive" else run_sched(seconds, work))
+    result["rt"] = {
+        "policy": report.policy,
+        "priority": report.priority,
+        "mlock": report.memory_lock.granted,
+        "cpu_dma_latency": report.cpu_latency.granted,
+    }
+    print(json.dumps(result))
+
+
+def run_child(kind: str, seconds: float, fifo: int) -> dict[str, Any]:
+    cmd = [
+        sys.executable,
+        str(Path(__file__).resolve()),
+        "--child",
+        kind,
+        "--seconds",
+        str(seconds),
+        "--fifo",
+        str(fifo),
+    ]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=seconds * 4 + 60)
+    if out.returncode != 0:
+        return {"error": out.stderr.strip().splitlines()[-1:] or ["failed"]}
+    result: dict[str, Any] = json.loads(out.stdout.strip().splitlines()[-1])
+    return result
+
+
+# --- (c) the floor -------------------------------------------------------------------------------------------------
+def run_cyclictest(seconds: float, fifo: int) -> dict[str, Any] | None:
+    exe = shutil.which("cyclictest")
+    if exe is None:
+        return None
+    duration = max(1, round(seconds))
+    hist_us = 200_000  # 1 µs bins up to 200 ms, so stalls are measured rather than lumped into "overflow"
+    cmd = [exe, "-m", "-i", "1000", "-D", str(duration), "-q", "-h", str(hist_us), "-t", "1"]
+    if fifo > 0:
+        cmd[1:1] = ["-p", str(fifo)]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    wall0 = time.perf_counter()
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=duration * 4 + 60)
+    wall = time.perf_counter() - wall0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    bins = np.zeros(hist_us + 1, dtype=np.int64)
+    for m in re.finditer(r"^(\d+) (\d+)", out.stdout, re.M):
+        bins[min(int(m.group(1)), hist_us)] += int(m.group(2))
+    overflow = re.search(r"# Histogram Overflows: (\d+)", out.stdout)
+    bins[hist_us] += int(overflow.group(1)) if overflow else 0
+    max_m = re.search(r"# Max Latencies: (\d+)", out.stdout)
+    total = int(bins.sum())
+    if total == 0:
+        return {"tool": "cyclictest", "error": out.stderr.strip()[-300:]}
+    cum = np.cumsum(bins)
+    cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+    deadlines = duration * 1000
+    # cyclictest skips deadlines that passed during a late wake-up without a sample: every deadline not served by
+    # an on-time (< 1 period) wake-up is a miss. A wake-up L µs late missed its own and floor(L/1000) more.
+    missed = max(0, deadlines - int(bins[:1000].sum()))
+    stall_bins = np.arange(20_000, hist_us + 1)
+    stall_missed = int((bins[20_000:] * (1 + stall_bins // 1000)).sum())
+    result = _summary(np.empty(0), deadlines, missed, min(stall_missed, missed), cpu, wall)
+    result.update(
+        tool="cyclictest",
+        wakeups=total,
+        p50_us=float(np.searchsorted(cum, 0.5 * total, side="right")),
+        p99_us=float(np.searchsorted(cum, 0.99 * total, side="right")),
+        max_us=float(max_m.group(1)) if max_m else None,
+    )
+    return result
+
+
+def build_c_floor(tmp: Path) -> Path | None:
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        return None
+    exe = tmp / "timerfd_floor"
+    src = Path(__file__).resolve().parent / "floor" / "timerfd_floor.c"
+    res = subprocess.run([cc, "-O2", "-o", str(exe), str(src)], capture_output=True, text=True)
+    return exe if res.returncode == 0 else None
+
+
+def run_c_floor(exe: Path | None, seconds: float, fifo: int) -> dict[str, Any] | None:
+    if exe is None:
+        return None
+    out = subprocess.run([str(exe), str(seconds), str(fifo)], capture_output=True, text=True, timeout=seconds * 4 + 60)
+    if out.returncode != 0:
+        return {"tool": "timerfd_floor.c", "error": out.stderr.strip()[-300:]}
+    result: dict[str, Any] = json.loads(out.stdout)
+    return result
+
+
+# --- orchestration -------------------------------------------------------------------------------------------------
+def _hog() -> None:
+    x = 0
+    while True:
+        x += 1
+
+
+def start_hogs(n: int) -> list[multiprocessing.process.BaseProcess]:
+    ctx = multiprocessing.get_context("spawn")
+    hogs = [ctx.Process(target=_hog, daemon=True) for _ in range(n)]
+    for h in hogs:
+        h.start()
+    time.sleep(0.5)  # let them get going (bench code may use time directly)
+    return hogs
+
+
+def stop_hogs(hogs: list[multiprocessing.process.BaseProcess]) -> None:
+    for h in hogs:
+        h.terminate()
+    for h in hogs:
+        h.join(5)
+
+
+def goals(block: dict[str, Any]) -> dict[str, Any]:
+    floor = block.get("floor") or block.get("floor_timerfd_c")
+    naive, ours = block.get("naive", {}), block.get("sched", {})
+    if not floor or "p99_us" not in floor or "p99_us" not in ours or "p99_us" not in naive:
+        return {"evaluated": False}
+    limit = 1.5 * floor["p99_us"]
+    if floor["p99_us"] <= 100:
+        limit = min(limit, 150.0)
+    return {
+        "floor_used": floor.get("tool"),
+        "p99_limit_us": round(limit, 1),
+        "p99_within_limit": ours["p99_us"] <= limit,
+        "missed_limit_pct": round(floor["missed_pct"] + 0.01, 4),
+        "missed_within_limit": ours["missed_pct"] <= floor["missed_pct"] + 0.01,
+        "p99_gain_vs_naive": round(naive["p99_us"] / ours["p99_us"], 2) if ours["p99_us"] else None,
+        "p99_gain_ok": bool(ours["p99_us"]) and naive["p99_us"] / ours["p99_us"] >= 7.0,
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=10.0, help="seconds per configuration")
+    ap.add_argument("--hogs", type=int, default=1, help="CPU-hog processes for the loaded runs")
+    ap.add_argument("--fifo", type=int, default=50, help="SCHED_FIFO priority (0: none)")
+    ap.add_argument("--child", choices=("naive", "sched"), help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.child:
+        child_main(args.child, args.seconds, args.fifo)
+        return
+    result: dict[str, Any] = {
+        "bench": "scheduler",
+        "seconds_per_config": args.seconds,
+        "period_us": 1000,
+        "fifo_priority": args.fifo,
+        "machine": {
+            "cpus": os.cpu_count(),
+            "python": platform.python_version(),
+            "kernel": platform.release(),
+            "euid": os.geteuid(),
+            "loadavg_start": list(os.getloadavg()),
+        },
+    }
+    with tempfile.TemporaryDirectory() as tmp:
+        c_floor = build_c_floor(Path(tmp))
+        for load in ("idle", "hog"):
+            hogs = start_hogs(args.hogs) if load == "hog" else []
+            try:
+                block: dict[str, Any] = {"hogs": len(hogs)}
+                block["floor"] = run_cyclictest(args.seconds, args.fifo)
+                block["floor_timerfd_c"] = run_c_floor(c_floor, args.seconds, args.fifo)
+                block["naive"] = run_child("naive", args.seconds, args.fifo)
+                block["sched"] = run_child("sched", args.seconds, args.fifo)
+            finally:
+                stop_hogs(hogs)
+            block["goals"] = goals(block)
+            result[load] = block
+    result["machine"]["loadavg_end"] = list(os.getloadavg())
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
