@@ -16,6 +16,7 @@ from collections.abc import Callable
 from typing import Protocol
 
 from aet_rt.runtime import _timerfd
+from aet_rt.runtime.clock import RealClock
 from aet_rt.runtime.errors import TickSourceError
 
 OnTick = Callable[[int, int], None]
@@ -48,10 +49,20 @@ class TimerfdTick:
 
     The wake-up comes straight from epoll, so it is not subject to the selector's whole-millisecond timeout rounding
     that makes ``call_at`` useless at 1 kHz.
+
+    ``lead_s`` > 0 arms the timer that much before each deadline and spins on the clock for the rest: the wake-up
+    path (kernel, epoll, asyncio, cold caches: tens of µs here) is then hidden inside the lead, at a CPU cost of up
+    to ``lead_s / period``. Only worth it with SCHED_FIFO (a preempted spin is just late) and a lead well below the
+    period; a wake-up later than the lead does not spin at all.
     """
 
-    def __init__(self, period: float) -> None:
+    def __init__(self, period: float, *, lead_s: float = 0.0, clock: RealClock | None = None) -> None:
         _check_period(period)
+        if not 0.0 <= lead_s < period:
+            raise TickSourceError(f"lead_s must be in [0, period), got {lead_s!r}")
+        self._lead = lead_s
+        self._clock = clock if clock is not None else RealClock()
+        self._first = 0.0
         self._period_ns = max(1, round(period * 1e9))
         self._fd: int | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -67,8 +78,9 @@ class TimerfdTick:
         if self._fd is not None:
             raise TickSourceError("TimerfdTick already started")
         fd = _timerfd.create_monotonic()
+        self._first = first
         try:
-            _timerfd.arm_absolute(fd, round(first * 1e9), self._period_ns)
+            _timerfd.arm_absolute(fd, round((first - self._lead) * 1e9), self._period_ns)
             loop.add_reader(fd, self._on_readable, fd, on_tick)
         except BaseException:
             _close_quietly(fd)
@@ -82,6 +94,11 @@ class TimerfdTick:
             return
         self.wakeups += 1
         self._index += n
+        if self._lead > 0.0:
+            deadline = self._first + self._index * self.period
+            now = self._clock.now
+            while now() < deadline:
+                pass
         on_tick(self._index, n)
 
     def stop(self) -> None:

@@ -79,3 +79,37 @@ async def test_virtual_tick_reports_expirations_like_a_timerfd(clock: VirtualClo
     assert [(i, n) for i, n, _ in got] == [(0, 1), (1, 1), (2, 1), (3, 1), (6, 3), (7, 1), (8, 1)]
     assert got[4][2] == pytest.approx(1.065)  # runs as soon as possible, not at the grid point
     assert got[5][2] == pytest.approx(1.07)  # back on the absolute grid
+
+
+def test_timerfd_lead_never_releases_a_tick_before_its_deadline() -> None:
+    clock = RealClock()
+
+    async def main() -> list[tuple[int, float]]:
+        loop = asyncio.get_running_loop()
+        got: list[tuple[int, float]] = []
+        done = loop.create_future()
+        tick = TimerfdTick(0.002, lead_s=0.0005, clock=clock)
+        first = clock.now() + 0.004
+
+        def on_tick(index: int, expirations: int) -> None:
+            got.append((index, clock.now() - (first + index * tick.period)))
+            if len(got) == 10 and not done.done():
+                done.set_result(None)
+
+        tick.start(loop, first, on_tick)
+        try:
+            await asyncio.wait_for(done, 30.0)
+        finally:
+            tick.stop()
+        return got
+
+    got = asyncio.run(main())
+    assert len(got) == 10
+    assert all(late >= 0.0 for _, late in got)  # the spin holds the tick until its deadline, however early the wake
+
+
+def test_lead_must_be_below_the_period() -> None:
+    with pytest.raises(TickSourceError):
+        TimerfdTick(0.001, lead_s=0.001)
+    with pytest.raises(TickSourceError):
+        TimerfdTick(0.001, lead_s=-1e-6)

@@ -41,7 +41,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from aet_rt.runtime import RealClock, Scheduler, TaskContext, TaskSpec, request_realtime  # noqa: E402
+from aet_rt.runtime import RealClock, Scheduler, TaskContext, TaskSpec, TimerfdTick, request_realtime  # noqa: E402
 
 PERIOD = 1e-3
 RATES = {"ekf": 1000, "speed": 500, "tension": 200, "geometric": 100}
@@ -174,7 +174,7 @@ async def run_naive(seconds: float, work: Work) -> dict[str, Any]:
 
 
 # --- (b) our scheduler ---------------------------------------------------------------------------------------------
-async def run_sched(seconds: float, work: Work) -> dict[str, Any]:
+async def run_sched(seconds: float, work: Work, lead_s: float = 0.0) -> dict[str, Any]:
     n = round(seconds * 1000)
     tally = Tally(n)
     last = [-1]
@@ -201,7 +201,8 @@ async def run_sched(seconds: float, work: Work) -> dict[str, Any]:
         )
         for name in RATES
     ]
-    sched = Scheduler(specs, RealClock())
+    clock = RealClock()
+    sched = Scheduler(specs, clock, tick=TimerfdTick(PERIOD, lead_s=lead_s, clock=clock))
     cpu0, wall0 = _cpu(), time.perf_counter()
     snap = await sched.run(duration=seconds, start_delay=0.05)
     cpu, wall = _cpu() - cpu0, time.perf_counter() - wall0
@@ -222,11 +223,15 @@ async def run_sched(seconds: float, work: Work) -> dict[str, Any]:
     return out
 
 
-def child_main(kind: str, seconds: float, fifo: int) -> None:
+def child_main(kind: str, seconds: float, fifo: int, lead_us: float) -> None:
     report = request_realtime(fifo if fifo > 0 else None, lock_memory=fifo > 0, cpu_latency_us=0 if fifo > 0 else None)
     work = Work()
     _warm(work)
-    result = asyncio.run(run_naive(seconds, work) if kind == "naive" else run_sched(seconds, work))
+    if kind == "naive":
+        result = asyncio.run(run_naive(seconds, work))
+    else:
+        result = asyncio.run(run_sched(seconds, work, lead_us * 1e-6 if kind == "sched_lead" else 0.0))
+        result["lead_us"] = lead_us if kind == "sched_lead" else 0.0
     result["rt"] = {
         "policy": report.policy,
         "priority": report.priority,
@@ -236,7 +241,7 @@ def child_main(kind: str, seconds: float, fifo: int) -> None:
     print(json.dumps(result))
 
 
-def run_child(kind: str, seconds: float, fifo: int) -> dict[str, Any]:
+def run_child(kind: str, seconds: float, fifo: int, lead_us: float = 0.0) -> dict[str, Any]:
     cmd = [
         sys.executable,
         str(Path(__file__).resolve()),
@@ -246,6 +251,8 @@ def run_child(kind: str, seconds: float, fifo: int) -> dict[str, Any]:
         str(seconds),
         "--fifo",
         str(fifo),
+        "--lead-us",
+        str(lead_us),
     ]
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=seconds * 4 + 60)
     if out.returncode != 0:
@@ -364,10 +371,11 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=10.0, help="seconds per configuration")
     ap.add_argument("--hogs", type=int, default=1, help="CPU-hog processes for the loaded runs")
     ap.add_argument("--fifo", type=int, default=50, help="SCHED_FIFO priority (0: none)")
-    ap.add_argument("--child", choices=("naive", "sched"), help=argparse.SUPPRESS)
+    ap.add_argument("--lead-us", type=float, default=100.0, help="timer lead (spin) of the sched_lead configuration")
+    ap.add_argument("--child", choices=("naive", "sched", "sched_lead"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
-        child_main(args.child, args.seconds, args.fifo)
+        child_main(args.child, args.seconds, args.fifo, args.lead_us)
         return
     result: dict[str, Any] = {
         "bench": "scheduler",
@@ -392,6 +400,7 @@ def main() -> None:
                 block["floor_timerfd_c"] = run_c_floor(c_floor, args.seconds, args.fifo)
                 block["naive"] = run_child("naive", args.seconds, args.fifo)
                 block["sched"] = run_child("sched", args.seconds, args.fifo)
+                block["sched_lead"] = run_child("sched_lead", args.seconds, args.fifo, args.lead_us)
             finally:
                 stop_hogs(hogs)
             block["goals"] = goals(block)
