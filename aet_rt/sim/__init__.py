@@ -1,0 +1,1 @@
+"""The simulated vehicle: device emulators speaking real bytes, driven by a physics model of arm and quadrotor."""
