@@ -26,7 +26,7 @@ class FlightGains:
     rate_p: tuple[float, float, float] = (18.0, 18.0, 8.0)  # rad/s² per rad/s (scaled by inertia)
     rate_i: tuple[float, float, float] = (10.0, 10.0, 2.0)
     rate_d: tuple[float, float, float] = (0.25, 0.25, 0.0)
-    rate_integrator_limit: float = 0.3  # rad/s·s
+    rate_integrator_limit_nm: float = 0.6  # about 30 % of the roll/pitch torque authority, as PX4 allows
     max_rate_rad_s: tuple[float, float, float] = (3.5, 3.5, 2.0)
     position_p: float = 1.2  # 1/s
     velocity_p: float = 3.0  # 1/s
@@ -55,9 +55,9 @@ class RateController:
 
     def __init__(self, gains: FlightGains, params: QuadrotorParams) -> None:
         self._kp, self._ki, self._kd = (np.array(g) for g in (gains.rate_p, gains.rate_i, gains.rate_d))
-        self._limit = gains.rate_integrator_limit
+        self._limit = gains.rate_integrator_limit_nm
         self._inertia = np.array(params.inertia_kg_m2)
-        self._integral = np.zeros(3)
+        self._integral = np.zeros(3)  # the integrator's torque contribution, N·m
         self._last_error = np.zeros(3)
 
     def reset(self) -> None:
@@ -67,10 +67,11 @@ class RateController:
     def update(self, rates: FloatArray, rates_sp: FloatArray, dt: float, *, integrate: bool = True) -> FloatArray:
         error = np.asarray(rates_sp) - np.asarray(rates)
         if integrate and dt > 0.0:
-            self._integral = np.clip(self._integral + error * dt, -self._limit, self._limit)
+            step = self._inertia * self._ki * error * dt
+            self._integral = np.clip(self._integral + step, -self._limit, self._limit)
         derivative = (error - self._last_error) / dt if dt > 0.0 else np.zeros(3)
         self._last_error = error
-        out: FloatArray = self._inertia * (self._kp * error + self._ki * self._integral + self._kd * derivative)
+        out: FloatArray = self._inertia * (self._kp * error + self._kd * derivative) + self._integral
         return out
 
 
