@@ -1,0 +1,156 @@
+"""The STS3032's motor, as its firmware behaves: position/speed modes, acceleration and speed limits, load from
+the tendon tension the physics gives, supply voltage and winding temperature, and the protection that sets the
+ERR bits (overload with torque shut-off, overheat, voltage).
+
+Units are the servo's own (steps, steps/s, 0.1 % load) so the emulator's memory table maps onto it directly.
+STS3032: 4096 steps/rev, 4.5 kg·cm stall torque at 6 V (PROTOCOLS.md §1).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import IntEnum, IntFlag
+
+STEPS_PER_REV = 4096
+STALL_TORQUE_NM = 4.5 * 0.0980665
+
+
+class MotorMode(IntEnum):
+    POSITION = 0
+    SPEED = 1
+    PWM = 2
+    STEP = 3
+
+
+class ServoFault(IntFlag):
+    NONE = 0
+    VOLTAGE = 0x01
+    ANGLE = 0x02
+    OVERHEAT = 0x04
+    OVERCURRENT = 0x08
+    OVERLOAD = 0x20
+
+
+@dataclass(frozen=True, slots=True)
+class MotorParams:
+    max_speed_steps_s: float = 3400.0  # ≈ 0.83 rev/s unloaded at 6 V
+    position_gain_per_s: float = 25.0  # position mode: speed demand per step of error
+    stall_torque_nm: float = STALL_TORQUE_NM
+    supply_v: float = 6.0
+    supply_resistance_ohm: float = 0.15  # voltage sag under load
+    current_at_stall_a: float = 2.0
+    thermal_time_constant_s: float = 120.0
+    ambient_c: float = 25.0
+    temperature_rise_at_stall_c: float = 60.0
+
+
+@dataclass(slots=True)
+class MotorRegisters:
+    """The RAM/EEPROM values the motor obeys (raw register units)."""
+
+    mode: MotorMode = MotorMode.POSITION
+    torque_enable: int = 1
+    goal_position: int = 2048
+    goal_speed: int = 0  # steps/s (signed); in position mode the speed cap (0 = max)
+    acceleration: int = 0  # 100 steps/s² per LSB, 0 = max
+    torque_limit: int = 1000  # 0.1 %
+    max_temperature_c: int = 70
+    min_voltage_dv: int = 40
+    max_voltage_dv: int = 80
+    overload_torque_pct: int = 80
+    protection_time_10ms: int = 20
+    unloading_mask: int = 0x2C  # ERR bits that shut torque off (overheat, overcurrent, overload)
+
+
+@dataclass(slots=True)
+class MotorState:
+    position_steps: float = 2048.0
+    speed_steps_s: float = 0.0
+    load_permille: float = 0.0  # signed 0.1 % of stall
+    voltage_v: float = 6.0
+    temperature_c: float = 25.0
+    current_a: float = 0.0
+    faults: ServoFault = ServoFault.NONE
+    moving: bool = False
+    overload_timer_s: float = 0.0
+    _heat: float = field(default=0.0, repr=False)
+
+
+class ServoMotor:
+    """Integrates one servo's shaft; the caller supplies the external torque on the reel (N·m)."""
+
+    def __init__(self, params: MotorParams | None = None) -> None:
+        self.params = params or MotorParams()
+        self.regs = MotorRegisters()
+        self.state = MotorState(voltage_v=self.params.supply_v, temperature_c=self.params.ambient_c)
+
+    @property
+    def shaft_angle_rad(self) -> float:
+        return (self.state.position_steps - 2048.0) * 2.0 * math.pi / STEPS_PER_REV
+
+    def step(self, dt: float, external_torque_nm: float) -> None:
+        p, r, s = self.params, self.regs, self.state
+        torque_on = r.torque_enable == 1 and not (s.faults & r.unloading_mask)
+        demand = self._speed_demand() if torque_on else 0.0
+        limit = p.max_speed_steps_s * min(1.0, s.voltage_v / p.supply_v)
+        demand = max(-limit, min(limit, demand))
+        accel = r.acceleration * 100.0 if r.acceleration > 0 else 1e6
+        delta = max(-accel * dt, min(accel * dt, demand - s.speed_steps_s))
+        commanded = s.speed_steps_s + delta
+        # The drive must hold the reel against the tendon load; beyond its torque limit the load back-drives it.
+        torque_cap = p.stall_torque_nm * r.torque_limit / 1000.0 if torque_on else 0.0
+        back_drive = 0.0
+        if abs(external_torque_nm) > torque_cap:
+            excess = abs(external_torque_nm) - torque_cap
+            back_drive = math.copysign(excess / p.stall_torque_nm * p.max_speed_steps_s, external_torque_nm)
+        s.speed_steps_s = commanded + back_drive if torque_on else back_drive
+        s.position_steps += s.speed_steps_s * dt
+        drive = min(abs(external_torque_nm), torque_cap)
+        s.load_permille = math.copysign(1000.0 * drive / p.stall_torque_nm, -external_torque_nm) if drive else 0.0
+        s.moving = abs(s.speed_steps_s) > 1.0
+        self._electrical(dt, drive)
+        self._protect(dt)
+
+    def _speed_demand(self) -> float:
+        r, s = self.regs, self.state
+        if r.mode == MotorMode.SPEED:
+            return float(r.goal_speed)
+        if r.mode == MotorMode.POSITION:
+            demand = (r.goal_position - s.position_steps) * self.params.position_gain_per_s
+            cap = abs(r.goal_speed) if r.goal_speed else self.params.max_speed_steps_s
+            return max(-cap, min(cap, demand))
+        return 0.0
+
+    def _electrical(self, dt: float, drive_nm: float) -> None:
+        p, s = self.params, self.state
+        s.current_a = p.current_at_stall_a * drive_nm / p.stall_torque_nm + 0.05 * s.moving
+        s.voltage_v = p.supply_v - p.supply_resistance_ohm * s.current_a
+        target = p.ambient_c + p.temperature_rise_at_stall_c * (s.current_a / p.current_at_stall_a) ** 2
+        s.temperature_c += (target - s.temperature_c) * (1.0 - math.exp(-dt / p.thermal_time_constant_s))
+
+    def _protect(self, dt: float) -> None:
+        r, s = self.regs, self.state
+        faults = s.faults & ServoFault.OVERLOAD  # overload latches until torque is re-enabled
+        if not (r.min_voltage_dv / 10.0 <= s.voltage_v <= r.max_voltage_dv / 10.0):
+            faults |= ServoFault.VOLTAGE
+        if s.temperature_c > r.max_temperature_c:
+            faults |= ServoFault.OVERHEAT
+        if abs(s.load_permille) >= 10.0 * r.overload_torque_pct:
+            s.overload_timer_s += dt
+            if s.overload_timer_s >= r.protection_time_10ms * 0.01:
+                faults |= ServoFault.OVERLOAD
+        else:
+            s.overload_timer_s = 0.0
+        s.faults = faults
+
+    def set_torque_enable(self, value: int) -> None:
+        """Writing torque enable clears a latched overload (as the firmware does) and 128 re-zeroes at 2048."""
+        if value == 128:
+            self.state.position_steps = 2048.0
+            self.regs.goal_position = 2048
+            return
+        self.regs.torque_enable = value
+        if value == 1:
+            self.state.faults &= ~ServoFault.OVERLOAD
+            self.state.overload_timer_s = 0.0
