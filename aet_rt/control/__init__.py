@@ -1,0 +1,1 @@
+"""Controllers: the arm cascade (configuration → tension → speed), UAV position loop, modes and failsafes."""

@@ -1,0 +1,137 @@
+"""The arm's control cascade of KINEMATICS.md §8, per motor, in motor coordinates (SI: m, N·m, m/s).
+
+100 Hz configuration loop: desired shape → desired cumulative motor displacements D_d (with limits).
+200 Hz tension loop: length error e = D_d − D → reel-torque set-point τ_d = sat(K_l·e + τ_ff), with a
+minimum-tension floor that keeps a loaded pair taut, and never beyond the tendon tension limit.
+500 Hz speed loop: torque error → motor speed, PI with anti-windup, speed and acceleration limits; holds the
+last safe command while a servo's reply is stale.
+
+Torques are the reel's *drive* effort: positive pulls the r/p tendon (positive D). The servos report the load
+opposing the reel (negative while holding a pull, as in the authors' logs), so the driver negates it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from aet_rt.kinematics.shape import ArmShape
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+N_MOTORS = 6
+
+
+@dataclass(frozen=True, slots=True)
+class CascadeGains:
+    length_gain_nm_per_m: float = 20.0  # K_l: 1 mm of error asks 0.02 N·m (≈ 0.2 kg·cm)
+    torque_p_m_s_per_nm: float = 0.7  # K_τP: with K_l + load stiffness ≈ 22 N·m/m, ζ ≈ 0.8, ω ≈ 9.4 rad/s
+    torque_i_m_s2_per_nm: float = 4.0  # K_τI
+    tension_limit_nm: float = 0.098  # ≈ 1 kg·cm of reel torque: never exceeded
+    tension_floor_nm: float = 0.006  # minimum drive kept on a loaded pair so its tendon never goes slack
+    speed_limit_m_s: float = 0.02
+    accel_limit_m_s2: float = 0.2
+    stale_hold_cycles: int = 25  # after this many stale cycles in a row, a motor's command decays to zero
+
+
+@dataclass(frozen=True, slots=True)
+class MotorLimits:
+    travel_m: float = 0.06
+    alpha_max_rad: tuple[float, float, float] = (1.8326, 2.0944, 2.3038)  # 105°, 120°, 132°
+
+
+class ConfigurationController:
+    """Desired shape → desired motor displacements (m), projecting onto the bending and travel limits."""
+
+    def __init__(self, motors_from_shape: Callable[[ArmShape], FloatArray], limits: MotorLimits) -> None:
+        self._motors_from_shape = motors_from_shape
+        self._limits = limits
+
+    def limit_shape(self, shape: ArmShape) -> tuple[ArmShape, bool]:
+        w = np.array(shape.w, dtype=np.float64)
+        alpha = np.hypot(w[:, 0], w[:, 1])
+        amax = np.asarray(self._limits.alpha_max_rad)
+        scale = np.where(alpha > amax, amax / np.maximum(alpha, 1e-12), 1.0)
+        return ArmShape(w * scale[:, None]), bool((scale < 1.0).any())
+
+    def update(self, desired: ArmShape) -> tuple[FloatArray, bool]:
+        """Return (D_d (6,) m, limited) — ``limited`` when a bending or travel limit clipped the target."""
+        shape, limited = self.limit_shape(desired)
+        d = np.asarray(self._motors_from_shape(shape), dtype=np.float64).reshape(N_MOTORS)
+        travel = self._limits.travel_m
+        clipped = np.clip(d, -travel, travel)
+        return clipped, limited or bool((clipped != d).any())
+
+
+@dataclass(frozen=True, slots=True)
+class TensionCommand:
+    torque_sp_nm: FloatArray  # (6,)
+    saturated: BoolArray
+    floor_active: BoolArray
+
+
+class TensionLoop:
+    """Length error → reel-torque set-point with feed-forward of the expected holding load."""
+
+    def __init__(self, gains: CascadeGains, holding_load: Callable[[FloatArray], FloatArray] | None = None) -> None:
+        self.gains = gains
+        self._holding_load = holding_load
+
+    def update(self, d_desired_m: FloatArray, d_measured_m: FloatArray) -> TensionCommand:
+        g = self.gains
+        error = np.asarray(d_desired_m) - np.asarray(d_measured_m)
+        ff = self._holding_load(np.asarray(d_desired_m)) if self._holding_load else np.zeros(N_MOTORS)
+        raw = g.length_gain_nm_per_m * error + ff
+        # Keep a loaded pair taut: while the holding load is above the floor, the drive never drops below it.
+        loaded = np.abs(ff) > g.tension_floor_nm
+        floor = np.sign(ff) * g.tension_floor_nm
+        below = loaded & (np.sign(raw) * np.sign(ff) * np.abs(raw) < g.tension_floor_nm)
+        raw = np.where(below, floor, raw)
+        torque = np.clip(raw, -g.tension_limit_nm, g.tension_limit_nm)
+        return TensionCommand(torque, np.abs(raw) > g.tension_limit_nm, below)
+
+
+class SpeedLoop:
+    """Torque error → motor speed (m/s of tendon), PI with conditional-integration anti-windup."""
+
+    def __init__(self, gains: CascadeGains) -> None:
+        self.gains = gains
+        self._integral = np.zeros(N_MOTORS)
+        self._last_command = np.zeros(N_MOTORS)
+        self._stale_cycles = np.zeros(N_MOTORS, dtype=np.int64)
+
+    @property
+    def last_command(self) -> FloatArray:
+        return self._last_command.copy()
+
+    def reset(self) -> None:
+        self._integral[:] = 0.0
+        self._last_command[:] = 0.0
+        self._stale_cycles[:] = 0
+
+    def update(
+        self, torque_sp_nm: FloatArray, torque_meas_nm: FloatArray, stale: BoolArray, dt: float
+    ) -> FloatArray:
+        g = self.gains
+        stale = np.asarray(stale, dtype=bool)
+        self._stale_cycles = np.where(stale, self._stale_cycles + 1, 0)
+        error = np.asarray(torque_sp_nm) - np.nan_to_num(np.asarray(torque_meas_nm))
+        candidate_integral = self._integral + error * dt
+        unsat = g.torque_p_m_s_per_nm * error + g.torque_i_m_s2_per_nm * candidate_integral
+        # Integrate only where the output is not saturated in the direction the error pushes (anti-windup).
+        winding = (np.abs(unsat) > g.speed_limit_m_s) & (np.sign(unsat) == np.sign(error))
+        self._integral = np.where(stale | winding, self._integral, candidate_integral)
+        command = np.clip(
+            g.torque_p_m_s_per_nm * error + g.torque_i_m_s2_per_nm * self._integral,
+            -g.speed_limit_m_s,
+            g.speed_limit_m_s,
+        )
+        hold = np.where(self._stale_cycles > g.stale_hold_cycles, 0.0, self._last_command)
+        command = np.where(stale, hold, command)
+        step = g.accel_limit_m_s2 * dt
+        command = np.clip(command, self._last_command - step, self._last_command + step)
+        self._last_command = command
+        return command.copy()
