@@ -1,0 +1,105 @@
+"""Mode machine and failsafe detection: each trigger, its reaction, the time it took, recovery, refusals."""
+
+from __future__ import annotations
+
+from aet_rt.control.failsafes import FailsafeMonitor, FailsafeThresholds, HealthInputs
+from aet_rt.control.modes import ArmMode, Event, EventKind, ModeMachine, Refusal, Transition, VehicleMode
+
+E = EventKind
+
+
+def _flying() -> ModeMachine:
+    m = ModeMachine()
+    for kind in (E.DEVICES_READY, E.ARM, E.TAKEOFF, E.AIRBORNE, E.ARM_ACTIVE):
+        assert isinstance(m.handle(Event(kind, "test", 0.0)), Transition)
+    assert m.vehicle is VehicleMode.HOLD and m.arm is ArmMode.ACTIVE
+    return m
+
+
+def _healthy(t: float, **kw: object) -> HealthInputs:
+    base = dict(time_s=t, servo_missing_in_window=(0,) * 6, servo_overload=(False,) * 6, imu_age_s=(0.01,) * 3,
+                odometry_age_s=0.005, heartbeat_age_s=0.2, consecutive_overruns=0)
+    base.update(kw)
+    return HealthInputs(**base)  # type: ignore[arg-type]
+
+
+def test_normal_flight_sequence_logs_every_transition() -> None:
+    m = _flying()
+    m.handle(Event(E.TRACK, "waypoints", 1.0))
+    m.handle(Event(E.LAND, "operator", 2.0))
+    m.handle(Event(E.LANDED, "on ground", 3.0))
+    m.handle(Event(E.DISARM, "operator", 4.0))
+    assert m.vehicle is VehicleMode.IDLE
+    assert [t.vehicle_to for t in m.transitions][-4:] == [VehicleMode.TRACK, VehicleMode.LAND, VehicleMode.ARMED,
+                                                          VehicleMode.IDLE]
+    assert all(t.reason for t in m.transitions)
+
+
+def test_invalid_command_is_refused_and_changes_nothing() -> None:
+    m = ModeMachine()
+    out = m.handle(Event(E.TAKEOFF, "operator", 0.0))
+    assert isinstance(out, Refusal) and "not allowed in vehicle mode 'init'" in out.reason
+    assert m.vehicle is VehicleMode.INIT and not m.transitions
+
+
+def test_servo_fault_relaxes_arm_within_window_and_blocks_reactivation() -> None:
+    m, mon = _flying(), FailsafeMonitor(FailsafeThresholds(recover_s=0.5))
+    for k in range(10):
+        t = k * 0.01
+        for ev in mon.evaluate(_healthy(t, servo_missing_in_window=(0, 0, min(k, 9), 0, 0, 0))):
+            m.handle(ev)
+        if m.arm is ArmMode.RELAX:
+            break
+    assert m.arm is ArmMode.RELAX and t <= 0.05 + 1e-9  # 5 missing replies → first evaluation that sees them
+    assert isinstance(m.handle(Event(E.ARM_ACTIVE, "operator", t)), Refusal)
+    for k in range(1, 80):
+        for ev in mon.evaluate(_healthy(t + k * 0.01)):
+            m.handle(ev)
+    assert isinstance(m.handle(Event(E.ARM_ACTIVE, "operator", 2.0)), Transition)
+
+
+def test_overload_bit_relaxes_arm() -> None:
+    m, mon = _flying(), FailsafeMonitor()
+    for ev in mon.evaluate(_healthy(0.0, servo_overload=(False, True, False, False, False, False))):
+        m.handle(ev)
+    assert m.arm is ArmMode.RELAX and "overload" in m.transitions[-1].reason
+
+
+def test_stale_imu_drops_attitude_hold_to_motor_only_shape_control() -> None:
+    m, mon = _flying(), FailsafeMonitor()
+    m.handle(Event(E.ARM_ATTITUDE_HOLD, "operator", 0.0))
+    for ev in mon.evaluate(_healthy(0.5, imu_age_s=(0.01, 0.3, 0.01))):
+        m.handle(ev)
+    assert m.arm is ArmMode.ACTIVE and "IMU" in m.transitions[-1].reason
+
+
+def test_odometry_loss_lands() -> None:
+    m, mon = _flying(), FailsafeMonitor()
+    m.handle(Event(E.TRACK, "operator", 0.0))
+    for ev in mon.evaluate(_healthy(1.0, odometry_age_s=0.25)):
+        m.handle(ev)
+    assert m.vehicle is VehicleMode.LAND
+
+
+def test_link_loss_and_recovery() -> None:
+    m, mon = _flying(), FailsafeMonitor(FailsafeThresholds(recover_s=0.3))
+    for ev in mon.evaluate(_healthy(1.0, heartbeat_age_s=2.0)):
+        m.handle(ev)
+    assert m.vehicle is VehicleMode.LINK_LOST
+    for k in range(5):
+        for ev in mon.evaluate(_healthy(1.1 + 0.1 * k)):
+            m.handle(ev)
+    assert m.vehicle is VehicleMode.HOLD
+
+
+def test_repeated_overruns_stop_tracking_then_land() -> None:
+    m, mon = _flying(), FailsafeMonitor(FailsafeThresholds(recover_s=0.1))
+    m.handle(Event(E.TRACK, "operator", 0.0))
+    for ev in mon.evaluate(_healthy(1.0, consecutive_overruns=12)):
+        m.handle(ev)
+    assert m.vehicle is VehicleMode.HOLD
+    for ev in mon.evaluate(_healthy(1.2)) + mon.evaluate(_healthy(1.4)):
+        m.handle(ev)
+    for ev in mon.evaluate(_healthy(1.5, consecutive_overruns=10)):
+        m.handle(ev)
+    assert m.vehicle is VehicleMode.LAND
