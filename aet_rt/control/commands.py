@@ -1,0 +1,137 @@
+"""Operator commands: the documented local interface's messages, validated before they reach the vehicle.
+
+Wire format: one JSON object per line (over the daemon's local socket), ``{"cmd": <name>, ...fields}``. Every
+command is answered with one JSON line: ``{"ok": true, ...}`` or ``{"ok": false, "error": <reason>}``; a refused
+command changes nothing. Units: metres, degrees, seconds (converted to SI radians once, here).
+
+Commands:
+  {"cmd": "mode", "mode": "arm"|"disarm"|"takeoff"|"hold"|"track"|"land"}
+  {"cmd": "arm_mode", "mode": "active"|"attitude_hold"|"relax"}
+  {"cmd": "shape", "alpha_deg": [a1, a2, a3], "beta_deg": [b1, b2, b3]}
+  {"cmd": "tip_pose", "position_m": [x, y, z], "tool_axis": [ux, uy, uz]}        # base frame B, 5-D target
+  {"cmd": "tip_pose", "position_m": [...], "quaternion_wxyz": [w, x, y, z]}      # full 6-D target
+  {"cmd": "disk_attitude", "disk": 1..3, "pitch_deg": p, "roll_deg": r}         # world frame, attitude hold
+  {"cmd": "waypoints", "points": [{"position_m": [x, y, z], "yaw_deg": y, "duration_s": T}, ...]}
+  {"cmd": "status"}
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, field_validator, model_validator
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Vec3 = tuple[Finite, Finite, Finite]
+MAX_LINE_BYTES = 64 * 1024
+
+
+class _Command(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class ModeCommand(_Command):
+    cmd: Literal["mode"]
+    mode: Literal["arm", "disarm", "takeoff", "hold", "track", "land"]
+
+
+class ArmModeCommand(_Command):
+    cmd: Literal["arm_mode"]
+    mode: Literal["active", "attitude_hold", "relax"]
+
+
+class ShapeCommand(_Command):
+    cmd: Literal["shape"]
+    alpha_deg: tuple[Finite, Finite, Finite]
+    beta_deg: tuple[Finite, Finite, Finite]
+
+    @field_validator("alpha_deg")
+    @classmethod
+    def _non_negative(cls, v: tuple[float, float, float]) -> tuple[float, float, float]:
+        if any(a < 0.0 for a in v):
+            raise ValueError("bending angles are magnitudes: must be ≥ 0 (use beta for the direction)")
+        return v
+
+
+class TipPoseCommand(_Command):
+    cmd: Literal["tip_pose"]
+    position_m: Vec3
+    tool_axis: Vec3 | None = None
+    quaternion_wxyz: tuple[Finite, Finite, Finite, Finite] | None = None
+
+    @model_validator(mode="after")
+    def _one_orientation(self) -> TipPoseCommand:
+        if (self.tool_axis is None) == (self.quaternion_wxyz is None):
+            raise ValueError("give exactly one of tool_axis (5-D target) or quaternion_wxyz (6-D target)")
+        vec = self.tool_axis if self.tool_axis is not None else self.quaternion_wxyz
+        assert vec is not None
+        norm = math.sqrt(sum(c * c for c in vec))
+        if not 0.9 < norm < 1.1:
+            raise ValueError(f"orientation must be a unit vector/quaternion (norm {norm:.3f})")
+        if math.sqrt(sum(c * c for c in self.position_m)) > 1.0:
+            raise ValueError("tip position farther than 1 m from the arm base: not reachable by a 0.63 m arm")
+        return self
+
+
+class DiskAttitudeCommand(_Command):
+    cmd: Literal["disk_attitude"]
+    disk: Annotated[int, Field(ge=1, le=3)]
+    pitch_deg: Annotated[float, Field(ge=-90.0, le=90.0, allow_inf_nan=False)]
+    roll_deg: Annotated[float, Field(ge=-180.0, le=180.0, allow_inf_nan=False)]
+
+
+class Waypoint(_Command):
+    position_m: Vec3
+    yaw_deg: Finite = 0.0
+    duration_s: Annotated[float, Field(gt=0.0, le=600.0, allow_inf_nan=False)]
+
+
+class WaypointsCommand(_Command):
+    cmd: Literal["waypoints"]
+    points: Annotated[list[Waypoint], Field(min_length=1, max_length=1000)]
+
+
+class StatusCommand(_Command):
+    cmd: Literal["status"]
+
+
+Command = Annotated[
+    ModeCommand | ArmModeCommand | ShapeCommand | TipPoseCommand | DiskAttitudeCommand | WaypointsCommand
+    | StatusCommand,
+    Field(discriminator="cmd"),
+]
+_ADAPTER: TypeAdapter[Command] = TypeAdapter(Command)
+
+
+class CommandError(ValueError):
+    """A command was refused; the message says why (and names the field)."""
+
+
+def parse_command(line: bytes | str) -> Command:
+    """Parse and validate one command line; raise :class:`CommandError` with the reason."""
+    if len(line) > MAX_LINE_BYTES:
+        raise CommandError(f"command longer than {MAX_LINE_BYTES} bytes")
+    try:
+        data = json.loads(line)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise CommandError(f"not JSON: {exc}") from None
+    if not isinstance(data, dict) or "cmd" not in data:
+        raise CommandError('a command is a JSON object with a "cmd" field')
+    try:
+        return _ADAPTER.validate_python(data)
+    except ValidationError as exc:
+        first = exc.errors(include_url=False)[0]
+        where = ".".join(str(p) for p in first["loc"])
+        if first["type"] == "union_tag_invalid":
+            raise CommandError(f"unknown command {data.get('cmd')!r}") from None
+        raise CommandError(f"{where}: {first['msg']}" if where else first["msg"]) from None
+
+
+def reply_ok(**fields: object) -> bytes:
+    return (json.dumps({"ok": True, **fields}, separators=(",", ":")) + "\n").encode()
+
+
+def reply_error(reason: str) -> bytes:
+    return (json.dumps({"ok": False, "error": reason}, separators=(",", ":")) + "\n").encode()
