@@ -101,11 +101,14 @@ def test_deadlock_is_reported_not_hung() -> None:
     async def main() -> None:
         await asyncio.get_running_loop().create_future()  # nothing will ever resolve it
 
-    with (
-        asyncio.Runner(loop_factory=lambda: VirtualTimeLoop(idle_timeout=0.01)) as runner,
-        pytest.raises(VirtualTimeError, match="deadlock"),
-    ):
-        runner.run(main())
+    with asyncio.Runner(loop_factory=lambda: VirtualTimeLoop(idle_timeout=0.01)) as runner:
+        with pytest.raises(VirtualTimeError, match="deadlock"):
+            runner.run(main())
+        # The deadlocked task is still pending: cancel it here so the leak guard sees a clean loop.
+        loop = runner.get_loop()
+        for task in asyncio.all_tasks(loop):
+            task.cancel()
+        loop.run_until_complete(asyncio.sleep(0))
 
 
 def test_executor_work_still_completes_on_virtual_loop() -> None:
