@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from protocols.errors import DecodeError, EncodeError
@@ -33,6 +33,9 @@ from protocols.sts import (
     sync_write,
     write,
 )
+
+# Deterministic examples, no deadline: the suite runs on a loaded 2-core machine.
+FIXED = settings(deadline=None, derandomize=True, database=None, max_examples=200)
 
 
 def h(text: str) -> bytes:
@@ -221,6 +224,7 @@ def instruction_calls(draw: st.DrawFn) -> tuple[bytes, InstructionPacket]:
     return simple[kind](i), InstructionPacket(i, kind, b"")
 
 
+@FIXED
 @given(instruction_calls())
 def test_every_instruction_round_trips(case: tuple[bytes, InstructionPacket]) -> None:
     encoded, packet = case
@@ -231,6 +235,7 @@ def test_every_instruction_round_trips(case: tuple[bytes, InstructionPacket]) ->
     assert encode_instruction(packet) == encoded
 
 
+@FIXED
 @given(st.integers(0, 253), st.integers(0, 0x7F), st.binary(max_size=128))
 def test_status_round_trips(servo_id: int, error: int, data: bytes) -> None:
     packet = StatusPacket(servo_id, ServoError(error), data)

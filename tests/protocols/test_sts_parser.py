@@ -6,7 +6,7 @@ import itertools
 from typing import Any
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from protocols.stream import ChecksumMismatch, Located, Oversize, Skipped, Truncated
@@ -42,6 +42,9 @@ HOST_FRAMES = [
 
 garbage = st.binary(max_size=12).map(lambda b: b.replace(b"\xff", b"\x00"))
 statuses = st.builds(StatusPacket, st.integers(0, 253), st.integers(0, 0x7F).map(ServoError), st.binary(max_size=20))
+
+# Deterministic examples, no deadline: the suite runs on a loaded 2-core machine.
+FIXED = settings(deadline=None, derandomize=True, database=None, max_examples=200)
 
 
 def _feed_all(parser: Parser, chunks: list[bytes]) -> list[Any]:
@@ -93,6 +96,7 @@ def test_whole_split_everywhere_and_bytewise(factory: type[Parser], frames: list
     assert [e.raw for e in events] == frames
 
 
+@FIXED
 @given(st.lists(st.tuples(garbage, statuses), min_size=1, max_size=8), garbage, st.data())
 def test_garbage_before_between_and_after(
     pieces: list[tuple[bytes, StatusPacket]], tail: bytes, data: st.DataObject
@@ -204,6 +208,7 @@ def test_raw_parser_takes_both_directions() -> None:
     assert parser.feed(ping(1) + REPLY_1 + sync_read(56, 8, [1, 2])) == [ping(1), REPLY_1, sync_read(56, 8, [1, 2])]
 
 
+@FIXED
 @given(st.binary(max_size=300), st.sampled_from([HostParser, BusParser, RawParser]), st.data())
 def test_feed_never_raises_and_accounts_every_byte(stream: bytes, factory: type[Parser], data: st.DataObject) -> None:
     cuts = sorted(data.draw(st.lists(st.integers(0, len(stream)), max_size=5)))

@@ -6,7 +6,7 @@ import itertools
 import math
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from protocols.errors import EncodeError
@@ -58,6 +58,9 @@ DOCUMENTED = [
 ]  # fmt: skip
 READ_ONLY = {0, 1, 3, 4, 56, 58, 60, 62, 63, 64, 65, 66, 67, 69}
 
+# Deterministic examples, no deadline: the suite runs on a loaded 2-core machine.
+FIXED = settings(deadline=None, derandomize=True, database=None, max_examples=300)
+
 
 @pytest.mark.parametrize(("address", "size", "sign"), DOCUMENTED)
 def test_every_documented_register_is_in_the_table(address: int, size: int, sign: int | None) -> None:
@@ -96,6 +99,7 @@ def test_sign_magnitude_documented_vector() -> None:
         encode_sign_magnitude(1 << 15, 15)
 
 
+@FIXED
 @given(st.sampled_from([10, 11, 15]), st.data())
 def test_sign_magnitude_round_trip(bit: int, data: st.DataObject) -> None:
     value = data.draw(st.integers(-(1 << bit) + 1, (1 << bit) - 1))
@@ -127,6 +131,7 @@ def _in_range(reg: Register) -> st.SearchStrategy[int]:
     return st.integers(reg.raw_min, reg.raw_max)
 
 
+@FIXED
 @given(st.sampled_from(REGISTERS), st.data())
 def test_every_register_round_trips(reg: Register, data: st.DataObject) -> None:
     raw = data.draw(_in_range(reg))
@@ -148,6 +153,7 @@ def test_every_register_round_trips(reg: Register, data: st.DataObject) -> None:
         assert info.value.argument == "register"
 
 
+@FIXED
 @given(st.sampled_from([r for r in REGISTERS if r.unit is not Unit.BAUD]), st.data())
 def test_out_of_range_values_are_refused(reg: Register, data: st.DataObject) -> None:
     above = data.draw(st.integers(reg.raw_max + 1, reg.raw_max + 70000))
