@@ -6,7 +6,9 @@ echo). In a mixed capture each instruction sets up the replies it expects, so RE
 named by register with units. A frame that is valid either way (an echoed READ is also a valid status packet)
 is classified by context: byte-identical to the instruction just before it → that instruction's echo; matching
 an expected reply (ID and data length) → status; a plausible instruction → instruction; else status.
-A retried instruction identical to the previous one is therefore reported as an echo (the bytes cannot tell).
+A retried instruction identical to the previous one is therefore reported as an echo, and so is a reply that
+happens to equal its request (PING → ERR 0x01 ack): the bytes cannot tell. For a capture known to hold each host
+frame once (a sniffer on the wire, or the host's RX without its TX), pass ``echo=False``.
 """
 
 from __future__ import annotations
@@ -76,11 +78,13 @@ def _hex(data: bytes) -> str:
 class Dissector:
     """Stateful decoder of one capture; ``feed`` chunks in order, then ``flush``."""
 
-    def __init__(self, direction: Direction = None, speed_unit: float = DEFAULT_SPEED_UNIT) -> None:
+    def __init__(self, direction: Direction = None, speed_unit: float = DEFAULT_SPEED_UNIT, echo: bool = True) -> None:
+        """``speed_unit``: steps/s per LSB of the speed registers; ``echo``: a mixed capture may repeat host frames."""
         if direction not in ("host", "bus", None):
             raise ValueError(f"direction must be 'host', 'bus' or None, not {direction!r}")
         self.direction = direction
         self.speed_unit = speed_unit
+        self.echo = echo
         self._parser: HostParser | BusParser | RawParser = (
             HostParser() if direction == "host" else BusParser() if direction == "bus" else RawParser()
         )
@@ -140,7 +144,7 @@ class Dissector:
 
     def _mixed_record(self, offset: int, raw: bytes) -> Record:
         servo_id, code, body = raw[2], raw[4], raw[5:-1]
-        if raw == self._last_instruction:
+        if self.echo and raw == self._last_instruction:
             self._last_instruction = None
             self._echoes += 1
             instruction = INSTRUCTION_BY_CODE[code]

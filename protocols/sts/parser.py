@@ -8,6 +8,10 @@ to 0xFF mod 256). A candidate that fails (bad ID, impossible LEN, bad checksum, 
 byte: the scan resumes at the second ``FF``. Every byte fed ends up in exactly one of: a frame, a ``Skipped``
 run, a stripped echo, or the retained tail; ``ChecksumMismatch``/``Oversize``/``Truncated`` events describe
 failed candidates whose bytes are then reported as skipped.
+
+The checksum has a blind spot: LEN one too large, with the next frame's first ``FF`` taken as checksum, sums
+right. The damaged frame then takes one byte of its successor, which is lost too; a driver that checks the
+data length against its request rejects the damaged one.
 """
 
 from __future__ import annotations

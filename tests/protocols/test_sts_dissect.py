@@ -80,6 +80,18 @@ def test_read_echo_in_a_tee_capture_is_not_a_status() -> None:
     assert dissector.counters["echoes"] == 1
 
 
+def test_reply_identical_to_its_request() -> None:
+    """PING id 1 and its ERR=VOLTAGE reply are the same bytes: a tee shows three copies, a wire capture two."""
+    frame = ping(1)
+    assert frame == encode_status(StatusPacket(1, ServoError.VOLTAGE, b""))
+    records, _ = _decode(frame * 3)
+    assert [(r["type"], r.get("echo", False)) for r in records] == [("PING", False), ("PING", True), ("STATUS", False)]
+    dissector = Dissector(None, echo=False)
+    records = dissector.feed(frame * 2) + dissector.flush()
+    assert [r["type"] for r in records] == ["PING", "STATUS"] and records[1]["error"] == ["VOLTAGE"]
+    assert dissector.counters["missing_replies"] == 0
+
+
 def test_write_ack_and_instruction_fields() -> None:
     ack = encode_status(StatusPacket(3, ServoError.OVERLOAD | ServoError.VOLTAGE, b""))
     stream = write_register(3, "goal_speed", -100 * STEP) + ack + offset_cal(3, 1024) + ping(4)
