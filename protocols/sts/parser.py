@@ -101,6 +101,7 @@ class _Scanner(Generic[F]):
         n = len(buf)
         acc = scan = 0  # acc: first byte not yet accounted for; scan: where the hunt resumes
         truncated = False
+        found = 0  # frames, added to the counters once at the end
         while True:
             h = find(HEADER, scan)
             if h < 0:
@@ -160,13 +161,14 @@ class _Scanner(Generic[F]):
                 counters.bytes_skipped += h - acc
                 if events:
                     out.append(Skipped(base + acc, buf[acc:h]))
-            counters.frames += 1
+            found += 1
             out.append(Located(base + h, frame, buf[h:end]) if events else frame)
             acc = scan = end
         if keep > acc:
             counters.bytes_skipped += keep - acc
             if events:
                 out.append(Skipped(base + acc, buf[acc:keep]))
+        counters.frames += found
         self._buf = buf[keep:]
         self._base = base + keep
 
