@@ -218,6 +218,11 @@ def test_feed_never_raises_and_accounts_every_byte(stream: bytes, factory: type[
     frames = _feed_all(fast, chunks)
     events = _events(slow, chunks)
     assert frames == [e.frame for e in events if isinstance(e, Located)][: len(frames)]
+    tail = fast.flush()
+    assert frames + [e.frame for e in tail if isinstance(e, Located)] == [
+        e.frame for e in events if isinstance(e, Located)
+    ]
+    assert fast.counters == slow.counters
     _check_accounting(slow, events, len(stream))
 
 
