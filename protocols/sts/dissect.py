@@ -35,7 +35,14 @@ Direction = Literal["host", "bus"] | None
 Record = dict[str, Any]
 
 _NO_PARAMS = frozenset(
-    {Instruction.PING, Instruction.ACTION, Instruction.RECOVERY, Instruction.RESTART, Instruction.BACKUP}
+    {
+        Instruction.PING,
+        Instruction.ACTION,
+        Instruction.RECOVERY,
+        Instruction.RESTART,
+        Instruction.BACKUP,
+        Instruction.RESET_TURNS,
+    }
 )
 
 
@@ -59,8 +66,6 @@ def _plausible(packet: InstructionPacket) -> bool:
         return n == 2
     if instruction in (Instruction.WRITE, Instruction.REG_WRITE):
         return n >= 2
-    if instruction is Instruction.RESET_TURNS:
-        return n == 0
     if instruction is Instruction.OFFSET_CAL:
         return n in (0, 2)
     if packet.servo_id != BROADCAST_ID or n < 3:
@@ -113,7 +118,7 @@ class Dissector:
         """Parser counters plus what the pairing found, for ``--summary``."""
         out = self._parser.counters.as_dict()
         out["echoes"] += self._echoes
-        out["instructions"] = sum(n for t, n in self._by_type.items() if t in Instruction.__members__)
+        out["instructions"] = sum(n for t, n in self._by_type.items() if t in Instruction.__members__) - self._echoes
         out["statuses"] = self._by_type.get("STATUS", 0)
         out["missing_replies"] = self._missing
         out["unsolicited_replies"] = self._unsolicited

@@ -172,6 +172,10 @@ def test_capture_file_is_reproducible_and_decodes() -> None:
     assert all(r["request"] == "SYNC_READ" for r in statuses)
     positions = [r["registers"]["present_position"]["value"] for r in statuses]
     assert all(abs(p - math.pi) < 1.0 for p in positions)
+    for chunk in (1, 333):
+        again, _ = _decode(data, chunk=chunk)
+        assert [r for r in again if r["type"] != "skipped"] == [r for r in records if r["type"] != "skipped"]
+        assert sum(r["length"] for r in again if r["type"] == "skipped") == counters["bytes_skipped"]
 
 
 # -- wire time ---------------------------------------------------------------------------------------------------
