@@ -9,6 +9,10 @@ an expected reply (ID and data length) → status; a plausible instruction → i
 A retried instruction identical to the previous one is therefore reported as an echo, and so is a reply that
 happens to equal its request (PING → ERR 0x01 ack): the bytes cannot tell. For a capture known to hold each host
 frame once (a sniffer on the wire, or the host's RX without its TX), pass ``echo=False``.
+
+Records: frames (``type`` = instruction name or ``STATUS``, with ``offset``, ``id``, fields as
+``{"value": SI, "unit": ..., "raw": register units}`` and ``raw`` hex), and ``checksum_error`` / ``oversize`` /
+``truncated`` for failed candidates, whose bytes then also appear in a ``skipped`` record (bytes dropped).
 """
 
 from __future__ import annotations
