@@ -9,6 +9,8 @@ from pathlib import Path
 from types import ModuleType
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from protocols.errors import EncodeError
 from protocols.sts import (
@@ -127,6 +129,25 @@ def test_errors_and_noise_become_records() -> None:
     counters = dissector.counters
     assert counters["checksum_errors"] == 1 and counters["truncated"] == 1 and counters["missing_replies"] == 1
     assert dissector.by_type["STATUS"] == 1
+
+
+@settings(deadline=None, derandomize=True, database=None, max_examples=200)
+@given(
+    st.lists(
+        st.one_of(
+            st.binary(max_size=20),
+            st.sampled_from(
+                [REPLY_1, REPLY_2, ping(1), read(1, 56, 8), sync_read(56, 8, [1, 2]), b"\xff\xff\xfe\x05\x83"]
+            ),
+        ),
+        max_size=12,
+    ),
+    st.sampled_from(["host", "bus", None]),
+)
+def test_dissector_never_raises(pieces: list[bytes], direction: str | None) -> None:
+    records, dissector = _decode(b"".join(pieces), direction, chunk=7)
+    assert all({"type", "offset"} <= set(r) for r in records)
+    assert dissector.counters["frames"] == sum(1 for r in records if "raw" in r)
 
 
 def test_directions() -> None:

@@ -297,3 +297,29 @@ def test_without_expect_echo_a_read_echo_fools_the_parser() -> None:
     request = read(1, 56, 2)
     frames = BusParser().feed(request + REPLY_1)
     assert frames[0] == StatusPacket(1, ServoError.ANGLE, b"\x38\x02")
+
+
+host_frames = st.one_of(
+    st.builds(read, st.integers(0, 253), st.integers(0, 255), st.integers(1, 128)),
+    st.builds(ping, st.integers(0, 254)),
+    st.builds(write, st.integers(0, 254), st.integers(0, 255), st.binary(min_size=1, max_size=16)),
+    st.builds(lambda ids: sync_read(56, 6, ids), st.lists(st.integers(0, 253), min_size=1, max_size=6, unique=True)),
+)
+
+
+@FIXED
+@given(st.lists(st.tuples(host_frames, st.lists(statuses, max_size=3)), min_size=1, max_size=5), st.data())
+def test_echoes_and_replies_in_any_chunking(
+    cycles: list[tuple[bytes, list[StatusPacket]]], data: st.DataObject
+) -> None:
+    """A driver's view: expect_echo before each write, then feed what arrives in arbitrary pieces."""
+    parser = BusParser()
+    found: list[StatusPacket] = []
+    for request, replies in cycles:
+        parser.expect_echo(request)
+        stream = request + b"".join(encode_status(r) for r in replies)
+        cuts = sorted(data.draw(st.lists(st.integers(0, len(stream)), max_size=4)))
+        chunks = [stream[a:b] for a, b in zip([0, *cuts], [*cuts, len(stream)], strict=True)]
+        found += _feed_all(parser, chunks)
+    assert found == [r for _, replies in cycles for r in replies]
+    assert parser.counters.echoes == len(cycles) and parser.counters.bytes_skipped == 0

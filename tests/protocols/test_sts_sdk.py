@@ -28,6 +28,7 @@ from protocols.sts import (
     encode_status,
     ping,
     read,
+    reg_write,
     register,
     sync_read,
     sync_write,
@@ -104,7 +105,7 @@ def test_sdk_instruction_packets_decode_identically() -> None:
                 sdk_call(port, servo_id, address, len(data), data)
                 instruction = Instruction.WRITE if kind == "write" else Instruction.REG_WRITE
                 expected = [InstructionPacket(servo_id, instruction, bytes([address, *data]))]
-                ours = write(servo_id, address, bytes(data)) if kind == "write" else None
+                ours = (write if kind == "write" else reg_write)(servo_id, address, bytes(data))
             elif kind == "action":
                 ph.action(port, 0xFE)
                 expected = [InstructionPacket(0xFE, Instruction.ACTION, b"")]
