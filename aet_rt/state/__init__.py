@@ -1,4 +1,11 @@
-"""The vehicle state: typed, stamped fields with one writer each, read through frozen snapshots."""
+"""The vehicle state: typed, stamped fields with one writer each, read through frozen snapshots.
+
+    store = StateStore()
+    bus = store.claim("servo_bus", [Fields.servo(i) for i in range(6)] + [Fields.health("servo_bus")])
+    bus.publish(Fields.servo(0), ServoFeedback(...), stamp=clock.now())   # only "servo_bus" may
+    snap = store.snapshot()        # frozen; later writes make a new snapshot, never change this one
+    if not snap.servos[0].is_fresh(now, max_age=0.004): ...
+"""
 
 from aet_rt.state.errors import FieldValueError, NotOwner, StateError, UnknownField, WriterConflict
 from aet_rt.state.fields import FieldKey, Fields

@@ -3,6 +3,7 @@ made by the functions of :class:`Fields`; the key's ``attr`` is the :class:`Vehi
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Generic, TypeVar
 
@@ -66,16 +67,19 @@ class Fields:
     MODE = FieldKey("mode", ControlMode, ControlMode.IDLE)
 
     @staticmethod
+    @functools.cache
     def servo(index: int) -> FieldKey[ServoFeedback]:
         """Feedback of servo ``index`` (0-based position on the bus, not its bus ID)."""
         return FieldKey("servos", ServoFeedback, _SERVO_UNKNOWN, index)
 
     @staticmethod
+    @functools.cache
     def end_disk(index: int) -> FieldKey[EndDiskAttitude]:
         """Attitude of the end disk of section ``index`` (0 = base section)."""
         return FieldKey("end_disks", EndDiskAttitude, _DISK_UNKNOWN, index)
 
     @staticmethod
+    @functools.cache
     def health(device: str) -> FieldKey[DeviceHealth]:
         """Health record of the named device or link (created when its driver claims it)."""
         return FieldKey("health", DeviceHealth, _HEALTH_UNKNOWN, device)

@@ -1,4 +1,12 @@
-"""Transport layer: the only code that awaits I/O. One narrow :class:`ByteStream` interface, several links."""
+"""Transport layer: the only code that awaits I/O. One narrow :class:`ByteStream` interface, several links.
+
+* Drivers take a link from config: ``link = await open_link("serial:/dev/ttyUSB0@1000000")`` (or ``pty:``,
+  ``udp:``, ``udpout:``, ``tcp:``, ``memory:``), then ``write``/``drain``/``read`` and ``close``.
+* Emulators serve the far end: a :class:`MemoryLink` (``.device``; wire time, impairments, echo, bus) in tests,
+  or a :class:`PtyPair` (``.master``; clients open ``.slave_path``) / :class:`UdpLink` / :class:`TcpListener`
+  for HIL and vendor tools.
+* Every open link is in :func:`open_links` until closed; the test suite fails a test that leaks one.
+"""
 
 from aet_rt.transport.base import ByteStream, LinkCounters, LinkInfo, LinkKind
 from aet_rt.transport.errors import ConcurrentRead, LinkClosed, OpenFailed, SpecError, TransportError
