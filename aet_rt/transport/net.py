@@ -189,14 +189,15 @@ class UdpLink(LinkBase):
             self._rename(f"udp:{_hostport(*self.local_address)}")
 
     def _datagram(self, data: bytes, addr: Any) -> None:
-        sender = _address(addr)
-        if self._remote is None and (self._peer is None or self._follow):
-            if sender != self._peer:
-                log.info("%s: peer is now %s:%d", self.name, *sender)
-            self._peer = sender
-        elif sender != self._peer:
-            self._counters.rx_foreign += 1
-            return
+        if self._remote is None:  # a connected socket (fixed remote) is filtered by the kernel already
+            sender = _address(addr)
+            if self._peer is None or self._follow:
+                if sender != self._peer:
+                    log.info("%s: peer is now %s", self.name, _hostport(*sender))
+                self._peer = sender
+            elif sender != self._peer:
+                self._counters.rx_foreign += 1
+                return
         self._rx.feed(data)
 
     def _send(self, data: bytes) -> None:

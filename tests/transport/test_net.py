@@ -49,6 +49,20 @@ async def test_udp_read_returns_one_datagram_at_a_time() -> None:
 
 
 @pytest.mark.asyncio
+async def test_udpout_to_a_host_name_accepts_replies_from_the_resolved_address() -> None:
+    server = UdpLink(local=("127.0.0.1", 0))
+    await server.open()
+    client = await open_link(f"udpout:localhost:{server.local_address[1]}")
+    client.write(b"hello")
+    assert await asyncio.wait_for(server.read(), GUARD) == b"hello"
+    server.write(b"reply")
+    assert await asyncio.wait_for(client.read(), GUARD) == b"reply"
+    assert client.counters.rx_foreign == 0
+    await client.close()
+    await server.close()
+
+
+@pytest.mark.asyncio
 @pytest.mark.parametrize("follow", [False, True])
 async def test_udp_second_sender_is_ignored_unless_following(follow: bool) -> None:
     server = UdpLink(local=("127.0.0.1", 0), follow_peer=follow)
