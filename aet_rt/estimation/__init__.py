@@ -1,0 +1,45 @@
+"""State estimation: pure numpy filters, no event loop (each is wrapped as a scheduler task elsewhere).
+
+* :class:`AttitudeEkf` — 1 kHz quaternion + gyro-bias EKF of the UAV (accelerometer / magnetometer / yaw updates,
+  Mahalanobis gating, health); :class:`FilterpyAttitudeEkf` is its filterpy reference.
+* :class:`VelocityKf` — world-frame velocity/position from acceleration and delayed LiDAR-inertial odometry.
+* :class:`EndDiskFilter` — per end disk, gravity direction from the WitMotion IMU and the shape model.
+"""
+
+from aet_rt.estimation.attitude import (
+    CHI2_999,
+    AttitudeEkf,
+    AttitudeEkfConfig,
+    EkfHealth,
+    EkfStats,
+)
+from aet_rt.estimation.attitude_reference import FilterpyAttitudeEkf
+from aet_rt.estimation.end_disk import EndDiskFilter, EndDiskFilterConfig, EndDiskStats
+from aet_rt.estimation.errors import EstimationError, EstimatorInputError, EstimatorTimeError
+from aet_rt.estimation.velocity import (
+    VelocityKf,
+    VelocityKfConfig,
+    VelocityKfHealth,
+    VelocityKfStats,
+    world_acceleration,
+)
+
+__all__ = [
+    "CHI2_999",
+    "AttitudeEkf",
+    "AttitudeEkfConfig",
+    "EkfHealth",
+    "EkfStats",
+    "EndDiskFilter",
+    "EndDiskFilterConfig",
+    "EndDiskStats",
+    "EstimationError",
+    "EstimatorInputError",
+    "EstimatorTimeError",
+    "FilterpyAttitudeEkf",
+    "VelocityKf",
+    "VelocityKfConfig",
+    "VelocityKfHealth",
+    "VelocityKfStats",
+    "world_acceleration",
+]

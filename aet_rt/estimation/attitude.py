@@ -1,0 +1,303 @@
+"""1 kHz attitude EKF of the UAV: quaternion + gyro bias, from the flight board's IMU.
+
+The gyro predicts (measured dt: a late tick integrates over the real interval and is counted). The accelerometer
+corrects roll/pitch through the gravity direction; a magnetometer or the odometry's yaw may correct yaw. Each
+update is gated by its Mahalanobis distance (chi-square), rejections are counted, and ``health`` says whether
+the estimate can be trusted (finite, covariance bounded, not rejecting everything).
+
+The hot path is hand-written numpy: filterpy's ``ExtendedKalmanFilter`` was measured slower than the 80 µs step
+goal (its update copies and deep-copies on every call); :class:`FilterpyAttitudeEkf` runs the same model on
+filterpy and the tests check the two agree.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from aet_rt.estimation import _checks
+from aet_rt.estimation.attitude_model import (
+    E_Z,
+    attitude_covariance,
+    rotate_to_body,
+    rotate_to_body_jacobian,
+    rotation_matrix,
+    wrap_angle,
+    yaw_H,
+    yaw_of,
+)
+from aet_rt.estimation.errors import EstimatorInputError, EstimatorTimeError
+from aet_rt.kinematics.so3 import FloatArray
+
+CHI2_999 = {1: 10.828, 2: 13.816, 3: 16.266, 6: 22.458}  # 99.9 % quantiles of chi-square
+
+
+@dataclass(frozen=True, slots=True)
+class AttitudeEkfConfig:
+    """Noise densities and limits (SI). Defaults suit a MEMS IMU at 1 kHz."""
+
+    gyro_noise: float = 3e-3  # rad/s/√Hz
+    gyro_bias_walk: float = 1e-4  # rad/s/√s
+    accel_direction_noise: float = 0.03  # rad-equivalent per sample on the normalised accelerometer
+    accel_dynamic_tolerance: float = 0.2  # |‖a‖/g − 1| above this: the sample is refused (manoeuvring)
+    magnetometer_noise: float = 0.05
+    yaw_noise: float = 0.02  # rad
+    gate_chi2_3: float = CHI2_999[3]  # Mahalanobis gate of the 3-D updates (accelerometer, magnetometer)
+    gate_chi2_1: float = CHI2_999[1]  # gate of the yaw update
+    nominal_dt: float = 1e-3
+    max_dt: float = 0.2  # a longer gap is integrated but marks the filter unhealthy until the next accepted update
+    max_attitude_sigma: float = 0.35  # rad, roll/pitch 1-σ bound for health
+    max_consecutive_rejections: int = 200
+    initial_attitude_sigma: float = 0.5
+    initial_bias_sigma: float = 0.02
+    gravity: float = 9.80665
+
+
+@dataclass(slots=True)
+class EkfStats:
+    """Counters (mutable, owned by the filter)."""
+
+    predictions: int = 0
+    late_ticks: int = 0
+    missed_ticks: int = 0
+    long_gaps: int = 0
+    accepted: dict[str, int] = field(default_factory=lambda: {"accel": 0, "mag": 0, "yaw": 0})
+    rejected: dict[str, int] = field(default_factory=lambda: {"accel": 0, "mag": 0, "yaw": 0, "dynamic": 0})
+    consecutive_rejections: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class EkfHealth:
+    healthy: bool
+    reasons: tuple[str, ...]
+
+
+class AttitudeEkf:
+    """Quaternion + gyro-bias EKF. ``step(t, gyro, accel)`` is the 1 kHz call."""
+
+    def __init__(
+        self,
+        config: AttitudeEkfConfig | None = None,
+        q0: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+        bias0: ArrayLike = (0.0, 0.0, 0.0),
+    ) -> None:
+        self.config = cfg = config or AttitudeEkfConfig()
+        q = _checks.vector("q0", q0, 4)
+        norm = float(np.linalg.norm(q))
+        if norm < 0.5:
+            raise EstimatorInputError("q0", q0, "must be a unit quaternion (w, x, y, z)")
+        self.x = np.concatenate([q / norm, _checks.vector("bias0", bias0, 3)])
+        self.P = np.zeros((7, 7))
+        self.P[:4, :4] = (0.25 * cfg.initial_attitude_sigma**2) * (np.eye(4) - np.outer(self.x[:4], self.x[:4]))
+        self.P[4:, 4:] = cfg.initial_bias_sigma**2 * np.eye(3)
+        self.t: float | None = None
+        self.stats = EkfStats()
+        self._gap = False
+        self._r_accel = cfg.accel_direction_noise**2 * np.eye(3)
+        self._gate3 = cfg.gate_chi2_3
+        self._gate1 = cfg.gate_chi2_1
+        self._qg = 0.25 * cfg.gyro_noise**2
+        self._qb = cfg.gyro_bias_walk**2
+
+    # ---------------------------------------------------------------- prediction
+    def predict(self, t: float, gyro: ArrayLike) -> None:
+        """Propagate to time ``t`` (s) with the body rate ``gyro`` (rad/s). The first call only sets the time."""
+        gx, gy, gz = _checks.vec3("gyro", gyro)
+        t = _checks.scalar("t", t)
+        if self.t is None:
+            self.t = t
+            return
+        dt = t - self.t
+        if dt < 0.0:
+            raise EstimatorTimeError("t", t, self.t)
+        if dt == 0.0:
+            return
+        self.t = t
+        self._count_tick(dt)
+        w, qx, qy, qz, bx, by, bz = self.x.tolist()
+        ax, ay, az = (gx - bx) * dt, (gy - by) * dt, (gz - bz) * dt
+        angle = math.sqrt(ax * ax + ay * ay + az * az)
+        c = math.cos(0.5 * angle)
+        s = 0.5 if angle < 1e-9 else math.sin(0.5 * angle) / angle
+        sx, sy, sz = s * ax, s * ay, s * az
+        h = -0.5 * dt
+        # F = [[Φ, −½dt Ξ(q)], [0, I]] (attitude_model.transition), built flat: np.fromiter beats np.array here
+        F = np.fromiter(
+            (
+                c, -sx, -sy, -sz, -h * qx, -h * qy, -h * qz,
+                sx, c, sz, -sy, h * w, -h * qz, h * qy,
+                sy, -sz, c, sx, h * qz, h * w, -h * qx,
+                sz, sy, -sx, c, -h * qy, h * qx, h * w,
+                0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0,
+                0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0,
+                0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+            ),
+            np.float64,
+            49,
+        ).reshape(7, 7)  # fmt: skip
+        # Q: Ξ Ξᵀ = I − q qᵀ for a unit quaternion
+        k = self._qg * dt
+        b = self._qb * dt
+        Q = np.fromiter(
+            (
+                k * (1 - w * w), -k * w * qx, -k * w * qy, -k * w * qz, 0.0, 0.0, 0.0,
+                -k * qx * w, k * (1 - qx * qx), -k * qx * qy, -k * qx * qz, 0.0, 0.0, 0.0,
+                -k * qy * w, -k * qy * qx, k * (1 - qy * qy), -k * qy * qz, 0.0, 0.0, 0.0,
+                -k * qz * w, -k * qz * qx, -k * qz * qy, k * (1 - qz * qz), 0.0, 0.0, 0.0,
+                0.0, 0.0, 0.0, 0.0, b, 0.0, 0.0,
+                0.0, 0.0, 0.0, 0.0, 0.0, b, 0.0,
+                0.0, 0.0, 0.0, 0.0, 0.0, 0.0, b,
+            ),
+            np.float64,
+            49,
+        ).reshape(7, 7)  # fmt: skip
+        nw = c * w - sx * qx - sy * qy - sz * qz
+        nx = sx * w + c * qx + sz * qy - sy * qz
+        ny = sy * w - sz * qx + c * qy + sx * qz
+        nz = sz * w + sy * qx - sx * qy + c * qz
+        inv = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+        self.x = np.array((nw * inv, nx * inv, ny * inv, nz * inv, bx, by, bz))
+        P = np.dot(np.dot(F, self.P), F.T) + Q
+        if self.stats.predictions % 64 == 0:  # rounding makes P drift from symmetry, slowly: fix it now and then
+            P = 0.5 * (P + P.T)
+        self.P = P
+
+    def _count_tick(self, dt: float) -> None:
+        st = self.stats
+        st.predictions += 1
+        nominal = self.config.nominal_dt
+        if dt > 1.5 * nominal:
+            st.late_ticks += 1
+            st.missed_ticks += max(0, round(dt / nominal) - 1)
+        if dt > self.config.max_dt:
+            st.long_gaps += 1
+            self._gap = True
+
+    # ---------------------------------------------------------------- updates
+    def update_accel(self, accel: ArrayLike) -> bool:
+        """Correct roll/pitch from the specific force (m/s², body frame). Returns whether it was accepted."""
+        ax, ay, az = _checks.vec3("accel", accel)
+        norm = math.sqrt(ax * ax + ay * ay + az * az)
+        if abs(norm / self.config.gravity - 1.0) > self.config.accel_dynamic_tolerance:
+            self.stats.rejected["dynamic"] += 1
+            return False
+        w, qx, qy, qz = self.x[:4].tolist()
+        # h = Rᵀ e_z and its Jacobian (attitude_model.gravity_h / gravity_H)
+        hx = 2.0 * (qx * qz - w * qy)
+        hy = 2.0 * (qy * qz + w * qx)
+        hz = w * w - qx * qx - qy * qy + qz * qz
+        Hq = np.fromiter(
+            (
+                -2.0 * qy, 2.0 * qz, -2.0 * w, 2.0 * qx,
+                2.0 * qx, 2.0 * w, 2.0 * qz, 2.0 * qy,
+                2.0 * w, -2.0 * qx, -2.0 * qy, 2.0 * qz,
+            ),
+            np.float64,
+            12,
+        ).reshape(3, 4)  # fmt: skip
+        y = (ax / norm - hx, ay / norm - hy, az / norm - hz)
+        return self._update("accel", Hq, y, self._r_accel, self._gate3)
+
+    def update_magnetometer(self, mag: ArrayLike, reference: ArrayLike) -> bool:
+        """Correct (mostly) yaw from the body-frame field ``mag`` and the world-frame ``reference`` field."""
+        m = _checks.vector("mag", mag, 3)
+        ref = _checks.vector("reference", reference, 3)
+        mn, rn = float(np.linalg.norm(m)), float(np.linalg.norm(ref))
+        if mn == 0.0 or rn == 0.0:
+            raise EstimatorInputError("mag" if mn == 0.0 else "reference", mag, "must be non-zero")
+        q = self.x[:4]
+        v = ref / rn
+        y = tuple((m / mn - rotate_to_body(q, v)).tolist())
+        R = self.config.magnetometer_noise**2 * np.eye(3)
+        return self._update("mag", rotate_to_body_jacobian(q, v), y, R, self._gate3)
+
+    def update_yaw(self, yaw: float) -> bool:
+        """Correct yaw (rad, ZYX, world) e.g. from the LiDAR-inertial odometry."""
+        yaw = _checks.scalar("yaw", yaw)
+        y = (wrap_angle(yaw - yaw_of(self.x[:4])),)
+        R = np.array([[self.config.yaw_noise**2]])
+        return self._update("yaw", yaw_H(self.x)[:, :4], y, R, self._gate1)
+
+    def _update(self, kind: str, Hq: FloatArray, y: tuple[float, ...], R: FloatArray, gate: float) -> bool:
+        P = self.P
+        PHt = np.dot(P[:, :4], Hq.T)
+        S = np.dot(Hq, PHt[:4]) + R
+        d2, S_inv = _mahalanobis(S, y)
+        st = self.stats
+        if not d2 <= gate:  # NaN fails too
+            st.rejected[kind] += 1
+            st.consecutive_rejections += 1
+            return False
+        K = np.dot(PHt, S_inv)
+        w, qx, qy, qz, bx, by, bz = (self.x + np.dot(K, y)).tolist()
+        inv = 1.0 / math.sqrt(w * w + qx * qx + qy * qy + qz * qz)
+        self.x = np.array((w * inv, qx * inv, qy * inv, qz * inv, bx, by, bz))
+        self.P = P - np.dot(K, PHt.T)  # P − K S Kᵀ, as K S = P Hᵀ
+        st.accepted[kind] += 1
+        st.consecutive_rejections = 0
+        self._gap = False
+        return True
+
+    def step(self, t: float, gyro: ArrayLike, accel: ArrayLike) -> bool:
+        """The 1 kHz call: predict with the gyro, correct with the accelerometer."""
+        self.predict(t, gyro)
+        return self.update_accel(accel)
+
+    # ---------------------------------------------------------------- outputs
+    @property
+    def quaternion(self) -> FloatArray:
+        """(w, x, y, z), body → world."""
+        return self.x[:4].copy()
+
+    @property
+    def rotation(self) -> FloatArray:
+        return rotation_matrix(self.x[:4])
+
+    @property
+    def gyro_bias(self) -> FloatArray:
+        return self.x[4:].copy()
+
+    @property
+    def gravity_direction(self) -> FloatArray:
+        """The world's up axis in the body frame (what the accelerometer sees at rest, normalised)."""
+        return rotate_to_body(self.x[:4], E_Z)
+
+    def error_covariance(self) -> FloatArray:
+        """Covariance (6×6) of (body-frame rotation error, bias error)."""
+        return attitude_covariance(self.x[:4], self.P)
+
+    @property
+    def health(self) -> EkfHealth:
+        reasons = []
+        if not (np.isfinite(self.x).all() and np.isfinite(self.P).all()):
+            reasons.append("not finite")
+        else:
+            C = self.error_covariance()
+            if math.sqrt(max(C[0, 0], C[1, 1], 0.0)) > self.config.max_attitude_sigma:
+                reasons.append("roll/pitch covariance above bound")
+        if self.stats.consecutive_rejections >= self.config.max_consecutive_rejections:
+            reasons.append("consecutive rejections")
+        if self._gap:
+            reasons.append("long prediction gap")
+        return EkfHealth(not reasons, tuple(reasons))
+
+
+def _mahalanobis(S: FloatArray, y: tuple[float, ...]) -> tuple[float, FloatArray]:
+    """(yᵀS⁻¹y, S⁻¹) for a 1×1 or symmetric 3×3 S, in closed form (np.linalg.inv costs ~8 µs at this size)."""
+    if len(y) == 1:
+        s = float(S[0, 0])
+        return (y[0] * y[0] / s if s > 0.0 else math.nan), np.array([[1.0 / s if s > 0.0 else math.nan]])
+    (a, b, c), (_, e, f), (_, _, i) = S.tolist()
+    A, B, C = e * i - f * f, c * f - b * i, b * f - c * e
+    det = a * A + b * B + c * C
+    if not det > 0.0:  # S is positive definite unless the filter has diverged
+        return math.nan, np.full((3, 3), math.nan)
+    r = 1.0 / det
+    A, B, C = A * r, B * r, C * r
+    E, F, I = (a * i - c * c) * r, (b * c - a * f) * r, (a * e - b * b) * r
+    y0, y1, y2 = y
+    d2 = y0 * (A * y0 + B * y1 + C * y2) + y1 * (B * y0 + E * y1 + F * y2) + y2 * (C * y0 + F * y1 + I * y2)
+    return d2, np.fromiter((A, B, C, B, E, F, C, F, I), np.float64, 9).reshape(3, 3)

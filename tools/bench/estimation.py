@@ -1,0 +1,90 @@
+"""Step cost of the estimators; prints one JSON object.
+
+``ekf_step_us``: AttitudeEkf.step (gyro predict + accelerometer update) per call, on a synthetic 1 kHz IMU
+stream of a manoeuvring UAV; ``filterpy_reference_step_us``: the same model on filterpy's EKF. Also the
+VelocityKf 1 kHz predict and 200 Hz odometry update, and the EndDiskFilter step. Goal: EKF step ≤ 80 µs.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+
+from aet_rt.estimation import AttitudeEkf, EndDiskFilter, FilterpyAttitudeEkf, VelocityKf
+from aet_rt.estimation import attitude_model as model
+
+
+def imu_stream(n: int, seed: int = 1) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    rng = np.random.default_rng(seed)
+    q = np.array([1.0, 0.0, 0.0, 0.0])
+    gyros, accs = [], []
+    for k in range(n):
+        rate = np.array([0.4 * np.sin(2e-3 * k), 0.3 * np.cos(3e-3 * k), 0.2])
+        x, _ = model.transition(np.concatenate([q, np.zeros(3)]), rate, 1e-3)
+        q = x[:4]
+        gyros.append(rate + rng.normal(0.0, 0.1, 3))
+        accs.append(9.80665 * model.rotate_to_body(q, model.E_Z) + rng.normal(0.0, 0.3, 3))
+    return gyros, accs
+
+
+def percentiles(samples: list[float]) -> dict[str, float]:
+    arr = np.asarray(samples) * 1e6
+    return {"median": round(float(np.median(arr)), 1), "p99": round(float(np.percentile(arr, 99)), 1)}
+
+
+def time_steps(step: object, n: int, args: list[tuple[object, ...]]) -> list[float]:
+    out = []
+    clock = time.perf_counter
+    for k in range(n):
+        t0 = clock()
+        step(*args[k])  # type: ignore[operator]
+        out.append(clock() - t0)
+    return out
+
+
+def main() -> None:
+    n = 20000
+    gyros, accs = imu_stream(n)
+    args = [(k * 1e-3, gyros[k], accs[k]) for k in range(n)]
+    ekf = AttitudeEkf()
+    ekf_times = time_steps(ekf.step, n, args)
+    ref = FilterpyAttitudeEkf()
+    ref_times = time_steps(ref.step, 4000, args)
+
+    vkf = VelocityKf()
+    vargs = [(k * 1e-3, np.array([0.1, 0.0, 0.0])) for k in range(n)]
+    v_pred = time_steps(vkf.predict, n, vargs)
+    odom = [(k * 5e-3 + 0.5, np.zeros(3), np.zeros(3), k * 5e-3 + 0.5 - 0.012) for k in range(0, 3000)]
+    vkf2 = VelocityKf()
+    v_upd = []
+    for k in range(3000):
+        for j in range(5):
+            vkf2.predict(k * 5e-3 + j * 1e-3 + 0.5, np.zeros(3))
+        _, p, v, t_meas = odom[k]
+        t0 = time.perf_counter()
+        vkf2.update_odometry(t_meas, p, v)
+        v_upd.append(time.perf_counter() - t0)
+
+    disk = EndDiskFilter()
+    u = np.array([0.0, 0.0, 1.0])
+    dargs = [(k * 2e-3, u, np.zeros(3)) for k in range(n)]
+    d_step = time_steps(disk.predict, n, dargs)
+
+    print(
+        json.dumps(
+            {
+                "ekf_step_us": percentiles(ekf_times[100:]),
+                "filterpy_reference_step_us": percentiles(ref_times[100:]),
+                "goal_ekf_step_us": 80,
+                "velocity_predict_us": percentiles(v_pred[100:]),
+                "velocity_delayed_odometry_update_us": percentiles(v_upd[10:]),
+                "end_disk_predict_us": percentiles(d_step[100:]),
+            }
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()
