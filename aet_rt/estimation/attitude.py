@@ -50,7 +50,8 @@ class AttitudeEkfConfig:
     nominal_dt: float = 1e-3
     max_dt: float = 0.2  # a longer gap is integrated but marks the filter unhealthy until the next accepted update
     max_attitude_sigma: float = 0.35  # rad, roll/pitch 1-σ bound for health
-    max_consecutive_rejections: int = 200
+    max_consecutive_rejections: int = 200  # of one sensor in a row: the filter is flagged unhealthy …
+    reacquire_after: int = 400  # … and after this many it re-aligns to that sensor (the estimate, not it, was wrong)
     initial_attitude_sigma: float = 0.5
     initial_bias_sigma: float = 0.02
     gravity: float = 9.80665
@@ -66,7 +67,12 @@ class EkfStats:
     long_gaps: int = 0
     accepted: dict[str, int] = field(default_factory=lambda: {"accel": 0, "mag": 0, "yaw": 0})
     rejected: dict[str, int] = field(default_factory=lambda: {"accel": 0, "mag": 0, "yaw": 0, "dynamic": 0})
-    consecutive_rejections: int = 0
+    consecutive: dict[str, int] = field(default_factory=lambda: {"accel": 0, "mag": 0, "yaw": 0})
+    realignments: dict[str, int] = field(default_factory=lambda: {"accel": 0, "mag": 0, "yaw": 0})
+
+    @property
+    def consecutive_rejections(self) -> int:
+        return max(self.consecutive.values())
 
 
 @dataclass(frozen=True, slots=True)
@@ -199,7 +205,11 @@ class AttitudeEkf:
             12,
         ).reshape(3, 4)  # fmt: skip
         y = (ax / norm - hx, ay / norm - hy, az / norm - hz)
-        return self._update("accel", Hq, y, self._r_accel, self._gate3)
+        if self._update("accel", Hq, y, self._r_accel, self._gate3):
+            return True
+        if self.stats.consecutive["accel"] >= self.config.reacquire_after:
+            self._realign_tilt(np.array((ax / norm, ay / norm, az / norm)))
+        return False
 
     def update_magnetometer(self, mag: ArrayLike, reference: ArrayLike) -> bool:
         """Correct (mostly) yaw from the body-frame field ``mag`` and the world-frame ``reference`` field."""
@@ -210,6 +220,13 @@ class AttitudeEkf:
             raise EstimatorInputError("mag" if mn == 0.0 else "reference", mag, "must be non-zero")
         q = self.x[:4]
         v = ref / rn
+        st = self.stats
+        first = st.accepted["mag"] == 0 and st.realignments["mag"] == 0
+        if first or st.consecutive["mag"] >= self.config.reacquire_after:
+            m_world = rotation_matrix(q) @ m
+            delta = math.atan2(v[1], v[0]) - math.atan2(m_world[1], m_world[0])
+            self._realign_yaw(wrap_angle(delta), "mag")
+            return True
         y = tuple((m / mn - rotate_to_body(q, v)).tolist())
         R = self.config.magnetometer_noise**2 * np.eye(3)
         return self._update("mag", rotate_to_body_jacobian(q, v), y, R, self._gate3)
@@ -218,8 +235,16 @@ class AttitudeEkf:
         """Correct yaw (rad, ZYX, world) e.g. from the LiDAR-inertial odometry."""
         yaw = _checks.scalar("yaw", yaw)
         y = (wrap_angle(yaw - yaw_of(self.x[:4])),)
+        st = self.stats
+        if st.accepted["yaw"] == 0 and st.realignments["yaw"] == 0:
+            self._realign_yaw(y[0], "yaw")  # the first yaw fixes the heading the accelerometer cannot see
+            return True
         R = np.array([[self.config.yaw_noise**2]])
-        return self._update("yaw", yaw_H(self.x)[:, :4], y, R, self._gate1)
+        if self._update("yaw", yaw_H(self.x)[:, :4], y, R, self._gate1):
+            return True
+        if st.consecutive["yaw"] >= self.config.reacquire_after:
+            self._realign_yaw(y[0], "yaw")
+        return False
 
     def _update(self, kind: str, Hq: FloatArray, y: tuple[float, ...], R: FloatArray, gate: float) -> bool:
         P = self.P
@@ -229,7 +254,7 @@ class AttitudeEkf:
         st = self.stats
         if not d2 <= gate:  # NaN fails too
             st.rejected[kind] += 1
-            st.consecutive_rejections += 1
+            st.consecutive[kind] += 1
             return False
         K = np.dot(PHt, S_inv)
         w, qx, qy, qz, bx, by, bz = (self.x + np.dot(K, y)).tolist()
@@ -237,9 +262,49 @@ class AttitudeEkf:
         self.x = np.array((w * inv, qx * inv, qy * inv, qz * inv, bx, by, bz))
         self.P = P - np.dot(K, PHt.T)  # P − K S Kᵀ, as K S = P Hᵀ
         st.accepted[kind] += 1
-        st.consecutive_rejections = 0
+        st.consecutive[kind] = 0
         self._gap = False
         return True
+
+    # ---------------------------------------------------------------- re-alignment
+    def _reset_attitude_covariance(self, sigma: float) -> None:
+        """A fresh isotropic attitude prior around the new q; the attitude/bias correlation is forgotten."""
+        q = self.x[:4]
+        self.P[:4, :4] = (0.25 * sigma * sigma) * (np.eye(4) - np.outer(q, q))
+        self.P[:4, 4:] = 0.0
+        self.P[4:, :4] = 0.0
+
+    def _realign_yaw(self, delta: float, kind: str) -> None:
+        """Turn the estimate about the world's vertical by ``delta`` (a yaw update too large to linearise)."""
+        c, s = math.cos(0.5 * delta), math.sin(0.5 * delta)
+        w, x, y, z = self.x[:4].tolist()
+        self.x[:4] = (c * w - s * z, c * x - s * y, c * y + s * x, c * z + s * w)  # (c, 0, 0, s) ⊗ q
+        C = self.error_covariance()
+        tilt = math.sqrt(max(C[0, 0], C[1, 1], 0.0))
+        self._reset_attitude_covariance(max(tilt, self.config.yaw_noise))
+        self.stats.realignments[kind] += 1
+        self.stats.consecutive[kind] = 0
+
+    def _realign_tilt(self, up: FloatArray) -> None:
+        """Tilt the estimate so that its vertical is the accelerometer's ``up`` (body frame), keeping the yaw."""
+        h = rotate_to_body(self.x[:4], E_Z)
+        axis = np.cross(up, h)  # the body rotation taking up onto h
+        s = float(np.linalg.norm(axis))
+        angle = math.atan2(s, float(np.dot(up, h)))
+        if s > 1e-12:
+            k = axis * (math.sin(0.5 * angle) / s)
+            d = np.array((math.cos(0.5 * angle), *k.tolist()))
+            w, x, y, z = self.x[:4].tolist()
+            dw, dx, dy, dz = d.tolist()
+            self.x[:4] = (  # q ⊗ d
+                w * dw - x * dx - y * dy - z * dz,
+                w * dx + x * dw + y * dz - z * dy,
+                w * dy - x * dz + y * dw + z * dx,
+                w * dz + x * dy - y * dx + z * dw,
+            )
+        self._reset_attitude_covariance(self.config.initial_attitude_sigma)
+        self.stats.realignments["accel"] += 1
+        self.stats.consecutive["accel"] = 0
 
     def step(self, t: float, gyro: ArrayLike, accel: ArrayLike) -> bool:
         """The 1 kHz call: predict with the gyro, correct with the accelerometer."""

@@ -60,13 +60,16 @@ def process_noise(q: FloatArray, dt: float, gyro_noise: float, bias_walk: float)
 
 
 def rotation_matrix(q: FloatArray) -> FloatArray:
-    """R (body → world) of a unit quaternion (w, x, y, z)."""
+    """R (body → world) of a unit quaternion (w, x, y, z).
+
+    The homogeneous form (q ⊗ v ⊗ q*, quadratic in q): the Jacobians below are its derivatives.
+    """
     w, x, y, z = q
     return np.array(
         [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+            [w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z],
         ]
     )
 
