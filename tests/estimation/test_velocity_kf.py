@@ -83,10 +83,8 @@ def test_delayed_odometry_equals_on_time_processing() -> None:
     late = _run(12)
     assert late.stats.delayed > 150 and on_time.stats.delayed == 0
     assert late.stats.last_delay == pytest.approx(0.012)
-    # the late filter has processed every frame whose delivery time has passed: compare at a common point
-    late_all = _run(12)
-    assert np.allclose(late.x, late_all.x)
-    # rebuild: on-time filter stopped where the late one has seen the same frames
+    # the late filter has seen every frame delivered by now, i.e. those stamped up to 12 ms ago: an on-time
+    # filter given exactly those frames must agree with it to rounding
     reference = _reference_with_frames_until(1000 - 12)
     assert np.allclose(late.x, reference.x, atol=1e-9)
     assert np.allclose(late.P, reference.P, atol=1e-12)
