@@ -16,6 +16,7 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
+from filterpy.kalman import predict as kalman_predict
 from numpy.typing import ArrayLike
 
 from aet_rt.estimation import _checks
@@ -85,22 +86,29 @@ class VelocityKf:
         self._ring: deque[tuple[FloatArray, FloatArray, FloatArray]] = deque()
         r = np.array([cfg.odometry_position_noise**2] * 3 + [cfg.odometry_velocity_noise**2] * 3)
         self._R = np.diag(r)
+        self._models: dict[float, tuple[FloatArray, FloatArray, FloatArray]] = {}
+
+    def _model(self, dt: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(F, Q, B) of a step dt: constant acceleration input, white acceleration noise (cached: dt repeats)."""
+        cached = self._models.get(dt)
+        if cached is not None:
+            return cached
+        eye = np.eye(3)
+        F = np.block([[eye, dt * eye], [np.zeros((3, 3)), eye]])
+        q = self.config.accel_noise**2
+        Q = q * np.block([[dt**3 / 3.0 * eye, dt**2 / 2.0 * eye], [dt**2 / 2.0 * eye, dt * eye]])
+        B = np.vstack([0.5 * dt * dt * eye, dt * eye])
+        if len(self._models) > 16:
+            self._models.clear()
+        self._models[dt] = (F, Q, B)
+        return F, Q, B
 
     def _propagate(self, x: FloatArray, P: FloatArray, a: FloatArray, dt: float) -> tuple[FloatArray, FloatArray]:
         if dt <= 0.0:
             return x, P
-        q = self.config.accel_noise**2
-        x_next = np.concatenate([x[:3] + dt * x[3:] + (0.5 * dt * dt) * a, x[3:] + dt * a])
-        # per axis: F = [[1, dt], [0, 1]], Q = q [[dt³/3, dt²/2], [dt²/2, dt]]; the axes are independent
-        Ppp, Ppv, Pvv = P[:3, :3], P[:3, 3:], P[3:, 3:]
-        Pvp = P[3:, :3]
-        eye = np.eye(3)
-        new = np.empty((6, 6))
-        new[:3, :3] = Ppp + dt * (Ppv + Pvp) + dt * dt * Pvv + (q * dt**3 / 3.0) * eye
-        new[:3, 3:] = Ppv + dt * Pvv + (q * dt * dt / 2.0) * eye
-        new[3:, :3] = new[:3, 3:].T
-        new[3:, 3:] = Pvv + (q * dt) * eye
-        return x_next, new
+        F, Q, B = self._model(dt)
+        x_next, P_next = kalman_predict(x, P, F, Q, a, B)  # filterpy's primitive: cheap, and not the bottleneck
+        return x_next, P_next
 
     def predict(self, t: float, accel_world: ArrayLike) -> None:
         """Propagate to ``t`` with the world-frame acceleration (gravity removed) held since the last call."""
