@@ -227,3 +227,33 @@ def test_long_noisy_stream_finds_every_intact_frame() -> None:
     it = iter(got)
     assert all(any(f == g for g in it) for f in intact)
     assert len(got) - len(intact) <= len(frames) // 100
+
+
+@st.composite
+def _frames_and_cuts(draw: st.DrawFn) -> tuple[list[WitFrame], bytes, list[int]]:
+    from protocols.witmotion import FRAME_CLASSES
+
+    int16 = st.integers(-32768, 32767)
+    frames: list[WitFrame] = []
+    for kind in draw(st.lists(st.sampled_from(sorted(FRAME_CLASSES)), min_size=1, max_size=12)):
+        cls = FRAME_CLASSES[kind]
+        sizes = {
+            "h": int16,
+            "H": st.integers(0, 65535),
+            "B": st.integers(0, 255),
+            "i": st.integers(-(2**31), 2**31 - 1),
+        }
+        raw = tuple(draw(sizes[c]) for c in cls.LAYOUT.format.lstrip("<"))
+        frames.append(cls(raw))  # type: ignore[arg-type]
+    data = b"".join(encode_frame(f) for f in frames)
+    cuts = draw(st.lists(st.integers(0, len(data)), max_size=10))
+    return frames, data, cuts
+
+
+@settings(max_examples=150, deadline=None)
+@given(_frames_and_cuts())
+def test_every_kind_survives_any_chunking(case: tuple[list[WitFrame], bytes, list[int]]) -> None:
+    frames, data, cuts = case
+    got, parser = feed_chunks(data, cuts)
+    assert got == frames
+    assert parser.flush() == [] and parser.counters.bytes_skipped == 0
