@@ -1,0 +1,46 @@
+"""A short run of the fuzz driver (tools/fuzz/run.py) over every parser and dissector of protocols/."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+FUZZ = Path(__file__).resolve().parents[1] / "tools" / "fuzz"
+sys.path.insert(0, str(FUZZ))
+
+from run import buffered_bytes, fuzz_target  # noqa: E402
+from targets import all_targets  # noqa: E402
+
+INPUTS = 3_000
+BUFFER_LIMIT = 4_096  # every frame of these protocols is < 300 bytes: a parser holding more is leaking
+
+TARGETS = {t.name: t for t in all_targets()}
+
+# Found by this fuzzer (branch wit): ModbusParser.flush() can report a Truncated tail that starts before events
+# feed_events already returned (e.g. Skipped@29, ChecksumMismatch@31, then Truncated@29), so events are not in
+# stream order. strict: the test fails as soon as the parser is fixed, so the marker is removed then.
+_MODBUS_FLUSH_ORDER = pytest.mark.xfail(strict=True, reason="ModbusParser.flush re-reports bytes out of order")
+_PARAMS = [
+    pytest.param(name, marks=_MODBUS_FLUSH_ORDER) if "Modbus" in name and "(host)" not in name else name
+    for name in sorted(TARGETS)
+]
+
+
+@pytest.mark.parametrize("name", _PARAMS)
+def test_fuzz_short(name: str) -> None:
+    # time_bound=0: no wall-clock limit inside the suite; pytest-timeout catches a real hang
+    result = fuzz_target(TARGETS[name], INPUTS, seed=1, time_bound=0, buffer_limit=BUFFER_LIMIT, reset=1_000)
+    assert result["inputs"] == INPUTS and result["seeds"] > 0
+    assert result["exceptions"] == 0, result["failures"]
+    assert result["hangs"] == 0, result["failures"]
+    assert result["violations"] == 0, result["failures"]
+    assert result["events"] > INPUTS  # the seeds really are frames: the run exercised the decoders
+
+
+def test_buffer_probe_sees_a_held_partial_frame() -> None:
+    parser = TARGETS["mavlink.MavlinkCodec"].make()
+    before = buffered_bytes(parser)
+    parser.feed(b"\xfd\x20\x00\x00\x01\x01\x01")
+    assert buffered_bytes(parser) == before + 7
