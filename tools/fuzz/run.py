@@ -225,19 +225,21 @@ def run_mutational(args: argparse.Namespace) -> list[dict[str, Any]]:
 def run_atheris(args: argparse.Namespace) -> list[dict[str, Any]]:
     """One libFuzzer process per target; its final stats are parsed from stderr."""
     results = []
+    artifacts = Path(tempfile.gettempdir(), "aet-fuzz-artifacts")
+    artifacts.mkdir(exist_ok=True)
     for target in _select(args.only):
         with tempfile.TemporaryDirectory() as corpus:
             for i, seed in enumerate(target.seeds()[:200]):
                 Path(corpus, f"seed{i}").write_bytes(seed)
             cmd = [sys.executable, __file__, "--atheris-target", target.name, "--", f"-runs={args.inputs}",
                    "-max_len=2048", f"-timeout={max(1, int(args.time_bound))}", "-rss_limit_mb=2048",
-                   f"-seed={args.seed or 1}", "-print_final_stats=1", corpus]
+                   f"-seed={args.seed or 1}", "-print_final_stats=1", f"-artifact_prefix={artifacts}/", corpus]
             done = subprocess.run(cmd, capture_output=True, text=True, check=False)
-        stats = dict(line[6:].split(": ", 1) for line in done.stderr.splitlines()
-                     if line.startswith("stat::") and ": " in line)
+        stats = dict(line[6:].split(":", 1) for line in done.stderr.splitlines()
+                     if line.startswith("stat::") and line.count(":") >= 3)
         failed = done.returncode != 0
         results.append({
-            "target": target.name, "engine": "atheris", "inputs": int(stats.get("number_executed_units", 0)),
+            "target": target.name, "engine": "atheris", "inputs": int(stats.get("number_of_executed_units", 0)),
             "exceptions": int(failed), "hangs": int("timeout" in done.stderr.lower() and failed), "violations": 0,
             "peak_rss_kib": int(stats.get("peak_rss_mb", 0)) * 1024,
             "failures": [{"kind": "atheris", "error": done.stderr[-2000:]}] if failed else [],
