@@ -27,7 +27,7 @@ pytest: $(STAMP)
 	$(BIN)/python -m pytest
 
 fuzz: $(STAMP)
-	$(BIN)/python tools/fuzz/run.py --inputs 1000000
+	$(BIN)/python tools/fuzz/run.py --inputs 1000000 --jobs 2
 
 bench: $(STAMP)
 	@for b in tools/bench/*.py; do echo "== $$b"; $(BIN)/python $$b; done

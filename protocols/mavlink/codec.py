@@ -148,9 +148,12 @@ class MavlinkCodec:
         out: list[Any] = []
         frames = lost = 0
         for start in range(0, len(data), CHUNK):
-            piece = data[start : start + CHUNK]
+            piece = data if len(data) <= CHUNK else data[start : start + CHUNK]
             self._consumed += len(piece)
-            m = self._parse(piece)
+            try:
+                m = parse(piece)
+            except Exception:
+                m = self._recover()
             while m is not None:
                 header = m._header
                 if header.msgId >= 0:
@@ -178,7 +181,7 @@ class MavlinkCodec:
                     m = parse(b"")
                 except Exception:
                     m = self._recover()
-            if link.buf_index:
+            if link.buf_index > CHUNK:  # pymavlink only empties its buffer when it runs dry
                 del link.buf[: link.buf_index]
                 link.buf_index = 0
         self.counters.frames += frames
@@ -187,12 +190,6 @@ class MavlinkCodec:
 
     def _offset_of(self, m: Any) -> int:
         return self._consumed - int(self._link.buf_len()) - len(m._msgbuf)
-
-    def _parse(self, piece: bytes | bytearray | memoryview) -> Any:
-        try:
-            return self._link.parse_char(piece)
-        except Exception:
-            return self._recover()
 
     def _recover(self) -> Any:
         """pymavlink raised (it must never take the link down): count it, skip a byte, go on."""
