@@ -39,7 +39,6 @@ CHUNK = 4096
 _BAD_DATA = "BAD_DATA"
 
 
-
 def _check_id(argument: str, value: int) -> None:
     if not isinstance(value, int) or not 0 <= value <= 255:
         raise EncodeError(argument, value, "must be an integer 0..255")
@@ -108,16 +107,41 @@ class MavlinkCodec:
         return events
 
     def flush(self) -> list[MavlinkEvent]:
-        """End of stream: report a trailing partial frame and reset the parser."""
+        """End of stream: frames hidden behind a false start, then the trailing partial frame; resets the parser.
+
+        The held bytes begin with a header whose frame never completed. If whole frames follow its first byte,
+        the header was noise (reported as one skipped byte) and the rest is scanned again; otherwise the held
+        bytes are one truncated frame.
+        """
+        events: list[MavlinkEvent] = []
+        while True:
+            raw, offset = self._take_pending()
+            if not raw:
+                return events
+            saved = self.counters.as_dict()
+            rescan: list[MavlinkEvent] = []
+            self._consumed = offset + 1
+            self._run(raw[1:], rescan)
+            self._consumed = offset + len(raw)
+            if any(isinstance(e, Located) for e in rescan):
+                self.counters.bytes_skipped += 1
+                events += [Skipped(offset, raw[:1]), *rescan]
+                continue
+            self._take_pending()
+            for name, value in saved.items():
+                setattr(self.counters, name, value)
+            self.counters.truncated += 1
+            events.append(Truncated(offset, raw))
+            return events
+
+    def _take_pending(self) -> tuple[bytes, int]:
+        """The held bytes and their stream offset, removed from pymavlink's buffer."""
         link = self._link
         raw = bytes(link.buf[link.buf_index :])
         link.buf = bytearray()
         link.buf_index = 0
         link.expected_length = HEADER_LEN_V1 + CRC_LEN
-        if not raw:
-            return []
-        self.counters.truncated += 1
-        return [Truncated(self._consumed - len(raw), raw)]
+        return raw, self._consumed - len(raw)
 
     def encode(self, msg: Any) -> bytes:
         """Pack a message as a MAVLink 2 frame (signed if configured) with this link's next sequence number."""

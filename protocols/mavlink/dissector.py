@@ -6,7 +6,7 @@ import math
 from typing import Any
 
 from protocols.mavlink.codec import MavlinkCodec
-from protocols.mavlink.dialect import enum_label
+from protocols.mavlink.dialect import IFLAG_SIGNED, enum_label
 from protocols.mavlink.events import MavlinkCounters, MavlinkEvent, Rejected, SignatureRejected, UnknownMessage
 from protocols.mavlink.signing import SigningConfig
 from protocols.stream import ChecksumMismatch, Located, Skipped, Truncated
@@ -36,9 +36,14 @@ def message_record(offset: int, msg: Any) -> Record:
         "compid": header.srcComponent,
         "seq": header.seq,
         "length": len(msg.get_msgbuf()),
-        "signed": bool(msg.get_signed()),
+        "signed": bool(header.incompat_flags & IFLAG_SIGNED),
         "fields": fields,
     }
+    if record["signed"]:
+        buf = msg.get_msgbuf()
+        record["link_id"] = buf[-13]
+        record["signature_timestamp"] = int.from_bytes(buf[-12:-6], "little")
+        record["signature_verified"] = bool(msg.get_signed())  # False when the dissector has no key
     units = {k: v for k, v in msg.fieldunits_by_name.items() if v}
     if units:
         record["units"] = units

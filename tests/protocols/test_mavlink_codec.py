@@ -216,3 +216,16 @@ def test_buffer_bounded_under_long_random_stream() -> None:
         codec.feed(rng.randbytes(rng.randrange(1, 700)))
         assert codec.buffered <= MAX_FRAME_LEN
     assert codec.counters.internal_errors == 0
+
+
+def test_flush_finds_frames_hidden_behind_a_false_start() -> None:
+    noise = bytes([0xFD, 0xFF, 0x00, 0x00, 0x07, 0x01, 0x01, 0x21, 0x00, 0x00])
+    codec = MavlinkCodec(0, 0)
+    assert codec.feed(noise + FRAMES[0] + FRAMES[1] + FRAMES[2][:-3]) == []  # still waiting for 267 bytes
+    events = codec.flush()
+    assert [type(e) for e in events] == [Skipped, Skipped, Located, Located, Truncated]
+    assert [e.offset for e in events[2:]] == [len(noise), len(noise) + len(FRAMES[0]),
+                                              len(noise) + len(FRAMES[0]) + len(FRAMES[1])]
+    assert events[-1].raw == FRAMES[2][:-3]
+    assert codec.counters.frames == 2 and codec.counters.truncated == 1 and codec.buffered == 0
+    assert codec.counters.bytes_skipped == len(noise)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 
 import pytest
@@ -200,3 +201,29 @@ def test_dissector_records_are_json_with_offsets_and_errors() -> None:
     odometry = next(r for r in frames if r["type"] == "ODOMETRY")
     assert odometry["fields"]["pose_covariance"][0] == "nan" and odometry["units"]["x"] == "m"
     assert lines[-1]["offset"] == len(data) - 10 and dis.counters.truncated == 1
+
+
+def test_dissector_shows_signature_facts() -> None:
+    frame = _pymavlink_signed(1)[0]
+    record = Dissector().feed(frame)[0]
+    assert record["signed"] is True and record["link_id"] == 3 and record["signature_timestamp"] == T0
+
+
+def test_mavlink1_frames_from_old_radios_still_decode() -> None:
+    from pymavlink.dialects.v10 import common as v1
+
+    out = io.BytesIO()
+    mav = v1.MAVLink(out, 51, 68)
+    mav.send(mav.radio_status_encode(200, 190, 80, 30, 25, 0, 0))
+    assert out.getvalue()[0] == 0xFE
+    got = MavlinkCodec(255, 190).feed(out.getvalue() + sent_bytes()[0])
+    assert got[0].get_type() == "RADIO_STATUS" and (got[0].get_srcSystem(), got[0].get_srcComponent()) == (51, 68)
+    assert got[0].rssi == 200 and len(got) == 11
+
+
+def test_dissector_with_key_verifies() -> None:
+    frame = _pymavlink_signed(1)[0]
+    record = Dissector(signing=SigningConfig(KEY, 0, Clock())).feed(frame)[0]
+    assert record["signature_verified"] is True
+    tampered = Dissector(signing=SigningConfig(KEY, 0, Clock())).feed(frame[:-1] + b"\x00")[0]
+    assert tampered["type"] == "signature_rejected" and tampered["reason"] == "bad_signature"
