@@ -109,16 +109,65 @@ def _as_hex_dump(data: bytes) -> str:
     return "\n".join(f"{i:08x}: " + data[i : i + 16].hex(" ") for i in range(0, len(data), 16)) + "\n"
 
 
-@pytest.mark.parametrize("render", [_as_logic_analyser_csv, _as_hex_dump, lambda d: d.hex() + "\n"])
+def _as_hexdump_c(data: bytes) -> str:
+    lines = []
+    for i in range(0, len(data), 16):
+        row = data[i : i + 16]
+        left, right = row[:8].hex(" "), row[8:].hex(" ")
+        text = "".join(chr(b) if 32 <= b < 127 else "." for b in row)
+        lines.append(f"{i:08x}  {left:<23}  {right:<23}  |{text}|")
+    return "\n".join([*lines, f"{len(data):08x}"]) + "\n"
+
+
+def _as_xxd(data: bytes) -> str:
+    lines = []
+    for i in range(0, len(data), 16):
+        row = data[i : i + 16]
+        groups = " ".join(row[j : j + 2].hex() for j in range(0, len(row), 2))
+        text = "".join(chr(b) if 32 <= b < 127 else "." for b in row)
+        lines.append(f"{i:08x}: {groups:<39}  {text}")
+    return "\n".join(lines) + "\n"
+
+
+def _as_od(data: bytes) -> str:
+    lines = [f"{i:07o} " + data[i : i + 16].hex(" ") for i in range(0, len(data), 16)]
+    return "\n".join([*lines, f"{len(data):07o}"]) + "\n"
+
+
+@pytest.mark.parametrize("render", [_as_logic_analyser_csv, _as_hex_dump, _as_hexdump_c, _as_xxd, _as_od,
+                                    lambda d: d.hex() + "\n"])
 def test_hex_text_input_decodes_like_binary(capsys: pytest.CaptureFixture[str], tmp_path: Path, render: Any) -> None:
     source = CAPTURES / "mavlink_flight.bin"
-    data = source.read_bytes()[:4000]
+    data = source.read_bytes()[:4001]
     binary, text = tmp_path / "cap.bin", tmp_path / "cap.txt"
     binary.write_bytes(data)
     text.write_text(render(data))
     _, from_binary, _ = _run(capsys, ["--protocol", "mavlink", str(binary)])
     _, from_text, _ = _run(capsys, ["--protocol", "mavlink", "--hex", str(text)])
     assert from_text == from_binary and len(from_text) > 10
+
+
+def test_hex_renderers_match_the_real_tools(tmp_path: Path) -> None:
+    import shutil
+    import subprocess
+
+    data = bytes(range(256)) + b"\x55\x51" * 9
+    sample = tmp_path / "sample.bin"
+    sample.write_bytes(data)
+    for tool, render in (("hexdump", _as_hexdump_c), ("xxd", _as_xxd)):
+        if shutil.which(tool) is None:
+            continue
+        args = [tool, "-C", str(sample)] if tool == "hexdump" else [tool, str(sample)]
+        real = subprocess.run(args, capture_output=True, text=True, check=True).stdout
+        assert decode.hex_chunks(real.splitlines()).__next__() == data
+        assert next(decode.hex_chunks(render(data).splitlines())) == data
+
+
+def test_squeezed_hexdump_is_refused_not_misread(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    text = tmp_path / "squeezed.txt"
+    text.write_text("00000000  00 00 00 00 00 00 00 00  00 00 00 00 00 00 00 00  |................|\n*\n00000040\n")
+    code, _, err = _run(capsys, ["--protocol", "mavlink", "--hex", str(text)])
+    assert code == 2 and "-v" in err
 
 
 def test_stdin(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:

@@ -17,7 +17,7 @@ from collections import Counter
 from collections.abc import Iterator
 from typing import IO, Any, Protocol
 
-from aet_rt.cli.hexinput import hex_chunks
+from aet_rt.cli.hexinput import SqueezedDumpError, hex_chunks
 
 CHUNK = 1 << 16
 
@@ -203,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
         return int(exc.code or 0)
     try:
         return run(args, sys.stdout)
-    except UsageError as exc:
+    except (UsageError, SqueezedDumpError) as exc:
         print(f"aet-decode: {exc}", file=sys.stderr)
         return 2
     except BrokenPipeError:  # `aet-decode ... | head`: the reader left, nothing is wrong
