@@ -13,7 +13,8 @@ $(STAMP): pyproject.toml
 	@touch $@
 
 run: $(STAMP)
-	$(BIN)/aet-run --config configs/sim.yaml
+	@echo "aet-run on the simulated vehicle is not wired yet: decoding the shipped servo-bus capture instead."
+	$(BIN)/aet-decode --protocol sts --summary tools/captures/sts_bus.bin
 
 test: lint typecheck pytest
 
