@@ -6,6 +6,13 @@
 * :class:`Dissector` / :class:`ModbusDissector`: JSON-ready records for ``aet-decode``.
 """
 
+from protocols.witmotion.build import (
+    acceleration_frame,
+    angle_frame,
+    angular_rate_frame,
+    magnetic_frame,
+    quaternion_frame,
+)
 from protocols.witmotion.commands import (
     COMMAND_SIZE,
     OUTPUT_RATE_HZ,
@@ -51,15 +58,10 @@ from protocols.witmotion.frames import (
     TimeFrame,
     UnknownFrame,
     WitFrame,
-    acceleration_frame,
-    angle_frame,
-    angular_rate_frame,
     checksum,
     decode_frame,
     encode_frame,
-    magnetic_frame,
     nmea_to_degrees,
-    quaternion_frame,
 )
 from protocols.witmotion.modbus import (
     DEFAULT_ADDRESS,

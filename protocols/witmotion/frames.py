@@ -18,9 +18,9 @@ from protocols.errors import DecodeError, EncodeError
 HEADER = 0x55
 FRAME_SIZE = 11
 STANDARD_GRAVITY = 9.80665
-_ACC_G_PER_LSB = 16.0 / 32768.0
-_RATE_DPS_PER_LSB = 2000.0 / 32768.0
-_ANGLE_DEG_PER_LSB = 180.0 / 32768.0
+ACC_G_PER_LSB = 16.0 / 32768.0
+RATE_DPS_PER_LSB = 2000.0 / 32768.0
+ANGLE_DEG_PER_LSB = 180.0 / 32768.0
 _DEG = math.pi / 180.0
 
 
@@ -78,11 +78,11 @@ class AccelerationFrame:
     @property
     def acceleration_g(self) -> tuple[float, float, float]:
         r = self.raw
-        return (r[0] * _ACC_G_PER_LSB, r[1] * _ACC_G_PER_LSB, r[2] * _ACC_G_PER_LSB)
+        return (r[0] * ACC_G_PER_LSB, r[1] * ACC_G_PER_LSB, r[2] * ACC_G_PER_LSB)
 
     @property
     def acceleration_mps2(self) -> tuple[float, float, float]:
-        k = _ACC_G_PER_LSB * STANDARD_GRAVITY
+        k = ACC_G_PER_LSB * STANDARD_GRAVITY
         r = self.raw
         return (r[0] * k, r[1] * k, r[2] * k)
 
@@ -114,11 +114,11 @@ class AngularRateFrame:
     @property
     def rate_dps(self) -> tuple[float, float, float]:
         r = self.raw
-        return (r[0] * _RATE_DPS_PER_LSB, r[1] * _RATE_DPS_PER_LSB, r[2] * _RATE_DPS_PER_LSB)
+        return (r[0] * RATE_DPS_PER_LSB, r[1] * RATE_DPS_PER_LSB, r[2] * RATE_DPS_PER_LSB)
 
     @property
     def rate_rads(self) -> tuple[float, float, float]:
-        k = _RATE_DPS_PER_LSB * _DEG
+        k = RATE_DPS_PER_LSB * _DEG
         r = self.raw
         return (r[0] * k, r[1] * k, r[2] * k)
 
@@ -147,11 +147,11 @@ class AngleFrame:
     def angles_deg(self) -> tuple[float, float, float]:
         """(roll, pitch, yaw) in degrees."""
         r = self.raw
-        return (r[0] * _ANGLE_DEG_PER_LSB, r[1] * _ANGLE_DEG_PER_LSB, r[2] * _ANGLE_DEG_PER_LSB)
+        return (r[0] * ANGLE_DEG_PER_LSB, r[1] * ANGLE_DEG_PER_LSB, r[2] * ANGLE_DEG_PER_LSB)
 
     @property
     def angles_rad(self) -> tuple[float, float, float]:
-        k = _ANGLE_DEG_PER_LSB * _DEG
+        k = ANGLE_DEG_PER_LSB * _DEG
         r = self.raw
         return (r[0] * k, r[1] * k, r[2] * k)
 
@@ -402,44 +402,3 @@ def decode_frame(data: bytes | bytearray) -> WitFrame:
     except ValueError:
         raise DecodeError(f"frame type 0x{kind:02X} is outside 0x50-0x5F") from None
     return cls(cls.LAYOUT.unpack_from(data, 2))
-
-
-def _scaled(value: float, per_lsb: float, argument: str, saturate: bool = False) -> int:
-    if not math.isfinite(value):
-        raise EncodeError(argument, value, "must be finite")
-    raw = round(value / per_lsb)
-    if saturate and -32769 <= raw <= 32768:
-        raw = min(raw, 32767)
-    if not -32768 <= raw <= 32767:
-        raise EncodeError(argument, value, f"outside the int16 range (±{32768 * per_lsb:g})")
-    return int(raw)
-
-
-def acceleration_frame(acc_g: tuple[float, float, float], temperature_c: float = 25.0) -> AccelerationFrame:
-    """Build a 0x51 frame from engineering units (emulators and tests)."""
-    x, y, z = (_scaled(v, _ACC_G_PER_LSB, "acc_g") for v in acc_g)
-    return AccelerationFrame((x, y, z, _scaled(temperature_c, 0.01, "temperature_c")))
-
-
-def angular_rate_frame(rate_dps: tuple[float, float, float], aux_hundredths: float = 0.0) -> AngularRateFrame:
-    x, y, z = (_scaled(v, _RATE_DPS_PER_LSB, "rate_dps") for v in rate_dps)
-    return AngularRateFrame((x, y, z, _scaled(aux_hundredths, 0.01, "aux_hundredths")))
-
-
-def angle_frame(angles_deg: tuple[float, float, float], version: int = 0) -> AngleFrame:
-    """Angles wrap at ±180° (the IMU's own convention: +180° reads as −180°)."""
-    r, p, y = (_scaled((v + 180.0) % 360.0 - 180.0, _ANGLE_DEG_PER_LSB, "angles_deg") for v in angles_deg)
-    if not 0 <= version <= 0xFFFF:
-        raise EncodeError("version", version, "must be a uint16")
-    return AngleFrame((r, p, y, version - 0x10000 if version > 0x7FFF else version))
-
-
-def quaternion_frame(q_wxyz: tuple[float, float, float, float]) -> QuaternionFrame:
-    """Components of exactly ±1 saturate to the int16 limits, as the IMU itself sends them."""
-    w, x, y, z = (_scaled(v, 1.0 / 32768.0, "q_wxyz", saturate=True) for v in q_wxyz)
-    return QuaternionFrame((w, x, y, z))
-
-
-def magnetic_frame(field_lsb: tuple[int, int, int], temperature_c: float = 25.0) -> MagneticFrame:
-    x, y, z = (_scaled(v, 1.0, "field_lsb") for v in field_lsb)
-    return MagneticFrame((x, y, z, _scaled(temperature_c, 0.01, "temperature_c")))
