@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy.stats import chi2
 
 from aet_rt.estimation import _checks
 from aet_rt.estimation.attitude_model import (
@@ -32,7 +33,7 @@ from aet_rt.estimation.attitude_model import (
 from aet_rt.estimation.errors import EstimatorInputError, EstimatorTimeError
 from aet_rt.kinematics.so3 import FloatArray
 
-CHI2_999 = {1: 10.828, 2: 13.816, 3: 16.266, 6: 22.458}  # 99.9 % quantiles of chi-square
+CHI2_999 = {k: float(chi2.ppf(0.999, k)) for k in (1, 2, 3, 6)}  # Mahalanobis gates: 99.9 % quantiles
 
 
 @dataclass(frozen=True, slots=True)
