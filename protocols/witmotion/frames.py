@@ -102,8 +102,9 @@ class AccelerationFrame:
 class AngularRateFrame:
     """0x52: raw = (wx, wy, wz, aux); ±2000 °/s full scale.
 
-    The 4th word is temperature in 0.01 °C on the JY901/HWT905 firmware and supply voltage in 0.01 V on the
-    Bluetooth models; the official SDK ignores it, so it is exposed only as ``aux_hundredths``.
+    The 4th word is temperature in 0.01 °C on the JY901/HWT905/WTGAHRS2 firmware (a real WTGAHRS2 capture repeats
+    the 0x51 temperature there) and supply voltage in 0.01 V on the Bluetooth models; the official SDK ignores it,
+    so it is exposed only as ``aux_hundredths``.
     """
 
     FRAME_TYPE: ClassVar[FrameType] = FrameType.ANGULAR_RATE

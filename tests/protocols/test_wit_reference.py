@@ -9,8 +9,10 @@ compared frame for frame).
 
 from __future__ import annotations
 
+import importlib.util
 import random
 from collections import defaultdict
+from pathlib import Path
 
 import pytest
 
@@ -145,3 +147,21 @@ def test_false_header_costs_the_reference_a_frame_but_not_us() -> None:
     data = b"\x55" + bytes.fromhex(VECTORS[0]) + bytes.fromhex(VECTORS[1])
     assert len(WitParser().feed(data)) == 2
     assert len(reference_messages(data)) < 2
+
+
+def test_real_capture_decodes_the_same() -> None:
+    # the WTGAHRS2 frames of test_wit_real_capture.py; the reference skips the kinds it does not know
+    spec = importlib.util.spec_from_file_location(
+        "wit_real_capture", Path(__file__).with_name("test_wit_real_capture.py")
+    )
+    assert spec is not None and spec.loader is not None
+    real = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(real)
+    ours = [f for f in WitParser().feed(real.DATA) if type(f).__name__ in KNOWN_TO_REFERENCE]
+    theirs = reference_messages(real.DATA)
+    assert len(ours) == len(theirs) == 10
+    for a, b in zip(ours, theirs, strict=True):
+        assert_same(a, b)
+
+
+KNOWN_TO_REFERENCE = {"AccelerationFrame", "AngularRateFrame", "AngleFrame", "MagneticFrame", "QuaternionFrame"}
