@@ -96,7 +96,7 @@ class EndDiskFilter:
         if omega is not None:
             self.u = _rotate_by(self.u, omega * dt)
         elif self._u_model_prev is not None:
-            self.u = _rotate_towards(self.u, self.u + (target - self._u_model_prev), 1.0)
+            self.u = _carry(self.u, self._u_model_prev, target)
         self._u_model_prev = target
         stale = self.imu_stale
         if stale and not self._stale:
@@ -161,3 +161,13 @@ def _rotate_by(u: FloatArray, rotation_vector: FloatArray) -> FloatArray:
     c, s = math.cos(theta), math.sin(theta)
     out: FloatArray = u * c - np.cross(k, u) * s + k * (np.dot(k, u) * (1 - c))
     return out / np.linalg.norm(out)
+
+
+def _carry(u: FloatArray, before: FloatArray, after: FloatArray) -> FloatArray:
+    """Apply to u the smallest rotation that takes ``before`` to ``after`` (the model's motion over one step)."""
+    axis = np.cross(before, after)
+    s = float(np.linalg.norm(axis))
+    if s < 1e-12:
+        return u
+    angle = math.atan2(s, float(np.dot(before, after)))
+    return _rotate_by(u, -angle * axis / s)
