@@ -49,12 +49,6 @@ def test_crc_check_value_and_bitwise_agreement() -> None:
         assert crc16_modbus(data) == _bitwise_crc(data)
 
 
-def test_crc_against_fastcrc() -> None:
-    fastcrc = pytest.importorskip("fastcrc")
-    for vector in (READ, UNLOCK, SAVE, SET_ADDRESS, REPLY):
-        assert fastcrc.crc16.modbus(vector[:-2]) == crc16_modbus(vector[:-2])
-
-
 def test_request_vectors_encode() -> None:
     assert ReadRequest(0x50, 0x34, 12).encode() == READ
     assert encode_unlock() == UNLOCK == WriteRequest(0x50, 0x69, 0xB588).encode()
@@ -234,3 +228,24 @@ def test_random_garbage_never_raises_and_accounts_every_byte(seed: int) -> None:
 def test_config_registers_decode_as_codes() -> None:
     values = decode_registers(0x00, (0, 0, 0x1E, 0x0B, 0x06, -12))
     assert values == {"save": 0, "calsw": 0, "rsw": 0x1E, "rrate": 0x0B, "baud": 0x06, "axoffset": -12}
+
+
+def test_cross_check_with_umodbus() -> None:
+    """An independent Modbus-RTU implementation (PyPI ``umodbus``) builds and parses the same frames."""
+    umodbus = pytest.importorskip("umodbus.client.serial.rtu")
+    rng = random.Random(9)
+    for _ in range(200):
+        address, start, count = rng.randrange(1, 248), rng.randrange(0, 0x80), rng.randrange(1, 17)
+        ours = ReadRequest(address, start, count).encode()
+        assert ours == umodbus.read_holding_registers(address, start, count)
+        values = tuple(rng.randrange(-32768, 32768) for _ in range(count))
+        response = ReadResponse(address, values).encode()
+        parsed = umodbus.parse_response_adu(response, ours)
+        assert parsed == [v & 0xFFFF for v in values]
+        register, value = rng.randrange(0, 0x90), rng.randrange(0, 0x10000)
+        write = WriteRequest(address, register, value).encode()
+        assert write == umodbus.write_single_register(address, register, value)
+        assert umodbus.parse_response_adu(write, write) == value  # the echo
+    assert umodbus.parse_response_adu(REPLY, umodbus.read_holding_registers(0x51, 0x34, 12)) == [
+        v & 0xFFFF for v in REPLY_VALUES
+    ]
