@@ -82,11 +82,15 @@ class ModbusParser:
         if self.direction == "host":
             return [(_REQUEST, 8)]
         out = [(_REQUEST, 8)]
-        if j + 3 <= len(buf) and buf[j + 2] and buf[j + 2] % 2 == 0:
-            response = (_RESPONSE, 5 + buf[j + 2])
-            out = [response, *out] if isinstance(self._pending.get(address), ReadRequest) else [*out, response]
-        elif j + 3 > len(buf):
+        pending = self._pending.get(address)
+        if j + 3 > len(buf):
             out.append((_RESPONSE, 256))  # byte count not seen yet: wait for it
+        elif buf[j + 2] and buf[j + 2] % 2 == 0:
+            # the answer to a pending read has exactly its count; any other count is tried last (the pending
+            # request may be stale: its reply was lost and a new request of ours was damaged)
+            expected = isinstance(pending, ReadRequest) and buf[j + 2] == 2 * pending.count
+            response = (_RESPONSE, 5 + buf[j + 2])
+            out = [response, *out] if expected else [*out, response]
         return out
 
     def _decode(self, frame: bytes, kind: int) -> ModbusFrame:

@@ -249,3 +249,30 @@ def test_cross_check_with_umodbus() -> None:
     assert umodbus.parse_response_adu(REPLY, umodbus.read_holding_registers(0x51, 0x34, 12)) == [
         v & 0xFFFF for v in REPLY_VALUES
     ]
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32))
+def test_sniffer_finds_every_intact_frame_of_a_damaged_poll_sequence(seed: int) -> None:
+    rng = random.Random(seed)
+    data = bytearray()
+    intact: list[object] = []
+    for k in range(12):
+        request = ReadRequest(0x50 + k % 3, rng.choice([0x34, 0x3D, 0x40, 0x51]), rng.randrange(1, 13))
+        values = tuple(rng.randrange(-32768, 32768) for _ in range(request.count))
+        for frame in (request, ReadResponse(request.address, values, start=request.start)):
+            wire = bytearray(frame.encode())
+            if rng.random() < 0.1:
+                wire[rng.randrange(len(wire))] ^= 1 << rng.randrange(8)
+                intact.append(None)  # a damaged frame also loses its partner's pairing
+            else:
+                intact.append(frame)
+            data += wire
+    parser = ModbusParser()
+    got = parser.feed(bytes(data)) + [e.frame for e in parser.flush() if isinstance(e, Located)]
+    expected = [f for f in intact if f is not None]
+    found = [(type(f).__name__, f.address, getattr(f, "values", None)) for f in got]
+    # every intact frame is decoded (a response after a damaged request may lack its start register)
+    for f in expected:
+        key = (type(f).__name__, f.address, getattr(f, "values", None))  # type: ignore[union-attr]
+        assert key in found
