@@ -133,7 +133,6 @@ class ModbusParser:
                     break
                 mismatch = mismatch or (length, expected, received)
             if found is not None:
-                self._close_gap(events, gap, i, None)
                 kind, length = found
                 raw = bytes(buf[i : i + length])
                 try:
@@ -141,6 +140,7 @@ class ModbusParser:
                 except DecodeError:  # a CRC-valid frame of a shape these IMUs never send
                     i += 1
                     continue
+                self._close_gap(events, gap, i, None)
                 events.append(Located(self._base + i, frame, raw))
                 self.counters.frames += 1
                 i = gap = i + length
