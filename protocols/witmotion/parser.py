@@ -126,8 +126,7 @@ class WitParser:
             if expected != received:
                 c.checksum_errors += 1
                 events.append(ChecksumMismatch(base + j, bytes(buf[j:end]), expected, received))
-                i = gap = j
-                i += 1
+                gap, i = j, j + 1  # the header byte opens the next skipped run
                 continue
             c.frames += 1
             events.append(Located(base + j, entry[1](entry[0](buf, j + 2)), bytes(buf[j:end])))
