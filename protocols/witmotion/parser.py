@@ -63,12 +63,15 @@ class WitParser:
         bad_sum = 0
         i = 0
         while True:
-            j = find(b"U", i)
-            if j < 0:
-                skipped += n - i
-                i = n
-                break
-            skipped += j - i
+            if i < n and buf[i] == 0x55:  # frames are back to back in a healthy stream: skip the search
+                j = i
+            else:
+                j = find(b"U", i)
+                if j < 0:
+                    skipped += n - i
+                    i = n
+                    break
+                skipped += j - i
             end = j + FRAME_SIZE
             if end > n:
                 if j + 1 < n and table[buf[j + 1]] is None:
