@@ -23,6 +23,8 @@ from protocols.witmotion.commands import (
     CommandParser,
     Orientation,
     OutputRate,
+    accel_calibration_start,
+    accel_calibration_stop,
     configure_sequence,
     content_mask,
     encode_baud,
@@ -36,6 +38,8 @@ from protocols.witmotion.commands import (
     encode_restart,
     encode_save,
     encode_unlock,
+    mag_calibration_start,
+    mag_calibration_stop,
 )
 from protocols.witmotion.dissect import Dissector, ModbusDissector, Record
 from protocols.witmotion.frames import (
@@ -127,6 +131,8 @@ __all__ = [
     "WitParser",
     "WriteRequest",
     "WriteResponse",
+    "accel_calibration_start",
+    "accel_calibration_stop",
     "acceleration_frame",
     "angle_frame",
     "angular_rate_frame",
@@ -150,6 +156,8 @@ __all__ = [
     "encode_restart",
     "encode_save",
     "encode_unlock",
+    "mag_calibration_start",
+    "mag_calibration_stop",
     "magnetic_frame",
     "nmea_to_degrees",
     "quaternion_frame",

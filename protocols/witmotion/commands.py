@@ -187,6 +187,26 @@ def encode_calibration(mode: Calibration) -> bytes:
     return encode_command(Register.CALSW, mode)
 
 
+def accel_calibration_start() -> list[bytes]:
+    """Unlock, CALSW ← GYRO_ACC: the module must lie level and still (the SDK's WitStartAccCali)."""
+    return [encode_unlock(), encode_calibration(Calibration.GYRO_ACC)]
+
+
+def accel_calibration_stop() -> list[bytes]:
+    """CALSW ← NORMAL, then save the offsets (WitStopAccCali)."""
+    return [encode_calibration(Calibration.NORMAL), encode_save()]
+
+
+def mag_calibration_start() -> list[bytes]:
+    """Unlock, CALSW ← MAGNETIC_MIN_MAX: then turn the module slowly about all three axes (WitStartMagCali)."""
+    return [encode_unlock(), encode_calibration(Calibration.MAGNETIC_MIN_MAX)]
+
+
+def mag_calibration_stop() -> list[bytes]:
+    """Unlock, CALSW ← NORMAL (WitStopMagCali; the firmware keeps the new range)."""
+    return [encode_unlock(), encode_calibration(Calibration.NORMAL)]
+
+
 def encode_orientation(orientation: Orientation) -> bytes:
     if not isinstance(orientation, Orientation):
         raise EncodeError("orientation", orientation, "must be an Orientation")

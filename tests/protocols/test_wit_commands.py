@@ -147,3 +147,18 @@ def test_command_round_trip(register: int, value: int) -> None:
     wire = encode_command(register, value)
     assert CommandParser().feed(wire) == [Command(register, value)]
     assert Command(register, value).encode() == wire
+
+
+def test_calibration_sequences_follow_the_sdk() -> None:
+    from protocols.witmotion import (
+        accel_calibration_start,
+        accel_calibration_stop,
+        mag_calibration_start,
+        mag_calibration_stop,
+    )
+
+    unlock = bytes.fromhex("FF AA 69 88 B5")
+    assert accel_calibration_start() == [unlock, bytes.fromhex("FF AA 01 01 00")]
+    assert accel_calibration_stop() == [bytes.fromhex("FF AA 01 00 00"), bytes.fromhex("FF AA 00 00 00")]
+    assert mag_calibration_start() == [unlock, bytes.fromhex("FF AA 01 07 00")]
+    assert mag_calibration_stop() == [unlock, bytes.fromhex("FF AA 01 00 00")]
