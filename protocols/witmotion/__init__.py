@@ -6,6 +6,13 @@
 * :class:`Dissector` / :class:`ModbusDissector`: JSON-ready records for ``aet-decode``.
 """
 
+from protocols.witmotion.build import (
+    acceleration_frame,
+    angle_frame,
+    angular_rate_frame,
+    magnetic_frame,
+    quaternion_frame,
+)
 from protocols.witmotion.commands import (
     COMMAND_SIZE,
     OUTPUT_RATE_HZ,
@@ -16,6 +23,8 @@ from protocols.witmotion.commands import (
     CommandParser,
     Orientation,
     OutputRate,
+    accel_calibration_start,
+    accel_calibration_stop,
     configure_sequence,
     content_mask,
     encode_baud,
@@ -29,6 +38,8 @@ from protocols.witmotion.commands import (
     encode_restart,
     encode_save,
     encode_unlock,
+    mag_calibration_start,
+    mag_calibration_stop,
 )
 from protocols.witmotion.dissect import Dissector, ModbusDissector, Record
 from protocols.witmotion.frames import (
@@ -51,15 +62,10 @@ from protocols.witmotion.frames import (
     TimeFrame,
     UnknownFrame,
     WitFrame,
-    acceleration_frame,
-    angle_frame,
-    angular_rate_frame,
     checksum,
     decode_frame,
     encode_frame,
-    magnetic_frame,
     nmea_to_degrees,
-    quaternion_frame,
 )
 from protocols.witmotion.modbus import (
     DEFAULT_ADDRESS,
@@ -125,6 +131,8 @@ __all__ = [
     "WitParser",
     "WriteRequest",
     "WriteResponse",
+    "accel_calibration_start",
+    "accel_calibration_stop",
     "acceleration_frame",
     "angle_frame",
     "angular_rate_frame",
@@ -148,6 +156,8 @@ __all__ = [
     "encode_restart",
     "encode_save",
     "encode_unlock",
+    "mag_calibration_start",
+    "mag_calibration_stop",
     "magnetic_frame",
     "nmea_to_degrees",
     "quaternion_frame",

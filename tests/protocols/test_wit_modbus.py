@@ -49,12 +49,6 @@ def test_crc_check_value_and_bitwise_agreement() -> None:
         assert crc16_modbus(data) == _bitwise_crc(data)
 
 
-def test_crc_against_fastcrc() -> None:
-    fastcrc = pytest.importorskip("fastcrc")
-    for vector in (READ, UNLOCK, SAVE, SET_ADDRESS, REPLY):
-        assert fastcrc.crc16.modbus(vector[:-2]) == crc16_modbus(vector[:-2])
-
-
 def test_request_vectors_encode() -> None:
     assert ReadRequest(0x50, 0x34, 12).encode() == READ
     assert encode_unlock() == UNLOCK == WriteRequest(0x50, 0x69, 0xB588).encode()
@@ -234,3 +228,51 @@ def test_random_garbage_never_raises_and_accounts_every_byte(seed: int) -> None:
 def test_config_registers_decode_as_codes() -> None:
     values = decode_registers(0x00, (0, 0, 0x1E, 0x0B, 0x06, -12))
     assert values == {"save": 0, "calsw": 0, "rsw": 0x1E, "rrate": 0x0B, "baud": 0x06, "axoffset": -12}
+
+
+def test_cross_check_with_umodbus() -> None:
+    """An independent Modbus-RTU implementation (PyPI ``umodbus``) builds and parses the same frames."""
+    umodbus = pytest.importorskip("umodbus.client.serial.rtu")
+    rng = random.Random(9)
+    for _ in range(200):
+        address, start, count = rng.randrange(1, 248), rng.randrange(0, 0x80), rng.randrange(1, 17)
+        ours = ReadRequest(address, start, count).encode()
+        assert ours == umodbus.read_holding_registers(address, start, count)
+        values = tuple(rng.randrange(-32768, 32768) for _ in range(count))
+        response = ReadResponse(address, values).encode()
+        parsed = umodbus.parse_response_adu(response, ours)
+        assert parsed == [v & 0xFFFF for v in values]
+        register, value = rng.randrange(0, 0x90), rng.randrange(0, 0x10000)
+        write = WriteRequest(address, register, value).encode()
+        assert write == umodbus.write_single_register(address, register, value)
+        assert umodbus.parse_response_adu(write, write) == value  # the echo
+    assert umodbus.parse_response_adu(REPLY, umodbus.read_holding_registers(0x51, 0x34, 12)) == [
+        v & 0xFFFF for v in REPLY_VALUES
+    ]
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32))
+def test_sniffer_finds_every_intact_frame_of_a_damaged_poll_sequence(seed: int) -> None:
+    rng = random.Random(seed)
+    data = bytearray()
+    intact: list[object] = []
+    for k in range(12):
+        request = ReadRequest(0x50 + k % 3, rng.choice([0x34, 0x3D, 0x40, 0x51]), rng.randrange(1, 13))
+        values = tuple(rng.randrange(-32768, 32768) for _ in range(request.count))
+        for frame in (request, ReadResponse(request.address, values, start=request.start)):
+            wire = bytearray(frame.encode())
+            if rng.random() < 0.1:
+                wire[rng.randrange(len(wire))] ^= 1 << rng.randrange(8)
+                intact.append(None)  # a damaged frame also loses its partner's pairing
+            else:
+                intact.append(frame)
+            data += wire
+    parser = ModbusParser()
+    got = parser.feed(bytes(data)) + [e.frame for e in parser.flush() if isinstance(e, Located)]
+    expected = [f for f in intact if f is not None]
+    found = [(type(f).__name__, f.address, getattr(f, "values", None)) for f in got]
+    # every intact frame is decoded (a response after a damaged request may lack its start register)
+    for f in expected:
+        key = (type(f).__name__, f.address, getattr(f, "values", None))  # type: ignore[union-attr]
+        assert key in found
