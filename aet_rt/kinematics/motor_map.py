@@ -1,0 +1,186 @@
+"""The calibrated linear map between the six motor readings D and the arm configuration w (KINEMATICS.md §3).
+
+w = −G·(D − D0), G 6×6 block-lower-bidiagonal (see :mod:`aet_rt.config.calibration`). D is in mm at the edge
+(the logs' and the servos' unit) and in metres inside; w in rad. :class:`MotorMapFilter` adds the calibrated
+backlash and lag for 500 Hz use; :func:`compensate_motors` is its batch twin for logs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from aet_rt.config.calibration import ArmCalibration
+from aet_rt.kinematics.calibration_errors import KinematicsInputError
+from aet_rt.kinematics.shape import N_SECTIONS, ArmShape
+
+FloatArray = NDArray[np.float64]
+
+N_MOTORS = 2 * N_SECTIONS
+MM = 1e-3
+
+
+def _rot2(angle: float) -> FloatArray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s], [s, c]])
+
+
+def _radii(radii_m: float | Sequence[float]) -> tuple[float, float, float]:
+    r = np.broadcast_to(np.asarray(radii_m, dtype=np.float64), (N_SECTIONS,))
+    if not np.all(np.isfinite(r)) or np.any(r <= 0.0):
+        raise KinematicsInputError("radii_m", f"must be positive and finite, got {r.tolist()}")
+    return (float(r[0]), float(r[1]), float(r[2]))
+
+
+def gain_matrix(cal: ArmCalibration, radii_m: float | Sequence[float]) -> FloatArray:
+    """G (rad/m) of w = −G·(D − D0), block-lower-bidiagonal."""
+    radii = _radii(radii_m)
+    psi = np.radians(cal.base_yaw_deg)
+    G = np.zeros((N_MOTORS, N_MOTORS))
+    prev_axes: FloatArray | None = None  # Q(θ_{i−1})·S_{i−1}: previous motor axes in the base disk
+    for i, sec in enumerate(cal.sections):
+        S = np.diag([float(m.sign) for m in sec.motors])
+        r = [m.effective_radius_mm * MM if m.effective_radius_mm is not None else radii[i] for m in sec.motors]
+        K = np.diag([1.0 / r[0], 1.0 / r[1]])
+        Qt = _rot2(np.radians(sec.motor_axes_deg))
+        own = _rot2(psi) @ Qt @ S @ K
+        blk = slice(2 * i, 2 * i + 2)
+        G[blk, blk] = own
+        if prev_axes is not None:
+            P = S @ Qt.T @ prev_axes  # previous section's reading in this section's motor axes
+            C = np.diag([m.coupling for m in sec.motors])
+            G[blk, 2 * i - 2 : 2 * i] = -own @ C @ P
+        prev_axes = Qt @ S
+    return G
+
+
+def offsets_m(cal: ArmCalibration) -> FloatArray:
+    return np.array([m.offset_mm * MM for sec in cal.sections for m in sec.motors])
+
+
+def check_motors(D_mm: object, argument: str = "D_mm") -> FloatArray:
+    """D as float array (6,) or (N, 6), finite; else :class:`KinematicsInputError`."""
+    try:
+        D = np.asarray(D_mm, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise KinematicsInputError(argument, f"not numeric: {exc}") from None
+    if D.ndim not in (1, 2) or D.shape[-1] != N_MOTORS:
+        raise KinematicsInputError(argument, f"must have shape (6,) or (N, 6), got {D.shape}")
+    if not np.all(np.isfinite(D)):
+        raise KinematicsInputError(argument, "contains NaN or inf")
+    return D
+
+
+@dataclass(frozen=True, slots=True)
+class MotorMap:
+    """The linear map; ``G`` in rad/m, ``D0_m`` the encoder offsets in m."""
+
+    G: FloatArray
+    D0_m: FloatArray
+    _G_inv_blocks: tuple[FloatArray, ...] = field(repr=False, default=())
+
+    @classmethod
+    def from_calibration(cls, cal: ArmCalibration, radii_m: float | Sequence[float]) -> MotorMap:
+        """The map of ``cal`` for geometric tendon radii ``radii_m`` (per section, or one for all)."""
+        G = gain_matrix(cal, radii_m)
+        blocks = (G[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] for i in range(N_SECTIONS))
+        inv = tuple(np.asarray(np.linalg.inv(b), dtype=np.float64) for b in blocks)
+        return cls(G=G, D0_m=offsets_m(cal), _G_inv_blocks=inv)
+
+    def shape_from_motors(self, D_mm: object) -> ArmShape:
+        """w from motor readings (mm, logs' order and sign), D of shape (6,) or (N, 6)."""
+        D = check_motors(D_mm) * MM
+        q = -(D - self.D0_m) @ self.G.T
+        return ArmShape(q.reshape(*q.shape[:-1], N_SECTIONS, 2))
+
+    def motors_from_shape(self, shape: ArmShape) -> FloatArray:
+        """Motor readings (mm) that produce ``shape``: forward substitution through the block-lower G."""
+        q = shape.q
+        if not np.all(np.isfinite(q)):
+            raise KinematicsInputError("shape", "contains NaN or inf")
+        d = np.zeros(q.shape)
+        for i in range(N_SECTIONS):
+            blk = slice(2 * i, 2 * i + 2)
+            rhs = -q[..., blk]
+            if i > 0:
+                rhs = rhs - d[..., 2 * i - 2 : 2 * i] @ self.G[blk, 2 * i - 2 : 2 * i].T
+            d[..., blk] = rhs @ self._G_inv_blocks[i].T
+        out: FloatArray = (d + self.D0_m) / MM
+        return out
+
+
+def _motor_params(cal: ArmCalibration) -> tuple[FloatArray, FloatArray]:
+    play = np.array([m.deadband_mm * MM for sec in cal.sections for m in sec.motors])
+    tau = np.array([m.lag_s for sec in cal.sections for m in sec.motors])
+    return play, tau
+
+
+@dataclass(slots=True)
+class _DynState:
+    play_m: FloatArray
+    tau_s: FloatArray
+    out: FloatArray | None = None  # after the play (m)
+    lagged: FloatArray | None = None  # after the lag (m)
+
+    def step(self, D_m: FloatArray, dt: float) -> FloatArray:
+        if self.out is None or self.lagged is None:
+            self.out = D_m.copy()
+            self.lagged = D_m.copy()
+            return self.lagged.copy()
+        half = 0.5 * self.play_m
+        self.out = np.clip(self.out, D_m - half, D_m + half)
+        with np.errstate(divide="ignore"):
+            keep = np.where(self.tau_s > 0.0, np.exp(-dt / np.where(self.tau_s > 0.0, self.tau_s, 1.0)), 0.0)
+        self.lagged = keep * self.lagged + (1.0 - keep) * self.out
+        return self.lagged.copy()
+
+
+class MotorMapFilter:
+    """Streaming D → w with the calibrated backlash (play) and first-order lag per motor."""
+
+    def __init__(self, cal: ArmCalibration, radii_m: float | Sequence[float]) -> None:
+        self.map = MotorMap.from_calibration(cal, radii_m)
+        play, tau = _motor_params(cal)
+        self._state = _DynState(play, tau)
+
+    def reset(self) -> None:
+        self._state.out = None
+        self._state.lagged = None
+
+    def update(self, D_mm: object, dt: float) -> ArmShape:
+        """One reading (6,) taken ``dt`` s after the previous one (ignored on the first call)."""
+        D = check_motors(D_mm)
+        if D.ndim != 1:
+            raise KinematicsInputError("D_mm", f"update takes one reading of shape (6,), got {D.shape}")
+        if not (np.isfinite(dt) and dt >= 0.0):
+            raise KinematicsInputError("dt", f"must be finite and >= 0, got {dt}")
+        eff = self._state.step(D * MM, float(dt))
+        return self.map.shape_from_motors(eff / MM)
+
+
+def compensate_motors(cal: ArmCalibration, D_mm: object, t_s: object) -> FloatArray:
+    """Batch twin of :class:`MotorMapFilter`: effective readings (mm), shape (N, 6), for a log with time ``t_s``."""
+    D = check_motors(D_mm)
+    if D.ndim != 2:
+        raise KinematicsInputError("D_mm", f"must have shape (N, 6), got {D.shape}")
+    t = np.asarray(t_s, dtype=np.float64)
+    if t.shape != (D.shape[0],) or not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0.0):
+        raise KinematicsInputError("t_s", f"must be finite, non-decreasing, shape ({D.shape[0]},), got {t.shape}")
+    play, tau = _motor_params(cal)
+    if not np.any(play > 0.0) and not np.any(tau > 0.0):
+        return D.copy()
+    state = _DynState(play, tau)
+    out = np.empty_like(D)
+    dts = np.diff(t, prepend=t[0])
+    for k in range(D.shape[0]):
+        out[k] = state.step(D[k] * MM, float(dts[k]))
+    result: FloatArray = out / MM
+    return result
+
+
+def shape_from_log(cal: ArmCalibration, radii_m: float | Sequence[float], D_mm: object, t_s: object) -> ArmShape:
+    """Shapes (N, 3, 2) of a logged run, backlash and lag compensated."""
+    return MotorMap.from_calibration(cal, radii_m).shape_from_motors(compensate_motors(cal, D_mm, t_s))
