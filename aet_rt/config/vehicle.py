@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import math
 
-from pydantic import ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
 from aet_rt.config.base import ConfigModel
+from aet_rt.config.calibration import ArmCalibration
 
 G_PER_KG = 1000.0
 MM_PER_M = 1000.0
@@ -19,11 +20,12 @@ MM_PER_M = 1000.0
 class SectionConfig(ConfigModel):
     """One constant-curvature section (KINEMATICS.md §2–§5)."""
 
-    length_mm: float = Field(211.0, gt=50.0, le=500.0)
-    tendon_radius_mm: float = Field(25.0, gt=1.0, le=60.0)
-    alpha_max_deg: float = Field(120.0, gt=0.0, le=180.0)
-    mass_g: float = Field(45.0, ge=0.0, le=1000.0, description="backbone + spacers, spread uniformly along the arc")
-    end_disk_mass_g: float = Field(6.7, ge=0.0, le=500.0, description="end disk + IMU, a point mass at its centre")
+    length_mm: float = Field(default=211.0, gt=50.0, le=500.0)
+    tendon_radius_mm: float = Field(default=25.0, gt=1.0, le=60.0)
+    alpha_max_deg: float = Field(default=120.0, gt=0.0, le=180.0)
+    # backbone + spacers, spread uniformly along the arc; end disk + IMU, a point mass at its centre
+    mass_g: float = Field(default=45.0, ge=0.0, le=1000.0)
+    end_disk_mass_g: float = Field(default=6.7, ge=0.0, le=500.0)
 
     @property
     def length_m(self) -> float:
@@ -57,11 +59,11 @@ def _default_sections() -> tuple[SectionConfig, SectionConfig, SectionConfig]:
 class ArmConfig(ConfigModel):
     """The arm: base offset below the UAV centre (R_V^B = R_y(π) is fixed by the model), sections, tool, payload."""
 
-    base_offset_mm: float = Field(140.0, ge=0.0, le=500.0, description="d in T_V^B = [R_y(π), (0, 0, −d)]")
+    base_offset_mm: float = Field(default=140.0, ge=0.0, le=500.0, description="d in T_V^B = [R_y(π), (0, 0, −d)]")
     sections: tuple[SectionConfig, SectionConfig, SectionConfig] = Field(default_factory=_default_sections)
     tool_offset_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    tool_mass_g: float = Field(0.0, ge=0.0, le=1000.0)
-    payload_mass_g: float = Field(0.0, ge=0.0, le=800.0)
+    tool_mass_g: float = Field(default=0.0, ge=0.0, le=1000.0)
+    payload_mass_g: float = Field(default=0.0, ge=0.0, le=800.0)
 
     @model_validator(mode="after")
     def _tool_offset_range(self) -> ArmConfig:
@@ -95,9 +97,10 @@ class ArmConfig(ConfigModel):
 class MotorsConfig(ConfigModel):
     """The six reel servos: reel radius and the limits on tendon displacement D and its rate (motor space)."""
 
-    reel_radius_mm: float = Field(10.0, gt=1.0, le=50.0, description="tendon mm per rad of servo shaft")
-    travel_limit_mm: float = Field(60.0, gt=0.0, le=200.0, description="|D| per motor (max-bending log: ~58 mm)")
-    speed_limit_mm_s: float = Field(10.0, gt=0.0, le=200.0, description="|Ḋ| per motor (max-speed log: 10 mm/s)")
+    reel_radius_mm: float = Field(default=10.0, gt=1.0, le=50.0, description="tendon mm per rad of servo shaft")
+    # |D| per motor (max-bending log: ~58 mm); |Ḋ| per motor (max-speed log saturates at 10 mm/s)
+    travel_limit_mm: float = Field(default=60.0, gt=0.0, le=200.0)
+    speed_limit_mm_s: float = Field(default=10.0, gt=0.0, le=200.0)
 
     @property
     def reel_radius_m(self) -> float:
@@ -115,11 +118,11 @@ class MotorsConfig(ConfigModel):
 class UavConfig(ConfigModel):
     """The quadrotor: 318 mm frame (arm 159 mm), 1.8 kg with the arm, ~50 % hover thrust."""
 
-    mass_g: float = Field(1800.0, gt=100.0, le=10000.0, description="total, including the arm")
+    mass_g: float = Field(default=1800.0, gt=100.0, le=10000.0, description="total, including the arm")
     inertia_kg_m2: tuple[float, float, float] = (0.0150, 0.0150, 0.0280)
-    arm_length_mm: float = Field(159.0, gt=20.0, le=1000.0, description="rotor axis to centre")
-    hover_throttle: float = Field(0.5, gt=0.05, lt=1.0)
-    torque_per_thrust_m: float = Field(0.016, gt=0.0, le=0.2, description="rotor drag torque / thrust")
+    arm_length_mm: float = Field(default=159.0, gt=20.0, le=1000.0, description="rotor axis to centre")
+    hover_throttle: float = Field(default=0.5, gt=0.05, lt=1.0)
+    torque_per_thrust_m: float = Field(default=0.016, gt=0.0, le=0.2, description="rotor drag torque / thrust")
     linear_drag_n_s_m: tuple[float, float, float] = (0.30, 0.30, 0.45)
 
     @model_validator(mode="after")
@@ -141,12 +144,6 @@ class UavConfig(ConfigModel):
     def max_thrust_per_rotor_n(self, g: float = 9.80665) -> float:
         """Per-rotor maximum thrust implied by the hover throttle (thrust linear in throttle)."""
         return self.mass_kg * g / (4.0 * self.hover_throttle)
-
-
-class ArmCalibration(ConfigModel):
-    """Placeholder until aet_rt.config.calibration (branch calib) lands; accepts its keys unvalidated."""
-
-    model_config = ConfigDict(extra="allow", frozen=True)
 
 
 class VehicleConfig(ConfigModel):

@@ -1,16 +1,16 @@
-"""Errors of the kinematics layer: bad inputs are refused with a typed error naming the argument and the reason."""
+"""Errors of the kinematics layer.
+
+One input-error type for the whole layer: :class:`KinematicsInputError` (argument, reason), shared with the
+calibration side (motor map, attitude), which defines it in :mod:`aet_rt.kinematics.calibration_errors`. It is a
+``ValueError``; every kinematics error derives from :class:`KinematicsError` or that input error.
+"""
 
 from __future__ import annotations
 
+from aet_rt.kinematics.calibration_errors import CalibrationError, KinematicsInputError
+
+__all__ = ["CalibrationError", "KinematicsError", "KinematicsInputError"]
+
 
 class KinematicsError(Exception):
-    """Base class of every error raised by aet_rt.kinematics."""
-
-
-class KinematicsInputError(KinematicsError, ValueError):
-    """An argument has the wrong shape, is not finite, or is otherwise unusable."""
-
-    def __init__(self, argument: str, reason: str) -> None:
-        self.argument = argument
-        self.reason = reason
-        super().__init__(f"{argument}: {reason}")
+    """Base of the non-input errors of FK/IK/workspace."""

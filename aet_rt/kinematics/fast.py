@@ -19,7 +19,7 @@ def _coeffs(wx: float, wy: float) -> tuple[float, float, float, float, float, fl
     """a², A, B, C, B₁, S₁ of one section."""
     a2 = wx * wx + wy * wy
     if a2 < SERIES_BELOW * SERIES_BELOW:
-        return (a2, 1.0 - a2 / 6.0, 0.5 - a2 / 24.0, 1.0 / 6.0 - a2 / 120.0, -1.0 / 12.0 + a2 / 180.0, -1.0 / 3.0 + a2 / 30.0)
+        return (a2, 1 - a2 / 6, 0.5 - a2 / 24, 1 / 6 - a2 / 120, -1 / 12 + a2 / 180, -1 / 3 + a2 / 30)
     a = math.sqrt(a2)
     s, c = math.sin(a), math.cos(a)
     A = s / a

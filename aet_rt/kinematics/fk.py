@@ -103,7 +103,7 @@ def arc_centroids(w: FloatArray, L: FloatArray) -> FloatArray:
     """Centroid of each section's arc in its base disk frame S_{i−1}, shape (..., 3, 3) (KINEMATICS.md §5)."""
     wx, wy = w[..., 0], w[..., 1]
     a = np.hypot(wx, wy)
-    A, B, _ = abc_coefficients(a)
+    _, B, _ = abc_coefficients(a)
     small = a < SERIES_BELOW
     s = np.where(small, 1.0, a)
     # (1 − A)/a² = (a − sin a)/a³ = C: the same coefficient, with its series.

@@ -171,10 +171,13 @@ class IkSolver:
         if mode is IkMode.POSE:
             return [[c[0], c[1], c[2], rho * c[3], rho * c[4], rho * c[5]] for c in cols]
         zx, zy, zz = R[2], R[5], R[8]
-        return [
-            [c[0], c[1], c[2], rho * (c[4] * zz - c[5] * zy), rho * (c[5] * zx - c[3] * zz), rho * (c[3] * zy - c[4] * zx)]
-            for c in cols
-        ]
+        # d(z_d − z)/dq_k = −ω_k × z; the sign is folded into e = target − f.
+        out = []
+        for c in cols:
+            ox, oy, oz = c[3], c[4], c[5]
+            ax, ay, az = oy * zz - oz * zy, oz * zx - ox * zz, ox * zy - oy * zx
+            out.append([c[0], c[1], c[2], rho * ax, rho * ay, rho * az])
+        return out
 
     # -- one LM step with the active set ------------------------------------------------------------------------
     def _step(self, q: list[float], cols: list[list[float]], e: list[float], lam: float) -> list[float]:
@@ -269,7 +272,12 @@ class IkSolver:
 
     # -- public ------------------------------------------------------------------------------------------------
     def solve(
-        self, target: FloatArray, seed: ArmShape | FloatArray | None = None, *, mode: str = "6d", cold_fallback: bool = True
+        self,
+        target: FloatArray,
+        seed: ArmShape | FloatArray | None = None,
+        *,
+        mode: str = "6d",
+        cold_fallback: bool = True,
     ) -> IkResult:
         """Solve for a 4×4 target pose of the tool point in B (in "5d" mode only its z column is used).
 

@@ -5,8 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from aet_rt.kinematics.so3 import FloatArray
+
+BoolArray = NDArray[np.bool_]
 
 
 @dataclass(frozen=True, slots=True)
@@ -18,27 +21,27 @@ class LimitReport:
     speed_ratio: FloatArray | None  # (..., 6), None when no rate was given
 
     @property
-    def bending_ok(self) -> FloatArray:
-        out: FloatArray = self.bending_ratio <= 1.0 + 1e-12
+    def bending_ok(self) -> BoolArray:
+        out: BoolArray = self.bending_ratio <= 1.0 + 1e-12
         return out
 
     @property
-    def travel_ok(self) -> FloatArray:
-        out: FloatArray = self.travel_ratio <= 1.0
+    def travel_ok(self) -> BoolArray:
+        out: BoolArray = self.travel_ratio <= 1.0
         return out
 
     @property
-    def speed_ok(self) -> FloatArray | None:
+    def speed_ok(self) -> BoolArray | None:
         return None if self.speed_ratio is None else self.speed_ratio <= 1.0
 
     @property
-    def ok(self) -> FloatArray:
+    def ok(self) -> BoolArray:
         """True where every limit holds, shape (...) (a numpy bool scalar for one reading)."""
         good = np.all(self.bending_ok, axis=-1) & np.all(self.travel_ok, axis=-1)
         speed = self.speed_ok
         if speed is not None:
             good = good & np.all(speed, axis=-1)
-        out: FloatArray = good
+        out: BoolArray = good
         return out
 
     def violations(self) -> list[str]:
