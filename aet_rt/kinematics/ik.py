@@ -244,7 +244,7 @@ class IkSolver:
             if self._converged(perr, rerr):
                 return _Attempt(q, cost, perr, rerr, it, IkReason.CONVERGED)
             it += 1
-            lam = mu * (cost + prm.damping_floor)
+            lam = mu * cost + prm.damping_floor
             q_new = self._step(q, cols, e, lam)
             e_new, perr_new, rerr_new, p, R = self._errors(q_new, p_d, R_d, mode)
             cost_new = 0.5 * _dot6(e_new, e_new)

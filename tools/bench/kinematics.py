@@ -1,0 +1,122 @@
+"""Kinematics benchmark: IK (cold multi-start and warm 100 Hz tracking), shape estimation, fused FK + Jacobian.
+
+Prints ONE JSON object. Targets are FK of random in-limit configurations (α uniform in [0, α_max], β uniform),
+as in KINEMATICS.md §7. Usage: PYTHONPATH=. python tools/bench/kinematics.py [--cold N] [--warm N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from aet_rt.config import load_config
+from aet_rt.kinematics import fast
+from aet_rt.kinematics.model import ArmModel
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _stats_ms(t: list[float]) -> dict[str, float]:
+    a = np.asarray(t) * 1e3
+    return {"median_ms": round(float(np.median(a)), 4), "p99_ms": round(float(np.percentile(a, 99)), 4)}
+
+
+def random_shapes(model: ArmModel, n: int, rng: np.random.Generator) -> np.ndarray:
+    amax = model.geometry.alpha_max_rad
+    alpha = rng.uniform(0.0, 1.0, size=(n, 3)) * amax
+    beta = rng.uniform(-np.pi, np.pi, size=(n, 3))
+    return np.stack([-alpha * np.cos(beta), alpha * np.sin(beta)], axis=-1)
+
+
+def bench_cold(model: ArmModel, n: int, mode: str) -> dict[str, float | int]:
+    rng = np.random.default_rng(7)
+    targets = model.tip_pose(random_shapes(model, n, rng))
+    times, ok, iters = [], 0, []
+    for T in targets:
+        t0 = time.perf_counter()
+        res = model.solve_ik(T, mode=mode)
+        times.append(time.perf_counter() - t0)
+        ok += res.success
+        iters.append(res.iterations)
+    return {"success_rate": ok / n, **_stats_ms(times), "n": n, "median_iterations": float(np.median(iters))}
+
+
+def bench_warm(model: ArmModel, n: int, mode: str) -> dict[str, float | int]:
+    """100 Hz tracking of a smooth trajectory with joint rates ≈ 1 rad/s (0.6 rad amplitude at 1.6 rad/s)."""
+    rng = np.random.default_rng(11)
+    t = np.arange(n) / 100.0
+    omega = rng.uniform(1.2, 2.0, size=6)
+    phase = rng.uniform(0, 2 * np.pi, size=6)
+    q = 0.6 * np.sin(t[:, None] * omega + phase)
+    targets = model.tip_pose(q.reshape(n, 3, 2))
+    tracker = model.ik_tracker(mode)
+    tracker.step(targets[0])
+    times, ok, iters = [], 0, []
+    for T in targets[1:]:
+        t0 = time.perf_counter()
+        res = tracker.step(T)
+        times.append(time.perf_counter() - t0)
+        ok += res.success
+        iters.append(res.iterations)
+    return {"success_rate": ok / (n - 1), **_stats_ms(times), "n": n - 1, "median_iterations": float(np.median(iters))}
+
+
+def bench_shape_estimation(model: ArmModel, n: int = 5000) -> float:
+    rng = np.random.default_rng(3)
+    D = model.motors_from_shape(random_shapes(model, n, rng))
+    t0 = time.perf_counter()
+    for d in D:
+        model.shape_from_motors(d)
+    return (time.perf_counter() - t0) / n * 1e6
+
+
+def bench_fk_jacobian(model: ArmModel, n: int = 20000) -> tuple[float, float]:
+    g = model.geometry
+    L = (float(g.lengths_m[0]), float(g.lengths_m[1]), float(g.lengths_m[2]))
+    tool = (float(g.tool_m[0]), float(g.tool_m[1]), float(g.tool_m[2]))
+    q = [0.3, -0.2, 0.5, 0.1, -0.4, 0.7]
+    t0 = time.perf_counter()
+    for _ in range(n):
+        fast.fk_jacobian(q, L, tool)
+    fused = (time.perf_counter() - t0) / n * 1e6
+    w = np.asarray(q).reshape(3, 2)
+    m = n // 10
+    t0 = time.perf_counter()
+    for _ in range(m):
+        model.tip_pose(w)
+        model.jacobian(w)
+    vectorised = (time.perf_counter() - t0) / m * 1e6
+    return fused, vectorised
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--cold", type=int, default=2000)
+    ap.add_argument("--warm", type=int, default=2001)
+    args = ap.parse_args()
+    model = ArmModel.from_config(load_config(ROOT / "configs" / "vehicle.yaml"))
+    t0 = time.perf_counter()
+    model.ik_solver  # noqa: B018  (seed table built here, not inside the timed solves)
+    table_ms = (time.perf_counter() - t0) * 1e3
+    fused, vectorised = bench_fk_jacobian(model)
+    out = {
+        "ik": {
+            "warm": bench_warm(model, args.warm, "6d"),
+            "cold": bench_cold(model, args.cold, "6d"),
+            "cold_5d": bench_cold(model, args.cold // 2, "5d"),
+            "warm_5d": bench_warm(model, args.warm // 2, "5d"),
+            "seed_table_build_ms": round(table_ms, 2),
+        },
+        "shape_estimation_us_per_reading": round(bench_shape_estimation(model), 2),
+        "fk_jacobian_us": round(fused, 2),
+        "fk_jacobian_numpy_us": round(vectorised, 2),
+    }
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
