@@ -1,0 +1,83 @@
+"""Workspace sampling and dexterity (KINEMATICS.md §11) and the aet-workspace CLI."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from aet_rt.kinematics import workspace as ws
+from aet_rt.kinematics.workspace_cli import find_authors_map, main
+
+L = np.full(3, 0.21)
+AMAX = np.radians([105.0, 120.0, 132.0])
+
+
+@pytest.fixture(scope="module")
+def xoz() -> ws.WorkspaceMap:
+    return ws.xoz_map(L, AMAX, np.zeros(3), 300_000, seed=1)
+
+
+def test_bounds_match_the_note(xoz: ws.WorkspaceMap) -> None:
+    b = xoz.bounds_cm()
+    assert 54 <= b["X"][1] <= 57 and b["X"][0] == -b["X"][1]  # mirrored fold: symmetric
+    assert b["Z"][0] == -63  # straight arm, 3 × 0.21 m
+    assert 24 <= b["Z"][1] <= 27  # the note: +26 cm (paper text +20)
+    assert -57 < xoz.extent_cm["Y"][0] < -53 and 53 < xoz.extent_cm["Y"][1] < 57
+
+
+def test_iou_with_authors_map(xoz: ws.WorkspaceMap) -> None:
+    path = find_authors_map(None)
+    if path is None:
+        pytest.skip("authors' map not available")
+    authors = ws.load_authors_map(path)
+    assert len(authors) > 7000
+    assert 0.75 < ws.iou(xoz.cells(), set(authors)) < 0.95
+
+
+def test_fold_and_slice_agree_where_the_slice_has_samples() -> None:
+    folded = ws.xoz_map(L, AMAX, np.zeros(3), 200_000, seed=2)
+    sliced = ws.xoz_map(L, AMAX, np.zeros(3), 200_000, seed=2, fold=False)
+    # Every sliced cell lies in the folded map (same set; the slice just has ~50× fewer hits).
+    missing = sliced.cells() - folded.cells()
+    assert len(missing) <= 0.01 * len(sliced.cells())
+    assert sliced.samples.sum() < folded.samples.sum() / 20
+
+
+def test_planar_tips_lie_in_the_plane() -> None:
+    rng = np.random.default_rng(3)
+    w = ws.sample_shapes(AMAX, 1000, rng, planar=True)
+    p, _ = ws.tips_in_map_frame(w, L, np.zeros(3))
+    assert np.abs(p[:, 1]).max() < 1e-15
+    assert np.all(np.hypot(w[..., 0], w[..., 1]) <= AMAX + 1e-12)
+
+
+def test_dexterity_measures() -> None:
+    cell = np.array([0] * 360 + [1] * 10 + [2])
+    psi = np.concatenate([np.radians(np.arange(360) - 179.5), np.radians(np.linspace(0, 90, 10)), [0.0]])
+    bins, sector = ws._dexterity(cell, psi, 3)
+    assert bins[0] == 1.0 and sector[0] == pytest.approx(1 - 1 / 360)
+    assert sector[1] == pytest.approx(0.25) and 2 / 72 <= bins[1] <= 20 / 72
+    assert sector[2] == 0.0 and bins[2] == 1 / 72
+
+
+def test_cli_writes_outputs(tmp_path: Path) -> None:
+    assert main(["--out", str(tmp_path), "--samples", "20000", "--seed", "4"]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["paper_bounds_cm"]["Z"] == [-63.0, 20.0]
+    assert (tmp_path / "workspace_xoz.png").stat().st_size > 10_000
+    header = (tmp_path / "workspace_xoz.csv").read_text().splitlines()[0]
+    assert header.startswith("X (cm),Z (cm),samples")
+
+
+def test_cli_without_authors_map_and_bad_args(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    missing = tmp_path / "none.csv"
+    assert main(["--out", str(tmp_path), "--samples", "5000", "--authors-map", str(missing), "--planar"]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["authors_map"] is None and "iou_with_authors" not in summary
+    assert "not found" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--samples", "10"])
+    assert main(["--out", str(tmp_path), "--config", str(missing), "--samples", "5000"]) == 2
