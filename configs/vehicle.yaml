@@ -23,7 +23,9 @@ vehicle:
     inertia_kg_m2: [0.0150, 0.0150, 0.0280]
     arm_length_mm: 159.0      # 318 mm frame
     hover_throttle: 0.5
-    torque_per_thrust_m: 0.016
+    torque_per_thrust_m: 0.016       # rotor drag torque / thrust
+    thrust_coefficient_n_s2: 3.1e-6  # T = k_f w^2 (~1200 rad/s at hover)
+    motor_time_constant_ms: 30.0
     linear_drag_n_s_m: [0.30, 0.30, 0.45]
   # Written by the calibration helper (aet-calibrate); defaults = the ideal eq.-(3) map.
   calibration: {}

@@ -123,6 +123,9 @@ class UavConfig(ConfigModel):
     arm_length_mm: float = Field(default=159.0, gt=20.0, le=1000.0, description="rotor axis to centre")
     hover_throttle: float = Field(default=0.5, gt=0.05, lt=1.0)
     torque_per_thrust_m: float = Field(default=0.016, gt=0.0, le=0.2, description="rotor drag torque / thrust")
+    # Rotor thrust T = k_f ω²; with ~1200 rad/s at hover, k_f = (1.8 kg · g / 4) / 1200² ≈ 3.1e-6 N·s²/rad².
+    thrust_coefficient_n_s2: float = Field(default=3.1e-6, gt=0.0, le=1e-3)
+    motor_time_constant_ms: float = Field(default=30.0, gt=0.0, le=500.0)
     linear_drag_n_s_m: tuple[float, float, float] = (0.30, 0.30, 0.45)
 
     @model_validator(mode="after")
@@ -140,6 +143,13 @@ class UavConfig(ConfigModel):
     @property
     def arm_length_m(self) -> float:
         return self.arm_length_mm / MM_PER_M
+
+    @property
+    def motor_time_constant_s(self) -> float:
+        return self.motor_time_constant_ms / 1000.0
+
+    def hover_rotor_speed_rad_s(self, g: float = 9.80665) -> float:
+        return math.sqrt(self.mass_kg * g / (4.0 * self.thrust_coefficient_n_s2))
 
     def max_thrust_per_rotor_n(self, g: float = 9.80665) -> float:
         """Per-rotor maximum thrust implied by the hover throttle (thrust linear in throttle)."""

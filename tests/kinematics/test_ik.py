@@ -133,3 +133,15 @@ def test_bad_seed_and_mode_raise(model: ArmModel) -> None:
         model.solve_ik(np.eye(4), seed=np.full(6, np.nan))
     with pytest.raises(ValueError):
         model.solve_ik(np.eye(4), mode="7d")
+
+
+def test_tool_offset_is_part_of_the_chain() -> None:
+    from aet_rt.config.vehicle import ArmConfig, VehicleConfig
+
+    cfg = VehicleConfig(arm=ArmConfig(tool_offset_mm=(10.0, 0.0, 60.0), tool_mass_g=30.0))
+    model = ArmModel.from_config(cfg)
+    assert np.allclose(model.tip_pose(np.zeros((3, 2)))[:3, 3], [0.01, 0, 0.633 + 0.06])
+    for T in _targets(model, 20, seed=40):
+        res = model.solve_ik(T)
+        assert res.success
+        assert np.linalg.norm(model.tip_pose(res.shape)[:3, 3] - T[:3, 3]) < 1e-4
