@@ -9,6 +9,7 @@ of plain radial projection. Cold solves start from the nearest entries of a tabl
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -292,14 +293,11 @@ class IkSolver:
             q = [0.0] * 6
             e, perr, rerr = self._errors(q, pv, Rv, m)[:3]
             return self._result(_Attempt(q, 0.5 * _dot6(e, e), perr, rerr, 0, IkReason.OUT_OF_REACH), 0)
-        starts: list[list[float]] = []
-        if seed is not None:
-            starts.append(list(map(float, _seed_vector(seed))))
-        if seed is None or cold_fallback:
-            starts += self._nearest_seeds(p_d, R_d, m, self.params.max_starts)
+        warm = None if seed is None else list(map(float, _seed_vector(seed)))
         best: _Attempt | None = None
-        total = 0
-        for n, q0 in enumerate(starts, start=1):
+        total = n = 0
+        for q0 in self._starts(warm, p_d, R_d, m, cold_fallback):
+            n += 1
             att = self._lm(q0, pv, Rv, m, self.params.max_iterations)
             total += att.iterations
             if best is None or att.cost < best.cost:
@@ -307,7 +305,17 @@ class IkSolver:
             if att.reason is IkReason.CONVERGED:
                 return self._result(att, total, n)
         assert best is not None
-        return self._result(best, total, len(starts))
+        return self._result(best, total, n)
+
+    def _starts(
+        self, warm: list[float] | None, p_d: FloatArray, R_d: FloatArray, mode: IkMode, cold_fallback: bool
+    ) -> Iterator[list[float]]:
+        """The warm seed first; the seed-table search only runs if it is needed."""
+        if warm is not None:
+            yield warm
+            if not cold_fallback:
+                return
+        yield from self._nearest_seeds(p_d, R_d, mode, self.params.max_starts)
 
     def _result(self, att: _Attempt, iterations: int, starts: int = 1) -> IkResult:
         return IkResult(
