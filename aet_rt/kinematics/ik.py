@@ -50,8 +50,8 @@ class IkParams:
     rho_m_per_rad: float = 0.1
     position_tolerance_m: float = 1e-4
     rotation_tolerance_rad: float = 1e-3
-    max_iterations: int = 40
-    max_starts: int = 8
+    max_iterations: int = 20  # per start: a start that has not converged by then rarely does (restarts win)
+    max_starts: int = 12
     mu_initial: float = 1e-2
     damping_floor: float = 1e-6
     max_step_rad: float = 0.8
