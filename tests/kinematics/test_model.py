@@ -59,9 +59,11 @@ def test_tendon_lengths_round_trip_and_layout(model: ArmModel) -> None:
     lengths = model.tendon_lengths(shapes)
     back = model.shape_from_tendon_lengths(lengths)
     big = shapes.alpha > 1e-3
-    assert np.abs(back.alpha - shapes.alpha).max() < 1e-12
+    # KINEMATICS.md §4: max error 1.3e-15 rad in α, 2.8e-13 rad in β (α > 1e-3) over 10⁴ samples.
+    assert np.abs(back.alpha - shapes.alpha).max() < 1e-14
     dbeta = np.angle(np.exp(1j * (back.beta - shapes.beta)))
-    assert np.abs(dbeta[big]).max() < 1e-10
+    assert np.abs(dbeta[big]).max() < 1e-12
+    assert np.abs(back.w - shapes.w).max() < 1e-14
     # t1 at +y: bending towards +y (β = 0) shortens t1 and lengthens t3 (KINEMATICS.md §3).
     l = model.tendon_lengths(ArmShape.from_alpha_beta(np.array([0.5, 0, 0]), np.zeros(3)))
     assert l[0, 0] < model.geometry.lengths_m[0] < l[0, 2] and np.isclose(l[0, 1], l[0, 3])
