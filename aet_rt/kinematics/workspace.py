@@ -61,21 +61,27 @@ class WorkspaceMap:
 
 
 def sample_shapes(
-    alpha_max: FloatArray, n: int, rng: np.random.Generator, planar: bool = False, edge_share: float = 0.5
+    alpha_max: FloatArray,
+    n: int,
+    rng: np.random.Generator,
+    planar: bool = False,
+    edge_share: float = 0.5,
+    planar_share: float = 0.1,
 ) -> FloatArray:
     """Configurations w (n, 3, 2) within the bending disks; ``planar`` bends every section in the x_B z_B plane.
 
     A share ``edge_share`` of the samples has α biased towards the limits (α = α_max(1 − (1 − u)³)): the curled
     shapes that reach the rim and the region near the axis are rare under uniform α. Occupancy and the
-    direction-coverage dexterity are set measures, so the bias only speeds up their convergence.
+    direction-coverage dexterity are set measures, so the bias only speeds up their convergence. A share
+    ``planar_share`` bends in the x_B z_B plane: 3-D samples almost never land within 0.5 cm of the axis
+    (the density of tip radii vanishes at r = 0), planar ones fill the X = 0 column.
     """
     u = rng.uniform(0.0, 1.0, size=(n, 3))
     edge = rng.uniform(size=(n, 1)) < edge_share
     alpha = np.where(edge, 1.0 - (1.0 - u) ** 3, u) * np.asarray(alpha_max)
-    if planar:
-        beta = np.where(rng.uniform(size=(n, 3)) < 0.5, np.pi / 2, -np.pi / 2)
-    else:
-        beta = rng.uniform(-np.pi, np.pi, size=(n, 3))
+    in_plane = np.full((n, 1), True) if planar else rng.uniform(size=(n, 1)) < planar_share
+    signs = np.where(rng.uniform(size=(n, 3)) < 0.5, np.pi / 2, -np.pi / 2)
+    beta = np.where(in_plane, signs, rng.uniform(-np.pi, np.pi, size=(n, 3)))
     return np.stack([-alpha * np.cos(beta), alpha * np.sin(beta)], axis=-1)
 
 
