@@ -40,10 +40,12 @@ def test_iou_with_authors_map(xoz: ws.WorkspaceMap) -> None:
 def test_fold_and_slice_agree_where_the_slice_has_samples() -> None:
     folded = ws.xoz_map(L, AMAX, np.zeros(3), 200_000, seed=2)
     sliced = ws.xoz_map(L, AMAX, np.zeros(3), 200_000, seed=2, fold=False)
-    # Every sliced cell lies in the folded map (same set; the slice just has ~50× fewer hits).
+    # Every sliced cell lies in the folded map (same set; the slice keeps the 10 % planar samples and ~2 % of the
+    # rest, the fold keeps every sample twice).
     missing = sliced.cells() - folded.cells()
     assert len(missing) <= 0.01 * len(sliced.cells())
-    assert sliced.samples.sum() < folded.samples.sum() / 20
+    assert sliced.samples.sum() < folded.samples.sum() / 10
+    assert len(sliced.cells()) < len(folded.cells())
 
 
 def test_planar_tips_lie_in_the_plane() -> None:
