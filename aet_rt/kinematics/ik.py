@@ -363,12 +363,18 @@ class IkTracker:
         self.solver = solver
         self.mode = IkMode(mode)
         self.previous: ArmShape | None = None
+        # Largest per-coordinate change of the solution in the last step (rad): near singular shapes the
+        # solution can switch branches; the caller (rate limits in motor space) decides what to do with that.
+        self.last_jump_rad = 0.0
 
     def reset(self, shape: ArmShape | None = None) -> None:
         self.previous = shape
+        self.last_jump_rad = 0.0
 
     def step(self, target: FloatArray) -> IkResult:
         res = self.solver.solve(target, self.previous, mode=self.mode)
         if res.success:
+            if self.previous is not None:
+                self.last_jump_rad = float(np.abs(res.shape.q - self.previous.q).max())
             self.previous = res.shape
         return res

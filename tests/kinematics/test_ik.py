@@ -117,6 +117,7 @@ def test_tracker_warm_starts(model: ArmModel) -> None:
     for T in targets[1:]:
         res = tracker.step(T)
         assert res.success and res.starts == 1 and res.iterations <= 3
+        assert tracker.last_jump_rad < 0.05  # smooth: ≤ ~1 rad/s · 10 ms plus the solver tolerance
     assert tracker.previous is not None
 
 
