@@ -32,6 +32,7 @@ class IkReason(StrEnum):
     MAX_ITERATIONS = "max_iterations"
     STALLED = "stalled"  # no descent possible: a local minimum (often on a limit) or an unreachable target
     OUT_OF_REACH = "out_of_reach"
+    MOTOR_TRAVEL = "motor_travel"  # converged, but a motor would leave its travel range (opt-in check)
 
 
 @dataclass(frozen=True, slots=True)

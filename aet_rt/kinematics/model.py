@@ -7,7 +7,7 @@ finiteness) and refused with :class:`~aet_rt.kinematics.errors.KinematicsInputEr
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -16,7 +16,7 @@ from aet_rt.config.model import AetConfig
 from aet_rt.config.vehicle import VehicleConfig
 from aet_rt.kinematics import attitude, fk, limits, tendons
 from aet_rt.kinematics.errors import KinematicsInputError
-from aet_rt.kinematics.ik import IkParams, IkResult, IkSolver, IkTracker
+from aet_rt.kinematics.ik import IkParams, IkReason, IkResult, IkSolver, IkTracker
 from aet_rt.kinematics.limits import LimitReport
 from aet_rt.kinematics.motor_map import MotorMap, check_motors
 from aet_rt.kinematics.shape import ArmShape
@@ -220,9 +220,19 @@ class ArmModel:
         return self._ik
 
     def solve_ik(
-        self, target: FloatArray, seed: ArmShape | FloatArray | None = None, *, mode: str = "6d", frame: str = "B"
+        self,
+        target: FloatArray,
+        seed: ArmShape | FloatArray | None = None,
+        *,
+        mode: str = "6d",
+        frame: str = "B",
+        motor_travel: bool = False,
     ) -> IkResult:
-        """IK for a 4×4 tool pose in B (or V); ``mode`` "6d" (full pose) or "5d" (position + tool axis)."""
+        """IK for a 4×4 tool pose in B (or V); ``mode`` "6d" (full pose) or "5d" (position + tool axis).
+
+        Bending limits are constraints of the solver. With ``motor_travel`` a converged solution whose motor
+        displacements exceed the travel limit is reported as a failure (reason ``motor_travel``).
+        """
         T = np.asarray(target, dtype=np.float64)
         if frame == "V":
             if T.shape != (4, 4):
@@ -230,7 +240,10 @@ class ArmModel:
             T = np.linalg.inv(self.T_VB) @ T
         elif frame != "B":
             raise KinematicsInputError("frame", f"must be 'B' or 'V', got {frame!r}")
-        return self.ik_solver.solve(T, seed, mode=mode)
+        res = self.ik_solver.solve(T, seed, mode=mode)
+        if motor_travel and res.success and not np.all(self.check_limits(res.shape).travel_ok):
+            return replace(res, success=False, reason=IkReason.MOTOR_TRAVEL)
+        return res
 
     def ik_tracker(self, mode: str = "6d") -> IkTracker:
         return IkTracker(self.ik_solver, mode=mode)

@@ -146,3 +146,18 @@ def test_tool_offset_is_part_of_the_chain() -> None:
         res = model.solve_ik(T)
         assert res.success
         assert np.linalg.norm(model.tip_pose(res.shape)[:3, 3] - T[:3, 3]) < 1e-4
+
+
+def test_motor_travel_check_is_opt_in(model: ArmModel) -> None:
+    # Every section bent 100° the same way: the distal motors need ~3 × 25 mm × 1.75 rad ≫ 60 mm of travel.
+    shape = ArmShape.from_alpha_beta(np.radians([100.0, 100.0, 100.0]), np.full(3, 0.3))
+    T = model.tip_pose(shape)
+    assert not model.check_limits(shape).travel_ok.all()
+    plain = model.solve_ik(T, seed=shape)
+    assert plain.success
+    assert not model.check_limits(plain.shape).travel_ok.all()
+    checked = model.solve_ik(T, seed=shape, motor_travel=True)
+    assert np.allclose(checked.shape.w, plain.shape.w)
+    assert not checked.success and checked.reason is IkReason.MOTOR_TRAVEL
+    small = ArmShape.from_alpha_beta(np.radians([20.0, 15.0, 10.0]), np.zeros(3))
+    assert model.solve_ik(model.tip_pose(small), seed=small, motor_travel=True).success
