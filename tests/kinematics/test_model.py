@@ -165,3 +165,14 @@ def test_bad_other_inputs(model: ArmModel) -> None:
         model.shape_from_tendon_lengths(np.zeros((3, 3)))
     with pytest.raises(KinematicsInputError):
         model.com_moment(np.zeros((3, 2)), np.ones((3, 3)))
+
+
+def test_yaml_typo_is_reported_with_file_and_line(tmp_path: Path) -> None:
+    text = (ROOT / "configs" / "vehicle.yaml").read_text().replace("base_offset_mm: 140.0", "base_offset_m: 0.14")
+    path = tmp_path / "vehicle.yaml"
+    path.write_text(text)
+    line = next(i for i, s in enumerate(text.splitlines(), start=1) if "base_offset_m:" in s)
+    with pytest.raises(ConfigError) as exc:
+        load_config(path)
+    issue = exc.value.issues[0]
+    assert issue.path == "vehicle.arm.base_offset_m" and issue.line == line and "unknown key" in issue.message
