@@ -23,7 +23,6 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from aet_rt.kinematics import fk
 from aet_rt.kinematics.so3 import FloatArray
 
 IntArray = NDArray[np.int64]
@@ -85,11 +84,45 @@ def sample_shapes(
     return np.stack([-alpha * np.cos(beta), alpha * np.sin(beta)], axis=-1)
 
 
+def _section_coefficients(wx: FloatArray, wy: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """A = sin a / a and B = (1 − cos a)/a² = 2 sin²(a/2)/a², with their series below 1e-3 rad."""
+    a = np.hypot(wx, wy)
+    small = a < 1e-3
+    safe = np.where(small, 1.0, a)
+    half = np.sin(0.5 * safe)
+    a2 = a * a
+    A = np.where(small, 1.0 - a2 / 6.0, np.sin(safe) / safe)
+    B = np.where(small, 0.5 - a2 / 24.0, 2.0 * half * half / (safe * safe))
+    return A, B
+
+
+def _rotate(
+    wx: FloatArray, wy: FloatArray, A: FloatArray, B: FloatArray, v: tuple[FloatArray, ...]
+) -> list[FloatArray]:
+    """exp([w]×) v = v + A (w × v) + B w × (w × v) for w = (wx, wy, 0), column-wise."""
+    vx, vy, vz = v
+    cx, cy, cz = wy * vz, -wx * vz, wx * vy - wy * vx
+    return [vx + A * cx + B * (wy * cz), vy + A * cy - B * (wx * cz), vz + A * cz + B * (wx * cy - wy * cx)]
+
+
 def tips_in_map_frame(w: FloatArray, lengths: FloatArray, tool: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Tip positions and tool axes (n, 3) in the map frame (X = −x_B, Y = y_B, Z = −z_B)."""
-    T = fk.tip_pose(w, lengths, tool)
-    flip = np.array([-1.0, 1.0, -1.0])
-    return T[:, :3, 3] * flip, T[:, :3, 2] * flip
+    """Tip positions and tool axes (n, 3) in the map frame (X = −x_B, Y = y_B, Z = −z_B).
+
+    Column-wise Rodrigues products from the tip back to the base (p = p1 + R1(p2 + R2(p3 + R3 tool)),
+    z = R1 R2 R3 e_z) instead of composing 4×4 poses: several times faster at millions of samples; the same
+    model as :func:`aet_rt.kinematics.fk.tip_pose` (a test compares them).
+    """
+    n = w.shape[0]
+    pos: tuple[FloatArray, ...] = tuple(np.full(n, float(c)) for c in tool)
+    axis: tuple[FloatArray, ...] = (np.zeros(n), np.zeros(n), np.ones(n))
+    for i in (2, 1, 0):
+        wx, wy = w[:, i, 0], w[:, i, 1]
+        A, B = _section_coefficients(wx, wy)
+        L = float(lengths[i])
+        rp = _rotate(wx, wy, A, B, pos)
+        pos = (rp[0] + L * B * wy, rp[1] - L * B * wx, rp[2] + L * A)
+        axis = tuple(_rotate(wx, wy, A, B, axis))
+    return np.stack([-pos[0], pos[1], -pos[2]], axis=1), np.stack([-axis[0], axis[1], -axis[2]], axis=1)
 
 
 def _fold(p: FloatArray, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -157,8 +190,10 @@ def xoz_map(
     X, Z, psi = np.concatenate(xs), np.concatenate(zs), np.concatenate(psis)
     xc = np.round(X / CELL_M).astype(np.int64)
     zc = np.round(Z / CELL_M).astype(np.int64)
-    keys, cell, counts = np.unique(np.stack([xc, zc], axis=1), axis=0, return_inverse=True, return_counts=True)
-    bins, sector = _dexterity(cell.reshape(-1), psi, len(keys))
+    # One int64 key per cell (np.unique over rows is several times slower); |X|, |Z| < 5 m by construction.
+    code, cell, counts = np.unique((xc + 500) * 1000 + (zc + 500), return_inverse=True, return_counts=True)
+    keys = np.stack([code // 1000 - 500, code % 1000 - 500], axis=1)
+    bins, sector = _dexterity(cell.reshape(-1), psi, len(code))
     extent = {ax: (float(lo[i] * 100), float(hi[i] * 100)) for i, ax in enumerate("XYZ")}
     return WorkspaceMap(keys[:, 0], keys[:, 1], counts, bins, sector, kept, extent)
 

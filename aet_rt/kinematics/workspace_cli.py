@@ -46,7 +46,7 @@ def find_authors_map(explicit: Path | None) -> Path | None:
 def _parse(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="aet-workspace", description=__doc__)
     ap.add_argument("--out", type=Path, default=Path("workspace_out"), help="output directory")
-    ap.add_argument("--samples", type=int, default=1_500_000, help="number of sampled shapes")
+    ap.add_argument("--samples", type=int, default=2_500_000, help="number of sampled shapes")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--config", type=Path, default=REPO / "configs" / "vehicle.yaml")
     ap.add_argument("--authors-map", type=Path, default=None, help=f"path of {AUTHORS_FILE}")

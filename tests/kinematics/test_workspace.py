@@ -83,3 +83,16 @@ def test_cli_without_authors_map_and_bad_args(tmp_path: Path, capsys: pytest.Cap
     with pytest.raises(SystemExit):
         main(["--samples", "10"])
     assert main(["--out", str(tmp_path), "--config", str(missing), "--samples", "5000"]) == 2
+
+
+def test_columnwise_tips_equal_fk() -> None:
+    from aet_rt.kinematics import fk
+
+    rng = np.random.default_rng(5)
+    lengths, tool = np.array([0.2, 0.21, 0.22]), np.array([0.01, -0.02, 0.03])
+    w = ws.sample_shapes(AMAX, 2000, rng)
+    w[:10] *= 1e-6  # series branch
+    p, z = ws.tips_in_map_frame(w, lengths, tool)
+    T = fk.tip_pose(w, lengths, tool)
+    flip = np.array([-1.0, 1.0, -1.0])
+    assert np.abs(p - T[:, :3, 3] * flip).max() < 1e-14 and np.abs(z - T[:, :3, 2] * flip).max() < 1e-14
