@@ -96,3 +96,17 @@ def test_columnwise_tips_equal_fk() -> None:
     T = fk.tip_pose(w, lengths, tool)
     flip = np.array([-1.0, 1.0, -1.0])
     assert np.abs(p - T[:, :3, 3] * flip).max() < 1e-14 and np.abs(z - T[:, :3, 2] * flip).max() < 1e-14
+
+
+def test_planar_dexterity_reproduces_the_note() -> None:
+    """KINEMATICS.md §11 planar table (60 M samples): the sector measure converges fast, bins from below."""
+    m = ws.xoz_map(L, AMAX, np.zeros(3), 600_000, seed=3, planar=True)
+    table = {
+        (0, -60): (35, 33), (0, -50): (56, 66), (0, -40): (36, 52), (20, -40): (42, 66), (30, -30): (28, 27),
+        (40, -20): (50, 49), (45, 0): (50, 49), (20, 10): (24, 21), (50, -30): (26, 24),
+    }  # fmt: skip
+    for cell, (bins_pct, sector_pct) in table.items():
+        got = m.dexterity_at(*cell)
+        assert got is not None
+        assert abs(100 * got[1] - sector_pct) <= 4, cell
+        assert 100 * got[0] <= bins_pct + 2, cell
