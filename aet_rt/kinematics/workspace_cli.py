@@ -62,6 +62,25 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
+# Cells of the planar table in KINEMATICS.md §11 (X, Z in cm).
+PROBE_CELLS = ((0, -60), (0, -50), (0, -40), (20, -40), (30, -30), (40, -20), (45, 0), (20, 10), (50, -30))
+
+
+def _dexterity_summary(m: ws.WorkspaceMap) -> dict[str, object]:
+    probes = {}
+    for x, z in PROBE_CELLS:
+        d = m.dexterity_at(x, z)
+        probes[f"{x},{z}"] = None if d is None else {"bins": round(d[0], 3), "sector": round(d[1], 3)}
+    return {
+        "share_of_cells_sector_ge_50pct": round(float(np.mean(m.dexterity_sector >= 0.5)), 4),
+        "share_of_cells_bins_ge_50pct": round(float(np.mean(m.dexterity_bins >= 0.5)), 4),
+        "max_sector": round(float(m.dexterity_sector.max()), 4),
+        "max_bins": round(float(m.dexterity_bins.max()), 4),
+        "at_cells_cm": probes,
+        "paper_values_pct": [37.8, 64.3, 85.4],
+    }
+
+
 def _write_csv(path: Path, m: ws.WorkspaceMap) -> None:
     with path.open("w", newline="", encoding="utf-8") as fh:
         out = csv.writer(fh)
@@ -144,6 +163,7 @@ def main(argv: list[str] | None = None) -> int:
         "paper_bounds_cm": ws.PAPER_BOUNDS_CM,
         "cells": len(m.x_cm),
         "sampling_s": round(elapsed, 2),
+        "dexterity": _dexterity_summary(m),
     }
     if authors is not None:
         xs = [c[0] for c in authors]
@@ -170,6 +190,11 @@ def _print_summary(s: dict[str, object]) -> None:
     print(f"sampled extent (cm):  X ({e['X'][0]:.1f}, {e['X'][1]:.1f}), Y ({e['Y'][0]:.1f}, {e['Y'][1]:.1f}), "
           f"Z ({e['Z'][0]:.1f}, {e['Z'][1]:.1f})")  # fmt: skip
     print("paper text (cm):      X, Y (-55, 55), Z (-63, 20)")
+    dex = s["dexterity"]
+    assert isinstance(dex, dict)
+    share = 100 * float(dex["share_of_cells_sector_ge_50pct"])
+    print(f"dexterity: max sector {dex['max_sector']:.2f}, bins {dex['max_bins']:.2f}; cells with sector >= 50%: "
+          f"{share:.0f}% (the paper quotes 37.8/64.3/85.4% at unnamed points)")  # fmt: skip
     if s.get("authors_map"):
         print(f"authors' map (cm):    {s['authors_bounds_cm']}, IoU with ours: {s['iou_with_authors']}")
     print(s["explanation"])
