@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import csv
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from aet_rt.kinematics import fast, fk
-from aet_rt.kinematics.so3 import rot_y, rot_z
+from aet_rt.kinematics.so3 import angle_between, gravity_in_disk, rot_y, rot_z
 
 L = np.array([0.21, 0.21, 0.21])
 AMAX = np.radians([105.0, 120.0, 132.0])
@@ -118,3 +121,41 @@ def test_log_rotation_matches_scipy_including_near_pi() -> None:
         R = Rotation.from_rotvec(v).as_matrix()
         got = np.array(fast.log_rotation(tuple(R.reshape(9))))  # type: ignore[arg-type]
         assert np.allclose(Rotation.from_rotvec(got).as_matrix(), R, atol=1e-9)
+
+
+def _authors_file(name: str) -> Path | None:
+    root = Path(__file__).resolve().parents[2]
+    for base in (root / ".." / "shared", root / ".." / ".." / "shared"):
+        path = base / "data" / "authors" / name
+        if path.is_file():
+            return path
+    return None
+
+
+def test_fk_reproduces_the_authors_logged_disk_attitudes() -> None:
+    """File 7 logs the authors' (α, β) and their modelled end-disk attitudes: our chain must give the same tilt.
+
+    Their est columns are in another Euler branch (data/authors/README.md): est_roll is the pitch and
+    est_pitch − 180° the roll; compared by the gravity direction in the IMU frame, R_I^IMU = R_y(π) R_B^S R_y(π).
+    Their β is ours + 180° (a pure relabelling of the base rotation, KINEMATICS.md §1).
+    """
+    path = _authors_file("7-Figure5a-arm_single_config_evaluation.csv")
+    if path is None:
+        pytest.skip("authors' logs not available")
+    with path.open(newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+
+    def col(key: str) -> np.ndarray:
+        return np.array([float(r[key]) for r in rows])
+
+    alpha = np.radians(np.stack([col(f"sec{i}_alpha (degree)") for i in (1, 2, 3)], axis=1))
+    beta = np.radians(np.stack([col(f"sec{i}_beta (degree)") for i in (1, 2, 3)], axis=1)) - np.pi
+    assert alpha.max() > np.radians(85)  # the file swings each section far
+    w = np.stack([-alpha * np.cos(beta), alpha * np.sin(beta)], axis=-1)
+    R = fk.disk_poses(w, L)[..., :3, :3]
+    R_imu = rot_y(np.pi) @ R @ rot_y(np.pi)
+    for i in (1, 2, 3):
+        pitch = np.radians(col(f"end{i}_est_roll (degree)"))
+        roll = np.radians(col(f"end{i}_est_pitch (degree)")) - np.pi
+        err = np.degrees(angle_between(R_imu[:, i - 1, 2, :], gravity_in_disk(pitch, roll)))
+        assert err.max() < 0.01, i  # the log's own rounding
