@@ -1,0 +1,161 @@
+"""Held-out evaluation of calibration fits: file hold-out, leave-one-file-out, interleaved segments.
+
+Every score reported here is on data the fit did not see. A log whose column sign disagrees with the base
+calibration for some motor (:func:`~aet_rt.kinematics.calibration.audit_signs`) is scored with that column
+reversed (and says so), and the end disks that motor drives are left out of any fit that uses the log.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from aet_rt.config.calibration import LOG_CONVENTIONS, ArmCalibration, FitRecord, MotorCalibration
+from aet_rt.kinematics.attitude import gravity_from_pitch_roll
+from aet_rt.kinematics.calibration import (
+    FitData,
+    FitResult,
+    Summary,
+    audit_signs,
+    fit_calibration,
+    tilt_errors_deg,
+)
+from aet_rt.kinematics.logs import ArmLog
+
+FloatArray = NDArray[np.float64]
+
+# The authors' logged solver (KINEMATICS.md §3, reproduced from their (α, β) columns): own gains 42.0 / 41.6 /
+# 48.0 mrad/mm, coupling 0.875 / 0.625 to the previous section's reading, in the logs' column conventions.
+AUTHORS_GAIN_MRAD_PER_MM = (42.0, 41.6, 48.0)
+AUTHORS_COUPLING = (1.0, 0.875, 0.625)
+
+
+def authors_solver() -> ArmCalibration:
+    sections = []
+    for sec, gain, c in zip(LOG_CONVENTIONS.sections, AUTHORS_GAIN_MRAD_PER_MM, AUTHORS_COUPLING, strict=True):
+        motors: tuple[MotorCalibration, MotorCalibration] = (
+            sec.motors[0].model_copy(update={"effective_radius_mm": 1000.0 / gain, "coupling": c}),
+            sec.motors[1].model_copy(update={"effective_radius_mm": 1000.0 / gain, "coupling": c}),
+        )
+        sections.append(sec.model_copy(update={"motors": motors}))
+    return LOG_CONVENTIONS.model_copy(update={"sections": tuple(sections)})
+
+
+@dataclass(frozen=True)
+class PreparedLog:
+    log: ArmLog
+    flips: tuple[int, ...]
+    fit: FitData  # disks driven by a flipped motor left out
+    score: FitData  # all disks, flipped columns corrected
+
+    @property
+    def name(self) -> str:
+        return Path(self.log.path).name
+
+
+def prepare(logs: Sequence[ArmLog], base: ArmCalibration, radius_mm: Sequence[float], audit: bool) -> list[PreparedLog]:
+    out = []
+    for log in logs:
+        flips = audit_signs(base, radius_mm, log) if audit else ()
+        first_bad = min((j // 2 for j in flips), default=3)
+        fit = FitData.from_log(log, (), tuple(range(first_bad)))
+        out.append(PreparedLog(log, flips, fit, FitData.from_log(log, flips)))
+    return out
+
+
+def authors_errors(log: ArmLog) -> FloatArray | None:
+    """Tilt error (N, 3) of the authors' own logged estimate, where the log has it."""
+    est = log.authors_estimate_deg
+    if est is None:
+        return None
+    u, v = gravity_from_pitch_roll(est), gravity_from_pitch_roll(log.imu_pitch_roll_deg)
+    out: FloatArray = np.degrees(np.arctan2(np.linalg.norm(np.cross(u, v), axis=-1), np.sum(u * v, axis=-1)))
+    return out
+
+
+@dataclass(frozen=True)
+class HeldOutScore:
+    name: str
+    flips: tuple[int, ...]
+    ideal: Summary
+    authors_solver: Summary
+    authors_logged: Summary | None
+    after: Summary
+
+
+def score(
+    fitted: ArmCalibration, prepared: PreparedLog, radius_mm: Sequence[float], rows: NDArray[np.bool_] | None = None
+) -> HeldOutScore:
+    data = prepared.score if rows is None else prepared.score.rows(rows)
+    log = prepared.log if rows is None else prepared.log.select(rows)
+    name = prepared.name if rows is None else f"{prepared.name} (held-out segments)"
+    logged = authors_errors(log)
+    return HeldOutScore(
+        name,
+        prepared.flips,
+        Summary.of(tilt_errors_deg(LOG_CONVENTIONS, radius_mm, data)),
+        Summary.of(tilt_errors_deg(authors_solver(), radius_mm, data)),
+        None if logged is None else Summary.of(logged),
+        Summary.of(tilt_errors_deg(fitted, radius_mm, data)),
+    )
+
+
+def with_record(result: FitResult, scores: Sequence[HeldOutScore], held_out: Sequence[str]) -> ArmCalibration:
+    """The fitted calibration carrying its provenance, parameter std and pooled held-out score."""
+    rec = FitRecord(
+        fitted_from=tuple(Path(n).name for n in result.fitted_from),
+        held_out=tuple(held_out),
+        model=result.model,
+        n_parameters=result.n_parameters,
+        held_out_mean_deg=_mean3([s.after.mean for s in scores]),
+        held_out_p95_deg=_mean3([s.after.p95 for s in scores]),
+        ideal_mean_deg=_mean3([s.ideal.mean for s in scores]),
+        authors_mean_deg=_mean3([s.authors_solver.mean for s in scores]),
+        std={p.name: float(f"{s:.4g}") for p, s in zip(result.params, result.std, strict=True)},
+    )
+    return result.calibration.model_copy(update={"fit": rec})
+
+
+def _mean3(arrays: Sequence[FloatArray]) -> tuple[float, float, float] | None:
+    if not arrays:
+        return None
+    m = np.mean(np.stack(arrays), axis=0)
+    return (round(float(m[0]), 3), round(float(m[1]), 3), round(float(m[2]), 3))
+
+
+def fit_on(
+    train: Sequence[PreparedLog],
+    base: ArmCalibration,
+    radius_mm: Sequence[float],
+    model: str,
+    step: int,
+    prior_weight: float,
+) -> FitResult:
+    return fit_calibration([p.fit for p in train], base, radius_mm, model, step=step, prior_weight=prior_weight)
+
+
+def leave_one_file_out(
+    prepared: Sequence[PreparedLog],
+    base: ArmCalibration,
+    radius_mm: Sequence[float],
+    model: str,
+    step: int,
+    prior_weight: float,
+) -> list[tuple[HeldOutScore, FitResult]]:
+    out = []
+    for k, held in enumerate(prepared):
+        train = [p for j, p in enumerate(prepared) if j != k]
+        res = fit_on(train, base, radius_mm, model, step, prior_weight)
+        out.append((score(res.calibration, held, radius_mm), res))
+    return out
+
+
+def block_mask(t_s: FloatArray, block_s: float, odd: bool) -> NDArray[np.bool_]:
+    """Interleaved time blocks: the even (or odd) ``block_s``-long blocks of a log."""
+    idx = np.floor((t_s - t_s[0]) / block_s).astype(np.int64)
+    out: NDArray[np.bool_] = (idx % 2 == 1) if odd else (idx % 2 == 0)
+    return out
