@@ -308,13 +308,18 @@ def _std(J: FloatArray, r: FloatArray, n: int) -> FloatArray:
 
 
 def audit_signs(
-    cal: ArmCalibration, radius_mm: Sequence[float], log: ArmLog, factor: float = 2.0
+    cal: ArmCalibration, radius_mm: Sequence[float], log: ArmLog, factor: float = 1.25, margin_deg: float = 2.0
 ) -> tuple[int, ...]:
-    """Motor columns whose reversed sign fits this log's IMUs ``factor`` times better (a column-convention check)."""
+    """Motor columns whose reversed sign fits this log's IMUs clearly better (a column-convention check).
+
+    Reversing a column is reported when it lowers the mean tilt error of some disk by ``factor`` and by more
+    than ``margin_deg`` without making any disk worse than that margin.
+    """
     base_err = Summary.of(tilt_errors_deg(cal, radius_mm, FitData.from_log(log))).mean
     flips = []
     for j in range(6):
         err = Summary.of(tilt_errors_deg(cal, radius_mm, FitData.from_log(log, (j,)))).mean
-        if np.any(err * factor < base_err) and np.all(err <= base_err + 0.5):
+        better = (err * factor < base_err) & (err + margin_deg < base_err)
+        if np.any(better) and np.all(err <= base_err + margin_deg):
             flips.append(j)
     return tuple(flips)
