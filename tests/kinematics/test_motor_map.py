@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from calib_data import authors_file
 from scipy.optimize import least_squares
 
 from aet_rt.config.calibration import LOG_CONVENTIONS, ArmCalibration, MotorCalibration, SectionCalibration
@@ -11,8 +12,6 @@ from aet_rt.kinematics.calibration_errors import KinematicsInputError
 from aet_rt.kinematics.logs import load_log
 from aet_rt.kinematics.motor_map import MotorMap, MotorMapFilter, compensate_motors, gain_matrix
 from aet_rt.kinematics.shape import ArmShape
-
-from calib_data import authors_file
 
 R = 0.025
 
@@ -101,8 +100,9 @@ def test_authors_logged_alpha_beta_reproduced_from_lengths() -> None:
 
 
 def _with_dynamics(play_mm: float, lag_s: float) -> ArmCalibration:
+    upd = {"deadband_mm": play_mm, "lag_s": lag_s}
     secs = tuple(
-        s.model_copy(update={"motors": tuple(m.model_copy(update={"deadband_mm": play_mm, "lag_s": lag_s}) for m in s.motors)})
+        s.model_copy(update={"motors": tuple(m.model_copy(update=upd) for m in s.motors)})
         for s in LOG_CONVENTIONS.sections
     )
     return LOG_CONVENTIONS.model_copy(update={"sections": secs})
