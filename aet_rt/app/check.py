@@ -13,6 +13,8 @@ from aet_rt.config.loops import TASK_NAMES
 
 def _devices(cfg: AetConfig) -> list[str]:
     dev = cfg.devices
+    if dev is None:
+        return ["devices: none (a vehicle-only file: geometry, limits and calibration; aet-run needs devices)"]
     bus = dev.servo_bus
     lines = [
         f"devices ({dev.arm_sections} arm sections):",

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from aet_rt.config import wire
-from aet_rt.config.devices import MODBUS_BLOCKS, ImuConfig, ImuProtocol
+from aet_rt.config.devices import MODBUS_BLOCKS, ImuConfig, ImuProtocol, devices_of
 from aet_rt.config.errors import ConfigIssue
 from aet_rt.config.loops import TASK_NAMES, exact_divider
 from protocols.errors import EncodeError
@@ -93,7 +93,7 @@ def _t(seconds: float) -> str:
 
 
 def _servo_bus(cfg: AetConfig) -> tuple[BudgetItem, list[ConfigIssue]]:
-    bus, rate = cfg.devices.servo_bus, cfg.loops.speed.rate_hz
+    bus, rate = devices_of(cfg).servo_bus, cfg.loops.speed.rate_hz
     n, baud = len(bus.servos), bus.baud
     w, r = wire.sync_write_size(n, bus.sync_write_len), wire.sync_read_request_size(n)
     rep = wire.sync_read_reply_size(n, bus.sync_read_len)
@@ -180,7 +180,7 @@ def _modbus_poll_s(imu: ImuConfig) -> float:
 def _imus(cfg: AetConfig) -> list[BudgetItem]:
     items: list[BudgetItem] = []
     modbus: dict[str, list[tuple[int, ImuConfig]]] = {}
-    for i, imu in enumerate(cfg.devices.imus):
+    for i, imu in enumerate(devices_of(cfg).imus):
         if imu.protocol is ImuProtocol.SERIAL_STREAM:
             items.append(_imu_stream(i, imu))
         else:
@@ -220,7 +220,7 @@ def _mavlink_item(
 
 
 def _mavlink(cfg: AetConfig) -> list[BudgetItem]:
-    fb, od = cfg.devices.flight_board, cfg.devices.odometry
+    fb, od = devices_of(cfg).flight_board, devices_of(cfg).odometry
     signed = fb.signing.enabled
     outgoing = dict(fb.outgoing)
     outgoing[fb.setpoint_message] = outgoing.get(fb.setpoint_message, 0.0) + cfg.loops.position.rate_hz
@@ -282,7 +282,7 @@ IMU_MESSAGES = ("HIGHRES_IMU", "RAW_IMU", "SCALED_IMU", "SCALED_IMU2", "SCALED_I
 def _ekf_rate_warnings(cfg: AetConfig) -> list[ConfigIssue]:
     """The EKF may run faster than its IMU (it predicts in between), but say so."""
     ekf = cfg.loops.ekf.rate_hz
-    rates = {n: hz for n, hz in cfg.devices.flight_board.message_intervals.items() if n in IMU_MESSAGES and hz > 0}
+    rates = {n: hz for n, hz in devices_of(cfg).flight_board.message_intervals.items() if n in IMU_MESSAGES and hz > 0}
     fastest = max(rates.values(), default=0.0)
     if fastest >= ekf:
         return []
@@ -300,6 +300,8 @@ def _ekf_rate_warnings(cfg: AetConfig) -> list[ConfigIssue]:
 
 
 def budget_report(cfg: AetConfig) -> BudgetReport:
+    if cfg.devices is None:
+        return BudgetReport(tuple(_cpu(cfg)), ())
     try:
         servo, warnings = _servo_bus(cfg)
     except EncodeError as exc:  # e.g. a SYNC_WRITE longer than LEN 255 allows

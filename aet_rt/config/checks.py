@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections import defaultdict
 from typing import TYPE_CHECKING
 
-from aet_rt.config.devices import DevicesConfig, ImuProtocol, MotorAxis
+from aet_rt.config.devices import DevicesConfig, ImuProtocol, MotorAxis, devices_of
 from aet_rt.config.errors import ConfigIssue
 from aet_rt.config.links import LinkKind, parse_link
 from aet_rt.config.loops import TASK_NAMES, LoopsConfig, exact_divider, nearest_rates
@@ -164,7 +164,7 @@ def _loop_issues(loops: LoopsConfig) -> list[ConfigIssue]:
 
 
 def _timeout_issues(cfg: AetConfig) -> list[ConfigIssue]:
-    dev, fs = cfg.devices, cfg.failsafes
+    dev, fs = devices_of(cfg), cfg.failsafes
     pairs = [
         (
             "failsafes.imu_stale.after_s",
@@ -224,7 +224,7 @@ def _physics_issue(prefix: str, physics_hz: float, master_hz: float) -> list[Con
 
 
 def _sim_issues(cfg: AetConfig) -> list[ConfigIssue]:
-    dev = cfg.devices
+    dev = devices_of(cfg)
     out: list[ConfigIssue] = []
     if cfg.sim is not None and cfg.hil is not None:
         out.append(ConfigIssue("hil", "a config is either for the built-in simulation (sim:) or for HIL (hil:)"))
@@ -252,7 +252,7 @@ def _sim_issues(cfg: AetConfig) -> list[ConfigIssue]:
 def _hil_issues(cfg: AetConfig) -> list[ConfigIssue]:
     """What aet-hil serves must be what the runtime opens (same pty path, same UDP port)."""
     assert cfg.hil is not None
-    serve, dev = cfg.hil.serve, cfg.devices
+    serve, dev = cfg.hil.serve, devices_of(cfg)
     out: list[ConfigIssue] = []
 
     def same(path: str, served: str, used: str) -> None:
@@ -277,7 +277,10 @@ def _hil_issues(cfg: AetConfig) -> list[ConfigIssue]:
 
 
 def cross_field_issues(cfg: AetConfig) -> list[ConfigIssue]:
+    if cfg.devices is None:
+        return _loop_issues(cfg.loops)
     dev = cfg.devices
     issues = _servo_issues(dev) + _imu_issues(dev) + _link_sharing_issues(dev) + _mavlink_name_issues(dev)
     issues += _loop_issues(cfg.loops) + _timeout_issues(cfg) + _sim_issues(cfg)
     return issues
+

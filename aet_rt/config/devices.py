@@ -9,7 +9,7 @@ from __future__ import annotations
 import enum
 import math
 import re
-from typing import Annotated, Literal, Self
+from typing import TYPE_CHECKING, Annotated, Literal, Self
 
 from pydantic import AfterValidator, Field, field_validator, model_validator
 
@@ -30,6 +30,10 @@ def _link(spec: str) -> str:
 
 
 Link = Annotated[str, AfterValidator(_link)]
+
+
+if TYPE_CHECKING:
+    from aet_rt.config.model import AetConfig
 
 
 class ServoMode(enum.StrEnum):
@@ -376,3 +380,10 @@ class DevicesConfig(ConfigModel):
     imus: tuple[ImuConfig, ...] = Field(min_length=1, max_length=8)
     flight_board: FlightBoardConfig
     odometry: OdometryConfig
+
+
+def devices_of(cfg: AetConfig) -> DevicesConfig:
+    """The devices section of a config known to have one (callers check ``cfg.devices is None`` first)."""
+    if cfg.devices is None:
+        raise ValueError("this configuration has no devices section")
+    return cfg.devices

@@ -22,7 +22,7 @@ from aet_rt.config.vehicle import VehicleConfig
 
 class AetConfig(ConfigModel):
     vehicle: VehicleConfig
-    devices: DevicesConfig
+    devices: DevicesConfig | None = None  # None: a vehicle-only file (geometry, limits, calibration)
     loops: LoopsConfig = LoopsConfig()
     control: ControlConfig = ControlConfig()
     failsafes: FailsafesConfig = FailsafesConfig()
