@@ -5,6 +5,14 @@ rate-monotonic order (highest rate first, then lower ``priority`` number, then t
 absolute grid ``first + tick · period``. A late tick is skipped and counted, never caught up: catching up would
 stack several ticks' work back to back exactly when the machine is already behind, and phases exist to keep that
 work spread. Tasks are synchronous ``fn(ctx)`` and must use ``ctx.dt`` (measured), not the nominal period.
+
+    table = [TaskSpec(name="ekf", rate_hz=1000, budget_us=250, fn=ekf.step),
+             TaskSpec(name="tension", rate_hz=200, phase=1, budget_us=150, fn=tension.step)]
+    sched = Scheduler(table, RealClock(), on_event=modes.on_scheduler_event)  # timerfd tick by default
+    await sched.run(side=[status_line(sched)])
+
+Async side work (status lines, logging, link supervision) runs as ordinary asyncio tasks beside the tick; heavy
+work goes through ``aet_rt.runtime.offload``.
 """
 
 from __future__ import annotations
@@ -13,6 +21,7 @@ import asyncio
 import math
 from collections.abc import Callable, Coroutine, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any, Protocol
 
 from aet_rt.runtime.clock import Clock, RealClock, VirtualClock
@@ -146,6 +155,7 @@ class Scheduler:
         order = sorted(range(len(made)), key=lambda i: (-made[i].spec.rate_hz, made[i].spec.priority, i))
         self._tasks = [made[i] for i in order]
         self._by_name = {t.spec.name: t for t in self._tasks}
+        self._stats = MappingProxyType({t.spec.name: t.stats for t in self._tasks})
         self.tick_stats = SchedulerStats(now)
         self.disabled: dict[str, TaskDisabled] = {}
         self._first = 0.0
@@ -161,7 +171,7 @@ class Scheduler:
     @property
     def stats(self) -> Mapping[str, TaskStats]:
         """Live per-task statistics, e.g. ``stats["ekf"].consecutive_overruns``."""
-        return {t.spec.name: t.stats for t in self._tasks}
+        return self._stats
 
     def deadline(self, tick: int) -> float:
         return self._first + tick * self.period

@@ -6,6 +6,8 @@ Prints ONE JSON object. For each load (idle, and with CPU hogs in other processe
   * floor — cyclictest (rt-tests) if installed, and the C timerfd loop of tools/bench/floor/timerfd_floor.c
     (compiled here with cc) whenever a compiler exists.
 Each Python configuration runs in its own child process with SCHED_FIFO / mlockall / cpu_dma_latency when granted.
+The machine's noise changes from second to second, so every load block runs in ``--rounds`` interleaved rounds
+(order rotated each round) and each configuration's 1 µs latency histograms and counters are merged over its rounds.
 
 Definitions, the same for every configuration: *lateness* is a wake-up's time minus the deadline it was sleeping
 for (the oldest one not yet served; for cyclictest its own latency histogram). A deadline is *missed* when no
@@ -14,7 +16,7 @@ skipped and missed too (never caught up). Misses inside a wake-up gap ≥ 20 ms 
 ``missed_in_stalls``: this shared VM stalls the whole guest for ~100 ms at times, which no guest code can prevent.
 CPU is % of one core (getrusage over the measured run).
 
-usage: PYTHONPATH=. python tools/bench/scheduler.py [--seconds 10] [--hogs 1] [--fifo 50]
+usage: python tools/bench/scheduler.py [--seconds 10] [--rounds 5] [--hogs 1] [--fifo 50] [--lead-us 100]
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +47,7 @@ sys.path.insert(0, str(ROOT))
 from aet_rt.runtime import RealClock, Scheduler, TaskContext, TaskSpec, TimerfdTick, request_realtime  # noqa: E402
 
 PERIOD = 1e-3
+STALL_S = 20e-3
 RATES = {"ekf": 1000, "speed": 500, "tension": 200, "geometric": 100}
 PHASES = {"ekf": 0, "speed": 0, "tension": 1, "geometric": 3}
 BUDGET_US = {"ekf": 300, "speed": 200, "tension": 200, "geometric": 400}
@@ -93,25 +97,87 @@ def _warm(work: Work) -> None:
         work.ekf(), work.speed(), work.tension(), work.geometric()
 
 
-STALL_S = 20e-3
+def _sparse(us: np.ndarray) -> dict[str, int]:
+    bins, counts = np.unique(np.floor(np.maximum(us, 0.0)).astype(np.int64), return_counts=True)
+    return {str(int(b)): int(c) for b, c in zip(bins, counts, strict=True)}
 
 
-def _summary(
-    lat_s: np.ndarray, deadlines: int, missed: int, stall_missed: int, cpu_s: float, wall_s: float
+def _record(
+    hist: dict[str, int], deadlines: int, missed: int, stall_missed: int, cpu_s: float, wall_s: float
 ) -> dict[str, Any]:
-    us = lat_s * 1e6
+    """One round's raw figures; rounds of the same configuration are merged by ``merge``."""
     return {
         "deadlines": deadlines,
-        "wakeups": int(us.size),
-        "p50_us": round(float(np.percentile(us, 50)), 1) if us.size else None,
-        "p99_us": round(float(np.percentile(us, 99)), 1) if us.size else None,
-        "max_us": round(float(us.max()), 1) if us.size else None,
+        "missed": missed,
+        "missed_in_stalls": stall_missed,
+        "cpu_s": cpu_s,
+        "wall_s": wall_s,
+        "hist": hist,
+    }
+
+
+def merge(rounds: list[dict[str, Any]]) -> dict[str, Any]:
+    ok = [r for r in rounds if "hist" in r]
+    if not ok:
+        return {"error": [r.get("error") for r in rounds]}
+    counts: dict[int, int] = {}
+    for r in ok:
+        for k, v in r["hist"].items():
+            counts[int(k)] = counts.get(int(k), 0) + int(v)
+    bins = np.array(sorted(counts), dtype=np.int64)
+    cum = np.cumsum([counts[b] for b in bins])
+    total = int(cum[-1]) if cum.size else 0
+    deadlines = sum(r["deadlines"] for r in ok)
+    missed = sum(r["missed"] for r in ok)
+    stalls = sum(r["missed_in_stalls"] for r in ok)
+    out: dict[str, Any] = {
+        "rounds": len(ok),
+        "deadlines": deadlines,
+        "wakeups": total,
+        "p50_us": float(bins[np.searchsorted(cum, 0.5 * total, side="right")]) if total else None,
+        "p99_us": float(bins[np.searchsorted(cum, 0.99 * total, side="right")]) if total else None,
+        "max_us": float(bins[-1]) if total else None,
         "missed": missed,
         "missed_pct": round(100.0 * missed / deadlines, 4),
-        "missed_in_stalls": stall_missed,
-        "missed_excl_stalls_pct": round(100.0 * (missed - stall_missed) / deadlines, 4),
-        "cpu_pct": round(100.0 * cpu_s / wall_s, 2),
+        "missed_in_stalls": stalls,
+        "missed_excl_stalls_pct": round(100.0 * (missed - stalls) / deadlines, 4),
+        "cpu_pct": round(100.0 * sum(r["cpu_s"] for r in ok) / sum(r["wall_s"] for r in ok), 2),
+        "p99_us_per_round": [_round_p99(r["hist"]) for r in ok],
     }
+    extras = {
+        k: v
+        for k, v in ok[-1].items()
+        if k
+        not in (
+            "hist",
+            "deadlines",
+            "missed",
+            "missed_in_stalls",
+            "cpu_s",
+            "wall_s",
+            "p50_us",
+            "p99_us",
+            "max_us",
+            "missed_pct",
+            "missed_excl_stalls_pct",
+            "cpu_pct",
+            "wakeups",
+        )
+    }
+    if extras:
+        out["last_round"] = extras
+    return out
+
+
+def _round_p99(hist: dict[str, int]) -> float:
+    bins = sorted((int(k), v) for k, v in hist.items())
+    total = sum(v for _, v in bins)
+    seen = 0
+    for b, v in bins:
+        seen += v
+        if seen > 0.99 * total:
+            return float(b)
+    return float(bins[-1][0]) if bins else 0.0
 
 
 class Tally:
@@ -129,8 +195,9 @@ class Tally:
         if lateness >= STALL_S:
             self.stall_missed += missed
 
-    def summary(self, deadlines: int, cpu_s: float, wall_s: float) -> dict[str, Any]:
-        return _summary(self.lat[: self.n], deadlines, self.missed, self.stall_missed, cpu_s, wall_s)
+    def record(self, deadlines: int, cpu_s: float, wall_s: float) -> dict[str, Any]:
+        hist = _sparse(self.lat[: self.n] * 1e6)
+        return _record(hist, deadlines, self.missed, self.stall_missed, cpu_s, wall_s)
 
 
 def _cpu() -> float:
@@ -170,7 +237,7 @@ async def run_naive(seconds: float, work: Work) -> dict[str, Any]:
             for name in RATES
         )
     )
-    return tally.summary(n, _cpu() - cpu0, time.perf_counter() - wall0)
+    return tally.record(n, _cpu() - cpu0, time.perf_counter() - wall0)
 
 
 # --- (b) our scheduler ---------------------------------------------------------------------------------------------
@@ -207,7 +274,7 @@ async def run_sched(seconds: float, work: Work, lead_s: float = 0.0) -> dict[str
     snap = await sched.run(duration=seconds, start_delay=0.05)
     cpu, wall = _cpu() - cpu0, time.perf_counter() - wall0
     tally.missed += max(0, n - 1 - last[0])  # ticks skipped at the very end
-    out = tally.summary(n, cpu, wall)
+    out = tally.record(n, cpu, wall)
     ekf_snap = snap.task("ekf")
     out["in_flight_stats"] = {  # the scheduler's own histograms, as a cross-check of the exact figures above
         "tick_p50_us": round(snap.tick_lateness.p50 * 1e6, 1),
@@ -266,7 +333,7 @@ def run_cyclictest(seconds: float, fifo: int) -> dict[str, Any] | None:
     exe = shutil.which("cyclictest")
     if exe is None:
         return None
-    duration = max(1, round(seconds))
+    duration = max(1, round(seconds))  # -D takes whole seconds
     hist_us = 200_000  # 1 µs bins up to 200 ms, so stalls are measured rather than lumped into "overflow"
     cmd = [exe, "-m", "-i", "1000", "-D", str(duration), "-q", "-h", str(hist_us), "-t", "1"]
     if fifo > 0:
@@ -281,11 +348,9 @@ def run_cyclictest(seconds: float, fifo: int) -> dict[str, Any] | None:
         bins[min(int(m.group(1)), hist_us)] += int(m.group(2))
     overflow = re.search(r"# Histogram Overflows: (\d+)", out.stdout)
     bins[hist_us] += int(overflow.group(1)) if overflow else 0
-    max_m = re.search(r"# Max Latencies: (\d+)", out.stdout)
     total = int(bins.sum())
     if total == 0:
         return {"tool": "cyclictest", "error": out.stderr.strip()[-300:]}
-    cum = np.cumsum(bins)
     cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
     deadlines = duration * 1000
     # cyclictest skips deadlines that passed during a late wake-up without a sample: every deadline not served by
@@ -293,14 +358,10 @@ def run_cyclictest(seconds: float, fifo: int) -> dict[str, Any] | None:
     missed = max(0, deadlines - int(bins[:1000].sum()))
     stall_bins = np.arange(20_000, hist_us + 1)
     stall_missed = int((bins[20_000:] * (1 + stall_bins // 1000)).sum())
-    result = _summary(np.empty(0), deadlines, missed, min(stall_missed, missed), cpu, wall)
-    result.update(
-        tool="cyclictest",
-        wakeups=total,
-        p50_us=float(np.searchsorted(cum, 0.5 * total, side="right")),
-        p99_us=float(np.searchsorted(cum, 0.99 * total, side="right")),
-        max_us=float(max_m.group(1)) if max_m else None,
-    )
+    nz = np.nonzero(bins)[0]
+    hist = {str(int(i)): int(bins[i]) for i in nz}
+    result = _record(hist, deadlines, missed, min(stall_missed, missed), cpu, wall)
+    result["tool"] = "cyclictest"
     return result
 
 
@@ -347,9 +408,9 @@ def stop_hogs(hogs: list[multiprocessing.process.BaseProcess]) -> None:
         h.join(5)
 
 
-def goals(block: dict[str, Any]) -> dict[str, Any]:
+def goals(block: dict[str, Any], which: str) -> dict[str, Any]:
     floor = block.get("floor") or block.get("floor_timerfd_c")
-    naive, ours = block.get("naive", {}), block.get("sched", {})
+    naive, ours = block.get("naive") or {}, block.get(which) or {}
     if not floor or "p99_us" not in floor or "p99_us" not in ours or "p99_us" not in naive:
         return {"evaluated": False}
     limit = 1.5 * floor["p99_us"]
@@ -361,6 +422,8 @@ def goals(block: dict[str, Any]) -> dict[str, Any]:
         "p99_within_limit": ours["p99_us"] <= limit,
         "missed_limit_pct": round(floor["missed_pct"] + 0.01, 4),
         "missed_within_limit": ours["missed_pct"] <= floor["missed_pct"] + 0.01,
+        "missed_excl_stalls_limit_pct": round(floor["missed_excl_stalls_pct"] + 0.01, 4),
+        "missed_excl_stalls_within_limit": ours["missed_excl_stalls_pct"] <= floor["missed_excl_stalls_pct"] + 0.01,
         "p99_gain_vs_naive": round(naive["p99_us"] / ours["p99_us"], 2) if ours["p99_us"] else None,
         "p99_gain_ok": bool(ours["p99_us"]) and naive["p99_us"] / ours["p99_us"] >= 7.0,
     }
@@ -368,7 +431,8 @@ def goals(block: dict[str, Any]) -> dict[str, Any]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=10.0, help="seconds per configuration")
+    ap.add_argument("--seconds", type=float, default=10.0, help="seconds per configuration and load")
+    ap.add_argument("--rounds", type=int, default=5, help="interleaved rounds the seconds are split into")
     ap.add_argument("--hogs", type=int, default=1, help="CPU-hog processes for the loaded runs")
     ap.add_argument("--fifo", type=int, default=50, help="SCHED_FIFO priority (0: none)")
     ap.add_argument("--lead-us", type=float, default=100.0, help="timer lead (spin) of the sched_lead configuration")
@@ -380,6 +444,8 @@ def main() -> None:
     result: dict[str, Any] = {
         "bench": "scheduler",
         "seconds_per_config": args.seconds,
+        "rounds": args.rounds,
+        "lead_us": args.lead_us,
         "period_us": 1000,
         "fifo_priority": args.fifo,
         "machine": {
@@ -390,20 +456,36 @@ def main() -> None:
             "loadavg_start": list(os.getloadavg()),
         },
     }
+    per_round = args.seconds / args.rounds
     with tempfile.TemporaryDirectory() as tmp:
         c_floor = build_c_floor(Path(tmp))
+        runners: dict[str, Callable[[], dict[str, Any] | None]] = {
+            "floor": lambda: run_cyclictest(per_round, args.fifo),
+            "floor_timerfd_c": lambda: run_c_floor(c_floor, per_round, args.fifo),
+            "naive": lambda: run_child("naive", per_round, args.fifo),
+            "sched": lambda: run_child("sched", per_round, args.fifo),
+            "sched_lead": lambda: run_child("sched_lead", per_round, args.fifo, args.lead_us),
+        }
+        names = list(runners)
         for load in ("idle", "hog"):
+            rounds: dict[str, list[dict[str, Any]]] = {n: [] for n in names}
             hogs = start_hogs(args.hogs) if load == "hog" else []
             try:
-                block: dict[str, Any] = {"hogs": len(hogs)}
-                block["floor"] = run_cyclictest(args.seconds, args.fifo)
-                block["floor_timerfd_c"] = run_c_floor(c_floor, args.seconds, args.fifo)
-                block["naive"] = run_child("naive", args.seconds, args.fifo)
-                block["sched"] = run_child("sched", args.seconds, args.fifo)
-                block["sched_lead"] = run_child("sched_lead", args.seconds, args.fifo, args.lead_us)
+                for i in range(args.rounds):
+                    for name in names[i % len(names) :] + names[: i % len(names)]:
+                        rec = runners[name]()
+                        if rec is not None:
+                            rounds[name].append(rec)
             finally:
                 stop_hogs(hogs)
-            block["goals"] = goals(block)
+            block: dict[str, Any] = {"hogs": len(hogs)}
+            for name in names:
+                block[name] = merge(rounds[name]) if rounds[name] else None
+            if block["floor"] is not None:
+                block["floor"]["tool"] = "cyclictest"
+            if block["floor_timerfd_c"] is not None:
+                block["floor_timerfd_c"]["tool"] = "timerfd_floor.c"
+            block["goals"] = {"sched": goals(block, "sched"), "sched_lead": goals(block, "sched_lead")}
             result[load] = block
     result["machine"]["loadavg_end"] = list(os.getloadavg())
     print(json.dumps(result))

@@ -1,8 +1,9 @@
 /* The machine's own floor for a 1 kHz timerfd tick, in C: what the Python scheduler could at best achieve.
  *
  * usage: timerfd_floor SECONDS [FIFO_PRIORITY (0 = none)] [PERIOD_US]
- * Prints one JSON object: lateness p50/p99/max (us) of each wake-up versus its absolute deadline, missed deadlines
- * (expirations > 1, or a wake-up a whole period late), CPU use, and what real-time settings were granted.
+ * Prints one JSON object: lateness p50/p99/max (us) of each wake-up versus the deadline it waited for, missed
+ * deadlines (expirations > 1, or a wake-up a whole period late), CPU use, the real-time settings granted, and the
+ * sparse 1 us latency histogram.
  * Built by tools/bench/scheduler.py with `cc -O2` when cyclictest is not installed (and beside it when it is).
  */
 #define _GNU_SOURCE
@@ -87,12 +88,17 @@ int main(int argc, char **argv) {
     double wall = (now_ns() - wall0) * 1e-9, cpu = cpu_s() - cpu0;
     printf("{\"tool\": \"timerfd_floor.c\", \"deadlines\": %lld, \"wakeups\": %lld, \"p50_us\": %ld, \"p99_us\": %ld, "
            "\"max_us\": %.1f, \"missed\": %lld, \"missed_pct\": %.4f, \"missed_in_stalls\": %lld, "
-           "\"missed_excl_stalls_pct\": %.4f, \"cpu_pct\": %.2f, \"fifo\": %s, \"mlock\": %s, "
-           "\"cpu_dma_latency\": %s}\n",
+           "\"missed_excl_stalls_pct\": %.4f, \"cpu_s\": %.6f, \"wall_s\": %.6f, \"cpu_pct\": %.2f, \"fifo\": %s, "
+           "\"mlock\": %s, \"cpu_dma_latency\": %s, \"hist\": {",
            (long long)total, (long long)wakes, quantile_us(bins, (uint64_t)wakes, 0.5),
            quantile_us(bins, (uint64_t)wakes, 0.99), max_ns / 1000.0, (long long)missed,
            100.0 * (double)missed / (double)total, (long long)stall_missed,
-           100.0 * (double)(missed - stall_missed) / (double)total, 100.0 * cpu / wall, fifo_ok ? "true" : "false",
-           mlock_ok ? "true" : "false", qos_ok ? "true" : "false");
+           100.0 * (double)(missed - stall_missed) / (double)total, cpu, wall, 100.0 * cpu / wall,
+           fifo_ok ? "true" : "false", mlock_ok ? "true" : "false", qos_ok ? "true" : "false");
+    const char *sep = ""; /* sparse latency histogram, 1 us bins, so the bench can merge rounds */
+    for (long i = 0; i < NBINS; i++) {
+        if (bins[i]) { printf("%s\"%ld\": %llu", sep, i, (unsigned long long)bins[i]); sep = ", "; }
+    }
+    printf("}}\n");
     return 0;
 }
