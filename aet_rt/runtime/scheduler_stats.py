@@ -22,6 +22,19 @@ class SchedulerSnapshot:
     hook_errors: int
     tasks: tuple[TaskSnapshot, ...]
 
+    def status_line(self) -> str:
+        """One line for a per-second status log: tick figures, then each task's rate, lateness and faults."""
+        tick = self.tick_lateness
+        parts = [f"tick late p50 {tick.p50 * 1e6:.0f}µs p99 {tick.p99 * 1e6:.0f}µs skipped {self.window_skipped}"]
+        parts.append(f"load {100 * self.load:.1f}%")
+        for t in self.tasks:
+            state = "" if t.enabled else " DISABLED"
+            parts.append(
+                f"{t.name} {t.achieved_hz:.1f}Hz exec p99 {t.exec_time.p99 * 1e6:.0f}µs"
+                f" ovr {t.window_overruns} skip {t.window_skips} exc {t.exceptions}{state}"
+            )
+        return " | ".join(parts)
+
     def task(self, name: str) -> TaskSnapshot:
         for t in self.tasks:
             if t.name == name:

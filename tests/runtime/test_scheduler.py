@@ -234,8 +234,9 @@ async def test_side_work_runs_beside_ticks_and_is_cancelled_on_stop(clock: Virtu
             lines.append((clock.now(), sched.snapshot().window_ticks))
             sched.reset_window()
 
-    await sched.run(duration=1.0, side=[status_line()])
+    snap = await sched.run(duration=1.0, side=[status_line()])
     assert [n for _, n in lines] == [250, 250, 250, 250]  # ticks at 1 ms .. 1000 ms; the run ends at 1.001 s
+    assert snap.status_line().startswith("tick late p50 0µs p99 0µs skipped 0 | load 0.0% | ekf ")
 
 
 @virtual_test
