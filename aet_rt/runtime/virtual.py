@@ -86,7 +86,9 @@ def new_virtual_loop(start: float = 0.0) -> VirtualTimeLoop:
     return VirtualTimeLoop(start)
 
 
-def run_virtual(main: Coroutine[Any, Any, T], *, start: float = 0.0, debug: bool | None = None) -> T:
+def run_virtual(
+    main: Coroutine[Any, Any, T], *, start: float = 0.0, idle_timeout: float = 10.0, debug: bool | None = None
+) -> T:
     """Like ``asyncio.run`` but on a fresh ``VirtualTimeLoop`` whose time starts at ``start``."""
-    with asyncio.Runner(debug=debug, loop_factory=lambda: VirtualTimeLoop(start)) as runner:
+    with asyncio.Runner(debug=debug, loop_factory=lambda: VirtualTimeLoop(start, idle_timeout=idle_timeout)) as runner:
         return runner.run(main)

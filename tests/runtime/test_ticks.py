@@ -113,3 +113,16 @@ def test_lead_must_be_below_the_period() -> None:
         TimerfdTick(0.001, lead_s=0.001)
     with pytest.raises(TickSourceError):
         TimerfdTick(0.001, lead_s=-1e-6)
+
+
+def test_scheduler_tick_lead_starts_tasks_at_or_after_their_deadline() -> None:
+    starts: list[float] = []
+    spec = TaskSpec(name="ekf", rate_hz=1000, budget_us=1000, fn=lambda ctx: starts.append(ctx.now - ctx.deadline))
+
+    async def main() -> None:
+        sched = Scheduler([spec], RealClock(), tick_lead_s=200e-6)
+        snap = await sched.run(duration=0.05)
+        assert snap.ticks + snap.skipped_ticks == 50
+
+    asyncio.run(main())
+    assert starts and min(starts) >= 0.0

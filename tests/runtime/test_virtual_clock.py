@@ -6,7 +6,7 @@ import asyncio
 
 import pytest
 
-from aet_rt.runtime import Clock, RealClock, VirtualClock, VirtualTimeError, VirtualTimeLoop, run_virtual
+from aet_rt.runtime import Clock, RealClock, VirtualClock, VirtualTimeError, run_virtual
 from aet_rt.runtime.testing import virtual_test
 
 
@@ -101,11 +101,8 @@ def test_deadlock_is_reported_not_hung() -> None:
     async def main() -> None:
         await asyncio.get_running_loop().create_future()  # nothing will ever resolve it
 
-    with (
-        asyncio.Runner(loop_factory=lambda: VirtualTimeLoop(idle_timeout=0.01)) as runner,
-        pytest.raises(VirtualTimeError, match="deadlock"),
-    ):
-        runner.run(main())
+    with pytest.raises(VirtualTimeError, match="deadlock"):
+        run_virtual(main(), idle_timeout=0.01)
 
 
 def test_executor_work_still_completes_on_virtual_loop() -> None:
