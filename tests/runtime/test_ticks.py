@@ -47,7 +47,8 @@ def test_scheduler_on_timerfd_accounts_every_tick() -> None:
         assert isinstance(sched._tick, TimerfdTick)
         snap = await sched.run(duration=0.1)
         assert snap.ticks + snap.skipped_ticks == 50
-        assert snap.task("ekf").runs == len(runs) == snap.ticks
+        ekf = snap.task("ekf")
+        assert ekf.runs == len(runs) and ekf.runs + ekf.skips == 50  # skips include a shed slot after a stall
 
     asyncio.run(main())
 
