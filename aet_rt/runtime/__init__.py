@@ -1,4 +1,16 @@
-"""Time and scheduling core: clocks (real | virtual), tick sources, the rate scheduler, RT privileges, offload."""
+"""Time and scheduling core: clocks (real | virtual), tick sources, the rate scheduler, RT privileges, offload.
+
+* ``Clock`` is the one place time is read (``now``, ``sleep``, ``sleep_until``, ``timeout``, ``wait_for``).
+  ``RealClock`` is CLOCK_MONOTONIC; ``VirtualClock`` runs on ``VirtualTimeLoop``, which jumps to the next timer
+  whenever it would block (``run_virtual`` / ``testing.virtual_test`` for tests).
+* ``Scheduler`` runs a ``TaskSpec`` table on one master tick: ``TimerfdTick`` (CLOCK_MONOTONIC timerfd on
+  ``loop.add_reader``, optional lead + spin) on the real clock, ``VirtualTick`` on virtual time. Late ticks are
+  skipped and counted; statistics are fixed-size histograms (``snapshot()``, ``reset_window()``); timing faults are
+  ``SchedulerEvent`` data passed to ``on_event``.
+* ``request_realtime`` asks for SCHED_FIFO, mlockall, CPU affinity and a cpu_dma_latency bound, and reports what it got.
+* ``ProcessOffload`` (spawn process pool) and ``SliceRunner`` (generator steps between ticks) keep heavy work off
+  the tick.
+"""
 
 from aet_rt.runtime.clock import Clock, RealClock, VirtualClock
 from aet_rt.runtime.errors import RuntimeLayerError, TaskSpecError, TickSourceError, VirtualTimeError
