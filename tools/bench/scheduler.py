@@ -144,6 +144,7 @@ def merge(rounds: list[dict[str, Any]]) -> dict[str, Any]:
         "cpu_pct": round(100.0 * sum(r["cpu_s"] for r in ok) / sum(r["wall_s"] for r in ok), 2),
         "p99_us_per_round": [_round_p99(r["hist"]) for r in ok],
     }
+    out["p99_us_round_median"] = float(np.median(out["p99_us_per_round"]))
     extras = {
         k: v
         for k, v in ok[-1].items()
@@ -408,24 +409,37 @@ def stop_hogs(hogs: list[multiprocessing.process.BaseProcess]) -> None:
         h.join(5)
 
 
+def _p99_goals(floor_p99: float, ours_p99: float, naive_p99: float) -> dict[str, Any]:
+    limit = 1.5 * floor_p99
+    if floor_p99 <= 100:
+        limit = min(limit, 150.0)
+    gain = naive_p99 / ours_p99 if ours_p99 else math.inf
+    return {
+        "floor_p99_us": floor_p99,
+        "p99_us": ours_p99,
+        "p99_limit_us": round(limit, 1),
+        "p99_within_limit": ours_p99 <= limit,
+        "p99_gain_vs_naive": round(gain, 2),
+        "p99_gain_ok": gain >= 7.0,
+    }
+
+
 def goals(block: dict[str, Any], which: str) -> dict[str, Any]:
+    """The brief's goals, on pooled figures and on the median of per-round p99s (robust to one noisy round)."""
     floor = block.get("floor") or block.get("floor_timerfd_c")
     naive, ours = block.get("naive") or {}, block.get(which) or {}
     if not floor or "p99_us" not in floor or "p99_us" not in ours or "p99_us" not in naive:
         return {"evaluated": False}
-    limit = 1.5 * floor["p99_us"]
-    if floor["p99_us"] <= 100:
-        limit = min(limit, 150.0)
     return {
         "floor_used": floor.get("tool"),
-        "p99_limit_us": round(limit, 1),
-        "p99_within_limit": ours["p99_us"] <= limit,
+        "pooled": _p99_goals(floor["p99_us"], ours["p99_us"], naive["p99_us"]),
+        "round_median": _p99_goals(
+            floor["p99_us_round_median"], ours["p99_us_round_median"], naive["p99_us_round_median"]
+        ),
         "missed_limit_pct": round(floor["missed_pct"] + 0.01, 4),
         "missed_within_limit": ours["missed_pct"] <= floor["missed_pct"] + 0.01,
         "missed_excl_stalls_limit_pct": round(floor["missed_excl_stalls_pct"] + 0.01, 4),
         "missed_excl_stalls_within_limit": ours["missed_excl_stalls_pct"] <= floor["missed_excl_stalls_pct"] + 0.01,
-        "p99_gain_vs_naive": round(naive["p99_us"] / ours["p99_us"], 2) if ours["p99_us"] else None,
-        "p99_gain_ok": bool(ours["p99_us"]) and naive["p99_us"] / ours["p99_us"] >= 7.0,
     }
 
 
