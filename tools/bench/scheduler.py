@@ -274,7 +274,10 @@ async def run_sched(seconds: float, work: Work, lead_s: float = 0.0) -> dict[str
     cpu0, wall0 = _cpu(), time.perf_counter()
     snap = await sched.run(duration=seconds, start_delay=0.05)
     cpu, wall = _cpu() - cpu0, time.perf_counter() - wall0
-    tally.missed += max(0, n - 1 - last[0])  # ticks skipped at the very end
+    tail = max(0, n - 1 - last[0])  # ticks skipped at the very end (the run stopped inside a stall)
+    tally.missed += tail
+    if tail and clock.now() - sched.deadline(last[0] + 1) >= STALL_S:
+        tally.stall_missed += tail
     out = tally.record(n, cpu, wall)
     ekf_snap = snap.task("ekf")
     out["in_flight_stats"] = {  # the scheduler's own histograms, as a cross-check of the exact figures above
