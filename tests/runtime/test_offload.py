@@ -77,3 +77,23 @@ def test_process_offload_returns_awaitable_results() -> None:
             return list(await asyncio.gather(off.run(math.factorial, 20), off.run(pow, 3, 4)))
 
     assert asyncio.run(main()) == [math.factorial(20), 81]
+
+
+@virtual_test
+async def test_cancelled_slice_job_is_closed_not_stepped(clock: VirtualClock) -> None:
+    closed: list[bool] = []
+
+    def endless() -> Generator[None, None, None]:
+        try:
+            while True:
+                yield
+        finally:
+            closed.append(True)
+
+    runner = SliceRunner(max_steps=5)
+    sched = Scheduler([TaskSpec(name="ekf", rate_hz=1000, budget_us=200, fn=lambda c: None)], clock, idle=runner)
+    fut = runner.submit(endless())
+    clock.loop.call_at(0.0105, fut.cancel)  # between ticks 9 and 10
+    await sched.run(duration=0.02)
+    assert closed == [True] and runner.pending == 0
+    assert runner.steps == 5 * 10 + 1  # five steps in each of ticks 0..9, then one pass that finds it cancelled
