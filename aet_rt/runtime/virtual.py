@@ -89,6 +89,18 @@ def new_virtual_loop(start: float = 0.0) -> VirtualTimeLoop:
 def run_virtual(
     main: Coroutine[Any, Any, T], *, start: float = 0.0, idle_timeout: float = 10.0, debug: bool | None = None
 ) -> T:
-    """Like ``asyncio.run`` but on a fresh ``VirtualTimeLoop`` whose time starts at ``start``."""
+    """Like ``asyncio.run`` but on a fresh ``VirtualTimeLoop`` whose time starts at ``start``.
+
+    If the loop deadlocks, the tasks it strands are cancelled before the error propagates, so nothing is left
+    pending behind the ``VirtualTimeError``.
+    """
     with asyncio.Runner(debug=debug, loop_factory=lambda: VirtualTimeLoop(start, idle_timeout=idle_timeout)) as runner:
-        return runner.run(main)
+        try:
+            return runner.run(main)
+        except VirtualTimeError:
+            loop = runner.get_loop()
+            stranded = [t for t in asyncio.all_tasks(loop) if not t.done()]
+            for task in stranded:
+                task.cancel()
+            loop.run_until_complete(asyncio.gather(*stranded, return_exceptions=True))
+            raise
