@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from aet_rt.devices.flight_modes import MAV_MODE_FLAG_SAFETY_ARMED, mode_name
 from aet_rt.devices.frames import (
     FloatArray,
     euler_ned_to_quaternion_enu_flu,
@@ -19,7 +20,6 @@ from aet_rt.devices.frames import (
     ned_to_enu,
     quaternion_ned_frd_to_enu_flu,
 )
-from aet_rt.devices.flight_modes import MAV_MODE_FLAG_SAFETY_ARMED, mode_name
 from aet_rt.state import ImuSample, UavAttitude
 
 STANDARD_GRAVITY = 9.80665
