@@ -80,7 +80,7 @@ def attitude_target(
     return build_message(
         "SET_ATTITUDE_TARGET", time_boot_ms=time_boot_ms & 0xFFFFFFFF, target_system=target[0],
         target_component=target[1], type_mask=mask, q=q, body_roll_rate=rates[0], body_pitch_rate=rates[1],
-        body_yaw_rate=rates[2], thrust=float(thrust), thrust_body=[0.0, 0.0, 0.0],
+        body_yaw_rate=rates[2], thrust=float(thrust),
     )
 
 
