@@ -288,8 +288,10 @@ class FlightLink(FlightOperations):
     def _on_attitude_quaternion(self, msg: Any, now: float) -> None:
         self._have_quaternion = True
         attitude = telem.attitude_from_quaternion(msg)
-        if attitude is None:
+        if attitude is None:  # the board's estimate is not a rotation: the last good one is no longer true
             self.counters["bad_values"] += 1
+            self.health.note_error("ATTITUDE_QUATERNION: not a unit quaternion")
+            self._pub.invalidate(Fields.UAV_ATTITUDE)
             return
         self._pub.publish(Fields.UAV_ATTITUDE, attitude, now)
 
