@@ -36,7 +36,7 @@ _Z_DOWN_WORLDS = (MAV_FRAME_LOCAL_NED, MAV_FRAME_LOCAL_FRD)
 _Z_UP_WORLDS = (MAV_FRAME_LOCAL_ENU, MAV_FRAME_LOCAL_FLU)
 _BODIES = (MAV_FRAME_BODY_FRD, MAV_FRAME_BODY_NED)
 SHARED_CLOCK_TOLERANCE_S = 1.0
-OFFSET_RELAX = 1e-3
+OFFSET_RELAX = 1e-4
 """s/s the clock-offset estimate may rise (a drifting sender clock); it falls at once."""
 FAULTS = ("checksum_errors", "lost", "signature_failures", "unsigned_refused", "bytes_skipped", "rejected")
 DRIVER_FAULTS = ("unsupported_frame", "bad_values", "out_of_order")

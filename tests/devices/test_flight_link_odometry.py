@@ -1,0 +1,143 @@
+"""OdometryLink: ODOMETRY on its own link, converted to ENU, stamped with the measurement time; freshness/loss."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import math
+from collections.abc import AsyncIterator
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import all as mavlink
+
+from aet_rt.config.devices import OdometryConfig
+from aet_rt.devices.flight_odometry import OdometryLink
+from aet_rt.runtime.testing import VirtualClock, virtual_test
+from aet_rt.state import DeviceState, Fields, StateStore
+from aet_rt.transport import ByteStream, MemoryLink
+from tests.devices.fake_autopilot import FakeOdometry
+
+S = math.sqrt(0.5)
+
+
+@dataclass
+class OdoRig:
+    store: StateStore
+    wire: MemoryLink
+    fake: FakeOdometry
+    link: OdometryLink
+
+
+@contextlib.asynccontextmanager
+async def odo_rig(clock: VirtualClock, **fake_kwargs: float) -> AsyncIterator[OdoRig]:
+    store = StateStore()
+    wire = await MemoryLink("odometry", 921_600).open()
+    fake = FakeOdometry(wire.device, **fake_kwargs)
+    cfg = OdometryConfig(link="memory:odometry", baud=921_600, rate_hz=200.0, timeout_s=0.05)
+
+    async def connect() -> ByteStream:
+        return wire.host
+
+    link = OdometryLink(cfg, store, clock, connect=connect)
+    task = asyncio.create_task(link.run())
+    fake.start()
+    try:
+        yield OdoRig(store, wire, fake, link)
+    finally:
+        fake.stop()
+        task.cancel()
+        await asyncio.gather(task, return_exceptions=True)
+        await wire.close()
+
+
+@virtual_test(start=100.0)  # a CLOCK_MONOTONIC-like time base: the sender stamps are positive
+async def test_samples_converted_and_stamped_with_the_measurement_time(clock: VirtualClock) -> None:
+    async with odo_rig(clock, delay_s=0.015) as rig:
+        rig.fake.q_ned = (S, 0.0, 0.0, S)  # nose east
+        rig.fake.velocity = (2.0, 0.5, -0.1)  # body FRD: forward, right, down
+        await clock.sleep(0.5)
+        odo = rig.store.get(Fields.ODOMETRY)
+        assert odo.valid
+        np.testing.assert_allclose(odo.value.position_m, [2.0, 1.0, 3.0])
+        # forward = east (+x), right = south (−y), down = −z
+        np.testing.assert_allclose(odo.value.velocity_m_s, [2.0, -0.5, 0.1], atol=1e-9)
+        sample = rig.link.latest.value
+        assert sample is not None
+        # the sample sent at 100.5 s is still on the wire (2.7 ms at 921600 baud): the newest is the one before
+        assert sample.stamp == pytest.approx(rig.fake.measured[-2], abs=1e-6)  # µs resolution of time_usec
+        np.testing.assert_allclose(sample.quaternion, [1.0, 0.0, 0.0, 0.0], atol=1e-9)
+        assert sample.estimator_type == mavlink.MAV_ESTIMATOR_TYPE_LIDAR and sample.quality == 90
+        assert rig.link.sender_clock.shared
+        assert rig.link.delay(clock.now()) >= 0.015
+        assert rig.store.get(Fields.health("odometry")).value.state is DeviceState.OK
+        assert rig.link.counters["samples"] in (100, 101)
+
+
+@virtual_test(start=100.0)  # a CLOCK_MONOTONIC-like time base: the sender stamps are positive
+async def test_world_frame_velocity_and_enu_senders(clock: VirtualClock) -> None:
+    async with odo_rig(clock) as rig:
+        rig.fake.child_frame_id = mavlink.MAV_FRAME_LOCAL_NED
+        rig.fake.velocity = (1.0, 2.0, 3.0)
+        await clock.sleep(0.1)
+        np.testing.assert_allclose(rig.store.get(Fields.ODOMETRY).value.velocity_m_s, [2.0, 1.0, -3.0])
+        rig.fake.frame_id = rig.fake.child_frame_id = mavlink.MAV_FRAME_LOCAL_ENU
+        await clock.sleep(0.1)
+        np.testing.assert_allclose(rig.store.get(Fields.ODOMETRY).value.position_m, [1.0, 2.0, -3.0])
+        np.testing.assert_allclose(rig.store.get(Fields.ODOMETRY).value.velocity_m_s, [1.0, 2.0, 3.0])
+
+
+@virtual_test(start=100.0)  # a CLOCK_MONOTONIC-like time base: the sender stamps are positive
+async def test_loss_within_the_timeout_and_recovery(clock: VirtualClock) -> None:
+    async with odo_rig(clock) as rig:
+        await clock.sleep(0.3)
+        rig.fake.running = False
+        health = Fields.health("odometry")
+        while rig.store.get(health).value.state is not DeviceState.FAILED:
+            await clock.sleep(0.001)
+        last = rig.link.last_rx  # the sample sent at 100.3 s arrived 2.7 ms later
+        assert 0.05 < clock.now() - last <= 0.05 + 0.025 + 1e-9  # timeout plus one watchdog period
+        assert not rig.store.get(Fields.ODOMETRY).valid
+        assert rig.store.get(health).value.counters["timeouts"] == 1
+        rig.fake.running = True
+        await clock.sleep(0.1)
+        assert rig.store.get(Fields.ODOMETRY).valid
+        assert rig.store.get(health).value.state in (DeviceState.OK, DeviceState.DEGRADED)
+
+
+@virtual_test(start=100.0)  # a CLOCK_MONOTONIC-like time base: the sender stamps are positive
+async def test_foreign_clock_offset_tracks_the_least_delayed_sample(clock: VirtualClock) -> None:
+    async with odo_rig(clock, delay_s=0.010, clock_offset_s=3600.0) as rig:
+        rig.fake.jitter = [0.0, 0.004, 0.001, 0.003]  # extra age per sample (less than a period: stamps stay ordered)
+        await clock.sleep(0.2)
+        assert rig.link.sender_clock.shared is False
+        leads = []
+        for _ in range(40):
+            await clock.sleep(0.005)
+            sample = rig.link.latest.value
+            assert sample is not None
+            leads.append(sample.stamp - (sample.time_usec * 1e-6 - 3600.0))
+        # the common delay (10 ms + wire time) is not observable without a time sync; the varying part is kept
+        # kept to the offset's allowed rise (100 ppm) over the 20 ms between least-delayed samples
+        assert max(leads) - min(leads) < 2.5e-6
+        assert 0.010 < leads[0] < 0.015
+
+
+@virtual_test(start=100.0)  # a CLOCK_MONOTONIC-like time base: the sender stamps are positive
+async def test_unsupported_frames_foreign_sources_and_corruption_are_counted(clock: VirtualClock) -> None:
+    async with odo_rig(clock) as rig:
+        await clock.sleep(0.05)
+        rig.fake.frame_id = mavlink.MAV_FRAME_GLOBAL
+        await clock.sleep(0.05)
+        assert rig.link.counters["unsupported_frame"] >= 9
+        rig.fake.frame_id = mavlink.MAV_FRAME_LOCAL_NED
+        rig.fake.mav.srcComponent = 42
+        await clock.sleep(0.05)
+        assert rig.link.counters["frames_other_sources"] >= 9
+        rig.fake.mav.srcComponent = 197
+        rig.wire.to_host.bit_error_rate = 1e-4
+        await clock.sleep(1.0)
+        health = rig.store.get(Fields.health("odometry")).value
+        assert health.counters["checksum_errors"] > 0 and health.state is DeviceState.DEGRADED
+        assert rig.store.get(Fields.ODOMETRY).valid
