@@ -132,10 +132,8 @@ class FakeAutopilot:
         frame = bytes(msg.pack(self.mav))
         self.mav.seq = (self.mav.seq + 1) % 256
         self.sent[msg.get_type()] = self.sent.get(msg.get_type(), 0) + 1
-        try:
+        with contextlib.suppress(LinkClosed):
             self.endpoint.write(frame)
-        except LinkClosed:
-            pass
         return frame
 
     def send_now(self, name: str) -> None:

@@ -9,7 +9,7 @@ import pytest
 from pymavlink.dialects.v20 import all as mavlink
 
 from aet_rt.devices.flight_commands import MAV_CMD_SET_MESSAGE_INTERVAL, CommandOutcome, MavResult
-from aet_rt.devices.flight_modes import custom_mode_value, FlightMode
+from aet_rt.devices.flight_modes import FlightMode, custom_mode_value
 from aet_rt.devices.flight_telemetry import LandedState
 from aet_rt.runtime.testing import VirtualClock, virtual_test
 from aet_rt.state import DeviceState, Fields

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import itertools
 import random
 
 import pytest
@@ -146,7 +147,7 @@ async def test_open_failures_back_off_and_give_up_without_raising(clock: Virtual
     cfg = FlightBoardConfig(link="memory:fb", baud=None)
     link = FlightLink(cfg, store, clock, connect=connect, reconnect_backoff_s=(0.1, 0.4), max_reconnects=4)
     await link.run()  # returns: no exception escapes
-    gaps = [round(b - a, 9) for a, b in zip(attempts, attempts[1:], strict=False)]
+    gaps = [round(b - a, 9) for a, b in itertools.pairwise(attempts)]
     assert gaps == [0.1, 0.2, 0.4, 0.4]
     health = store.get(Fields.health("flight_board")).value
     assert health.state is DeviceState.ABSENT and health.last_error == "gave up reconnecting"

@@ -83,7 +83,7 @@ def test_quaternion_conversion_matches_the_matrix_form_and_round_trips(q: tuple[
 
 
 @given(st.tuples(unit, unit, unit), st.tuples(unit, unit, unit, unit).filter(lambda q: sum(c * c for c in q) > 1e-3))
-def test_body_vector_maps_to_the_same_world_vector_in_both_conventions(v: tuple[float, ...], q: tuple[float, ...]) -> None:
+def test_body_vector_maps_to_the_same_world_vector_in_both_frames(v: tuple[float, ...], q: tuple[float, ...]) -> None:
     world_ned = frames.rotate(q, v)  # FRD body vector expressed in NED
     q_enu = frames.quaternion_ned_frd_to_enu_flu(q)
     world_enu = frames.rotate(q_enu, frames.frd_to_flu(v))
