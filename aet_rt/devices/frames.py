@@ -13,7 +13,6 @@ from collections.abc import Sequence
 
 import numpy as np
 import numpy.typing as npt
-from scipy.spatial.transform import Rotation
 
 FloatArray = npt.NDArray[np.float64]
 Vector = Sequence[float] | FloatArray
@@ -23,8 +22,7 @@ NED_TO_ENU: FloatArray = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 
 FRD_TO_FLU: FloatArray = np.diag([1.0, -1.0, -1.0])
 """Body axes: a rotation by π about the forward axis; involutive."""
 
-_WORLD = Rotation.from_matrix(NED_TO_ENU)
-_BODY = Rotation.from_matrix(FRD_TO_FLU)
+_HALF_SQRT2 = math.sqrt(0.5)
 
 
 def _vec3(v: Vector) -> FloatArray:
@@ -52,27 +50,25 @@ def frd_to_flu(v: Vector) -> FloatArray:
 flu_to_frd = frd_to_flu
 
 
-def _quat(q: Vector) -> FloatArray:
-    array = np.asarray(q, dtype=np.float64)
-    if array.shape != (4,):
-        raise ValueError(f"expected a quaternion (w, x, y, z), got shape {array.shape}")
-    norm = float(np.linalg.norm(array))
+def _quat(q: Vector) -> tuple[float, float, float, float]:
+    if len(q) != 4:
+        raise ValueError(f"expected a quaternion (w, x, y, z), got {len(q)} components")
+    w, x, y, z = (float(c) for c in q)
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
     if not math.isfinite(norm) or norm < 1e-6:
-        raise ValueError(f"quaternion {array.tolist()} has no direction (norm {norm})")
-    return array / norm
-
-
-def _canonical(q: FloatArray) -> FloatArray:
-    """The representative with w ≥ 0 (q and −q are the same rotation)."""
-    return -q if q[0] < 0 else q
+        raise ValueError(f"quaternion {[w, x, y, z]} has no direction (norm {norm})")
+    return w / norm, x / norm, y / norm, z / norm
 
 
 def quaternion_ned_frd_to_enu_flu(q_wxyz: Vector) -> FloatArray:
-    """Attitude quaternion FRD→NED (MAVLink, w first) to FLU→ENU (aet-rt, w first), normalised, w ≥ 0."""
-    q = _quat(q_wxyz)
-    r = _WORLD * Rotation.from_quat([q[1], q[2], q[3], q[0]]) * _BODY
-    x, y, z, w = r.as_quat()
-    return _canonical(np.array([w, x, y, z]))
+    """Attitude quaternion FRD→NED (MAVLink, w first) to FLU→ENU (aet-rt, w first), normalised, w ≥ 0.
+
+    q_ENU = q_W ⊗ q ⊗ q_B with q_W = (0, √½, √½, 0) (NED→ENU) and q_B = (0, 1, 0, 0) (FLU→FRD), expanded:
+    this runs in the 1 kHz loop's neighbourhood, where a generic rotation object costs too much.
+    """
+    w, x, y, z = _quat(q_wxyz)
+    out = np.array([_HALF_SQRT2 * (w + z), _HALF_SQRT2 * (x + y), _HALF_SQRT2 * (x - y), _HALF_SQRT2 * (w - z)])
+    return -out if out[0] < 0 else out
 
 
 quaternion_enu_flu_to_ned_frd = quaternion_ned_frd_to_enu_flu
@@ -80,14 +76,22 @@ quaternion_enu_flu_to_ned_frd = quaternion_ned_frd_to_enu_flu
 
 def euler_ned_to_quaternion_enu_flu(roll: float, pitch: float, yaw: float) -> FloatArray:
     """MAVLink ATTITUDE (ZYX Euler of FRD in NED, rad) as the FLU→ENU quaternion (w, x, y, z)."""
-    x, y, z, w = Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_quat()
-    return quaternion_ned_frd_to_enu_flu([w, x, y, z])
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    q_ned = (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+             cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+    return quaternion_ned_frd_to_enu_flu(q_ned)
 
 
 def rotate(q_wxyz: Vector, v: Vector) -> FloatArray:
     """Rotate ``v`` by the quaternion (body vector → world vector for an attitude quaternion)."""
-    q = _quat(q_wxyz)
-    return np.asarray(Rotation.from_quat([q[1], q[2], q[3], q[0]]).apply(_vec3(v)), dtype=np.float64)
+    w, x, y, z = _quat(q_wxyz)
+    a = _vec3(v)
+    vx, vy, vz = float(a[0]), float(a[1]), float(a[2])
+    # v' = v + 2w (u × v) + 2 u × (u × v), u = (x, y, z)
+    tx, ty, tz = 2 * (y * vz - z * vy), 2 * (z * vx - x * vz), 2 * (x * vy - y * vx)
+    return np.array([vx + w * tx + y * tz - z * ty, vy + w * ty + z * tx - x * tz, vz + w * tz + x * ty - y * tx])
 
 
 def yaw_ned_to_enu(yaw_ned: float) -> float:
