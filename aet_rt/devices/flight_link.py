@@ -24,9 +24,7 @@ from aet_rt.devices.flight_commands import (
     CommandResult,
 )
 from aet_rt.devices.flight_health import LinkHealth, signing_from_config
-from aet_rt.devices.flight_modes import (
-    MAV_AUTOPILOT_ARDUPILOTMEGA,
-)
+from aet_rt.devices.flight_modes import MAV_AUTOPILOT_ARDUPILOTMEGA, FlightMode, is_mode
 from aet_rt.devices.flight_ops import FlightOperations
 from aet_rt.devices.flight_param_client import ParamClient
 from aet_rt.devices.flight_params import ParamEncoding
@@ -93,6 +91,7 @@ class FlightLink(FlightOperations):
         self.interval_results: dict[str, CommandResult] = {}
         self._imu_types = set(telem.IMU_MESSAGES) & set(config.message_intervals) or set(telem.IMU_MESSAGES)
         self._have_quaternion = False
+        self._starved = False
         self._configure = asyncio.Event()
         self._waiters: dict[str, list[asyncio.Future[Any]]] = {}
         self._handlers: dict[str, Callable[[Any, float], None]] = {
@@ -339,9 +338,22 @@ class FlightLink(FlightOperations):
     async def _watchdog(self) -> None:
         period = min(0.1, self.config.heartbeat_timeout_s / 5)
         while True:
-            if self.health.evaluate(self._clock.now(), self.connected) == "lost":
+            now = self._clock.now()
+            self._watch_offboard_stream(now)
+            if self.health.evaluate(now, self.connected) == "lost":
                 self._pub.invalidate(Fields.FLIGHT_BOARD)
             await self._clock.sleep(period)
+
+    def _watch_offboard_stream(self, now: float) -> None:
+        """In OFFBOARD/GUIDED the setpoint stream is what keeps the board there: count each time it falters."""
+        board = self.board
+        offboard = board is not None and is_mode(FlightMode.OFFBOARD, board.autopilot, board.base_mode,
+                                                 board.custom_mode)
+        starved = offboard and not self.setpoints.streaming(now)
+        if starved and not self._starved:
+            self.counters["offboard_stream_gaps"] += 1
+            self.health.note_error("in offboard with setpoints at or below 2 Hz")
+        self._starved = starved
 
     async def _configure_loop(self) -> None:
         while True:

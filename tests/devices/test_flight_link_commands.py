@@ -214,3 +214,19 @@ async def test_list_params_reports_indices_that_never_come(clock: VirtualClock) 
         assert not listing.complete and listing.missing == (3,)
         assert len(rig.fake.received_of("PARAM_REQUEST_READ")) == 2
         assert len(listing.params) == len(PARAMS) - 1
+
+
+@virtual_test
+async def test_offboard_without_a_setpoint_stream_is_counted(clock: VirtualClock) -> None:
+    async with flight_rig() as rig:
+        for _ in range(15):
+            rig.link.send_attitude_target([1.0, 0.0, 0.0, 0.0], None, 0.4)
+            await clock.sleep(0.1)
+        assert (await rig.link.set_mode(FlightMode.OFFBOARD)).accepted
+        for _ in range(15):
+            rig.link.send_attitude_target([1.0, 0.0, 0.0, 0.0], None, 0.4)
+            await clock.sleep(0.1)
+        assert rig.link.counters["offboard_stream_gaps"] == 0
+        await clock.sleep(1.5)  # the controller stopped sending
+        assert rig.link.counters["offboard_stream_gaps"] == 1
+        assert "2 Hz" in (rig.store.get(Fields.health("flight_board")).value.last_error or "")
