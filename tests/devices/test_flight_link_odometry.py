@@ -17,9 +17,52 @@ from aet_rt.devices.flight_odometry import OdometryLink
 from aet_rt.runtime.testing import VirtualClock, virtual_test
 from aet_rt.state import DeviceState, Fields, StateStore
 from aet_rt.transport import ByteStream, MemoryLink
-from tests.devices.fake_autopilot import FakeOdometry
 
 S = math.sqrt(0.5)
+
+
+class FakeOdometry:
+    """A LiDAR-inertial odometry process: ODOMETRY at a fixed rate, measurement ``delay_s`` old when sent.
+
+    ``clock_offset_s`` shifts its time base from the loop's; ``jitter`` adds per-sample extra delays.
+    """
+
+    def __init__(self, endpoint: ByteStream, *, rate_hz: float = 200.0, system: int = 1, component: int = 197,
+                 delay_s: float = 0.015, clock_offset_s: float = 0.0) -> None:
+        self.endpoint = endpoint
+        self.mav = mavlink.MAVLink(None, system, component)
+        self.period = 1.0 / rate_hz
+        self.delay_s = delay_s
+        self.clock_offset_s = clock_offset_s
+        self.jitter: list[float] = []
+        self.frame_id = mavlink.MAV_FRAME_LOCAL_NED
+        self.child_frame_id = mavlink.MAV_FRAME_BODY_FRD
+        self.position_ned = (1.0, 2.0, -3.0)
+        self.q_ned = (1.0, 0.0, 0.0, 0.0)
+        self.velocity = (1.0, 0.0, 0.0)  # in the child frame
+        self.running = True
+        self.measured: list[float] = []  # loop time each sent sample refers to
+        self._timer: asyncio.TimerHandle | None = None
+
+    def start(self) -> None:
+        self._tick(asyncio.get_running_loop().time())
+
+    def stop(self) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+
+    def _tick(self, due: float) -> None:
+        if self.running:
+            extra = self.jitter[len(self.measured) % len(self.jitter)] if self.jitter else 0.0
+            measured = due - self.delay_s - extra
+            self.measured.append(measured)
+            usec = round((measured + self.clock_offset_s) * 1e6)
+            msg = self.mav.odometry_encode(usec, self.frame_id, self.child_frame_id, *self.position_ned,
+                                           list(self.q_ned), *self.velocity, 0.0, 0.0, 0.0,
+                                           [math.nan] * 21, [math.nan] * 21, 0, mavlink.MAV_ESTIMATOR_TYPE_LIDAR, 90)
+            self.endpoint.write(bytes(msg.pack(self.mav)))
+            self.mav.seq = (self.mav.seq + 1) % 256
+        self._timer = asyncio.get_running_loop().call_at(due + self.period, self._tick, due + self.period)
 
 
 @dataclass
