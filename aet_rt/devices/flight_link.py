@@ -237,7 +237,10 @@ class FlightLink(FlightOperations):
             return
         due = self._clock.now()
         while True:
-            self._send(build())
+            try:
+                self._send(build())
+            except Exception as exc:  # an encode fault must not silently end the heartbeat
+                self._internal_error(f"{msg_name}: {exc!r}")
             due += period
             await self._clock.sleep_until(max(due, self._clock.now()))
 
@@ -339,9 +342,12 @@ class FlightLink(FlightOperations):
         period = min(0.1, self.config.heartbeat_timeout_s / 5)
         while True:
             now = self._clock.now()
-            self._watch_offboard_stream(now)
-            if self.health.evaluate(now, self.connected) == "lost":
-                self._pub.invalidate(Fields.FLIGHT_BOARD)
+            try:
+                self._watch_offboard_stream(now)
+                if self.health.evaluate(now, self.connected) == "lost":
+                    self._pub.invalidate(Fields.FLIGHT_BOARD)
+            except Exception as exc:
+                self._internal_error(f"watchdog: {exc!r}")
             await self._clock.sleep(period)
 
     def _watch_offboard_stream(self, now: float) -> None:
@@ -361,7 +367,14 @@ class FlightLink(FlightOperations):
             self._configure.clear()
             while self.board is None:
                 await self._clock.sleep(0.05)
-            await self.request_intervals()
+            try:
+                await self.request_intervals()
+            except Exception as exc:
+                self._internal_error(f"configure: {exc!r}")
+
+    def _internal_error(self, text: str) -> None:
+        self.counters["internal_errors"] += 1
+        self.health.note_error(f"internal: {text}")
 
     @property
     def heartbeat_age(self) -> float:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import asyncio
-import contextlib
 from collections import Counter
 from collections.abc import Sequence
 from typing import Any
@@ -47,10 +46,14 @@ class FlightOperations:
     _command_retries: int
     _waiters: dict[str, list[asyncio.Future[Any]]]
 
-    async def wait_message(self, msg_name: str, timeout: float) -> Any | None:
-        """The next ``msg_name`` from the board, or None after ``timeout`` seconds."""
+    def expect(self, msg_name: str) -> asyncio.Future[Any]:
+        """A future for the next ``msg_name`` from the board (registered now, before any request is sent)."""
         fut: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
         self._waiters.setdefault(msg_name, []).append(fut)
+        return fut
+
+    async def wait_expected(self, msg_name: str, fut: asyncio.Future[Any], timeout: float) -> Any | None:
+        """The message ``fut`` (from :meth:`expect`) resolves to, or None after ``timeout`` seconds."""
         try:
             return await self._clock.wait_for(asyncio.shield(fut), timeout)
         except TimeoutError:
@@ -60,6 +63,10 @@ class FlightOperations:
             if fut in waiters:
                 waiters.remove(fut)
             fut.cancel()
+
+    async def wait_message(self, msg_name: str, timeout: float) -> Any | None:
+        """The next ``msg_name`` from the board, or None after ``timeout`` seconds."""
+        return await self.wait_expected(msg_name, self.expect(msg_name), timeout)
 
     async def request_intervals(self) -> dict[str, CommandResult]:
         """MAV_CMD_SET_MESSAGE_INTERVAL for every configured message; results (refusals too) are kept."""
@@ -129,14 +136,9 @@ class FlightOperations:
             msgid = int(message_class(msg_name).id)
         except EncodeError:
             return None
-        waiter = asyncio.ensure_future(self.wait_message(msg_name, timeout))
+        fut = self.expect(msg_name)
         result = await self.command_long(MAV_CMD_REQUEST_MESSAGE, (msgid,))
-        if not result.accepted:
-            waiter.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await waiter
-            return None
-        return await waiter
+        return await self.wait_expected(msg_name, fut, timeout if result.accepted else 0.0)
 
     # -- parameters -------------------------------------------------------------------------------------------
 
