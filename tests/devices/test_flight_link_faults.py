@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import itertools
 import random
+from pathlib import Path
 
 import pytest
 
@@ -165,3 +166,22 @@ async def test_timesync_offset_estimated_and_board_requests_answered(clock: Virt
         await clock.sleep(0.01)
         answers = [m for m in rig.fake.received_of("TIMESYNC") if m.tc1 != 0]
         assert answers and answers[-1].tc1 == pytest.approx(clock.now() * 1e9, abs=1e7)
+
+
+def test_signing_key_file_hex_raw_and_bad(tmp_path: Path) -> None:
+    from aet_rt.config.devices import SigningConfig as Section
+    from aet_rt.devices.flight_health import signing_from_config
+
+    base = tmp_path
+    (base / "hex.key").write_text(KEY.hex() + "\n")
+    (base / "raw.key").write_bytes(KEY)
+    (base / "bad.key").write_text("not a key")
+    for name in ("hex.key", "raw.key"):
+        policy = signing_from_config(Section(enabled=True, key_file=str(base / name)), lambda: UNIX_T0)
+        assert policy is not None and policy.secret_key == KEY and not policy.require_signed
+        assert policy.timestamp() == signing_timestamp(UNIX_T0)
+    with pytest.raises(SigningSetupError, match="64 hex digits"):
+        signing_from_config(Section(enabled=True, key_file=str(base / "bad.key")), lambda: UNIX_T0)
+    with pytest.raises(SigningSetupError, match=r"missing\.key"):
+        signing_from_config(Section(enabled=True, key_file=str(base / "missing.key")), lambda: UNIX_T0)
+    assert signing_from_config(Section(), None) is None
