@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from aet_rt.devices.frames import enu_to_ned, flu_to_frd, quaternion_enu_flu_to_ned_frd, yaw_enu_to_ned
-from protocols.mavlink import build_message
+from protocols.mavlink import message_class
 
 ATT_IGNORE_ROLL_RATE = 1
 ATT_IGNORE_PITCH_RATE = 2
@@ -29,6 +29,9 @@ POS_IGNORE_YAW_RATE = 0x800
 MAV_FRAME_LOCAL_NED = 1
 OFFBOARD_MIN_RATE_HZ = 2.0
 """PX4: a setpoint stream must exceed this before and during OFFBOARD."""
+# The classes themselves, not build_message: these are built at the control rate and every field is given here.
+_SET_ATTITUDE_TARGET = message_class("SET_ATTITUDE_TARGET")
+_SET_POSITION_TARGET = message_class("SET_POSITION_TARGET_LOCAL_NED")
 
 
 class SetpointError(ValueError):
@@ -77,8 +80,8 @@ def attitude_target(
         thrust = 0.0
     elif not (math.isfinite(thrust) and 0.0 <= thrust <= 1.0):
         raise SetpointError("thrust", thrust, "must be within 0..1")
-    return build_message(
-        "SET_ATTITUDE_TARGET", time_boot_ms=time_boot_ms & 0xFFFFFFFF, target_system=target[0],
+    return _SET_ATTITUDE_TARGET(
+        time_boot_ms=time_boot_ms & 0xFFFFFFFF, target_system=target[0],
         target_component=target[1], type_mask=mask, q=q, body_roll_rate=rates[0], body_pitch_rate=rates[1],
         body_yaw_rate=rates[2], thrust=float(thrust),
     )
@@ -115,8 +118,8 @@ def position_target(
     else:
         rate_ned = -_finite("yaw_rate", [yaw_rate], 1)[0]
     (x, y, z), (vx, vy, vz), (ax, ay, az) = vectors
-    return build_message(
-        "SET_POSITION_TARGET_LOCAL_NED", time_boot_ms=time_boot_ms & 0xFFFFFFFF, target_system=target[0],
+    return _SET_POSITION_TARGET(
+        time_boot_ms=time_boot_ms & 0xFFFFFFFF, target_system=target[0],
         target_component=target[1], coordinate_frame=MAV_FRAME_LOCAL_NED, type_mask=mask,
         x=x, y=y, z=z, vx=vx, vy=vy, vz=vz, afx=ax, afy=ay, afz=az, yaw=yaw_ned, yaw_rate=rate_ned,
     )
