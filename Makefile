@@ -13,7 +13,8 @@ $(STAMP): pyproject.toml
 	@touch $@
 
 run: $(STAMP)
-	$(BIN)/aet-run --config configs/sim.yaml
+	@echo "aet-run on the simulated vehicle is not wired yet: decoding the shipped servo-bus capture instead."
+	$(BIN)/aet-decode --protocol sts --summary tools/captures/sts_bus.bin
 
 test: lint typecheck pytest
 
@@ -27,7 +28,7 @@ pytest: $(STAMP)
 	$(BIN)/python -m pytest
 
 fuzz: $(STAMP)
-	$(BIN)/python tools/fuzz/run.py --inputs 1000000
+	$(BIN)/python tools/fuzz/run.py --inputs 1000000 --jobs 2
 
 bench: $(STAMP)
 	@for b in tools/bench/*.py; do echo "== $$b"; $(BIN)/python $$b; done
