@@ -230,3 +230,35 @@ async def test_offboard_without_a_setpoint_stream_is_counted(clock: VirtualClock
         await clock.sleep(1.5)  # the controller stopped sending
         assert rig.link.counters["offboard_stream_gaps"] == 1
         assert "2 Hz" in (rig.store.get(Fields.health("flight_board")).value.last_error or "")
+
+
+@virtual_test
+async def test_list_request_lost_is_sent_again(clock: VirtualClock) -> None:
+    async with flight_rig(params=dict(PARAMS)) as rig:
+        await clock.sleep(1.1)
+        rig.fake.knobs.silent = True
+        task = clock.loop.create_task(rig.link.list_params(quiet=0.3))
+        await clock.sleep(0.2)
+        rig.fake.knobs.silent = False
+        listing = await task
+        assert listing.complete and listing.rerequested == 0
+        assert len(rig.fake.received_of("PARAM_REQUEST_LIST")) == 2
+
+
+@virtual_test
+async def test_concurrent_commands_each_get_their_own_ack(clock: VirtualClock) -> None:
+    import asyncio
+
+    from aet_rt.devices.flight_commands import MAV_CMD_SET_MESSAGE_INTERVAL
+
+    async with flight_rig() as rig:
+        await clock.sleep(1.1)
+        rig.fake.knobs.in_progress[MAV_CMD_COMPONENT_ARM_DISARM] = 0.5
+        rig.fake.knobs.refuse[MAV_CMD_SET_MESSAGE_INTERVAL] = mavlink.MAV_RESULT_UNSUPPORTED
+        arm, interval, second_arm = await asyncio.gather(
+            rig.link.arm(), rig.link.set_message_interval("SYS_STATUS", 2.0), rig.link.arm())
+        assert arm.accepted and arm.progress == 50
+        assert interval.outcome is CommandOutcome.REFUSED and interval.result is MavResult.UNSUPPORTED
+        assert second_arm.accepted
+        arms = [t for t, m in rig.fake.received if m.get_type() == "COMMAND_LONG" and m.command == 400]
+        assert arms[1] - arms[0] == pytest.approx(0.5, abs=1e-6)  # the same command waits for the first to finish
