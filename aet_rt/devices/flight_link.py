@@ -134,12 +134,13 @@ class FlightLink(FlightOperations):
                 await watchdog
 
     async def _serve_once(self) -> bool:
-        """One connection: True if it was up (and has now closed), False if it could not be opened."""
+        """One connection: True if the board was heard on it (the backoff restarts), False otherwise."""
         try:
             link = await self._connect()
         except Exception as exc:  # OpenFailed, OSError, SpecError: all are data here
             self.health.fail(self._clock.now(), f"open: {exc}")
             return False
+        frames_before = self.codec.counters.frames
         try:
             reason = await self._session(link)
             self.health.fail(self._clock.now(), f"link closed: {reason}")
@@ -150,7 +151,7 @@ class FlightLink(FlightOperations):
             self._link = None
             with contextlib.suppress(Exception):
                 await link.close()
-        return True
+        return self.codec.counters.frames > frames_before  # a link that opens and dies at once keeps backing off
 
     async def _session(self, link: ByteStream) -> str:
         self._link = link

@@ -185,3 +185,20 @@ def test_signing_key_file_hex_raw_and_bad(tmp_path: Path) -> None:
     with pytest.raises(SigningSetupError, match=r"missing\.key"):
         signing_from_config(Section(enabled=True, key_file=str(base / "missing.key")), lambda: UNIX_T0)
     assert signing_from_config(Section(), None) is None
+
+
+@virtual_test
+async def test_a_link_that_dies_at_once_keeps_backing_off(clock: VirtualClock) -> None:
+    attempts: list[float] = []
+
+    async def connect() -> ByteStream:
+        attempts.append(clock.now())
+        wire = await MemoryLink(f"dead{len(attempts)}").open()
+        await wire.close()  # opens, then closes before a single byte
+        return wire.host
+
+    link = FlightLink(FlightBoardConfig(link="memory:fb", baud=None), StateStore(), clock, connect=connect,
+                      reconnect_backoff_s=(0.1, 0.4), max_reconnects=3)
+    await link.run()
+    gaps = [round(b - a, 9) for a, b in itertools.pairwise(attempts)]
+    assert gaps == [0.1, 0.2, 0.4]
