@@ -154,8 +154,10 @@ class OdometryLink:
                 except Exception as exc:
                     self.last_error = f"open: {exc}"
                 else:
-                    failures = 0
+                    frames_before = self.codec.counters.frames
                     await self._serve(link)
+                    if self.codec.counters.frames > frames_before:
+                        failures = 0  # it worked for a while: restart the backoff
                 failures += 1
                 self.counters["reconnects"] += 1
                 await self._clock.sleep(min(self._backoff[0] * 2 ** (failures - 1), self._backoff[1]))
