@@ -184,3 +184,68 @@ async def test_unsupported_frames_foreign_sources_and_corruption_are_counted(clo
         health = rig.store.get(Fields.health("odometry")).value
         assert health.counters["checksum_errors"] > 0 and health.state is DeviceState.DEGRADED
         assert rig.store.get(Fields.ODOMETRY).valid
+
+
+@virtual_test(start=100.0)
+async def test_reconnects_after_the_link_closes(clock: VirtualClock) -> None:
+    wires: list[MemoryLink] = []
+    fakes: list[FakeOdometry] = []
+
+    async def connect() -> ByteStream:
+        wire = await MemoryLink(f"odo{len(wires)}").open()
+        wires.append(wire)
+        fake = FakeOdometry(wire.device)
+        fake.start()
+        fakes.append(fake)
+        return wire.host
+
+    store = StateStore()
+    cfg = OdometryConfig(link="memory:odo", rate_hz=200.0, timeout_s=0.05)
+    link = OdometryLink(cfg, store, clock, connect=connect, reconnect_backoff_s=(0.2, 1.0))
+    task = asyncio.create_task(link.run())
+    try:
+        await clock.sleep(0.3)
+        wires[0].host.abort()
+        await clock.sleep(0.1)
+        assert store.get(Fields.health("odometry")).value.state is DeviceState.FAILED
+        assert "link closed" in (link.last_error or "")
+        await clock.sleep(0.3)
+        assert len(wires) == 2 and store.get(Fields.ODOMETRY).valid
+        assert store.get(Fields.health("odometry")).value.state in (DeviceState.OK, DeviceState.DEGRADED)
+    finally:
+        task.cancel()
+        await asyncio.gather(task, return_exceptions=True)
+        for fake in fakes:
+            fake.stop()
+        for wire in wires:
+            await wire.close()
+
+
+@virtual_test(start=100.0)
+async def test_signed_odometry_refuses_unsigned_samples(clock: VirtualClock) -> None:
+    from protocols.mavlink import SigningConfig
+
+    wire = await MemoryLink("odometry_signed").open()
+    fake = FakeOdometry(wire.device)
+
+    async def connect() -> ByteStream:
+        return wire.host
+
+    policy = SigningConfig(bytes(range(32)), 0, lambda: 300_000_000_000)
+    cfg = OdometryConfig(link="memory:odometry_signed", rate_hz=200.0, timeout_s=0.05, signed=True)
+    store = StateStore()
+    link = OdometryLink(cfg, store, clock, connect=connect, signing=policy)
+    task = asyncio.create_task(link.run())
+    fake.start()
+    try:
+        await clock.sleep(0.2)
+        assert not store.get(Fields.ODOMETRY).valid
+        health = store.get(Fields.health("odometry")).value
+        assert health.state is DeviceState.ABSENT and health.counters["unsigned_refused"] >= 30
+    finally:
+        fake.stop()
+        task.cancel()
+        await asyncio.gather(task, return_exceptions=True)
+        await wire.close()
+    with pytest.raises(ValueError, match="signing"):
+        OdometryLink(cfg, StateStore(), clock, connect=connect)
