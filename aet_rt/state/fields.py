@@ -18,11 +18,13 @@ from aet_rt.state.records import (
     ImuSample,
     MotorDisplacement,
     Odometry,
+    ReelTorqueSetpoint,
     ServoCommand,
     ServoFeedback,
     TendonSetpoint,
     TensionCorrection,
     UavAttitude,
+    UavEstimate,
     UavSetpoint,
 )
 
@@ -65,6 +67,8 @@ class Fields:
     UAV_SETPOINT = FieldKey("uav_setpoint", UavSetpoint, UavSetpoint.unknown())
     ATTITUDE_TARGET = FieldKey("attitude_target", AttitudeTarget, AttitudeTarget.unknown())
     MODE = FieldKey("mode", ControlMode, ControlMode.IDLE)
+    REEL_TORQUE_SETPOINT = FieldKey("reel_torque_setpoint", ReelTorqueSetpoint, ReelTorqueSetpoint.unknown())
+    UAV_ESTIMATE = FieldKey("uav_estimate", UavEstimate, UavEstimate.unknown())
 
     @staticmethod
     @functools.cache

@@ -239,6 +239,40 @@ class TensionCorrection(_ArrayRecord):
 
 
 @dataclass(frozen=True, slots=True)
+class ReelTorqueSetpoint(_ArrayRecord):
+    """The tension loop's reel drive-torque set-points (N·m, positive pulls the pair's r/p tendon)."""
+
+    _ARRAYS: ClassVar[dict[str, tuple[int, ...]]] = {"torque_nm": (N_MOTORS,)}
+    torque_nm: FloatArray
+    floor_active: int = 0  # bit i: motor i held at the minimum-tension floor
+    saturated: int = 0  # bit i: motor i clipped at the tendon tension limit
+
+    @classmethod
+    def unknown(cls) -> ReelTorqueSetpoint:
+        return cls(**cls._nans())
+
+
+@dataclass(frozen=True, slots=True)
+class UavEstimate(_ArrayRecord):
+    """Our own UAV estimate: attitude from the 1 kHz EKF, position/velocity from the odometry Kalman filter."""
+
+    _ARRAYS: ClassVar[dict[str, tuple[int, ...]]] = {
+        "quaternion": (4,),
+        "position_m": (3,),
+        "velocity_m_s": (3,),
+    }
+    quaternion: FloatArray
+    position_m: FloatArray
+    velocity_m_s: FloatArray
+    attitude_healthy: bool = False
+    odometry_lost: bool = True
+
+    @classmethod
+    def unknown(cls) -> UavEstimate:
+        return cls(**cls._nans())
+
+
+@dataclass(frozen=True, slots=True)
 class ServoCommand(_ArrayRecord):
     """Goal reel speeds (rad/s) for the six servos, from the tendon speed loop."""
 

@@ -25,11 +25,13 @@ from aet_rt.state.records import (
     ImuSample,
     MotorDisplacement,
     Odometry,
+    ReelTorqueSetpoint,
     ServoCommand,
     ServoFeedback,
     TendonSetpoint,
     TensionCorrection,
     UavAttitude,
+    UavEstimate,
     UavSetpoint,
 )
 from aet_rt.state.stamped import Stamped
@@ -61,6 +63,8 @@ class VehicleState(NamedTuple):
     uav_setpoint: Stamped[UavSetpoint]
     attitude_target: Stamped[AttitudeTarget]
     mode: Stamped[ControlMode]
+    reel_torque_setpoint: Stamped[ReelTorqueSetpoint]
+    uav_estimate: Stamped[UavEstimate]
 
     def stale(self, now: float, max_ages: Mapping[FieldKey[Any], float]) -> tuple[str, ...]:
         """Names of the fields in ``max_ages`` that are invalid or older than their limit (for the mode logic)."""
