@@ -18,9 +18,9 @@ MM_TO_M = 1e-3
 class ArmControlConfig(ConfigModel):
     """Per-motor cascade: τ_d = sat(K_l·e), v_d = sat(K_τP·e_τ + K_τI∫e_τ)."""
 
-    length_gain_kgcm_per_mm: float = Field(default=0.5, ge=0.0, le=100.0, description="K_l")
-    torque_kp_mm_s_per_kgcm: float = Field(default=5.0, ge=0.0, le=1000.0, description="K_τP")
-    torque_ki_mm_s2_per_kgcm: float = Field(default=2.0, ge=0.0, le=1000.0, description="K_τI")
+    length_gain_kgcm_per_mm: float = Field(default=0.2, ge=0.0, le=100.0, description="K_l")
+    torque_kp_mm_s_per_kgcm: float = Field(default=68.0, ge=0.0, le=1000.0, description="K_τP")
+    torque_ki_mm_s2_per_kgcm: float = Field(default=390.0, ge=0.0, le=1000.0, description="K_τI")
     integral_limit_mm_s: float = Field(default=5.0, ge=0.0, le=100.0, description="anti-windup clamp on the I term")
     tension_limit_kgcm: float = Field(
         default=1.0, gt=0.0, le=4.5, description="τ_max; 4.5 kg·cm is the STS3032 stall torque"

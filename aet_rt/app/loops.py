@@ -1,0 +1,203 @@
+"""The task table's bodies: thin wrappers binding the pure estimators and controllers to the vehicle state.
+
+Each method is one scheduler task (``fn(ctx)``, synchronous): it reads one consistent snapshot, runs its pure
+class, publishes its outputs (one writer per field) and hands commands to the drivers without awaiting.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from aet_rt.config import AetConfig
+from aet_rt.control.arm_cascade import CascadeGains, ConfigurationController, MotorLimits, SpeedLoop, TensionLoop
+from aet_rt.control.modes import ArmMode, ModeMachine, VehicleMode
+from aet_rt.control.uav import HoverThrustEstimator, UavGains, UavPositionController
+from aet_rt.control.uav import UavSetpoint as ControlSetpoint
+from aet_rt.estimation import AttitudeEkf, VelocityKf, world_acceleration
+from aet_rt.kinematics.model import ArmModel
+from aet_rt.kinematics.shape import ArmShape as KinShape
+from aet_rt.runtime import TaskContext, TaskSpec
+from aet_rt.state import (
+    ArmShape,
+    Fields,
+    ReelTorqueSetpoint,
+    ServoCommand,
+    StateStore,
+    TendonSetpoint,
+    UavEstimate,
+)
+from aet_rt.state import AttitudeTarget as AttitudeTargetRecord
+
+STALL_TORQUE_NM = 4.5 * 0.0980665  # STS3032: load is reported as a fraction of this
+
+
+class ServoSink(Protocol):
+    def submit_cycle(self, goal_speeds: Sequence[float] | np.ndarray[Any, Any]) -> object: ...
+
+
+class AttitudeSink(Protocol):
+    def send_attitude_target(
+        self, quaternion: Sequence[float] | None, body_rates: Sequence[float] | None = None, thrust: float | None = None
+    ) -> bool: ...
+
+
+def _bits(mask: np.ndarray[Any, np.dtype[np.bool_]]) -> int:
+    return int(sum(1 << i for i, v in enumerate(mask) if v))
+
+
+def _rotation(q: np.ndarray[Any, Any]) -> np.ndarray[Any, Any]:
+    w, x, y, z = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+@dataclass
+class LoopCounters:
+    ekf_updates: int = 0
+    ekf_rejected: int = 0
+    odometry_updates: int = 0
+    servo_submits: int = 0
+    setpoints_sent: int = 0
+
+
+class VehicleLoops:
+    """The six tasks of the user's rate card, wired to the state and the drivers."""
+
+    WRITER = "loops"
+
+    def __init__(self, cfg: AetConfig, store: StateStore, modes: ModeMachine, *,
+                 servos: ServoSink | None = None, flight: AttitudeSink | None = None) -> None:
+        self.cfg, self.store, self.modes = cfg, store, modes
+        self.servos, self.flight = servos, flight
+        self.arm = ArmModel.from_config(cfg)
+        self.counters = LoopCounters()
+        self._publisher = store.claim(self.WRITER, [
+            Fields.ARM_SHAPE, Fields.TENDON_SETPOINT, Fields.REEL_TORQUE_SETPOINT, Fields.SERVO_COMMAND,
+            Fields.ATTITUDE_TARGET, Fields.UAV_ESTIMATE,
+        ])
+        arm_cfg = cfg.control.arm
+        self.gains = CascadeGains(
+            length_gain_nm_per_m=arm_cfg.length_gain_si, torque_p_m_s_per_nm=arm_cfg.torque_kp_si,
+            torque_i_m_s2_per_nm=arm_cfg.torque_ki_si, tension_limit_nm=arm_cfg.tension_limit_nm,
+            tension_floor_nm=arm_cfg.tension_floor_nm, speed_limit_m_s=arm_cfg.motor_speed_limit_m_s,
+            accel_limit_m_s2=arm_cfg.motor_acceleration_limit_m_s2,
+        )
+        sections = cfg.vehicle.arm.sections
+        limits = MotorLimits(travel_m=cfg.vehicle.motors.travel_limit_m,
+                             alpha_max_rad=tuple(s.alpha_max_rad for s in sections))  # type: ignore[arg-type]
+        self.configuration = ConfigurationController(lambda s: self.arm.motors_from_shape(s) * 1e-3, limits)
+        self.tension = TensionLoop(self.gains)
+        self.speed_loop = SpeedLoop(self.gains)
+        self.reel_radius_m = cfg.vehicle.motors.reel_radius_m
+        uav = cfg.control.uav
+        self.hover = HoverThrustEstimator(initial=uav.hover_thrust)
+        self.position_ctrl = UavPositionController(UavGains(
+            position_p=(uav.position_kp_per_s,) * 3, velocity_p=(uav.velocity_kp_per_s,) * 3,
+            max_tilt_rad=uav.tilt_limit_rad, max_speed_m_s=uav.velocity_limit_m_s,
+            thrust_min=uav.thrust_min, thrust_max=uav.thrust_max), self.hover)
+        self.ekf = AttitudeEkf()
+        self.velocity = VelocityKf()
+        self.desired_shape: KinShape = KinShape(np.zeros((3, 2)))
+        self.uav_reference: ControlSetpoint | None = None
+        self._last_imu_stamp = -math.inf
+        self._last_odo_stamp = -math.inf
+        self._last_thrust = uav.hover_thrust
+
+    # --- 1 kHz ------------------------------------------------------------------------------------------------
+    def ekf_task(self, ctx: TaskContext) -> None:
+        imu = self.store.get(Fields.UAV_IMU)
+        if not imu.valid or not np.all(np.isfinite(imu.value.gyro_rad_s)):
+            return
+        self.ekf.predict(ctx.now, imu.value.gyro_rad_s)
+        if imu.stamp > self._last_imu_stamp:
+            self._last_imu_stamp = imu.stamp
+            if self.ekf.update_accel(imu.value.accel_m_s2):
+                self.counters.ekf_updates += 1
+            else:
+                self.counters.ekf_rejected += 1
+            self.velocity.predict(ctx.now, world_acceleration(self.ekf.rotation, imu.value.accel_m_s2))
+        odo = self.store.get(Fields.ODOMETRY)
+        if odo.valid and odo.stamp > self._last_odo_stamp and odo.stamp <= ctx.now:
+            self._last_odo_stamp = odo.stamp
+            if self.velocity.update_odometry(odo.stamp, odo.value.position_m, odo.value.velocity_m_s):
+                self.counters.odometry_updates += 1
+
+    # --- 500 Hz -----------------------------------------------------------------------------------------------
+    def speed_task(self, ctx: TaskContext) -> None:
+        snap = self.store.snapshot()
+        disp = snap.motor_displacement
+        if disp.valid and np.all(np.isfinite(disp.value.d_m)):
+            shape = self.arm.shape_from_motors(disp.value.d_m * 1e3)
+            self._publisher.publish(Fields.ARM_SHAPE, ArmShape(shape.w, np.zeros((3, 2))), ctx.now)
+        if self.servos is None:
+            return
+        torque_sp = snap.reel_torque_setpoint
+        stale = np.array([s.value.stale or not s.valid for s in snap.servos][:6], dtype=bool)
+        measured = np.array([s.value.load_fraction for s in snap.servos][:6]) * STALL_TORQUE_NM
+        if self.modes.arm in (ArmMode.OFF, ArmMode.RELAX) or not torque_sp.valid:
+            speeds = np.zeros(6)
+            self.speed_loop.reset()
+        else:
+            speeds = self.speed_loop.update(torque_sp.value.torque_nm, measured, stale, ctx.dt)
+        reel = speeds / self.reel_radius_m
+        self.servos.submit_cycle(reel)
+        self.counters.servo_submits += 1
+        self._publisher.publish(Fields.SERVO_COMMAND, ServoCommand(reel), ctx.now)
+
+    # --- 200 Hz -----------------------------------------------------------------------------------------------
+    def tension_task(self, ctx: TaskContext) -> None:
+        snap = self.store.snapshot()
+        setpoint, disp = snap.tendon_setpoint, snap.motor_displacement
+        if not (setpoint.valid and disp.valid):
+            return
+        cmd = self.tension.update(setpoint.value.d_m, disp.value.d_m)
+        self._publisher.publish(
+            Fields.REEL_TORQUE_SETPOINT,
+            ReelTorqueSetpoint(cmd.torque_sp_nm, _bits(cmd.floor_active), _bits(cmd.saturated)), ctx.now)
+
+    # --- 100 Hz -----------------------------------------------------------------------------------------------
+    def geometric_task(self, ctx: TaskContext) -> None:
+        disp = self.store.get(Fields.MOTOR_DISPLACEMENT)
+        if self.modes.arm in (ArmMode.OFF, ArmMode.RELAX):
+            if disp.valid:  # relaxed: hold where the reels are, tension loop keeps the floor
+                self._publisher.publish(Fields.TENDON_SETPOINT,
+                                        TendonSetpoint(disp.value.d_m, np.zeros(6)), ctx.now)
+            return
+        d_desired, _limited = self.configuration.update(self.desired_shape)
+        self._publisher.publish(Fields.TENDON_SETPOINT, TendonSetpoint(d_desired, np.zeros(6)), ctx.now)
+
+    def position_task(self, ctx: TaskContext) -> None:
+        q = self.ekf.quaternion
+        estimate = UavEstimate(q, self.velocity.position, self.velocity.velocity,
+                               attitude_healthy=self.ekf.health.healthy, odometry_lost=self.velocity.odometry_lost)
+        self._publisher.publish(Fields.UAV_ESTIMATE, estimate, ctx.now)
+        flying = self.modes.vehicle in (VehicleMode.TAKEOFF, VehicleMode.HOLD, VehicleMode.TRACK, VehicleMode.LAND)
+        if self.flight is None or not flying or self.uav_reference is None:
+            return
+        R = _rotation(q)
+        target = self.position_ctrl.update(self.velocity.position, self.velocity.velocity, R,
+                                           self.uav_reference, ctx.dt)
+        self._publisher.publish(Fields.ATTITUDE_TARGET,
+                                AttitudeTargetRecord(target.quaternion_wxyz, np.zeros(3), target.thrust), ctx.now)
+        if self.flight.send_attitude_target(target.quaternion_wxyz.tolist(), None, target.thrust):
+            self.counters.setpoints_sent += 1
+        self._last_thrust = target.thrust
+
+    def task_specs(self, publish: TaskSpecFn) -> list[TaskSpec]:
+        loops = self.cfg.loops
+        bodies = {"ekf": self.ekf_task, "speed": self.speed_task, "tension": self.tension_task,
+                  "geometric": self.geometric_task, "position": self.position_task, "publish": publish}
+        return [TaskSpec(name=name, rate_hz=spec.rate_hz, budget_us=spec.budget_us, fn=bodies[name],
+                         phase=spec.phase, priority=spec.priority) for name, spec in loops.tasks().items()]
+
+
+class TaskSpecFn(Protocol):
+    def __call__(self, ctx: TaskContext) -> None: ...
