@@ -1,0 +1,457 @@
+"""The STS3032 servo bus driver: the 500 Hz cycle, per-servo faults as data, configuration and safe stop.
+
+    bus = ServoBus(cfg.devices.servo_bus, link, clock, store.claim("servo_bus", ServoBus.fields(cfg.devices.servo_bus)))
+    await bus.configure()                       # ping, model check, registers written and read back
+    side task: await bus.run()                  # the I/O; publishes feedback, D and health after each cycle
+    500 Hz task: bus.submit_cycle(speeds)       # non-blocking; reel speeds (rad/s) in motor order
+    shutdown: await bus.safe_stop(torque_off=True)
+
+One cycle is a SYNC_WRITE of the goal speeds (no reply) and a SYNC_READ of ``sync_read_len`` bytes from
+``sync_read_address`` (default 56..63: position, speed, load, voltage, temperature). A missing, corrupt or
+wrong-length reply degrades that servo alone for that cycle (its feedback is held and flagged stale); the others
+are accepted as they come (see :mod:`aet_rt.devices.sts_io`). Nothing the bus does raises into a task: a lost
+link makes the health FAILED and is reopened with bounded backoff when an ``opener`` is given.
+
+Frames: :class:`ServoFeedback` is in the servo's own frame (shaft angle, its load sign). Motor order and
+:class:`MotorDisplacement` are the logs' (section 1's r and p motors, then 2, then 3) in the motor frame:
+``D = direction · reel_radius · (position − zero)``, positive D pulls the tendon; goal speeds use the same frame.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import enum
+import math
+from collections.abc import Awaitable, Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from aet_rt.config.devices import MotorAxis, ServoBusConfig, ServoMode, ServoSpec
+from aet_rt.devices.errors import CommandError, DriverStateError
+from aet_rt.devices.health import HealthTracker
+from aet_rt.devices.retry import Backoff, Retries
+from aet_rt.devices.servo_setup import ServoSetup, configure_all, safe_stop_all
+from aet_rt.devices.sts_io import Expect, Miss, Outcome, Reply, StsIo
+from aet_rt.runtime import Clock
+from aet_rt.state import (
+    N_MOTORS,
+    NEVER,
+    DeviceHealth,
+    DeviceState,
+    FieldKey,
+    Fields,
+    MotorDisplacement,
+    Publisher,
+    ServoFeedback,
+)
+from aet_rt.transport import ByteStream, LinkClosed
+from protocols.sts import RAD_PER_STEP, decode_registers_raw, encode_raw, read, register, sync_read, sync_write
+from protocols.sts.table import DEFAULT_SPEED_UNIT
+from protocols.sts.wire import instruction_size
+
+Opener = Callable[[], Awaitable[ByteStream]]
+_GOAL_SPEED = register("goal_speed")
+
+
+class Submit(enum.Enum):
+    """What :meth:`ServoBus.submit_cycle` did with the goal speeds."""
+
+    STARTED = "started"  # a cycle starts with them
+    OVERRUN = "overrun"  # a cycle is still in flight: they are kept and sent as soon as it ends
+    REJECTED = "rejected"  # non-finite values: nothing changed
+    OFFLINE = "offline"  # the link is down
+    HALTED = "halted"  # after safe_stop(): no motion is commanded any more
+
+
+@dataclass(frozen=True, slots=True)
+class ReelGeometry:
+    """Steps → tendon displacement: ``radius_m`` of the reels; ``zero_steps`` per servo name (servos not named
+    are zeroed at their first good reading after configuration)."""
+
+    radius_m: float = 0.01
+    zero_steps: Mapping[str, int] = field(default_factory=dict)
+
+
+class _Servo:
+    __slots__ = (
+        "active",
+        "feedback",
+        "health",
+        "index",
+        "motor",
+        "position_steps",
+        "published_state",
+        "spec",
+        "speed_unit",
+        "stamp",
+        "zero_steps",
+    )
+
+    def __init__(self, spec: ServoSpec, index: int, motor: int, zero: int | None, health: HealthTracker) -> None:
+        self.spec, self.index, self.motor, self.zero_steps, self.health = spec, index, motor, zero, health
+        self.active = False
+        self.speed_unit = DEFAULT_SPEED_UNIT
+        self.feedback = ServoFeedback.unknown()
+        self.stamp = NEVER
+        self.position_steps: int | None = None
+        self.published_state: DeviceState | None = None
+
+    @property
+    def servo_id(self) -> int:
+        return self.spec.id
+
+
+def motor_order(servos: Sequence[ServoSpec]) -> list[int]:
+    """Bus positions sorted into motor order: by section, r before p."""
+    return sorted(range(len(servos)), key=lambda i: (servos[i].section, servos[i].axis is not MotorAxis.R, i))
+
+
+class ServoBus:
+    """Driver of one STS bus; see the module docstring."""
+
+    @staticmethod
+    def fields(config: ServoBusConfig, name: str = "servo_bus") -> list[FieldKey[Any]]:
+        """The state fields this driver writes (claim them for its publisher)."""
+        keys: list[FieldKey[Any]] = [Fields.servo(i) for i in range(len(config.servos))]
+        keys += [Fields.health(name)] + [Fields.health(f"{name}/{s.name}") for s in config.servos]
+        return keys + ([Fields.MOTOR_DISPLACEMENT] if len(config.servos) == N_MOTORS else [])
+
+    def __init__(
+        self,
+        config: ServoBusConfig,
+        link: ByteStream,
+        clock: Clock,
+        publisher: Publisher,
+        *,
+        name: str = "servo_bus",
+        reel: ReelGeometry = ReelGeometry(),
+        cycle_period_s: float = 0.002,
+        echo: bool | None = None,
+        expected_model: int | None = 521,
+        status_return_level: int = 1,
+        opener: Opener | None = None,
+        backoff: Backoff | None = None,
+        health_period_cycles: int = 25,
+    ) -> None:
+        if (config.sync_write_address, config.sync_write_len) != (_GOAL_SPEED.address, _GOAL_SPEED.size):
+            raise DriverStateError("the cycle writes goal speeds: sync_write_address 46, sync_write_len 2")
+        self.config, self.clock, self.name, self.reel = config, clock, name, reel
+        self._publisher = publisher
+        self._opener = opener
+        self.retries = Retries.from_config(config.retry, backoff)
+        self.cycle_period_s = cycle_period_s
+        self.expected_model = expected_model
+        self.status_return_level = status_return_level
+        self._health_period = health_period_cycles
+        self.health_tracker = HealthTracker()
+        order = motor_order(config.servos)
+        motors = {bus_index: m for m, bus_index in enumerate(order)}
+        self.slots = [
+            _Servo(s, i, motors[i], reel.zero_steps.get(s.name), HealthTracker()) for i, s in enumerate(config.servos)
+        ]
+        self.motor_names = tuple(config.servos[i].name for i in order)
+        self._echo = echo
+        self.io = self._make_io(link)
+        self._lock = asyncio.Lock()
+        self._goals = np.zeros(len(self.slots))
+        self._pending: np.ndarray[Any, np.dtype[np.float64]] | None = None
+        self._wake = asyncio.Event()
+        self._in_flight = False
+        self._halted = False
+        self._stopping = False
+        self._running = False
+        self._bus_state: DeviceState | None = None
+        self.cycles = 0
+
+    # --- the 500 Hz task's side --------------------------------------------------------------------------------
+
+    def submit_cycle(self, goal_speeds: Sequence[float] | np.ndarray[Any, Any]) -> Submit:
+        """Ask for one cycle with these reel speeds (rad/s, motor order, motor frame). Never blocks."""
+        goals = np.asarray(goal_speeds, dtype=np.float64)
+        if goals.shape != (len(self.slots),):
+            raise CommandError("goal_speeds", goals.shape, f"need {len(self.slots)} speeds in motor order")
+        h = self.health_tracker
+        if not np.all(np.isfinite(goals)):
+            h.count("rejected")
+            h.last_error = f"non-finite goal speeds rejected: {goals.tolist()}"
+            return Submit.REJECTED
+        if self._halted:
+            return Submit.HALTED
+        if self.io.lost is not None:
+            h.count("offline")
+            return Submit.OFFLINE
+        result = Submit.STARTED
+        if self._in_flight:
+            h.count("overruns")
+            result = Submit.OVERRUN
+        elif self._pending is not None:
+            h.count("skipped")  # the previous request never started: this one replaces it
+        self._pending = goals
+        self._wake.set()
+        return result
+
+    def health(self) -> DeviceHealth:
+        return self.health_tracker.record(self._bus_counters())
+
+    def servo_health(self, index: int) -> DeviceHealth:
+        """Health of the servo at bus position ``index``."""
+        return self.slots[index].health.record()
+
+    async def configure(self) -> tuple[ServoSetup, ...]:
+        """Ping, check and set up every configured servo; one that does not answer is ABSENT, the rest work."""
+        async with self._lock:
+            self.io.acquire()
+            try:
+                return await configure_all(self)
+            finally:
+                await self.io.release()
+                self._publish_health(force=True)
+
+    async def safe_stop(self, torque_off: bool = False) -> bool:
+        """Goal speed 0 to every servo (sync write), then torque off if asked; no motion is commanded after.
+        True if every active servo read back a zero goal speed (and torque off)."""
+        self._halted = True
+        async with self._lock:
+            self.io.acquire()
+            try:
+                return await safe_stop_all(self, torque_off)
+            finally:
+                await self.io.release()
+
+    def stop(self) -> None:
+        """Make :meth:`run` return after the cycle in flight."""
+        self._stopping = True
+        self._wake.set()
+
+    # --- the driver's own coroutine ----------------------------------------------------------------------------
+
+    async def run(self) -> None:
+        """Perform the submitted cycles until :meth:`stop` or cancellation; reconnects a lost link."""
+        if self._running:
+            raise DriverStateError("ServoBus.run() is already running")
+        self._running = True
+        try:
+            while not self._stopping:
+                if not await self._serve():
+                    break
+        finally:
+            self._running = False
+            self._publish_health(force=True)
+
+    async def _serve(self) -> bool:
+        """Cycles until the link is lost; then reconnect. False when there is nothing more to do."""
+        self.io.acquire()
+        try:
+            while not self._stopping:
+                await self._wake.wait()
+                self._wake.clear()
+                goals = self._pending
+                self._pending = None
+                if goals is None:
+                    continue
+                self._in_flight = True
+                try:
+                    async with self._lock:
+                        await self._cycle(goals)
+                finally:
+                    self._in_flight = False
+                self._rearm()
+            return False
+        except LinkClosed as exc:
+            self._link_lost(exc.reason)
+        finally:
+            await self.io.release()
+        return await self._reconnect()
+
+    def _rearm(self) -> None:
+        if self._pending is not None:  # submitted while the cycle ran: start it now (latest value wins)
+            self._wake.set()
+
+    async def _reconnect(self) -> bool:
+        if self._opener is None:
+            return False
+        backoff = self.retries.backoff
+        attempt = 0
+        while backoff.allows(attempt) and not self._stopping:
+            await self.clock.sleep(backoff.delay(attempt))
+            attempt += 1
+            self.health_tracker.count("reconnect_attempts")
+            try:
+                link = await self._opener()
+            except (OSError, LinkClosed) as exc:
+                self.health_tracker.lost(f"reconnect {attempt} failed: {exc}")
+                self._publish_health(force=True)
+                continue
+            self.io = self._make_io(link)
+            self.health_tracker.count("reconnects")
+            await self.configure()
+            return True
+        return False
+
+    def _link_lost(self, reason: str) -> None:
+        self.health_tracker.lost(f"link lost: {reason}")
+        for s in self.slots:
+            s.health.lost(f"link lost: {reason}")
+        self._publish_health(force=True)
+
+    def _make_io(self, link: ByteStream) -> StsIo:
+        cfg = self.config
+        return StsIo(
+            link,
+            self.clock,
+            self.health_tracker,
+            echo=self._echo,
+            latency_s=cfg.adapter_latency_us * 1e-6 + link.info.latency_s,
+            margin_s=cfg.reply_timeout_margin_s,
+        )
+
+    # --- one cycle ---------------------------------------------------------------------------------------------
+
+    async def _cycle(self, goals: np.ndarray[Any, np.dtype[np.float64]]) -> None:
+        io, cfg = self.io, self.config
+        start = self.clock.now()
+        self._goals = goals
+        active = [s for s in self.slots if s.active]
+        if not active:
+            return
+        io.discard_pending()
+        speed = {s.servo_id: self._speed_bytes(s, goals[s.motor]) for s in active if s.spec.mode is ServoMode.SPEED}
+        if speed:
+            io.send(sync_write(_GOAL_SPEED.address, _GOAL_SPEED.size, speed))
+        end = io.send(sync_read(cfg.sync_read_address, cfg.sync_read_len, [s.servo_id for s in active]))
+        outcomes = await io.collect([self._expect(s, cfg.sync_read_len) for s in active], end)
+        await self._retry_missing(active, outcomes, start)
+        self.cycles += 1
+        for s, out in zip(active, outcomes, strict=True):
+            self._apply(s, out)
+        if any(isinstance(o, Reply) for o in outcomes):
+            self.health_tracker.good(self.clock.now())
+        else:
+            self.health_tracker.bad("no servo answered the sync read", "empty_cycles")
+        self._publish_cycle()
+
+    async def _retry_missing(self, active: list[_Servo], outcomes: list[Outcome], start: float) -> None:
+        budget = self.retries.cycle_budget(start + self.cycle_period_s)
+        cfg, io = self.config, self.io
+        for k, (s, out) in enumerate(zip(active, outcomes, strict=True)):
+            if isinstance(out, Reply):
+                continue
+            worst = io.link.info.wire_time(instruction_size(2)) + io.reply_wire_s(cfg.sync_read_len)
+            worst += self._delay_s(s) + io.latency_s + io.margin_s
+            if not budget.take(self.clock.now(), worst):
+                continue
+            s.health.count("retries")
+            self.health_tracker.count("retries")
+            io.discard_pending()
+            end = io.send(read(s.servo_id, cfg.sync_read_address, cfg.sync_read_len))
+            (again,) = await io.collect([self._expect(s, cfg.sync_read_len)], end)
+            if isinstance(again, Reply):
+                self._count_miss(s, out)  # the first try still failed; the retry saved the cycle
+                outcomes[k] = again
+
+    def _expect(self, s: _Servo, length: int) -> Expect:
+        return Expect(s.servo_id, length, self._delay_s(s))
+
+    def _delay_s(self, s: _Servo) -> float:
+        return s.spec.return_delay_s + self.config.turnaround_us * 1e-6
+
+    def _speed_bytes(self, s: _Servo, reel_rad_s: float) -> bytes:
+        limits = s.spec.limits
+        steps_s = s.spec.direction * reel_rad_s / RAD_PER_STEP
+        if abs(steps_s) > limits.speed_max_steps_s:
+            s.health.count("speed_clamped")
+            steps_s = math.copysign(limits.speed_max_steps_s, steps_s)
+        pos = s.position_steps
+        if pos is not None and (
+            (steps_s > 0 and pos >= limits.position_max_steps) or (steps_s < 0 and pos <= limits.position_min_steps)
+        ):
+            s.health.count("limit_stops")  # never drive further past a position limit
+            steps_s = 0.0
+        raw = max(_GOAL_SPEED.raw_min, min(_GOAL_SPEED.raw_max, round(steps_s / s.speed_unit)))
+        return encode_raw(_GOAL_SPEED, raw)
+
+    def _apply(self, s: _Servo, out: Outcome) -> None:
+        if isinstance(out, Miss):
+            self._count_miss(s, out)
+            if s.stamp != NEVER:
+                fb = s.feedback
+                s.feedback = ServoFeedback(fb.position_rad, fb.speed_rad_s, fb.load_fraction, fb.voltage_v,
+                                           fb.temperature_c, fb.error_flags, True)
+            return
+        raw = decode_registers_raw(self.config.sync_read_address, out.packet.data)
+        s.feedback = _feedback(raw, s.speed_unit, int(out.packet.error))
+        s.stamp = out.arrival
+        s.position_steps = raw.get("present_position")
+        if s.zero_steps is None and s.position_steps is not None:
+            s.zero_steps = s.position_steps
+        s.health.good(out.arrival)
+        if out.packet.error:
+            s.health.count("error_replies")
+            s.health.last_error = f"status error flags {out.packet.error!r}"
+
+    def _count_miss(self, s: _Servo, miss: Outcome) -> None:
+        if isinstance(miss, Miss):
+            s.health.bad(f"reply {miss.value}", miss.value)
+            self.health_tracker.count(miss.value)
+
+    # --- publishing --------------------------------------------------------------------------------------------
+
+    def _publish_cycle(self) -> None:
+        pub = self._publisher
+        for s in self.slots:
+            if s.stamp != NEVER:
+                pub.publish(Fields.servo(s.index), s.feedback, s.stamp)
+        if len(self.slots) == N_MOTORS:
+            self._publish_displacement()
+        self._publish_health(force=self.cycles % self._health_period == 0)
+
+    def _publish_displacement(self) -> None:
+        d = np.full(N_MOTORS, np.nan)
+        rate = np.full(N_MOTORS, np.nan)
+        stamps = []
+        for s in self.slots:
+            stamps.append(s.stamp)
+            if s.position_steps is None or s.zero_steps is None:
+                continue
+            k = s.spec.direction * self.reel.radius_m
+            d[s.motor] = k * (s.position_steps - s.zero_steps) * RAD_PER_STEP
+            rate[s.motor] = k * s.feedback.speed_rad_s
+        oldest = min(stamps)
+        if oldest == NEVER:
+            self._publisher.publish(Fields.MOTOR_DISPLACEMENT, MotorDisplacement(d, rate), self.clock.now(), False)
+        else:  # as old as its oldest reading: one stale servo shows in the record's age
+            self._publisher.publish(Fields.MOTOR_DISPLACEMENT, MotorDisplacement(d, rate), oldest)
+
+    def _publish_health(self, force: bool = False) -> None:
+        now = self.clock.now()
+        pub = self._publisher
+        if force or self.health_tracker.state is not self._bus_state:
+            self._bus_state = self.health_tracker.state
+            pub.publish(Fields.health(self.name), self.health(), now)
+        for s in self.slots:
+            state = s.health.state
+            if force or state is not s.published_state:
+                s.published_state = state
+                pub.publish(Fields.health(f"{self.name}/{s.spec.name}"), s.health.record(), now)
+
+    def _bus_counters(self) -> dict[str, int]:
+        c = self.io.parser.counters
+        return {"cycles": self.cycles, "checksum_errors": c.checksum_errors, "bytes_skipped": c.bytes_skipped,
+                "echoes": c.echoes, "frames": c.frames}
+
+
+def _feedback(raw: Mapping[str, int], speed_unit: float, error: int) -> ServoFeedback:
+    def get(name: str, scale: float) -> float:
+        value = raw.get(name)
+        return math.nan if value is None else value * scale
+
+    return ServoFeedback(
+        get("present_position", RAD_PER_STEP),
+        get("present_speed", speed_unit * RAD_PER_STEP),
+        get("present_load", 1e-3),
+        get("present_voltage", 0.1),
+        get("present_temperature", 1.0),
+        error,
+    )

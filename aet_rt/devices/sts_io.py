@@ -1,0 +1,234 @@
+"""STS bus transactions on a :class:`ByteStream`: one reader, requests, and replies matched with wire-time deadlines.
+
+Replies are matched by servo ID and expected data length, in request order. The deadline of the next awaited
+reply is anchored on the last thing the bus did (the request leaving the wire, the previous reply arriving, or
+the previous reply's slot expiring) plus one reply slot (wire time + turnaround + return delay), plus the adapter
+latency and a margin. So one missing reply costs one margin and shifts nothing else: the later replies are still
+accepted as they come, and a reply from servo *k* proves the ones before it are not coming.
+
+A reply that arrives before it could physically have been sent for *this* request (request end + the wire time
+of the replies ahead of it) is a leftover of an earlier request: counted ``late`` and dropped, never mistaken
+for this cycle's. Echoes of our own frames are stripped by :meth:`BusParser.expect_echo` when the link echoes.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import enum
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from aet_rt.devices.health import HealthTracker
+from aet_rt.runtime import Clock
+from aet_rt.transport import ByteStream, LinkClosed
+from protocols.stream import ChecksumMismatch, Located
+from protocols.sts import BusParser, StatusPacket
+from protocols.sts.wire import status_size
+
+_EPS = 1e-9
+
+
+class Miss(enum.Enum):
+    """Why a servo's reply was not usable this time."""
+
+    MISSING = "missing"
+    CORRUPT = "corrupt"
+    WRONG_LENGTH = "wrong_length"
+
+
+@dataclass(frozen=True, slots=True)
+class Expect:
+    """One awaited reply: servo ID, data length, and its slot's extra delay (return delay + turnaround)."""
+
+    servo_id: int
+    length: int
+    delay_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class Reply:
+    packet: StatusPacket
+    arrival: float
+
+
+Outcome = Reply | Miss
+
+
+@dataclass(frozen=True, slots=True)
+class _Rx:
+    arrival: float
+    packet: StatusPacket | None
+    corrupt_id: int | None = None
+
+
+class StsIo:
+    """The bus side of the servo driver: owns the link's reader, the parser and the echo bookkeeping."""
+
+    def __init__(
+        self,
+        link: ByteStream,
+        clock: Clock,
+        health: HealthTracker,
+        *,
+        echo: bool | None,
+        latency_s: float,
+        margin_s: float,
+    ) -> None:
+        self.link = link
+        self.clock = clock
+        self.health = health
+        self.parser = BusParser()
+        self._echo_auto = echo is None
+        self.echo = link.info.half_duplex if echo is None else echo
+        self.latency_s = latency_s
+        self.margin_s = margin_s
+        self._rx: deque[_Rx] = deque()
+        self._wake = asyncio.Event()
+        self._reader: asyncio.Task[None] | None = None
+        self._users = 0
+        self.lost: str | None = None
+        self._echo_misses_in_row = 0
+        self._wire_free = -1.0
+
+    # --- reader life cycle -------------------------------------------------------------------------------------
+
+    def acquire(self) -> None:
+        """Start the reader if nobody holds it (configure, run and safe_stop each hold it while they work)."""
+        self._users += 1
+        if self._reader is None or self._reader.done():
+            self._reader = asyncio.get_running_loop().create_task(self._read_loop(), name=f"{self.link.info.name}:rx")
+
+    async def release(self) -> None:
+        self._users = max(0, self._users - 1)
+        if self._users == 0 and self._reader is not None:
+            reader, self._reader = self._reader, None
+            reader.cancel()
+            await asyncio.gather(reader, return_exceptions=True)
+
+    async def _read_loop(self) -> None:
+        try:
+            while True:
+                chunk = await self.link.read(4096)
+                self._feed(chunk, self.clock.now())
+        except LinkClosed as exc:
+            self.lost = exc.reason
+            self._wake.set()
+
+    def _feed(self, chunk: bytes, now: float) -> None:
+        parser = self.parser
+        echoes0, pending0 = parser.counters.echoes, parser.pending_echoes
+        for event in parser.feed_events(chunk):
+            if isinstance(event, Located):
+                self._rx.append(_Rx(now, event.frame))
+            elif isinstance(event, ChecksumMismatch) and len(event.raw) > 2:
+                self._rx.append(_Rx(now, None, event.raw[2]))
+        stripped = parser.counters.echoes - echoes0
+        dropped = pending0 - parser.pending_echoes - stripped
+        if stripped:
+            self._echo_misses_in_row = 0
+        if dropped > 0:
+            self.health.count("echo_mismatch", dropped)
+            self._echo_misses_in_row += dropped
+            if self._echo_auto and self._echo_misses_in_row >= 4 and parser.counters.echoes == 0:
+                self.echo = False  # half-duplex adapter that does not echo: stop expecting it
+        self._wake.set()
+
+    # --- requests ----------------------------------------------------------------------------------------------
+
+    def check(self) -> None:
+        if self.lost is not None:
+            raise LinkClosed(self.link.info.name, self.lost)
+
+    def send(self, frame: bytes) -> float:
+        """Write ``frame``; returns when its last byte leaves the wire (our transmitter queues back to back)."""
+        self.check()
+        self.link.write(frame)
+        if self.echo:
+            self.parser.expect_echo(frame)
+        now = self.clock.now()
+        self._wire_free = max(now, self._wire_free) + self.link.info.wire_time(len(frame))
+        return self._wire_free
+
+    def discard_pending(self) -> None:
+        """Before a request: whatever already arrived belongs to an earlier one."""
+        while self._rx:
+            item = self._rx.popleft()
+            self.health.count("late" if item.packet is not None else "corrupt_unmatched")
+
+    def reply_wire_s(self, length: int) -> float:
+        return self.link.info.wire_time(status_size(length))
+
+    async def collect(self, expect: Sequence[Expect], request_end: float) -> list[Outcome]:
+        """Await one reply per ``expect`` entry, in order; see the module docstring for the deadlines."""
+        n = len(expect)
+        outcomes: list[Outcome | None] = [None] * n
+        position = {e.servo_id: k for k, e in enumerate(expect)}
+        slots = [self.reply_wire_s(e.length) + e.delay_s for e in expect]
+        earliest, t = [], request_end
+        for e in expect:
+            t += self.reply_wire_s(e.length)
+            earliest.append(t - _EPS)
+        corrupt_seen: set[int] = set()
+        anchor, anchor_k, nxt = request_end + self.latency_s, -1, 0
+        while nxt < n:
+            deadline = anchor + sum(slots[anchor_k + 1 : nxt + 1]) + self.margin_s
+            item = await self._next(deadline)
+            if item is None:
+                outcomes[nxt] = Miss.CORRUPT if expect[nxt].servo_id in corrupt_seen else Miss.MISSING
+                anchor, anchor_k = deadline - self.margin_s, nxt
+            else:
+                k = self._match(item, expect, position, earliest, outcomes, corrupt_seen)
+                if k is None:
+                    continue
+                for j in range(nxt, k):  # replies come in request order: the ones before k are not coming
+                    if outcomes[j] is None:
+                        outcomes[j] = Miss.CORRUPT if expect[j].servo_id in corrupt_seen else Miss.MISSING
+                anchor, anchor_k = item.arrival, k
+            while nxt < n and outcomes[nxt] is not None:
+                nxt += 1
+        return [o if o is not None else Miss.MISSING for o in outcomes]
+
+    def _match(
+        self,
+        item: _Rx,
+        expect: Sequence[Expect],
+        position: dict[int, int],
+        earliest: list[float],
+        outcomes: list[Outcome | None],
+        corrupt_seen: set[int],
+    ) -> int | None:
+        """The request position ``item`` resolves, or None if it resolves nothing (counted)."""
+        servo_id = item.packet.servo_id if item.packet is not None else item.corrupt_id
+        k = position.get(servo_id) if servo_id is not None else None
+        if k is None:
+            self.health.count("unexpected" if item.packet is not None else "corrupt_unmatched")
+            return None
+        if item.arrival < earliest[k] or outcomes[k] is not None:
+            self.health.count("late" if item.packet is not None else "corrupt_unmatched")
+            return None
+        if item.packet is None:
+            corrupt_seen.add(expect[k].servo_id)
+            outcomes[k] = Miss.CORRUPT
+        elif len(item.packet.data) != expect[k].length:
+            outcomes[k] = Miss.WRONG_LENGTH
+        else:
+            outcomes[k] = Reply(item.packet, item.arrival)
+        return k
+
+    async def _next(self, deadline: float) -> _Rx | None:
+        """The next received item, or None once ``deadline`` passes."""
+        while not self._rx:
+            self.check()
+            remaining = deadline - self.clock.now()
+            if remaining <= 0:
+                return None
+            self._wake.clear()
+            try:
+                async with self.clock.timeout(remaining):
+                    await self._wake.wait()
+            except TimeoutError:
+                if not self._rx:
+                    self.check()
+                    return None
+        return self._rx.popleft()
