@@ -153,11 +153,11 @@ class ServoBus:
         ]
         self.motor_names = tuple(config.servos[i].name for i in order)
         self._echo = echo
+        self._wake = asyncio.Event()
         self.io = self._make_io(link)
         self._lock = asyncio.Lock()
         self._goals = np.zeros(len(self.slots))
         self._pending: np.ndarray[Any, np.dtype[np.float64]] | None = None
-        self._wake = asyncio.Event()
         self._in_flight = False
         self._halted = False
         self._stopping = False
@@ -247,6 +247,7 @@ class ServoBus:
             while not self._stopping:
                 await self._wake.wait()
                 self._wake.clear()
+                self.io.check()
                 goals = self._pending
                 self._pending = None
                 if goals is None:
@@ -305,6 +306,7 @@ class ServoBus:
             echo=self._echo,
             latency_s=cfg.adapter_latency_us * 1e-6 + link.info.latency_s,
             margin_s=cfg.reply_timeout_margin_s,
+            on_lost=self._wake.set,
         )
 
     # --- one cycle ---------------------------------------------------------------------------------------------

@@ -16,7 +16,7 @@ from __future__ import annotations
 import asyncio
 import enum
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from aet_rt.devices.health import HealthTracker
@@ -74,6 +74,7 @@ class StsIo:
         echo: bool | None,
         latency_s: float,
         margin_s: float,
+        on_lost: Callable[[], None] | None = None,
     ) -> None:
         self.link = link
         self.clock = clock
@@ -88,6 +89,7 @@ class StsIo:
         self._reader: asyncio.Task[None] | None = None
         self._users = 0
         self.lost: str | None = None
+        self._on_lost = on_lost
         self._echo_misses_in_row = 0
         self._wire_free = -1.0
 
@@ -114,6 +116,8 @@ class StsIo:
         except LinkClosed as exc:
             self.lost = exc.reason
             self._wake.set()
+            if self._on_lost is not None:
+                self._on_lost()
 
     def _feed(self, chunk: bytes, now: float) -> None:
         parser = self.parser

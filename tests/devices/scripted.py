@@ -1,0 +1,250 @@
+"""Scripted fake devices on the device end of a MemoryLink, speaking bytes (no shortcuts through the driver).
+
+:class:`ScriptedServoBus` answers PING, READ, WRITE, SYNC_READ and SYNC_WRITE from a register file per servo,
+with per-servo fault knobs (:class:`Fault`). Replies are independent encodings (:func:`status_frame` builds them
+by hand, checksum included), sent after the servo's return delay plus a turnaround, in request order.
+:class:`ScriptedWitStream` / :class:`ScriptedModbusImus` do the same for WitMotion IMUs.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import struct
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from aet_rt.config.devices import ServoBusConfig
+from aet_rt.devices.servo_bus import ServoBus
+from aet_rt.runtime import VirtualClock
+from aet_rt.state import StateStore
+from aet_rt.transport import MemoryEndpoint, MemoryLink
+from protocols.sts import HostParser, Instruction, InstructionPacket
+from protocols.witmotion import crc16_modbus
+
+STS3032_MODEL = 521
+
+
+def status_frame(servo_id: int, error: int, data: bytes) -> bytes:
+    body = bytes((servo_id, len(data) + 2, error)) + data
+    return b"\xff\xff" + body + bytes(((~sum(body)) & 0xFF,))
+
+
+def sign_magnitude(value: int, bit: int) -> int:
+    return (1 << bit) | -value if value < 0 else value
+
+
+@dataclass
+class Fault:
+    """What goes wrong with one servo's replies; ``times`` None = every reply, else the next ``times`` replies."""
+
+    drop: bool = False
+    delay_s: float = 0.0
+    corrupt: bool = False
+    length_delta: int = 0
+    times: int | None = None
+    only: Instruction | None = None  # only replies to this instruction
+
+
+class ScriptedServo:
+    """One servo's control table (256 bytes) with helpers for the registers the tests touch."""
+
+    def __init__(self, servo_id: int, model: int = STS3032_MODEL, phase: int = 0x04) -> None:
+        self.servo_id = servo_id
+        self.mem = bytearray(256)
+        self.mem[3:5] = model.to_bytes(2, "little")
+        self.mem[5] = servo_id
+        self.mem[7] = 250  # factory return delay (500 µs)
+        self.mem[8] = 1
+        self.mem[18] = phase
+        self.mem[48:50] = (1000).to_bytes(2, "little")
+        self.mem[55] = 1
+        self.frozen: set[int] = set()  # addresses that ignore writes (a servo that refuses a setting)
+
+    def set_present(self, position: int, speed: int = 0, load: int = 0, voltage_dv: int = 60, temp_c: int = 30) -> None:
+        struct.pack_into(
+            "<HHHBB",
+            self.mem,
+            56,
+            sign_magnitude(position, 15),
+            sign_magnitude(speed, 15),
+            sign_magnitude(load, 10),
+            voltage_dv,
+            temp_c,
+        )
+
+    def word(self, address: int, sign_bit: int | None = None) -> int:
+        raw = int.from_bytes(self.mem[address : address + 2], "little")
+        if sign_bit is not None and raw & (1 << sign_bit):
+            return -(raw & ~(1 << sign_bit))
+        return raw
+
+    def store(self, address: int, data: bytes) -> None:
+        for k, b in enumerate(data):
+            if address + k not in self.frozen and address + k < 256:
+                self.mem[address + k] = b
+
+
+@dataclass
+class ScriptedServoBus:
+    """The servos' side of a one-wire bus. ``run()`` serves until cancelled."""
+
+    endpoint: MemoryEndpoint
+    servos: dict[int, ScriptedServo]
+    turnaround_s: float = 20e-6
+    faults: dict[int, Fault] = field(default_factory=dict)
+    requests: list[InstructionPacket] = field(default_factory=list)
+    on_request: Callable[[InstructionPacket], None] | None = None
+
+    async def run(self) -> None:
+        parser = HostParser()
+        loop = asyncio.get_running_loop()
+        handles: list[asyncio.TimerHandle] = []
+        try:
+            while True:
+                chunk = await self.endpoint.read()
+                for packet in parser.feed(chunk):
+                    self.requests.append(packet)
+                    if self.on_request is not None:
+                        self.on_request(packet)
+                    handles = [h for h in handles if not h.cancelled()]
+                    handles += self._answer(packet, loop)
+        finally:
+            for h in handles:
+                h.cancel()
+
+    def _answer(self, p: InstructionPacket, loop: asyncio.AbstractEventLoop) -> list[asyncio.TimerHandle]:
+        i, params = p.instruction, p.params
+        if i is Instruction.SYNC_WRITE:
+            address, length = params[0], params[1]
+            for k in range(2, len(params), length + 1):
+                servo = self.servos.get(params[k])
+                if servo is not None:
+                    servo.store(address, params[k + 1 : k + 1 + length])
+            return []
+        if i is Instruction.SYNC_READ:
+            address, length, ids = params[0], params[1], params[2:]
+            replies = [(sid, bytes(self.servos[sid].mem[address : address + length])) for sid in ids if sid in self.servos]
+            return self._schedule(replies, loop, i)
+        servo = self.servos.get(p.servo_id)
+        if servo is None:
+            return []
+        if i is Instruction.PING:
+            return self._schedule([(servo.servo_id, b"")], loop, i)
+        if i is Instruction.READ:
+            return self._schedule([(servo.servo_id, bytes(servo.mem[params[0] : params[0] + params[1]]))], loop, i)
+        if i is Instruction.WRITE:
+            level = servo.mem[8]
+            servo.store(params[0], params[1:])
+            return self._schedule([(servo.servo_id, b"")], loop, i) if level == 1 else []
+        return []
+
+    def _schedule(
+        self, replies: list[tuple[int, bytes]], loop: asyncio.AbstractEventLoop, instruction: Instruction
+    ) -> list[asyncio.TimerHandle]:
+        byte_time = 10 / (self.endpoint.info.baud or 1_000_000)
+        t = loop.time()
+        out = []
+        for sid, data in replies:
+            servo = self.servos[sid]
+            t += self.turnaround_s + servo.mem[7] * 2e-6
+            frame, extra = self._faulty(sid, data, instruction)
+            if frame is not None:
+                out.append(loop.call_at(t + extra, self._send, frame))
+            t += len(status_frame(sid, 0, data)) * byte_time
+        return out
+
+    def _faulty(self, sid: int, data: bytes, instruction: Instruction) -> tuple[bytes | None, float]:
+        fault = self.faults.get(sid)
+        if fault is None or (fault.only is not None and fault.only is not instruction) or fault.times == 0:
+            return status_frame(sid, 0, data), 0.0
+        if fault.times is not None:
+            fault.times -= 1
+        if fault.drop:
+            return None, 0.0
+        if fault.length_delta:
+            data = data + bytes(fault.length_delta) if fault.length_delta > 0 else data[: fault.length_delta]
+        frame = bytearray(status_frame(sid, 0, data))
+        if fault.corrupt:
+            frame[5] ^= 0x10  # a data byte: the checksum no longer holds, the ID still reads right
+        return bytes(frame), fault.delay_s
+
+    def _send(self, frame: bytes) -> None:
+        if self.endpoint.is_open:
+            self.endpoint.write(frame)
+
+
+# --- WitMotion ----------------------------------------------------------------------------------------------------
+
+
+def wit_frame(kind: int, words: tuple[int, int, int, int]) -> bytes:
+    head = bytes((0x55, kind)) + struct.pack("<hhhh", *words)
+    return head + bytes((sum(head) & 0xFF,))
+
+
+def modbus_frame(body: bytes) -> bytes:
+    return body + crc16_modbus(body).to_bytes(2, "little")
+
+
+# --- a ready rig: memory bus + fake servos + driver ---------------------------------------------------------------
+
+
+def servo_bus_config(n: int = 6, **overrides: object) -> ServoBusConfig:
+    servos = [
+        {"id": k + 1, "name": f"s{k // 2 + 1}_{'rp'[k % 2]}", "section": k // 2 + 1, "axis": "rp"[k % 2]}
+        for k in range(n)
+    ]
+    return ServoBusConfig.model_validate({"link": "memory:servo_bus", "servos": servos, **overrides})
+
+
+class ServoRig:
+    """``async with ServoRig(...) as rig:`` a configured ServoBus on a scripted bus; ``rig.start()`` runs it."""
+
+    def __init__(
+        self,
+        config: ServoBusConfig | None = None,
+        *,
+        echo: bool = False,
+        half_duplex: bool = True,
+        dead: tuple[int, ...] = (),
+        name: str = "servo_bus",
+        configure: bool = True,
+        driver_echo: bool | None = None,
+        **bus_kwargs: object,
+    ) -> None:
+        self.config = config or servo_bus_config()
+        self.link = MemoryLink(name, self.config.baud, half_duplex=half_duplex, echo=echo)
+        self.servos = {s.id: ScriptedServo(s.id) for s in self.config.servos if s.id not in dead}
+        self.fake = ScriptedServoBus(self.link.device, self.servos)
+        self.store = StateStore(n_servos=len(self.config.servos))
+        self.bus_kwargs = {"echo": driver_echo, **bus_kwargs}
+        self.do_configure = configure
+        self.setup: tuple[object, ...] = ()
+        self._tasks: list[asyncio.Task[None]] = []
+
+    async def __aenter__(self) -> ServoRig:
+        await self.link.open()
+        self._tasks.append(asyncio.create_task(self.fake.run()))
+        clock = VirtualClock.current()
+        pub = self.store.claim("servo_bus", ServoBus.fields(self.config))
+        self.bus = ServoBus(self.config, self.link.host, clock, pub, **self.bus_kwargs)  # type: ignore[arg-type]
+        if self.do_configure:
+            self.setup = await self.bus.configure()
+        return self
+
+    def start(self) -> asyncio.Task[None]:
+        task = asyncio.create_task(self.bus.run())
+        self._tasks.append(task)
+        return task
+
+    async def cycles(self, n: int, speeds: tuple[float, ...] = (0.0,) * 6, period: float = 0.002) -> None:
+        """Submit ``n`` cycles on a 500 Hz grid and wait for the last one to finish."""
+        for _ in range(n):
+            self.bus.submit_cycle(speeds[: len(self.config.servos)])
+            await asyncio.sleep(period)
+
+    async def __aexit__(self, *exc: object) -> None:
+        self.bus.stop()
+        for task in reversed(self._tasks):
+            task.cancel()
+        await asyncio.gather(*self._tasks, return_exceptions=True)
+        await self.link.close()

@@ -1,0 +1,364 @@
+"""ServoBus on a scripted one-wire bus, virtual time: the cycle, per-servo faults, echo, configuration, link loss."""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from aet_rt.devices.errors import CommandError
+from aet_rt.devices.servo_bus import ReelGeometry, ServoBus, Submit
+from aet_rt.runtime import run_virtual
+from aet_rt.state import DeviceState, Fields
+from protocols.sts import Instruction
+
+from .scripted import Fault, ServoRig, servo_bus_config
+
+STEP = 2 * math.pi / 4096
+
+
+def _present(rig: ServoRig) -> None:
+    for sid, servo in rig.servos.items():
+        servo.set_present(position=100 * sid, speed=-10 * sid, load=-50 * sid, voltage_dv=60 + sid, temp_c=30 + sid)
+
+
+def test_cycle_happy_path_lands_in_state_in_si_units() -> None:
+    async def main() -> None:
+        reel = ReelGeometry(radius_m=0.01, zero_steps={f"s{k // 2 + 1}_{'rp'[k % 2]}": 0 for k in range(6)})
+        async with ServoRig(reel=reel) as rig:
+            assert all(r.state is DeviceState.OK for r in rig.setup)  # type: ignore[attr-defined]
+            _present(rig)
+            rig.start()
+            await rig.cycles(3, speeds=(1.0, -1.0, 0.5, 0.0, 2.0, -2.0))
+            snap = rig.store.snapshot()
+            for k in range(6):
+                sid = k + 1
+                fb = snap.servos[k].value
+                assert not fb.stale and snap.servos[k].valid
+                assert fb.position_rad == pytest.approx(100 * sid * STEP)
+                assert fb.speed_rad_s == pytest.approx(-10 * sid * STEP)
+                assert fb.load_fraction == pytest.approx(-0.05 * sid)
+                assert fb.voltage_v == pytest.approx(6.0 + 0.1 * sid)
+                assert fb.temperature_c == pytest.approx(30 + sid)
+            d = snap.motor_displacement.value
+            np.testing.assert_allclose(d.d_m, [0.01 * 100 * sid * STEP for sid in range(1, 7)])
+            np.testing.assert_allclose(d.rate_m_s, [0.01 * -10 * sid * STEP for sid in range(1, 7)])
+            # goal speeds reached the servos in steps/s (speed unit 1 step/s), sign-magnitude at bit 15
+            for k, w in enumerate((1.0, -1.0, 0.5, 0.0, 2.0, -2.0)):
+                assert rig.servos[k + 1].word(46, 15) == round(w / STEP)
+            assert rig.bus.cycles == 3
+            assert rig.bus.health().state is DeviceState.OK
+
+    run_virtual(main())
+
+
+def test_direction_and_order_follow_the_motor_frame() -> None:
+    cfg = servo_bus_config()
+    servos = [s.model_copy(update={"direction": -1}) if s.id == 2 else s for s in cfg.servos]
+    # bus order differs from motor order: s2_r listed first
+    servos = [servos[2], servos[0], servos[1], servos[3], servos[4], servos[5]]
+    cfg = cfg.model_copy(update={"servos": tuple(servos)})
+
+    async def main() -> None:
+        async with ServoRig(cfg) as rig:
+            for sid, servo in rig.servos.items():
+                servo.set_present(position=1000 + sid)
+            rig.start()
+            await rig.cycles(1)
+            for servo in rig.servos.values():
+                servo.set_present(position=1000 + servo.servo_id + 10 * servo.servo_id)
+            await rig.cycles(1, speeds=(0.0, 1.0, 0.0, 0.0, 0.0, 0.0))
+            snap = rig.store.snapshot()
+            assert rig.bus.motor_names == ("s1_r", "s1_p", "s2_r", "s2_p", "s3_r", "s3_p")
+            expected = [0.01 * 10 * sid * STEP for sid in range(1, 7)]
+            expected[1] *= -1  # servo 2 turns the other way
+            np.testing.assert_allclose(snap.motor_displacement.value.d_m, expected)
+            assert snap.servos[0].value.position_rad == pytest.approx((1000 + 3 + 30) * STEP)  # bus position 0 = id 3
+            assert rig.servos[2].word(46, 15) == -round(1.0 / STEP)
+
+    run_virtual(main())
+
+
+@pytest.mark.parametrize(
+    ("fault", "counter"),
+    [
+        (Fault(drop=True, times=1, only=Instruction.SYNC_READ), "missing"),
+        (Fault(corrupt=True, times=1, only=Instruction.SYNC_READ), "corrupt"),
+        (Fault(length_delta=-1, times=1, only=Instruction.SYNC_READ), "wrong_length"),
+        (Fault(length_delta=2, times=1, only=Instruction.SYNC_READ), "wrong_length"),
+    ],
+)
+@pytest.mark.parametrize("victim", [1, 3, 6])
+def test_one_bad_reply_degrades_only_that_servo_in_the_same_cycle(fault: Fault, counter: str, victim: int) -> None:
+    async def main() -> None:
+        async with ServoRig() as rig:
+            _present(rig)
+            rig.start()
+            await rig.cycles(2)
+            before = rig.store.snapshot()
+            for servo in rig.servos.values():
+                servo.set_present(position=2000 + servo.servo_id)
+            rig.fake.faults[victim] = dataclasses.replace(fault)  # fresh: the knob counts down
+            await rig.cycles(1)
+            snap = rig.store.snapshot()
+            for k in range(6):
+                sid = k + 1
+                field = snap.servos[k]
+                if sid == victim:
+                    assert field.value.stale
+                    assert field.stamp == before.servos[k].stamp  # held at its last good reading
+                    assert field.value.position_rad == pytest.approx(100 * sid * STEP)
+                    assert rig.bus.servo_health(k).counters[counter] == 1
+                    assert rig.bus.servo_health(k).state is DeviceState.DEGRADED
+                else:
+                    assert not field.value.stale
+                    assert field.stamp > before.servos[k].stamp
+                    assert field.value.position_rad == pytest.approx((2000 + sid) * STEP)
+                    assert counter not in rig.bus.servo_health(k).counters
+            await rig.cycles(1)  # the next cycle brings it back
+            assert not rig.store.snapshot().servos[victim - 1].value.stale
+
+    run_virtual(main())
+
+
+@pytest.mark.parametrize("extra_s", [0.0005, 0.0012, 0.0016])
+def test_late_reply_is_not_taken_for_a_later_cycle(extra_s: float) -> None:
+    """Servo 4's reply of cycle n arrives after its timeout: still in cycle n, while cycle n+1's request is on
+    the wire, or inside cycle n+1 before servo 4 could have answered it. Servo 4 is silent in cycle n+1: it must
+    stay stale with its old value, the late reply counted. (A reply delayed by a whole cycle into the very slot
+    of the same servo cannot be told apart: STS replies carry no sequence number.)"""
+
+    async def main() -> None:
+        async with ServoRig() as rig:
+            _present(rig)
+            rig.start()
+            await rig.cycles(1)
+            rig.servos[4].set_present(position=777)
+            rig.fake.faults[4] = Fault(delay_s=extra_s, times=1, only=Instruction.SYNC_READ)
+            await rig.cycles(1)
+            assert rig.store.snapshot().servos[3].value.stale
+            rig.servos[4].set_present(position=999)
+            rig.fake.faults[4] = Fault(drop=True, times=1, only=Instruction.SYNC_READ)
+            await rig.cycles(1)
+            fb = rig.store.snapshot().servos[3].value
+            assert fb.stale and fb.position_rad == pytest.approx(400 * STEP)
+            assert rig.bus.health().counters["late"] == 1
+            await rig.cycles(1)
+            fb = rig.store.snapshot().servos[3].value
+            assert not fb.stale and fb.position_rad == pytest.approx(999 * STEP)
+            others = [rig.store.snapshot().servos[k].value.stale for k in (0, 1, 2, 4, 5)]
+            assert not any(others)
+
+    run_virtual(main())
+
+
+def test_echo_is_stripped_on_a_one_wire_bus() -> None:
+    async def main() -> None:
+        async with ServoRig(echo=True) as rig:
+            assert all(r.state is DeviceState.OK for r in rig.setup)  # type: ignore[attr-defined]
+            _present(rig)
+            rig.start()
+            await rig.cycles(5)
+            snap = rig.store.snapshot()
+            assert all(not s.value.stale for s in snap.servos)
+            counters = rig.bus.health().counters
+            assert counters["echoes"] >= 10 and "echo_mismatch" not in counters
+            assert "unexpected" not in counters and "late" not in counters
+            assert counters["frames"] >= 30
+
+    run_virtual(main())
+
+
+def test_unexpected_echo_is_never_taken_for_a_reply() -> None:
+    """The adapter echoes but the driver was told it does not: echoed PING/READ frames parse as valid status
+    frames from the very servo asked, but arrive too early to be its reply and are refused."""
+
+    async def main() -> None:
+        async with ServoRig(echo=True, driver_echo=False) as rig:
+            assert all(r.state is DeviceState.OK for r in rig.setup)  # type: ignore[attr-defined]
+            assert rig.bus.health().counters["late"] >= 6  # the PING echoes at least
+            _present(rig)
+            rig.start()
+            await rig.cycles(3)
+            assert all(not s.value.stale for s in rig.store.snapshot().servos)
+
+    run_virtual(main())
+
+
+def test_configuration_writes_and_verifies_and_skips_a_dead_servo() -> None:
+    async def main() -> None:
+        async with ServoRig(dead=(5,)) as rig:
+            states = {r.servo_id: r.state for r in rig.setup}  # type: ignore[attr-defined]
+            assert states == {1: DeviceState.OK, 2: DeviceState.OK, 3: DeviceState.OK, 4: DeviceState.OK,
+                              5: DeviceState.ABSENT, 6: DeviceState.OK}
+            for servo in rig.servos.values():
+                assert servo.mem[7] == 0 and servo.mem[8] == 1 and servo.mem[33] == 1 and servo.mem[40] == 1
+                assert servo.word(48) == 800 and servo.word(46, 15) == 0
+            _present(rig)
+            rig.start()
+            await rig.cycles(3)
+            snap = rig.store.snapshot()
+            assert [not snap.servos[k].valid for k in range(6)] == [False, False, False, False, True, False]
+            assert all(not snap.servos[k].value.stale for k in (0, 1, 2, 3, 5))
+            assert snap.health["servo_bus/s3_r"].value.state is DeviceState.ABSENT
+            assert not snap.motor_displacement.valid  # one motor never read: D is not trusted
+            sync_reads = [p for p in rig.fake.requests if p.instruction is Instruction.SYNC_READ]
+            assert all(5 not in p.params[2:] for p in sync_reads)
+
+    run_virtual(main())
+
+
+def test_wrong_model_and_refused_register_fail_that_servo_only() -> None:
+    async def main() -> None:
+        rig = ServoRig()
+        rig.servos[2].mem[3:5] = (777).to_bytes(2, "little")
+        rig.servos[3].frozen.add(33)  # refuses the mode write
+        async with rig:
+            by_id = {r.servo_id: r for r in rig.setup}  # type: ignore[attr-defined]
+            assert by_id[2].state is DeviceState.FAILED and "777" in by_id[2].reason
+            assert by_id[3].state is DeviceState.FAILED and "mode" in by_id[3].reason
+            assert all(by_id[i].state is DeviceState.OK for i in (1, 4, 5, 6))
+
+    run_virtual(main())
+
+
+@pytest.mark.parametrize(("drops", "max_retries", "ok"), [(1, 1, True), (2, 1, False), (2, 2, True), (1, 0, False)])
+def test_configuration_retries_are_bounded(drops: int, max_retries: int, ok: bool) -> None:
+    cfg = servo_bus_config(retry={"max_retries": max_retries})
+
+    async def main() -> None:
+        rig = ServoRig(cfg, configure=False)
+        rig.fake.faults[2] = Fault(drop=True, times=drops, only=Instruction.PING)
+        async with rig:
+            setup = await rig.bus.configure()
+            pings = [p for p in rig.fake.requests if p.instruction is Instruction.PING and p.servo_id == 2]
+            assert len(pings) == min(drops + 1, max_retries + 1)
+            assert (setup[1].state is DeviceState.OK) is ok
+
+    run_virtual(main())
+
+
+def test_in_cycle_reread_only_when_the_budget_allows() -> None:
+    cfg = servo_bus_config(retry={"max_retries": 1, "max_retries_per_cycle": 1})
+
+    async def main() -> None:
+        async with ServoRig(cfg) as rig:
+            _present(rig)
+            rig.start()
+            await rig.cycles(1)
+            n_reads = sum(p.instruction is Instruction.READ and p.servo_id == 1 for p in rig.fake.requests)
+            rig.fake.faults[1] = Fault(drop=True, times=1, only=Instruction.SYNC_READ)
+            await rig.cycles(1)
+            assert not rig.store.snapshot().servos[0].value.stale  # re-read with READ saved the cycle
+            assert rig.bus.servo_health(0).counters["retries"] == 1
+            reads = [p for p in rig.fake.requests if p.instruction is Instruction.READ and p.servo_id == 1]
+            assert len(reads) == n_reads + 1
+            # the last servo's miss is only known at ~1.7 ms: a re-read would overrun the 2 ms cycle
+            rig.fake.faults[6] = Fault(drop=True, times=1, only=Instruction.SYNC_READ)
+            await rig.cycles(1)
+            assert rig.store.snapshot().servos[5].value.stale
+            assert "retries" not in rig.bus.servo_health(5).counters
+
+    run_virtual(main())
+
+
+def test_submit_cycle_is_non_blocking_and_counts_overruns() -> None:
+    async def main() -> None:
+        async with ServoRig() as rig:
+            rig.start()
+            await asyncio.sleep(0)
+            with pytest.raises(CommandError):
+                rig.bus.submit_cycle([0.0] * 5)
+            assert rig.bus.submit_cycle([math.nan] * 6) is Submit.REJECTED
+            assert rig.bus.submit_cycle([0.0] * 6) is Submit.STARTED
+            await asyncio.sleep(0.0005)  # the cycle is on the wire
+            assert rig.bus.submit_cycle([0.1] * 6) is Submit.OVERRUN
+            assert rig.bus.submit_cycle([0.2] * 6) is Submit.OVERRUN  # latest wins
+            await asyncio.sleep(0.006)
+            assert rig.bus.cycles == 2
+            assert rig.servos[1].word(46, 15) == round(0.2 / STEP)
+            counters = rig.bus.health().counters
+            assert counters["overruns"] == 2 and counters["rejected"] == 1
+
+    run_virtual(main())
+
+
+def test_link_closed_fails_health_without_raising() -> None:
+    async def main() -> None:
+        async with ServoRig() as rig:
+            _present(rig)
+            task = rig.start()
+            await rig.cycles(2)
+            await rig.link.host.close()
+            await rig.cycles(2)
+            await asyncio.wait_for(task, 1.0)  # run() returned by itself, no exception
+            assert task.exception() is None
+            h = rig.store.snapshot().health["servo_bus"].value
+            assert h.state is DeviceState.FAILED and "link lost" in (h.last_error or "")
+            assert rig.bus.submit_cycle([0.0] * 6) is Submit.OFFLINE
+
+    run_virtual(main())
+
+
+def test_link_loss_reconnects_with_backoff_and_reconfigures() -> None:
+    from aet_rt.transport import MemoryLink
+
+    from .scripted import ScriptedServo, ScriptedServoBus
+
+    async def main() -> None:
+        spare = MemoryLink("servo_bus_2", 1_000_000, half_duplex=True)
+        await spare.open()
+        servos = {i: ScriptedServo(i) for i in range(1, 7)}
+        for sid, s in servos.items():
+            s.set_present(position=50 * sid)
+        fake2 = asyncio.create_task(ScriptedServoBus(spare.device, servos).run())
+        attempts = 0
+
+        async def opener() -> object:
+            nonlocal attempts
+            attempts += 1
+            if attempts < 3:
+                raise OSError("adapter not back yet")
+            return spare.host
+
+        try:
+            async with ServoRig(opener=opener) as rig:
+                _present(rig)
+                rig.start()
+                await rig.cycles(2)
+                await rig.link.host.close()
+                await asyncio.sleep(1.0)
+                await rig.cycles(2)
+                assert attempts == 3
+                snap = rig.store.snapshot()
+                assert snap.servos[2].value.position_rad == pytest.approx(150 * STEP)
+                assert rig.bus.health().counters["reconnects"] == 1
+                assert rig.bus.health().state is DeviceState.OK
+        finally:
+            fake2.cancel()
+            await asyncio.gather(fake2, return_exceptions=True)
+            await spare.close()
+
+    run_virtual(main())
+
+
+def test_safe_stop_zeroes_speeds_and_turns_torque_off() -> None:
+    async def main() -> None:
+        async with ServoRig() as rig:
+            rig.start()
+            await rig.cycles(2, speeds=(1.0,) * 6)
+            assert all(s.word(46, 15) != 0 for s in rig.servos.values())
+            assert await rig.bus.safe_stop(torque_off=True)
+            assert all(s.word(46, 15) == 0 and s.mem[40] == 0 for s in rig.servos.values())
+            assert rig.bus.submit_cycle([1.0] * 6) is Submit.HALTED
+
+    run_virtual(main())
+
+
+def test_fields_cover_what_the_driver_publishes() -> None:
+    keys = ServoBus.fields(servo_bus_config())
+    assert Fields.MOTOR_DISPLACEMENT in keys and Fields.health("servo_bus/s3_p") in keys
+    assert len(keys) == 6 + 1 + 6 + 1
