@@ -379,8 +379,15 @@ class ServoBus:
             self._count_miss(s, out)
             if s.stamp != NEVER:
                 fb = s.feedback
-                s.feedback = ServoFeedback(fb.position_rad, fb.speed_rad_s, fb.load_fraction, fb.voltage_v,
-                                           fb.temperature_c, fb.error_flags, True)
+                s.feedback = ServoFeedback(
+                    fb.position_rad,
+                    fb.speed_rad_s,
+                    fb.load_fraction,
+                    fb.voltage_v,
+                    fb.temperature_c,
+                    fb.error_flags,
+                    True,
+                )
             return
         raw = decode_registers_raw(self.config.sync_read_address, out.packet.data)
         s.feedback = _feedback(raw, s.speed_unit, int(out.packet.error))
@@ -440,8 +447,13 @@ class ServoBus:
 
     def _bus_counters(self) -> dict[str, int]:
         c = self.io.parser.counters
-        return {"cycles": self.cycles, "checksum_errors": c.checksum_errors, "bytes_skipped": c.bytes_skipped,
-                "echoes": c.echoes, "frames": c.frames}
+        return {
+            "cycles": self.cycles,
+            "checksum_errors": c.checksum_errors,
+            "bytes_skipped": c.bytes_skipped,
+            "echoes": c.echoes,
+            "frames": c.frames,
+        }
 
 
 def _feedback(raw: Mapping[str, int], speed_unit: float, error: int) -> ServoFeedback:

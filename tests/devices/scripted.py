@@ -123,7 +123,9 @@ class ScriptedServoBus:
             return []
         if i is Instruction.SYNC_READ:
             address, length, ids = params[0], params[1], params[2:]
-            replies = [(sid, bytes(self.servos[sid].mem[address : address + length])) for sid in ids if sid in self.servos]
+            replies = [
+                (sid, bytes(self.servos[sid].mem[address : address + length])) for sid in ids if sid in self.servos
+            ]
             return self._schedule(replies, loop, i)
         servo = self.servos.get(p.servo_id)
         if servo is None:

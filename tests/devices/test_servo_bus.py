@@ -192,8 +192,14 @@ def test_configuration_writes_and_verifies_and_skips_a_dead_servo() -> None:
     async def main() -> None:
         async with ServoRig(dead=(5,)) as rig:
             states = {r.servo_id: r.state for r in rig.setup}  # type: ignore[attr-defined]
-            assert states == {1: DeviceState.OK, 2: DeviceState.OK, 3: DeviceState.OK, 4: DeviceState.OK,
-                              5: DeviceState.ABSENT, 6: DeviceState.OK}
+            assert states == {
+                1: DeviceState.OK,
+                2: DeviceState.OK,
+                3: DeviceState.OK,
+                4: DeviceState.OK,
+                5: DeviceState.ABSENT,
+                6: DeviceState.OK,
+            }
             for servo in rig.servos.values():
                 assert servo.mem[7] == 0 and servo.mem[8] == 1 and servo.mem[33] == 1 and servo.mem[40] == 1
                 assert servo.word(48) == 800 and servo.word(46, 15) == 0
