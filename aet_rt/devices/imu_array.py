@@ -71,8 +71,7 @@ class _StreamImu:
             except LinkClosed as exc:
                 if self.link is not link:  # replaced (reopened at another baud): read the new one
                     continue
-                self.imu.health.lost(f"link lost: {exc.reason}")
-                self.imu.publish_health(self.clock.now())
+                self.imu.link_lost(exc.reason, self.clock.now())
                 return
 
     def _dispatch(self, chunk: bytes, now: float) -> None:

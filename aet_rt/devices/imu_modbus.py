@@ -74,8 +74,7 @@ class ModbusImuBus:
                     due[member.name] = self.clock.now() + period
         except LinkClosed as exc:
             for m in self.members:
-                m.health.lost(f"link lost: {exc.reason}")
-                m.publish_health(self.clock.now())
+                m.link_lost(exc.reason, self.clock.now())
 
     async def _poll(self, member: WitImu) -> None:
         values: dict[str, float] = {}

@@ -59,6 +59,7 @@ class WitImu:
         self.last_sample = NEVER
         self._period: float | None = None
         self._stale = False
+        self._link_lost = False
         self._samples = 0
         self.register_frames: deque[tuple[float, tuple[int, int, int, int]]] = deque(maxlen=8)
 
@@ -81,7 +82,7 @@ class WitImu:
             if dt > 0:
                 self._period = dt if self._period is None else self._period + _RATE_EMA * (dt - self._period)
         self.pitch, self.roll, self.last_sample = pitch, roll, now
-        was_stale, self._stale = self._stale, False
+        was_stale, self._stale, self._link_lost = self._stale, False, False
         state = self.health.state
         self.health.good(now)
         self._publish_attitude(now)
@@ -89,18 +90,28 @@ class WitImu:
         if was_stale or state is not self.health.state or self._samples % _HEALTH_EVERY == 0:
             self.publish_health(now)
 
+    def link_lost(self, reason: str, now: float) -> None:
+        """The IMU's link is gone for good: FAILED with that reason, attitude flagged stale."""
+        self._link_lost = True
+        self.health.lost(f"link lost: {reason}")
+        self._mark_stale()
+        self.publish_health(now)
+
     def check(self, now: float) -> None:
         """Watchdog: flag the IMU stale when no sample came for ``stale_timeout_s``."""
-        if now - self.last_sample <= self.config.stale_timeout_s:
+        if self._link_lost or now - self.last_sample <= self.config.stale_timeout_s:
             return
         age = "never" if self.last_sample == NEVER else f"{now - self.last_sample:.3f} s ago"
         self.health.bad(f"stale: last sample {age}", "stale_checks")
+        self._mark_stale()
+        self.publish_health(now)
+
+    def _mark_stale(self) -> None:
         if not self._stale:
             self._stale = True
             self.health.count("stale_events")
             if self.last_sample != NEVER:
                 self._publish_attitude(self.last_sample)
-        self.publish_health(now)
 
     def record(self) -> DeviceHealth:
         extra = self.parser_counters.as_dict()

@@ -19,7 +19,7 @@ from aet_rt.runtime import VirtualClock
 from aet_rt.state import StateStore
 from aet_rt.transport import MemoryEndpoint, MemoryLink
 from protocols.sts import HostParser, Instruction, InstructionPacket
-from protocols.witmotion import crc16_modbus
+from protocols.witmotion import CommandParser, ModbusParser, ReadRequest, crc16_modbus
 
 STS3032_MODEL = 521
 
@@ -185,6 +185,113 @@ def wit_frame(kind: int, words: tuple[int, int, int, int]) -> bytes:
 
 def modbus_frame(body: bytes) -> bytes:
     return body + crc16_modbus(body).to_bytes(2, "little")
+
+
+RRATE_HZ = {0x06: 10.0, 0x07: 20.0, 0x08: 50.0, 0x09: 100.0, 0x0B: 200.0}
+
+
+@dataclass
+class ScriptedWitStream:
+    """A stream IMU: sends gyro + angle frames at its RRATE; obeys FF AA commands after the unlock; answers
+    READADDR with a 0x5F frame. ``attitude_deg`` = (roll, pitch, yaw), ``rate_dps`` = (wx, wy, wz)."""
+
+    endpoint: MemoryEndpoint
+    attitude_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rate_dps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    registers: dict[int, int] = field(default_factory=lambda: {0x02: 0x1E, 0x03: 0x0B, 0x04: 0x07, 0x01: 0})
+    answer_readaddr: bool = True
+    ignore_writes: set[int] = field(default_factory=set)
+    noise: bytes = b""  # garbage sent before every sample
+    sent_samples: int = 0
+    commands: list[tuple[int, int]] = field(default_factory=list)
+
+    async def run(self) -> None:
+        sender = asyncio.create_task(self._stream())
+        try:
+            await self._listen()
+        finally:
+            sender.cancel()
+            await asyncio.gather(sender, return_exceptions=True)
+
+    async def _stream(self) -> None:
+        while True:
+            hz = RRATE_HZ.get(self.registers[0x03], 0.0)
+            if hz <= 0:
+                await asyncio.sleep(0.01)
+                continue
+            await asyncio.sleep(1.0 / hz)
+            r, p, y = (round(v / 180.0 * 32768) for v in self.attitude_deg)
+            wx, wy, wz = (round(v / 2000.0 * 32768) for v in self.rate_dps)
+            frames = self.noise + wit_frame(0x52, (wx, wy, wz, 0)) + wit_frame(0x53, (r, p, y, 0x46EB))
+            if self.endpoint.is_open:
+                self.endpoint.write(frames)
+                self.sent_samples += 1
+
+    async def _listen(self) -> None:
+        parser = CommandParser()
+        unlocked = False
+        while True:
+            for cmd in parser.feed(await self.endpoint.read()):
+                self.commands.append((cmd.register, cmd.value))
+                if cmd.register == 0x69:
+                    unlocked = cmd.value == 0xB588
+                elif cmd.register == 0x27:
+                    if self.answer_readaddr:
+                        words = tuple(_int16(self.registers.get(cmd.value + k, 0)) for k in range(4))
+                        self.endpoint.write(wit_frame(0x5F, words))  # type: ignore[arg-type]
+                elif cmd.register == 0x00:
+                    unlocked = False
+                elif unlocked and cmd.register not in self.ignore_writes:
+                    self.registers[cmd.register] = cmd.value
+
+
+def _int16(v: int) -> int:
+    v &= 0xFFFF
+    return v - 0x10000 if v & 0x8000 else v
+
+
+@dataclass
+class ScriptedModbusImus:
+    """Several RS485 IMUs on one bus: each address answers reads from its register dict and echoes writes."""
+
+    endpoint: MemoryEndpoint
+    registers: dict[int, dict[int, int]]
+    response_s: float = 0.001
+    dead: set[int] = field(default_factory=set)
+    requests: list[tuple[int, int, int, int]] = field(default_factory=list)  # (address, fn, reg, word)
+
+    def set_attitude(self, address: int, roll: float, pitch: float, wx: float = 0.0, wy: float = 0.0) -> None:
+        regs = self.registers.setdefault(address, {})
+        regs[0x3D], regs[0x3E] = round(roll / 180 * 32768), round(pitch / 180 * 32768)
+        regs[0x37], regs[0x38] = round(wx / 2000 * 32768), round(wy / 2000 * 32768)
+
+    async def run(self) -> None:
+        parser = ModbusParser("host")
+        loop = asyncio.get_running_loop()
+        while True:
+            for req in parser.feed(await self.endpoint.read()):
+                self.requests.append(
+                    (
+                        req.address,
+                        3 if isinstance(req, ReadRequest) else 6,
+                        req.start if isinstance(req, ReadRequest) else req.register,
+                        req.count if isinstance(req, ReadRequest) else req.value,
+                    )
+                )
+                if req.address in self.dead or req.address not in self.registers:
+                    continue
+                regs = self.registers[req.address]
+                if isinstance(req, ReadRequest):
+                    data = b"".join(struct.pack(">H", regs.get(req.start + k, 0) & 0xFFFF) for k in range(req.count))
+                    reply = modbus_frame(bytes((req.address, 3, len(data))) + data)
+                else:
+                    regs[req.register] = req.value
+                    reply = req.encode()
+                loop.call_later(self.response_s, self._send, reply)
+
+    def _send(self, frame: bytes) -> None:
+        if self.endpoint.is_open:
+            self.endpoint.write(frame)
 
 
 # --- a ready rig: memory bus + fake servos + driver ---------------------------------------------------------------
