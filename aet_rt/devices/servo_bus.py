@@ -204,10 +204,15 @@ class ServoBus:
         async with self._lock:
             self.io.acquire()
             try:
-                return await configure_all(self)
+                results = await configure_all(self)
             finally:
                 await self.io.release()
-                self._publish_health(force=True)
+            if any(r.state is DeviceState.OK for r in results):
+                self.health_tracker.good(self.clock.now())
+            else:
+                self.health_tracker.bad("no servo could be configured", "configure_failures")
+            self._publish_health(force=True)
+            return results
 
     async def safe_stop(self, torque_off: bool = False) -> bool:
         """Goal speed 0 to every servo (sync write), then torque off if asked; no motion is commanded after.

@@ -43,6 +43,7 @@ class Fault:
     length_delta: int = 0
     times: int | None = None
     only: Instruction | None = None  # only replies to this instruction
+    error: int = 0  # ERR byte of the status packet (0x20 overload, …)
 
 
 class ScriptedServo:
@@ -165,7 +166,7 @@ class ScriptedServoBus:
             return None, 0.0
         if fault.length_delta:
             data = data + bytes(fault.length_delta) if fault.length_delta > 0 else data[: fault.length_delta]
-        frame = bytearray(status_frame(sid, 0, data))
+        frame = bytearray(status_frame(sid, fault.error, data))
         if fault.corrupt:
             frame[5] ^= 0x10  # a data byte: the checksum no longer holds, the ID still reads right
         return bytes(frame), fault.delay_s

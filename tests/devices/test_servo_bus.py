@@ -368,3 +368,61 @@ def test_fields_cover_what_the_driver_publishes() -> None:
     keys = ServoBus.fields(servo_bus_config())
     assert Fields.MOTOR_DISPLACEMENT in keys and Fields.health("servo_bus/s3_p") in keys
     assert len(keys) == 6 + 1 + 6 + 1
+
+
+def test_status_error_bits_are_data_not_a_miss() -> None:
+    async def main() -> None:
+        async with ServoRig() as rig:
+            _present(rig)
+            rig.start()
+            rig.fake.faults[2] = Fault(error=0x20, only=Instruction.SYNC_READ)  # overload, every reply
+            await rig.cycles(3)
+            fb = rig.store.snapshot().servos[1].value
+            assert fb.error_flags == 0x20 and not fb.stale
+            h = rig.bus.servo_health(1)
+            assert h.counters["error_replies"] == 3 and "overload" in (h.last_error or "").lower()
+            assert "missing" not in h.counters
+
+    run_virtual(main())
+
+
+def test_half_duplex_adapter_without_echo_is_learned() -> None:
+    """Auto echo: a half-duplex link is first assumed to echo; an adapter that never does is learned quickly
+    and the cycle is unaffected either way."""
+
+    async def main() -> None:
+        async with ServoRig(echo=False, half_duplex=True) as rig:
+            assert not rig.bus.io.echo
+            misses = rig.bus.health().counters["echo_mismatch"]
+            assert 4 <= misses <= 8
+            _present(rig)
+            rig.start()
+            await rig.cycles(5)
+            assert rig.bus.health().counters["echo_mismatch"] == misses
+            assert all(not s.value.stale for s in rig.store.snapshot().servos)
+
+    run_virtual(main())
+
+
+def test_500hz_scheduler_task_drives_the_bus_without_blocking() -> None:
+    from aet_rt.runtime import Scheduler, TaskContext, TaskSpec, VirtualClock
+
+    async def main() -> None:
+        async with ServoRig() as rig:
+            _present(rig)
+            results: list[Submit] = []
+
+            def speed_loop(ctx: TaskContext) -> None:
+                results.append(rig.bus.submit_cycle([0.5] * 6))
+
+            clock = VirtualClock.current()
+            sched = Scheduler([TaskSpec(name="speed", rate_hz=500, budget_us=200, fn=speed_loop)], clock)
+            snapshot = await sched.run(duration=0.2, side=[rig.bus.run()])
+            assert len(results) == 100 and set(results) == {Submit.STARTED}
+            assert rig.bus.cycles >= 99
+            assert snapshot.tasks[0].overruns == 0
+            assert "overruns" not in rig.bus.health().counters
+            snap = rig.store.snapshot()
+            assert all(s.is_fresh(clock.now(), 0.004) for s in snap.servos)
+
+    run_virtual(main())
