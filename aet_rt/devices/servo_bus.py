@@ -47,7 +47,7 @@ from aet_rt.state import (
     ServoFeedback,
 )
 from aet_rt.transport import ByteStream, LinkClosed
-from protocols.sts import RAD_PER_STEP, decode_registers_raw, encode_raw, read, register, sync_read, sync_write
+from protocols.sts import RAD_PER_STEP, Register, decode_raw, encode_raw, read, register, sync_read, sync_write
 from protocols.sts.table import DEFAULT_SPEED_UNIT
 from protocols.sts.wire import instruction_size
 
@@ -153,6 +153,7 @@ class ServoBus:
         ]
         self.motor_names = tuple(config.servos[i].name for i in order)
         self._echo = echo
+        self._decoder = FeedbackDecoder(config.sync_read_address, config.sync_read_len)
         self._wake = asyncio.Event()
         self.io = self._make_io(link)
         self._lock = asyncio.Lock()
@@ -324,7 +325,8 @@ class ServoBus:
         if not active:
             return
         io.discard_pending()
-        speed = {s.servo_id: self._speed_bytes(s, goals[s.motor]) for s in active if s.spec.mode is ServoMode.SPEED}
+        reel = goals.tolist()
+        speed = {s.servo_id: self._speed_bytes(s, reel[s.motor]) for s in active if s.spec.mode is ServoMode.SPEED}
         if speed:
             io.send(sync_write(_GOAL_SPEED.address, _GOAL_SPEED.size, speed))
         end = io.send(sync_read(cfg.sync_read_address, cfg.sync_read_len, [s.servo_id for s in active]))
@@ -394,10 +396,9 @@ class ServoBus:
                     True,
                 )
             return
-        raw = decode_registers_raw(self.config.sync_read_address, out.packet.data)
-        s.feedback = _feedback(raw, s.speed_unit, int(out.packet.error))
+        s.feedback, position = self._decoder.decode(out.packet.data, s.speed_unit, int(out.packet.error))
         s.stamp = out.arrival
-        s.position_steps = raw.get("present_position")
+        s.position_steps = position
         if s.zero_steps is None and s.position_steps is not None:
             s.zero_steps = s.position_steps
         s.health.good(out.arrival)
@@ -461,16 +462,24 @@ class ServoBus:
         }
 
 
-def _feedback(raw: Mapping[str, int], speed_unit: float, error: int) -> ServoFeedback:
-    def get(name: str, scale: float) -> float:
-        value = raw.get(name)
-        return math.nan if value is None else value * scale
+_FEEDBACK = ("present_position", "present_speed", "present_load", "present_voltage", "present_temperature")
 
-    return ServoFeedback(
-        get("present_position", RAD_PER_STEP),
-        get("present_speed", speed_unit * RAD_PER_STEP),
-        get("present_load", 1e-3),
-        get("present_voltage", 0.1),
-        get("present_temperature", 1.0),
-        error,
-    )
+
+class FeedbackDecoder:
+    """Sync-read window bytes → :class:`ServoFeedback` (registers outside the window read NaN)."""
+
+    def __init__(self, address: int, length: int) -> None:
+        self.slots: list[tuple[Register, int] | None] = []
+        for name in _FEEDBACK:
+            reg = register(name)
+            inside = reg.address >= address and reg.end <= address + length
+            self.slots.append((reg, reg.address - address) if inside else None)
+
+    def decode(self, data: bytes, speed_unit: float, error: int) -> tuple[ServoFeedback, int | None]:
+        """The feedback and the raw position in steps (None if outside the window)."""
+        raw = [
+            None if slot is None else decode_raw(slot[0], data[slot[1] : slot[1] + slot[0].size]) for slot in self.slots
+        ]
+        scales = (RAD_PER_STEP, speed_unit * RAD_PER_STEP, 1e-3, 0.1, 1.0)
+        si = [math.nan if r is None else r * k for r, k in zip(raw, scales, strict=True)]
+        return ServoFeedback(si[0], si[1], si[2], si[3], si[4], error), raw[0]

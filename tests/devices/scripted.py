@@ -107,7 +107,7 @@ class ScriptedServoBus:
                     self.requests.append(packet)
                     if self.on_request is not None:
                         self.on_request(packet)
-                    handles = [h for h in handles if not h.cancelled()]
+                    handles = [h for h in handles if h.when() > loop.time() and not h.cancelled()]
                     handles += self._answer(packet, loop)
         finally:
             for h in handles:

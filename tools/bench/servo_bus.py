@@ -1,0 +1,99 @@
+"""Benchmark of the ServoBus 500 Hz cycle on a 1 Mbps one-wire memory bus (virtual time). Prints one JSON object.
+
+Reports, for the healthy bus and with one servo silent every cycle:
+* ``bus_time_us``: virtual bus time from the cycle's submit to its publication (wire time of the SYNC_WRITE,
+  the SYNC_READ and the six replies, turnarounds, and for the silent servo its timeout margin);
+* ``cpu_us_per_cycle``: process CPU time per cycle of the whole simulated loop (driver + scripted servos +
+  memory link + event loop): a ceiling on the driver's own cost (``wall_us_per_cycle`` beside it; the two differ
+  when the machine is loaded);
+* ``driver_cpu_us_per_cycle_partial``: CPU time in the driver's submit, reply parsing and per-servo decoding,
+  measured by wrapping them (the deadline bookkeeping and state publication are not in it).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import statistics
+import time
+from typing import Any
+
+from aet_rt.runtime import VirtualClock, run_virtual
+from protocols.sts import Instruction
+from tests.devices.scripted import Fault, ServoRig
+
+N_CYCLES = 3000
+
+
+async def _run(silent: int | None, echo: bool) -> dict[str, Any]:
+    async with ServoRig(echo=echo) as rig:
+        for sid, servo in rig.servos.items():
+            servo.set_present(position=100 * sid, speed=5, load=-20)
+        if silent is not None:
+            rig.fake.faults[silent] = Fault(drop=True, only=Instruction.SYNC_READ)
+        clock = VirtualClock.current()
+        bus = rig.bus
+        done: list[float] = []
+        publish = bus._publish_cycle
+
+        def stamped() -> None:
+            done.append(clock.now())
+            publish()
+
+        bus._publish_cycle = stamped  # type: ignore[method-assign]
+        driver = [0.0]
+        feed = bus.io._feed
+
+        def timed_feed(chunk: bytes, now: float) -> None:
+            c0 = time.process_time()
+            feed(chunk, now)
+            driver[0] += time.process_time() - c0
+
+        bus.io._feed = timed_feed  # type: ignore[method-assign]
+        apply, submit = bus._apply, bus.submit_cycle
+
+        def timed_apply(*args: Any) -> None:
+            c0 = time.process_time()
+            apply(*args)
+            driver[0] += time.process_time() - c0
+
+        bus._apply = timed_apply  # type: ignore[method-assign]
+        rig.start()
+        starts = []
+        c0 = time.process_time()
+        t0 = time.perf_counter()
+        for _ in range(N_CYCLES):
+            starts.append(clock.now())
+            c1 = time.process_time()
+            submit([0.1] * 6)
+            driver[0] += time.process_time() - c1
+            await asyncio.sleep(0.002)
+        wall = time.perf_counter() - t0
+        cpu = time.process_time() - c0
+        spans = [(d - s) * 1e6 for s, d in zip(starts, done, strict=False)]
+        return {
+            "cycles": bus.cycles,
+            "bus_time_us_median": round(statistics.median(spans), 1),
+            "bus_time_us_max": round(max(spans), 1),
+            "utilisation_of_2ms": round(statistics.median(spans) / 2000, 3),
+            "cpu_us_per_cycle": round(cpu / N_CYCLES * 1e6, 1),
+            "wall_us_per_cycle": round(wall / N_CYCLES * 1e6, 1),
+            "driver_cpu_us_per_cycle_partial": round(driver[0] / N_CYCLES * 1e6, 1),
+            "overruns": bus.health().counters.get("overruns", 0),
+        }
+
+
+def main() -> None:
+    out = {
+        "benchmark": "servo_bus_cycle",
+        "servos": 6,
+        "baud": 1_000_000,
+        "healthy": run_virtual(_run(None, echo=False)),
+        "healthy_echo": run_virtual(_run(None, echo=True)),
+        "one_silent_servo": run_virtual(_run(6, echo=False)),
+    }
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
