@@ -47,7 +47,17 @@ from aet_rt.state import (
     ServoFeedback,
 )
 from aet_rt.transport import ByteStream, LinkClosed
-from protocols.sts import RAD_PER_STEP, Register, decode_raw, encode_raw, read, register, sync_read, sync_write
+from protocols.sts import (
+    RAD_PER_STEP,
+    STEPS_PER_REV,
+    Register,
+    decode_raw,
+    encode_raw,
+    read,
+    register,
+    sync_read,
+    sync_write,
+)
 from protocols.sts.table import DEFAULT_SPEED_UNIT
 from protocols.sts.wire import instruction_size
 
@@ -67,11 +77,14 @@ class Submit(enum.Enum):
 
 @dataclass(frozen=True, slots=True)
 class ReelGeometry:
-    """Steps → tendon displacement: ``radius_m`` of the reels; ``zero_steps`` per servo name (servos not named
-    are zeroed at their first good reading after configuration)."""
+    """Steps → tendon displacement: ``radius_m`` of the reels (the vehicle's ``motors.reel_radius_mm``);
+    ``zero_steps`` per servo name; servos not named are zeroed at their first good reading when ``tare``, else
+    at step 0. Positions are unwrapped across the register's turn (4096 steps) using the reported speed, so D
+    stays continuous whether or not the servo counts turns itself."""
 
     radius_m: float = 0.01
     zero_steps: Mapping[str, int] = field(default_factory=dict)
+    tare: bool = True
 
 
 class _Servo:
@@ -397,10 +410,11 @@ class ServoBus:
                 )
             return
         s.feedback, position = self._decoder.decode(out.packet.data, s.speed_unit, int(out.packet.error))
+        if position is not None:
+            s.position_steps = _unwrap(s.position_steps, s.stamp, position, s.feedback.speed_rad_s, out.arrival)
+            if s.zero_steps is None:
+                s.zero_steps = s.position_steps if self.reel.tare else 0
         s.stamp = out.arrival
-        s.position_steps = position
-        if s.zero_steps is None and s.position_steps is not None:
-            s.zero_steps = s.position_steps
         s.health.good(out.arrival)
         if out.packet.error:
             s.health.count("error_replies")
@@ -460,6 +474,15 @@ class ServoBus:
             "echoes": c.echoes,
             "frames": c.frames,
         }
+
+
+def _unwrap(previous: int | None, stamp: float, raw: int, speed_rad_s: float, now: float) -> int:
+    """The multi-turn position nearest to where the previous one and the present speed predict."""
+    if previous is None or stamp == NEVER:
+        return raw
+    speed = 0.0 if math.isnan(speed_rad_s) else speed_rad_s / RAD_PER_STEP
+    predicted = previous + speed * (now - stamp)
+    return raw + STEPS_PER_REV * round((predicted - raw) / STEPS_PER_REV)
 
 
 _FEEDBACK = ("present_position", "present_speed", "present_load", "present_voltage", "present_temperature")

@@ -426,3 +426,33 @@ def test_500hz_scheduler_task_drives_the_bus_without_blocking() -> None:
             assert all(s.is_fresh(clock.now(), 0.004) for s in snap.servos)
 
     run_virtual(main())
+
+
+def test_displacement_is_continuous_across_the_register_turn() -> None:
+    """A reel in wheel mode reports 0..4095: D must not jump a whole turn at the wrap, even after a gap."""
+
+    async def main() -> None:
+        async with ServoRig(reel=ReelGeometry(radius_m=0.01, tare=False)) as rig:
+            for servo in rig.servos.values():
+                servo.set_present(position=4000, speed=2000)
+            rig.start()
+            await rig.cycles(1)
+            steps = [4000]
+            for _ in range(4):  # 4000 → 4040 → 4080 → 24 (wrapped) → …
+                rig.servos[1].set_present(position=(steps[-1] + 40) % 4096, speed=2000)
+                steps.append(steps[-1] + 40)
+                await rig.cycles(1)
+            rig.servos[1].set_present(position=(steps[-1] + 40) % 4096, speed=2000)
+            await rig.cycles(1)
+            d = rig.store.snapshot().motor_displacement.value.d_m[0]
+            assert d == pytest.approx(0.01 * (steps[-1] + 40) * STEP)
+            # 0.4 s without replies at 2000 steps/s: 800 steps pass unseen; the speed says which turn it is
+            rig.fake.faults[1] = Fault(drop=True, only=Instruction.SYNC_READ)
+            await rig.cycles(200)
+            rig.fake.faults.clear()
+            rig.servos[1].set_present(position=(steps[-1] + 40 + 800 + 16) % 4096, speed=2000)
+            await rig.cycles(1)
+            d = rig.store.snapshot().motor_displacement.value.d_m[0]
+            assert d == pytest.approx(0.01 * (steps[-1] + 40 + 800 + 16) * STEP)
+
+    run_virtual(main())
