@@ -56,6 +56,8 @@ class ModbusImuBus:
         self._frames: list[tuple[float, ModbusResponse]] = []
         self._lock = asyncio.Lock()
         self._blocks = {m.name: read_blocks(m.config.content) for m in self.members}
+        for m in self.members:  # one parser per bus: its counters (CRC errors, skipped bytes) are the bus's
+            m.parser_counters = self.parser.counters
 
     async def run(self) -> None:
         """Poll until cancelled; a lost link marks every member FAILED and returns."""

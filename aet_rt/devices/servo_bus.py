@@ -174,6 +174,7 @@ class ServoBus:
         self._pending: np.ndarray[Any, np.dtype[np.float64]] | None = None
         self._in_flight = False
         self._halted = False
+        self._configured = False
         self._stopping = False
         self._running = False
         self._bus_state: DeviceState | None = None
@@ -219,6 +220,7 @@ class ServoBus:
             self.io.acquire()
             try:
                 results = await configure_all(self)
+                self._configured = True
             finally:
                 await self.io.release()
             if any(r.state is DeviceState.OK for r in results):
@@ -232,6 +234,7 @@ class ServoBus:
         """Goal speed 0 to every servo (sync write), then torque off if asked; no motion is commanded after.
         True if every active servo read back a zero goal speed (and torque off)."""
         self._halted = True
+        self._pending = None
         async with self._lock:
             self.io.acquire()
             try:
@@ -247,11 +250,14 @@ class ServoBus:
     # --- the driver's own coroutine ----------------------------------------------------------------------------
 
     async def run(self) -> None:
-        """Perform the submitted cycles until :meth:`stop` or cancellation; reconnects a lost link."""
+        """Perform the submitted cycles until :meth:`stop` or cancellation; reconnects a lost link.
+        Configures the servos first if :meth:`configure` was not called."""
         if self._running:
             raise DriverStateError("ServoBus.run() is already running")
         self._running = True
         try:
+            if not self._configured:
+                await self.configure()
             while not self._stopping:
                 if not await self._serve():
                     break
@@ -333,6 +339,8 @@ class ServoBus:
     async def _cycle(self, goals: np.ndarray[Any, np.dtype[np.float64]]) -> None:
         io, cfg = self.io, self.config
         start = self.clock.now()
+        if self._halted:  # a request queued before safe_stop() must not move anything after it
+            goals = np.zeros_like(goals)
         self._goals = goals
         active = [s for s in self.slots if s.active]
         if not active:

@@ -456,3 +456,30 @@ def test_displacement_is_continuous_across_the_register_turn() -> None:
             assert d == pytest.approx(0.01 * (steps[-1] + 40 + 800 + 16) * STEP)
 
     run_virtual(main())
+
+
+def test_request_queued_before_safe_stop_moves_nothing() -> None:
+    async def main() -> None:
+        async with ServoRig() as rig:
+            rig.start()
+            await rig.cycles(1, speeds=(1.0,) * 6)
+            rig.bus.submit_cycle([2.0] * 6)
+            await asyncio.sleep(0.0003)  # in flight
+            rig.bus.submit_cycle([3.0] * 6)  # queued behind it
+            assert await rig.bus.safe_stop()
+            await asyncio.sleep(0.01)
+            assert all(s.word(46, 15) == 0 for s in rig.servos.values())
+
+    run_virtual(main())
+
+
+def test_run_configures_when_not_configured() -> None:
+    async def main() -> None:
+        async with ServoRig(configure=False) as rig:
+            _present(rig)
+            rig.start()
+            await asyncio.sleep(0.05)
+            await rig.cycles(2)
+            assert all(not s.value.stale and s.valid for s in rig.store.snapshot().servos)
+
+    run_virtual(main())
