@@ -22,16 +22,16 @@ from __future__ import annotations
 import asyncio
 import enum
 import math
-from collections.abc import Awaitable, Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Awaitable, Callable, Sequence
 from typing import Any
 
 import numpy as np
 
-from aet_rt.config.devices import MotorAxis, ServoBusConfig, ServoMode, ServoSpec
+from aet_rt.config.devices import ServoBusConfig, ServoMode
 from aet_rt.devices.errors import CommandError, DriverStateError
 from aet_rt.devices.health import HealthTracker
 from aet_rt.devices.retry import Backoff, Retries
+from aet_rt.devices.servo_model import FeedbackDecoder, ReelGeometry, ServoSlot, displacement, motor_order
 from aet_rt.devices.servo_setup import ServoSetup, configure_all, safe_stop_all
 from aet_rt.devices.sts_io import Expect, Miss, Outcome, Reply, StsIo
 from aet_rt.runtime import Clock
@@ -42,23 +42,17 @@ from aet_rt.state import (
     DeviceState,
     FieldKey,
     Fields,
-    MotorDisplacement,
     Publisher,
-    ServoFeedback,
 )
 from aet_rt.transport import ByteStream, LinkClosed
 from protocols.sts import (
     RAD_PER_STEP,
-    STEPS_PER_REV,
-    Register,
-    decode_raw,
     encode_raw,
     read,
     register,
     sync_read,
     sync_write,
 )
-from protocols.sts.table import DEFAULT_SPEED_UNIT
 from protocols.sts.wire import instruction_size
 
 Opener = Callable[[], Awaitable[ByteStream]]
@@ -73,52 +67,6 @@ class Submit(enum.Enum):
     REJECTED = "rejected"  # non-finite values: nothing changed
     OFFLINE = "offline"  # the link is down
     HALTED = "halted"  # after safe_stop(): no motion is commanded any more
-
-
-@dataclass(frozen=True, slots=True)
-class ReelGeometry:
-    """Steps → tendon displacement: ``radius_m`` of the reels (the vehicle's ``motors.reel_radius_mm``);
-    ``zero_steps`` per servo name; servos not named are zeroed at their first good reading when ``tare``, else
-    at step 0. Positions are unwrapped across the register's turn (4096 steps) using the reported speed, so D
-    stays continuous whether or not the servo counts turns itself."""
-
-    radius_m: float = 0.01
-    zero_steps: Mapping[str, int] = field(default_factory=dict)
-    tare: bool = True
-
-
-class _Servo:
-    __slots__ = (
-        "active",
-        "feedback",
-        "health",
-        "index",
-        "motor",
-        "position_steps",
-        "published_state",
-        "spec",
-        "speed_unit",
-        "stamp",
-        "zero_steps",
-    )
-
-    def __init__(self, spec: ServoSpec, index: int, motor: int, zero: int | None, health: HealthTracker) -> None:
-        self.spec, self.index, self.motor, self.zero_steps, self.health = spec, index, motor, zero, health
-        self.active = False
-        self.speed_unit = DEFAULT_SPEED_UNIT
-        self.feedback = ServoFeedback.unknown()
-        self.stamp = NEVER
-        self.position_steps: int | None = None
-        self.published_state: DeviceState | None = None
-
-    @property
-    def servo_id(self) -> int:
-        return self.spec.id
-
-
-def motor_order(servos: Sequence[ServoSpec]) -> list[int]:
-    """Bus positions sorted into motor order: by section, r before p."""
-    return sorted(range(len(servos)), key=lambda i: (servos[i].section, servos[i].axis is not MotorAxis.R, i))
 
 
 class ServoBus:
@@ -139,7 +87,7 @@ class ServoBus:
         publisher: Publisher,
         *,
         name: str = "servo_bus",
-        reel: ReelGeometry = ReelGeometry(),
+        reel: ReelGeometry | None = None,
         cycle_period_s: float = 0.002,
         echo: bool | None = None,
         expected_model: int | None = 521,
@@ -150,6 +98,7 @@ class ServoBus:
     ) -> None:
         if (config.sync_write_address, config.sync_write_len) != (_GOAL_SPEED.address, _GOAL_SPEED.size):
             raise DriverStateError("the cycle writes goal speeds: sync_write_address 46, sync_write_len 2")
+        reel = reel or ReelGeometry()
         self.config, self.clock, self.name, self.reel = config, clock, name, reel
         self._publisher = publisher
         self._opener = opener
@@ -162,7 +111,8 @@ class ServoBus:
         order = motor_order(config.servos)
         motors = {bus_index: m for m, bus_index in enumerate(order)}
         self.slots = [
-            _Servo(s, i, motors[i], reel.zero_steps.get(s.name), HealthTracker()) for i, s in enumerate(config.servos)
+            ServoSlot(s, i, motors[i], reel.zero_steps.get(s.name), HealthTracker())
+            for i, s in enumerate(config.servos)
         ]
         self.motor_names = tuple(config.servos[i].name for i in order)
         self._echo = echo
@@ -184,7 +134,10 @@ class ServoBus:
 
     def submit_cycle(self, goal_speeds: Sequence[float] | np.ndarray[Any, Any]) -> Submit:
         """Ask for one cycle with these reel speeds (rad/s, motor order, motor frame). Never blocks."""
-        goals = np.asarray(goal_speeds, dtype=np.float64)
+        try:
+            goals = np.asarray(goal_speeds, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise CommandError("goal_speeds", goal_speeds, f"not numbers: {exc}") from None
         if goals.shape != (len(self.slots),):
             raise CommandError("goal_speeds", goals.shape, f"need {len(self.slots)} speeds in motor order")
         h = self.health_tracker
@@ -362,7 +315,7 @@ class ServoBus:
             self.health_tracker.bad("no servo answered the sync read", "empty_cycles")
         self._publish_cycle()
 
-    async def _retry_missing(self, active: list[_Servo], outcomes: list[Outcome], start: float) -> None:
+    async def _retry_missing(self, active: list[ServoSlot], outcomes: list[Outcome], start: float) -> None:
         budget = self.retries.cycle_budget(start + self.cycle_period_s)
         cfg, io = self.config, self.io
         for k, (s, out) in enumerate(zip(active, outcomes, strict=True)):
@@ -381,13 +334,13 @@ class ServoBus:
                 self._count_miss(s, out)  # the first try still failed; the retry saved the cycle
                 outcomes[k] = again
 
-    def _expect(self, s: _Servo, length: int) -> Expect:
+    def _expect(self, s: ServoSlot, length: int) -> Expect:
         return Expect(s.servo_id, length, self._delay_s(s))
 
-    def _delay_s(self, s: _Servo) -> float:
+    def _delay_s(self, s: ServoSlot) -> float:
         return s.spec.return_delay_s + self.config.turnaround_us * 1e-6
 
-    def _speed_bytes(self, s: _Servo, reel_rad_s: float) -> bytes:
+    def _speed_bytes(self, s: ServoSlot, reel_rad_s: float) -> bytes:
         limits = s.spec.limits
         steps_s = s.spec.direction * reel_rad_s / RAD_PER_STEP
         if abs(steps_s) > limits.speed_max_steps_s:
@@ -402,33 +355,18 @@ class ServoBus:
         raw = max(_GOAL_SPEED.raw_min, min(_GOAL_SPEED.raw_max, round(steps_s / s.speed_unit)))
         return encode_raw(_GOAL_SPEED, raw)
 
-    def _apply(self, s: _Servo, out: Outcome) -> None:
+    def _apply(self, s: ServoSlot, out: Outcome) -> None:
         if isinstance(out, Miss):
             self._count_miss(s, out)
-            if s.stamp != NEVER:
-                fb = s.feedback
-                s.feedback = ServoFeedback(
-                    fb.position_rad,
-                    fb.speed_rad_s,
-                    fb.load_fraction,
-                    fb.voltage_v,
-                    fb.temperature_c,
-                    fb.error_flags,
-                    True,
-                )
+            s.hold()
             return
-        s.feedback, position = self._decoder.decode(out.packet.data, s.speed_unit, int(out.packet.error))
-        if position is not None:
-            s.position_steps = _unwrap(s.position_steps, s.stamp, position, s.feedback.speed_rad_s, out.arrival)
-            if s.zero_steps is None:
-                s.zero_steps = s.position_steps if self.reel.tare else 0
-        s.stamp = out.arrival
-        s.health.good(out.arrival)
+        feedback, position = self._decoder.decode(out.packet.data, s.speed_unit, int(out.packet.error))
+        s.update(feedback, position, out.arrival, self.reel.tare)
         if out.packet.error:
             s.health.count("error_replies")
             s.health.last_error = f"status error flags {out.packet.error!r}"
 
-    def _count_miss(self, s: _Servo, miss: Outcome) -> None:
+    def _count_miss(self, s: ServoSlot, miss: Outcome) -> None:
         if isinstance(miss, Miss):
             s.health.bad(f"reply {miss.value}", miss.value)
             self.health_tracker.count(miss.value)
@@ -445,21 +383,11 @@ class ServoBus:
         self._publish_health(force=self.cycles % self._health_period == 0)
 
     def _publish_displacement(self) -> None:
-        d = np.full(N_MOTORS, np.nan)
-        rate = np.full(N_MOTORS, np.nan)
-        stamps = []
-        for s in self.slots:
-            stamps.append(s.stamp)
-            if s.position_steps is None or s.zero_steps is None:
-                continue
-            k = s.spec.direction * self.reel.radius_m
-            d[s.motor] = k * (s.position_steps - s.zero_steps) * RAD_PER_STEP
-            rate[s.motor] = k * s.feedback.speed_rad_s
-        oldest = min(stamps)
+        record, oldest = displacement(self.slots, self.reel.radius_m)
         if oldest == NEVER:
-            self._publisher.publish(Fields.MOTOR_DISPLACEMENT, MotorDisplacement(d, rate), self.clock.now(), False)
+            self._publisher.publish(Fields.MOTOR_DISPLACEMENT, record, self.clock.now(), False)
         else:  # as old as its oldest reading: one stale servo shows in the record's age
-            self._publisher.publish(Fields.MOTOR_DISPLACEMENT, MotorDisplacement(d, rate), oldest)
+            self._publisher.publish(Fields.MOTOR_DISPLACEMENT, record, oldest)
 
     def _publish_health(self, force: bool = False) -> None:
         now = self.clock.now()
@@ -482,35 +410,3 @@ class ServoBus:
             "echoes": c.echoes,
             "frames": c.frames,
         }
-
-
-def _unwrap(previous: int | None, stamp: float, raw: int, speed_rad_s: float, now: float) -> int:
-    """The multi-turn position nearest to where the previous one and the present speed predict."""
-    if previous is None or stamp == NEVER:
-        return raw
-    speed = 0.0 if math.isnan(speed_rad_s) else speed_rad_s / RAD_PER_STEP
-    predicted = previous + speed * (now - stamp)
-    return raw + STEPS_PER_REV * round((predicted - raw) / STEPS_PER_REV)
-
-
-_FEEDBACK = ("present_position", "present_speed", "present_load", "present_voltage", "present_temperature")
-
-
-class FeedbackDecoder:
-    """Sync-read window bytes → :class:`ServoFeedback` (registers outside the window read NaN)."""
-
-    def __init__(self, address: int, length: int) -> None:
-        self.slots: list[tuple[Register, int] | None] = []
-        for name in _FEEDBACK:
-            reg = register(name)
-            inside = reg.address >= address and reg.end <= address + length
-            self.slots.append((reg, reg.address - address) if inside else None)
-
-    def decode(self, data: bytes, speed_unit: float, error: int) -> tuple[ServoFeedback, int | None]:
-        """The feedback and the raw position in steps (None if outside the window)."""
-        raw = [
-            None if slot is None else decode_raw(slot[0], data[slot[1] : slot[1] + slot[0].size]) for slot in self.slots
-        ]
-        scales = (RAD_PER_STEP, speed_unit * RAD_PER_STEP, 1e-3, 0.1, 1.0)
-        si = [math.nan if r is None else r * k for r, k in zip(raw, scales, strict=True)]
-        return ServoFeedback(si[0], si[1], si[2], si[3], si[4], error), raw[0]

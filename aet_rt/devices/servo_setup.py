@@ -20,7 +20,8 @@ from protocols.sts import encode_raw, ping, read, register, registers_in, sync_w
 from protocols.sts.table import SPEED_UNIT_COARSE, SPEED_UNIT_FINE, decode_raw
 
 if TYPE_CHECKING:
-    from aet_rt.devices.servo_bus import ServoBus, _Servo
+    from aet_rt.devices.servo_bus import ServoBus
+    from aet_rt.devices.servo_model import ServoSlot
 
 _HEAD = 50  # addresses 0..49: model … torque limit
 _FACTORY_DELAY_S = 510e-6  # the largest return delay a servo can still have before we set it (register 7 = 255)
@@ -51,7 +52,7 @@ async def configure_all(bus: ServoBus) -> tuple[ServoSetup, ...]:
     return tuple(results)
 
 
-async def _transact(bus: ServoBus, s: _Servo, frame: bytes, length: int) -> Outcome:
+async def _transact(bus: ServoBus, s: ServoSlot, frame: bytes, length: int) -> Outcome:
     io = bus.io
     delay = _FACTORY_DELAY_S + bus.config.turnaround_us * 1e-6
     out: Outcome = Miss.MISSING
@@ -66,7 +67,7 @@ async def _transact(bus: ServoBus, s: _Servo, frame: bytes, length: int) -> Outc
     return out
 
 
-async def _read_head(bus: ServoBus, s: _Servo) -> dict[str, int] | None:
+async def _read_head(bus: ServoBus, s: ServoSlot) -> dict[str, int] | None:
     out = await _transact(bus, s, read(s.servo_id, 0, _HEAD), _HEAD)
     if not isinstance(out, Reply):
         return None
@@ -74,7 +75,7 @@ async def _read_head(bus: ServoBus, s: _Servo) -> dict[str, int] | None:
     return {r.name: decode_raw(r, data[r.address : r.end]) for r in _HEAD_REGISTERS}
 
 
-def desired_registers(bus: ServoBus, s: _Servo) -> dict[str, int]:
+def desired_registers(bus: ServoBus, s: ServoSlot) -> dict[str, int]:
     """Raw values the servo must hold, in write order (torque enable last, after goal speed 0)."""
     spec = s.spec
     want = {
@@ -90,7 +91,7 @@ def desired_registers(bus: ServoBus, s: _Servo) -> dict[str, int]:
     return want
 
 
-async def _configure_one(bus: ServoBus, s: _Servo) -> ServoSetup:
+async def _configure_one(bus: ServoBus, s: ServoSlot) -> ServoSetup:
     s.active = False
     name, sid = s.spec.name, s.servo_id
     if not isinstance(await _transact(bus, s, ping(sid), 0), Reply):
@@ -121,7 +122,7 @@ async def _configure_one(bus: ServoBus, s: _Servo) -> ServoSetup:
     return _failed(s, f"registers did not take: {wrong_text}", model)
 
 
-async def _write(bus: ServoBus, s: _Servo, reg_name: str, raw: int, acked: bool) -> None:
+async def _write(bus: ServoBus, s: ServoSlot, reg_name: str, raw: int, acked: bool) -> None:
     reg = register(reg_name)
     frame = write(s.servo_id, reg.address, encode_raw(reg, raw))
     if acked:  # the ack only saves time; the read-back decides
@@ -131,7 +132,7 @@ async def _write(bus: ServoBus, s: _Servo, reg_name: str, raw: int, acked: bool)
         bus.io.send(frame)
 
 
-def _failed(s: _Servo, reason: str, model: int | None) -> ServoSetup:
+def _failed(s: ServoSlot, reason: str, model: int | None) -> ServoSetup:
     s.health.fail(reason)
     return ServoSetup(s.spec.name, s.servo_id, DeviceState.FAILED, model, reason)
 

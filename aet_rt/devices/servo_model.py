@@ -1,0 +1,131 @@
+"""The servo bus's per-servo model: reel geometry, the slot a servo occupies, feedback decoding, unwrapping.
+
+Pure bookkeeping for :mod:`aet_rt.devices.servo_bus` (no I/O).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from aet_rt.config.devices import MotorAxis, ServoSpec
+from aet_rt.devices.health import HealthTracker
+from aet_rt.state import N_MOTORS, NEVER, DeviceState, MotorDisplacement, ServoFeedback
+from protocols.sts import RAD_PER_STEP, STEPS_PER_REV, Register, decode_raw, register
+from protocols.sts.table import DEFAULT_SPEED_UNIT
+
+
+@dataclass(frozen=True, slots=True)
+class ReelGeometry:
+    """Steps → tendon displacement: ``radius_m`` of the reels (the vehicle's ``motors.reel_radius_mm``);
+    ``zero_steps`` per servo name; servos not named are zeroed at their first good reading when ``tare``, else
+    at step 0. Positions are unwrapped across the register's turn (4096 steps) using the reported speed, so D
+    stays continuous whether or not the servo counts turns itself."""
+
+    radius_m: float = 0.01
+    zero_steps: Mapping[str, int] = field(default_factory=dict)
+    tare: bool = True
+
+
+class ServoSlot:
+    """One configured servo: its place on the bus and in motor order, its latest feedback and health."""
+
+    __slots__ = (
+        "active",
+        "feedback",
+        "health",
+        "index",
+        "motor",
+        "position_steps",
+        "published_state",
+        "spec",
+        "speed_unit",
+        "stamp",
+        "zero_steps",
+    )
+
+    def __init__(self, spec: ServoSpec, index: int, motor: int, zero: int | None, health: HealthTracker) -> None:
+        self.spec, self.index, self.motor, self.zero_steps, self.health = spec, index, motor, zero, health
+        self.active = False
+        self.speed_unit = DEFAULT_SPEED_UNIT
+        self.feedback = ServoFeedback.unknown()
+        self.stamp = NEVER
+        self.position_steps: int | None = None
+        self.published_state: DeviceState | None = None
+
+    @property
+    def servo_id(self) -> int:
+        return self.spec.id
+
+    def hold(self) -> None:
+        """This cycle's reply was unusable: keep the last values, flagged stale."""
+        if self.stamp != NEVER and not self.feedback.stale:
+            fb = self.feedback
+            self.feedback = ServoFeedback(
+                fb.position_rad, fb.speed_rad_s, fb.load_fraction, fb.voltage_v, fb.temperature_c, fb.error_flags, True
+            )
+
+    def update(self, feedback: ServoFeedback, position: int | None, arrival: float, tare: bool) -> None:
+        """A good reply arrived at ``arrival``."""
+        self.feedback = feedback
+        if position is not None:
+            self.position_steps = unwrap_position(
+                self.position_steps, self.stamp, position, feedback.speed_rad_s, arrival
+            )
+            if self.zero_steps is None:
+                self.zero_steps = self.position_steps if tare else 0
+        self.stamp = arrival
+        self.health.good(arrival)
+
+
+def motor_order(servos: Sequence[ServoSpec]) -> list[int]:
+    """Bus positions sorted into motor order: by section, r before p."""
+    return sorted(range(len(servos)), key=lambda i: (servos[i].section, servos[i].axis is not MotorAxis.R, i))
+
+
+def unwrap_position(previous: int | None, stamp: float, raw: int, speed_rad_s: float, now: float) -> int:
+    """The multi-turn position nearest to where the previous one and the present speed predict."""
+    if previous is None or stamp == NEVER:
+        return raw
+    speed = 0.0 if math.isnan(speed_rad_s) else speed_rad_s / RAD_PER_STEP
+    predicted = previous + speed * (now - stamp)
+    return raw + STEPS_PER_REV * round((predicted - raw) / STEPS_PER_REV)
+
+
+_FEEDBACK = ("present_position", "present_speed", "present_load", "present_voltage", "present_temperature")
+
+
+class FeedbackDecoder:
+    """Sync-read window bytes → :class:`ServoFeedback` (registers outside the window read NaN)."""
+
+    def __init__(self, address: int, length: int) -> None:
+        self.slots: list[tuple[Register, int] | None] = []
+        for name in _FEEDBACK:
+            reg = register(name)
+            inside = reg.address >= address and reg.end <= address + length
+            self.slots.append((reg, reg.address - address) if inside else None)
+
+    def decode(self, data: bytes, speed_unit: float, error: int) -> tuple[ServoFeedback, int | None]:
+        """The feedback and the raw position in steps (None if outside the window)."""
+        raw = [
+            None if slot is None else decode_raw(slot[0], data[slot[1] : slot[1] + slot[0].size]) for slot in self.slots
+        ]
+        scales = (RAD_PER_STEP, speed_unit * RAD_PER_STEP, 1e-3, 0.1, 1.0)
+        si = [math.nan if r is None else r * k for r, k in zip(raw, scales, strict=True)]
+        return ServoFeedback(si[0], si[1], si[2], si[3], si[4], error), raw[0]
+
+
+def displacement(slots: Sequence[ServoSlot], radius_m: float) -> tuple[MotorDisplacement, float]:
+    """D (m) and its rate in motor order, and the stamp of the oldest reading in it (NEVER if one is missing)."""
+    d = np.full(N_MOTORS, np.nan)
+    rate = np.full(N_MOTORS, np.nan)
+    for s in slots:
+        if s.position_steps is None or s.zero_steps is None:
+            continue
+        k = s.spec.direction * radius_m
+        d[s.motor] = k * (s.position_steps - s.zero_steps) * RAD_PER_STEP
+        rate[s.motor] = k * s.feedback.speed_rad_s
+    return MotorDisplacement(d, rate), min(s.stamp for s in slots)
