@@ -2,7 +2,9 @@
 
 Configuration, per servo: PING (ABSENT if no answer), READ of the table head 0..49 (model number, speed unit
 from phase bit 2, the registers to set), WRITE of only the registers that differ (return delay, status return
-level, mode, acceleration, torque limit, goal speed 0, then torque enable), READ-back until they all agree.
+level, mode, acceleration, torque limit, goal speed 0 in speed mode or the angle limits of a single-turn position
+servo, then torque enable), READ-back until they all agree. Position limits beyond one turn (a reel) are
+enforced by the driver: it never commands a speed that drives further past them.
 Each transaction is tried :attr:`Retries.attempts` times. EEPROM registers are written without unlocking
 (Lock = 1): they take effect but do not persist, so the servos' flash is never worn by a start-up.
 """
@@ -87,6 +89,10 @@ def desired_registers(bus: ServoBus, s: ServoSlot) -> dict[str, int]:
     }
     if spec.mode is ServoMode.SPEED:
         want["goal_speed"] = 0
+    elif spec.limits.position_min_steps >= 0 and spec.limits.position_max_steps <= 4095:
+        # single-turn position mode: the servo enforces the limits itself (multi-turn ranges stay in software)
+        want["min_angle_limit"] = spec.limits.position_min_steps
+        want["max_angle_limit"] = spec.limits.position_max_steps
     want["torque_enable"] = 1 if spec.torque_enable else 0
     return want
 

@@ -9,6 +9,7 @@ by hand, checksum included), sent after the servo's return delay plus a turnarou
 from __future__ import annotations
 
 import asyncio
+import math
 import struct
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -203,6 +204,7 @@ class ScriptedWitStream:
     answer_readaddr: bool = True
     ignore_writes: set[int] = field(default_factory=set)
     noise: bytes = b""  # garbage sent before every sample
+    quaternion: bool = False  # send 0x59 (w, x, y, z) instead of the 0x53 angle frame
     sent_samples: int = 0
     commands: list[tuple[int, int]] = field(default_factory=list)
 
@@ -223,10 +225,22 @@ class ScriptedWitStream:
             await asyncio.sleep(1.0 / hz)
             r, p, y = (round(v / 180.0 * 32768) for v in self.attitude_deg)
             wx, wy, wz = (round(v / 2000.0 * 32768) for v in self.rate_dps)
-            frames = self.noise + wit_frame(0x52, (wx, wy, wz, 0)) + wit_frame(0x53, (r, p, y, 0x46EB))
+            attitude = wit_frame(0x53, (r, p, y, 0x46EB)) if not self.quaternion else wit_frame(0x59, self._q())
+            frames = self.noise + wit_frame(0x52, (wx, wy, wz, 0)) + attitude
             if self.endpoint.is_open:
                 self.endpoint.write(frames)
                 self.sent_samples += 1
+
+    def _q(self) -> tuple[int, int, int, int]:
+        r, p, y = (math.radians(v) / 2 for v in self.attitude_deg)
+        cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+        q = (
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        )  # ZYX: q = qz(yaw)·qy(pitch)·qx(roll)
+        return tuple(max(-32768, min(32767, round(v * 32768))) for v in q)  # type: ignore[return-value]
 
     async def _listen(self) -> None:
         parser = CommandParser()

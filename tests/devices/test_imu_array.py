@@ -246,3 +246,51 @@ def test_quaternion_to_pitch_roll_matches_zyx_and_a_real_capture() -> None:
         assert p == pytest.approx(float(ep), abs=1e-9) and r == pytest.approx(float(er), abs=1e-9)
     p, r = pitch_roll_from_quaternion(0.99695, 0.02682, -0.01028, 0.07184)  # PROTOCOLS.md §2 capture
     assert np.degrees(r) == pytest.approx(2.98, abs=0.05) and np.degrees(p) == pytest.approx(-1.40, abs=0.05)
+
+
+def test_quaternion_only_stream_gives_pitch_and_roll() -> None:
+    async def main() -> None:
+        async with stream_rig(content=["gyro", "quaternion"]) as rig:
+            for fake in rig.fakes:
+                fake.quaternion = True
+            await asyncio.sleep(0.1)
+            snap = rig.store.snapshot()
+            for k, ((roll, pitch, _), _rates) in enumerate(ATTITUDES):
+                v = snap.end_disks[k].value
+                if abs(pitch) >= 89.0:
+                    continue  # gimbal lock: roll is not defined there
+                # q is quantised to 1/32768; near ±90° of pitch roll's error grows as 1/cos(pitch)
+                tol = 1e-4 / math.cos(pitch * DEG)
+                assert v.pitch_rad == pytest.approx(pitch * DEG, abs=tol)
+                assert v.roll_rad == pytest.approx(roll * DEG, abs=tol)
+
+    run_virtual(main())
+
+
+def test_baud_change_verified_on_the_reopened_link() -> None:
+    async def main() -> None:
+        fast = MemoryLink("imu3_fast", 460800)
+        await fast.open()
+        fake = ScriptedWitStream(fast.device, *ATTITUDES[2])
+        task = asyncio.create_task(fake.run())
+
+        async def reopen(baud: int) -> MemoryLink:
+            assert baud == 460800
+            return fast.host  # type: ignore[return-value]
+
+        try:
+            async with stream_rig() as rig:
+                rig.array._reopen[3] = reopen  # type: ignore[assignment]
+                await asyncio.sleep(0.05)
+                result = await rig.array.set_baud(3, 460800)
+                assert result.ok, result
+                assert rig.fakes[2].commands[1] == (0x04, 0x08)  # BAUD 460800 went to the old link
+                await asyncio.sleep(0.1)
+                assert not rig.store.snapshot().end_disks[2].value.stale
+                assert rig.array.imu(3).health.state is DeviceState.OK
+        finally:
+            task.cancel()
+            await asyncio.gather(task, return_exceptions=True)
+            await fast.close()
+
+    run_virtual(main())

@@ -483,3 +483,48 @@ def test_run_configures_when_not_configured() -> None:
             assert all(not s.value.stale and s.valid for s in rig.store.snapshot().servos)
 
     run_virtual(main())
+
+
+def test_position_mode_servo_gets_its_angle_limits_and_no_goal_speed() -> None:
+    cfg = servo_bus_config()
+    limits = {"position_min_steps": 100, "position_max_steps": 4000}
+    servos = [
+        s.model_copy(update={"mode": "position", "limits": s.limits.model_copy(update=limits)}) if s.id == 6 else s
+        for s in cfg.servos
+    ]
+    cfg = cfg.model_copy(update={"servos": tuple(servos)})
+
+    async def main() -> None:
+        async with ServoRig(cfg) as rig:
+            s6 = rig.servos[6]
+            assert s6.mem[33] == 0 and s6.word(9) == 100 and s6.word(11) == 4000
+            rig.start()
+            await rig.cycles(1, speeds=(1.0,) * 6)
+            writes = [p for p in rig.fake.requests if p.instruction is Instruction.SYNC_WRITE]
+            ids = writes[-1].params[2::3]
+            assert list(ids) == [1, 2, 3, 4, 5]
+
+    run_virtual(main())
+
+
+def test_speed_is_clamped_and_stops_at_the_position_limit() -> None:
+    cfg = servo_bus_config()
+    limits = {"position_min_steps": -1000, "position_max_steps": 1000, "speed_max_steps_s": 500}
+    servos = [s.model_copy(update={"limits": s.limits.model_copy(update=limits)}) for s in cfg.servos]
+    cfg = cfg.model_copy(update={"servos": tuple(servos)})
+
+    async def main() -> None:
+        async with ServoRig(cfg, reel=ReelGeometry(tare=False)) as rig:
+            for servo in rig.servos.values():
+                servo.set_present(position=0)
+            rig.servos[2].set_present(position=1000)
+            rig.start()
+            await rig.cycles(2, speeds=(1.0, 1.0, -1.0, 0.0, 0.0, 0.0))
+            assert rig.servos[1].word(46, 15) == 500  # 1 rad/s = 652 steps/s, clamped
+            assert rig.servos[2].word(46, 15) == 0  # at its upper limit: no further
+            assert rig.servos[3].word(46, 15) == -500
+            await rig.cycles(1, speeds=(0.0, -1.0, 0.0, 0.0, 0.0, 0.0))
+            assert rig.servos[2].word(46, 15) == -500  # back away from the limit is allowed
+            assert rig.bus.servo_health(1).counters["limit_stops"] >= 1
+
+    run_virtual(main())
