@@ -361,7 +361,11 @@ class ServoBus:
             s.hold()
             return
         feedback, position = self._decoder.decode(out.packet.data, s.speed_unit, int(out.packet.error))
-        s.update(feedback, position, out.arrival, self.reel.tare)
+        if not s.update(feedback, position, out.arrival, self.reel.tare):
+            s.health.bad("reply implausible (damaged frame with a valid checksum?)", "implausible")
+            self.health_tracker.count("implausible")
+            s.hold()
+            return
         if out.packet.error:
             s.health.count("error_replies")
             s.health.last_error = f"status error flags {out.packet.error!r}"

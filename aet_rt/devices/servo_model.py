@@ -17,6 +17,12 @@ from aet_rt.state import N_MOTORS, NEVER, DeviceState, MotorDisplacement, ServoF
 from protocols.sts import RAD_PER_STEP, STEPS_PER_REV, Register, decode_raw, register
 from protocols.sts.table import DEFAULT_SPEED_UNIT
 
+MAX_SHAFT_SPEED_STEPS_S = 4000.0
+"""Above any shaft speed an STS3032 reaches (≈3400 steps/s unloaded at 6 V)."""
+POSITION_SLACK_STEPS = 64
+"""Position error allowed beyond what the speed bound explains (speed register filtering, quantisation)."""
+RESEED_AFTER = 3
+
 
 @dataclass(frozen=True, slots=True)
 class ReelGeometry:
@@ -37,6 +43,7 @@ class ServoSlot:
         "active",
         "feedback",
         "health",
+        "implausible_in_row",
         "index",
         "motor",
         "position_steps",
@@ -54,6 +61,7 @@ class ServoSlot:
         self.feedback = ServoFeedback.unknown()
         self.stamp = NEVER
         self.position_steps: int | None = None
+        self.implausible_in_row = 0
         self.published_state: DeviceState | None = None
 
     @property
@@ -68,17 +76,38 @@ class ServoSlot:
                 fb.position_rad, fb.speed_rad_s, fb.load_fraction, fb.voltage_v, fb.temperature_c, fb.error_flags, True
             )
 
-    def update(self, feedback: ServoFeedback, position: int | None, arrival: float, tare: bool) -> None:
-        """A good reply arrived at ``arrival``."""
-        self.feedback = feedback
+    def update(self, feedback: ServoFeedback, position: int | None, arrival: float, tare: bool) -> bool:
+        """A checksum-valid reply arrived at ``arrival``; False (values not taken) if it is physically impossible.
+
+        The 8-bit checksum passes one damaged frame in 256 (e.g. a frame that lost bytes and took its successor's):
+        a position further from the prediction than the shaft can move, or a speed beyond any the servo reaches,
+        is refused. Three refusals in a row that agree with each other are taken as the truth (re-seeded)."""
+        unwrapped = None
         if position is not None:
-            self.position_steps = unwrap_position(
-                self.position_steps, self.stamp, position, feedback.speed_rad_s, arrival
-            )
+            unwrapped = unwrap_position(self.position_steps, self.stamp, position, feedback.speed_rad_s, arrival)
+        if not self._plausible(feedback, unwrapped, arrival):
+            self.implausible_in_row += 1
+            if self.implausible_in_row < RESEED_AFTER:
+                return False
+            self.health.count("reseeds")
+        self.implausible_in_row = 0
+        self.feedback = feedback
+        if unwrapped is not None:
+            self.position_steps = unwrapped
             if self.zero_steps is None:
-                self.zero_steps = self.position_steps if tare else 0
+                self.zero_steps = unwrapped if tare else 0
         self.stamp = arrival
         self.health.good(arrival)
+        return True
+
+    def _plausible(self, feedback: ServoFeedback, unwrapped: int | None, arrival: float) -> bool:
+        speed = feedback.speed_rad_s / RAD_PER_STEP
+        if abs(speed) > 1.5 * MAX_SHAFT_SPEED_STEPS_S:
+            return False
+        if unwrapped is None or self.position_steps is None or self.stamp == NEVER:
+            return True
+        predicted = self.position_steps + speed * (arrival - self.stamp)
+        return abs(unwrapped - predicted) <= POSITION_SLACK_STEPS + 2 * MAX_SHAFT_SPEED_STEPS_S * (arrival - self.stamp)
 
 
 def motor_order(servos: Sequence[ServoSpec]) -> list[int]:

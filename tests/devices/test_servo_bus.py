@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -100,7 +101,7 @@ def test_one_bad_reply_degrades_only_that_servo_in_the_same_cycle(fault: Fault, 
             await rig.cycles(2)
             before = rig.store.snapshot()
             for servo in rig.servos.values():
-                servo.set_present(position=2000 + servo.servo_id)
+                servo.set_present(position=100 * servo.servo_id + 10)
             rig.fake.faults[victim] = dataclasses.replace(fault)  # fresh: the knob counts down
             await rig.cycles(1)
             snap = rig.store.snapshot()
@@ -116,7 +117,7 @@ def test_one_bad_reply_degrades_only_that_servo_in_the_same_cycle(fault: Fault, 
                 else:
                     assert not field.value.stale
                     assert field.stamp > before.servos[k].stamp
-                    assert field.value.position_rad == pytest.approx((2000 + sid) * STEP)
+                    assert field.value.position_rad == pytest.approx((100 * sid + 10) * STEP)
                     assert counter not in rig.bus.servo_health(k).counters
             await rig.cycles(1)  # the next cycle brings it back
             assert not rig.store.snapshot().servos[victim - 1].value.stale
@@ -136,11 +137,11 @@ def test_late_reply_is_not_taken_for_a_later_cycle(extra_s: float) -> None:
             _present(rig)
             rig.start()
             await rig.cycles(1)
-            rig.servos[4].set_present(position=777)
+            rig.servos[4].set_present(position=410)
             rig.fake.faults[4] = Fault(delay_s=extra_s, times=1, only=Instruction.SYNC_READ)
             await rig.cycles(1)
             assert rig.store.snapshot().servos[3].value.stale
-            rig.servos[4].set_present(position=999)
+            rig.servos[4].set_present(position=420)
             rig.fake.faults[4] = Fault(drop=True, times=1, only=Instruction.SYNC_READ)
             await rig.cycles(1)
             fb = rig.store.snapshot().servos[3].value
@@ -148,7 +149,7 @@ def test_late_reply_is_not_taken_for_a_later_cycle(extra_s: float) -> None:
             assert rig.bus.health().counters["late"] == 1
             await rig.cycles(1)
             fb = rig.store.snapshot().servos[3].value
-            assert not fb.stale and fb.position_rad == pytest.approx(999 * STEP)
+            assert not fb.stale and fb.position_rad == pytest.approx(420 * STEP)
             others = [rig.store.snapshot().servos[k].value.stale for k in (0, 1, 2, 4, 5)]
             assert not any(others)
 
@@ -526,5 +527,70 @@ def test_speed_is_clamped_and_stops_at_the_position_limit() -> None:
             await rig.cycles(1, speeds=(0.0, -1.0, 0.0, 0.0, 0.0, 0.0))
             assert rig.servos[2].word(46, 15) == -500  # back away from the limit is allowed
             assert rig.bus.servo_health(1).counters["limit_stops"] >= 1
+
+    run_virtual(main())
+
+
+def test_noisy_bus_soak_never_raises_and_never_accepts_a_wrong_value() -> None:
+    """Bit errors, lost chunks and split deliveries on the host side for 1000 cycles: every cycle completes,
+    faults are counted per servo, and every value taken is exactly what the servo sent."""
+
+    async def main() -> None:
+        async with ServoRig(echo=True) as rig:
+            for sid, servo in rig.servos.items():
+                servo.set_present(position=1000 + sid, speed=7 * sid, load=-3 * sid)
+            rx = rig.link.to_host
+            rx.bit_error_rate, rx.drop_probability, rx.chunk_bytes = 3e-4, 0.01, 5
+            seen: list[tuple[int, float]] = []
+            publish = rig.store.publish
+
+            def spy(writer: str, key: Any, value: Any, stamp: float, valid: bool = True) -> None:
+                if key.attr == "servos":
+                    seen.append((key.index, value.position_rad))
+                publish(writer, key, value, stamp, valid)
+
+            rig.store.publish = spy  # type: ignore[method-assign]
+            task = rig.start()
+            await rig.cycles(1000)
+            assert not task.done()
+            assert len(seen) >= 6 * 990
+            wrong = [(k, round(pos / STEP)) for k, pos in seen if round(pos / STEP) != 1000 + k + 1]
+            assert not wrong
+            snap = rig.store.snapshot()
+            misses = 0
+            for k in range(6):
+                sid = k + 1
+                assert snap.servos[k].value.position_rad == pytest.approx((1000 + sid) * STEP, abs=1e-12)
+                assert snap.servos[k].value.speed_rad_s == pytest.approx(7 * sid * STEP, abs=1e-12)
+                counters = rig.bus.servo_health(k).counters
+                misses += sum(counters.get(c, 0) for c in ("missing", "corrupt", "wrong_length"))
+            assert rig.bus.cycles == 1000
+            assert 0 < misses < 6 * 1000 * 0.2
+            assert rx.corrupted_bits > 0 and rx.dropped_chunks > 0
+
+    run_virtual(main())
+
+
+def test_physically_impossible_reply_is_refused_then_reseeded() -> None:
+    """A checksum-valid reply whose position jumped further than the shaft can turn is held as stale; if the
+    servo keeps saying so (it was re-homed, say), the third agreeing reply is taken."""
+
+    async def main() -> None:
+        async with ServoRig() as rig:
+            _present(rig)
+            rig.start()
+            await rig.cycles(2)
+            rig.servos[2].set_present(position=1500)  # +1300 steps in 2 ms: impossible below 650000 steps/s
+            await rig.cycles(1)
+            fb = rig.store.snapshot().servos[1].value
+            assert fb.stale and fb.position_rad == pytest.approx(200 * STEP)
+            assert rig.bus.servo_health(1).counters["implausible"] == 1
+            await rig.cycles(2)
+            fb = rig.store.snapshot().servos[1].value
+            assert not fb.stale and fb.position_rad == pytest.approx(1500 * STEP)
+            assert rig.bus.servo_health(1).counters["reseeds"] == 1
+            rig.servos[3].set_present(position=300, speed=30000)  # no STS3032 turns 7 rev/s
+            await rig.cycles(1)
+            assert rig.store.snapshot().servos[2].value.stale
 
     run_virtual(main())
