@@ -20,6 +20,10 @@ from aet_rt.devices.health import HealthTracker
 from aet_rt.state import NEVER, DeviceHealth, EndDiskAttitude, Fields, Publisher
 from protocols.stream import ParserCounters
 
+MAX_DISK_RATE_RAD_S = 20.0
+"""Far above the end disks' ~1.6 rad/s: an attitude that moved faster came from a damaged frame."""
+ATTITUDE_SLACK_RAD = 0.05
+RESEED_AFTER = 3
 _RATE_EMA = 0.05  # weight of one new interval in the period estimate (~20-sample memory)
 _HEALTH_EVERY = 20  # samples between periodic health publications
 
@@ -33,6 +37,12 @@ class CommandResult:
     ok: bool
     reason: str
     read_back: int | None = None
+
+
+def _gravity(pitch: float, roll: float) -> tuple[float, float, float]:
+    """u = Rᵀe_z of ZYX pitch/roll (as :func:`aet_rt.kinematics.so3.gravity_in_disk`, scalar)."""
+    cp = math.cos(pitch)
+    return (-math.sin(pitch), math.sin(roll) * cp, math.cos(roll) * cp)
 
 
 def pitch_roll_from_quaternion(w: float, x: float, y: float, z: float) -> tuple[float, float]:
@@ -60,6 +70,7 @@ class WitImu:
         self._period: float | None = None
         self._stale = False
         self._link_lost = False
+        self.implausible_in_row = 0
         self._samples = 0
         self.register_frames: deque[tuple[float, tuple[int, int, int, int]]] = deque(maxlen=8)
 
@@ -76,7 +87,18 @@ class WitImu:
         self.roll_rate, self.pitch_rate = wx_rad_s, wy_rad_s
 
     def on_sample(self, pitch: float, roll: float, now: float) -> None:
-        """A complete attitude sample arrived at ``now``: publish it."""
+        """A complete attitude sample arrived at ``now``: publish it, unless it is physically impossible.
+
+        The 8-bit frame sum passes one damaged frame in 256. A sample whose gravity direction (yaw- and
+        branch-free, so the IMU's Euler branch flip past 90° of pitch is not a jump) moved faster than
+        :data:`MAX_DISK_RATE_RAD_S` is refused; the third refusal in a row is taken (re-seeded)."""
+        if not self._plausible(pitch, roll, now):
+            self.implausible_in_row += 1
+            self.health.count("implausible")
+            if self.implausible_in_row < RESEED_AFTER:
+                return
+            self.health.count("reseeds")
+        self.implausible_in_row = 0
         if self.last_sample != NEVER:
             dt = now - self.last_sample
             if dt > 0:
@@ -89,6 +111,13 @@ class WitImu:
         self._samples += 1
         if was_stale or state is not self.health.state or self._samples % _HEALTH_EVERY == 0:
             self.publish_health(now)
+
+    def _plausible(self, pitch: float, roll: float, now: float) -> bool:
+        if self.last_sample == NEVER or math.isnan(self.pitch):
+            return True
+        u, v = _gravity(pitch, roll), _gravity(self.pitch, self.roll)
+        dot = max(-1.0, min(1.0, u[0] * v[0] + u[1] * v[1] + u[2] * v[2]))
+        return math.acos(dot) <= ATTITUDE_SLACK_RAD + MAX_DISK_RATE_RAD_S * (now - self.last_sample)
 
     def link_lost(self, reason: str, now: float) -> None:
         """The IMU's link is gone for good: FAILED with that reason, attitude flagged stale."""

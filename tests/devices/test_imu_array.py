@@ -294,3 +294,27 @@ def test_baud_change_verified_on_the_reopened_link() -> None:
             await fast.close()
 
     run_virtual(main())
+
+
+def test_impossible_attitude_jump_is_refused_but_a_branch_flip_is_not() -> None:
+    async def main() -> None:
+        async with stream_rig() as rig:
+            fake = rig.fakes[0]
+            fake.attitude_deg = (0.0, 89.0, 0.0)
+            await asyncio.sleep(0.05)
+            # past 90° of pitch the IMU reports the other branch: (180° − pitch, roll ± 180°): a tiny real motion
+            fake.attitude_deg = (-180.0, 89.5, 0.0)
+            await asyncio.sleep(0.02)
+            v = rig.store.snapshot().end_disks[0].value
+            assert abs(v.roll_rad) == pytest.approx(math.pi, abs=ANGLE_LSB) and not v.stale
+            assert "implausible" not in rig.array.imu(1).record().counters
+            # a damaged frame: gravity 60° away within one 5 ms period
+            fake.attitude_deg = (60.0, 30.0, 0.0)
+            await asyncio.sleep(0.006)  # one or two samples
+            assert abs(rig.store.snapshot().end_disks[0].value.roll_rad) == pytest.approx(math.pi, abs=ANGLE_LSB)
+            assert 1 <= rig.array.imu(1).record().counters["implausible"] <= 2
+            await asyncio.sleep(0.02)  # it keeps saying so: taken on the third sample
+            assert rig.store.snapshot().end_disks[0].value.roll_rad == pytest.approx(60 * DEG, abs=ANGLE_LSB)
+            assert rig.array.imu(1).record().counters["reseeds"] == 1
+
+    run_virtual(main())
