@@ -273,6 +273,7 @@ class ScriptedModbusImus:
     registers: dict[int, dict[int, int]]
     response_s: float = 0.001
     dead: set[int] = field(default_factory=set)
+    slow: dict[int, float] = field(default_factory=dict)  # address → extra response delay (s)
     requests: list[tuple[int, int, int, int]] = field(default_factory=list)  # (address, fn, reg, word)
 
     def set_attitude(self, address: int, roll: float, pitch: float, wx: float = 0.0, wy: float = 0.0) -> None:
@@ -302,7 +303,7 @@ class ScriptedModbusImus:
                 else:
                     regs[req.register] = req.value
                     reply = req.encode()
-                loop.call_later(self.response_s, self._send, reply)
+                loop.call_later(self.response_s + self.slow.get(req.address, 0.0), self._send, reply)
 
     def _send(self, frame: bytes) -> None:
         if self.endpoint.is_open:

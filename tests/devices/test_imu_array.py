@@ -318,3 +318,23 @@ def test_impossible_attitude_jump_is_refused_but_a_branch_flip_is_not() -> None:
             assert rig.array.imu(1).record().counters["reseeds"] == 1
 
     run_virtual(main())
+
+
+def test_modbus_late_response_is_not_taken_for_the_next_imu() -> None:
+    """IMU 2 answers after its timeout, while IMU 3 is being polled: its values must not land on disk 3."""
+
+    async def main() -> None:
+        async with modbus_rig(dead=set()) as (fake, array, store):
+            fake.slow[0x51] = 0.004  # timeout is ~4.8 ms at 115200 with a 1 ms device latency
+            await asyncio.sleep(0.3)
+            snap = store.snapshot()
+            (roll3, pitch3, _), _ = ATTITUDES[2]
+            assert snap.end_disks[2].value.roll_rad == pytest.approx(roll3 * DEG, abs=ANGLE_LSB)
+            assert snap.end_disks[2].value.pitch_rad == pytest.approx(pitch3 * DEG, abs=ANGLE_LSB)
+            assert not snap.end_disks[1].valid
+            assert array.imu(2).record().counters["timeouts"] >= 10
+            late = sum(array.imu(k).record().counters.get("late", 0) for k in (1, 2, 3))
+            assert late >= 10
+            assert array.imu(3).health.state is DeviceState.OK
+
+    run_virtual(main())
