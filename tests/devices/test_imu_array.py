@@ -325,7 +325,7 @@ def test_modbus_late_response_is_not_taken_for_the_next_imu() -> None:
 
     async def main() -> None:
         async with modbus_rig(dead=set()) as (fake, array, store):
-            fake.slow[0x51] = 0.004  # timeout is ~4.8 ms at 115200 with a 1 ms device latency
+            fake.slow[0x51] = 0.0045  # its response lands inside the next poll (timeout ~4.8 ms at 115200)
             await asyncio.sleep(0.3)
             snap = store.snapshot()
             (roll3, pitch3, _), _ = ATTITUDES[2]
