@@ -1,0 +1,204 @@
+"""The emulated STS servo bus: several :class:`ServoEmulator` firmwares on one half-duplex wire, served on a link.
+
+Timing (what a driver sees): a reply starts ``return delay`` (register 7 × 2 µs, plus any injected lateness)
+after the request's last byte, and after the previous reply on the bus has ended; its bytes then take their wire
+time. SYNC_READ replies go out in request order, each after the previous one (a servo whose reply is missing
+still uses its slot). On a :class:`MemoryLink` the link models the wire time; on a pty (``pace=True``) the
+emulator writes each reply when its last byte would have crossed the wire, and writes the host's bytes back
+itself if the bus is configured to echo.
+
+A servo whose baud register differs from the link's rate hears the host's bytes resampled at its own rate
+(:func:`aet_rt.sim.uart.resample`) and its replies reach the host resampled the other way: deterministic garbage.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+from aet_rt.sim.sts_servo import ServoEmulator
+from aet_rt.sim.uart import resample
+from aet_rt.transport.base import ByteStream
+from aet_rt.transport.errors import LinkClosed
+from protocols.sts.packets import BROADCAST_ID, Instruction, InstructionPacket
+from protocols.sts.parser import HostParser
+
+
+@dataclass(slots=True)
+class BusCounters:
+    bytes_rx: int = 0
+    packets: int = 0
+    replies: int = 0
+    dropped_replies: int = 0
+    corrupted_replies: int = 0
+    late_replies: int = 0
+
+
+@dataclass(slots=True)
+class _Pending:
+    servo: ServoEmulator
+    frame: bytes | None  # None: a dropped reply (its slot still passes)
+
+
+@dataclass(slots=True)
+class _Timeline:
+    """When the emulated wire is next free for a reply, and when the host's request ended."""
+
+    tx_free: float = -1.0
+    rx_end: float = -1.0
+    handles: list[asyncio.TimerHandle] = field(default_factory=list)
+
+
+class StsBusEmulator:
+    """Serves the servos on the device end of ``link`` until cancelled or the link closes."""
+
+    def __init__(
+        self,
+        link: ByteStream,
+        servos: Iterable[ServoEmulator],
+        *,
+        baud: int | None = None,
+        pace: bool = False,
+        echo: bool = False,
+    ) -> None:
+        self.link = link
+        self.servos = list(servos)
+        rate = baud if baud is not None else link.info.baud
+        if rate is None:
+            raise ValueError("the STS bus emulator needs a baud rate (the link has none)")
+        self.baud = rate
+        self.byte_time = link.info.bits_per_byte / rate
+        self.pace = pace
+        self.echo = echo
+        self.counters = BusCounters()
+        self._parsers: dict[int, HostParser] = {}
+        self._time = _Timeline()
+
+    def servo(self, servo_id: int) -> ServoEmulator:
+        for s in self.servos:
+            if s.servo_id == servo_id:
+                return s
+        raise KeyError(servo_id)
+
+    async def serve(self) -> None:
+        loop = asyncio.get_running_loop()
+        try:
+            while True:
+                try:
+                    data = await self.link.read(4096)
+                except LinkClosed:
+                    return
+                if self.echo:
+                    self.link.write(data)
+                self.receive(data, loop.time())
+        finally:
+            for handle in self._time.handles:
+                handle.cancel()
+            self._time.handles.clear()
+
+    def receive(self, data: bytes, now: float) -> None:
+        """Bytes from the host that arrived at ``now`` (the end of their last byte on a memory link)."""
+        self.counters.bytes_rx += len(data)
+        end = now
+        if self.pace:  # a pty delivers at once: the bytes would still be on the wire for their wire time
+            end = max(now, self._time.rx_end) + len(data) * self.byte_time
+        self._time.rx_end = end
+        for baud in sorted({s.baud for s in self.servos}):
+            parser = self._parsers.setdefault(baud, HostParser())
+            for packet in parser.feed(resample(data, self.baud, baud)):
+                self.counters.packets += 1
+                self._dispatch(packet, baud, end)
+
+    # -- dispatch ----------------------------------------------------------------------------------------------
+    def _group(self, baud: int, now: float) -> list[ServoEmulator]:
+        return [s for s in self.servos if s.baud == baud and s.online(now)]
+
+    def _dispatch(self, packet: InstructionPacket, baud: int, end: float) -> None:
+        servos = self._group(baud, end)
+        inst = packet.instruction
+        if packet.servo_id == BROADCAST_ID and inst is Instruction.SYNC_WRITE:
+            self._sync_write(packet.params, servos)
+        elif packet.servo_id == BROADCAST_ID and inst is Instruction.SYNC_READ:
+            self._sync_read(packet.params, servos, end)
+        elif packet.servo_id == BROADCAST_ID:
+            replies = [_Pending(s, s.handle(packet, end)) for s in servos]
+            self._schedule([r for r in replies if r.frame is not None], end)
+        else:
+            target = [s for s in servos if s.servo_id == packet.servo_id]
+            replies = [_Pending(s, s.handle(packet, end)) for s in target]
+            self._schedule([r for r in replies if r.frame is not None], end)
+
+    def _sync_write(self, params: bytes, servos: list[ServoEmulator]) -> None:
+        if len(params) < 2 or params[1] == 0:
+            return
+        address, length = params[0], params[1]
+        by_id = {s.servo_id: s for s in servos}
+        body = params[2:]
+        for k in range(0, len(body) - length, length + 1):
+            servo = by_id.get(body[k])
+            if servo is not None:
+                servo.sync_write(address, bytes(body[k + 1 : k + 1 + length]))
+
+    def _sync_read(self, params: bytes, servos: list[ServoEmulator], end: float) -> None:
+        if len(params) < 3:
+            return
+        address, length = params[0], params[1]
+        by_id = {s.servo_id: s for s in servos}
+        replies = []
+        for servo_id in params[2:]:
+            servo = by_id.get(servo_id)
+            if servo is not None:
+                replies.append(_Pending(servo, servo.sync_read(address, length, end)))
+        self._schedule(replies, end)
+
+    # -- timing and faults -------------------------------------------------------------------------------------
+    def _schedule(self, replies: list[_Pending], end: float) -> None:
+        loop = asyncio.get_running_loop()
+        t = max(end, self._time.tx_free)
+        for reply in replies:
+            servo, frame = reply.servo, reply.frame
+            if frame is None:
+                continue
+            start = t + servo.return_delay_s + self._lateness(servo)
+            wire = len(frame) * self.byte_time
+            t = start + wire
+            frame = self._impair(servo, frame)
+            if frame is None:
+                continue
+            if servo.baud != self.baud:
+                frame = resample(frame, servo.baud, self.baud)
+            self.counters.replies += 1
+            at = start + wire if self.pace else start
+            self._time.handles.append(loop.call_at(at, self._send, frame))
+        self._time.tx_free = t
+        self._time.handles = [h for h in self._time.handles if not h.cancelled() and h.when() >= loop.time()]
+
+    def _send(self, frame: bytes) -> None:
+        if frame:
+            with contextlib.suppress(LinkClosed):
+                self.link.write(frame)
+
+    def _lateness(self, servo: ServoEmulator) -> float:
+        f = servo.faults
+        if f.late_reply_probability > 0.0 and servo.rng.random() < f.late_reply_probability:
+            servo.counters["late"] += 1
+            self.counters.late_replies += 1
+            return f.late_reply_s
+        return 0.0
+
+    def _impair(self, servo: ServoEmulator, frame: bytes) -> bytes | None:
+        f = servo.faults
+        if f.drop_reply_probability > 0.0 and servo.rng.random() < f.drop_reply_probability:
+            servo.counters["dropped"] += 1
+            self.counters.dropped_replies += 1
+            return None
+        if f.corrupt_reply_probability > 0.0 and servo.rng.random() < f.corrupt_reply_probability:
+            servo.counters["corrupted"] += 1
+            self.counters.corrupted_replies += 1
+            out = bytearray(frame)
+            bit = int(servo.rng.integers(0, 8 * len(out)))
+            out[bit >> 3] ^= 1 << (bit & 7)
+            return bytes(out)
+        return frame

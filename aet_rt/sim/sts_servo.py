@@ -1,0 +1,274 @@
+"""One emulated STS3032: its firmware's instruction handling over :class:`ServoMemory`, driving a ServoMotor.
+
+The firmware view: host writes land in the memory table and the registers the motor obeys are pushed to the
+:class:`ServoMotor` (which the World steps with the tendon load); present values are pulled from the motor each
+time they are read. Replies are whole status frames; *when* they go out is the bus's business
+(:mod:`aet_rt.sim.sts_emulator`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from aet_rt.sim.servo_motor import MotorMode, ServoFault, ServoMotor
+from aet_rt.sim.sts_memory import ServoMemory
+from protocols.sts.packets import (
+    BROADCAST_ID,
+    Instruction,
+    InstructionPacket,
+    ServoError,
+    StatusPacket,
+    encode_status,
+)
+from protocols.sts.table import BAUD_RATES, SPEED_UNIT_COARSE, SPEED_UNIT_FINE, Register
+
+RESTART_OFFLINE_S = 1.8
+STEPS_PER_TURN = 4096
+
+
+@dataclass(slots=True)
+class ServoFaults:
+    """Fault-injection knobs of one servo (mutable while running)."""
+
+    drop_reply_probability: float = 0.0
+    late_reply_probability: float = 0.0
+    late_reply_s: float = 0.0
+    corrupt_reply_probability: float = 0.0
+    unplugged: bool = False
+
+
+class ServoEmulator:
+    """The firmware of one servo on the bus. ``handle`` returns the reply frame (or None) for one instruction."""
+
+    def __init__(
+        self,
+        motor: ServoMotor,
+        memory: ServoMemory | None = None,
+        *,
+        rng: np.random.Generator | None = None,
+    ) -> None:
+        self.motor = motor
+        self.memory = memory or ServoMemory()
+        self.faults = ServoFaults()
+        self.rng = rng or np.random.default_rng(0)
+        self.offline_until = -1.0
+        self._turn_offset = 0  # whole turns removed by RESET_TURNS (not a register)
+        self._pending: tuple[int, bytes] | None = None
+        self.counters = {"instructions": 0, "replies": 0, "dropped": 0, "corrupted": 0, "late": 0}
+        self._hold_position()
+
+    # -- identity and link facts -------------------------------------------------------------------------------
+    @property
+    def servo_id(self) -> int:
+        return self.memory.get("id")
+
+    @property
+    def baud(self) -> int:
+        code = self.memory.get("baud_rate")
+        return BAUD_RATES[code] if 0 <= code < len(BAUD_RATES) else 0
+
+    @property
+    def return_delay_s(self) -> float:
+        return self.memory.get("return_delay") * 2e-6
+
+    @property
+    def speed_unit(self) -> float:
+        return SPEED_UNIT_FINE if self.memory.get("phase") & 0x04 else SPEED_UNIT_COARSE
+
+    def online(self, now: float) -> bool:
+        return not self.faults.unplugged and now >= self.offline_until
+
+    def force_overload(self) -> None:
+        """Fault knob: the overload protection trips now (torque off, ERR 0x20 until torque is re-enabled)."""
+        self.motor.state.faults |= ServoFault.OVERLOAD
+
+    # -- instructions ------------------------------------------------------------------------------------------
+    def handle(self, packet: InstructionPacket, now: float) -> bytes | None:
+        """Act on an instruction addressed to this servo (or broadcast); the reply frame if one is due."""
+        if not self.online(now):
+            return None
+        self.counters["instructions"] += 1
+        inst, p = packet.instruction, packet.params
+        data: bytes | None = b""
+        if inst is Instruction.PING:
+            pass
+        elif inst is Instruction.READ:
+            data = self.read(p[0], p[1]) if len(p) == 2 else None
+        elif inst is Instruction.WRITE:
+            data = self._write(p[0], p[1:]) if len(p) >= 2 else None
+        elif inst is Instruction.REG_WRITE:
+            data = self._reg_write(p) if len(p) >= 2 else None
+        elif inst is Instruction.ACTION:
+            self.action()
+        elif inst is Instruction.RECOVERY:
+            self.memory.recover_factory()
+            self._push_all()
+        elif inst is Instruction.RESTART:
+            self.restart(now)
+            return None
+        elif inst is Instruction.BACKUP:
+            self.memory.persist_eeprom()
+        elif inst is Instruction.RESET_TURNS:
+            self._reset_turns()
+        elif inst is Instruction.OFFSET_CAL:
+            data = self._offset_cal(int.from_bytes(p[:2], "little")) if len(p) == 2 else None
+        else:
+            return None  # SYNC_* are split up by the bus
+        if data is None:
+            return None  # malformed parameters: the firmware ignores the packet
+        return self._reply(packet, data)
+
+    def sync_write(self, address: int, data: bytes) -> None:
+        """This servo's slice of a SYNC_WRITE."""
+        self._write(address, data)
+
+    def sync_read(self, address: int, length: int, now: float) -> bytes | None:
+        """This servo's reply to a SYNC_READ (always answered, whatever the status return level)."""
+        if not self.online(now):
+            return None
+        self.counters["instructions"] += 1
+        return self._status(self.read(address, length))
+
+    def read(self, address: int, length: int) -> bytes:
+        self._pull_present()
+        return self.memory.read(address, length)
+
+    def action(self) -> None:
+        if self._pending is not None:
+            address, data = self._pending
+            self._pending = None
+            self.memory.set("async_write_flag", 0)
+            self._write(address, data)
+
+    def restart(self, now: float) -> None:
+        """Offline for ~1.8 s, then back with RAM at power-on values (unsaved EEPROM writes are lost)."""
+        self.offline_until = now + RESTART_OFFLINE_S
+        self._pending = None
+        self.memory.power_on()
+        self.motor.state.faults = ServoFault.NONE
+        self._hold_position()
+
+    # -- replies -----------------------------------------------------------------------------------------------
+    def _reply(self, packet: InstructionPacket, data: bytes) -> bytes | None:
+        if packet.servo_id == BROADCAST_ID and packet.instruction is not Instruction.PING:
+            return None
+        level = self.memory.get("status_return_level")
+        if level == 0 and packet.instruction not in (Instruction.PING, Instruction.READ):
+            return None
+        return self._status(data)
+
+    def _status(self, data: bytes) -> bytes:
+        error = ServoError(int(self.motor.state.faults) & 0x7F)
+        self.counters["replies"] += 1
+        return encode_status(StatusPacket(self.servo_id, error, data))
+
+    # -- memory ↔ motor ----------------------------------------------------------------------------------------
+    def _write(self, address: int, data: bytes) -> bytes:
+        for reg in self.memory.write(address, data):
+            self._apply(reg)
+        return b""
+
+    def _reg_write(self, params: bytes) -> bytes:
+        self._pending = (params[0], bytes(params[1:]))
+        self.memory.set("async_write_flag", 1)
+        return b""
+
+    def _apply(self, reg: Register) -> None:
+        name, m = reg.name, self.motor
+        if name == "torque_enable":
+            value = self.memory.get(name)
+            if value == 128:
+                self._recentre(2048)
+                self.memory.set(name, m.regs.torque_enable)
+            else:
+                m.set_torque_enable(value)
+        elif name in ("goal_position", "min_angle_limit", "max_angle_limit", "offset"):
+            self._push_goal()
+        else:
+            self._push_all()
+
+    def _hold_position(self) -> None:
+        """Power-on: the goal is where the shaft is, so enabling torque does not make it jump."""
+        self._turn_offset = 0
+        present = round(self.motor.state.position_steps) - self._frame_offset
+        self.memory.set("goal_position", present)
+        self._push_all()
+
+    def _push_all(self) -> None:
+        mem, r = self.memory, self.motor.regs
+        r.mode = MotorMode(mem.get("mode"))
+        r.torque_enable = mem.get("torque_enable")
+        r.acceleration = mem.get("acceleration")
+        r.goal_speed = round(mem.get("goal_speed") * self.speed_unit)
+        r.torque_limit = mem.get("torque_limit")
+        r.max_temperature_c = mem.get("max_temperature")
+        r.min_voltage_dv = mem.get("min_voltage")
+        r.max_voltage_dv = mem.get("max_voltage")
+        r.overload_torque_pct = mem.get("overload_torque")
+        r.protection_time_10ms = mem.get("protection_time")
+        r.unloading_mask = mem.get("unloading_condition")
+        self._push_goal()
+
+    def _push_goal(self) -> None:
+        mem = self.memory
+        goal = mem.get("goal_position")
+        lo, hi = mem.get("min_angle_limit"), mem.get("max_angle_limit")
+        if (lo, hi) != (0, 0) and self.motor.regs.mode is MotorMode.POSITION:
+            goal = max(lo, min(hi, goal))  # single-turn: the angle limits clamp the goal
+        self.motor.regs.goal_position = goal + self._frame_offset
+
+    @property
+    def _frame_offset(self) -> int:
+        """Encoder steps → reported steps: present = encoder − offset − whole turns reset."""
+        return self.memory.get("offset") + self._turn_offset
+
+    def _pull_present(self) -> None:
+        mem, s = self.memory, self.motor.state
+        unit = self.speed_unit
+        mem.set("present_position", round(s.position_steps) - self._frame_offset)
+        mem.set("present_speed", round(s.speed_steps_s / unit))
+        mem.set("present_load", round(s.load_permille))
+        mem.set("present_voltage", round(s.voltage_v * 10.0))
+        mem.set("present_temperature", round(s.temperature_c))
+        mem.set("servo_status", int(s.faults) & 0xFF)
+        mem.set("moving", int(s.moving))
+        mem.set("current_goal_position", self.motor.regs.goal_position - self._frame_offset)
+        mem.set("present_current", round(s.current_a / 6.5e-3))
+
+    def _recentre(self, position: int) -> None:
+        """Make the present position read ``position`` by moving the offset (EEPROM) and the whole-turn count."""
+        total = round(self.motor.state.position_steps) - position
+        offset = (total + 2048) % STEPS_PER_TURN - 2048
+        self._turn_offset = total - offset
+        self.memory.set("offset", offset)
+        self.memory.persist_eeprom()
+        self.memory.set("goal_position", position)
+        self._push_goal()
+
+    def _offset_cal(self, position: int) -> bytes:
+        self._recentre(position)
+        return b""
+
+    def _reset_turns(self) -> None:
+        present = round(self.motor.state.position_steps) - self._frame_offset
+        self._turn_offset += (present // STEPS_PER_TURN) * STEPS_PER_TURN
+        self._push_goal()
+
+
+def power_on_overrides(servo_id: int, return_delay_register: int, mode: int, torque_enable: bool) -> dict[str, int]:
+    """EEPROM/RAM values of a servo as installed on the arm: configured id, return delay and mode, multi-turn."""
+    return {
+        "id": servo_id,
+        "return_delay": return_delay_register,
+        "mode": mode,
+        "min_angle_limit": 0,
+        "max_angle_limit": 0,
+        "torque_enable": int(torque_enable),
+    }
+
+
+def eeprom_path(directory: Path | None, servo_id: int) -> Path | None:
+    return None if directory is None else directory / f"servo_{servo_id}.json"
