@@ -1,0 +1,267 @@
+"""WitMotion IMU emulators on a link: the streaming (TTL/RS232) variant and the RS485 Modbus-RTU variant.
+
+Streaming: every 1/RRATE s the enabled frames (RSW, in type order) are sent, stamped with the loop clock; what
+does not fit the baud within the period is not sent (the real unit falls behind and drops). Commands
+``FF AA REG DL DH`` are decoded from the host's bytes and applied (:class:`~aet_rt.sim.wit_device.WitDevice`).
+Modbus: requests for the unit's address are answered after the configured response latency; bad register ranges
+get exception 02. On a pty (``pace=True``) bytes are written when their last byte would have crossed the wire.
+If the link's baud differs from the unit's, bytes are resampled both ways (:func:`aet_rt.sim.uart.resample`).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import datetime as _dt
+import math
+
+from aet_rt.sim.uart import resample
+from aet_rt.sim.wit_device import FIRMWARE_VERSION, ImuSample, StreamCounters, WitDevice
+from aet_rt.sim.world import World
+from aet_rt.transport.base import ByteStream
+from aet_rt.transport.errors import LinkClosed
+from protocols.witmotion.commands import CommandParser
+from protocols.witmotion.frames import (
+    FRAME_SIZE,
+    FrameType,
+    GpsAccuracyFrame,
+    GpsPositionFrame,
+    GpsVelocityFrame,
+    PortFrame,
+    PressureFrame,
+    RegisterValueFrame,
+    TimeFrame,
+    WitFrame,
+    acceleration_frame,
+    angle_frame,
+    angular_rate_frame,
+    encode_frame,
+    magnetic_frame,
+    quaternion_frame,
+)
+from protocols.witmotion.modbus import (
+    ExceptionResponse,
+    ReadRequest,
+    ReadResponse,
+    WriteRequest,
+    WriteResponse,
+)
+from protocols.witmotion.modbus_parser import ModbusParser
+from protocols.witmotion.registers import REGISTER_COUNT, to_int16
+
+EPOCH = _dt.datetime(2026, 1, 1)  # the on-board clock's date at loop time 0 (the RTC is never set here)
+_IDLE_POLL_S = 0.1  # output off: how often the streamer looks at RRATE again
+SEA_LEVEL_PA = 101325.0
+
+
+def frame_for(kind: FrameType, s: ImuSample) -> WitFrame:
+    """One stream frame of type ``kind`` from a sample."""
+    if kind is FrameType.ACCELERATION:
+        return acceleration_frame(s.acc_g, s.temperature_c)
+    if kind is FrameType.ANGULAR_RATE:
+        return angular_rate_frame(s.gyro_dps, s.temperature_c)
+    if kind is FrameType.ANGLE:
+        return angle_frame(s.angles_deg, FIRMWARE_VERSION)
+    if kind is FrameType.QUATERNION:
+        return quaternion_frame(s.quaternion_wxyz)
+    if kind is FrameType.MAGNETIC:
+        return magnetic_frame(s.mag_lsb, s.temperature_c)
+    if kind is FrameType.TIME:
+        t = EPOCH + _dt.timedelta(seconds=s.time_s)
+        return TimeFrame((t.year - 2000, t.month, t.day, t.hour, t.minute, t.second, t.microsecond // 1000))
+    if kind is FrameType.PRESSURE:
+        return PressureFrame((round(SEA_LEVEL_PA - 12.0 * s.height_m), round(100.0 * s.height_m)))
+    if kind is FrameType.PORT:
+        return PortFrame((0, 0, 0, 0))
+    if kind is FrameType.GPS_POSITION:
+        return GpsPositionFrame((0, 0))
+    if kind is FrameType.GPS_VELOCITY:
+        return GpsVelocityFrame((0, 0, 0))
+    return GpsAccuracyFrame((0, 0, 0, 0))
+
+
+class _Port:
+    """The IMU's UART on a link: baud mismatch, pacing, bit errors, unplugged."""
+
+    def __init__(self, link: ByteStream, device: WitDevice, pace: bool) -> None:
+        self.link = link
+        self.device = device
+        self.pace = pace
+        self.link_baud = link.info.baud
+        self.tx_free = -math.inf
+        self.handles: list[asyncio.TimerHandle] = []
+
+    @property
+    def byte_time(self) -> float:
+        return self.link.info.bits_per_byte / self.device.baud
+
+    def heard(self, data: bytes) -> bytes:
+        if self.link_baud is None or self.link_baud == self.device.baud:
+            return data
+        return resample(data, self.link_baud, self.device.baud)
+
+    def send_at(self, start: float, data: bytes) -> float:
+        """Transmit ``data`` from ``start`` (or when the UART is free); returns when its last byte is out."""
+        loop = asyncio.get_running_loop()
+        start = max(start, self.tx_free)
+        end = start + len(data) * self.byte_time
+        self.tx_free = end
+        out = self.device.corrupt(data)
+        if self.link_baud is not None and self.link_baud != self.device.baud:
+            out = resample(out, self.device.baud, self.link_baud)
+        at = end if self.pace else start
+        if at <= loop.time():
+            self._write(out)
+        else:
+            self.handles.append(loop.call_at(at, self._write, out))
+            self.handles = [h for h in self.handles if h.when() >= loop.time()]
+        return end
+
+    def _write(self, data: bytes) -> None:
+        if data:
+            with contextlib.suppress(LinkClosed):
+                self.link.write(data)
+
+    def cancel(self) -> None:
+        for h in self.handles:
+            h.cancel()
+        self.handles.clear()
+
+
+class WitStreamEmulator:
+    """A streaming WitMotion IMU on end disk ``disk``, serving the device end of ``link``."""
+
+    def __init__(self, link: ByteStream, device: WitDevice, world: World, disk: int, *, pace: bool = False) -> None:
+        self.device = device
+        self.world = world
+        self.disk = disk
+        self.port = _Port(link, device, pace)
+        self.counters = StreamCounters()
+        self._commands = CommandParser()
+        self._changed = asyncio.Event()
+
+    async def serve(self) -> None:
+        stream = asyncio.create_task(self._stream(), name=f"wit-stream-{self.disk}")
+        try:
+            await self._receive()
+        finally:
+            stream.cancel()
+            await asyncio.gather(stream, return_exceptions=True)
+            self.port.cancel()
+
+    async def _receive(self) -> None:
+        loop = asyncio.get_running_loop()
+        while True:
+            try:
+                data = await self.port.link.read(4096)
+            except LinkClosed:
+                return
+            if self.device.faults.unplugged:
+                continue
+            for cmd in self._commands.feed(self.port.heard(data)):
+                self.counters.commands += 1
+                if not self.device.command(cmd.register, cmd.value, loop.time()):
+                    self.counters.commands_refused += 1
+            self._changed.set()
+
+    async def _stream(self) -> None:
+        loop = asyncio.get_running_loop()
+        rate = self.device.rate_hz
+        next_at = loop.time()
+        while True:
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self._changed.wait(), max(0.0, next_at - loop.time()))
+            now = loop.time()
+            if self._changed.is_set():
+                self._changed.clear()
+                self._reply_registers(now)
+                if self.device.rate_hz != rate:
+                    rate, next_at = self.device.rate_hz, now  # a new rate starts a new schedule
+                elif now < next_at - 1e-12:
+                    continue
+            period = 1.0 / rate if rate else _IDLE_POLL_S
+            if rate and not self.device.faults.unplugged:
+                self._tick(now, period)
+            next_at += period
+            if next_at < now:
+                next_at = now + period  # late: skip, never catch up
+
+    def _reply_registers(self, now: float) -> None:
+        d = self.device
+        while d.read_requests:
+            start = d.read_requests.pop(0)
+            if d.faults.unplugged or not 0 <= start <= REGISTER_COUNT - 4:
+                continue
+            words = tuple(to_int16(v) for v in d.register_block(start, 4))
+            self.port.send_at(now, encode_frame(RegisterValueFrame(words)))  # type: ignore[arg-type]
+            self.counters.register_replies += 1
+
+    def _tick(self, now: float, period: float) -> None:
+        d = self.device
+        sample = d.sample(self.world.end_disks, self.disk, now, float(self.world.quad.state.position_m[2]))
+        kinds = d.frame_types()
+        room = (now + period - max(now, self.port.tx_free)) / self.port.byte_time
+        fit = max(0, min(len(kinds), int(room // FRAME_SIZE + 1e-9)))
+        self.counters.periods += 1
+        self.counters.frames_sent += fit
+        self.counters.frames_dropped += len(kinds) - fit
+        if fit:
+            data = b"".join(encode_frame(frame_for(k, sample)) for k in kinds[:fit])
+            self.port.send_at(now, data)
+
+
+class WitModbusEmulator:
+    """RS485 WitMotion IMUs (one or several addresses on one bus) answering Modbus-RTU reads and writes."""
+
+    def __init__(
+        self,
+        link: ByteStream,
+        units: list[tuple[WitDevice, int]],
+        world: World,
+        *,
+        response_s: float = 0.002,
+        pace: bool = False,
+    ) -> None:
+        self.units = units
+        self.world = world
+        self.response_s = response_s
+        self.ports = {id(d): _Port(link, d, pace) for d, _ in units}
+        self.link = link
+        self.counters = StreamCounters()
+        self._parser = ModbusParser("host")
+
+    async def serve(self) -> None:
+        loop = asyncio.get_running_loop()
+        try:
+            while True:
+                try:
+                    data = await self.link.read(4096)
+                except LinkClosed:
+                    return
+                now = loop.time()
+                for frame in self._parser.feed(data):
+                    if isinstance(frame, ReadRequest | WriteRequest):
+                        self._answer(frame, now)
+        finally:
+            for port in self.ports.values():
+                port.cancel()
+
+    def _answer(self, request: ReadRequest | WriteRequest, now: float) -> None:
+        for device, disk in self.units:
+            if device.address != request.address or device.faults.unplugged:
+                continue
+            reply = self._reply(device, disk, request, now)
+            self.ports[id(device)].send_at(now + self.response_s, reply)
+            self.counters.modbus_replies += 1
+
+    def _reply(self, device: WitDevice, disk: int, request: ReadRequest | WriteRequest, now: float) -> bytes:
+        if isinstance(request, WriteRequest):
+            device.command(request.register, request.value, now)
+            return WriteResponse(request.address, request.register, request.value).encode()
+        start, count = request.start, request.count
+        if not 1 <= count <= 125 or start + count > REGISTER_COUNT:
+            self.counters.modbus_exceptions += 1
+            return ExceptionResponse(request.address, 0x03, 0x02).encode()
+        device.sample(self.world.end_disks, disk, now, float(self.world.quad.state.position_m[2]))
+        values = tuple(to_int16(v) for v in device.register_block(start, count))
+        return ReadResponse(request.address, values).encode()
