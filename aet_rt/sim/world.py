@@ -197,11 +197,11 @@ class World:
     def step(self) -> None:
         dt = self.dt
         self.quad.wind_m_s = self.wind.step(dt, self._wind_rng)
-        if self.steps % self.arm_divider == 0:
-            self._arm_step()
         self.quad.step(dt, self.rotor_commands, self.arm_load)
         self.time_s += dt
         self.steps += 1
+        if self.steps % self.arm_divider == 0:
+            self._arm_step()  # after the airframe: the end-disk truth is current at every arm step
 
     def _arm_step(self) -> None:
         dt = self.arm_dt
