@@ -200,8 +200,11 @@ class WitStreamEmulator:
         d = self.device
         sample = d.sample(self.world.end_disks, self.disk, now, float(self.world.quad.state.position_m[2]))
         kinds = d.frame_types()
-        room = (now + period - max(now, self.port.tx_free)) / self.port.byte_time
-        fit = max(0, min(len(kinds), int(room // FRAME_SIZE + 1e-9)))
+        # The UART takes a frame only if it can start sending it before the next period begins; the rest of
+        # this period's set is lost (the unit falls behind and drops, it does not queue without bound).
+        start = max(now, self.port.tx_free)
+        frame_s = FRAME_SIZE * self.port.byte_time
+        fit = max(0, min(len(kinds), math.ceil((now + period - start) / frame_s - 1e-9)))
         self.counters.periods += 1
         self.counters.frames_sent += fit
         self.counters.frames_dropped += len(kinds) - fit
