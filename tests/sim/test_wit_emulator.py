@@ -130,7 +130,7 @@ def test_stream_values_follow_the_world_truth(cfg: AetConfig) -> None:
                     latest[type(f)] = f
             truth = rig.world.end_disks
             R = truth.rotation[0]
-            roll, pitch, yaw = latest[AngleFrame].angles_deg  # type: ignore[union-attr]
+            roll, pitch, _yaw = latest[AngleFrame].angles_deg  # type: ignore[union-attr]
             assert roll == pytest.approx(np.degrees(np.arctan2(R[2, 1], R[2, 2])), abs=0.5)
             assert pitch == pytest.approx(np.degrees(np.arcsin(-R[2, 0])), abs=0.5)
             assert abs(roll) + abs(pitch) > 5.0  # the disk really is tilted
