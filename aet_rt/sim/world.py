@@ -27,7 +27,8 @@ from numpy.typing import NDArray
 from aet_rt.config.devices import MotorAxis, ServoSpec
 from aet_rt.config.model import AetConfig
 from aet_rt.kinematics.attitude import mount_rotation
-from aet_rt.kinematics.model import ArmModel
+from aet_rt.kinematics.fast import IDENTITY, Mat3, _coeffs, _mul, _mv
+from aet_rt.kinematics.model import ArmGeometry, ArmModel
 from aet_rt.kinematics.shape import ArmShape
 from aet_rt.sim.arm_physics import ArmPhysics, ArmPhysicsOutput, ArmPhysicsParams
 from aet_rt.sim.quadrotor import GRAVITY, ArmLoad, Quadrotor, QuadrotorParams
@@ -142,11 +143,11 @@ class World:
         self.rotor_commands = np.zeros(4)
         self.reel_torque_nm: dict[int, float] = {i: 0.0 for i in self._ids}
         self.arm_output: ArmPhysicsOutput | None = None
-        self.arm_load = ArmLoad(self.model.mass_kg, self._com_v(self.arm.shape), np.zeros(3))
+        self._disk_R_b, self._disk_p_b, com_b = arm_frames(self.arm.shape.w, self.model.geometry)
+        self.arm_load = ArmLoad(self.model.mass_kg, self._to_v(com_b), np.zeros(3))
         self._com_hist: list[FloatArray] = [self.arm_load.com_m] * 2
         self._disk_hist: list[tuple[FloatArray, FloatArray]] = []
         self._mounts = np.stack([mount_rotation(sec.imu_mount) for sec in self.model.calibration.sections])
-        self._disk_poses_b = self.model.disk_poses(self.arm.shape)
         self.end_disks = self._end_disk_truth()
 
     # -- set-up and inputs -------------------------------------------------------------------------------------
@@ -213,8 +214,8 @@ class World:
             shaft = float(self._direction[k] * torque_d[self._index[k]])
             self.reel_torque_nm[servo_id] = shaft
             self.motors[servo_id].step(dt, shaft)
-        self._disk_poses_b = self.model.disk_poses(out.shape)
-        self.arm_load = self._arm_load(out.shape)
+        self._disk_R_b, self._disk_p_b, com_b = arm_frames(out.shape.w, self.model.geometry)
+        self.arm_load = self._arm_load(self._to_v(com_b))
         self.end_disks = self._end_disk_truth()
 
     def advance(self, seconds: float) -> None:
@@ -238,14 +239,12 @@ class World:
         out: FloatArray = self._map_a @ d_m + self._map_b
         return out
 
-    def _com_v(self, shape: ArmShape) -> FloatArray:
-        c_b = self.model.com(shape)
+    def _to_v(self, x_b: FloatArray) -> FloatArray:
         T = self.model.T_VB
-        out: FloatArray = T[:3, :3] @ c_b + T[:3, 3]
+        out: FloatArray = x_b @ T[:3, :3].T + T[:3, 3]
         return out
 
-    def _arm_load(self, shape: ArmShape) -> ArmLoad:
-        c = self._com_v(shape)
+    def _arm_load(self, c: FloatArray) -> ArmLoad:
         prev, prev2 = self._com_hist
         accel = (c - 2.0 * prev + prev2) / (self.arm_dt * self.arm_dt)
         self._com_hist = [c, prev]
@@ -254,10 +253,8 @@ class World:
     def _end_disk_truth(self) -> EndDiskTruth:
         s = self.quad.state
         R_IB = self.R_IB
-        poses = self._disk_poses_b
-        R = R_IB @ poses[:, :3, :3] @ self._mounts
-        T = self.model.T_VB
-        disks_v = poses[:, :3, 3] @ T[:3, :3].T + T[:3, 3]
+        R = R_IB @ self._disk_R_b @ self._mounts
+        disks_v = self._to_v(self._disk_p_b)
         p = s.position_m + disks_v @ s.attitude.T
         hist = self._disk_hist
         if not hist:
@@ -270,6 +267,43 @@ class World:
         f_imu = np.einsum("ikj,ik->ij", R, f_world)
         hist[:] = [(R, p), (R1, p1)]
         return EndDiskTruth(self.time_s, R, rate, f_imu, p)
+
+
+def arm_frames(w: FloatArray, g: ArmGeometry) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """End-disk rotations R_B^{S_i} (3, 3, 3), positions (3, 3) and the arm's COM (3,) in B, in plain floats.
+
+    The same model as ArmModel.disk_poses / ArmModel.com (the tests compare them); numpy's per-call overhead on
+    3×3 algebra cost most of a physics step, scalar arithmetic is several times faster.
+    """
+    R: Mat3 = IDENTITY
+    px = py = pz = 0.0
+    rotations: list[Mat3] = []
+    positions: list[tuple[float, float, float]] = []
+    mx = my = mz = 0.0
+    for i in range(3):
+        wx, wy = float(w[i, 0]), float(w[i, 1])
+        a2, A, B, C, _, _ = _coeffs(wx, wy)
+        L = float(g.lengths_m[i])
+        cx, cy, cz = _mv(R, L * C * wy, -L * C * wx, L * B)  # arc centroid: (1 − A)/a² = C
+        m_arc = float(g.section_mass_kg[i])
+        mx, my, mz = mx + m_arc * (px + cx), my + m_arc * (py + cy), mz + m_arc * (pz + cz)
+        dx, dy, dz = _mv(R, L * B * wy, -L * B * wx, L * A)
+        px, py, pz = px + dx, py + dy, pz + dz
+        bxy = B * wx * wy
+        R = _mul(R, (1.0 - B * wy * wy, bxy, A * wy, bxy, 1.0 - B * wx * wx, -A * wx, -A * wy, A * wx, 1.0 - B * a2))
+        m_disk = float(g.disk_mass_kg[i])
+        mx, my, mz = mx + m_disk * px, my + m_disk * py, mz + m_disk * pz
+        rotations.append(R)
+        positions.append((px, py, pz))
+    tx, ty, tz = _mv(R, float(g.tool_m[0]), float(g.tool_m[1]), float(g.tool_m[2]))
+    m_tool = g.tool_mass_kg
+    mx, my, mz = mx + m_tool * (px + tx), my + m_tool * (py + ty), mz + m_tool * (pz + tz)
+    total = float(g.section_mass_kg.sum() + g.disk_mass_kg.sum()) + m_tool
+    return (
+        np.array(rotations).reshape(3, 3, 3),
+        np.array(positions),
+        np.array([mx / total, my / total, mz / total]),
+    )
 
 
 async def run_world(world: World, rate_hz: float | None = None) -> None:

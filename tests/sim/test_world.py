@@ -12,7 +12,7 @@ from aet_rt.config import AetConfig, load_config
 from aet_rt.kinematics.model import ArmModel
 from aet_rt.runtime import run_virtual
 from aet_rt.sim.servo_motor import MotorMode
-from aet_rt.sim.world import World, run_world
+from aet_rt.sim.world import World, arm_frames, run_world
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "sim.yaml"
 
@@ -127,3 +127,13 @@ def test_run_world_keeps_world_time_with_the_loop(cfg: AetConfig) -> None:
     elapsed = run_virtual(main())
     assert world.steps == int(elapsed / world.dt) == 200
     assert world.skipped_steps == 0
+
+
+def test_scalar_arm_frames_match_the_arm_model(cfg: AetConfig) -> None:
+    model = ArmModel.from_config(cfg)
+    rng = np.random.default_rng(5)
+    for w in [np.zeros((3, 2)), np.full((3, 2), 1e-5), *rng.normal(0.0, 0.9, (20, 3, 2))]:
+        R, p, com = arm_frames(w, model.geometry)
+        T = model.disk_poses(w)
+        assert np.allclose(R, T[:, :3, :3], atol=1e-12) and np.allclose(p, T[:, :3, 3], atol=1e-12)
+        assert np.allclose(com, model.com(w), atol=1e-12)
