@@ -17,7 +17,9 @@ import asyncio
 import contextlib
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from pathlib import Path
 
+from aet_rt.sim.sts_memory import save_image
 from aet_rt.sim.sts_servo import ServoEmulator
 from aet_rt.sim.uart import resample
 from aet_rt.transport.base import ByteStream
@@ -81,6 +83,15 @@ class StsBusEmulator:
             if s.servo_id == servo_id:
                 return s
         raise KeyError(servo_id)
+
+    def save_eeprom(self, directory: Path) -> list[Path]:
+        """Write every servo's saved EEPROM image to ``directory/servo_<id>.json`` (what a restart would keep)."""
+        paths = []
+        for servo in self.servos:
+            path = directory / f"servo_{servo.servo_id}.json"
+            save_image(path, servo.memory.saved)
+            paths.append(path)
+        return paths
 
     async def serve(self) -> None:
         loop = asyncio.get_running_loop()
