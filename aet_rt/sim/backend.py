@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
-from aet_rt.config.devices import ImuConfig, ImuProtocol, ServoMode
+from aet_rt.config.devices import DevicesConfig, ImuConfig, ImuProtocol, ServoMode
 from aet_rt.config.links import LinkKind, parse_link
 from aet_rt.config.model import AetConfig
 from aet_rt.config.sim import FaultInjection
@@ -37,10 +37,16 @@ class Emulator(Protocol):
     async def serve(self) -> None: ...
 
 
+def _devices(cfg: AetConfig) -> DevicesConfig:
+    if cfg.devices is None:
+        raise ValueError("the simulation needs the config's devices section")
+    return cfg.devices
+
+
 def make_servos(cfg: AetConfig, world: World, eeprom_dir: Path | None = None) -> list[ServoEmulator]:
     """One firmware per configured servo, on the World's motor of that id (EEPROM from ``eeprom_dir`` if saved)."""
     out = []
-    for spec in cfg.devices.servo_bus.servos:
+    for spec in _devices(cfg).servo_bus.servos:
         mode = 0 if spec.mode is ServoMode.POSITION else 1
         overrides = power_on_overrides(spec.id, spec.return_delay_register, mode, spec.torque_enable)
         memory = ServoMemory.open(eeprom_path(eeprom_dir, spec.id), overrides)
@@ -100,7 +106,8 @@ async def build_sim(
     imu_noise: ImuNoise | None = None,
 ) -> SimHandle:
     """Create and open the memory links, start the emulators (and the physics) on the running loop."""
-    bus_cfg = cfg.devices.servo_bus
+    devices = _devices(cfg)
+    bus_cfg = devices.servo_bus
     name = _memory_name(bus_cfg.link, "devices.servo_bus.link")
     links = {name: MemoryLink(name, bus_cfg.baud, half_duplex=True, echo=echo, seed=world.seed)}
     servos = make_servos(cfg, world, eeprom_dir)
@@ -109,7 +116,7 @@ async def build_sim(
     imus: dict[int, WitDevice] = {}
     modbus: dict[str, list[tuple[WitDevice, int]]] = {}
     response_s: dict[str, float] = {}
-    for k, imu in enumerate(cfg.devices.imus):
+    for k, imu in enumerate(devices.imus):
         imu_name = _memory_name(imu.link, f"devices.imus[{k}].link")
         if imu_name not in links:
             rs485 = imu.protocol is ImuProtocol.MODBUS

@@ -20,6 +20,14 @@ from aet_rt.sim.wit_device import FIRMWARE_VERSION, ImuSample, StreamCounters, W
 from aet_rt.sim.world import World
 from aet_rt.transport.base import ByteStream
 from aet_rt.transport.errors import LinkClosed
+from protocols.witmotion import (
+    acceleration_frame,
+    angle_frame,
+    angular_rate_frame,
+    encode_frame,
+    magnetic_frame,
+    quaternion_frame,
+)
 from protocols.witmotion.commands import CommandParser
 from protocols.witmotion.frames import (
     FRAME_SIZE,
@@ -32,12 +40,6 @@ from protocols.witmotion.frames import (
     RegisterValueFrame,
     TimeFrame,
     WitFrame,
-    acceleration_frame,
-    angle_frame,
-    angular_rate_frame,
-    encode_frame,
-    magnetic_frame,
-    quaternion_frame,
 )
 from protocols.witmotion.modbus import (
     ExceptionResponse,

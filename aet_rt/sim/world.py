@@ -133,6 +133,8 @@ class World:
         self.wind = WindModel()
         self._wind_rng = self.rng("wind")
         self.reel_radius_m = cfg.vehicle.motors.reel_radius_m
+        if cfg.devices is None:
+            raise ValueError("the World needs the config's devices section (servo ids, sections, directions)")
         servos = cfg.devices.servo_bus.servos
         self.servo_specs: dict[int, ServoSpec] = {s.id: s for s in servos}
         self.motors: dict[int, ServoMotor] = {s.id: ServoMotor() for s in servos}
