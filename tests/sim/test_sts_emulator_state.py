@@ -12,7 +12,7 @@ from aet_rt.runtime import run_virtual
 from aet_rt.sim.servo_motor import STALL_TORQUE_NM, ServoFault
 from aet_rt.sim.sts_servo import RESTART_OFFLINE_S
 from aet_rt.sim.uart import resample
-from protocols.sts import BusParser, ServoError, ping, read, restart, write, write_register
+from protocols.sts import BusParser, ServoError, backup, ping, read, recovery, restart, write, write_register
 
 
 def test_eeprom_write_with_lock_set_is_live_but_lost_on_restart() -> None:
@@ -151,3 +151,18 @@ def test_drop_probability_is_seeded() -> None:
 
     a, b = run_virtual(run()), run_virtual(run())
     assert a == b and 5 < sum(a) < 35
+
+
+def test_backup_keeps_locked_writes_and_recovery_restores_factory() -> None:
+    async def main() -> None:
+        async with servo_bus(ids=(4,), return_delay=0) as rig:
+            s4 = rig.servo(4)
+            await rig.replies(write_register(4, "max_temperature", 60.0))  # locked: live only
+            await rig.replies(backup(4))
+            await rig.transact(restart(4), RESTART_OFFLINE_S + 0.1)
+            assert s4.memory.get("max_temperature") == 60  # BACKUP saved it
+            await rig.replies(recovery(4))
+            assert s4.servo_id == 1 and s4.memory.get("return_delay") == 250 and s4.memory.get("max_temperature") == 70
+            assert [p.servo_id for p in await rig.replies(ping(1), 0.02)] == [1]  # now answers as ID 1, 500 µs late
+
+    run_virtual(main())

@@ -70,7 +70,7 @@ def test_modbus_reads_writes_exceptions_and_latency() -> None:
         task = asyncio.create_task(emulator.serve())
         try:
             request = ReadRequest(0x50, 0x34, 12)
-            ((t, reply),) = await _poll(link, request)
+            ((t, reply),) = await _poll(link, request, raw=bytes.fromhex("50 03 00 34 00 0C 09 80"))  # PROTOCOLS §2
             assert isinstance(reply, ReadResponse) and reply.address == 0x50 and reply.start == 0x34
             values = reply.decoded()
             assert (values["acc_x_g"], values["acc_y_g"], values["acc_z_g"]) == pytest.approx((0, 0, 1), abs=1e-3)
@@ -90,9 +90,14 @@ def test_modbus_reads_writes_exceptions_and_latency() -> None:
             await _poll(link, WriteRequest(0x51, 0x69, 0xB588))
             await _poll(link, WriteRequest(0x51, 0x1A, 0x52))
             assert imu2.address == 0x52
+            # the reference unlock and set-address-0x51 frames, sent to the unit at 0x50
+            await _poll(link, WriteRequest(0x50, 0x69, 0xB588), raw=bytes.fromhex("50 06 00 69 B5 88 22 A1"))
+            set_address = bytes.fromhex("50 06 00 1A 00 51 64 70")
+            ((_, echo),) = await _poll(link, WriteRequest(0x50, 0x1A, 0x51), raw=set_address)
+            assert echo == WriteResponse(0x50, 0x1A, 0x51) and imu1.address == 0x51
             ((_, moved),) = await _poll(link, ReadRequest(0x52, 0x3D, 3))
             assert isinstance(moved, ReadResponse) and moved.address == 0x52
-            assert imu1.address == 0x50 and emulator.counters.modbus_exceptions == 1
+            assert emulator.counters.modbus_exceptions == 1
         finally:
             task.cancel()
             await asyncio.gather(task, return_exceptions=True)
