@@ -99,3 +99,29 @@ def test_config_faults_are_applied(cfg: AetConfig) -> None:
             await sim.stop()
 
     run_virtual(main())
+
+
+def test_whole_sim_is_deterministic_per_seed(cfg: AetConfig) -> None:
+    async def capture(seed: int) -> tuple[bytes, bytes]:
+        world = World(cfg, seed=seed, physics_hz=1000.0)
+        world.wind.gust_std_m_s = 0.5
+        world.start_hovering(3.0)
+        sim = await build_sim(cfg, world)  # IMU noise and bias on (defaults)
+        try:
+            bus = await open_link(cfg.devices.servo_bus.transport_link)  # type: ignore[union-attr]
+            imu = await open_link(cfg.devices.imus[2].transport_link)  # type: ignore[union-attr]
+            sim.servo(5).faults.drop_reply_probability = 0.3
+            servo_bytes = b""
+            for _ in range(20):
+                bus.write(sync_read(56, 8, [1, 2, 3, 4, 5, 6]))
+                servo_bytes += await _read_for(bus, 0.002)
+            imu_bytes = await _read_for(imu, 0.1)
+            await bus.close()
+            await imu.close()
+            return servo_bytes, imu_bytes
+        finally:
+            await sim.stop()
+
+    a, b, c = (run_virtual(capture(s)) for s in (11, 11, 12))
+    assert a == b
+    assert a[1] != c[1] and a[0] != c[0]
