@@ -209,3 +209,10 @@ def sts_on_pty(servos: list[ServoEmulator], *, echo: bool = False) -> Callable[[
 
 def wit_on_pty(device: WitDevice, world: World, disk: int) -> Callable[[ByteStream, bool], Emulator]:
     return lambda link, pace: WitStreamEmulator(link, device, world, disk, pace=pace)
+
+
+def wit_modbus_on_pty(
+    units: list[tuple[WitDevice, int]], world: World, response_s: float = 0.002
+) -> Callable[[ByteStream, bool], Emulator]:
+    """Factory for :func:`serve_on_pty`: RS485 IMUs (device, end disk) answering Modbus on one bus."""
+    return lambda link, pace: WitModbusEmulator(link, units, world, response_s=response_s, pace=pace)

@@ -2,8 +2,9 @@
 
 Timing (what a driver sees): a reply starts ``return delay`` (register 7 × 2 µs, plus any injected lateness)
 after the request's last byte, and after the previous reply on the bus has ended; its bytes then take their wire
-time. SYNC_READ replies go out in request order, each after the previous one (a servo whose reply is missing
-still uses its slot). On a :class:`MemoryLink` the link models the wire time; on a pty (``pace=True``) the
+time. SYNC_READ replies go out in request order, each after the previous one (a reply lost to the drop fault
+still uses its slot; an absent, unplugged or restarting servo has none — how real firmware times a missing
+predecessor is not documented). On a :class:`MemoryLink` the link models the wire time; on a pty (``pace=True``) the
 emulator writes each reply when its last byte would have crossed the wire, and writes the host's bytes back
 itself if the bus is configured to echo.
 
