@@ -104,8 +104,12 @@ async def build_sim(
     echo: bool = True,
     eeprom_dir: Path | None = None,
     imu_noise: ImuNoise | None = None,
+    physics_wake_hz: float | None = None,
 ) -> SimHandle:
-    """Create and open the memory links, start the emulators (and the physics) on the running loop."""
+    """Create and open the memory links, start the emulators (and the physics) on the running loop.
+
+    ``physics_wake_hz``: how often :func:`run_world` wakes (default: every physics step); a real-time run may
+    wake less often and catch up in steps of the physics dt."""
     devices = _devices(cfg)
     bus_cfg = devices.servo_bus
     name = _memory_name(bus_cfg.link, "devices.servo_bus.link")
@@ -140,7 +144,7 @@ async def build_sim(
         _apply_faults(handle, cfg.sim.faults, bus_name=name)
     handle.tasks = [asyncio.create_task(e.serve(), name=f"sim-{type(e).__name__}") for e in emulators]
     if run_physics:
-        handle.tasks.append(asyncio.create_task(run_world(world), name="sim-world"))
+        handle.tasks.append(asyncio.create_task(run_world(world, physics_wake_hz), name="sim-world"))
     return handle
 
 

@@ -292,3 +292,17 @@ def test_fault_knobs_unplugged_stuck_bit_errors(cfg: AetConfig) -> None:
             assert parser.counters.checksum_errors > 0 and parser.counters.frames > 0
 
     run_virtual(main())
+
+
+def test_unlock_window_is_ten_seconds(cfg: AetConfig) -> None:
+    async def main() -> None:
+        async with imu_rig(cfg, rate=OutputRate.OFF) as rig:
+            await rig.send(encode_unlock())
+            await asyncio.sleep(9.5)
+            await rig.send(encode_output_rate(OutputRate.HZ_5))
+            assert rig.device.rate_hz == 5.0  # still inside the window
+            await asyncio.sleep(1.0)
+            await rig.send(encode_output_rate(OutputRate.HZ_10))
+            assert rig.device.rate_hz == 5.0 and rig.emulator.counters.commands_refused == 1
+
+    run_virtual(main())
