@@ -42,7 +42,8 @@ class BusCounters:
 @dataclass(slots=True)
 class _Pending:
     servo: ServoEmulator
-    frame: bytes | None  # None: a dropped reply (its slot still passes)
+    frame: bytes | None  # None: no reply due
+    baud: int  # the rate the servo heard the request at (a reply to a baud change still goes out at the old one)
 
 
 @dataclass(slots=True)
@@ -133,13 +134,13 @@ class StsBusEmulator:
         if packet.servo_id == BROADCAST_ID and inst is Instruction.SYNC_WRITE:
             self._sync_write(packet.params, servos)
         elif packet.servo_id == BROADCAST_ID and inst is Instruction.SYNC_READ:
-            self._sync_read(packet.params, servos, end)
+            self._sync_read(packet.params, servos, end, baud)
         elif packet.servo_id == BROADCAST_ID:
-            replies = [_Pending(s, s.handle(packet, end)) for s in servos]
+            replies = [_Pending(s, s.handle(packet, end), baud) for s in servos]
             self._schedule([r for r in replies if r.frame is not None], end)
         else:
             target = [s for s in servos if s.servo_id == packet.servo_id]
-            replies = [_Pending(s, s.handle(packet, end)) for s in target]
+            replies = [_Pending(s, s.handle(packet, end), baud) for s in target]
             self._schedule([r for r in replies if r.frame is not None], end)
 
     def _sync_write(self, params: bytes, servos: list[ServoEmulator]) -> None:
@@ -153,7 +154,7 @@ class StsBusEmulator:
             if servo is not None:
                 servo.sync_write(address, bytes(body[k + 1 : k + 1 + length]))
 
-    def _sync_read(self, params: bytes, servos: list[ServoEmulator], end: float) -> None:
+    def _sync_read(self, params: bytes, servos: list[ServoEmulator], end: float, baud: int) -> None:
         if len(params) < 3:
             return
         address, length = params[0], params[1]
@@ -162,7 +163,7 @@ class StsBusEmulator:
         for servo_id in params[2:]:
             servo = by_id.get(servo_id)
             if servo is not None:
-                replies.append(_Pending(servo, servo.sync_read(address, length, end)))
+                replies.append(_Pending(servo, servo.sync_read(address, length, end), baud))
         self._schedule(replies, end)
 
     # -- timing and faults -------------------------------------------------------------------------------------
@@ -174,13 +175,13 @@ class StsBusEmulator:
             if frame is None:
                 continue
             start = t + servo.return_delay_s + self._lateness(servo)
-            wire = len(frame) * self.byte_time
+            wire = len(frame) * self.byte_time * self.baud / reply.baud  # sent at the servo's own rate
             t = start + wire
             frame = self._impair(servo, frame)
             if frame is None:
                 continue
-            if servo.baud != self.baud:
-                frame = resample(frame, servo.baud, self.baud)
+            if reply.baud != self.baud:
+                frame = resample(frame, reply.baud, self.baud)
             self.counters.replies += 1
             at = start + wire if self.pace else start
             self._time.handles.append(loop.call_at(at, self._send, frame))

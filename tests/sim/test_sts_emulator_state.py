@@ -65,8 +65,8 @@ def test_wrong_baud_register_makes_the_bus_garbage() -> None:
     async def main() -> None:
         async with servo_bus(ids=(1, 2)) as rig:
             await rig.replies(write_register(2, "lock", 0))
-            await rig.replies(write_register(2, "baud_rate", 500_000))
-            assert rig.servo(2).baud == 500_000
+            (ack,) = await rig.replies(write_register(2, "baud_rate", 500_000))  # acknowledged at the old rate
+            assert ack.servo_id == 2 and rig.servo(2).baud == 500_000
             assert await rig.replies(ping(2)) == []  # it hears garbage, answers nothing valid
             assert [p.servo_id for p in await rig.replies(ping(1))] == [1]  # the 1 Mbps servo is fine
             assert rig.bus._parsers[500_000].counters.frames == 0
