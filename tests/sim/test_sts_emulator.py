@@ -28,6 +28,7 @@ from protocols.sts import (
     read,
     reg_write,
     sync_read,
+    sync_write,
     wire,
     write,
 )
@@ -250,5 +251,19 @@ def test_reg_write_waits_for_action() -> None:
             assert s4.motor.regs.goal_position != 1024 and s4.memory.get("async_write_flag") == 1
             assert await rig.transact(action()) == []
             assert s4.motor.regs.goal_position == 1024 and s4.memory.get("async_write_flag") == 0
+
+    run_virtual(main())
+
+
+def test_full_500hz_cycle_takes_the_documented_wire_time() -> None:
+    """PROTOCOLS.md §1: 2-byte SYNC_WRITE + L=8 SYNC_READ for six servos is 124 B = 1.24 ms at 1 Mbps (delay 0)."""
+
+    async def main() -> None:
+        async with servo_bus() as rig:
+            speeds = {i: (100 * i).to_bytes(2, "little") for i in range(1, 7)}
+            rig.link.host.write(sync_write(46, 2, speeds))  # queued on the wire before the read
+            got = await rig.transact(sync_read(56, 8, list(range(1, 7))))
+            assert [rig.servo(i).motor.regs.goal_speed for i in range(1, 7)] == [100 * i for i in range(1, 7)]
+            assert got[-1][0] == pytest.approx(1.24e-3, abs=1e-9)
 
     run_virtual(main())
