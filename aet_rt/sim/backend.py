@@ -220,3 +220,111 @@ def wit_modbus_on_pty(
 ) -> Callable[[ByteStream, bool], Emulator]:
     """Factory for :func:`serve_on_pty`: RS485 IMUs (device, end disk) answering Modbus on one bus."""
     return lambda link, pace: WitModbusEmulator(link, units, world, response_s=response_s, pace=pace)
+
+
+@dataclass
+class HilHandle:
+    """Emulators served on ptys for ``aet-hil``: the configured paths are symlinks to the /dev/pts slaves."""
+
+    world: World
+    services: dict[str, PtyService]
+    links: dict[str, Path]
+    servos: list[ServoEmulator]
+    imus: dict[int, WitDevice]
+    tasks: list[asyncio.Task[None]] = field(default_factory=list)
+    timers: list[asyncio.TimerHandle] = field(default_factory=list)
+
+    async def stop(self) -> None:
+        for timer in self.timers:
+            timer.cancel()
+        for task in self.tasks:
+            task.cancel()
+        await asyncio.gather(*self.tasks, return_exceptions=True)
+        self.tasks.clear()
+        for service in self.services.values():
+            await service.stop()
+        for path in self.links.values():
+            if path.is_symlink():
+                path.unlink()
+
+
+def _pty_path(link: str, what: str) -> Path:
+    spec = parse_link(link)
+    if spec.kind is not LinkKind.PTY:
+        raise ValueError(f"{what}: aet-hil serves byte-stream devices on pty: paths, got {link!r}")
+    return Path(spec.target)
+
+
+def _symlink(path: Path, target: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.is_symlink() or path.exists():
+        path.unlink()
+    path.symlink_to(target)
+
+
+async def serve_hil(
+    cfg: AetConfig,
+    world: World,
+    *,
+    echo: bool = True,
+    run_physics: bool = True,
+    eeprom_dir: Path | None = None,
+    imu_noise: ImuNoise | None = None,
+) -> HilHandle:
+    """Serve the servo bus and the IMUs of ``cfg.hil.serve`` on ptys (flight board and odometry are the autopilot
+    emulator's); each configured path becomes a symlink to its pty. Faults from ``cfg.hil.faults`` apply (a link
+    outage unplugs the devices behind it for its duration)."""
+    if cfg.hil is None:
+        raise ValueError("the config has no hil: section")
+    devices, serve = _devices(cfg), cfg.hil.serve
+    servos = make_servos(cfg, world, eeprom_dir)
+    handle = HilHandle(world, {}, {}, servos, {})
+    try:
+        path = _pty_path(serve.servo_bus, "hil.serve.servo_bus")
+        service = await serve_on_pty(sts_on_pty(servos, echo=echo), devices.servo_bus.baud)
+        handle.services["servo_bus"], handle.links["servo_bus"] = service, path
+        _symlink(path, service.slave_path)
+        for imu in devices.imus:
+            if imu.disk not in serve.imus:
+                continue
+            path = _pty_path(serve.imus[imu.disk], f"hil.serve.imus[{imu.disk}]")
+            device = handle.imus[imu.disk] = make_imu(imu, world, imu_noise)
+            if imu.protocol is ImuProtocol.SERIAL_STREAM:
+                factory = wit_on_pty(device, world, imu.disk)
+            else:
+                factory = wit_modbus_on_pty([(device, imu.disk)], world, imu.modbus_response_us * 1e-6)
+            service = await serve_on_pty(factory, imu.baud)
+            handle.services[f"imu{imu.disk}"], handle.links[f"imu{imu.disk}"] = service, path
+            _symlink(path, service.slave_path)
+    except BaseException:
+        await handle.stop()
+        raise
+    _apply_hil_faults(handle, cfg.hil.faults)
+    if run_physics:
+        handle.tasks.append(asyncio.create_task(run_world(world, 1000.0), name="hil-world"))
+    return handle
+
+
+def _apply_hil_faults(handle: HilHandle, faults: FaultInjection) -> None:
+    for servo in handle.servos:
+        servo.faults.drop_reply_probability = faults.dropped_reply_rate
+        servo.faults.late_reply_probability = faults.late_reply_rate
+        servo.faults.late_reply_s = faults.late_reply_s
+        if servo.servo_id in faults.overloaded_servos:
+            servo.force_overload()
+    for disk, device in handle.imus.items():
+        device.faults.unplugged = disk in faults.unplugged_imus
+        device.faults.bit_error_rate = faults.bit_error_rate
+    loop = asyncio.get_running_loop()
+    now = loop.time()
+    for outage in faults.link_outages:
+        flags: list[object]
+        if outage.device == "servo_bus":
+            flags = [s.faults for s in handle.servos]
+        elif outage.device.startswith("imu") and int(outage.device[3:]) in handle.imus:
+            flags = [handle.imus[int(outage.device[3:])].faults]
+        else:
+            continue
+        for flag in flags:
+            handle.timers.append(loop.call_at(now + outage.at_s, setattr, flag, "unplugged", True))
+            handle.timers.append(loop.call_at(now + outage.at_s + outage.duration_s, setattr, flag, "unplugged", False))

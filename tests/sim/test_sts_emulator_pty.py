@@ -9,14 +9,15 @@ import asyncio
 import json
 from pathlib import Path
 
-from aet_rt.config import load_config
-from aet_rt.sim.backend import make_imu, make_servos, serve_on_pty, sts_on_pty, wit_on_pty
+from aet_rt.config import AetConfig, load_config
+from aet_rt.sim.backend import make_imu, make_servos, serve_hil, serve_on_pty, sts_on_pty, wit_on_pty
 from aet_rt.sim.world import World
 from aet_rt.transport import PtyLink
 from protocols.sts import BusParser, ping, write_register
 from protocols.witmotion import WitParser
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "sim.yaml"
+HIL_CONFIG = CONFIG.with_name("hil.yaml")
 
 
 async def _read_until(link: PtyLink, parser: BusParser | WitParser, count: int, timeout: float = 5.0) -> list[object]:
@@ -75,5 +76,41 @@ def test_imu_stream_on_a_pty() -> None:
         finally:
             await client.close()
             await service.stop()
+
+    asyncio.run(main())
+
+
+def test_serve_hil_puts_the_devices_on_the_configured_paths(tmp_path: Path) -> None:
+    data = load_config(HIL_CONFIG).model_dump(mode="json")
+    serve = data["hil"]["serve"]
+    serve["servo_bus"] = f"pty:{tmp_path}/servo_bus"
+    serve["imus"] = {str(d): f"pty:{tmp_path}/imu{d}" for d in (1, 2, 3)}
+    data["devices"]["servo_bus"]["link"] = serve["servo_bus"]  # the runtime opens what aet-hil serves
+    for imu in data["devices"]["imus"]:
+        imu["link"] = serve["imus"][str(imu["disk"])]
+    data["hil"]["faults"]["unplugged_imus"] = [3]
+    cfg = AetConfig.model_validate(data)
+    world = World(cfg)
+
+    async def main() -> None:
+        hil = await serve_hil(cfg, world, run_physics=False)
+        try:
+            assert (tmp_path / "servo_bus").resolve() == Path(hil.services["servo_bus"].slave_path)
+            bus = PtyLink(str(tmp_path / "servo_bus"), 1_000_000)
+            imu1 = PtyLink(str(tmp_path / "imu1"), 230400)
+            await bus.open()
+            await imu1.open()
+            parser = BusParser()
+            parser.expect_echo(ping(4))
+            bus.write(ping(4))
+            (reply,) = await _read_until(bus, parser, 1)
+            assert reply.servo_id == 4  # type: ignore[attr-defined]
+            assert len(await _read_until(imu1, WitParser(), 8)) >= 8
+            assert hil.imus[3].faults.unplugged
+            await bus.close()
+            await imu1.close()
+        finally:
+            await hil.stop()
+        assert not (tmp_path / "servo_bus").exists()
 
     asyncio.run(main())
