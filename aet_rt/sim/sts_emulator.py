@@ -119,6 +119,8 @@ class StsBusEmulator:
             end = max(now, self._time.rx_end) + len(data) * self.byte_time
         self._time.rx_end = end
         for baud in sorted({s.baud for s in self.servos}):
+            if baud <= 0:  # a baud code outside the table: that servo's UART hears nothing we can model
+                continue
             parser = self._parsers.setdefault(baud, HostParser())
             for packet in parser.feed(resample(data, self.baud, baud)):
                 self.counters.packets += 1

@@ -161,6 +161,8 @@ class WitDevice:
         elif register == Register.READADDR:
             self.read_requests.append(value)
         elif register == Register.BAUD:
+            if value not in BaudRate._value2member_map_:
+                return False  # not a baud code: refused rather than leaving the UART at no rate
             self.registers[register] = value  # effective after SAVE
         else:
             self.registers[register] = value & 0xFFFF

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import random
 from pathlib import Path
 
 import pytest
@@ -164,5 +165,25 @@ def test_backup_keeps_locked_writes_and_recovery_restores_factory() -> None:
             await rig.replies(recovery(4))
             assert s4.servo_id == 1 and s4.memory.get("return_delay") == 250 and s4.memory.get("max_temperature") == 70
             assert [p.servo_id for p in await rig.replies(ping(1), 0.02)] == [1]  # now answers as ID 1, 500 µs late
+
+    run_virtual(main())
+
+
+def test_garbage_and_hostile_writes_do_not_break_the_bus() -> None:
+    rng = random.Random(7)
+
+    async def main() -> None:
+        async with servo_bus(ids=(1, 2)) as rig:
+            await rig.replies(write_register(2, "lock", 0))
+            await rig.transact(write(2, 6, b"\x09"))  # baud code 9: not in the table
+            for _ in range(200):
+                junk = bytes(rng.randrange(256) for _ in range(rng.randrange(1, 40)))
+                rig.link.host.write(junk)
+            for address in (0, 40, 56, 86, 200, 255):  # reads anywhere, RO writes, out-of-table writes
+                rig.link.host.write(read(1, address, 1))
+                rig.link.host.write(write(1, address, b"\x01"))
+            await rig.transact(b"", 0.05)
+            assert [p.servo_id for p in await rig.replies(ping(1))] == [1]
+            assert rig.servo(1).memory.get("firmware_major") == 3  # read-only registers kept
 
     run_virtual(main())

@@ -4,6 +4,7 @@ the baud limit, commands (unlock, rate, content, baud after save, calibration, R
 from __future__ import annotations
 
 import asyncio
+import random
 from collections import Counter, defaultdict
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -37,9 +38,11 @@ from protocols.witmotion import (
     content_mask,
     encode_baud,
     encode_calibration,
+    encode_command,
     encode_content,
     encode_output_rate,
     encode_read_registers,
+    encode_save,
     encode_unlock,
 )
 
@@ -304,5 +307,20 @@ def test_unlock_window_is_ten_seconds(cfg: AetConfig) -> None:
             await asyncio.sleep(1.0)
             await rig.send(encode_output_rate(OutputRate.HZ_10))
             assert rig.device.rate_hz == 5.0 and rig.emulator.counters.commands_refused == 1
+
+    run_virtual(main())
+
+
+def test_garbage_and_bad_commands_do_not_break_the_imu(cfg: AetConfig) -> None:
+    rng = random.Random(3)
+
+    async def main() -> None:
+        async with imu_rig(cfg) as rig:
+            await rig.send(encode_unlock(), encode_command(0x04, 0x0F), encode_save())  # BAUD 0x0F: no such code
+            assert rig.device.baud == 230400
+            for _ in range(100):
+                rig.link.host.write(bytes(rng.randrange(256) for _ in range(rng.randrange(1, 30))))
+            await rig.listen(0.05)
+            assert len(await rig.frames(0.1)) > 50
 
     run_virtual(main())
