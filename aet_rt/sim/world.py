@@ -143,6 +143,7 @@ class World:
         self._ids = [s.id for s in servos]
         self._map_a, self._map_b = self._ideal_map()
         self.rotor_commands = np.zeros(4)
+        self.bench = False  # True: the airframe is held on a stand (the authors' bench tests): only the arm moves
         self.reel_torque_nm: dict[int, float] = {i: 0.0 for i in self._ids}
         self.arm_output: ArmPhysicsOutput | None = None
         self._disk_R_b, self._disk_p_b, com_b = arm_frames(self.arm.shape.w, self.model.geometry)
@@ -200,7 +201,8 @@ class World:
     def step(self) -> None:
         dt = self.dt
         self.quad.wind_m_s = self.wind.step(dt, self._wind_rng)
-        self.quad.step(dt, self.rotor_commands, self.arm_load)
+        if not self.bench:
+            self.quad.step(dt, self.rotor_commands, self.arm_load)
         self.time_s += dt
         self.steps += 1
         if self.steps % self.arm_divider == 0:

@@ -137,3 +137,14 @@ def test_scalar_arm_frames_match_the_arm_model(cfg: AetConfig) -> None:
         T = model.disk_poses(w)
         assert np.allclose(R, T[:, :3, :3], atol=1e-12) and np.allclose(p, T[:, :3, 3], atol=1e-12)
         assert np.allclose(com, model.com(w), atol=1e-12)
+
+
+def test_bench_holds_the_airframe_while_the_arm_moves(cfg: AetConfig) -> None:
+    world = _world(cfg)
+    world.bench = True
+    world.quad.state.position_m = np.array([0.0, 0.0, 1.0])
+    _drive(world, 3, 900)
+    world.advance(0.5)
+    assert np.array_equal(world.quad.state.attitude, np.eye(3))
+    assert np.array_equal(world.quad.state.position_m, [0.0, 0.0, 1.0])
+    assert np.abs(world.shape.w[1]).max() > np.radians(5.0)  # section 2 bent
