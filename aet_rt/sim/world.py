@@ -11,6 +11,11 @@
 * End-disk truth for the IMUs: R_I^{IMU_i} = R_I^V · R_V^B · R_B^{S_i} · mount_i, body rates from consecutive
   rotations, specific force from the second difference of each disk's world position.
 
+The airframe runs at ``physics_hz`` (config ``sim.physics_hz``); the arm, its servos, the COM load and the
+end-disk truth at ``arm_hz`` (an integer divider, after the airframe step, so the truth is current at each arm
+step). ``bench = True`` holds the airframe still (a stand, as in the authors' bench logs). Autopilot emulators
+use ``set_rotor_commands``, ``quad.state`` and ``time_s``; ``start_hovering`` starts level in the air.
+
 Seeded and deterministic: every random draw comes from a generator derived from the seed and a stable name.
 """
 
