@@ -37,6 +37,8 @@ CHUNK = 4096
 """Bytes handed to pymavlink at a time: keeps its buffer (and the cost of a resync) small."""
 
 _BAD_DATA = "BAD_DATA"
+_COMPACT_AT = 512
+"""Consumed bytes left at the front of pymavlink's buffer before they are dropped (amortises the copy)."""
 
 
 def _check_id(argument: str, value: int) -> None:
@@ -205,7 +207,7 @@ class MavlinkCodec:
                     m = parse(b"")
                 except Exception:
                     m = self._recover()
-            if link.buf_index > CHUNK:  # pymavlink only empties its buffer when it runs dry
+            if link.buf_index > _COMPACT_AT:  # pymavlink only empties its buffer when it runs dry
                 del link.buf[: link.buf_index]
                 link.buf_index = 0
         self.counters.frames += frames
