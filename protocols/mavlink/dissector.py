@@ -13,6 +13,17 @@ from protocols.stream import ChecksumMismatch, Located, Skipped, Truncated
 
 Record = dict[str, Any]
 
+_G = 9.80665
+_TO_SI: dict[str, tuple[float, str]] = {
+    "us": (1e-6, "s"), "ms": (1e-3, "s"), "mm": (1e-3, "m"), "cm": (1e-2, "m"), "cm/s": (1e-2, "m/s"),
+    "mm/s": (1e-3, "m/s"), "deg": (math.pi / 180, "rad"), "cdeg": (math.pi / 18000, "rad"),
+    "degE7": (1e-7, "deg"), "mG": (_G * 1e-3, "m/s/s"), "mrad/s": (1e-3, "rad/s"), "mgauss": (1e-7, "T"),
+    "gauss": (1e-4, "T"), "cdegC": (1e-2, "degC"), "mV": (1e-3, "V"), "cV": (1e-2, "V"), "cA": (1e-2, "A"),
+    "mA": (1e-3, "A"), "hPa": (100.0, "Pa"), "kPa": (1000.0, "Pa"), "mAh": (3.6, "C"), "c%": (1e-2, "%"),
+    "rpm": (2 * math.pi / 60, "rad/s"),
+}
+"""MAVLink field unit → (factor, SI unit); latitude/longitude go to degrees, the unit people read."""
+
 
 def _json_value(value: Any) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
@@ -47,11 +58,30 @@ def message_record(offset: int, msg: Any) -> Record:
     units = {k: v for k, v in msg.fieldunits_by_name.items() if v}
     if units:
         record["units"] = units
+        si = _si_values(fields, units)
+        if si:
+            record["si"] = si
     enums = _enum_names(msg, fields)
     if enums:
         record["enums"] = enums
     record["bytes"] = bytes(msg.get_msgbuf()).hex(" ")
     return record
+
+
+def _si_values(fields: Record, units: dict[str, str]) -> Record:
+    """Fields whose unit is not SI, converted: {field: [value, unit]} (arrays element-wise)."""
+    out: Record = {}
+    for name, unit in units.items():
+        conversion = _TO_SI.get(unit)
+        value = fields.get(name)
+        if conversion is None or value is None:
+            continue
+        factor, si_unit = conversion
+        if isinstance(value, list):
+            out[name] = [[v * factor if isinstance(v, int | float) else v for v in value], si_unit]
+        elif isinstance(value, int | float) and not isinstance(value, bool):
+            out[name] = [value * factor, si_unit]
+    return out
 
 
 def _enum_names(msg: Any, fields: Record) -> Record:

@@ -201,6 +201,10 @@ def test_dissector_records_are_json_with_offsets_and_errors() -> None:
     odometry = next(r for r in frames if r["type"] == "ODOMETRY")
     assert odometry["fields"]["pose_covariance"][0] == "nan" and odometry["units"]["x"] == "m"
     assert lines[-1]["offset"] == len(data) - 10 and dis.counters.truncated == 1
+    imu = next(r for r in frames if r["type"] == "SCALED_IMU")
+    assert imu["fields"]["zacc"] == -1003 and imu["units"]["zacc"] == "mG"
+    assert imu["si"]["zacc"] == [pytest.approx(-1003 * 9.80665e-3), "m/s/s"]
+    assert imu["si"]["temperature"] == [pytest.approx(37.12), "degC"]
 
 
 def test_dissector_shows_signature_facts() -> None:
