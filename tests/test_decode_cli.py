@@ -99,6 +99,26 @@ def test_mavlink_capture_agrees_with_pymavlink(capsys: pytest.CaptureFixture[str
     assert summary[0]["sources"]["1:1"]["lost"] == 2  # the corrupted frame and the dropped one
 
 
+def test_mavlink_capture_agrees_with_mavutil(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+                                             tmp_path: Path) -> None:
+    """mavutil (what MAVProxy reads links with) sees the same frames and the same packet loss."""
+    from pymavlink import mavutil
+
+    monkeypatch.setenv("MAVLINK20", "1")
+    raw = tmp_path / "flight.raw"  # a .bin suffix would make mavutil read it as a DataFlash log
+    raw.write_bytes((CAPTURES / "mavlink_flight.bin").read_bytes())
+    link = mavutil.mavlink_connection(str(raw), notimestamps=True, dialect="all", robust_parsing=True)
+    seen: Counter[str] = Counter()
+    while (msg := link.recv_match(blocking=False)) is not None:
+        seen[msg.get_type()] += 1
+    link.close()
+    _, summary, _ = _run(capsys, ["--protocol", "mavlink", "--summary", str(CAPTURES / "mavlink_flight.bin")])
+    ours = summary[0]
+    assert seen.pop("BAD_DATA") == ours["counters"]["checksum_errors"] == 1
+    assert dict(seen) == {k: v for k, v in ours["by_type"].items() if k.isupper()}
+    assert link.mav_count == ours["counters"]["frames"] and link.mav_loss == ours["counters"]["lost"] == 2
+
+
 def _as_logic_analyser_csv(data: bytes) -> str:
     lines = ["Time [s],Value,Parity Error,Framing Error"]
     lines += [f"{i * 1e-5:.6f},0x{b:02X},," for i, b in enumerate(data)]
