@@ -242,9 +242,18 @@ def run_atheris(args: argparse.Namespace) -> list[dict[str, Any]]:
             "target": target.name, "engine": "atheris", "inputs": int(stats.get("number_of_executed_units", 0)),
             "exceptions": int(failed), "hangs": int("timeout" in done.stderr.lower() and failed), "violations": 0,
             "peak_rss_kib": int(stats.get("peak_rss_mb", 0)) * 1024,
-            "failures": [{"kind": "atheris", "error": done.stderr[-2000:]}] if failed else [],
+            "failures": [{"kind": "atheris", "error": _atheris_error(done.stderr)}] if failed else [],
         })
     return results
+
+
+def _atheris_error(stderr: str) -> str:
+    """The Python exception and the crash file from libFuzzer's report."""
+    lines = stderr.splitlines()
+    start = next((i for i, line in enumerate(lines) if "Uncaught Python exception" in line), None)
+    crash = [line for line in lines if "Test unit written to" in line]
+    shown = lines[start : start + 12] if start is not None else lines[-12:]
+    return "\n".join(shown + crash)
 
 
 def atheris_child(name: str, libfuzzer_args: list[str], time_bound: float, buffer_limit: int) -> None:
