@@ -242,7 +242,7 @@ def run_atheris(args: argparse.Namespace) -> list[dict[str, Any]]:
             "target": target.name, "engine": "atheris", "inputs": int(stats.get("number_of_executed_units", 0)),
             "exceptions": int(failed), "hangs": int("timeout" in done.stderr.lower() and failed), "violations": 0,
             "peak_rss_kib": int(stats.get("peak_rss_mb", 0)) * 1024,
-            "failures": [{"kind": "atheris", "error": _atheris_error(done.stderr)}] if failed else [],
+            "failures": [{"kind": "atheris", "error": _atheris_error(done.stdout + done.stderr)}] if failed else [],
         })
     return results
 
