@@ -1,7 +1,17 @@
 """MAVLink 2 for the flight board: a sans-I/O codec over pymavlink's generated ``all`` dialect.
 
 ``MavlinkCodec`` decodes and encodes one link; ``Dissector`` turns a capture into JSON-ready records;
-``frame_size`` gives the wire size a bus-budget check needs.
+``frame_size`` gives the wire size a bus-budget check needs. Typical use by a link's owner::
+
+    link = MavlinkCodec(1, 191, signing=SigningConfig(key, link_id=0, timestamp=clock.mavlink_timestamp))
+    wire = link.encode(build_message("SET_ATTITUDE_TARGET", time_boot_ms=t_ms, target_system=1,
+                                     target_component=1, type_mask=0x07, q=[1, 0, 0, 0], body_roll_rate=0,
+                                     body_pitch_rate=0, body_yaw_rate=0, thrust=0.55))
+    for msg in link.feed(received):      # typed pymavlink messages; never raises
+        ...
+    link.counters.lost, link.counters.checksum_errors, link.counters.signature_failures
+
+Messages are pymavlink message objects (``dialect.MAVLink_heartbeat_message`` etc.).
 """
 
 from protocols.mavlink.codec import MavlinkCodec, frame_msgid, x25crc_of

@@ -120,6 +120,8 @@ class Dissector:
     """MAVLink stream → records. ``direction`` is accepted for a uniform CLI; MAVLink frames carry their source."""
 
     def __init__(self, direction: str | None = None, *, signing: SigningConfig | None = None) -> None:
+        if direction not in ("host", "bus", None):
+            raise ValueError(f"direction must be 'host', 'bus' or None, not {direction!r}")
         self.direction = direction
         self._codec = MavlinkCodec(0, 0, signing=signing)
 
