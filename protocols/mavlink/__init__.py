@@ -14,6 +14,7 @@
 Messages are pymavlink message objects (``dialect.MAVLink_heartbeat_message`` etc.).
 """
 
+from protocols.mavlink.budget import link_load, wire_time_s
 from protocols.mavlink.codec import MavlinkCodec, frame_msgid, x25crc_of
 from protocols.mavlink.dialect import (
     MAX_FRAME_LEN,
@@ -50,10 +51,12 @@ __all__ = [
     "event_record",
     "frame_msgid",
     "frame_size",
+    "link_load",
     "message_class",
     "message_record",
     "min_frame_size",
     "payload_max_len",
     "signing_timestamp",
+    "wire_time_s",
     "x25crc_of",
 ]

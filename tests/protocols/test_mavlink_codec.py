@@ -11,7 +11,16 @@ from mavlink_helpers import ardupilot_bytes, fields_of, flight_messages, referen
 from pymavlink.dialects.v20 import common
 
 from protocols.errors import EncodeError
-from protocols.mavlink import MAX_FRAME_LEN, MavlinkCodec, build_message, dialect, frame_size, min_frame_size
+from protocols.mavlink import (
+    MAX_FRAME_LEN,
+    MavlinkCodec,
+    build_message,
+    dialect,
+    frame_size,
+    link_load,
+    min_frame_size,
+    wire_time_s,
+)
 from protocols.stream import ChecksumMismatch, Located, Skipped, Truncated
 
 
@@ -102,6 +111,19 @@ PROTOCOLS_MD_SIZES = {  # /work/shared/PROTOCOLS.md §3, unsigned MAVLink 2 fram
 def test_frame_size_matches_documented_figures(name: str) -> None:
     assert frame_size(name, signed=False) == PROTOCOLS_MD_SIZES[name]
     assert frame_size(name, signed=True) == PROTOCOLS_MD_SIZES[name] + 13
+
+
+def test_link_load_matches_documented_budget() -> None:
+    # PROTOCOLS.md §3: at 921600 baud HIGHRES_IMU at 1 kHz takes 81 %, SCALED_IMU or RAW_IMU 39-44 %
+    assert link_load({"HIGHRES_IMU": 1000}, 921_600) == pytest.approx(0.81, abs=0.005)
+    assert link_load({"SCALED_IMU": 1000}, 921_600) == pytest.approx(0.39, abs=0.005)
+    assert link_load({"RAW_IMU": 1000}, 921_600) == pytest.approx(0.445, abs=0.005)
+    both = link_load({"SCALED_IMU": 1000, "SET_ATTITUDE_TARGET": 100}, 921_600, signed=True)
+    assert both == pytest.approx((49 * 1000 + 64 * 100) * 10 / 921_600)
+    with pytest.raises(EncodeError):
+        link_load({"HEARTBEAT": -1}, 921_600)
+    with pytest.raises(EncodeError):
+        wire_time_s("HEARTBEAT", 0)
 
 
 def test_frame_size_bounds_every_encoded_frame() -> None:
