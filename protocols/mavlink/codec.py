@@ -169,15 +169,16 @@ class MavlinkCodec:
         link = self._link
         if self._signing is not None:
             link.sync_clock()
-        parse = link.parse_char
+        step = link.next_message
         sources = self.counters.source_state
         out: list[Any] = []
         frames = lost = 0
         for start in range(0, len(data), CHUNK):
             piece = data if len(data) <= CHUNK else data[start : start + CHUNK]
             self._consumed += len(piece)
+            link.buf.extend(piece)
             try:
-                m = parse(piece)
+                m = step()
             except Exception:
                 m = self._recover()
             while m is not None:
@@ -204,10 +205,10 @@ class MavlinkCodec:
                     if events is not None:
                         events.append(event)
                 try:
-                    m = parse(b"")
+                    m = step()
                 except Exception:
                     m = self._recover()
-            if link.buf_index > _COMPACT_AT:  # pymavlink only empties its buffer when it runs dry
+            if link.buf_index > _COMPACT_AT:  # drop consumed bytes (parse_char would, once the buffer runs dry)
                 del link.buf[: link.buf_index]
                 link.buf_index = 0
         self.counters.frames += frames

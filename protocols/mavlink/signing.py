@@ -69,6 +69,11 @@ class VerifyingLink(MAVLink):  # type: ignore[misc]
         self.robust_parsing = True
         self.rejection: str | None = None
         self.config = signing
+        # One parse step over the buffered bytes. parse_char() wraps this step with bookkeeping the codec does
+        # itself (byte/packet totals, callbacks, buffer reset); calling the step directly keeps the decode
+        # path at pymavlink's own speed. Falls back to the public call if a pymavlink version renames it.
+        step = getattr(self, "_MAVLink__parse_char_legacy", None)
+        self.next_message: Callable[[], Any] = step if callable(step) else lambda: self.parse_char(b"")
         self._unsigned_ok: frozenset[int] | None = None
         if signing is not None:
             self.signing.secret_key = bytes(signing.secret_key)
