@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import random
+from itertools import pairwise
 
 import pytest
 from hypothesis import given, settings
@@ -251,3 +252,18 @@ def test_flush_finds_frames_hidden_behind_a_false_start() -> None:
     assert events[-1].raw == FRAMES[2][:-3]
     assert codec.counters.frames == 2 and codec.counters.truncated == 1 and codec.buffered == 0
     assert codec.counters.bytes_skipped == len(noise)
+
+
+def test_public_parse_char_fallback_decodes_the_same() -> None:
+    rng = random.Random(5)
+    data = b"".join(rng.randbytes(rng.randrange(0, 30)) + f for f in FRAMES * 20)
+    fast, public = MavlinkCodec(0, 0), MavlinkCodec(0, 0)
+    link = public._link
+    link.next_message = lambda: link.parse_char(b"")  # what a pymavlink without the private step would use
+    cuts = [0, *sorted(rng.sample(range(len(data)), 40)), len(data)]
+    events = [(fast.feed_events(data[a:b]), public.feed_events(data[a:b])) for a, b in pairwise(cuts)]
+    def facts(i: int) -> list[tuple[type, int, bytes]]:  # messages compare NaN fields unequal: compare bytes
+        return [(type(e), e.offset, e.raw) for pair in events for e in pair[i]]
+
+    assert facts(0) == facts(1)
+    assert fast.counters.as_dict() == public.counters.as_dict() and fast.counters.frames == 20 * len(FRAMES)
