@@ -5,6 +5,9 @@ corrects roll/pitch through the gravity direction; a magnetometer or the odometr
 update is gated by its Mahalanobis distance (chi-square), rejections are counted, and ``health`` says whether
 the estimate can be trusted (finite, covariance bounded, not rejecting everything).
 
+Frames (KINEMATICS.md §1): body V = x forward, y left, z up; world I = z up. The flight board's FRD readings are
+turned into V by the driver before they reach this filter.
+
 The hot path is hand-written numpy: filterpy's ``ExtendedKalmanFilter`` was measured slower than the 80 µs step
 goal (its update copies and deep-copies on every call); :class:`FilterpyAttitudeEkf` runs the same model on
 filterpy and the tests check the two agree.
@@ -17,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy.stats import chi2
 
 from aet_rt.estimation import _checks
 from aet_rt.estimation.attitude_model import (
@@ -32,7 +36,7 @@ from aet_rt.estimation.attitude_model import (
 from aet_rt.estimation.errors import EstimatorInputError, EstimatorTimeError
 from aet_rt.kinematics.so3 import FloatArray
 
-CHI2_999 = {1: 10.828, 2: 13.816, 3: 16.266, 6: 22.458}  # 99.9 % quantiles of chi-square
+CHI2_999 = {k: float(chi2.ppf(0.999, k)) for k in (1, 2, 3, 6)}  # Mahalanobis gates: 99.9 % quantiles
 
 
 @dataclass(frozen=True, slots=True)
