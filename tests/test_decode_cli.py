@@ -15,12 +15,20 @@ from pymavlink.dialects.v20 import common
 from aet_rt.cli import decode
 
 CAPTURES = Path(__file__).resolve().parents[1] / "tools" / "captures"
-CASES = [
-    ("sts", "sts_bus.bin", []),
-    ("wit", "wit_stream.bin", []),
-    ("wit-modbus", "wit_modbus.bin", []),
-    ("mavlink", "mavlink_flight.bin", []),
-]
+_PREFIXES = [("wit_modbus", "wit-modbus"), ("wit_", "wit"), ("sts_", "sts"), ("mavlink_", "mavlink")]
+
+
+def _protocol_of(name: str) -> str | None:
+    return next((protocol for prefix, protocol in _PREFIXES if name.startswith(prefix)), None)
+
+
+# Every capture in tools/captures, by file-name prefix: a new capture is decoded end to end without editing here.
+CASES = [(_protocol_of(p.name), p.name, []) for p in sorted(CAPTURES.glob("*.bin"))]
+
+
+def test_every_capture_has_a_protocol() -> None:
+    assert {"sts_bus.bin", "wit_stream.bin", "wit_modbus.bin", "mavlink_flight.bin"} <= {name for _, name, _ in CASES}
+    assert all(protocol is not None for protocol, _, _ in CASES), CASES
 _HEX_TEXT = re.compile(r"^[0-9a-f]{2}( [0-9a-f]{2})*$")
 
 
