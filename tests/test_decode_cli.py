@@ -15,12 +15,20 @@ from pymavlink.dialects.v20 import common
 from aet_rt.cli import decode
 
 CAPTURES = Path(__file__).resolve().parents[1] / "tools" / "captures"
-CASES = [
-    ("sts", "sts_bus.bin", []),
-    ("wit", "wit_stream.bin", []),
-    ("wit-modbus", "wit_modbus.bin", []),
-    ("mavlink", "mavlink_flight.bin", []),
-]
+_PREFIXES = [("wit_modbus", "wit-modbus"), ("wit_", "wit"), ("sts_", "sts"), ("mavlink_", "mavlink")]
+
+
+def _protocol_of(name: str) -> str | None:
+    return next((protocol for prefix, protocol in _PREFIXES if name.startswith(prefix)), None)
+
+
+# Every capture in tools/captures, by file-name prefix: a new capture is decoded end to end without editing here.
+CASES = [(_protocol_of(p.name), p.name, []) for p in sorted(CAPTURES.glob("*.bin"))]
+
+
+def test_every_capture_has_a_protocol() -> None:
+    assert {"sts_bus.bin", "wit_stream.bin", "wit_modbus.bin", "mavlink_flight.bin"} <= {name for _, name, _ in CASES}
+    assert all(protocol is not None for protocol, _, _ in CASES), CASES
 _HEX_TEXT = re.compile(r"^[0-9a-f]{2}( [0-9a-f]{2})*$")
 
 
@@ -97,6 +105,26 @@ def test_mavlink_capture_agrees_with_pymavlink(capsys: pytest.CaptureFixture[str
             "COMMAND_ACK"} <= kinds
     _, summary, _ = _run(capsys, ["--protocol", "mavlink", "--summary", str(path)])
     assert summary[0]["sources"]["1:1"]["lost"] == 2  # the corrupted frame and the dropped one
+
+
+def test_mavlink_capture_agrees_with_mavutil(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+                                             tmp_path: Path) -> None:
+    """mavutil (what MAVProxy reads links with) sees the same frames and the same packet loss."""
+    from pymavlink import mavutil
+
+    monkeypatch.setenv("MAVLINK20", "1")
+    raw = tmp_path / "flight.raw"  # a .bin suffix would make mavutil read it as a DataFlash log
+    raw.write_bytes((CAPTURES / "mavlink_flight.bin").read_bytes())
+    link = mavutil.mavlink_connection(str(raw), notimestamps=True, dialect="all", robust_parsing=True)
+    seen: Counter[str] = Counter()
+    while (msg := link.recv_match(blocking=False)) is not None:
+        seen[msg.get_type()] += 1
+    link.close()
+    _, summary, _ = _run(capsys, ["--protocol", "mavlink", "--summary", str(CAPTURES / "mavlink_flight.bin")])
+    ours = summary[0]
+    assert seen.pop("BAD_DATA") == ours["counters"]["checksum_errors"] == 1
+    assert dict(seen) == {k: v for k, v in ours["by_type"].items() if k.isupper()}
+    assert link.mav_count == ours["counters"]["frames"] and link.mav_loss == ours["counters"]["lost"] == 2
 
 
 def _as_logic_analyser_csv(data: bytes) -> str:
