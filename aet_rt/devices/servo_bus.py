@@ -9,8 +9,11 @@
 One cycle is a SYNC_WRITE of the goal speeds (no reply) and a SYNC_READ of ``sync_read_len`` bytes from
 ``sync_read_address`` (default 56..63: position, speed, load, voltage, temperature). A missing, corrupt or
 wrong-length reply degrades that servo alone for that cycle (its feedback is held and flagged stale); the others
-are accepted as they come (see :mod:`aet_rt.devices.sts_io`). Nothing the bus does raises into a task: a lost
-link makes the health FAILED and is reopened with bounded backoff when an ``opener`` is given.
+are accepted as they come (see :mod:`aet_rt.devices.sts_io`). A checksum-valid reply that is physically
+impossible (see :meth:`ServoSlot.update`) counts as ``implausible``. A servo that misses 50 cycles in a row leaves
+the sync read; a PING now and then (``reprobe_period_s``) finds it again, and it is reconfigured before it
+rejoins. Nothing the bus does raises into a task: a lost link makes the health FAILED and is reopened with
+bounded backoff when an ``opener`` (returning an opened link) is given.
 
 Frames: :class:`ServoFeedback` is in the servo's own frame (shaft angle, its load sign). Motor order and
 :class:`MotorDisplacement` are the logs' (section 1's r and p motors, then 2, then 3) in the motor frame:
@@ -32,7 +35,7 @@ from aet_rt.devices.errors import CommandError, DriverStateError
 from aet_rt.devices.health import HealthTracker
 from aet_rt.devices.retry import Backoff, Retries
 from aet_rt.devices.servo_model import FeedbackDecoder, ReelGeometry, ServoSlot, displacement, motor_order
-from aet_rt.devices.servo_setup import ServoSetup, configure_all, safe_stop_all
+from aet_rt.devices.servo_setup import ServoSetup, configure_all, configure_one, probe, safe_stop_all
 from aet_rt.devices.sts_io import Expect, Miss, Outcome, Reply, StsIo
 from aet_rt.runtime import Clock
 from aet_rt.state import (
@@ -95,6 +98,7 @@ class ServoBus:
         opener: Opener | None = None,
         backoff: Backoff | None = None,
         health_period_cycles: int = 25,
+        reprobe_period_s: float | None = 1.0,
     ) -> None:
         if (config.sync_write_address, config.sync_write_len) != (_GOAL_SPEED.address, _GOAL_SPEED.size):
             raise DriverStateError("the cycle writes goal speeds: sync_write_address 46, sync_write_len 2")
@@ -129,6 +133,9 @@ class ServoBus:
         self._running = False
         self._bus_state: DeviceState | None = None
         self.cycles = 0
+        self.reprobe_period_s = reprobe_period_s
+        self._next_probe = -math.inf
+        self._probe_turn = 0
 
     # --- the 500 Hz task's side --------------------------------------------------------------------------------
 
@@ -290,14 +297,19 @@ class ServoBus:
     # --- one cycle ---------------------------------------------------------------------------------------------
 
     async def _cycle(self, goals: np.ndarray[Any, np.dtype[np.float64]]) -> None:
-        io, cfg = self.io, self.config
         start = self.clock.now()
         if self._halted:  # a request queued before safe_stop() must not move anything after it
             goals = np.zeros_like(goals)
         self._goals = goals
         active = [s for s in self.slots if s.active]
-        if not active:
-            return
+        if active:
+            await self._exchange(active, goals, start)
+        await self._reprobe()
+
+    async def _exchange(
+        self, active: list[ServoSlot], goals: np.ndarray[Any, np.dtype[np.float64]], start: float
+    ) -> None:
+        io, cfg = self.io, self.config
         io.discard_pending()
         reel = goals.tolist()
         speed = {s.servo_id: self._speed_bytes(s, reel[s.motor]) for s in active if s.spec.mode is ServoMode.SPEED}
@@ -314,6 +326,23 @@ class ServoBus:
         else:
             self.health_tracker.bad("no servo answered the sync read", "empty_cycles")
         self._publish_cycle()
+
+    async def _reprobe(self) -> None:
+        """Now and then PING one servo that is out (never answered, or FAILED after many misses in a row): one
+        that answers is configured again (it may have power-cycled back to factory settings) and rejoins.
+        The PING waits for a factory return delay, so that cycle may end ~1 ms late (counted as an overrun)."""
+        waiting = [s for s in self.slots if not s.active and s.probe]
+        now = self.clock.now()
+        if self.reprobe_period_s is None or not waiting or now < self._next_probe:
+            return
+        self._next_probe = now + self.reprobe_period_s
+        s = waiting[self._probe_turn % len(waiting)]
+        self._probe_turn += 1
+        self.health_tracker.count("reprobes")
+        if isinstance(await probe(self, s), Reply):
+            result = await configure_one(self, s)
+            self.health_tracker.count("rejoined" if result.state is DeviceState.OK else "rejoin_failed")
+            self._publish_health(force=True)
 
     async def _retry_missing(self, active: list[ServoSlot], outcomes: list[Outcome], start: float) -> None:
         budget = self.retries.cycle_budget(start + self.cycle_period_s)
@@ -374,6 +403,9 @@ class ServoBus:
         if isinstance(miss, Miss):
             s.health.bad(f"reply {miss.value}", miss.value)
             self.health_tracker.count(miss.value)
+            if s.health.state is DeviceState.FAILED and s.active:
+                s.active, s.probe = False, True  # out of the sync read until a re-probe finds it
+                s.health.count("dropped_out")
 
     # --- publishing --------------------------------------------------------------------------------------------
 

@@ -47,6 +47,7 @@ class ServoSlot:
         "index",
         "motor",
         "position_steps",
+        "probe",
         "published_state",
         "spec",
         "speed_unit",
@@ -62,6 +63,7 @@ class ServoSlot:
         self.stamp = NEVER
         self.position_steps: int | None = None
         self.implausible_in_row = 0
+        self.probe = False  # out of the cycle but worth a PING now and then
         self.published_state: DeviceState | None = None
 
     @property

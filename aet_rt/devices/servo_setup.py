@@ -46,7 +46,7 @@ async def configure_all(bus: ServoBus) -> tuple[ServoSetup, ...]:
     results = []
     for s in bus.slots:
         try:
-            results.append(await _configure_one(bus, s))
+            results.append(await configure_one(bus, s))
         except LinkClosed as exc:
             s.active = False
             s.health.lost(f"link lost: {exc.reason}")
@@ -97,11 +97,23 @@ def desired_registers(bus: ServoBus, s: ServoSlot) -> dict[str, int]:
     return want
 
 
-async def _configure_one(bus: ServoBus, s: ServoSlot) -> ServoSetup:
+async def probe(bus: ServoBus, s: ServoSlot) -> Outcome:
+    """One PING, waiting as long as a servo still at factory settings takes to answer."""
+    io = bus.io
+    io.discard_pending()
+    end = io.send(ping(s.servo_id))
+    (out,) = await io.collect([Expect(s.servo_id, 0, _FACTORY_DELAY_S + bus.config.turnaround_us * 1e-6)], end)
+    return out
+
+
+async def configure_one(bus: ServoBus, s: ServoSlot) -> ServoSetup:
+    """Configure one servo (see the module docstring); it joins the cycle only if everything took."""
     s.active = False
+    s.probe = False
     name, sid = s.spec.name, s.servo_id
     if not isinstance(await _transact(bus, s, ping(sid), 0), Reply):
         s.health.absent("no answer to PING")
+        s.probe = True  # it may be plugged in later
         return ServoSetup(name, sid, DeviceState.ABSENT, None, "no answer to PING")
     head = await _read_head(bus, s)
     if head is None:

@@ -447,14 +447,14 @@ def test_displacement_is_continuous_across_the_register_turn() -> None:
             await rig.cycles(1)
             d = rig.store.snapshot().motor_displacement.value.d_m[0]
             assert d == pytest.approx(0.01 * (steps[-1] + 40) * STEP)
-            # 0.4 s without replies at 2000 steps/s: 800 steps pass unseen; the speed says which turn it is
+            # 80 ms without replies at 3000 steps/s: 240 steps pass unseen; the speed says where it is
             rig.fake.faults[1] = Fault(drop=True, only=Instruction.SYNC_READ)
-            await rig.cycles(200)
+            await rig.cycles(40)
             rig.fake.faults.clear()
-            rig.servos[1].set_present(position=(steps[-1] + 40 + 800 + 16) % 4096, speed=2000)
+            rig.servos[1].set_present(position=(steps[-1] + 40 + 240 + 8) % 4096, speed=3000)
             await rig.cycles(1)
             d = rig.store.snapshot().motor_displacement.value.d_m[0]
-            assert d == pytest.approx(0.01 * (steps[-1] + 40 + 800 + 16) * STEP)
+            assert d == pytest.approx(0.01 * (steps[-1] + 40 + 240 + 8) * STEP)
 
     run_virtual(main())
 
@@ -592,5 +592,36 @@ def test_physically_impossible_reply_is_refused_then_reseeded() -> None:
             rig.servos[3].set_present(position=300, speed=30000)  # no STS3032 turns 7 rev/s
             await rig.cycles(1)
             assert rig.store.snapshot().servos[2].value.stale
+
+    run_virtual(main())
+
+
+def test_power_cycled_servo_drops_out_and_rejoins_reconfigured() -> None:
+    """Servo 3 browns out: silent for 0.2 s, then back with factory settings (return delay 500 µs, torque off).
+    After 50 misses in a row it leaves the sync read (the others keep their timing), a PING finds it again,
+    it is configured again and rejoins; the others never miss a cycle."""
+
+    async def main() -> None:
+        async with ServoRig() as rig:
+            _present(rig)
+            rig.start()
+            await rig.cycles(5)
+            rig.fake.faults[3] = Fault(drop=True)
+            await rig.cycles(100)
+            assert rig.store.snapshot().health["servo_bus/s2_r"].value.state is not DeviceState.OK
+            sync_reads = [p for p in rig.fake.requests if p.instruction is Instruction.SYNC_READ]
+            assert 3 not in sync_reads[-1].params[2:]  # dropped out
+            s3 = rig.servos[3]
+            s3.mem[7], s3.mem[40], s3.mem[33] = 250, 0, 0  # factory settings after the power cycle
+            rig.fake.faults.clear()
+            await rig.cycles(600)  # within the 1 s re-probe period
+            assert s3.mem[7] == 0 and s3.mem[40] == 1 and s3.mem[33] == 1
+            snap = rig.store.snapshot()
+            assert not snap.servos[2].value.stale
+            assert snap.health["servo_bus/s2_r"].value.state is not DeviceState.FAILED
+            counters = rig.bus.health().counters
+            assert counters["rejoined"] == 1
+            for k in (0, 1, 3, 4, 5):
+                assert "missing" not in rig.bus.servo_health(k).counters
 
     run_virtual(main())
