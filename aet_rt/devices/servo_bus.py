@@ -403,7 +403,7 @@ class ServoBus:
         if isinstance(miss, Miss):
             s.health.bad(f"reply {miss.value}", miss.value)
             self.health_tracker.count(miss.value)
-            if s.health.state is DeviceState.FAILED and s.active:
+            if s.health.state is DeviceState.FAILED and s.active and self.reprobe_period_s is not None:
                 s.active, s.probe = False, True  # out of the sync read until a re-probe finds it
                 s.health.count("dropped_out")
 

@@ -1,6 +1,7 @@
 """Benchmark of the ServoBus 500 Hz cycle on a 1 Mbps one-wire memory bus (virtual time). Prints one JSON object.
 
-Reports, for the healthy bus and with one servo silent every cycle:
+Reports, for the healthy bus and with one servo silent every cycle (kept in the sync read: re-probing off; and
+as the driver does by default: out after 50 misses, PINGed once a second):
 * ``bus_time_us``: virtual bus time from the cycle's submit to its publication (wire time of the SYNC_WRITE,
   the SYNC_READ and the six replies, turnarounds, and for the silent servo its timeout margin);
 * ``cpu_us_per_cycle``: process CPU time per cycle of the whole simulated loop (driver + scripted servos +
@@ -18,26 +19,28 @@ import statistics
 import time
 from typing import Any
 
+from aet_rt.devices.servo_bus import Submit
 from aet_rt.runtime import VirtualClock, run_virtual
-from protocols.sts import Instruction
 from tests.devices.scripted import Fault, ServoRig
 
 N_CYCLES = 3000
 
 
-async def _run(silent: int | None, echo: bool) -> dict[str, Any]:
-    async with ServoRig(echo=echo) as rig:
+async def _run(silent: int | None, echo: bool, reprobe: float | None = 1.0) -> dict[str, Any]:
+    async with ServoRig(echo=echo, reprobe_period_s=reprobe) as rig:
         for sid, servo in rig.servos.items():
             servo.set_present(position=100 * sid, speed=5, load=-20)
         if silent is not None:
-            rig.fake.faults[silent] = Fault(drop=True, only=Instruction.SYNC_READ)
+            rig.fake.faults[silent] = Fault(drop=True)
         clock = VirtualClock.current()
         bus = rig.bus
-        done: list[float] = []
+        spans: list[float] = []
+        pending: list[float] = []
         publish = bus._publish_cycle
 
         def stamped() -> None:
-            done.append(clock.now())
+            if pending:  # pairs a cycle with the submit that started it (overrun submits are merged, not timed)
+                spans.append((clock.now() - pending.pop(0)) * 1e6)
             publish()
 
         bus._publish_cycle = stamped  # type: ignore[method-assign]
@@ -59,18 +62,17 @@ async def _run(silent: int | None, echo: bool) -> dict[str, Any]:
 
         bus._apply = timed_apply  # type: ignore[method-assign]
         rig.start()
-        starts = []
         c0 = time.process_time()
         t0 = time.perf_counter()
         for _ in range(N_CYCLES):
-            starts.append(clock.now())
             c1 = time.process_time()
-            submit([0.1] * 6)
+            t_submit = clock.now()
+            if submit([0.1] * 6) is Submit.STARTED:
+                pending.append(t_submit)
             driver[0] += time.process_time() - c1
             await asyncio.sleep(0.002)
         wall = time.perf_counter() - t0
         cpu = time.process_time() - c0
-        spans = [(d - s) * 1e6 for s, d in zip(starts, done, strict=False)]
         return {
             "cycles": bus.cycles,
             "bus_time_us_median": round(statistics.median(spans), 1),
@@ -90,7 +92,8 @@ def main() -> None:
         "baud": 1_000_000,
         "healthy": run_virtual(_run(None, echo=False)),
         "healthy_echo": run_virtual(_run(None, echo=True)),
-        "one_silent_servo": run_virtual(_run(6, echo=False)),
+        "one_silent_servo_kept": run_virtual(_run(6, echo=False, reprobe=None)),
+        "one_silent_servo_dropout_reprobe_1s": run_virtual(_run(6, echo=False)),
     }
     print(json.dumps(out))
 
