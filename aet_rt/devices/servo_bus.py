@@ -185,7 +185,7 @@ class ServoBus:
                 await self.io.release()
             if any(r.state is DeviceState.OK for r in results):
                 self.health_tracker.good(self.clock.now())
-            else:
+            elif self.io.lost is None:
                 self.health_tracker.bad("no servo could be configured", "configure_failures")
             self._publish_health(force=True)
             return results

@@ -50,6 +50,7 @@ async def configure_all(bus: ServoBus) -> tuple[ServoSetup, ...]:
         except LinkClosed as exc:
             s.active = False
             s.health.lost(f"link lost: {exc.reason}")
+            bus.health_tracker.lost(f"link lost: {exc.reason}")
             results.append(ServoSetup(s.spec.name, s.servo_id, DeviceState.FAILED, None, str(exc)))
     return tuple(results)
 

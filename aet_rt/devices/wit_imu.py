@@ -76,8 +76,8 @@ class WitImu:
 
     @property
     def rate_hz(self) -> float:
-        """Achieved sample rate (EMA of the intervals between samples), 0 before two samples."""
-        return 0.0 if not self._period else 1.0 / self._period
+        """Achieved sample rate (EMA of the intervals between samples); 0 before two samples and while stale."""
+        return 0.0 if not self._period or self._stale else 1.0 / self._period
 
     @property
     def stale(self) -> bool:

@@ -104,6 +104,7 @@ def test_unplugged_imu_goes_stale_alone_and_recovers() -> None:
             assert h.state in (DeviceState.DEGRADED, DeviceState.FAILED) and "stale" in (h.last_error or "")
             await asyncio.sleep(0.5)
             assert rig.store.snapshot().health["imu2"].value.state is DeviceState.FAILED
+            assert rig.array.imu(2).rate_hz == 0.0
             rig.links[1].replug()
             await asyncio.sleep(0.05)
             assert not rig.store.snapshot().end_disks[1].value.stale

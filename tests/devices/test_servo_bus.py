@@ -625,3 +625,17 @@ def test_power_cycled_servo_drops_out_and_rejoins_reconfigured() -> None:
                 assert "missing" not in rig.bus.servo_health(k).counters
 
     run_virtual(main())
+
+
+def test_configure_and_safe_stop_on_a_dead_link_return_data() -> None:
+    async def main() -> None:
+        async with ServoRig(configure=False) as rig:
+            await rig.link.host.close()
+            setup = await rig.bus.configure()
+            assert [r.state for r in setup] == [DeviceState.FAILED] * 6
+            assert all("closed" in (r.reason or "") for r in setup)
+            assert rig.store.snapshot().health["servo_bus"].value.state is DeviceState.FAILED
+            assert await rig.bus.safe_stop(torque_off=True) is False
+            assert rig.bus.health().state is DeviceState.FAILED
+
+    run_virtual(main())
