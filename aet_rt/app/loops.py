@@ -18,6 +18,7 @@ from aet_rt.control.arm_cascade import CascadeGains, ConfigurationController, Mo
 from aet_rt.control.modes import ArmMode, ModeMachine, VehicleMode
 from aet_rt.control.uav import HoverThrustEstimator, UavGains, UavPositionController
 from aet_rt.control.uav import UavSetpoint as ControlSetpoint
+from aet_rt.devices.servo_model import motor_order
 from aet_rt.estimation import AttitudeEkf, VelocityKf, world_acceleration
 from aet_rt.kinematics.model import ArmModel
 from aet_rt.kinematics.shape import ArmShape as KinShape
@@ -34,6 +35,25 @@ from aet_rt.state import (
 from aet_rt.state import AttitudeTarget as AttitudeTargetRecord
 
 STALL_TORQUE_NM = 4.5 * 0.0980665  # STS3032: load is reported as a fraction of this
+
+
+def cascade_gains(cfg: AetConfig) -> CascadeGains:
+    arm = cfg.control.arm
+    return CascadeGains(
+        length_gain_nm_per_m=arm.length_gain_si, torque_p_m_s_per_nm=arm.torque_kp_si,
+        torque_i_m_s2_per_nm=arm.torque_ki_si, tension_limit_nm=arm.tension_limit_nm,
+        tension_floor_nm=arm.tension_floor_nm, speed_limit_m_s=arm.motor_speed_limit_m_s,
+        accel_limit_m_s2=arm.motor_acceleration_limit_m_s2,
+    )
+
+
+def uav_gains(cfg: AetConfig) -> UavGains:
+    uav = cfg.control.uav
+    return UavGains(
+        position_p=(uav.position_kp_per_s,) * 3, velocity_p=(uav.velocity_kp_per_s,) * 3,
+        max_tilt_rad=uav.tilt_limit_rad, max_speed_m_s=uav.velocity_limit_m_s,
+        thrust_min=uav.thrust_min, thrust_max=uav.thrust_max,
+    )
 
 
 class ServoSink(Protocol):
@@ -83,13 +103,7 @@ class VehicleLoops:
             Fields.ARM_SHAPE, Fields.TENDON_SETPOINT, Fields.REEL_TORQUE_SETPOINT, Fields.SERVO_COMMAND,
             Fields.ATTITUDE_TARGET, Fields.UAV_ESTIMATE,
         ])
-        arm_cfg = cfg.control.arm
-        self.gains = CascadeGains(
-            length_gain_nm_per_m=arm_cfg.length_gain_si, torque_p_m_s_per_nm=arm_cfg.torque_kp_si,
-            torque_i_m_s2_per_nm=arm_cfg.torque_ki_si, tension_limit_nm=arm_cfg.tension_limit_nm,
-            tension_floor_nm=arm_cfg.tension_floor_nm, speed_limit_m_s=arm_cfg.motor_speed_limit_m_s,
-            accel_limit_m_s2=arm_cfg.motor_acceleration_limit_m_s2,
-        )
+        self.gains = cascade_gains(cfg)
         sections = cfg.vehicle.arm.sections
         limits = MotorLimits(travel_m=cfg.vehicle.motors.travel_limit_m,
                              alpha_max_rad=tuple(s.alpha_max_rad for s in sections))  # type: ignore[arg-type]
@@ -97,12 +111,14 @@ class VehicleLoops:
         self.tension = TensionLoop(self.gains)
         self.speed_loop = SpeedLoop(self.gains)
         self.reel_radius_m = cfg.vehicle.motors.reel_radius_m
+        servos_cfg = cfg.devices.servo_bus.servos if cfg.devices is not None else ()
+        # Feedback arrives per bus position in the servo's own frame; the cascade works in motor order and the
+        # motor frame (positive drive pulls the r/p tendon), so reorder and apply each servo's direction.
+        self._bus_of_motor = np.array(motor_order(servos_cfg), dtype=np.int64)
+        self._direction = np.array([servos_cfg[i].direction for i in self._bus_of_motor], dtype=np.float64)
         uav = cfg.control.uav
         self.hover = HoverThrustEstimator(initial=uav.hover_thrust)
-        self.position_ctrl = UavPositionController(UavGains(
-            position_p=(uav.position_kp_per_s,) * 3, velocity_p=(uav.velocity_kp_per_s,) * 3,
-            max_tilt_rad=uav.tilt_limit_rad, max_speed_m_s=uav.velocity_limit_m_s,
-            thrust_min=uav.thrust_min, thrust_max=uav.thrust_max), self.hover)
+        self.position_ctrl = UavPositionController(uav_gains(cfg), self.hover)
         self.ekf = AttitudeEkf()
         self.velocity = VelocityKf()
         self.desired_shape: KinShape = KinShape(np.zeros((3, 2)))
@@ -110,6 +126,14 @@ class VehicleLoops:
         self._last_imu_stamp = -math.inf
         self._last_odo_stamp = -math.inf
         self._last_thrust = uav.hover_thrust
+
+    def apply_config(self, cfg: AetConfig) -> None:
+        """Take new in-flight settings (gains, limits) at a tick boundary; controller states are kept."""
+        self.cfg = cfg
+        self.gains = cascade_gains(cfg)
+        self.tension.gains = self.gains
+        self.speed_loop.gains = self.gains
+        self.position_ctrl.gains = uav_gains(cfg)
 
     # --- 1 kHz ------------------------------------------------------------------------------------------------
     def ekf_task(self, ctx: TaskContext) -> None:
@@ -140,8 +164,9 @@ class VehicleLoops:
         if self.servos is None:
             return
         torque_sp = snap.reel_torque_setpoint
-        stale = np.array([s.value.stale or not s.valid for s in snap.servos][:6], dtype=bool)
-        measured = np.array([s.value.load_fraction for s in snap.servos][:6]) * STALL_TORQUE_NM
+        feedback = [snap.servos[i] for i in self._bus_of_motor]
+        stale = np.array([f.value.stale or not f.valid for f in feedback], dtype=bool)
+        measured = np.array([f.value.load_fraction for f in feedback]) * self._direction * STALL_TORQUE_NM
         if self.modes.arm in (ArmMode.OFF, ArmMode.RELAX) or not torque_sp.valid:
             speeds = np.zeros(6)
             self.speed_loop.reset()

@@ -33,6 +33,11 @@ class HealthTracker:
         self.last_error: str | None = None
         self._forced: DeviceState | None = None
 
+    @property
+    def bad_in_window(self) -> int:
+        """Bad outcomes among the last ``window`` (the failsafe's missing-replies-in-a-window count)."""
+        return self._bad_in_window
+
     def count(self, name: str, n: int = 1) -> None:
         if n:
             self.counters[name] += n

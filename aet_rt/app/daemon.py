@@ -1,0 +1,252 @@
+"""The ``aet-run`` daemon: wires devices, state, loops and scheduler from one config and runs their lifecycle.
+
+Lifecycle: (simulated vehicle, if the config has a ``sim:`` section) → open links and start the drivers →
+wait for readiness with timeouts (a device that is not ready is reported and degrades, the rest run) → run the
+task table → on stop: actuators to a safe state (servo speeds zero), links closed, log flushed.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+from collections.abc import Awaitable, Callable, Coroutine
+from dataclasses import dataclass, field
+from typing import Any, TextIO
+
+from aet_rt.app.loops import VehicleLoops
+from aet_rt.app.status import status_line
+from aet_rt.config import AetConfig
+from aet_rt.control.failsafes import FailsafeMonitor, FailsafeThresholds, HealthInputs
+from aet_rt.control.modes import Event, EventKind, ModeMachine, Refusal, Transition
+from aet_rt.devices.flight_link import FlightLink
+from aet_rt.devices.flight_odometry import OdometryLink
+from aet_rt.devices.imu_array import ImuArray
+from aet_rt.devices.servo_bus import ServoBus
+from aet_rt.devices.servo_model import ReelGeometry
+from aet_rt.runtime import Clock, Scheduler, SchedulerEvent, TaskContext
+from aet_rt.state import DeviceState, Fields, StateStore
+from aet_rt.transport import ByteStream, open_link
+
+READY_TIMEOUT_S = 3.0
+
+
+@dataclass
+class EventLog:
+    """Every transition, refusal and scheduler fault, one line each, on the daemon's clock."""
+
+    out: TextIO
+    clock: Clock
+    lines: int = 0
+
+    def write(self, text: str) -> None:
+        self.out.write(f"[{self.clock.now():9.3f}s] {text}\n")
+        self.lines += 1
+
+    def flush(self) -> None:
+        self.out.flush()
+
+
+@dataclass
+class Devices:
+    servo_bus: ServoBus | None = None
+    imus: ImuArray | None = None
+    flight: FlightLink | None = None
+    odometry: OdometryLink | None = None
+    tasks: list[asyncio.Task[None]] = field(default_factory=list)
+    links: list[ByteStream] = field(default_factory=list)
+
+
+async def _open_links(specs: list[str]) -> dict[str, ByteStream]:
+    """One link per distinct spec (Modbus IMUs share their RS485 bus)."""
+    links: dict[str, ByteStream] = {}
+    for spec in specs:
+        if spec not in links:
+            links[spec] = await open_link(spec)
+    return links
+
+
+class Daemon:
+    def __init__(self, cfg: AetConfig, clock: Clock, out: TextIO, *, sim_factory: SimFactory | None = None,
+                 mission: Mission | None = None) -> None:
+        if cfg.devices is None:
+            raise ValueError("the configuration has no devices section: nothing to run (is it a vehicle-only file?)")
+        self.cfg, self.clock = cfg, clock
+        self.log = EventLog(out, clock)
+        self.store = StateStore(len(cfg.devices.servo_bus.servos), len(cfg.devices.imus))
+        self.modes = ModeMachine()
+        fs = cfg.failsafes
+        self.failsafes = FailsafeMonitor(FailsafeThresholds(
+            servo_missing_replies=fs.servo_missing_replies.count, servo_window_cycles=fs.servo_missing_replies.window,
+            imu_stale_s=fs.imu_stale.after_s, odometry_loss_s=fs.odometry_loss.after_s,
+            heartbeat_loss_s=fs.heartbeat_loss.after_s, consecutive_overruns=fs.task_overruns.count))
+        self.devices = Devices()
+        self.sim_factory, self.mission = sim_factory, mission
+        self.loops: VehicleLoops | None = None
+        self.scheduler: Scheduler | None = None
+        self._stop = asyncio.Event()
+        self._missing_window: list[list[bool]] = []
+
+    def apply_config(self, cfg: AetConfig) -> None:
+        """An accepted hot reload: new gains, limits and thresholds from the next tick on."""
+        self.cfg = cfg
+        if self.loops is not None:
+            self.loops.apply_config(cfg)
+        fs = cfg.failsafes
+        self.failsafes.thresholds = FailsafeThresholds(
+            servo_missing_replies=fs.servo_missing_replies.count, servo_window_cycles=fs.servo_missing_replies.window,
+            imu_stale_s=fs.imu_stale.after_s, odometry_loss_s=fs.odometry_loss.after_s,
+            heartbeat_loss_s=fs.heartbeat_loss.after_s, consecutive_overruns=fs.task_overruns.count)
+        self.log.write("reload applied")
+
+    def request_stop(self, reason: str) -> None:
+        self.log.write(f"stop requested: {reason}")
+        self._stop.set()
+
+    def handle(self, event: Event) -> Transition | Refusal | None:
+        out = self.modes.handle(event)
+        if isinstance(out, Transition):
+            self.log.write(f"mode {out.vehicle_from.value}/{out.arm_from.value} → {out.vehicle_to.value}/"
+                           f"{out.arm_to.value} on {out.event.value}: {out.reason}")
+        elif isinstance(out, Refusal):
+            self.log.write(f"refused {out.event.value}: {out.reason}")
+        return out
+
+    # --- lifecycle --------------------------------------------------------------------------------------------
+    async def run(self, duration_s: float | None = None) -> int:
+        sim = await self.sim_factory(self.cfg) if self.sim_factory is not None else None
+        try:
+            await self._start_devices()
+            self.loops = VehicleLoops(self.cfg, self.store, self.modes, servos=self.devices.servo_bus,
+                                      flight=self.devices.flight)
+            specs = self.loops.task_specs(self._publish_task)
+            self.scheduler = Scheduler(specs, self.clock, master_rate_hz=self.cfg.loops.master_hz,
+                                       on_event=self._on_scheduler_event)
+            # Readiness is awaited beside the running loops: the servo bus only cycles when the speed loop asks.
+            sides: list[Coroutine[Any, Any, None]] = [self._wait_ready(), self._status_side(), self._stop_watch()]
+            if self.mission is not None:
+                sides.append(self.mission(self))
+            await self.scheduler.run(duration=duration_s, side=sides)
+        finally:
+            await self._shutdown()
+            if sim is not None:
+                await sim()
+            self.log.flush()
+        return 0
+
+    async def _start_devices(self) -> None:
+        dev = self.cfg.devices
+        assert dev is not None
+        d = self.devices
+        bus_link = (await _open_links([dev.servo_bus.transport_link]))[dev.servo_bus.transport_link]
+        imu_links = await _open_links([imu.transport_link for imu in dev.imus])
+        d.links = [bus_link, *imu_links.values()]
+        d.servo_bus = ServoBus(dev.servo_bus, bus_link, self.clock,
+                               self.store.claim("servo_bus", ServoBus.fields(dev.servo_bus)),
+                               reel=ReelGeometry(radius_m=self.cfg.vehicle.motors.reel_radius_m))
+        d.imus = ImuArray(dev.imus, [imu_links[imu.transport_link] for imu in dev.imus], self.clock,
+                          self.store.claim("imu", ImuArray.fields(dev.imus)))
+        d.flight = FlightLink(dev.flight_board, self.store, self.clock)
+        d.odometry = OdometryLink(dev.odometry, self.store, self.clock)
+        runners: list[tuple[str, Callable[[], Awaitable[None]]]] = [
+            ("servo_bus", d.servo_bus.run), ("imus", d.imus.run), ("flight_board", d.flight.run),
+            ("odometry", d.odometry.run)]
+        d.tasks = [asyncio.create_task(self._guard(name, fn), name=f"driver-{name}") for name, fn in runners]
+
+    async def _guard(self, name: str, fn: Callable[[], Awaitable[None]]) -> None:
+        try:
+            await fn()
+        except asyncio.CancelledError:
+            raise
+        except Exception as exc:  # drivers keep faults as data; this is a bug, reported, the rest keep running
+            self.log.write(f"driver {name} stopped by an error: {type(exc).__name__}: {exc}")
+
+    async def _wait_ready(self) -> None:
+        """Log each device as it becomes ready; after the timeout, the ones that did not (they stay degraded)."""
+        deadline = self.clock.now() + READY_TIMEOUT_S
+        announced: set[str] = set()
+        while True:
+            status = self._readiness()
+            for name in sorted(n for n, ok in status.items() if ok and n not in announced):
+                announced.add(name)
+                self.log.write(f"device {name}: ready")
+                if name == "servo_bus":
+                    self.handle(Event(EventKind.DEVICES_READY, "servo bus answering", self.clock.now(), "daemon"))
+            if len(announced) == len(status) or self.clock.now() >= deadline:
+                break
+            await self.clock.sleep(0.05)
+        for name in sorted(set(status) - announced):
+            self.log.write(f"device {name}: NOT ready after {READY_TIMEOUT_S:g} s (running degraded)")
+
+    def _readiness(self) -> dict[str, bool]:
+        snap = self.store.snapshot()
+        dev = self.cfg.devices
+        assert dev is not None
+        ready = {"servo_bus": snap.motor_displacement.valid}
+        for imu in dev.imus:
+            ready[f"imu{imu.disk}"] = snap.end_disks[imu.disk - 1].valid
+        ready["flight_board"] = snap.flight_board.valid
+        ready["odometry"] = snap.odometry.valid
+        return ready
+
+    async def _shutdown(self) -> None:
+        d = self.devices
+        if d.servo_bus is not None:
+            try:
+                stopped = await asyncio.wait_for(d.servo_bus.safe_stop(), 1.0)
+                self.log.write(f"servos: speeds zeroed ({'confirmed' if stopped else 'NOT confirmed'})")
+            except (TimeoutError, Exception) as exc:
+                self.log.write(f"servos: safe stop failed: {type(exc).__name__}: {exc}")
+        for task in d.tasks:
+            task.cancel()
+        await asyncio.gather(*d.tasks, return_exceptions=True)
+        for link in d.links:
+            with contextlib.suppress(Exception):
+                await link.close()
+
+    async def _stop_watch(self) -> None:
+        await self._stop.wait()
+        if self.scheduler is not None:
+            self.scheduler.stop()
+
+    # --- the publish task (31.25 Hz) and the status line -------------------------------------------------------
+    def _publish_task(self, ctx: TaskContext) -> None:
+        for event in self.failsafes.evaluate(self._health_inputs(ctx.now)):
+            self.handle(event)
+
+    def _health_inputs(self, now: float) -> HealthInputs:
+        snap = self.store.snapshot()
+        bus = self.devices.servo_bus
+        missing = tuple(s.health.bad_in_window for s in bus.slots) if bus is not None else (0,) * len(snap.servos)
+        overload = tuple(bool(s.value.error_flags & 0x20) for s in snap.servos)
+        worst_overruns = 0
+        if self.scheduler is not None:
+            worst_overruns = max(t.consecutive_overruns for t in self.scheduler.snapshot().tasks)
+        return HealthInputs(
+            time_s=now, servo_missing_in_window=missing, servo_overload=overload,
+            imu_age_s=tuple(d.age(now) for d in snap.end_disks), odometry_age_s=snap.odometry.age(now),
+            heartbeat_age_s=snap.flight_board.age(now), consecutive_overruns=worst_overruns)
+
+    def status(self) -> str:
+        assert self.scheduler is not None
+        dev = self.cfg.devices
+        assert dev is not None
+        groups = {"servos": ("servo_bus",), "imu": tuple(f"imu{i.disk}" for i in dev.imus),
+                  "board": ("flight_board",), "odometry": ("odometry",)}
+        modes = f"mode {self.modes.vehicle.value}/{self.modes.arm.value}"
+        return status_line(self.clock.now(), self.scheduler.snapshot(), self.store.snapshot(), groups, modes)
+
+    async def _status_side(self) -> None:
+        period = self.cfg.logging.status_period_s
+        while True:
+            await self.clock.sleep(period)
+            assert self.scheduler is not None
+            self.log.write(self.status().split("] ", 1)[1])
+            self.scheduler.reset_window()
+
+    def _on_scheduler_event(self, event: SchedulerEvent) -> None:
+        self.log.write(f"scheduler: {event}")
+
+
+SimFactory = Callable[[AetConfig], Awaitable[Callable[[], Awaitable[None]]]]
+Mission = Callable[[Daemon], Coroutine[Any, Any, None]]
+_ = (Fields, DeviceState)

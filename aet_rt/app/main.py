@@ -1,0 +1,111 @@
+"""``aet-run``: the onboard daemon. ``--check`` validates a config (bus budget included) and exits.
+
+  aet-run --config configs/sim.yaml              the built-in simulated vehicle (real time if sim.real_time)
+  aet-run --config configs/sim.yaml --virtual --duration 60    60 simulated seconds as fast as the CPU allows
+  aet-run --config configs/vehicle_run.yaml      the real vehicle (serial ports, UDP to the flight board)
+  aet-run --config FILE --check                  validate and print the plan; exit 0, or 1 with the reasons
+
+SIGINT/SIGTERM stop cleanly (servo speeds to zero, links closed, log flushed, exit 0); SIGHUP reloads the
+config file: in-flight changes (gains, limits, thresholds) are applied at a tick boundary, anything else is
+refused with the reason and the running configuration stays.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import signal
+import sys
+from pathlib import Path
+from typing import TextIO
+
+from aet_rt.app.check import check_config
+from aet_rt.app.daemon import Daemon
+from aet_rt.config import AetConfig, ConfigError, load_config
+from aet_rt.config.reload import plan_reload
+from aet_rt.runtime import Clock, RealClock, VirtualClock, request_realtime, run_virtual
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="aet-run", description="aet-rt onboard daemon")
+    p.add_argument("--config", required=True, type=Path, help="YAML configuration")
+    p.add_argument("--check", action="store_true", help="validate (including the bus budget) and exit")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="run for S seconds, then stop")
+    clock = p.add_mutually_exclusive_group()
+    clock.add_argument("--virtual", action="store_true", help="simulated vehicle on the virtual clock (fast)")
+    clock.add_argument("--real-time", action="store_true", help="simulated vehicle paced by the wall clock")
+    p.add_argument("--seed", type=int, default=None, help="override sim.seed")
+    p.add_argument("--log", type=Path, default=None, help="write the event/status log here instead of stdout")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if args.check:
+        ok, report = check_config(args.config)
+        print(report, file=sys.stdout if ok else sys.stderr)
+        return 0 if ok else 1
+    try:
+        cfg = load_config(args.config)
+    except ConfigError as exc:
+        print(f"aet-run: configuration refused:\n{exc}", file=sys.stderr)
+        return 2
+    if cfg.devices is None:
+        print(f"aet-run: {args.config} has no devices section (a vehicle-only file); nothing to run",
+              file=sys.stderr)
+        return 2
+    if args.duration is not None and args.duration <= 0:
+        print("aet-run: --duration must be positive", file=sys.stderr)
+        return 2
+    virtual = cfg.sim is not None and (args.virtual or (not cfg.sim.real_time and not args.real_time))
+    if args.virtual and cfg.sim is None:
+        print("aet-run: --virtual needs a config with a sim: section (the simulated vehicle)", file=sys.stderr)
+        return 2
+    out: TextIO = open(args.log, "w", encoding="utf-8") if args.log else sys.stdout  # noqa: SIM115
+    try:
+        if virtual:
+            return run_virtual(_run(cfg, args, out, virtual=True))
+        return asyncio.run(_run(cfg, args, out, virtual=False))
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        if out is not sys.stdout:
+            out.close()
+
+
+async def _run(cfg: AetConfig, args: argparse.Namespace, out: TextIO, *, virtual: bool) -> int:
+    clock: Clock = VirtualClock.current() if virtual else RealClock()
+    sim_factory = None
+    if cfg.sim is not None:
+        from aet_rt.app.simulated import start_simulated_vehicle
+
+        async def sim_factory(c: AetConfig):  # type: ignore[no-untyped-def]
+            _world, stop = await start_simulated_vehicle(c, seed=args.seed, real_time=not virtual)
+            return stop
+
+    daemon = Daemon(cfg, clock, out, sim_factory=sim_factory)
+    if not virtual:
+        for line in request_realtime().lines():
+            daemon.log.write(f"realtime: {line}")
+    loop = asyncio.get_running_loop()
+    if not virtual:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, daemon.request_stop, signal.Signals(sig).name)
+        loop.add_signal_handler(signal.SIGHUP, lambda: _reload(daemon, args.config, loop))
+    mode = "simulated vehicle, virtual clock" if virtual else (
+        "simulated vehicle, real time" if cfg.sim is not None else "vehicle")
+    daemon.log.write(f"aet-run: {args.config} ({mode})")
+    return await daemon.run(args.duration)
+
+
+def _reload(daemon: Daemon, path: Path, loop: asyncio.AbstractEventLoop) -> None:
+    plan = plan_reload(daemon.cfg, path)
+    for line in plan.explain().splitlines():
+        daemon.log.write(line)
+    if plan.accepted and plan.new is not None:
+        new = plan.new
+        loop.call_soon(daemon.apply_config, new)  # ticks are loop callbacks: call_soon lands between two
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
