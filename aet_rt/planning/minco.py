@@ -1,0 +1,183 @@
+"""Multi-piece minimum-jerk trajectories (MINCO, s = 3; Wang et al., T-RO 2022) — KINEMATICS.md §9.
+
+M quintic pieces with fixed start/end position-velocity-acceleration, fixed interior waypoints and free interior
+velocity/acceleration. The optimum is C⁴ at the interior points, so the 6M coefficients per axis solve one banded
+linear system A(T) c = b(q): rows 0–2 fix the start state; per interior point six rows (position = q_i on the
+left piece, then continuity of derivatives 0..4); three rows fix the end state. With that row order and the
+coefficients stacked piece by piece the band is (lower, upper) = (4, 2), inside the (6, 6) quoted in §9.
+
+Gradients of the total jerk J w.r.t. the waypoints and the durations come from one adjoint solve Aᵀλ = ∂J/∂c:
+∂J/∂q_i = λ at q_i's row, ∂J/∂T_i = |p_i'''(T_i)|² − λᵀ(∂A/∂T_i)c.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.linalg import solve_banded
+
+from aet_rt.planning.errors import PlanningInputError
+from aet_rt.planning.min_jerk import N_COEFFS, FloatArray, as_points, basis, jerk_cost_matrix
+
+LOWER = 4
+UPPER = 2
+_FACT = np.array([1.0, 1.0, 2.0, 6.0, 24.0])
+
+
+@dataclass(frozen=True, slots=True)
+class MincoTrajectory:
+    """Piecewise quintic: ``coeffs`` (M, 6, d), piece i on [t_i, t_i + T_i] in its local time."""
+
+    coeffs: FloatArray
+    durations: FloatArray
+
+    @property
+    def pieces(self) -> int:
+        return int(self.durations.shape[0])
+
+    @property
+    def dim(self) -> int:
+        return int(self.coeffs.shape[2])
+
+    @property
+    def breaks(self) -> FloatArray:
+        """Start times of the pieces and the end time, (M + 1,)."""
+        return np.concatenate([[0.0], np.cumsum(self.durations)])
+
+    @property
+    def total_duration(self) -> float:
+        return float(self.durations.sum())
+
+    def evaluate(self, t: ArrayLike, order: int = 0) -> FloatArray:
+        """d^order p/dt^order at times t (clipped into [0, total]), shape (*t.shape, d)."""
+        shape = np.shape(t)
+        tt = np.clip(as_points(t, "t").reshape(-1), 0.0, self.total_duration)
+        b = self.breaks
+        idx = np.clip(np.searchsorted(b, tt, side="right") - 1, 0, self.pieces - 1)
+        rows = basis(tt - b[idx], order)
+        out: FloatArray = np.einsum("nk,nkd->nd", rows, self.coeffs[idx]).reshape(*shape, self.dim)
+        return out
+
+    def sample(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Position, velocity, acceleration and jerk at times t."""
+        p, v, a, j = (self.evaluate(t, k) for k in range(4))
+        return p, v, a, j
+
+    def end_derivatives(self, order: int) -> FloatArray:
+        """d^order p/dt^order at the end of each piece (left limit), (M, d)."""
+        out: FloatArray = np.einsum("mk,mkd->md", basis(self.durations, order), self.coeffs)
+        return out
+
+    def cost(self) -> float:
+        """Total ∫|p'''|² over all pieces and axes."""
+        Q = jerk_cost_matrix(self.durations)
+        return float(np.einsum("mkd,mkl,mld->", self.coeffs, Q, self.coeffs))
+
+
+@dataclass(frozen=True, slots=True)
+class MincoGradient:
+    cost: float
+    waypoints: FloatArray  # ∂J/∂q, (M − 1, d)
+    durations: FloatArray  # ∂J/∂T, (M,)
+
+
+def _triplets(T: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Rows, columns and values of the nonzeros of A(T) (structural zeros left out so the band stays tight)."""
+    M = T.shape[0]
+    k = np.arange(N_COEFFS)
+    rows, cols, vals = [np.arange(3)], [np.arange(3)], [_FACT[:3]]
+    # interior point i: row order 0 (waypoint), then continuity orders 0..4
+    orders = np.array([0, 0, 1, 2, 3, 4])
+    if M > 1:
+        Ti = T[:-1]
+        left = np.stack([basis(Ti, o) for o in orders], axis=1)  # (M−1, 6 rows, 6 cols)
+        r = 3 + 6 * np.arange(M - 1)[:, None, None] + np.arange(6)[None, :, None]
+        c = 6 * np.arange(M - 1)[:, None, None] + k[None, None, :]
+        keep = np.broadcast_to(k[None, None, :] >= orders[None, :, None], left.shape)
+        rows.append(np.broadcast_to(r, left.shape)[keep])
+        cols.append(np.broadcast_to(c, left.shape)[keep])
+        vals.append(left[keep])
+        # right piece at its t = 0: only coefficient j survives in derivative j
+        j = np.arange(5)
+        rr = 3 + 6 * np.arange(M - 1)[:, None] + 1 + j[None, :]
+        cr = 6 * (np.arange(M - 1)[:, None] + 1) + j[None, :]
+        rows.append(rr.ravel())
+        cols.append(cr.ravel())
+        vals.append(np.broadcast_to(-_FACT, rr.shape).ravel())
+    end = np.stack([basis(np.array(T[-1]), o) for o in range(3)])  # (3, 6)
+    keep_end = k[None, :] >= np.arange(3)[:, None]
+    rows.append(np.broadcast_to((6 * M - 3 + np.arange(3))[:, None], (3, 6))[keep_end])
+    cols.append(np.broadcast_to(6 * (M - 1) + k[None, :], (3, 6))[keep_end])
+    vals.append(end[keep_end])
+    return np.concatenate(rows).astype(np.intp), np.concatenate(cols).astype(np.intp), np.concatenate(vals)
+
+
+def dense_matrix(durations: ArrayLike) -> FloatArray:
+    """A(T) as a dense (6M, 6M) matrix (for tests and small problems)."""
+    T = _durations(durations)
+    r, c, v = _triplets(T)
+    A = np.zeros((6 * T.shape[0], 6 * T.shape[0]))
+    A[r, c] = v
+    return A
+
+
+def _banded(T: FloatArray, transpose: bool = False) -> FloatArray:
+    r, c, v = _triplets(T)
+    ab = np.zeros((LOWER + UPPER + 1, 6 * T.shape[0]))
+    if transpose:  # Aᵀ has the bands swapped: (lower, upper) = (UPPER, LOWER)
+        ab[LOWER + c - r, r] = v
+    else:
+        ab[UPPER + r - c, c] = v
+    return ab
+
+
+def _durations(durations: ArrayLike) -> FloatArray:
+    T = as_points(durations, "durations", 1)
+    if T.shape[0] < 1 or np.any(T <= 0.0):
+        raise PlanningInputError("durations", "need at least one piece and every duration > 0")
+    return T
+
+
+def _rhs(start: ArrayLike, end: ArrayLike, waypoints: ArrayLike, M: int) -> FloatArray:
+    s = as_points(start, "start", 2)
+    e = as_points(end, "end", 2)
+    d = s.shape[1]
+    q = as_points(np.reshape(waypoints, (-1, d)) if np.size(waypoints) else np.zeros((0, d)), "waypoints", 2)
+    if s.shape != (3, d) or e.shape != (3, d):
+        raise PlanningInputError("start/end", f"must be (3, d) rows p, v, a; got {s.shape}, {e.shape}")
+    if q.shape != (M - 1, d):
+        raise PlanningInputError("waypoints", f"need {M - 1} interior points of dimension {d}, got {q.shape}")
+    b = np.zeros((6 * M, d))
+    b[:3] = s
+    b[3 + 6 * np.arange(M - 1)] = q
+    b[6 * M - 3 :] = e
+    return b
+
+
+def solve_minco(start: ArrayLike, end: ArrayLike, waypoints: ArrayLike, durations: ArrayLike) -> MincoTrajectory:
+    """The minimum-jerk trajectory through ``waypoints`` (M − 1, d) with end states ``start``/``end`` (3, d)."""
+    T = _durations(durations)
+    b = _rhs(start, end, waypoints, T.shape[0])
+    c = solve_banded((LOWER, UPPER), _banded(T), b, check_finite=False)
+    return MincoTrajectory(c.reshape(T.shape[0], N_COEFFS, -1), T)
+
+
+def minco_gradient(traj: MincoTrajectory) -> MincoGradient:
+    """∂J/∂q and ∂J/∂T of the total jerk J of a trajectory returned by :func:`solve_minco` (one adjoint solve)."""
+    T, c = traj.durations, traj.coeffs
+    M = T.shape[0]
+    G = 2.0 * np.einsum("mkl,mld->mkd", jerk_cost_matrix(T), c).reshape(6 * M, -1)
+    lam = solve_banded((UPPER, LOWER), _banded(T, transpose=True), G, check_finite=False).reshape(M, 6, -1)
+    deriv = np.stack([np.einsum("mk,mkd->md", basis(T, o), c) for o in range(1, 7)], axis=1)  # (M, 6, d): orders 1..6
+    explicit = np.einsum("md,md->m", deriv[:, 2], deriv[:, 2])
+    implicit = np.zeros(M)
+    if M > 1:
+        # interior rows of piece i (orders 0,0,1,2,3,4) sit in λ block i at offsets 3..5 and block i+1 at 0..2
+        rows = np.concatenate([lam[:-1, 3:], lam[1:, :3]], axis=1)  # (M−1, 6, d)
+        dA_c = deriv[:-1][:, [0, 0, 1, 2, 3, 4]]
+        implicit[:-1] = np.einsum("mrd,mrd->m", rows, dA_c)
+    implicit[-1] = np.einsum("rd,rd->", lam[-1, 3:], deriv[-1, :3])
+    grad_q = lam[:-1, 3] if M > 1 else np.zeros((0, c.shape[2]))
+    return MincoGradient(traj.cost(), grad_q.copy(), explicit - implicit)
