@@ -181,3 +181,53 @@ def minco_gradient(traj: MincoTrajectory) -> MincoGradient:
     implicit[-1] = np.einsum("rd,rd->", lam[-1, 3:], deriv[-1, :3])
     grad_q = lam[:-1, 3] if M > 1 else np.zeros((0, c.shape[2]))
     return MincoGradient(traj.cost(), grad_q.copy(), explicit - implicit)
+
+
+def allocate_durations(
+    points: ArrayLike, max_speed: float, max_acceleration: float, min_duration: float = 0.05
+) -> FloatArray:
+    """Piece durations from the distance between consecutive points (K, d): each leg as a rest-to-rest
+    trapezoidal (or triangular) speed profile under the speed and acceleration limits."""
+    P = as_points(points, "points", 2)
+    if P.shape[0] < 2:
+        raise PlanningInputError("points", "need at least two points")
+    if not (max_speed > 0.0 and max_acceleration > 0.0 and min_duration > 0.0):
+        raise PlanningInputError("limits", "speed, acceleration and min_duration must be > 0")
+    s = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    cruise = s >= max_speed**2 / max_acceleration
+    t = np.where(cruise, s / max_speed + max_speed / max_acceleration, 2.0 * np.sqrt(s / max_acceleration))
+    out: FloatArray = np.maximum(t, min_duration)
+    return out
+
+
+def optimise_durations(
+    start: ArrayLike,
+    end: ArrayLike,
+    waypoints: ArrayLike,
+    durations: ArrayLike,
+    time_weight: float,
+    iterations: int = 5,
+    max_change: float = 0.3,
+) -> MincoTrajectory:
+    """A few gradient steps on J(T) + ρ·ΣT in τ = log T (durations stay positive), with backtracking.
+
+    Each step changes no log-duration by more than ``max_change`` and is taken only if the objective drops.
+    """
+    if not time_weight > 0.0:
+        raise PlanningInputError("time_weight", f"must be > 0, got {time_weight}")
+    traj = solve_minco(start, end, waypoints, durations)
+    f = traj.cost() + time_weight * traj.total_duration
+    for _ in range(iterations):
+        g = minco_gradient(traj)
+        g_tau = traj.durations * (g.durations + time_weight)
+        step = max_change / max(float(np.abs(g_tau).max()), 1e-300)
+        for _ in range(30):
+            trial = solve_minco(start, end, waypoints, traj.durations * np.exp(-step * g_tau))
+            f_trial = trial.cost() + time_weight * trial.total_duration
+            if f_trial < f - 1e-4 * step * float(g_tau @ g_tau):
+                traj, f = trial, f_trial
+                break
+            step *= 0.5
+        else:
+            break  # no descent: stationary to working precision
+    return traj
