@@ -109,9 +109,12 @@ class Quintic:
         return int(self.coeffs.shape[1])
 
     def evaluate(self, t: ArrayLike, order: int = 0) -> FloatArray:
-        """d^order p/dt^order at times t (clipped into [0, T]), shape (*t.shape, d)."""
-        tt = np.clip(as_points(t, "t"), 0.0, self.duration).reshape(np.shape(t))
-        out: FloatArray = basis(tt, order) @ self.coeffs
+        """d^order p/dt^order at times t, shape (*t.shape, d); outside [0, T] it holds the end point (derivatives 0)."""
+        raw = as_points(t, "t").reshape(np.shape(t))
+        rows = basis(np.clip(raw, 0.0, self.duration), order)
+        if order > 0:
+            rows[(raw < 0.0) | (raw > self.duration)] = 0.0
+        out: FloatArray = rows @ self.coeffs
         return out
 
     def sample(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:

@@ -51,12 +51,18 @@ class MincoTrajectory:
         return float(self.durations.sum())
 
     def evaluate(self, t: ArrayLike, order: int = 0) -> FloatArray:
-        """d^order p/dt^order at times t (clipped into [0, total]), shape (*t.shape, d)."""
+        """d^order p/dt^order at times t, shape (*t.shape, d).
+
+        Outside [0, total] the trajectory holds its end point: position clipped, derivatives zero.
+        """
         shape = np.shape(t)
-        tt = np.clip(as_points(t, "t").reshape(-1), 0.0, self.total_duration)
+        raw = as_points(t, "t").reshape(-1)
+        tt = np.clip(raw, 0.0, self.total_duration)
         b = self.breaks
         idx = np.clip(np.searchsorted(b, tt, side="right") - 1, 0, self.pieces - 1)
         rows = basis(tt - b[idx], order)
+        if order > 0:
+            rows[(raw < 0.0) | (raw > self.total_duration)] = 0.0
         out: FloatArray = np.einsum("nk,nkd->nd", rows, self.coeffs[idx]).reshape(*shape, self.dim)
         return out
 
