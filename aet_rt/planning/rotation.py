@@ -76,7 +76,8 @@ def unwrap_rotation_vectors(phi: ArrayLike) -> FloatArray:
         else:
             prev = float(np.linalg.norm(P[k - 1]))
             u = P[k - 1] / prev if prev > 1e-12 else np.array([1.0, 0.0, 0.0])
-        cands = (theta + 2.0 * np.pi * np.arange(-2, 3))[:, None] * u
+        n = np.round((float(u @ P[k - 1]) - theta) / (2.0 * np.pi)) + np.arange(-1, 2)
+        cands = (theta + 2.0 * np.pi * n)[:, None] * u
         P[k] = cands[int(np.argmin(np.linalg.norm(cands - P[k - 1], axis=1)))]
     return P
 
