@@ -24,7 +24,9 @@ from aet_rt.planning.minco import MincoTrajectory
 PEAK_SPEED_FACTOR = 15.0 / 8.0
 
 
-def move_duration(delta_mm: ArrayLike, speed_limit_mm_s: float, margin: float = 0.9, min_duration_s: float = 0.2) -> float:
+def move_duration(
+    delta_mm: ArrayLike, speed_limit_mm_s: float, margin: float = 0.9, min_duration_s: float = 0.2
+) -> float:
     """Shortest rest-to-rest quintic duration keeping every motor under ``margin``·speed limit."""
     if not (speed_limit_mm_s > 0.0 and 0.0 < margin <= 1.0 and min_duration_s > 0.0):
         raise PlanningInputError("limits", "speed limit > 0, 0 < margin ≤ 1 and min_duration > 0 required")

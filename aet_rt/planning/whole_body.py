@@ -111,10 +111,7 @@ class WholeBodyIk:
 
     def _error(self, T_d: FloatArray, T: FloatArray, mode: str) -> FloatArray:
         ep = T_d[:3, 3] - T[:3, 3]
-        if mode == "5d":
-            er = np.cross(T[:3, 2], T_d[:3, 2])
-        else:
-            er = log_so3(T_d[:3, :3] @ T[:3, :3].T)
+        er = np.cross(T[:3, 2], T_d[:3, 2]) if mode == "5d" else log_so3(T_d[:3, :3] @ T[:3, :3].T)
         return np.concatenate([ep, self.params.rho_m_per_rad * er])
 
     def _barrier_gradient(self, q: FloatArray) -> FloatArray:

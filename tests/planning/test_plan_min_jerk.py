@@ -49,8 +49,10 @@ def test_derivatives_are_consistent() -> None:
 def test_cost_formula_matches_numeric_integration() -> None:
     for _ in range(5):
         q, _ = _random_piece(2)
-        numeric = sum(quad(lambda t, i=i: float(q.evaluate(t, 3)[i] ** 2), 0.0, q.duration, epsabs=1e-12)[0]
-                      for i in range(2))
+        numeric = sum(
+            quad(lambda t, i=i, q=q: float(q.evaluate(t, 3)[i] ** 2), 0.0, q.duration, epsabs=1e-12)[0]
+            for i in range(2)
+        )
         assert q.cost() == pytest.approx(numeric, rel=1e-9)
         Q = jerk_cost_matrix(np.array(q.duration))
         assert q.cost() == pytest.approx(float(np.einsum("kd,kl,ld->", q.coeffs, Q, q.coeffs)), rel=1e-12)

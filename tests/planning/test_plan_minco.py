@@ -94,14 +94,14 @@ def test_free_interior_velocity_and_acceleration_are_stationary() -> None:
     tr = solve_minco(start, end, q, T)
     va = np.stack([tr.end_derivatives(1)[:-1], tr.end_derivatives(2)[:-1]], axis=1)
     J = _cost_with_free_states(start, end, q, T, va)
-    assert J == pytest.approx(tr.cost(), rel=1e-10)
+    assert pytest.approx(tr.cost(), rel=1e-10) == J
     h = 1e-5
     grad = np.zeros_like(va)
     for idx in np.ndindex(va.shape):
         e = np.zeros_like(va)
         e[idx] = h
-        grad[idx] = (_cost_with_free_states(start, end, q, T, va + e) - _cost_with_free_states(start, end, q, T, va - e))
-    grad /= 2 * h
+        plus = _cost_with_free_states(start, end, q, T, va + e)
+        grad[idx] = (plus - _cost_with_free_states(start, end, q, T, va - e)) / (2 * h)
     assert np.abs(grad).max() < 1e-5 * max(1.0, J)
     # and moving them anywhere costs more
     rng = np.random.default_rng(1)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from aet_rt.kinematics.so3 import exp_so3
 from aet_rt.planning.errors import PlanningInputError
 from aet_rt.planning.rotation import (
     RotationSpline,
@@ -15,7 +16,6 @@ from aet_rt.planning.rotation import (
     right_jacobian_rate,
     unwrap_rotation_vectors,
 )
-from aet_rt.kinematics.so3 import exp_so3
 
 
 def _vee(M: np.ndarray) -> np.ndarray:
@@ -31,7 +31,7 @@ def _spinning_rotations() -> np.ndarray:
 def test_spline_passes_through_rotations_and_unwraps() -> None:
     Rs = _spinning_rotations()
     sp = RotationSpline.through(Rs, np.full(len(Rs) - 1, 0.8))
-    R, w, wd = sp.sample(sp.phi.breaks)
+    R, w, _ = sp.sample(sp.phi.breaks)
     np.testing.assert_allclose(R, Rs, atol=1e-10)
     phi = sp.phi.evaluate(sp.phi.breaks)
     assert np.all(np.linalg.norm(np.diff(phi, axis=0), axis=1) < np.pi)
@@ -94,7 +94,7 @@ def test_flat_attitude_aligns_thrust_with_acceleration_plus_gravity() -> None:
     a = np.array([[0.0, 0.0, 0.0], [2.0, -1.0, 0.5], [-3.0, 0.0, -2.0]])
     yaw = np.array([0.0, 0.7, -2.0])
     R = flat_attitude(a, yaw)
-    f = a + [0, 0, 9.80665]
+    f = a + np.array([0, 0, 9.80665])
     np.testing.assert_allclose(R[:, :, 2], f / np.linalg.norm(f, axis=1, keepdims=True), atol=1e-12)
     np.testing.assert_allclose(np.swapaxes(R, 1, 2) @ R, np.broadcast_to(np.eye(3), R.shape), atol=1e-12)
     # the heading direction lies in the body x–z plane, ahead of the vehicle (the controller's convention)

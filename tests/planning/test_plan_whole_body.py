@@ -77,7 +77,7 @@ def test_out_of_reach_target_moves_the_uav(wb: WholeBodyIk, model: ArmModel) -> 
 
 def test_unreachable_target_fails_clearly(wb: WholeBodyIk) -> None:
     target = np.eye(4)
-    target[:3, 3] = PLAN.position_m + [5.0, 0.0, 0.0]
+    target[:3, 3] = PLAN.position_m + np.array([5.0, 0.0, 0.0])
     res = wb.solve(target, PLAN)
     assert not res.success and res.reason is WholeBodyReason.NO_SOLUTION
     assert res.uav_offset_m <= wb.params.max_uav_offset_m + 1e-12
