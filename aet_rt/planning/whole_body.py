@@ -14,14 +14,15 @@ tolerance-checked answer.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import StrEnum
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from aet_rt.control.uav import ArmFeedForward, UavSetpoint
-from aet_rt.kinematics.ik import IkResult
+from aet_rt.kinematics import fast
+from aet_rt.kinematics.ik import IkReason, IkResult
 from aet_rt.kinematics.model import ArmModel
 from aet_rt.kinematics.shape import ArmShape
 from aet_rt.planning.errors import PlanningInputError
@@ -43,9 +44,11 @@ class WholeBodyParams:
     limit_start: float = 0.6  # bending ratio where the barrier starts
     dexterity_ratio: float = 0.85  # accept the planned UAV pose if no section bends beyond this share of α_max
     max_uav_offset_m: float = 0.6
-    iterations: int = 40
+    iterations: int = 25
+    step_tolerance: float = 1e-4  # stop when no coordinate of (δp [m], q [rad]) moves more than this
     rho_m_per_rad: float = 0.1
     damping: float = 1e-4
+    motor_travel: bool = True  # a solution whose motors leave their travel range is a failure
 
 
 @dataclass(frozen=True, slots=True)
@@ -85,13 +88,15 @@ class WholeBodyIk:
             raise PlanningInputError("target", f"must be a 4×4 pose, got {T_d.shape}")
         p_ref = as_points(plan.position_m, "plan.position_m", 1)
         R_IV = flat_attitude(as_points(plan.acceleration_m_s2, "plan.acceleration_m_s2", 1), plan.yaw_rad)
-        res = self._arm_ik(T_d, p_ref, R_IV, previous, mode)
+        # With a previous solution one warm attempt decides (as the 100 Hz tracker does): a cold multi-start
+        # search for a target the arm cannot reach with margin from here would only cost time.
+        res = self._arm_ik(T_d, p_ref, R_IV, previous, mode, cold=previous is None)
         ratio = float(self.model.check_limits(res.shape).bending_ratio.max())
         if res.success and ratio <= self.params.dexterity_ratio:
             return self._result(T_d, p_ref, p_ref, R_IV, res, WholeBodyReason.ARM_ONLY, mode)
         q_prev = previous.q if previous is not None else res.shape.q
         delta, q = self._move_uav(T_d, p_ref, R_IV, res.shape.q, q_prev, mode)
-        moved = self._arm_ik(T_d, p_ref + delta, R_IV, ArmShape(q.reshape(3, 2)), mode)
+        moved = self._arm_ik(T_d, p_ref + delta, R_IV, ArmShape(q.reshape(3, 2)), mode, cold=True)
         reason = WholeBodyReason.UAV_MOVED if moved.success else WholeBodyReason.NO_SOLUTION
         if not moved.success and res.success:  # keep the margin-poor but valid arm-only answer
             return self._result(T_d, p_ref, p_ref, R_IV, res, WholeBodyReason.ARM_ONLY, mode)
@@ -99,10 +104,15 @@ class WholeBodyIk:
 
     # -- pieces ------------------------------------------------------------------------------------------------
     def _arm_ik(
-        self, T_d: FloatArray, p: FloatArray, R_IV: FloatArray, seed: ArmShape | None, mode: str
+        self, T_d: FloatArray, p: FloatArray, R_IV: FloatArray, seed: ArmShape | None, mode: str, cold: bool
     ) -> IkResult:
         T_VE = np.linalg.inv(uav_pose(p, R_IV)) @ T_d
-        return self.model.solve_ik(T_VE, seed, mode=mode, frame="V")
+        if cold or seed is None:
+            return self.model.solve_ik(T_VE, seed, mode=mode, frame="V", motor_travel=self.params.motor_travel)
+        res = self.model.ik_solver.solve(np.linalg.inv(self.model.T_VB) @ T_VE, seed, mode=mode, cold_fallback=False)
+        if res.success and self.params.motor_travel and not np.all(self.model.check_limits(res.shape).travel_ok):
+            return replace(res, success=False, reason=IkReason.MOTOR_TRAVEL)
+        return res
 
     def tool_pose(self, position: FloatArray, R_IV: FloatArray, shape: ArmShape | FloatArray) -> FloatArray:
         """T_I^E for a UAV pose and an arm shape."""
@@ -128,19 +138,26 @@ class WholeBodyIk:
     ) -> tuple[FloatArray, FloatArray]:
         """Weighted least-norm tool-error steps over x = (δp, q) plus null-space descent of the secondary cost."""
         P = self.params
-        m = self.model
-        R_IB = R_IV @ m.T_VB[:3, :3]
+        m, g = self.model, self.model.geometry
+        L = (float(g.lengths_m[0]), float(g.lengths_m[1]), float(g.lengths_m[2]))
+        tool = (float(g.tool_m[0]), float(g.tool_m[1]), float(g.tool_m[2]))
+        T_IB0 = uav_pose(p_ref, R_IV) @ m.T_VB  # base pose at the planned UAV position
+        R_IB = T_IB0[:3, :3]
         winv = np.concatenate([np.full(3, 1.0 / P.uav_weight), np.full(6, 1.0 / P.arm_weight)])
+        J = np.zeros((6, 9))
+        J[:3, :3] = np.eye(3)
         delta, q = np.zeros(3), np.array(q0, dtype=np.float64)
         for _ in range(P.iterations):
-            e = self._error(T_d, self.tool_pose(p_ref + delta, R_IV, q), mode)
-            Jb = m.jacobian(q)
-            J = np.zeros((6, 9))
-            J[:3, :3] = np.eye(3)
+            p_B, R_B, cols = fast.fk_jacobian(q.tolist(), L, tool)
+            T = np.eye(4)
+            T[:3, :3] = R_IB @ np.reshape(R_B, (3, 3))
+            T[:3, 3] = R_IB @ np.asarray(p_B) + T_IB0[:3, 3] + delta
+            e = self._error(T_d, T, mode)
+            Jb = np.asarray(cols).T
             J[:3, 3:] = R_IB @ Jb[:3]
             J[3:, 3:] = P.rho_m_per_rad * (R_IB @ Jb[3:])
             if mode == "5d":  # only the tool axis counts: drop the twist about it
-                z = self.tool_pose(p_ref + delta, R_IV, q)[:3, 2]
+                z = T[:3, 2]
                 J[3:] -= np.outer(z, z) @ J[3:]
             JW = J * winv
             pinv = JW.T @ np.linalg.inv(JW @ J.T + P.damping * np.eye(6))
@@ -154,7 +171,7 @@ class WholeBodyIk:
             if off > P.max_uav_offset_m:
                 delta *= P.max_uav_offset_m / off
             q = m.project_to_limits(q + step[3:]).q.copy()
-            if float(np.abs(step).max()) < 1e-7:
+            if float(np.abs(step).max()) < P.step_tolerance:
                 break
         return delta, q
 
