@@ -39,6 +39,33 @@ def check_duration(T: float, argument: str = "duration") -> float:
     return T
 
 
+def _falling_factorials(orders: int) -> FloatArray:
+    k = np.arange(N_COEFFS)
+    out = np.ones((orders, N_COEFFS))
+    for o in range(1, orders):
+        out[o] = out[o - 1] * (k - o + 1)
+    return out
+
+
+_FACTORS = _falling_factorials(7)
+
+
+def basis_stack(t: FloatArray, orders: int, hold_outside: float | None = None) -> FloatArray:
+    """Basis rows of orders 0..orders−1 at once, shape (orders, *t.shape, 6).
+
+    With ``hold_outside`` = T, times are clipped into [0, T] and the derivative rows outside are zero (hold).
+    """
+    raw = np.asarray(t, dtype=np.float64)
+    tt = raw if hold_outside is None else np.clip(raw, 0.0, hold_outside)
+    powers = tt[..., None] ** np.arange(N_COEFFS)
+    out = np.zeros((orders, *powers.shape))
+    for o in range(orders):
+        out[o, ..., o:] = _FACTORS[o, o:] * powers[..., : N_COEFFS - o]
+    if hold_outside is not None and orders > 1:
+        out[1:, (raw < 0.0) | (raw > hold_outside)] = 0.0
+    return out
+
+
 def basis(t: FloatArray, order: int) -> FloatArray:
     """Rows d^order/dt^order (1, t, …, t⁵) at times t, shape (*t.shape, 6)."""
     t = np.asarray(t, dtype=np.float64)
@@ -119,7 +146,8 @@ class Quintic:
 
     def sample(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """Position, velocity, acceleration and jerk at times t, each (*t.shape, d)."""
-        p, v, a, j = (self.evaluate(t, k) for k in range(4))
+        rows = basis_stack(as_points(t, "t").reshape(np.shape(t)), 4, self.duration)
+        p, v, a, j = rows @ self.coeffs
         return p, v, a, j
 
     def cost(self) -> float:

@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike
 from scipy.linalg import solve_banded
 
 from aet_rt.planning.errors import PlanningInputError
-from aet_rt.planning.min_jerk import N_COEFFS, FloatArray, as_points, basis, jerk_cost_matrix
+from aet_rt.planning.min_jerk import N_COEFFS, FloatArray, as_points, basis, basis_stack, jerk_cost_matrix
 
 LOWER = 4
 UPPER = 2
@@ -67,8 +67,16 @@ class MincoTrajectory:
         return out
 
     def sample(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        """Position, velocity, acceleration and jerk at times t."""
-        p, v, a, j = (self.evaluate(t, k) for k in range(4))
+        """Position, velocity, acceleration and jerk at times t (held at the ends outside [0, total])."""
+        shape = np.shape(t)
+        raw = as_points(t, "t").reshape(-1)
+        total = self.total_duration
+        tt = np.clip(raw, 0.0, total)
+        b = self.breaks
+        idx = np.clip(np.searchsorted(b, tt, side="right") - 1, 0, self.pieces - 1)
+        rows = basis_stack(tt - b[idx], 4)
+        rows[1:, (raw < 0.0) | (raw > total)] = 0.0
+        p, v, a, j = (np.einsum("nk,nkd->nd", r, self.coeffs[idx]).reshape(*shape, self.dim) for r in rows)
         return p, v, a, j
 
     def end_derivatives(self, order: int) -> FloatArray:
