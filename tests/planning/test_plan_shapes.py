@@ -98,3 +98,25 @@ def test_bad_parameters_are_refused() -> None:
         heart(1.0, 0.0)
     with pytest.raises(PlanningInputError, match="laps"):
         rectangle(1.0, 1.0, 5.0, laps=0)
+
+
+def test_controller_on_a_perfectly_tracked_path_commands_the_flatness_attitude() -> None:
+    """Fed its own set-point as the state, the UAV position controller asks for the attitude flatness predicts."""
+    from aet_rt.control.uav import HoverThrustEstimator, UavGains, UavPositionController
+    from aet_rt.planning.rotation import flat_attitude
+
+    path = heart(1.0, 10.0, ramp_s=2.0, laps=1, yaw_rad=0.6)
+    ctrl = UavPositionController(UavGains(), HoverThrustEstimator())
+    for t in (1.0, 3.3, 6.1, 9.0):
+        sp = path.setpoint(t)
+        out = ctrl.update(sp.position_m, sp.velocity_m_s, np.eye(3), sp, 0.01)
+        assert not out.tilt_limited
+        q = out.quaternion_wxyz
+        R_flat = flat_attitude(sp.acceleration_m_s2, sp.yaw_rad)
+        w, x, y, z = q
+        R_cmd = np.array([
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ])
+        np.testing.assert_allclose(R_cmd, R_flat, atol=1e-9)
