@@ -245,3 +245,38 @@ def optimise_durations(
         else:
             break  # no descent: stationary to working precision
     return traj
+
+
+def peak_speed_and_acceleration(traj: MincoTrajectory, samples_per_piece: int = 64) -> tuple[float, float]:
+    """Largest |velocity| and |acceleration| over the trajectory, sampled densely in every piece."""
+    u = np.linspace(0.0, 1.0, samples_per_piece)
+    t = (traj.breaks[:-1, None] + traj.durations[:, None] * u).ravel()
+    v, a = traj.evaluate(t, 1), traj.evaluate(t, 2)
+    return float(np.linalg.norm(v, axis=1).max()), float(np.linalg.norm(a, axis=1).max())
+
+
+def plan_through_points(
+    points: ArrayLike,
+    max_speed: float,
+    max_acceleration: float,
+    *,
+    time_weight: float | None = None,
+    iterations: int = 5,
+) -> MincoTrajectory:
+    """Rest-to-rest minimum-jerk trajectory through ``points`` (K, d) within speed/acceleration limits.
+
+    Durations from :func:`allocate_durations`, optionally refined by :func:`optimise_durations`, then all scaled by
+    one factor k ≥ 1 so that the sampled peaks respect the limits. With rest at both ends, stretching every
+    duration by k maps the optimum to the optimum (velocity ÷ k, acceleration ÷ k²), so the scaling is exact.
+    """
+    P = as_points(points, "points", 2)
+    T = allocate_durations(P, max_speed, max_acceleration)
+    rest = np.zeros((2, P.shape[1]))
+    start, end = np.vstack([P[0], rest]), np.vstack([P[-1], rest])
+    if time_weight is None:
+        traj = solve_minco(start, end, P[1:-1], T)
+    else:
+        traj = optimise_durations(start, end, P[1:-1], T, time_weight, iterations)
+    v, a = peak_speed_and_acceleration(traj)
+    k = max(1.0, v / max_speed, float(np.sqrt(a / max_acceleration)))
+    return solve_minco(start, end, P[1:-1], traj.durations * k) if k > 1.0 else traj

@@ -169,3 +169,17 @@ def test_bad_inputs_are_refused() -> None:
         solve_minco(start, end, np.full_like(q, np.nan), T)
     with pytest.raises(PlanningInputError, match="time_weight"):
         optimise_durations(start, end, q, T, 0.0)
+
+
+def test_plan_through_points_respects_the_limits() -> None:
+    from aet_rt.planning.minco import peak_speed_and_acceleration, plan_through_points
+
+    rng = np.random.default_rng(12)
+    pts = np.cumsum(rng.normal(scale=1.0, size=(8, 3)), axis=0)
+    for weight in (None, 50.0, 1e4):
+        tr = plan_through_points(pts, max_speed=1.5, max_acceleration=2.0, time_weight=weight)
+        np.testing.assert_allclose(tr.end_derivatives(0), pts[1:], atol=1e-9)
+        v, a = peak_speed_and_acceleration(tr, samples_per_piece=400)
+        assert v <= 1.5 * (1 + 1e-3) and a <= 2.0 * (1 + 1e-3)
+        if weight == 1e4:  # a heavy time penalty wants to go faster: the limits bind
+            assert max(v / 1.5, a / 2.0) > 0.99
