@@ -138,41 +138,54 @@ class FourierPath:
         return self.sample(np.array([t])).setpoint(0)
 
 
-def _series(cos: dict[int, tuple[float, float]], sin: dict[int, tuple[float, float]], scale: float) -> tuple[
-    FloatArray, FloatArray
-]:
+@dataclass(frozen=True, slots=True)
+class PathOptions:
+    """Placement and timing shared by the closed test paths."""
+
+    centre: tuple[float, float] = (0.0, 0.0)
+    altitude_m: float = 1.0
+    yaw_rad: float = 0.0
+    ramp_s: float = 0.0  # minimum-jerk ramp of the phase rate from rest (and back to rest with ``laps``)
+    laps: int | None = None  # None: endless
+
+
+def _fourier(
+    cos: dict[int, tuple[float, float]], sin: dict[int, tuple[float, float]], scale: float, period_s: float,
+    options: PathOptions | None,
+) -> FourierPath:
+    o = options or PathOptions()
     K = max([*cos, *sin]) + 1
     A, B = np.zeros((K, 2)), np.zeros((K, 2))
     for k, v in cos.items():
         A[k] = v
     for k, v in sin.items():
         B[k] = v
-    return A * scale, B * scale
+    centre = as_points(o.centre, "centre", 1)
+    return FourierPath(A * scale, B * scale, period_s, centre, o.altitude_m, o.yaw_rad, o.ramp_s, o.laps)
 
 
-def circle(radius_m: float, period_s: float, **kw: object) -> FourierPath:
-    """Circle of ``radius_m`` about ``centre``, counter-clockwise from (centre_x + r, centre_y)."""
-    A, B = _series({1: (1.0, 0.0)}, {1: (0.0, 1.0)}, _positive(radius_m, "radius_m"))
-    return FourierPath(A, B, period_s, **kw)  # type: ignore[arg-type]
+def circle(radius_m: float, period_s: float, options: PathOptions | None = None) -> FourierPath:
+    """Circle of ``radius_m`` about the centre, counter-clockwise from (centre_x + r, centre_y)."""
+    return _fourier({1: (1.0, 0.0)}, {1: (0.0, 1.0)}, _positive(radius_m, "radius_m"), period_s, options)
 
 
-def figure_eight(size_m: float, period_s: float, **kw: object) -> FourierPath:
+def figure_eight(size_m: float, period_s: float, options: PathOptions | None = None) -> FourierPath:
     """Lemniscate of Gerono: x = s sin u, y = (s/2) sin 2u (half-length s along x), through the centre."""
-    A, B = _series({0: (0.0, 0.0)}, {1: (1.0, 0.0), 2: (0.0, 0.5)}, _positive(size_m, "size_m"))
-    return FourierPath(A, B, period_s, **kw)  # type: ignore[arg-type]
+    return _fourier({0: (0.0, 0.0)}, {1: (1.0, 0.0), 2: (0.0, 0.5)}, _positive(size_m, "size_m"), period_s, options)
 
 
-def heart(size_m: float, period_s: float, **kw: object) -> FourierPath:
+def heart(size_m: float, period_s: float, options: PathOptions | None = None) -> FourierPath:
     """The classic heart x = 16 sin³u, y = 13 cos u − 5 cos 2u − 2 cos 3u − cos 4u, scaled to half-width ``size_m``.
 
     16 sin³u = 12 sin u − 4 sin 3u, so the curve is a finite Fourier series; it starts at the top notch.
     """
-    A, B = _series(
+    return _fourier(
         {1: (0.0, 13.0), 2: (0.0, -5.0), 3: (0.0, -2.0), 4: (0.0, -1.0)},
         {1: (12.0, 0.0), 3: (-4.0, 0.0)},
         _positive(size_m, "size_m") / 16.0,
+        period_s,
+        options,
     )
-    return FourierPath(A, B, period_s, **kw)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True, slots=True)

@@ -7,12 +7,12 @@ import pytest
 
 from aet_rt.control.uav import UavSetpoint
 from aet_rt.planning.errors import PlanningInputError
-from aet_rt.planning.shapes import PathSample, circle, figure_eight, heart, rectangle
+from aet_rt.planning.shapes import PathOptions, PathSample, circle, figure_eight, heart, rectangle
 
 PATHS = {
-    "circle": lambda: circle(1.5, 12.0, ramp_s=3.0, laps=2, centre=np.array([1.0, -2.0]), altitude_m=1.2),
-    "heart": lambda: heart(1.0, 15.0, ramp_s=4.0, laps=1),
-    "figure_eight": lambda: figure_eight(2.0, 14.0, ramp_s=3.0, laps=1, yaw_rad=0.4),
+    "circle": lambda: circle(1.5, 12.0, PathOptions(centre=(1.0, -2.0), altitude_m=1.2, ramp_s=3.0, laps=2)),
+    "heart": lambda: heart(1.0, 15.0, PathOptions(ramp_s=4.0, laps=1)),
+    "figure_eight": lambda: figure_eight(2.0, 14.0, PathOptions(yaw_rad=0.4, ramp_s=3.0, laps=1)),
     "rectangle_flow": lambda: rectangle(2.0, 1.0, 12.0, laps=2),
     "rectangle_stop": lambda: rectangle(2.0, 1.0, 12.0, stop_at_corners=True),
 }
@@ -44,7 +44,7 @@ def test_starts_and_ends_at_rest_on_the_same_point(name: str) -> None:
 
 
 def test_circle_geometry_and_speed() -> None:
-    path = circle(1.5, 12.0, ramp_s=3.0, laps=2, centre=np.array([1.0, -2.0]), altitude_m=1.2)
+    path = circle(1.5, 12.0, PathOptions(centre=(1.0, -2.0), altitude_m=1.2, ramp_s=3.0, laps=2))
     t = np.linspace(3.0, 24.0, 500)  # the cruise part
     s = path.sample(t)
     np.testing.assert_allclose(np.hypot(s.position[:, 0] - 1.0, s.position[:, 1] + 2.0), 1.5, atol=1e-12)
@@ -85,7 +85,7 @@ def test_rectangle_passes_the_corners() -> None:
 
 
 def test_setpoint_is_controller_compatible() -> None:
-    sp = figure_eight(2.0, 14.0, yaw_rad=0.4).setpoint(2.0)
+    sp = figure_eight(2.0, 14.0, PathOptions(yaw_rad=0.4)).setpoint(2.0)
     assert isinstance(sp, UavSetpoint)
     assert sp.position_m.shape == sp.velocity_m_s.shape == sp.acceleration_m_s2.shape == (3,)
     assert sp.yaw_rad == 0.4
@@ -105,7 +105,7 @@ def test_controller_on_a_perfectly_tracked_path_commands_the_flatness_attitude()
     from aet_rt.control.uav import HoverThrustEstimator, UavGains, UavPositionController
     from aet_rt.planning.rotation import flat_attitude
 
-    path = heart(1.0, 10.0, ramp_s=2.0, laps=1, yaw_rad=0.6)
+    path = heart(1.0, 10.0, PathOptions(yaw_rad=0.6, ramp_s=2.0, laps=1))
     ctrl = UavPositionController(UavGains(), HoverThrustEstimator())
     for t in (1.0, 3.3, 6.1, 9.0):
         sp = path.setpoint(t)
