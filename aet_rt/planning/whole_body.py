@@ -7,9 +7,9 @@ one the plan implies by differential flatness (thrust axis ∥ a + g e_z, yaw fr
 tip of the straight arm by ≈ 6.7 cm, so it enters T_I^V.
 
 Strategy: solve the arm IK at the planned UAV pose first; keep it if it converges with margin. Otherwise move the
-UAV: weighted least-norm Gauss–Newton steps on the tool error over (δp, q), with the secondary cost descended in
-the task null space, then the arm IK again (ArmModel.solve_ik, frame "V") at the moved UAV pose for the final,
-tolerance-checked answer.
+UAV: bounded nonlinear least squares (scipy ``least_squares``, trust region) over (δp, q) on the heavily weighted
+tool error plus the secondary cost (UAV offset, arm change, barriers on the bending and motor-travel ratios), then
+the arm IK again (ArmModel.solve_ik, frame "V") at the moved UAV pose for the final, tolerance-checked answer.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from enum import StrEnum
 
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy.optimize import least_squares
 
 from aet_rt.control.uav import ArmFeedForward, UavSetpoint
 from aet_rt.kinematics import fast
@@ -27,7 +28,7 @@ from aet_rt.kinematics.model import ArmModel
 from aet_rt.kinematics.shape import ArmShape
 from aet_rt.planning.errors import PlanningInputError
 from aet_rt.planning.min_jerk import FloatArray, as_points
-from aet_rt.planning.rotation import flat_attitude, log_so3
+from aet_rt.planning.rotation import flat_attitude, log_so3, right_jacobian
 
 
 class WholeBodyReason(StrEnum):
@@ -38,16 +39,16 @@ class WholeBodyReason(StrEnum):
 
 @dataclass(frozen=True, slots=True)
 class WholeBodyParams:
-    uav_weight: float = 1.0  # metric weight of a UAV offset [1/m²]
-    arm_weight: float = 0.02  # metric weight of an arm change [1/rad²]: the arm moves first
-    limit_weight: float = 0.05  # weight of the bending-margin barrier
-    limit_start: float = 0.6  # bending ratio where the barrier starts
-    dexterity_ratio: float = 0.85  # accept the planned UAV pose if no section bends beyond this share of α_max
-    max_uav_offset_m: float = 0.6
-    iterations: int = 25
-    step_tolerance: float = 1e-4  # stop when no coordinate of (δp [m], q [rad]) moves more than this
+    task_weight: float = 1000.0  # tool error residual per metre (1 mm → 1): the tool pose dominates
+    uav_weight: float = 1.0  # cost of a UAV offset [1/m²]
+    arm_weight: float = 0.1  # cost of an arm change from the previous solution [1/rad²]: the arm moves first
+    limit_weight: float = 1.0  # weight of the margin barriers (bending disks and motor travel)
+    limit_start: float = 0.6  # share of a limit where its barrier starts
+    dexterity_ratio: float = 0.85  # accept the planned UAV pose if no bending/travel exceeds this share of its limit
+    max_uav_offset_m: float = 0.6  # per axis
+    iterations: int = 30  # residual evaluations of the least-squares search
+    step_tolerance: float = 1e-6
     rho_m_per_rad: float = 0.1
-    damping: float = 1e-4
     motor_travel: bool = True  # a solution whose motors leave their travel range is a failure
 
 
@@ -61,7 +62,8 @@ class WholeBodyResult:
     position_error_mm: float  # tool position error in the world
     rotation_error_deg: float
     uav_offset_m: float  # |chosen − planned UAV position|
-    bending_ratio_max: float
+    bending_ratio_max: float  # largest |w_i| / α_max,i
+    travel_ratio_max: float  # largest |D_j| / travel limit
     ik: IkResult
 
 
@@ -78,6 +80,10 @@ class WholeBodyIk:
     def __init__(self, model: ArmModel, params: WholeBodyParams | None = None) -> None:
         self.model = model
         self.params = params or WholeBodyParams()
+        # The motor map is affine: D = D(0) + A q (mm), so the travel barrier's gradient needs A only.
+        zero = model.motors_from_shape(np.zeros((3, 2)))
+        self._motor_matrix = (model.motors_from_shape(np.eye(6).reshape(6, 3, 2)) - zero).T
+        self._travel_mm = model.geometry.travel_limit_m * 1000.0
 
     def solve(
         self, target: ArrayLike, plan: UavSetpoint, previous: ArmShape | None = None, mode: str = "6d"
@@ -91,8 +97,7 @@ class WholeBodyIk:
         # With a previous solution one warm attempt decides (as the 100 Hz tracker does): a cold multi-start
         # search for a target the arm cannot reach with margin from here would only cost time.
         res = self._arm_ik(T_d, p_ref, R_IV, previous, mode, cold=previous is None)
-        ratio = float(self.model.check_limits(res.shape).bending_ratio.max())
-        if res.success and ratio <= self.params.dexterity_ratio:
+        if res.success and self._limit_ratio(res.shape) <= self.params.dexterity_ratio:
             return self._result(T_d, p_ref, p_ref, R_IV, res, WholeBodyReason.ARM_ONLY, mode)
         q_prev = previous.q if previous is not None else res.shape.q
         delta, q = self._move_uav(T_d, p_ref, R_IV, res.shape.q, q_prev, mode)
@@ -124,56 +129,86 @@ class WholeBodyIk:
         er = np.cross(T[:3, 2], T_d[:3, 2]) if mode == "5d" else log_so3(T_d[:3, :3] @ T[:3, :3].T)
         return np.concatenate([ep, self.params.rho_m_per_rad * er])
 
-    def _barrier_gradient(self, q: FloatArray) -> FloatArray:
+    def _limit_ratio(self, shape: ArmShape) -> float:
+        report = self.model.check_limits(shape)
+        return float(max(report.bending_ratio.max(), report.travel_ratio.max()))
+
+    def _margins(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Barrier residuals max(0, r − r0)/(1 − r0) of the bending and travel ratios, and their Jacobian (9, 6)."""
         P = self.params
+        k = 1.0 / (1.0 - P.limit_start)
         w = q.reshape(3, 2)
         amax = self.model.geometry.alpha_max_rad
         alpha = np.hypot(w[:, 0], w[:, 1])
-        excess = np.maximum(alpha / amax - P.limit_start, 0.0)
-        scale = 2.0 * excess / (1.0 - P.limit_start) ** 2 / (amax * np.maximum(alpha, 1e-12))
-        return (scale[:, None] * w).reshape(6)
+        D = self.model.motors_from_shape(w)
+        ratio = np.concatenate([alpha / amax, np.abs(D) / self._travel_mm])
+        active = ratio > P.limit_start
+        res = k * np.maximum(ratio - P.limit_start, 0.0)
+        jac = np.zeros((9, 6))
+        for i in range(3):
+            jac[i, 2 * i : 2 * i + 2] = k * w[i] / (amax[i] * max(float(alpha[i]), 1e-12))
+        jac[3:] = k * (np.sign(D) / self._travel_mm)[:, None] * self._motor_matrix
+        jac[~active] = 0.0
+        return res, jac
 
     def _move_uav(
         self, T_d: FloatArray, p_ref: FloatArray, R_IV: FloatArray, q0: FloatArray, q_prev: FloatArray, mode: str
     ) -> tuple[FloatArray, FloatArray]:
-        """Weighted least-norm tool-error steps over x = (δp, q) plus null-space descent of the secondary cost."""
+        """Least squares over x = (δp, q): the tool error (heavily weighted) plus the secondary cost."""
         P = self.params
         m, g = self.model, self.model.geometry
         L = (float(g.lengths_m[0]), float(g.lengths_m[1]), float(g.lengths_m[2]))
         tool = (float(g.tool_m[0]), float(g.tool_m[1]), float(g.tool_m[2]))
         T_IB0 = uav_pose(p_ref, R_IV) @ m.T_VB  # base pose at the planned UAV position
         R_IB = T_IB0[:3, :3]
-        winv = np.concatenate([np.full(3, 1.0 / P.uav_weight), np.full(6, 1.0 / P.arm_weight)])
-        J = np.zeros((6, 9))
-        J[:3, :3] = np.eye(3)
-        delta, q = np.zeros(3), np.array(q0, dtype=np.float64)
-        for _ in range(P.iterations):
+        su, sa, sl = np.sqrt(P.uav_weight), np.sqrt(P.arm_weight), np.sqrt(P.limit_weight)
+
+        def evaluate(x: FloatArray) -> tuple[FloatArray, FloatArray]:
+            delta, q = x[:3], x[3:]
             p_B, R_B, cols = fast.fk_jacobian(q.tolist(), L, tool)
-            T = np.eye(4)
-            T[:3, :3] = R_IB @ np.reshape(R_B, (3, 3))
-            T[:3, 3] = R_IB @ np.asarray(p_B) + T_IB0[:3, 3] + delta
-            e = self._error(T_d, T, mode)
+            R = R_IB @ np.reshape(R_B, (3, 3))
+            p = R_IB @ np.asarray(p_B) + T_IB0[:3, 3] + delta
             Jb = np.asarray(cols).T
-            J[:3, 3:] = R_IB @ Jb[:3]
-            J[3:, 3:] = P.rho_m_per_rad * (R_IB @ Jb[3:])
-            if mode == "5d":  # only the tool axis counts: drop the twist about it
-                z = T[:3, 2]
-                J[3:] -= np.outer(z, z) @ J[3:]
-            JW = J * winv
-            pinv = JW.T @ np.linalg.inv(JW @ J.T + P.damping * np.eye(6))
-            grad = np.concatenate(
-                [P.uav_weight * delta, P.arm_weight * (q - q_prev) + P.limit_weight * self._barrier_gradient(q)]
+            omega = R_IB @ Jb[3:]  # world angular velocity per unit q
+            if mode == "5d":
+                z, zd = R[:, 2], T_d[:3, 2]
+                e_r = np.cross(z, zd)
+                de_r = (np.outer(z, zd) - float(z @ zd) * np.eye(3)) @ omega  # d(z × z_d) = (ω × z) × z_d
+            else:
+                e_r = log_so3(T_d[:3, :3] @ R.T)
+                de_r = -np.linalg.solve(right_jacobian(e_r), omega)  # Log(E·Exp(−ω dt)) ≈ Log E − J_r⁻¹ ω dt
+            margin, dmargin = self._margins(q)
+            r = np.concatenate(
+                [P.task_weight * (T_d[:3, 3] - p), P.task_weight * P.rho_m_per_rad * e_r, su * delta, sa * (q - q_prev),
+                 sl * margin]
             )
-            secondary = -(winv * grad)
-            step = pinv @ e + 0.5 * (secondary - pinv @ (J @ secondary))
-            delta = delta + step[:3]
-            off = float(np.linalg.norm(delta))
-            if off > P.max_uav_offset_m:
-                delta *= P.max_uav_offset_m / off
-            q = m.project_to_limits(q + step[3:]).q.copy()
-            if float(np.abs(step).max()) < P.step_tolerance:
-                break
-        return delta, q
+            J = np.zeros((r.shape[0], 9))
+            J[:3, :3] = -P.task_weight * np.eye(3)
+            J[:3, 3:] = -P.task_weight * (R_IB @ Jb[:3])
+            J[3:6, 3:] = P.task_weight * P.rho_m_per_rad * de_r
+            J[6:9, :3] = su * np.eye(3)
+            J[9:15, 3:] = sa * np.eye(6)
+            J[15:, 3:] = sl * dmargin
+            return r, J
+
+        cache: dict[bytes, tuple[FloatArray, FloatArray]] = {}
+
+        def cached(x: FloatArray) -> tuple[FloatArray, FloatArray]:
+            key = x.tobytes()
+            if key not in cache:
+                cache.clear()
+                cache[key] = evaluate(x)
+            return cache[key]
+
+        amax = np.repeat(g.alpha_max_rad, 2)
+        ub = np.concatenate([np.full(3, P.max_uav_offset_m), amax])
+        x0 = np.clip(np.concatenate([np.zeros(3), q0]), -0.999 * ub, 0.999 * ub)
+        sol = least_squares(
+            lambda x: cached(x)[0], x0, jac=lambda x: cached(x)[1], bounds=(-ub, ub), method="trf",
+            max_nfev=P.iterations, xtol=P.step_tolerance,
+        )
+        x = np.asarray(sol.x, dtype=np.float64)
+        return x[:3], m.project_to_limits(x[3:]).q.copy()
 
     def _result(
         self,
@@ -187,6 +222,7 @@ class WholeBodyIk:
     ) -> WholeBodyResult:
         T = self.tool_pose(p, R_IV, ik.shape)
         e = self._error(T_d, T, mode)
+        report = self.model.check_limits(ik.shape)
         return WholeBodyResult(
             success=ik.success,
             reason=reason,
@@ -196,7 +232,8 @@ class WholeBodyIk:
             position_error_mm=float(np.linalg.norm(e[:3])) * 1000.0,
             rotation_error_deg=float(np.degrees(np.linalg.norm(e[3:]) / self.params.rho_m_per_rad)),
             uav_offset_m=float(np.linalg.norm(p - p_ref)),
-            bending_ratio_max=float(self.model.check_limits(ik.shape).bending_ratio.max()),
+            bending_ratio_max=float(report.bending_ratio.max()),
+            travel_ratio_max=float(report.travel_ratio.max()),
             ik=ik,
         )
 

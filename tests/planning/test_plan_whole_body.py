@@ -75,12 +75,37 @@ def test_out_of_reach_target_moves_the_uav(wb: WholeBodyIk, model: ArmModel) -> 
     assert p_err < 0.1
 
 
+@pytest.mark.parametrize("mode", ["6d", "5d"])
+def test_target_near_the_bending_limit_moves_the_uav_for_margin(wb: WholeBodyIk, model: ArmModel, mode: str) -> None:
+    amax = model.geometry.alpha_max_rad
+    near_limit = ArmShape.from_alpha_beta(amax * np.array([0.92, 0.3, 0.2]), np.array([0.3, 0.3 + np.pi, 0.3]))
+    assert np.all(model.check_limits(near_limit).travel_ok)
+    R = flat_attitude(PLAN.acceleration_m_s2, PLAN.yaw_rad)
+    target = wb.tool_pose(PLAN.position_m, R, near_limit)
+    res = wb.solve(target, PLAN, previous=near_limit, mode=mode)
+    assert res.success and res.reason is WholeBodyReason.UAV_MOVED
+    assert res.bending_ratio_max < wb.params.dexterity_ratio and res.travel_ratio_max < 1.0
+    assert 0.0 < res.uav_offset_m < 0.3
+    assert res.position_error_mm < 0.1
+
+
+def test_a_target_beyond_the_motor_travel_is_refused(wb: WholeBodyIk, model: ArmModel) -> None:
+    """With the tool attitude and the UAV attitude fixed, R_B^E is fixed, and the distal motors' cumulative travel
+    (≈ r·|Σ w_i|) follows it closely: moving the UAV cannot relieve it. No solution, and said so."""
+    amax = model.geometry.alpha_max_rad
+    too_far = ArmShape.from_alpha_beta(amax * np.array([0.95, 0.5, 0.3]), np.full(3, 0.3))
+    assert not np.all(model.check_limits(too_far).travel_ok)
+    R = flat_attitude(PLAN.acceleration_m_s2, PLAN.yaw_rad)
+    res = wb.solve(wb.tool_pose(PLAN.position_m, R, too_far), PLAN, previous=too_far)
+    assert not res.success and res.reason is WholeBodyReason.NO_SOLUTION
+
+
 def test_unreachable_target_fails_clearly(wb: WholeBodyIk) -> None:
     target = np.eye(4)
     target[:3, 3] = PLAN.position_m + np.array([5.0, 0.0, 0.0])
     res = wb.solve(target, PLAN)
     assert not res.success and res.reason is WholeBodyReason.NO_SOLUTION
-    assert res.uav_offset_m <= wb.params.max_uav_offset_m + 1e-12
+    assert np.abs(res.uav_position - PLAN.position_m).max() <= wb.params.max_uav_offset_m + 1e-12
     assert res.position_error_mm > 3000.0
 
 
