@@ -89,6 +89,8 @@ class WholeBodyIk:
         self, target: ArrayLike, plan: UavSetpoint, previous: ArmShape | None = None, mode: str = "6d"
     ) -> WholeBodyResult:
         """Tool pose ``target`` (4×4, world) given the planned UAV state ``plan`` and the last arm solution."""
+        if mode not in ("6d", "5d"):
+            raise PlanningInputError("mode", f"must be '6d' (full pose) or '5d' (position + tool axis), got {mode!r}")
         T_d = as_points(target, "target")
         if T_d.shape != (4, 4):
             raise PlanningInputError("target", f"must be a 4×4 pose, got {T_d.shape}")

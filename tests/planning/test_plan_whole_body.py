@@ -130,6 +130,10 @@ def test_tracking_a_moving_target_stays_on_one_branch(wb: WholeBodyIk, mode: str
 def test_bad_target_is_refused(wb: WholeBodyIk) -> None:
     with pytest.raises(PlanningInputError, match="target"):
         wb.solve(np.eye(3), PLAN)
+    with pytest.raises(PlanningInputError, match="mode"):
+        wb.solve(np.eye(4), PLAN, mode="3d")
+    with pytest.raises(PlanningInputError, match="thrust"):
+        wb.solve(np.eye(4), UavSetpoint(np.zeros(3), np.zeros(3), np.array([0.0, 0.0, -12.0])))
 
 
 def test_predicted_arm_motion_matches_a_fine_difference(model: ArmModel) -> None:
