@@ -14,6 +14,7 @@ the arm IK again (ArmModel.solve_ik, frame "V") at the moved UAV pose for the fi
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from enum import StrEnum
 
@@ -108,6 +109,22 @@ class WholeBodyIk:
         if not moved.success and res.success:  # keep the margin-poor but valid arm-only answer
             return self._result(T_d, p_ref, p_ref, R_IV, res, WholeBodyReason.ARM_ONLY, mode)
         return self._result(T_d, p_ref, p_ref + delta, R_IV, moved, reason, mode)
+
+    def track(
+        self, targets: ArrayLike, plans: Sequence[UavSetpoint], initial: ArmShape | None = None, mode: str = "6d"
+    ) -> list[WholeBodyResult]:
+        """Solve along a plan (e.g. 100 Hz samples), each solve seeded with the last successful arm shape."""
+        T = as_points(targets, "targets")
+        if T.ndim != 3 or T.shape[1:] != (4, 4) or T.shape[0] != len(plans):
+            raise PlanningInputError("targets", f"need one 4×4 pose per plan sample, got {T.shape} for {len(plans)}")
+        out: list[WholeBodyResult] = []
+        previous = initial
+        for target, plan in zip(T, plans, strict=True):
+            res = self.solve(target, plan, previous, mode)
+            if res.success:
+                previous = res.shape
+            out.append(res)
+        return out
 
     # -- pieces ------------------------------------------------------------------------------------------------
     def _arm_ik(

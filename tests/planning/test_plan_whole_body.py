@@ -162,3 +162,23 @@ def test_predicted_arm_motion_refuses_bad_input(model: ArmModel) -> None:
         predicted_arm_motion(model, [0.0, 0.0, 1.0], np.zeros((3, 3, 2)))
     with pytest.raises(PlanningInputError, match="shapes"):
         predicted_arm_motion(model, [0.0, 0.5, 1.0], np.zeros((2, 3, 2)))
+
+
+def test_holding_a_world_point_while_flying_a_circle(wb: WholeBodyIk, model: ArmModel) -> None:
+    """The UAV flies a 0.3 m circle (tilting with its centripetal acceleration); the tool holds a fixed point
+    below the centre, pointing down. Every 100 Hz solve succeeds and the arm moves smoothly."""
+    from aet_rt.planning.shapes import PathOptions, circle
+
+    path = circle(0.3, 6.0, PathOptions(altitude_m=2.0, ramp_s=1.0, laps=1, yaw_rad=0.2))
+    t = np.arange(0.0, 3.0, 0.01)
+    plans = [path.sample(t).setpoint(i) for i in range(len(t))]
+    target = np.eye(4)
+    target[:3, :3] = np.diag([1.0, -1.0, -1.0])  # tool axis straight down
+    target[:3, 3] = [0.0, 0.0, 2.0 - 0.14 - 0.5]
+    results = wb.track(np.broadcast_to(target, (len(t), 4, 4)), plans, mode="5d")
+    assert all(r.success for r in results)
+    assert max(r.position_error_mm for r in results) < 0.1
+    q = np.array([r.shape.q for r in results])
+    assert np.abs(np.diff(q, axis=0)).max() < 0.05
+    tilt = np.degrees(np.arccos(np.array([r.uav_attitude[2, 2] for r in results])))
+    assert tilt.max() > 1.0  # the predicted attitude really varied along the circle
