@@ -133,10 +133,12 @@ def section_swing(
     base: ArmShape | FloatArray | None = None,
     margin: float = 0.9,
     dwell_s: float = 0.5,
+    one_sided: bool = False,
 ) -> MotorTrajectory:
     """One section (0-based) swung through ±``amplitude_rad`` in the plane β, from and back to ``base``.
 
-    Like the paper's hover experiment and the authors' in-flight configuration-controller log (file 14): the other
+    Like the paper's hover experiment and the authors' in-flight configuration-controller log (file 14, where α
+    ramps between 0 and 80–137° and back: ``one_sided``, strokes between the base shape and +amplitude). The other
     sections hold their shape; each stroke is a speed-limited rest-to-rest move with a dwell at its ends.
     """
     if section not in (0, 1, 2) or cycles < 1:
@@ -150,7 +152,9 @@ def section_swing(
     for _ in range(cycles):
         for sign in (1.0, -1.0):
             w = w0.copy()
-            w[section] = sign * amplitude_rad * direction
+            if sign > 0 or not one_sided:
+                w[section] = sign * amplitude_rad * direction
             strokes.append(w)
-    strokes.append(w0)
+    if not one_sided:
+        strokes.append(w0)
     return plan_shape_moves(model, strokes, margin=margin, dwell_s=dwell_s)

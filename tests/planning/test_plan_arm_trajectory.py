@@ -75,3 +75,17 @@ def test_out_of_limit_shapes_are_refused(model: ArmModel) -> None:
         section_swing(model, 0, 3.0)
     with pytest.raises(PlanningInputError, match="section"):
         section_swing(model, 3, 0.5)
+
+
+def test_one_sided_swing_like_the_authors_flight_log(model: ArmModel) -> None:
+    """File 14 ramps section 1 between 0 and 80° and back; a one-sided swing does the same within the speed limit."""
+    amp = np.radians(80.21)  # the log's largest desired α of section 1
+    tr = section_swing(model, 0, amp, cycles=2, one_sided=True, dwell_s=1.0)
+    t = np.linspace(0.0, tr.duration, 6001)
+    alpha = tr.shapes(model, t).alpha[:, 0]
+    assert alpha.min() == pytest.approx(0.0, abs=1e-12) and alpha.max() == pytest.approx(amp, rel=1e-9)
+    assert tr.waypoints_mm.shape[0] == 8  # 0, +A, dwell, 0, dwell, +A, dwell, 0
+    np.testing.assert_allclose(tr.waypoints_mm[-1], tr.waypoints_mm[0], atol=1e-12)
+    # the log's desired ramps run at ~16°/s; the speed-limited quintic averages the same order of magnitude
+    rate = np.degrees(np.abs(np.gradient(alpha, t)))
+    assert 10.0 < rate.max() < 40.0
