@@ -74,6 +74,8 @@ class FourierPath:
         _positive(self.period_s, "period_s")
         if self.ramp_s < 0.0 or (self.laps is not None and self.laps < 1):
             raise PlanningInputError("ramp_s/laps", "ramp must be ≥ 0 and laps ≥ 1 (or None for endless)")
+        if self.laps is not None and self.ramp_s > self.laps * self.period_s:
+            raise PlanningInputError("ramp_s", "ramping in and out must fit in the laps (ramp_s ≤ laps·period_s)")
 
     @property
     def duration(self) -> float | None:

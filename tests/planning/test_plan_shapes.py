@@ -98,6 +98,8 @@ def test_bad_parameters_are_refused() -> None:
         heart(1.0, 0.0)
     with pytest.raises(PlanningInputError, match="laps"):
         rectangle(1.0, 1.0, 5.0, laps=0)
+    with pytest.raises(PlanningInputError, match="ramp_s"):
+        circle(1.0, 5.0, PathOptions(ramp_s=6.0, laps=1))
 
 
 def test_controller_on_a_perfectly_tracked_path_commands_the_flatness_attitude() -> None:
