@@ -13,9 +13,10 @@ Gradients of the total jerk J w.r.t. the waypoints and the durations come from o
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import solve_banded
 
 from aet_rt.planning.errors import PlanningInputError
@@ -97,53 +98,59 @@ class MincoGradient:
     durations: FloatArray  # ∂J/∂T, (M,)
 
 
-def _triplets(T: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Rows, columns and values of the nonzeros of A(T) (structural zeros left out so the band stays tight)."""
-    M = T.shape[0]
-    k = np.arange(N_COEFFS)
-    rows, cols, vals = [np.arange(3)], [np.arange(3)], [_FACT[:3]]
-    # interior point i: row order 0 (waypoint), then continuity orders 0..4
-    orders = np.array([0, 0, 1, 2, 3, 4])
+_ORDERS = np.array([0, 0, 1, 2, 3, 4])  # rows of interior point i: waypoint, then continuity of orders 0..4
+_K = np.arange(N_COEFFS)
+_KEEP_INTERIOR = _K[None, :] >= _ORDERS[:, None]  # (6 rows, 6 cols): structural zeros left out
+_KEEP_END = _K[None, :] >= np.arange(3)[:, None]
+
+
+@lru_cache(maxsize=16)
+def _structure(M: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Row and column of every nonzero of A, in the order :func:`_values` produces them."""
+    rows, cols = [np.arange(3)], [np.arange(3)]
     if M > 1:
-        Ti = T[:-1]
-        left = np.stack([basis(Ti, o) for o in orders], axis=1)  # (M−1, 6 rows, 6 cols)
+        shape = (M - 1, 6, N_COEFFS)
         r = 3 + 6 * np.arange(M - 1)[:, None, None] + np.arange(6)[None, :, None]
-        c = 6 * np.arange(M - 1)[:, None, None] + k[None, None, :]
-        keep = np.broadcast_to(k[None, None, :] >= orders[None, :, None], left.shape)
-        rows.append(np.broadcast_to(r, left.shape)[keep])
-        cols.append(np.broadcast_to(c, left.shape)[keep])
-        vals.append(left[keep])
+        c = 6 * np.arange(M - 1)[:, None, None] + _K[None, None, :]
+        keep = np.broadcast_to(_KEEP_INTERIOR, shape)
+        rows.append(np.broadcast_to(r, shape)[keep])
+        cols.append(np.broadcast_to(c, shape)[keep])
         # right piece at its t = 0: only coefficient j survives in derivative j
         j = np.arange(5)
-        rr = 3 + 6 * np.arange(M - 1)[:, None] + 1 + j[None, :]
-        cr = 6 * (np.arange(M - 1)[:, None] + 1) + j[None, :]
-        rows.append(rr.ravel())
-        cols.append(cr.ravel())
-        vals.append(np.broadcast_to(-_FACT, rr.shape).ravel())
-    end = np.stack([basis(np.array(T[-1]), o) for o in range(3)])  # (3, 6)
-    keep_end = k[None, :] >= np.arange(3)[:, None]
-    rows.append(np.broadcast_to((6 * M - 3 + np.arange(3))[:, None], (3, 6))[keep_end])
-    cols.append(np.broadcast_to(6 * (M - 1) + k[None, :], (3, 6))[keep_end])
-    vals.append(end[keep_end])
-    return np.concatenate(rows).astype(np.intp), np.concatenate(cols).astype(np.intp), np.concatenate(vals)
+        rows.append((3 + 6 * np.arange(M - 1)[:, None] + 1 + j[None, :]).ravel())
+        cols.append((6 * (np.arange(M - 1)[:, None] + 1) + j[None, :]).ravel())
+    rows.append(np.broadcast_to((6 * M - 3 + np.arange(3))[:, None], (3, N_COEFFS))[_KEEP_END])
+    cols.append(np.broadcast_to(6 * (M - 1) + _K[None, :], (3, N_COEFFS))[_KEEP_END])
+    return np.concatenate(rows).astype(np.intp), np.concatenate(cols).astype(np.intp)
+
+
+def _values(T: FloatArray) -> FloatArray:
+    M = T.shape[0]
+    vals = [_FACT[:3]]
+    if M > 1:
+        left = np.swapaxes(basis_stack(T[:-1], 5)[_ORDERS], 0, 1)  # (M−1, 6 rows, 6 cols)
+        vals.append(left[np.broadcast_to(_KEEP_INTERIOR, left.shape)])
+        vals.append(np.broadcast_to(-_FACT, (M - 1, 5)).ravel())
+    vals.append(basis_stack(T[-1], 3)[_KEEP_END])
+    return np.concatenate(vals)
 
 
 def dense_matrix(durations: ArrayLike) -> FloatArray:
     """A(T) as a dense (6M, 6M) matrix (for tests and small problems)."""
     T = _durations(durations)
-    r, c, v = _triplets(T)
+    r, c = _structure(T.shape[0])
     A = np.zeros((6 * T.shape[0], 6 * T.shape[0]))
-    A[r, c] = v
+    A[r, c] = _values(T)
     return A
 
 
 def _banded(T: FloatArray, transpose: bool = False) -> FloatArray:
-    r, c, v = _triplets(T)
+    r, c = _structure(T.shape[0])
     ab = np.zeros((LOWER + UPPER + 1, 6 * T.shape[0]))
     if transpose:  # Aᵀ has the bands swapped: (lower, upper) = (UPPER, LOWER)
-        ab[LOWER + c - r, r] = v
+        ab[LOWER + c - r, r] = _values(T)
     else:
-        ab[UPPER + r - c, c] = v
+        ab[UPPER + r - c, c] = _values(T)
     return ab
 
 
