@@ -191,7 +191,7 @@ def minco_gradient(traj: MincoTrajectory) -> MincoGradient:
     M = T.shape[0]
     G = 2.0 * np.einsum("mkl,mld->mkd", jerk_cost_matrix(T), c).reshape(6 * M, -1)
     lam = solve_banded((UPPER, LOWER), _banded(T, transpose=True), G, check_finite=False).reshape(M, 6, -1)
-    deriv = np.stack([np.einsum("mk,mkd->md", basis(T, o), c) for o in range(1, 7)], axis=1)  # (M, 6, d): orders 1..6
+    deriv = np.einsum("omk,mkd->mod", basis_stack(T, 7)[1:], c)  # (M, 6, d): derivative orders 1..6 at T_i
     explicit = np.einsum("md,md->m", deriv[:, 2], deriv[:, 2])
     implicit = np.zeros(M)
     if M > 1:
