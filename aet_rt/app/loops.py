@@ -208,6 +208,10 @@ class VehicleLoops:
         if self.flight is None or not flying or self.uav_reference is None:
             return
         R = _rotation(q)
+        imu = self.store.get(Fields.UAV_IMU)
+        if imu.valid and np.all(np.isfinite(imu.value.accel_m_s2)):
+            a_world = world_acceleration(R, imu.value.accel_m_s2)
+            self.hover.update(self._last_thrust, float(a_world[2]), float(R[2, 2]))
         target = self.position_ctrl.update(self.velocity.position, self.velocity.velocity, R,
                                            self.uav_reference, ctx.dt)
         self._publisher.publish(Fields.ATTITUDE_TARGET,

@@ -35,6 +35,7 @@ def _parser() -> argparse.ArgumentParser:
     clock.add_argument("--virtual", action="store_true", help="simulated vehicle on the virtual clock (fast)")
     clock.add_argument("--real-time", action="store_true", help="simulated vehicle paced by the wall clock")
     p.add_argument("--seed", type=int, default=None, help="override sim.seed")
+    p.add_argument("--demo", action="store_true", help="fly the demo: take off, hover, swing the arm, land")
     p.add_argument("--log", type=Path, default=None, help="write the event/status log here instead of stdout")
     return p
 
@@ -83,7 +84,12 @@ async def _run(cfg: AetConfig, args: argparse.Namespace, out: TextIO, *, virtual
             _world, stop = await start_simulated_vehicle(c, seed=args.seed, real_time=not virtual)
             return stop
 
-    daemon = Daemon(cfg, clock, out, sim_factory=sim_factory)
+    mission = None
+    if args.demo:
+        from aet_rt.app.mission import demo_flight
+
+        mission = demo_flight
+    daemon = Daemon(cfg, clock, out, sim_factory=sim_factory, mission=mission)
     if not virtual:
         for line in request_realtime().lines():
             daemon.log.write(f"realtime: {line}")
