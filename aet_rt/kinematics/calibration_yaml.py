@@ -17,7 +17,7 @@ _VEHICLE = re.compile(r"^vehicle:\s*(?P<rest>.*)$")
 
 def _rounded(v: Any) -> Any:
     if isinstance(v, float):
-        return float(f"{v:.6g}")
+        return float(f"{v:.10g}")
     if isinstance(v, dict):
         return {k: _rounded(x) for k, x in v.items()}
     if isinstance(v, list | tuple):
