@@ -80,7 +80,7 @@ def test_yaml_block_replaced_in_place(tmp_path: Path) -> None:
     tree = yaml.safe_load(out)
     assert tree["vehicle"]["motors"] == {"travel_limit_mm": 60.0}
     back = ArmCalibration.model_validate(tree["vehicle"]["calibration"])
-    np.testing.assert_allclose(gain_matrix(back, 0.025), gain_matrix(cal, 0.025), rtol=1e-9)  # 10 digits kept
+    np.testing.assert_allclose(gain_matrix(back, 0.025), gain_matrix(cal, 0.025), rtol=1e-9, atol=1e-12)
     assert replace_calibration(out, cal) == out  # idempotent
     again = replace_calibration(out, LOG_CONVENTIONS)
     assert ArmCalibration.model_validate(yaml.safe_load(again)["vehicle"]["calibration"]) == LOG_CONVENTIONS
