@@ -21,7 +21,7 @@ from aet_rt.config.calibration import ArmCalibration
 from aet_rt.kinematics.attitude import gravity_directions, gravity_from_pitch_roll
 from aet_rt.kinematics.calibration_errors import FitError
 from aet_rt.kinematics.logs import ArmLog
-from aet_rt.kinematics.motor_map import MotorMap, compensate_motors
+from aet_rt.kinematics.motor_map import shape_from_log
 
 FloatArray = NDArray[np.float64]
 Path_ = tuple[str | int, ...]
@@ -36,6 +36,7 @@ class Param:
     prior: float
     lo: float
     hi: float
+    tied: tuple[Path_, ...] = ()  # further paths that take the same value (e.g. both motors of a section)
 
     @property
     def name(self) -> str:
@@ -51,6 +52,13 @@ def _motor(i: int, k: int, key: str) -> Path_:
 
 def _gains(radius_mm: Sequence[float]) -> list[Param]:
     return [Param(_motor(i, k, "effective_radius_mm"), radius_mm[i], 8.0, 8.0, 55.0) for i in range(3) for k in (0, 1)]
+
+
+def _section_gains(radius_mm: Sequence[float]) -> list[Param]:
+    return [
+        Param(_motor(i, 0, "effective_radius_mm"), radius_mm[i], 8.0, 8.0, 55.0, (_motor(i, 1, "effective_radius_mm"),))
+        for i in range(3)
+    ]
 
 
 def _coupling(_: Sequence[float]) -> list[Param]:
@@ -93,6 +101,7 @@ def _backlash(_: Sequence[float]) -> list[Param]:
 
 GROUPS: dict[str, Callable[[Sequence[float]], list[Param]]] = {
     "gains": _gains,
+    "section_gains": _section_gains,
     "coupling": _coupling,
     "axes": _axes,
     "mounts": _mounts,
@@ -111,6 +120,8 @@ MODELS: dict[str, tuple[str, ...]] = {
     "axes+delay": ("axes", "delay"),
     "coupling+delay": ("coupling", "delay"),
     "lag+delay": ("lag", "delay"),
+    "sgains+delay": ("section_gains", "delay"),
+    "sgains+coupling+delay": ("section_gains", "coupling", "delay"),
     "map+delay": ("gains", "coupling", "delay"),
     "map+backlash+delay": ("gains", "coupling", "backlash", "delay"),
     "gains": ("gains",),
@@ -151,7 +162,8 @@ def apply_params(base: ArmCalibration, params: Sequence[Param], x: FloatArray) -
     """``base`` with the fitted values ``x`` written at the parameters' paths."""
     tree = _tree(base)
     for p, v in zip(params, x, strict=True):
-        _set(tree, p.path, float(v))
+        for path in (p.path, *p.tied):
+            _set(tree, path, float(v))
     return ArmCalibration.model_validate(tree)
 
 
@@ -193,12 +205,8 @@ class FitData:
 
 def model_gravity(cal: ArmCalibration, radius_mm: Sequence[float], data: FitData) -> FloatArray:
     """Modelled u (N, 3, 3) at the IMU sample times (the IMU lags the encoders by ``imu_delay_s``)."""
-    D = compensate_motors(cal, data.D_mm, data.t_s)
-    if cal.imu_delay_s != 0.0:
-        t = data.t_s - cal.imu_delay_s
-        D = np.stack([np.interp(t, data.t_s, D[:, j]) for j in range(D.shape[1])], axis=1)
-    mm = MotorMap.from_calibration(cal, [r * 1e-3 for r in radius_mm])
-    return gravity_directions(mm.shape_from_motors(D), cal)
+    shape = shape_from_log(cal, [r * 1e-3 for r in radius_mm], data.D_mm, data.t_s)
+    return gravity_directions(shape, cal)
 
 
 def tilt_errors_deg(cal: ArmCalibration, radius_mm: Sequence[float], data: FitData) -> FloatArray:

@@ -181,6 +181,19 @@ def compensate_motors(cal: ArmCalibration, D_mm: object, t_s: object) -> FloatAr
     return result
 
 
-def shape_from_log(cal: ArmCalibration, radii_m: float | Sequence[float], D_mm: object, t_s: object) -> ArmShape:
-    """Shapes (N, 3, 2) of a logged run, backlash and lag compensated."""
-    return MotorMap.from_calibration(cal, radii_m).shape_from_motors(compensate_motors(cal, D_mm, t_s))
+def align_to_imu(cal: ArmCalibration, D_mm: FloatArray, t_s: FloatArray) -> FloatArray:
+    """The readings the IMU columns correspond to: D at t − ``imu_delay_s`` (linear interpolation, held at ends)."""
+    if cal.imu_delay_s == 0.0:
+        return D_mm
+    t = t_s - cal.imu_delay_s
+    return np.stack([np.interp(t, t_s, D_mm[:, j]) for j in range(D_mm.shape[1])], axis=1)
+
+
+def shape_from_log(
+    cal: ArmCalibration, radii_m: float | Sequence[float], D_mm: object, t_s: object, align: bool = True
+) -> ArmShape:
+    """Shapes (N, 3, 2) of a logged run, backlash and lag compensated and (``align``) timed like the IMU columns."""
+    D = compensate_motors(cal, D_mm, t_s)
+    if align:
+        D = align_to_imu(cal, D, np.asarray(t_s, dtype=np.float64))
+    return MotorMap.from_calibration(cal, radii_m).shape_from_motors(D)

@@ -169,3 +169,17 @@ def test_bad_filter_inputs() -> None:
         MotorMap.from_calibration(LOG_CONVENTIONS, R).motors_from_shape(ArmShape(np.full((3, 2), np.nan)))
     with pytest.raises(KinematicsInputError, match="t_s"):
         compensate_motors(_with_dynamics(1.0, 0.0), np.zeros((3, 6)), np.array([0.0, 0.2, 0.1]))
+
+
+def test_imu_alignment_delays_the_encoder_columns() -> None:
+    from aet_rt.kinematics.motor_map import shape_from_log
+
+    cal = LOG_CONVENTIONS.model_copy(update={"imu_delay_s": 0.05})
+    t = np.arange(0, 1, 0.01)
+    D = np.zeros((t.size, 6))
+    D[:, 0] = 10.0 * t  # 10 mm/s ramp
+    late = shape_from_log(cal, R, D, t)
+    now = shape_from_log(cal, R, D, t, align=False)
+    mm = MotorMap.from_calibration(cal, R)
+    np.testing.assert_allclose(mm.motors_from_shape(late)[50:, 0], 10.0 * (t[50:] - 0.05), atol=1e-9)
+    np.testing.assert_allclose(mm.motors_from_shape(now)[:, 0], D[:, 0], atol=1e-9)
