@@ -47,7 +47,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--base", choices=("authors", "ideal"), default="authors", help="start and prior of the fit")
     p.add_argument("--vehicle", type=Path, help="vehicle YAML for the tendon radii (default 25 mm)")
     p.add_argument("--step", type=int, default=8, help="use every STEP-th sample in the cost")
-    p.add_argument("--prior-weight", type=float, default=1.0)
+    p.add_argument("--prior-weight", type=float, default=10.0, help="pull towards the base (chosen by LOFO)")
     p.add_argument("--no-audit", action="store_true", help="skip the per-log column-sign audit")
     p.add_argument("--write", type=Path, help="vehicle YAML whose calibration block to replace")
     return p
@@ -121,7 +121,8 @@ def _run_model(
     final = fit_on(fit_logs, base, radius, model, args.step, args.prior_weight)
     _params(final, out)
     names = [h.name for h in held] if held else [p.name for p in fit_logs]
-    return with_record(final, scores, names), out
+    scheme = "leave-one-file-out" if args.lofo and not held else ("held-out files" if held else "odd 10-s blocks")
+    return with_record(final, scores, names, scheme), out
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -132,7 +133,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         fit_logs = prepare([load_log(p) for p in args.logs], base, radius, not args.no_audit)
         held = prepare([load_log(p) for p in args.holdout], base, radius, not args.no_audit)
         results = []
-        for model in args.model or ["delay"]:
+        for model in args.model or ["sgains+delay"]:
             cal, lines = _run_model(model, args, fit_logs, held, radius)
             print("\n".join(lines), flush=True)
             results.append(cal)

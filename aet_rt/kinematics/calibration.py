@@ -244,6 +244,7 @@ class FitResult:
     cost: float
     model: str
     fitted_from: tuple[str, ...] = field(default=())
+    prior_weight: float = 1.0
 
     @property
     def n_parameters(self) -> int:
@@ -304,7 +305,8 @@ def fit_calibration(
         raise FitError(f"least_squares failed: {res.message}")
     cal = apply_params(base, params, res.x)
     std = _std(res.jac, res.fun, len(params))
-    return FitResult(cal, params, res.x, std, float(res.cost), model, tuple(d.name for d in data))
+    names = tuple(d.name for d in data)
+    return FitResult(cal, params, res.x, std, float(res.cost), model, names, prior_weight)
 
 
 def _std(J: FloatArray, r: FloatArray, n: int) -> FloatArray:

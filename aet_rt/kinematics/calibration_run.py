@@ -104,12 +104,14 @@ def score(
     )
 
 
-def with_record(result: FitResult, scores: Sequence[HeldOutScore], held_out: Sequence[str]) -> ArmCalibration:
+def with_record(
+    result: FitResult, scores: Sequence[HeldOutScore], held_out: Sequence[str], scheme: str = "held-out files"
+) -> ArmCalibration:
     """The fitted calibration carrying its provenance, parameter std and pooled held-out score."""
     rec = FitRecord(
         fitted_from=tuple(Path(n).name for n in result.fitted_from),
         held_out=tuple(held_out),
-        model=result.model,
+        model=f"{result.model}; prior weight {result.prior_weight:g}; held-out scores: {scheme}",
         n_parameters=result.n_parameters,
         held_out_mean_deg=_mean3([s.after.mean for s in scores]),
         held_out_p95_deg=_mean3([s.after.p95 for s in scores]),
