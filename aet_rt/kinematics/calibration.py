@@ -5,6 +5,14 @@ frame (branch- and yaw-free, data/authors/README.md). The fit is ``scipy.optimiz
 u_model − u_imu (≈ the angle for small errors) with a soft-L1 loss, each file weighted equally, and a weak prior
 pulling every parameter to its nominal value (so an unexcited parameter stays put instead of wandering).
 Parameter groups are named (:data:`GROUPS`) and combined into models (:data:`MODELS`) compared by held-out error.
+
+Findings on data/authors (leave-one-file-out over files 1, 2, 3, 7; mean tilt error per disk, degrees): the logs
+are mutually inconsistent beyond a few tenths of a degree (section-1 gain ≈ 22 mm in the multi-section file 1,
+25 mm in file 7, 28 mm in files 2/3; motor 5 counts the other way in files 2/3), so per-motor radii, couplings,
+tendon angles, IMU mounts, backlash and lag all fit their own file and lose on the held-out one. What carries
+over: one effective radius per section, pulled towards the authors' solver (prior weight 10), and a small IMU
+delay: 4 parameters, pooled held-out 4.06/5.30/9.26 against the authors' 4.14/6.09/9.49, every disk better in
+3 of 4 held-out files (file 7: 2.42/2.54/3.45 vs 2.51/3.24/3.86); the multi-section file 1 loses 0.1–0.3°.
 """
 
 from __future__ import annotations
