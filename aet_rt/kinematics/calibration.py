@@ -5,6 +5,14 @@ frame (branch- and yaw-free, data/authors/README.md). The fit is ``scipy.optimiz
 u_model − u_imu (≈ the angle for small errors) with a soft-L1 loss, each file weighted equally, and a weak prior
 pulling every parameter to its nominal value (so an unexcited parameter stays put instead of wandering).
 Parameter groups are named (:data:`GROUPS`) and combined into models (:data:`MODELS`) compared by held-out error.
+
+Findings on data/authors (leave-one-file-out over files 1, 2, 3, 7; mean tilt error per disk, degrees): the logs
+are mutually inconsistent beyond a few tenths of a degree (section-1 gain ≈ 22 mm in the multi-section file 1,
+25 mm in file 7, 28 mm in files 2/3; motor 5 counts the other way in files 2/3), so per-motor radii, couplings,
+tendon angles, IMU mounts, backlash and lag all fit their own file and lose on the held-out one. What carries
+over: one effective radius per section, pulled towards the authors' solver (prior weight 10), and a small IMU
+delay: 4 parameters, pooled held-out 4.06/5.30/9.26 against the authors' 4.14/6.09/9.49, every disk better in
+3 of 4 held-out files (file 7: 2.42/2.54/3.45 vs 2.51/3.24/3.86); the multi-section file 1 loses 0.1–0.3°.
 """
 
 from __future__ import annotations
@@ -21,7 +29,7 @@ from aet_rt.config.calibration import ArmCalibration
 from aet_rt.kinematics.attitude import gravity_directions, gravity_from_pitch_roll
 from aet_rt.kinematics.calibration_errors import FitError
 from aet_rt.kinematics.logs import ArmLog
-from aet_rt.kinematics.motor_map import MotorMap, compensate_motors
+from aet_rt.kinematics.motor_map import shape_from_log
 
 FloatArray = NDArray[np.float64]
 Path_ = tuple[str | int, ...]
@@ -36,6 +44,7 @@ class Param:
     prior: float
     lo: float
     hi: float
+    tied: tuple[Path_, ...] = ()  # further paths that take the same value (e.g. both motors of a section)
 
     @property
     def name(self) -> str:
@@ -51,6 +60,13 @@ def _motor(i: int, k: int, key: str) -> Path_:
 
 def _gains(radius_mm: Sequence[float]) -> list[Param]:
     return [Param(_motor(i, k, "effective_radius_mm"), radius_mm[i], 8.0, 8.0, 55.0) for i in range(3) for k in (0, 1)]
+
+
+def _section_gains(radius_mm: Sequence[float]) -> list[Param]:
+    return [
+        Param(_motor(i, 0, "effective_radius_mm"), radius_mm[i], 8.0, 8.0, 55.0, (_motor(i, 1, "effective_radius_mm"),))
+        for i in range(3)
+    ]
 
 
 def _coupling(_: Sequence[float]) -> list[Param]:
@@ -93,6 +109,7 @@ def _backlash(_: Sequence[float]) -> list[Param]:
 
 GROUPS: dict[str, Callable[[Sequence[float]], list[Param]]] = {
     "gains": _gains,
+    "section_gains": _section_gains,
     "coupling": _coupling,
     "axes": _axes,
     "mounts": _mounts,
@@ -108,6 +125,11 @@ MODELS: dict[str, tuple[str, ...]] = {
     "backlash": ("backlash",),
     "lag": ("lag",),
     "backlash+delay": ("backlash", "delay"),
+    "axes+delay": ("axes", "delay"),
+    "coupling+delay": ("coupling", "delay"),
+    "lag+delay": ("lag", "delay"),
+    "sgains+delay": ("section_gains", "delay"),
+    "sgains+coupling+delay": ("section_gains", "coupling", "delay"),
     "map+delay": ("gains", "coupling", "delay"),
     "map+backlash+delay": ("gains", "coupling", "backlash", "delay"),
     "gains": ("gains",),
@@ -148,7 +170,8 @@ def apply_params(base: ArmCalibration, params: Sequence[Param], x: FloatArray) -
     """``base`` with the fitted values ``x`` written at the parameters' paths."""
     tree = _tree(base)
     for p, v in zip(params, x, strict=True):
-        _set(tree, p.path, float(v))
+        for path in (p.path, *p.tied):
+            _set(tree, path, float(v))
     return ArmCalibration.model_validate(tree)
 
 
@@ -190,12 +213,8 @@ class FitData:
 
 def model_gravity(cal: ArmCalibration, radius_mm: Sequence[float], data: FitData) -> FloatArray:
     """Modelled u (N, 3, 3) at the IMU sample times (the IMU lags the encoders by ``imu_delay_s``)."""
-    D = compensate_motors(cal, data.D_mm, data.t_s)
-    if cal.imu_delay_s != 0.0:
-        t = data.t_s - cal.imu_delay_s
-        D = np.stack([np.interp(t, data.t_s, D[:, j]) for j in range(D.shape[1])], axis=1)
-    mm = MotorMap.from_calibration(cal, [r * 1e-3 for r in radius_mm])
-    return gravity_directions(mm.shape_from_motors(D), cal)
+    shape = shape_from_log(cal, [r * 1e-3 for r in radius_mm], data.D_mm, data.t_s)
+    return gravity_directions(shape, cal)
 
 
 def tilt_errors_deg(cal: ArmCalibration, radius_mm: Sequence[float], data: FitData) -> FloatArray:
@@ -233,6 +252,7 @@ class FitResult:
     cost: float
     model: str
     fitted_from: tuple[str, ...] = field(default=())
+    prior_weight: float = 1.0
 
     @property
     def n_parameters(self) -> int:
@@ -293,7 +313,8 @@ def fit_calibration(
         raise FitError(f"least_squares failed: {res.message}")
     cal = apply_params(base, params, res.x)
     std = _std(res.jac, res.fun, len(params))
-    return FitResult(cal, params, res.x, std, float(res.cost), model, tuple(d.name for d in data))
+    names = tuple(d.name for d in data)
+    return FitResult(cal, params, res.x, std, float(res.cost), model, names, prior_weight)
 
 
 def _std(J: FloatArray, r: FloatArray, n: int) -> FloatArray:
