@@ -93,7 +93,7 @@ def test_a_target_beyond_the_motor_travel_is_refused(wb: WholeBodyIk, model: Arm
     """With the tool attitude and the UAV attitude fixed, R_B^E is fixed, and the distal motors' cumulative travel
     (≈ r·|Σ w_i|) follows it closely: moving the UAV cannot relieve it. No solution, and said so."""
     amax = model.geometry.alpha_max_rad
-    too_far = ArmShape.from_alpha_beta(amax * np.array([0.95, 0.5, 0.3]), np.full(3, 0.3))
+    too_far = ArmShape.from_alpha_beta(amax * np.array([0.95, 0.9, 0.5]), np.full(3, 0.3))  # ≥ 15 mm past travel
     assert not np.all(model.check_limits(too_far).travel_ok)
     R = flat_attitude(PLAN.acceleration_m_s2, PLAN.yaw_rad)
     res = wb.solve(wb.tool_pose(PLAN.position_m, R, too_far), PLAN, previous=too_far)
