@@ -13,6 +13,14 @@ as the driver does by default: out after 50 misses, PINGed once a second):
 
 from __future__ import annotations
 
+import sys as _sys
+from pathlib import Path as _Path
+
+# tools/bench/protocols.py is named like the package: keep this directory off the import path, the repo on it.
+_HERE = _Path(__file__).resolve().parent
+_sys.path[:] = [p for p in _sys.path if _Path(p or ".").resolve() != _HERE]
+_sys.path.insert(0, str(_HERE.parents[1]))
+
 import asyncio
 import json
 import statistics

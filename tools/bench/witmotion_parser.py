@@ -7,6 +7,14 @@ with a few bytes of line noise every ~50 frames and a corrupted byte every ~200 
 
 from __future__ import annotations
 
+import sys as _sys
+from pathlib import Path as _Path
+
+# tools/bench/protocols.py is named like the package: keep this directory off the import path, the repo on it.
+_HERE = _Path(__file__).resolve().parent
+_sys.path[:] = [p for p in _sys.path if _Path(p or ".").resolve() != _HERE]
+_sys.path.insert(0, str(_HERE.parents[1]))
+
 import json
 import math
 import random
