@@ -16,13 +16,13 @@ from pathlib import Path
 # tools/bench/protocols.py would shadow the protocols package (the script's directory comes first on sys.path)
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
-from pymavlink.dialects.v20 import all as mavlink  # noqa: E402
+from pymavlink.dialects.v20 import all as mavlink
 
-from aet_rt.config.devices import FlightBoardConfig  # noqa: E402
-from aet_rt.devices.flight_link import FlightLink  # noqa: E402
-from aet_rt.runtime import RealClock  # noqa: E402
-from aet_rt.state import StateStore  # noqa: E402
-from aet_rt.transport import ByteStream, MemoryLink  # noqa: E402
+from aet_rt.config.devices import FlightBoardConfig
+from aet_rt.devices.flight_link import FlightLink
+from aet_rt.runtime import RealClock
+from aet_rt.state import StateStore
+from aet_rt.transport import ByteStream, MemoryLink
 
 
 async def main(frames: int) -> dict[str, float]:

@@ -20,17 +20,17 @@ ROOT = HERE.parents[1]
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
 sys.path.insert(0, str(ROOT))
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from aet_rt.config import load_config  # noqa: E402
-from aet_rt.control.uav import UavSetpoint  # noqa: E402
-from aet_rt.kinematics.model import ArmModel  # noqa: E402
-from aet_rt.kinematics.shape import ArmShape  # noqa: E402
-from aet_rt.planning.arm_trajectory import section_swing  # noqa: E402
-from aet_rt.planning.min_jerk import Quintic  # noqa: E402
-from aet_rt.planning.minco import minco_gradient, solve_minco  # noqa: E402
-from aet_rt.planning.rotation import flat_attitude  # noqa: E402
-from aet_rt.planning.whole_body import WholeBodyIk, predicted_arm_motion  # noqa: E402
+from aet_rt.config import load_config
+from aet_rt.control.uav import UavSetpoint
+from aet_rt.kinematics.model import ArmModel
+from aet_rt.kinematics.shape import ArmShape
+from aet_rt.planning.arm_trajectory import section_swing
+from aet_rt.planning.min_jerk import Quintic
+from aet_rt.planning.minco import minco_gradient, solve_minco
+from aet_rt.planning.rotation import flat_attitude
+from aet_rt.planning.whole_body import WholeBodyIk, predicted_arm_motion
 
 
 def _timed(fn: Callable[[], object], repeat: int) -> dict[str, float]:

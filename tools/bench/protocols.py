@@ -28,9 +28,9 @@ ROOT = HERE.parents[1]
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
 sys.path.insert(0, str(ROOT))
 
-from pymavlink.dialects.v20 import all as pymavlink_all  # noqa: E402
+from pymavlink.dialects.v20 import all as pymavlink_all
 
-from protocols import mavlink, sts, witmotion  # noqa: E402
+from protocols import mavlink, sts, witmotion
 
 CHUNK = 256  # bytes per read: ~2.5 ms of a 1 Mbps bus, ~10 ms at 230400 baud
 REPEATS = 5

@@ -52,7 +52,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from aet_rt.runtime import RealClock, Scheduler, TaskContext, TaskSpec, TimerfdTick, request_realtime  # noqa: E402
+from aet_rt.runtime import RealClock, Scheduler, TaskContext, TaskSpec, TimerfdTick, request_realtime
 
 PERIOD = 1e-3
 STALL_S = 20e-3
