@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: run test lint typecheck pytest fuzz bench clean
+.PHONY: run test lint typecheck pytest fuzz bench clean decode-samples
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -12,9 +12,16 @@ $(STAMP): pyproject.toml
 	@$(BIN)/python -m pip install -q --disable-pip-version-check -e '.[test]'
 	@touch $@
 
+# The built-in simulated vehicle in real time: take off, hover, swing the arm, land; Ctrl-C stops (exit 0).
 run: $(STAMP)
-	@echo "aet-run on the simulated vehicle is not wired yet: decoding the shipped servo-bus capture instead."
+	$(BIN)/aet-run --config configs/sim.yaml --real-time --demo
+
+# Decode the shipped captures (one per protocol) with aet-decode.
+decode-samples: $(STAMP)
 	$(BIN)/aet-decode --protocol sts --summary tools/captures/sts_bus.bin
+	$(BIN)/aet-decode --protocol wit --summary tools/captures/wit_stream.bin
+	$(BIN)/aet-decode --protocol wit-modbus --summary tools/captures/wit_modbus.bin
+	$(BIN)/aet-decode --protocol mavlink --summary tools/captures/mavlink_flight.bin
 
 test: lint typecheck pytest
 
