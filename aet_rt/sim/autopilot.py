@@ -1,0 +1,288 @@
+"""A MAVLink 2 flight-board emulator (PX4-flavoured; ArduPilot mode table with ``Flavour.ARDUPILOT``).
+
+It speaks real bytes over any :class:`~aet_rt.transport.ByteStream`: HEARTBEAT and telemetry streams at
+requested intervals, the parameter, command, mission-count and TIMESYNC protocols, signing, and offboard
+set-points that fly its own cascade (:mod:`aet_rt.sim.autopilot_flight`) on an :class:`Airframe`'s motors.
+Time is the injected clock's, counted from :meth:`Autopilot.run`'s start (``time_boot_ms``).
+
+    board = Autopilot(airframe, link.device, clock=VirtualClock.current())
+    task = asyncio.create_task(board.run())
+"""
+
+from __future__ import annotations
+
+import asyncio
+import random
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from aet_rt.runtime.clock import Clock
+from aet_rt.sim.autopilot_commands import handle_command
+from aet_rt.sim.autopilot_flight import TICK_HZ, Airframe, FlightCore, Refusal
+from aet_rt.sim.autopilot_modes import Flavour, FlightMode, ModeTable
+from aet_rt.sim.autopilot_params import ParamError, ParamStore
+from aet_rt.sim.autopilot_setpoints import SetpointError, attitude_target, position_target
+from aet_rt.sim.autopilot_streams import Streams, message_name
+from aet_rt.sim.autopilot_telemetry import DEFAULT_INTERVALS, BoardInfo, Telemetry
+from aet_rt.transport import ByteStream, LinkClosed
+from protocols.mavlink import MavlinkCodec, SigningConfig, dialect
+
+D: Any = dialect
+LATE_TICK_S = 0.005  # a tick this late is skipped (counted), never caught up
+
+__all__ = ["Airframe", "Autopilot", "AutopilotConfig", "BoardFaults", "Flavour", "FlightMode"]
+
+
+@dataclass(frozen=True, slots=True)
+class AutopilotConfig:
+    system_id: int = 1
+    component_id: int = D.MAV_COMP_ID_AUTOPILOT1
+    flavour: Flavour = Flavour.PX4
+    seed: int = 0
+    mass_kg: float | None = None  # what the board's position loop assumes (default: the airframe's)
+
+
+@dataclass(slots=True)
+class BoardFaults:
+    """Faults the board injects into its own output; mutable while it runs."""
+
+    heartbeats_stopped: bool = False
+    output_lost: bool = False  # link loss: nothing leaves the board
+    input_lost: bool = False  # nothing the board receives is processed
+    drop_fraction: float = 0.0  # of outgoing frames, drawn from ``rng``
+    delay_s: float = 0.0  # fixed latency of every outgoing frame
+    rng: random.Random = field(default_factory=lambda: random.Random(0))
+    dropped: int = 0
+
+
+@dataclass(slots=True)
+class BoardCounters:
+    sent: int = 0
+    received: int = 0
+    ignored_not_for_us: int = 0
+    bad_setpoints: int = 0
+    refused_params: int = 0
+    skipped_ticks: int = 0
+
+
+class Autopilot:
+    """The emulated flight board on one MAVLink link (see the module docstring)."""
+
+    def __init__(
+        self,
+        airframe: Airframe,
+        link: ByteStream,
+        *,
+        clock: Clock,
+        config: AutopilotConfig | None = None,
+        signing: SigningConfig | None = None,
+    ) -> None:
+        self.config = config or AutopilotConfig()
+        self.link = link
+        self.clock = clock
+        self.codec = MavlinkCodec(self.config.system_id, self.config.component_id, signing=signing)
+        self.params = ParamStore(flavour=self.config.flavour)
+        self.core = FlightCore(airframe, self.params, mass_kg=self.config.mass_kg)
+        self.modes = ModeTable(self.config.flavour)
+        autopilot = D.MAV_AUTOPILOT_PX4 if self.config.flavour is Flavour.PX4 else D.MAV_AUTOPILOT_ARDUPILOTMEGA
+        rng = np.random.default_rng(self.config.seed)
+        self.telemetry = Telemetry(self.core, self.modes, BoardInfo(autopilot=autopilot), rng)
+        streamable = {n for n in DEFAULT_INTERVALS if self.telemetry.can_build(n)}
+        self.streams = Streams(DEFAULT_INTERVALS, streamable)
+        self.faults = BoardFaults(rng=random.Random(self.config.seed))
+        self.counters = BoardCounters()
+        self.refusals: list[Refusal] = []
+        self.commands_seen: list[tuple[int, int]] = []
+        self._param_queue: list[int] = []
+        self._boot: float | None = None
+
+    # -- time and output --------------------------------------------------------------------------------------
+
+    def now(self) -> float:
+        """Seconds since boot (the run's start) on the injected clock."""
+        return 0.0 if self._boot is None else self.clock.now() - self._boot
+
+    def send(self, msg: Any) -> None:
+        """Encode and write one message, through the output faults."""
+        f = self.faults
+        if f.output_lost or not self.link.is_open:
+            return
+        frame = self.codec.encode(msg)
+        if f.drop_fraction > 0.0 and f.rng.random() < f.drop_fraction:
+            f.dropped += 1
+            return
+        self.counters.sent += 1
+        if f.delay_s > 0.0:
+            asyncio.get_running_loop().call_later(f.delay_s, self._write_late, frame)
+        else:
+            self.link.write(frame)
+
+    def _write_late(self, frame: bytes) -> None:
+        if self.link.is_open:
+            self.link.write(frame)
+
+    def send_once(self, msgid: int) -> bool:
+        """REQUEST_MESSAGE: send one now; False if the board has no such message."""
+        name = message_name(msgid)
+        msg = None if name is None else self.telemetry.build(name, self.now())
+        if msg is None:
+            return False
+        self.send(msg)
+        return True
+
+    def set_mode(self, mode: FlightMode) -> Refusal | None:
+        return self.core.set_mode(mode, self.now())
+
+    # -- tasks --------------------------------------------------------------------------------------------------
+
+    async def run(self) -> None:
+        """Serve until cancelled (or the link closes): the receive loop and the 1 kHz master tick."""
+        self._boot = self.clock.now()
+        async with asyncio.TaskGroup() as group:
+            receiver = group.create_task(self._receive(), name="autopilot-rx")
+            ticker = group.create_task(self._tick_loop(), name="autopilot-tick")
+            receiver.add_done_callback(lambda _: ticker.cancel())
+
+    async def _tick_loop(self) -> None:
+        assert self._boot is not None
+        n = 0
+        while True:
+            due = self._boot + n / TICK_HZ
+            await self.clock.sleep_until(due)
+            late = self.clock.now() - due
+            if late > LATE_TICK_S:
+                skip = int(late * TICK_HZ)
+                self.counters.skipped_ticks += skip
+                n += skip
+            self._tick(n)
+            n += 1
+
+    def _tick(self, n: int) -> None:
+        now = self.now()
+        self.core.tick(n, now)
+        for name in self.streams.due(now):
+            if name == "HEARTBEAT" and self.faults.heartbeats_stopped:
+                continue
+            self.send(self.telemetry.build(name, now))
+        if self._param_queue and n % 2 == 0:  # paced: 500 PARAM_VALUE/s
+            self._send_param(self._param_queue.pop(0))
+
+    async def _receive(self) -> None:
+        while True:
+            try:
+                data = await self.link.read(4096)
+            except LinkClosed:
+                return
+            if self.faults.input_lost:
+                continue
+            for msg in self.codec.feed(data):
+                self.counters.received += 1
+                self._dispatch(msg)
+
+    # -- incoming messages -----------------------------------------------------------------------------------
+
+    def _for_us(self, msg: Any) -> bool:
+        system = getattr(msg, "target_system", 0)
+        component = getattr(msg, "target_component", 0)
+        ours = system in (0, self.config.system_id) and component in (0, self.config.component_id)
+        if not ours:
+            self.counters.ignored_not_for_us += 1
+        return bool(ours)
+
+    def _dispatch(self, msg: Any) -> None:
+        handler = _DISPATCH.get(msg.get_type())
+        if handler is not None and self._for_us(msg):
+            handler(self, msg)
+
+    def _on_command(self, msg: Any) -> None:
+        handle_command(self, msg)
+
+    def _on_set_mode(self, msg: Any) -> None:
+        mode = self.modes.from_custom_mode(int(msg.custom_mode))
+        refusal = Refusal.NO_MODE if mode is None else self.set_mode(mode)
+        result = D.MAV_RESULT_ACCEPTED if refusal is None else D.MAV_RESULT_TEMPORARILY_REJECTED
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        self.send(D.MAVLink_command_ack_message(D.MAV_CMD_DO_SET_MODE, result, 0, 0, *src))
+
+    def _on_setpoint(self, msg: Any) -> None:
+        try:
+            if msg.get_type() == "SET_ATTITUDE_TARGET":
+                setpoint: Any = attitude_target(msg)
+            else:
+                setpoint = position_target(msg)
+                if setpoint.position is not None:
+                    setpoint = _shifted(setpoint, self.telemetry.origin)
+        except (SetpointError, ValueError):
+            self.counters.bad_setpoints += 1
+            return
+        self.core.offer_setpoint(setpoint, self.now())
+
+    def _on_param_list(self, msg: Any) -> None:
+        self._param_queue = list(range(len(self.params)))
+
+    def _on_param_read(self, msg: Any) -> None:
+        index = int(msg.param_index)
+        if index < 0:
+            found = self.params.index_of(str(msg.param_id))
+            index = -1 if found is None else found
+        if 0 <= index < len(self.params):
+            self._send_param(index)
+
+    def _on_param_set(self, msg: Any) -> None:
+        name = str(msg.param_id)
+        index = self.params.index_of(name)
+        if index is None:
+            self.counters.refused_params += 1
+            return
+        try:
+            self.params.set(name, self.params.from_wire(float(msg.param_value), int(msg.param_type)), msg.param_type)
+            self.core.apply_params()
+        except ParamError:
+            self.counters.refused_params += 1
+        self._send_param(index)  # the echo carries the value in force, changed or not
+
+    def _send_param(self, index: int) -> None:
+        spec = self.params.spec(index)
+        value = self.params.wire_value(index)
+        self.send(D.MAVLink_param_value_message(spec.name.encode(), value, int(spec.type), len(self.params), index))
+
+    def _on_mission_request_list(self, msg: Any) -> None:
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        self.send(D.MAVLink_mission_count_message(*src, 0, int(getattr(msg, "mission_type", 0))))
+
+    def _on_mission_clear(self, msg: Any) -> None:
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        mission_type = int(getattr(msg, "mission_type", 0))
+        self.send(D.MAVLink_mission_ack_message(*src, D.MAV_MISSION_ACCEPTED, mission_type))
+
+    def _on_mission_count(self, msg: Any) -> None:
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        mission_type = int(getattr(msg, "mission_type", 0))
+        self.send(D.MAVLink_mission_ack_message(*src, D.MAV_MISSION_UNSUPPORTED, mission_type))
+
+    def _on_timesync(self, msg: Any) -> None:
+        if int(msg.tc1) == 0:
+            self.send(D.MAVLink_timesync_message(round(self.now() * 1e9), int(msg.ts1)))
+
+
+def _shifted(setpoint: Any, origin: np.ndarray[Any, Any]) -> Any:
+    """A local-NED position set-point (origin-relative) as a world position."""
+    return replace(setpoint, position=setpoint.position + origin)
+
+
+_DISPATCH = {
+    "COMMAND_LONG": Autopilot._on_command,
+    "COMMAND_INT": Autopilot._on_command,
+    "SET_MODE": Autopilot._on_set_mode,
+    "SET_ATTITUDE_TARGET": Autopilot._on_setpoint,
+    "SET_POSITION_TARGET_LOCAL_NED": Autopilot._on_setpoint,
+    "PARAM_REQUEST_LIST": Autopilot._on_param_list,
+    "PARAM_REQUEST_READ": Autopilot._on_param_read,
+    "PARAM_SET": Autopilot._on_param_set,
+    "MISSION_REQUEST_LIST": Autopilot._on_mission_request_list,
+    "MISSION_CLEAR_ALL": Autopilot._on_mission_clear,
+    "MISSION_COUNT": Autopilot._on_mission_count,
+    "TIMESYNC": Autopilot._on_timesync,
+}

@@ -1,0 +1,224 @@
+"""What the emulated board reports: message builders from the flight state, and the stream-interval table.
+
+Sensor values are the airframe's truth in NED/FRD plus seeded white noise (IMU only; attitude and position are
+the board's "estimate", which here is the truth).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from aet_rt.sim.autopilot_flight import FlightCore
+from aet_rt.sim.autopilot_modes import FlightMode, ModeTable
+from aet_rt.sim.ned import attitude_to_ned, body_to_frd, euler_ned, quaternion_ned, world_to_ned
+from aet_rt.sim.quadrotor import GRAVITY
+from protocols.mavlink import dialect
+
+D: Any = dialect
+HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M = 47.397742, 8.545594, 488.0  # PX4 SITL's default home (Zurich)
+EARTH_RADIUS_M = 6_378_137.0
+MAG_NED_GAUSS = np.array([0.21, 0.015, 0.43])  # roughly the field at the home location
+IMU_NOISE = {"accel": 0.02, "gyro": 0.002, "mag": 0.002}  # 1σ, SI units / gauss
+
+# Default stream intervals (s) a PX4 "onboard" link starts with; None = off until requested.
+DEFAULT_INTERVALS: dict[str, float | None] = {
+    "HEARTBEAT": 1.0,
+    "SYS_STATUS": 1.0,
+    "EXTENDED_SYS_STATE": 1.0,
+    "ATTITUDE": 0.05,
+    "ATTITUDE_QUATERNION": 0.05,
+    "LOCAL_POSITION_NED": 0.05,
+    "GLOBAL_POSITION_INT": 0.2,
+    "HOME_POSITION": 2.0,
+    "HIGHRES_IMU": None,
+    "SCALED_IMU": None,
+    "RAW_IMU": None,
+    "BATTERY_STATUS": None,
+}
+
+_SENSORS = (
+    D.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | D.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | D.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | D.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    | D.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+    | D.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | D.MAV_SYS_STATUS_SENSOR_YAW_POSITION
+    | D.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+    | D.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+    | D.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | D.MAV_SYS_STATUS_AHRS
+    | D.MAV_SYS_STATUS_SENSOR_BATTERY
+    | D.MAV_SYS_STATUS_PREARM_CHECK
+)
+
+CAPABILITIES = (
+    D.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | D.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    | D.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    | D.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+    | D.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | D.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | D.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+)
+FLIGHT_SW_VERSION = 1 << 24 | 14 << 16 | 0 << 8 | 255  # 1.14.0 official, PX4's encoding
+
+
+@dataclass(frozen=True, slots=True)
+class BoardInfo:
+    """Identity the board reports."""
+
+    autopilot: int = D.MAV_AUTOPILOT_PX4
+    vehicle_type: int = D.MAV_TYPE_QUADROTOR
+    uid: int = 0x4145_5452_5400_0001
+    battery_cells: int = 4
+
+
+class Telemetry:
+    """Builds each streamed message from the flight core at time ``now`` (seconds since boot)."""
+
+    def __init__(self, core: FlightCore, modes: ModeTable, info: BoardInfo, rng: np.random.Generator) -> None:
+        self.core = core
+        self.modes = modes
+        self.info = info
+        self._rng = rng
+        self.origin = core.quad.state.position_m.copy()  # the local NED frame's origin: where the board booted
+
+    def build(self, name: str, now: float) -> Any | None:
+        builder = getattr(self, "_" + name.lower(), None)
+        return None if builder is None else builder(now)
+
+    def can_build(self, name: str) -> bool:
+        return hasattr(self, "_" + name.lower())
+
+    # -- helpers ---------------------------------------------------------------------------------------------
+
+    def _ned(self) -> tuple[np.ndarray[Any, Any], np.ndarray[Any, Any]]:
+        s = self.core.quad.state
+        return world_to_ned(s.position_m - self.origin), world_to_ned(s.velocity_m_s)
+
+    def _imu(self) -> tuple[np.ndarray[Any, Any], np.ndarray[Any, Any], np.ndarray[Any, Any]]:
+        s = self.core.quad.state
+        n = self._rng.standard_normal(9)
+        accel = body_to_frd(s.specific_force_m_s2) + IMU_NOISE["accel"] * n[:3]
+        gyro = body_to_frd(s.rates_rad_s) + IMU_NOISE["gyro"] * n[3:6]
+        mag = attitude_to_ned(s.attitude).T @ MAG_NED_GAUSS + IMU_NOISE["mag"] * n[6:]
+        return accel, gyro, mag
+
+    def _global(self, ned: np.ndarray[Any, Any]) -> tuple[int, int, float]:
+        lat = HOME_LAT_DEG + math.degrees(ned[0] / EARTH_RADIUS_M)
+        lon = HOME_LON_DEG + math.degrees(ned[1] / (EARTH_RADIUS_M * math.cos(math.radians(HOME_LAT_DEG))))
+        return round(lat * 1e7), round(lon * 1e7), HOME_ALT_M - float(ned[2])
+
+    # -- messages --------------------------------------------------------------------------------------------
+
+    def _heartbeat(self, now: float) -> Any:
+        core = self.core
+        base = D.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | D.MAV_MODE_FLAG_STABILIZE_ENABLED
+        if core.mode is not FlightMode.MANUAL:
+            base |= D.MAV_MODE_FLAG_GUIDED_ENABLED if core.mode is FlightMode.OFFBOARD else 0
+            base |= D.MAV_MODE_FLAG_AUTO_ENABLED if core.mode.value.startswith("AUTO") else 0
+        if core.armed:
+            base |= D.MAV_MODE_FLAG_SAFETY_ARMED
+        status = D.MAV_STATE_ACTIVE if core.armed else D.MAV_STATE_STANDBY
+        return D.MAVLink_heartbeat_message(
+            self.info.vehicle_type, self.info.autopilot, base, self.modes.custom_mode(core.mode), status, 3
+        )
+
+    def _sys_status(self, now: float) -> Any:
+        volts = self.info.battery_cells * 4.0
+        return D.MAVLink_sys_status_message(
+            _SENSORS, _SENSORS, _SENSORS, 250, round(volts * 1000), 1200 if self.core.armed else 50, 95,
+            0, 0, 0, 0, 0, 0,
+        )  # fmt: skip
+
+    def _extended_sys_state(self, now: float) -> Any:
+        core = self.core
+        if core.on_ground:
+            landed = D.MAV_LANDED_STATE_ON_GROUND
+        elif core.mode is FlightMode.TAKEOFF:
+            landed = D.MAV_LANDED_STATE_TAKEOFF
+        elif core.mode is FlightMode.LAND:
+            landed = D.MAV_LANDED_STATE_LANDING
+        else:
+            landed = D.MAV_LANDED_STATE_IN_AIR
+        return D.MAVLink_extended_sys_state_message(D.MAV_VTOL_STATE_MC, landed)
+
+    def _attitude(self, now: float) -> Any:
+        s = self.core.quad.state
+        roll, pitch, yaw = euler_ned(s.attitude)
+        p, q, r = body_to_frd(s.rates_rad_s)
+        return D.MAVLink_attitude_message(_ms(now), roll, pitch, yaw, p, q, r)
+
+    def _attitude_quaternion(self, now: float) -> Any:
+        s = self.core.quad.state
+        q = quaternion_ned(s.attitude)
+        p, qr, r = body_to_frd(s.rates_rad_s)
+        return D.MAVLink_attitude_quaternion_message(_ms(now), *q, p, qr, r, [0.0, 0.0, 0.0, 0.0])
+
+    def _local_position_ned(self, now: float) -> Any:
+        pos, vel = self._ned()
+        return D.MAVLink_local_position_ned_message(_ms(now), *pos, *vel)
+
+    def _global_position_int(self, now: float) -> Any:
+        pos, vel = self._ned()
+        lat, lon, alt = self._global(pos)
+        _, _, yaw = euler_ned(self.core.quad.state.attitude)
+        hdg = round(math.degrees(yaw) % 360.0 * 100) % 36000
+        rel = -(pos[2] - world_to_ned(self.core.home - self.origin)[2])
+        return D.MAVLink_global_position_int_message(
+            _ms(now), lat, lon, round(alt * 1000), round(rel * 1000), *(round(v * 100) for v in vel), hdg
+        )
+
+    def _home_position(self, now: float) -> Any:
+        home = world_to_ned(self.core.home - self.origin)
+        lat, lon, alt = self._global(home)
+        return D.MAVLink_home_position_message(
+            lat, lon, round(alt * 1000), *home, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, _us(now)
+        )
+
+    def _highres_imu(self, now: float) -> Any:
+        accel, gyro, mag = self._imu()
+        pressure_alt = HOME_ALT_M - float(self._ned()[0][2])
+        pressure_hpa = 1013.25 * (1.0 - 2.25577e-5 * pressure_alt) ** 5.25588
+        return D.MAVLink_highres_imu_message(
+            _us(now), *accel, *gyro, *mag, pressure_hpa, 0.0, pressure_alt, 35.0, 0x1FFF, 0
+        )
+
+    def _scaled_imu(self, now: float) -> Any:
+        accel, gyro, mag = self._imu()
+        mg = np.round(accel / GRAVITY * 1000.0).astype(int)
+        mrad = np.round(gyro * 1000.0).astype(int)
+        mgauss = np.round(mag * 1000.0).astype(int)
+        return D.MAVLink_scaled_imu_message(_ms(now), *map(int, mg), *map(int, mrad), *map(int, mgauss), 3500)
+
+    def _raw_imu(self, now: float) -> Any:
+        # ICM-20602-like scaling: ±16 g at 2048 LSB/g, ±2000 °/s at 16.4 LSB/(°/s), 1 mgauss per LSB.
+        accel, gyro, mag = self._imu()
+        a = np.clip(np.round(accel / GRAVITY * 2048.0), -32768, 32767).astype(int)
+        g = np.clip(np.round(np.degrees(gyro) * 16.4), -32768, 32767).astype(int)
+        m = np.clip(np.round(mag * 1000.0), -32768, 32767).astype(int)
+        return D.MAVLink_raw_imu_message(_us(now), *map(int, a), *map(int, g), *map(int, m), 0, 3500)
+
+    def _battery_status(self, now: float) -> Any:
+        cells = [4000] * self.info.battery_cells + [65535] * (10 - self.info.battery_cells)
+        return D.MAVLink_battery_status_message(
+            0, D.MAV_BATTERY_FUNCTION_ALL, D.MAV_BATTERY_TYPE_LIPO, 2500, cells, 1200, -1, -1, 95
+        )
+
+    def _autopilot_version(self, now: float) -> Any:
+        return D.MAVLink_autopilot_version_message(
+            CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0x26AC, 0x0011, self.info.uid
+        )
+
+
+def _ms(now: float) -> int:
+    return int(now * 1000.0) & 0xFFFFFFFF
+
+
+def _us(now: float) -> int:
+    return int(now * 1e6)

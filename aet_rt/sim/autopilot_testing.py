@@ -1,0 +1,110 @@
+"""Test and bench helpers for the flight-board emulator: a bare airframe stepped on the clock, a small GCS.
+
+``BareAirframe`` stands in for the sim's World (it steps a :class:`Quadrotor` at a fixed rate on the injected
+clock); ``GroundStation`` is a minimal client on the host end of a link, speaking real bytes through its own
+:class:`MavlinkCodec`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from aet_rt.runtime.clock import Clock
+from aet_rt.sim.ned import FloatArray
+from aet_rt.sim.quadrotor import Quadrotor
+from aet_rt.transport import ByteStream, LinkClosed
+from protocols.mavlink import MavlinkCodec, SigningConfig, dialect
+
+D: Any = dialect
+
+
+class BareAirframe:
+    """A Quadrotor and its rotor inputs; :meth:`run` steps it at ``rate_hz`` on the clock."""
+
+    def __init__(self, quad: Quadrotor | None = None, *, rate_hz: float = 1000.0) -> None:
+        self.quad = quad or Quadrotor()
+        self.rotor_commands = np.zeros(4)
+        self.rate_hz = rate_hz
+
+    def set_rotor_commands(self, commands: FloatArray) -> None:
+        self.rotor_commands = np.asarray(commands, dtype=np.float64).copy()
+
+    async def run(self, clock: Clock) -> None:
+        dt = 1.0 / self.rate_hz
+        start = clock.now()
+        n = 0
+        while True:
+            n += 1
+            await clock.sleep_until(start + n * dt)
+            self.quad.step(dt, self.rotor_commands)
+
+
+class GroundStation:
+    """A minimal MAVLink client (system 255 by default) collecting everything it hears with its arrival time."""
+
+    def __init__(
+        self,
+        link: ByteStream,
+        clock: Clock,
+        *,
+        system: int = 255,
+        component: int = D.MAV_COMP_ID_MISSIONPLANNER,
+        signing: SigningConfig | None = None,
+    ) -> None:
+        self.link = link
+        self.clock = clock
+        self.codec = MavlinkCodec(system, component, signing=signing)
+        self.heard: list[tuple[float, Any]] = []
+        self._arrived = asyncio.Event()
+
+    async def run(self) -> None:
+        while True:
+            try:
+                data = await self.link.read(4096)
+            except LinkClosed:
+                return
+            now = self.clock.now()
+            for msg in self.codec.feed(data):
+                self.heard.append((now, msg))
+            self._arrived.set()
+
+    def send(self, msg: Any) -> None:
+        self.link.write(self.codec.encode(msg))
+
+    def of(self, name: str, since: float = -math.inf) -> list[Any]:
+        return [m for t, m in self.heard if t >= since and m.get_type() == name]
+
+    def times(self, name: str, since: float = -math.inf) -> list[float]:
+        return [t for t, m in self.heard if t >= since and m.get_type() == name]
+
+    async def wait_for(self, name: str, match: Callable[[Any], bool] | None = None, timeout: float = 2.0) -> Any:
+        """The first message ``name`` (matching) heard from now on; TimeoutError after ``timeout`` s."""
+        start = len(self.heard)
+        async with self.clock.timeout(timeout):
+            while True:
+                for _, msg in self.heard[start:]:
+                    if msg.get_type() == name and (match is None or match(msg)):
+                        return msg
+                start = len(self.heard)
+                self._arrived.clear()
+                await self._arrived.wait()
+
+    async def command(self, command: int, *params: float, timeout: float = 1.0) -> int:
+        """COMMAND_LONG to (1, 1); the COMMAND_ACK's result."""
+        p = [*params, *[0.0] * (7 - len(params))]
+        waiter = asyncio.ensure_future(self.wait_for("COMMAND_ACK", lambda m: m.command == command, timeout))
+        await asyncio.sleep(0)
+        self.send(D.MAVLink_command_long_message(1, 1, command, 0, *p))
+        ack = await waiter
+        return int(ack.result)
+
+    async def set_mode_px4(self, main: int, sub: int = 0) -> int:
+        return await self.command(D.MAV_CMD_DO_SET_MODE, D.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub)
+
+    async def arm(self, arm: bool = True, force: bool = False) -> int:
+        return await self.command(D.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if arm else 0.0, 21196.0 if force else 0.0)
