@@ -82,9 +82,14 @@ class GroundStation:
     def times(self, name: str, since: float = -math.inf) -> list[float]:
         return [t for t, m in self.heard if t >= since and m.get_type() == name]
 
-    async def wait_for(self, name: str, match: Callable[[Any], bool] | None = None, timeout: float = 2.0) -> Any:
-        """The first message ``name`` (matching) heard from now on; TimeoutError after ``timeout`` s."""
-        start = len(self.heard)
+    def wait_for(
+        self, name: str, match: Callable[[Any], bool] | None = None, timeout: float = 2.0
+    ) -> asyncio.Task[Any]:
+        """A task resolving to the first message ``name`` (matching) heard after this call; it raises
+        TimeoutError after ``timeout`` s. Started at once, so a reply to a message sent next is not missed."""
+        return asyncio.ensure_future(self._wait(len(self.heard), name, match, timeout))
+
+    async def _wait(self, start: int, name: str, match: Callable[[Any], bool] | None, timeout: float) -> Any:
         async with self.clock.timeout(timeout):
             while True:
                 for _, msg in self.heard[start:]:
@@ -97,8 +102,7 @@ class GroundStation:
     async def command(self, command: int, *params: float, timeout: float = 1.0) -> int:
         """COMMAND_LONG to (1, 1); the COMMAND_ACK's result."""
         p = [*params, *[0.0] * (7 - len(params))]
-        waiter = asyncio.ensure_future(self.wait_for("COMMAND_ACK", lambda m: m.command == command, timeout))
-        await asyncio.sleep(0)
+        waiter = self.wait_for("COMMAND_ACK", lambda m: m.command == command, timeout)
         self.send(D.MAVLink_command_long_message(1, 1, command, 0, *p))
         ack = await waiter
         return int(ack.result)
@@ -108,3 +112,37 @@ class GroundStation:
 
     async def arm(self, arm: bool = True, force: bool = False) -> int:
         return await self.command(D.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if arm else 0.0, 21196.0 if force else 0.0)
+
+
+class BoardBench:
+    """An autopilot on a MemoryLink with a bare airframe and a GCS, all running: ``async with BoardBench() as b``.
+
+    Extra keyword arguments go to :class:`~aet_rt.sim.autopilot.Autopilot`.
+    """
+
+    def __init__(self, clock: Clock, *, physics_hz: float = 500.0, gcs_signing: SigningConfig | None = None,
+                 name: str = "flight-board", **autopilot: Any) -> None:  # fmt: skip
+        from aet_rt.sim.autopilot import Autopilot
+        from aet_rt.transport import MemoryLink
+
+        self.clock = clock
+        self.link = MemoryLink(name)
+        self.airframe = BareAirframe(rate_hz=physics_hz)
+        self.board = Autopilot(self.airframe, self.link.device, clock=clock, **autopilot)
+        self.gcs = GroundStation(self.link.host, clock, signing=gcs_signing)
+        self._tasks: list[asyncio.Task[None]] = []
+
+    async def __aenter__(self) -> BoardBench:
+        await self.link.open()
+        runs = (self.board.run(), self.airframe.run(self.clock), self.gcs.run())
+        self._tasks = [asyncio.create_task(r) for r in runs]
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        for task in self._tasks:
+            task.cancel()
+        results = await asyncio.gather(*self._tasks, return_exceptions=True)
+        await self.link.close()
+        for result in results:  # a task that died before the cancel is a failure the test must see
+            if isinstance(result, Exception):
+                raise result

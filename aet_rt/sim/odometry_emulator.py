@@ -1,0 +1,137 @@
+"""LiDAR-inertial odometry emulator: MAVLink ODOMETRY on its own link at 200 Hz, with noise and latency.
+
+Pose in MAV_FRAME_LOCAL_NED (origin where the emulator started, or a given origin), velocity and body rates in
+the child frame MAV_FRAME_BODY_FRD, as PX4's EKF2 consumes external vision. ``time_usec`` is the measurement
+instant; the frame leaves ``latency_s`` later, so a consumer can test its delayed-measurement handling. Noise is
+white, seeded, and the covariances carry its variance.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import random
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from aet_rt.kinematics.so3 import exp_so3
+from aet_rt.runtime.clock import Clock
+from aet_rt.sim.autopilot_flight import Airframe
+from aet_rt.sim.ned import FloatArray, body_to_frd, quaternion_ned, world_to_ned
+from aet_rt.transport import ByteStream
+from protocols.mavlink import MavlinkCodec, SigningConfig, dialect
+
+D: Any = dialect
+_DIAGONAL = (0, 6, 11, 15, 18, 20)  # the 6×6 upper triangle, row-major: indices of the diagonal
+
+
+@dataclass(frozen=True, slots=True)
+class OdometryNoise:
+    """1σ white noise: position m, attitude rad (per axis), velocity m/s, body rate rad/s."""
+
+    position_m: float = 0.01
+    attitude_rad: float = 0.003
+    velocity_m_s: float = 0.02
+    rate_rad_s: float = 0.002
+
+
+@dataclass(slots=True)
+class OdometryFaults:
+    output_lost: bool = False
+    drop_fraction: float = 0.0
+    rng: random.Random = field(default_factory=lambda: random.Random(1))
+    dropped: int = 0
+
+
+class OdometryEmulator:
+    """Streams ODOMETRY for an airframe at ``rate_hz`` with ``latency_s`` (see the module docstring)."""
+
+    def __init__(
+        self,
+        airframe: Airframe,
+        link: ByteStream,
+        *,
+        clock: Clock,
+        rate_hz: float = 200.0,
+        latency_s: float = 0.0,
+        noise: OdometryNoise | None = None,
+        seed: int = 0,
+        system_id: int = 1,
+        component_id: int = D.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY,
+        origin: FloatArray | None = None,
+        signing: SigningConfig | None = None,
+    ) -> None:
+        if rate_hz <= 0 or latency_s < 0:
+            raise ValueError(f"rate_hz must be > 0 and latency_s >= 0 (got {rate_hz}, {latency_s})")
+        self.airframe = airframe
+        self.link = link
+        self.clock = clock
+        self.rate_hz = rate_hz
+        self.latency_s = latency_s
+        self.noise = noise or OdometryNoise()
+        self.codec = MavlinkCodec(system_id, component_id, signing=signing)
+        self.origin = airframe.quad.state.position_m.copy() if origin is None else np.asarray(origin, dtype=float)
+        self.faults = OdometryFaults()
+        self.reset_counter = 0
+        self.sent = 0
+        self.boot_s: float | None = None
+        self._rng = np.random.default_rng(seed)
+
+    def relocalise(self, jump_m: FloatArray) -> None:
+        """A map re-localisation: the pose jumps by ``jump_m`` (world) and reset_counter advances."""
+        self.origin = self.origin - np.asarray(jump_m, dtype=float)
+        self.reset_counter = (self.reset_counter + 1) & 0xFF
+
+    async def run(self, boot_s: float | None = None) -> None:
+        """Stream until cancelled; ``time_usec`` counts from ``boot_s`` (default: now)."""
+        self.boot_s = self.clock.now() if boot_s is None else boot_s
+        start = self.clock.now()
+        n = 0
+        while True:
+            await self.clock.sleep_until(start + n / self.rate_hz)
+            now = self.clock.now()
+            n = max(n + 1, int((now - start) * self.rate_hz) + 1)  # late: skip, never burst
+            self._emit(self.measure(now - self.boot_s))
+
+    def measure(self, t_s: float) -> Any:
+        """The ODOMETRY message of the airframe's state now, stamped ``t_s`` (s since boot)."""
+        s = self.airframe.quad.state
+        nz, sig = self._rng.standard_normal(12), self.noise
+        position = world_to_ned(s.position_m - self.origin) + sig.position_m * nz[:3]
+        attitude = s.attitude @ exp_so3(sig.attitude_rad * nz[3:6])
+        velocity = body_to_frd(s.attitude.T @ s.velocity_m_s) + sig.velocity_m_s * nz[6:9]
+        rates = body_to_frd(s.rates_rad_s) + sig.rate_rad_s * nz[9:]
+        pose_cov = _covariance(sig.position_m, sig.attitude_rad)
+        vel_cov = _covariance(sig.velocity_m_s, sig.rate_rad_s)
+        return D.MAVLink_odometry_message(
+            int(t_s * 1e6), D.MAV_FRAME_LOCAL_NED, D.MAV_FRAME_BODY_FRD, *map(float, position),
+            [float(v) for v in quaternion_ned(attitude)], *map(float, velocity), *map(float, rates),
+            pose_cov, vel_cov, self.reset_counter, D.MAV_ESTIMATOR_TYPE_LIDAR, 100,
+        )  # fmt: skip
+
+    def _emit(self, msg: Any) -> None:
+        f = self.faults
+        if f.output_lost or not self.link.is_open:
+            return
+        frame = self.codec.encode(msg)
+        if f.drop_fraction > 0.0 and f.rng.random() < f.drop_fraction:
+            f.dropped += 1
+            return
+        self.sent += 1
+        if self.latency_s > 0.0:
+            asyncio.get_running_loop().call_later(self.latency_s, self._write, frame)
+        else:
+            self.link.write(frame)
+
+    def _write(self, frame: bytes) -> None:
+        if self.link.is_open:
+            self.link.write(frame)
+
+
+def _covariance(linear: float, angular: float) -> list[float]:
+    """21-element upper-triangular 6×6 covariance with the given 1σ on the diagonal."""
+    cov = [0.0] * 21
+    for k, index in enumerate(_DIAGONAL):
+        cov[index] = (linear if k < 3 else angular) ** 2
+    return cov
