@@ -320,11 +320,9 @@ class FlightCore:
         return self._target
 
     def _descend(self, dt: float) -> tuple[FloatArray, FloatArray]:
+        """Horizontal position hold, vertical velocity only (MPC_LAND_SPEED), as PX4's land does."""
         speed = self.params["MPC_LAND_SPEED"]
-        floor = self.quad.ground_z_m - 0.5
-        self._target[2] = max(floor, min(self._target[2], self.quad.state.position_m[2] + 0.5) - speed * dt)
-        if self.on_ground:
-            self._target[2] = floor
+        self._target[2] = self.quad.state.position_m[2]
         return self._target, np.array([0.0, 0.0, -speed])
 
     def _return_home(self, now: float) -> FloatArray:
