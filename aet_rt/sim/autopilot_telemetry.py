@@ -217,8 +217,8 @@ class Telemetry:
 
 
 def _ms(now: float) -> int:
-    return int(now * 1000.0) & 0xFFFFFFFF
+    return (round(now * 1e6) // 1000) & 0xFFFFFFFF
 
 
 def _us(now: float) -> int:
-    return int(now * 1e6)
+    return round(now * 1e6)

@@ -105,7 +105,7 @@ class OdometryEmulator:
         pose_cov = _covariance(sig.position_m, sig.attitude_rad)
         vel_cov = _covariance(sig.velocity_m_s, sig.rate_rad_s)
         return D.MAVLink_odometry_message(
-            int(t_s * 1e6), D.MAV_FRAME_LOCAL_NED, D.MAV_FRAME_BODY_FRD, *map(float, position),
+            round(t_s * 1e6), D.MAV_FRAME_LOCAL_NED, D.MAV_FRAME_BODY_FRD, *map(float, position),
             [float(v) for v in quaternion_ned(attitude)], *map(float, velocity), *map(float, rates),
             pose_cov, vel_cov, self.reset_counter, D.MAV_ESTIMATOR_TYPE_LIDAR, 100,
         )  # fmt: skip
