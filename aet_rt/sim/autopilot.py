@@ -95,6 +95,7 @@ class Autopilot:
         self.counters = BoardCounters()
         self.refusals: list[Refusal] = []
         self.commands_seen: list[tuple[int, int]] = []
+        self.after_ack: list[Any] = []  # replies a command handler produced, sent after its COMMAND_ACK
         self._param_queue: list[int] = []
         self._boot: float | None = None
 
@@ -124,12 +125,12 @@ class Autopilot:
             self.link.write(frame)
 
     def send_once(self, msgid: int) -> bool:
-        """REQUEST_MESSAGE: send one now; False if the board has no such message."""
+        """REQUEST_MESSAGE: send one right after the command's ACK; False if the board has no such message."""
         name = message_name(msgid)
         msg = None if name is None else self.telemetry.build(name, self.now())
         if msg is None:
             return False
-        self.send(msg)
+        self.after_ack.append(msg)
         return True
 
     def set_mode(self, mode: FlightMode) -> Refusal | None:

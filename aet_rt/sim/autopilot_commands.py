@@ -91,7 +91,7 @@ def _get_interval(ap: Autopilot, cmd: Command) -> int:
     interval = ap.streams.interval_us(msgid)
     if interval is None:
         return DENIED
-    ap.send(D.MAVLink_message_interval_message(msgid, interval))
+    ap.after_ack.append(D.MAVLink_message_interval_message(msgid, interval))
     return ACCEPTED
 
 
@@ -131,3 +131,6 @@ def handle_command(ap: Autopilot, msg: Any) -> None:
     result = UNSUPPORTED if handler is None else handler(ap, cmd)
     ap.commands_seen.append((cmd.command, result))
     ap.send(D.MAVLink_command_ack_message(cmd.command, result, 0, 0, cmd.source[0], cmd.source[1]))
+    for reply in ap.after_ack:  # ACK first, as clients wait for it before the reply (MAVSDK, mavutil scripts)
+        ap.send(reply)
+    ap.after_ack.clear()
