@@ -8,7 +8,9 @@ clock); ``GroundStation`` is a minimal client on the host end of a link, speakin
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import math
+import threading
 from collections.abc import Callable
 from typing import Any
 
@@ -146,3 +148,57 @@ class BoardBench:
         for result in results:  # a task that died before the cancel is a failure the test must see
             if isinstance(result, Exception):
                 raise result
+
+
+class ServedBoard:
+    """The emulator on ``udp:127.0.0.1:<free port>`` in a thread running its own asyncio loop on the real clock
+    (for conformance tests with blocking clients: mavutil, MAVSDK). ``with ServedBoard() as served:``; the
+    board's objects belong to that thread — observe it through MAVLink."""
+
+    def __init__(self, *, physics: bool = False, wait_s: float = 10.0) -> None:
+        self.port = 0
+        self.error: BaseException | None = None
+        self._physics = physics
+        self._wait_s = wait_s
+        self._ready = threading.Event()
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._task: asyncio.Future[Any] | None = None
+        self._thread = threading.Thread(target=lambda: asyncio.run(self._serve()), name="served-board")
+
+    async def _serve(self) -> None:
+        from aet_rt.runtime.clock import RealClock
+        from aet_rt.sim.autopilot import Autopilot
+        from aet_rt.transport import UdpLink
+
+        link = UdpLink(local=("127.0.0.1", 0))
+        try:
+            await link.open()
+            self.port = link.local_address[1]
+            self._loop = asyncio.get_running_loop()
+            clock = RealClock()
+            airframe = BareAirframe(rate_hz=500.0)
+            runs = [Autopilot(airframe, link, clock=clock).run()]
+            if self._physics:
+                runs.append(airframe.run(clock))
+            self._task = asyncio.gather(*runs)
+            self._ready.set()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._task
+        except BaseException as exc:  # handed to the test thread
+            self.error = exc
+        finally:
+            self._ready.set()
+            await link.close()
+
+    def __enter__(self) -> ServedBoard:
+        self._thread.start()
+        if not self._ready.wait(self._wait_s) or self.error is not None:
+            raise RuntimeError(f"emulator did not start: {self.error!r}")
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._loop is not None and self._task is not None:
+            self._loop.call_soon_threadsafe(self._task.cancel)
+        self._thread.join(self._wait_s)
+        if self.error is not None:
+            raise RuntimeError(f"emulator failed: {self.error!r}")

@@ -6,62 +6,16 @@ No timing asserts: every wait is a generous timeout on an expected message.
 
 from __future__ import annotations
 
-import asyncio
-import contextlib
-import threading
 from collections.abc import Iterator
 from typing import Any
 
 import pytest
 
-from aet_rt.runtime import RealClock
-from aet_rt.sim.autopilot import Autopilot
 from aet_rt.sim.autopilot_params import PX4_PARAMS
-from aet_rt.sim.autopilot_testing import BareAirframe
-from aet_rt.transport import UdpLink
+from aet_rt.sim.autopilot_testing import ServedBoard
 
 mavutil = pytest.importorskip("pymavlink.mavutil")
 WAIT_S = 10.0
-
-
-class ServedBoard:
-    """The emulator on ``udp:127.0.0.1:<free port>`` in a thread running its own asyncio loop."""
-
-    def __init__(self) -> None:
-        self.port = 0
-        self._ready = threading.Event()
-        self._loop: asyncio.AbstractEventLoop | None = None
-        self._task: asyncio.Task[None] | None = None
-        self._thread = threading.Thread(target=lambda: asyncio.run(self._serve()), name="served-board")
-        self.error: BaseException | None = None
-
-    async def _serve(self) -> None:
-        link = UdpLink(local=("127.0.0.1", 0))
-        try:
-            await link.open()
-            self.port = link.local_address[1]
-            self._loop = asyncio.get_running_loop()
-            board = Autopilot(BareAirframe(), link, clock=RealClock())
-            self._task = asyncio.create_task(board.run())
-            self._ready.set()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._task
-        except BaseException as exc:  # surfaced to the test
-            self.error = exc
-        finally:
-            self._ready.set()
-            await link.close()
-
-    def __enter__(self) -> ServedBoard:
-        self._thread.start()
-        assert self._ready.wait(WAIT_S) and self.error is None, self.error
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        if self._loop is not None and self._task is not None:
-            self._loop.call_soon_threadsafe(self._task.cancel)
-        self._thread.join(WAIT_S)
-        assert self.error is None, self.error
 
 
 @pytest.fixture
