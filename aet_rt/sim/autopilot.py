@@ -20,7 +20,7 @@ import numpy as np
 
 from aet_rt.runtime.clock import Clock
 from aet_rt.sim.autopilot_commands import handle_command
-from aet_rt.sim.autopilot_flight import TICK_HZ, Airframe, FlightCore, Refusal
+from aet_rt.sim.autopilot_flight import OFFBOARD_WARMUP_S, TICK_HZ, Airframe, FlightCore, Refusal
 from aet_rt.sim.autopilot_modes import Flavour, FlightMode, ModeTable
 from aet_rt.sim.autopilot_params import ParamError, ParamStore
 from aet_rt.sim.autopilot_setpoints import SetpointError, attitude_target, position_target
@@ -42,6 +42,7 @@ class AutopilotConfig:
     flavour: Flavour = Flavour.PX4
     seed: int = 0
     mass_kg: float | None = None  # what the board's position loop assumes (default: the airframe's)
+    offboard_warmup_s: float = OFFBOARD_WARMUP_S  # 0: PX4's own recency-only check
 
 
 @dataclass(slots=True)
@@ -84,7 +85,9 @@ class Autopilot:
         self.clock = clock
         self.codec = MavlinkCodec(self.config.system_id, self.config.component_id, signing=signing)
         self.params = ParamStore(flavour=self.config.flavour)
-        self.core = FlightCore(airframe, self.params, mass_kg=self.config.mass_kg)
+        self.core = FlightCore(
+            airframe, self.params, mass_kg=self.config.mass_kg, offboard_warmup_s=self.config.offboard_warmup_s
+        )
         self.modes = ModeTable(self.config.flavour)
         autopilot = D.MAV_AUTOPILOT_PX4 if self.config.flavour is Flavour.PX4 else D.MAV_AUTOPILOT_ARDUPILOTMEGA
         rng = np.random.default_rng(self.config.seed)

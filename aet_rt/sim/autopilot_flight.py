@@ -36,6 +36,8 @@ GUIDANCE_DIVIDER = 5  # 200 Hz
 FORCE_MAGIC = 21196.0
 OFFBOARD_MIN_GAP_S = 0.5  # > 2 Hz
 OFFBOARD_WARMUP_S = 0.5
+"""How long set-points must have streamed before OFFBOARD is accepted. PX4's own check (commander's offboard
+check) only wants one within COM_OF_LOSS_T; 0 reproduces that, as clients like MAVSDK expect."""
 HOLD_MODES = frozenset({FlightMode.MANUAL, FlightMode.STABILIZED, FlightMode.ALTCTL, FlightMode.POSCTL})
 UNARMABLE = frozenset({FlightMode.LAND, FlightMode.RTL})
 _FAILSAFE = {
@@ -79,7 +81,14 @@ class FlightEvent:
 class FlightCore:
     """Arming, modes and the control cascade of the emulated board."""
 
-    def __init__(self, airframe: Airframe, params: ParamStore, *, mass_kg: float | None = None) -> None:
+    def __init__(
+        self,
+        airframe: Airframe,
+        params: ParamStore,
+        *,
+        mass_kg: float | None = None,
+        offboard_warmup_s: float = OFFBOARD_WARMUP_S,
+    ) -> None:
         quad = airframe.quad
         self.airframe = airframe
         self.params = params
@@ -88,6 +97,7 @@ class FlightCore:
         self.home = quad.state.position_m.copy()
         self.events: list[FlightEvent] = []
         self._mass = quad.params.mass_kg if mass_kg is None else mass_kg
+        self._warmup = offboard_warmup_s
         self._max_total = 4.0 * quad.params.max_thrust_per_motor_n
         self._base_gains = FlightGains()
         self._mixer = Mixer(quad.params)
@@ -146,9 +156,9 @@ class FlightCore:
         self._setpoint_times.append(now)
 
     def offboard_signal(self, now: float) -> bool:
-        """PX4's rule: set-points for the last OFFBOARD_WARMUP_S at > 2 Hz, the newest fresh."""
-        times = [t for t in self._setpoint_times if now - t <= 1.0]
-        if not times or now - times[-1] >= OFFBOARD_MIN_GAP_S or now - times[0] < OFFBOARD_WARMUP_S:
+        """Set-points at > 2 Hz for the last ``offboard_warmup_s`` (up to 1 s), the newest fresh."""
+        times = [t for t in self._setpoint_times if now - t <= max(1.0, self._warmup)]
+        if not times or now - times[-1] >= OFFBOARD_MIN_GAP_S or now - times[0] < self._warmup:
             return False
         return all(b - a < OFFBOARD_MIN_GAP_S for a, b in itertools.pairwise(times))
 
