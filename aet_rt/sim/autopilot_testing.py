@@ -155,8 +155,9 @@ class ServedBoard:
     (for conformance tests with blocking clients: mavutil, MAVSDK). ``with ServedBoard() as served:``; the
     board's objects belong to that thread — observe it through MAVLink."""
 
-    def __init__(self, *, physics: bool = False, wait_s: float = 10.0) -> None:
+    def __init__(self, *, physics: bool = False, wait_s: float = 10.0, **autopilot: Any) -> None:
         self.port = 0
+        self._autopilot = autopilot
         self.error: BaseException | None = None
         self._physics = physics
         self._wait_s = wait_s
@@ -177,7 +178,7 @@ class ServedBoard:
             self._loop = asyncio.get_running_loop()
             clock = RealClock()
             airframe = BareAirframe(rate_hz=500.0)
-            runs = [Autopilot(airframe, link, clock=clock).run()]
+            runs = [Autopilot(airframe, link, clock=clock, **self._autopilot).run()]
             if self._physics:
                 runs.append(airframe.run(clock))
             self._task = asyncio.gather(*runs)

@@ -13,6 +13,7 @@ from typing import Any
 
 import pytest
 
+from aet_rt.sim.autopilot import AutopilotConfig
 from aet_rt.sim.autopilot_testing import ServedBoard
 
 mavsdk = pytest.importorskip("mavsdk")
@@ -29,7 +30,8 @@ def drone() -> Iterator[dict[str, Any]]:
         from mavsdk.plugins.telemetry import Telemetry
     except (ImportError, OSError) as exc:  # the wheel's native library did not load on this machine
         pytest.skip(f"mavsdk unusable here: {exc}")
-    with ServedBoard(physics=True) as served:
+    # PX4's own OFFBOARD check (one set-point within COM_OF_LOSS_T), which MAVSDK's offboard.start() relies on
+    with ServedBoard(physics=True, config=AutopilotConfig(offboard_warmup_s=0.0)) as served:
         config = mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION)
         sdk = mavsdk.Mavsdk(config)
         try:
@@ -68,7 +70,6 @@ def test_mavsdk_takeoff_offboard_land(drone: dict[str, Any]) -> None:
     _until("in air at 1.5 m", lambda: telemetry.in_air() and abs(telemetry.position().relative_altitude_m - 1.5) < 0.1)
 
     offboard.set_position_ned(PositionNedYaw(1.0, 0.5, -2.0, 30.0))
-    time.sleep(1.0)  # MAVSDK streams the set-point at 20 Hz meanwhile (our board wants 0.5 s of it)
     offboard.start()
     assert offboard.is_active()
 
