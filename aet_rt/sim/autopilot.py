@@ -5,8 +5,13 @@ requested intervals, the parameter, command, mission-count and TIMESYNC protocol
 set-points that fly its own cascade (:mod:`aet_rt.sim.autopilot_flight`) on an :class:`Airframe`'s motors.
 Time is the injected clock's, counted from :meth:`Autopilot.run`'s start (``time_boot_ms``).
 
-    board = Autopilot(airframe, link.device, clock=VirtualClock.current())
-    task = asyncio.create_task(board.run())
+    board = Autopilot(world, link.device, clock=VirtualClock.current())   # world: .quad, .set_rotor_commands
+    odometry = OdometryEmulator(world, odometry_link.device, clock=clock)
+    tasks = [asyncio.create_task(board.run()), asyncio.create_task(odometry.run(boot_s=clock.now()))]
+
+Deviations from PX4 worth knowing: set-point triples (position, velocity, acceleration) are used whole or not at
+all, and an acceleration beside a position/velocity target is not fed forward; OFFBOARD is accepted only after
+``offboard_warmup_s`` of > 2 Hz set-points (PX4 itself needs just one within COM_OF_LOSS_T: set it to 0).
 """
 
 from __future__ import annotations
@@ -103,6 +108,11 @@ class Autopilot:
         self._boot: float | None = None
 
     # -- time and output --------------------------------------------------------------------------------------
+
+    @property
+    def boot_s(self) -> float | None:
+        """Clock time of boot (None before :meth:`run`): share it with the odometry emulator's time_usec."""
+        return self._boot
 
     def now(self) -> float:
         """Seconds since boot (the run's start) on the injected clock."""

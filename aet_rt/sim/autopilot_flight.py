@@ -96,6 +96,7 @@ class FlightCore:
         self.mode = FlightMode.POSCTL
         self.home = quad.state.position_m.copy()
         self.events: list[FlightEvent] = []
+        self.failsafe = False  # a failsafe chose the mode; cleared by a commanded mode or disarm
         self._mass = quad.params.mass_kg if mass_kg is None else mass_kg
         self._warmup = offboard_warmup_s
         self._max_total = 4.0 * quad.params.max_thrust_per_motor_n
@@ -186,6 +187,7 @@ class FlightCore:
         if not force and not self.on_ground:
             return Refusal.IN_AIR
         self.armed = False
+        self.failsafe = False
         self.motors = np.zeros(4)
         self.airframe.set_rotor_commands(self.motors)
         self.events.append(FlightEvent(now, f"disarmed ({why})"))
@@ -194,12 +196,14 @@ class FlightCore:
     def set_mode(self, mode: FlightMode, now: float) -> Refusal | None:
         if mode is FlightMode.OFFBOARD and not self.offboard_signal(now):
             return Refusal.NO_OFFBOARD_SIGNAL
+        self.failsafe = False
         self._enter(mode)
         return None
 
     def takeoff(self, altitude_m: float | None, now: float) -> Refusal | None:
         """AUTO.TAKEOFF to ``altitude_m`` above home (MIS_TAKEOFF_ALT when None)."""
         alt = self.params["MIS_TAKEOFF_ALT"] if altitude_m is None or not math.isfinite(altitude_m) else altitude_m
+        self.failsafe = False
         self._enter(FlightMode.TAKEOFF)
         self._climb_to = float(self.home[2] + max(alt, 0.5))
         return None
@@ -250,6 +254,7 @@ class FlightCore:
     def _offboard_lost(self, now: float) -> None:
         action = int(self.params["COM_OBL_RC_ACT"])
         self.events.append(FlightEvent(now, f"offboard lost: COM_OBL_RC_ACT={action}"))
+        self.failsafe = True
         if action == 6:
             self.disarm(now, True, "terminate")
         elif action == 7:

@@ -67,6 +67,20 @@ CAPABILITIES = (
     | D.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
     | D.MAV_PROTOCOL_CAPABILITY_MISSION_INT
 )
+_MANUAL = D.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | D.MAV_MODE_FLAG_STABILIZE_ENABLED
+_AUTO = D.MAV_MODE_FLAG_AUTO_ENABLED | D.MAV_MODE_FLAG_STABILIZE_ENABLED | D.MAV_MODE_FLAG_GUIDED_ENABLED
+# base_mode flags per mode, as PX4's mavlink module derives them from the navigation state
+_MODE_FLAGS: dict[FlightMode, int] = {
+    FlightMode.MANUAL: _MANUAL,
+    FlightMode.STABILIZED: _MANUAL,
+    FlightMode.ALTCTL: _MANUAL,
+    FlightMode.POSCTL: _MANUAL | D.MAV_MODE_FLAG_GUIDED_ENABLED,
+    FlightMode.OFFBOARD: _AUTO,
+    FlightMode.HOLD: _AUTO,
+    FlightMode.TAKEOFF: _AUTO,
+    FlightMode.LAND: _AUTO,
+    FlightMode.RTL: _AUTO,
+}
 FLIGHT_SW_VERSION = 1 << 24 | 14 << 16 | 0 << 8 | 255  # 1.14.0 official, PX4's encoding
 
 
@@ -120,13 +134,13 @@ class Telemetry:
 
     def _heartbeat(self, now: float) -> Any:
         core = self.core
-        base = D.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | D.MAV_MODE_FLAG_STABILIZE_ENABLED
-        if core.mode is not FlightMode.MANUAL:
-            base |= D.MAV_MODE_FLAG_GUIDED_ENABLED if core.mode is FlightMode.OFFBOARD else 0
-            base |= D.MAV_MODE_FLAG_AUTO_ENABLED if core.mode.value.startswith("AUTO") else 0
+        base = D.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | _MODE_FLAGS[core.mode]
         if core.armed:
             base |= D.MAV_MODE_FLAG_SAFETY_ARMED
-        status = D.MAV_STATE_ACTIVE if core.armed else D.MAV_STATE_STANDBY
+        if not core.armed:
+            status = D.MAV_STATE_STANDBY
+        else:
+            status = D.MAV_STATE_CRITICAL if core.failsafe else D.MAV_STATE_ACTIVE  # as PX4 reports a failsafe
         return D.MAVLink_heartbeat_message(
             self.info.vehicle_type, self.info.autopilot, base, self.modes.custom_mode(core.mode), status, 3
         )

@@ -38,7 +38,9 @@ def test_heartbeat_content_and_rate() -> None:
         hb = beats[-1]
         assert (hb.get_srcSystem(), hb.get_srcComponent()) == (1, 1)
         assert (hb.type, hb.autopilot) == (D.MAV_TYPE_QUADROTOR, D.MAV_AUTOPILOT_PX4)
-        assert hb.base_mode & D.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        posctl = D.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | D.MAV_MODE_FLAG_STABILIZE_ENABLED
+        posctl |= D.MAV_MODE_FLAG_GUIDED_ENABLED
+        assert hb.base_mode == D.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | posctl
         assert not hb.base_mode & D.MAV_MODE_FLAG_SAFETY_ARMED
         assert hb.system_status == D.MAV_STATE_STANDBY
         assert hb.custom_mode == Px4Main.POSCTL << 16

@@ -141,6 +141,7 @@ def test_offboard_loss_lands_and_disarms() -> None:
         assert event.time_s - stopped == pytest.approx(1.0, abs=0.06)
         hb = await b.gcs.wait_for("HEARTBEAT")
         assert hb.custom_mode == Px4Main.AUTO << 16 | Px4AutoSub.LAND << 24
+        assert hb.system_status == D.MAV_STATE_CRITICAL  # PX4 reports an active failsafe so
         await b.clock.sleep(2.0)
         descent = [m.vz for m in b.gcs.of("LOCAL_POSITION_NED", b.clock.now() - 1.0)]
         assert np.mean(descent) == pytest.approx(0.7, abs=0.05)  # MPC_LAND_SPEED, NED z down
