@@ -211,3 +211,23 @@ def test_body_rate_setpoint_turns_at_commanded_rate() -> None:
         assert b.airframe.quad.state.rates_rad_s[2] == pytest.approx(-0.5, abs=0.05)  # FLU z up
 
     bench_run(body)
+
+
+def test_offboard_loss_return_to_launch() -> None:
+    async def body(b: BoardBench) -> None:
+        b.board.params.set("COM_OBL_RC_ACT", 3, D.MAV_PARAM_TYPE_INT32)  # return
+        stop = asyncio.Event()
+        away = asyncio.create_task(_stream(b, lambda: _position_setpoint(2.0, 1.5, -2.0, 0.0), 0.05, stop))
+        await _go_offboard(b)
+        await b.clock.sleep(6.0)
+        stop.set()
+        await away
+        await b.clock.sleep(1.2)
+        assert b.board.core.mode is FlightMode.RTL
+        await b.clock.sleep(4.0)
+        s = b.airframe.quad.state
+        assert float(np.linalg.norm(s.position_m[:2])) < 0.3  # back over home
+        await b.clock.sleep(6.0)
+        assert b.board.core.mode is FlightMode.LAND and s.on_ground and not b.board.core.armed
+
+    bench_run(body)
