@@ -214,7 +214,8 @@ class Autopilot:
         handle_command(self, msg)
 
     def _on_set_mode(self, msg: Any) -> None:
-        mode = self.modes.from_custom_mode(int(msg.custom_mode))
+        custom = msg.base_mode & D.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        mode = self.modes.from_custom_mode(int(msg.custom_mode)) if custom else None
         refusal = Refusal.NO_MODE if mode is None else self.set_mode(mode)
         result = D.MAV_RESULT_ACCEPTED if refusal is None else D.MAV_RESULT_TEMPORARILY_REJECTED
         src = (msg.get_srcSystem(), msg.get_srcComponent())

@@ -128,7 +128,10 @@ def handle_command(ap: Autopilot, msg: Any) -> None:
     """Run a COMMAND_LONG/COMMAND_INT addressed to this board and acknowledge it."""
     cmd = Command.from_message(msg)
     handler = HANDLERS.get(cmd.command)
-    result = UNSUPPORTED if handler is None else handler(ap, cmd)
+    try:
+        result = UNSUPPORTED if handler is None else handler(ap, cmd)
+    except (ValueError, OverflowError):  # NaN or ±inf where an integer belongs (a message id, a mode)
+        result = DENIED
     ap.commands_seen.append((cmd.command, result))
     ap.send(D.MAVLink_command_ack_message(cmd.command, result, 0, 0, cmd.source[0], cmd.source[1]))
     for reply in ap.after_ack:  # ACK first, as clients wait for it before the reply (MAVSDK, mavutil scripts)

@@ -20,8 +20,8 @@ class Streams:
     MIN_INTERVAL_S = 0.001  # the board's master tick: faster requests are served at 1 kHz
 
     def __init__(self, defaults: dict[str, float | None], streamable: set[str]) -> None:
-        self._defaults = {self._id(n): v for n, v in defaults.items()}
         self._streamable = {self._id(n) for n in streamable}
+        self._defaults = {i: v for i, v in ((self._id(n), v) for n, v in defaults.items()) if i in self._streamable}
         self._interval = dict(self._defaults)
         self._due: dict[int, float] = {}
 

@@ -113,3 +113,15 @@ def test_param_store_types_and_flavours() -> None:
     with pytest.raises(ParamError, match="no such"):
         px4.set("NOPE", 0.0, ParamType.REAL32)
     assert px4["MPC_LAND_SPEED"] == 0.7
+
+
+def test_commands_with_nan_or_infinite_params_are_denied_not_fatal() -> None:
+    async def body(b: BoardBench) -> None:
+        nan, inf = math.nan, math.inf
+        for command in (D.MAV_CMD_SET_MESSAGE_INTERVAL, D.MAV_CMD_REQUEST_MESSAGE, D.MAV_CMD_GET_MESSAGE_INTERVAL):
+            assert await b.gcs.command(command, nan, nan) == D.MAV_RESULT_DENIED
+        assert await b.gcs.command(D.MAV_CMD_DO_SET_MODE, 1, inf, nan) == D.MAV_RESULT_DENIED
+        assert await b.gcs.command(D.MAV_CMD_COMPONENT_ARM_DISARM, nan) == D.MAV_RESULT_DENIED
+        assert await b.gcs.arm() == D.MAV_RESULT_ACCEPTED  # the board is still serving
+
+    bench_run(body)
