@@ -69,6 +69,7 @@ class BoardCounters:
     received: int = 0
     ignored_not_for_us: int = 0
     bad_setpoints: int = 0
+    bad_messages: int = 0
     refused_params: int = 0
     skipped_ticks: int = 0
 
@@ -208,7 +209,10 @@ class Autopilot:
     def _dispatch(self, msg: Any) -> None:
         handler = _DISPATCH.get(msg.get_type())
         if handler is not None and self._for_us(msg):
-            handler(self, msg)
+            try:
+                handler(self, msg)
+            except (ValueError, OverflowError):  # a field no handler could use (NaN where an integer belongs)
+                self.counters.bad_messages += 1
 
     def _on_command(self, msg: Any) -> None:
         handle_command(self, msg)

@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 from aet_rt.kinematics.so3 import rot_x, rot_y, rot_z
 from aet_rt.runtime import VirtualClock, run_virtual
 from aet_rt.sim import ned
-from aet_rt.sim.autopilot_modes import Flavour
+from aet_rt.sim.autopilot_modes import Flavour, FlightMode
 from aet_rt.sim.autopilot_params import ParamError, ParamStore, ParamType
 from aet_rt.sim.autopilot_setpoints import SetpointError, attitude_target, position_target
 from aet_rt.sim.autopilot_testing import BoardBench
@@ -123,5 +123,44 @@ def test_commands_with_nan_or_infinite_params_are_denied_not_fatal() -> None:
         assert await b.gcs.command(D.MAV_CMD_DO_SET_MODE, 1, inf, nan) == D.MAV_RESULT_DENIED
         assert await b.gcs.command(D.MAV_CMD_COMPONENT_ARM_DISARM, nan) == D.MAV_RESULT_DENIED
         assert await b.gcs.arm() == D.MAV_RESULT_ACCEPTED  # the board is still serving
+
+    bench_run(body)
+
+
+def _random_message(name: str, rng: random.Random) -> Any:
+    cls = D.mavlink_map[getattr(D, f"MAVLINK_MSG_ID_{name}")]
+    values: dict[str, Any] = {}
+    lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True))  # wire order, not field order
+    for field, kind in zip(cls.fieldnames, cls.fieldtypes, strict=True):
+        length = lengths[field]
+        if kind == "char":
+            value: Any = bytes(rng.randrange(32, 127) for _ in range(rng.randrange(length + 1)))
+        elif kind in ("float", "double"):
+            pick = [math.nan, math.inf, -math.inf, 0.0, 1e30, rng.uniform(-1e4, 1e4), float(rng.randrange(-2, 600))]
+            value = rng.choice(pick)
+        else:
+            bits = int("".join(c for c in kind if c.isdigit()))
+            lo, hi = (0, 2**bits - 1) if kind.startswith("u") else (-(2 ** (bits - 1)), 2 ** (bits - 1) - 1)
+            value = rng.choice([lo, hi, 0, 1, rng.randint(lo, hi)])
+        if field in ("target_system", "target_component"):
+            value = rng.choice([0, 1])
+        values[field] = [value] * length if length and kind != "char" else value
+    return cls(**values)
+
+
+def test_random_field_values_never_stop_the_board() -> None:
+    names = ("COMMAND_LONG", "COMMAND_INT", "SET_MODE", "SET_ATTITUDE_TARGET", "SET_POSITION_TARGET_LOCAL_NED",
+             "PARAM_REQUEST_READ", "PARAM_SET", "MISSION_COUNT", "TIMESYNC")  # fmt: skip
+
+    async def body(b: BoardBench) -> None:
+        rng = random.Random(11)
+        for _ in range(60):
+            for name in names:
+                b.gcs.send(_random_message(name, rng))
+            await b.clock.sleep(0.02)
+        b.board.core.disarm(b.clock.now(), True)
+        b.board.core.set_mode(FlightMode.POSCTL, b.clock.now())
+        assert await b.gcs.arm() == D.MAV_RESULT_ACCEPTED  # still serving
+        assert b.board.counters.received >= 60 * len(names)
 
     bench_run(body)
