@@ -231,3 +231,24 @@ def test_offboard_loss_return_to_launch() -> None:
         assert b.board.core.mode is FlightMode.LAND and s.on_ground and not b.board.core.armed
 
     bench_run(body)
+
+
+def test_offboard_loss_timeout_follows_com_of_loss_t_set_over_mavlink() -> None:
+    async def body(b: BoardBench) -> None:
+        echo = b.gcs.wait_for("PARAM_VALUE")
+        b.gcs.send(D.MAVLink_param_set_message(1, 1, b"COM_OF_LOSS_T", 2.0, D.MAV_PARAM_TYPE_REAL32))
+        assert (await echo).param_value == pytest.approx(2.0)
+        b.board.params.set("COM_OBL_RC_ACT", 5, D.MAV_PARAM_TYPE_INT32)  # hold
+        stopped = await _hover_then_stop(b, 1.5)
+        await b.clock.sleep(1.9)
+        assert b.board.core.mode is FlightMode.OFFBOARD
+        await b.clock.sleep(0.3)
+        assert b.board.core.mode is FlightMode.HOLD
+        event = next(e for e in b.board.core.events if e.what.startswith("offboard lost"))
+        assert event.time_s - stopped == pytest.approx(2.0, abs=0.06)
+        hb = await b.gcs.wait_for("HEARTBEAT")
+        assert hb.custom_mode == Px4Main.AUTO << 16 | Px4AutoSub.LOITER << 24
+        await b.clock.sleep(2.0)
+        assert b.airframe.quad.state.position_m == pytest.approx([0.0, 0.0, 1.5], abs=0.1)
+
+    bench_run(body)
