@@ -21,7 +21,7 @@ devices:
   flight_board:
     link: memory:flight_board
     baud: 921600
-    message_intervals: {RAW_IMU: 1000, ATTITUDE_QUATERNION: 100, LOCAL_POSITION_NED: 50, HEARTBEAT: 1, SYS_STATUS: 2}
+    message_intervals: {SCALED_IMU: 1000, ATTITUDE_QUATERNION: 100, LOCAL_POSITION_NED: 50, HEARTBEAT: 1, SYS_STATUS: 2}
   odometry:
     link: memory:odometry
     baud: 921600

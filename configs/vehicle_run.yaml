@@ -27,7 +27,7 @@ devices:
   flight_board:
     link: serial:/dev/ttyAMA0            # flight board TELEM2
     baud: 921600
-    message_intervals: {RAW_IMU: 1000, ATTITUDE_QUATERNION: 100, LOCAL_POSITION_NED: 50, HEARTBEAT: 1, SYS_STATUS: 2}
+    message_intervals: {SCALED_IMU: 1000, ATTITUDE_QUATERNION: 100, LOCAL_POSITION_NED: 50, HEARTBEAT: 1, SYS_STATUS: 2}
     signing: {enabled: false}
   odometry:
     link: udp:127.0.0.1:14600            # the LiDAR-inertial odometry process on the companion

@@ -209,7 +209,8 @@ class VehicleLoops:
             return
         R = _rotation(q)
         imu = self.store.get(Fields.UAV_IMU)
-        if imu.valid and np.all(np.isfinite(imu.value.accel_m_s2)):
+        airborne = self.modes.vehicle in (VehicleMode.HOLD, VehicleMode.TRACK)  # on the ground thrust ≠ accel
+        if airborne and imu.valid and np.all(np.isfinite(imu.value.accel_m_s2)):
             a_world = world_acceleration(R, imu.value.accel_m_s2)
             self.hover.update(self._last_thrust, float(a_world[2]), float(R[2, 2]))
         target = self.position_ctrl.update(self.velocity.position, self.velocity.velocity, R,

@@ -307,7 +307,7 @@ class FlightBoardConfig(ConfigModel):
     signing: SigningConfig = SigningConfig()
     message_intervals: dict[str, Rate] = Field(
         default_factory=lambda: {
-            "RAW_IMU": 1000.0,
+            "SCALED_IMU": 1000.0,  # units fixed by the spec (mG, mrad/s); RAW_IMU differs by firmware
             "ATTITUDE_QUATERNION": 100.0,
             "LOCAL_POSITION_NED": 50.0,
             "HEARTBEAT": 1.0,

@@ -100,9 +100,9 @@ def test_highres_imu_at_1khz_refused() -> None:
     assert "921600-baud link" in text and "does not fit" in text
 
 
-def test_raw_imu_at_1khz_fits() -> None:
+def test_scaled_imu_at_1khz_fits() -> None:
     item = next(i for i in budget_report(load_config(SIM)).items if i.subject == "flight board → companion")
-    assert "RAW_IMU 41 B × 1000 Hz = 44 %" in str(item) and item.fits
+    assert "SCALED_IMU 36 B × 1000 Hz = 39 %" in str(item) and item.fits
 
 
 def test_imu_at_9600_refused() -> None:
@@ -166,10 +166,10 @@ def test_udp_odometry_has_no_wire_limit() -> None:
 
 
 def test_ekf_faster_than_its_imu_is_a_warning(tmp_path: Path) -> None:
-    path = write(tmp_path, "c.yaml", "devices:\n  flight_board:\n    message_intervals: {RAW_IMU: 250}\n")
+    path = write(tmp_path, "c.yaml", "devices:\n  flight_board:\n    message_intervals: {SCALED_IMU: 250}\n")
     report = budget_report(load_config(path))
     assert report.ok
-    assert any("EKF runs at 1000 Hz" in w.message and "RAW_IMU) comes at 250 Hz" in w.message for w in report.warnings)
+    assert any("EKF runs at 1000 Hz" in w.message and "SCALED_IMU) comes at 250 Hz" in w.message for w in report.warnings)
     assert not any("EKF" in w.message for w in budget_report(load_config(SIM)).warnings)
 
 

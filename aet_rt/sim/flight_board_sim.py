@@ -1,0 +1,58 @@
+"""The flight board and the LiDAR-inertial odometry of the in-process simulated vehicle, on memory links.
+
+Used by ``aet-run`` on a ``sim:`` config (see :mod:`aet_rt.app.simulated`): the autopilot emulator flies the
+World's airframe with its own attitude/rate loops, and the odometry emulator streams ODOMETRY on its own link.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+from collections.abc import Awaitable, Callable
+
+from aet_rt.config import AetConfig
+from aet_rt.config.links import LinkKind, parse_link
+from aet_rt.runtime import Clock, RealClock, VirtualClock, VirtualTimeLoop
+from aet_rt.sim.autopilot import Autopilot, AutopilotConfig
+from aet_rt.sim.odometry_emulator import OdometryEmulator
+from aet_rt.sim.world import World
+from aet_rt.transport.memory import MemoryLink
+
+
+def _loop_clock() -> Clock:
+    loop = asyncio.get_running_loop()
+    return VirtualClock(loop) if isinstance(loop, VirtualTimeLoop) else RealClock()
+
+
+def _memory_name(link: str, what: str) -> str:
+    spec = parse_link(link)
+    if spec.kind is not LinkKind.MEMORY:
+        raise ValueError(f"{what}: the in-process simulation needs a memory: link, got {link!r}")
+    return spec.target
+
+
+async def start_flight_board(cfg: AetConfig, world: World) -> Callable[[], Awaitable[None]]:
+    """Start both emulators on the running loop; returns the async stop function."""
+    assert cfg.devices is not None
+    fb, od = cfg.devices.flight_board, cfg.devices.odometry
+    clock = _loop_clock()
+    board_link = MemoryLink(_memory_name(fb.link, "devices.flight_board.link"), fb.baud, seed=world.seed)
+    odo_link = MemoryLink(_memory_name(od.link, "devices.odometry.link"), od.baud, seed=world.seed)
+    for link in (board_link, odo_link):
+        await link.open()
+    board = Autopilot(world, board_link.device, clock=clock,
+                      config=AutopilotConfig(system_id=fb.target_system, seed=world.seed))
+    odometry = OdometryEmulator(world, odo_link.device, clock=clock, rate_hz=od.rate_hz, seed=world.seed + 1,
+                                system_id=od.source_system, component_id=od.source_component)
+    tasks = [asyncio.create_task(board.run(), name="sim-autopilot"),
+             asyncio.create_task(odometry.run(), name="sim-odometry")]
+
+    async def stop() -> None:
+        for task in tasks:
+            task.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
+        for link in (board_link, odo_link):
+            with contextlib.suppress(Exception):
+                await link.close()
+
+    return stop
