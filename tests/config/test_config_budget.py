@@ -169,7 +169,9 @@ def test_ekf_faster_than_its_imu_is_a_warning(tmp_path: Path) -> None:
     path = write(tmp_path, "c.yaml", "devices:\n  flight_board:\n    message_intervals: {SCALED_IMU: 250}\n")
     report = budget_report(load_config(path))
     assert report.ok
-    assert any("EKF runs at 1000 Hz" in w.message and "SCALED_IMU) comes at 250 Hz" in w.message for w in report.warnings)
+    assert any(
+        "EKF runs at 1000 Hz" in w.message and "SCALED_IMU) comes at 250 Hz" in w.message for w in report.warnings
+    )
     assert not any("EKF" in w.message for w in budget_report(load_config(SIM)).warnings)
 
 
