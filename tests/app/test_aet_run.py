@@ -82,3 +82,14 @@ def test_sigterm_stops_a_real_time_run_cleanly() -> None:
     text = "".join(seen) + rest
     assert proc.returncode == 0, text
     assert "stop requested: SIGTERM" in text and "servos: speeds zeroed" in text
+
+
+def test_demo_flight_through_the_byte_level_stack(tmp_path: Path) -> None:
+    """Take off, hover, swing the arm, land — every command and reading crossing the emulators' real bytes."""
+    log = tmp_path / "demo.log"
+    assert main(["--config", SIM, "--virtual", "--duration", "21", "--demo", "--log", str(log)]) == 0
+    text = log.read_text(encoding="utf-8")
+    for fragment in ("demo: OFFBOARD accepted", "→ hold/off on airborne", "→ hold/active on arm_active",
+                     "→ land/active on land", "on landed", "demo: disarm accepted", "speeds zeroed (confirmed)"):
+        assert fragment in text, text
+    assert "refused" not in text.split("demo complete")[0]
