@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import TextIO
 
 from aet_rt.app.check import check_config
-from aet_rt.app.daemon import Daemon
+from aet_rt.app.daemon import Daemon, Mission
 from aet_rt.config import AetConfig, ConfigError, load_config
 from aet_rt.config.reload import plan_reload
 from aet_rt.runtime import Clock, RealClock, VirtualClock, request_realtime, run_virtual
@@ -36,6 +36,8 @@ def _parser() -> argparse.ArgumentParser:
     clock.add_argument("--real-time", action="store_true", help="simulated vehicle paced by the wall clock")
     p.add_argument("--seed", type=int, default=None, help="override sim.seed")
     p.add_argument("--demo", action="store_true", help="fly the demo: take off, hover, swing the arm, land")
+    p.add_argument("--command-port", type=int, default=None, metavar="PORT",
+                   help="operator commands as JSON lines on tcp://127.0.0.1:PORT (see aet_rt/control/commands.py)")
     p.add_argument("--log", type=Path, default=None, help="write the event/status log here instead of stdout")
     return p
 
@@ -84,11 +86,7 @@ async def _run(cfg: AetConfig, args: argparse.Namespace, out: TextIO, *, virtual
             _world, stop = await start_simulated_vehicle(c, seed=args.seed, real_time=not virtual)
             return stop
 
-    mission = None
-    if args.demo:
-        from aet_rt.app.mission import demo_flight
-
-        mission = demo_flight
+    mission = _services(args)
     daemon = Daemon(cfg, clock, out, sim_factory=sim_factory, mission=mission)
     if not virtual:
         for line in request_realtime().lines():
@@ -102,6 +100,27 @@ async def _run(cfg: AetConfig, args: argparse.Namespace, out: TextIO, *, virtual
         "simulated vehicle, real time" if cfg.sim is not None else "vehicle")
     daemon.log.write(f"aet-run: {args.config} ({mode})")
     return await daemon.run(args.duration)
+
+
+def _services(args: argparse.Namespace) -> Mission | None:
+    """The side services the flags ask for (demo flight, operator interface), as one daemon side task."""
+    parts: list[Mission] = []
+    if args.demo:
+        from aet_rt.app.mission import demo_flight
+
+        parts.append(demo_flight)
+    if args.command_port is not None:
+        from aet_rt.app.operator import OperatorInterface
+
+        port = args.command_port
+        parts.append(lambda d: OperatorInterface(d, port).serve())
+    if not parts:
+        return None
+
+    async def run_all(daemon: Daemon) -> None:
+        await asyncio.gather(*(part(daemon) for part in parts))
+
+    return run_all
 
 
 def _reload(daemon: Daemon, path: Path, loop: asyncio.AbstractEventLoop) -> None:
