@@ -18,17 +18,8 @@ BUFFER_LIMIT = 4_096  # every frame of these protocols is < 300 bytes: a parser 
 
 TARGETS = {t.name: t for t in all_targets()}
 
-# Found by this fuzzer (branch wit): ModbusParser.flush() can report a Truncated tail that starts before events
-# feed_events already returned (e.g. Skipped@29, ChecksumMismatch@31, then Truncated@29), so events are not in
-# stream order. strict: the test fails as soon as the parser is fixed, so the marker is removed then.
-_MODBUS_FLUSH_ORDER = pytest.mark.xfail(strict=True, reason="ModbusParser.flush re-reports bytes out of order")
-_PARAMS = [
-    pytest.param(name, marks=_MODBUS_FLUSH_ORDER) if "Modbus" in name and "(host)" not in name else name
-    for name in sorted(TARGETS)
-]
 
-
-@pytest.mark.parametrize("name", _PARAMS)
+@pytest.mark.parametrize("name", sorted(TARGETS))
 def test_fuzz_short(name: str) -> None:
     # time_bound=0: no wall-clock limit inside the suite; pytest-timeout catches a real hang
     result = fuzz_target(TARGETS[name], INPUTS, seed=1, time_bound=0, buffer_limit=BUFFER_LIMIT, reset=1_000)

@@ -151,8 +151,11 @@ class ModbusParser:
             if waiting and truncated_at is None:
                 truncated_at = i
             if mismatch is not None and not waiting:
+                # everything before this event is resync garbage now, even a tail that had waited for more bytes:
+                # a Truncated reported later must start after it, or events would go back in the stream
                 self._close_gap(events, gap, i, None)
                 gap = i
+                truncated_at = None
                 length, expected, received = mismatch
                 self.counters.checksum_errors += 1
                 events.append(ChecksumMismatch(self._base + i, bytes(buf[i : i + length]), expected, received))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import random
 
 import pytest
@@ -276,3 +277,26 @@ def test_sniffer_finds_every_intact_frame_of_a_damaged_poll_sequence(seed: int) 
     for f in expected:
         key = (type(f).__name__, f.address, getattr(f, "values", None))  # type: ignore[union-attr]
         assert key in found
+
+
+@pytest.mark.parametrize("direction", [None, "bus"])
+@pytest.mark.parametrize("chunk", [1, 3, 64])
+def test_flush_tail_after_a_checksum_error_stays_in_stream_order(direction: str | None, chunk: int) -> None:
+    # fuzzer find: a read whose response would run past the end made the parser remember offset 0 as the start of
+    # the truncated tail; a damaged write at 2 was reported after it, and flush then re-reported 0.. as Truncated
+    data = bytes.fromhex("01 03 10 06 00 34 00 0C AA BB")
+    parser = ModbusParser(direction)  # type: ignore[arg-type]
+    events = []
+    for k in range(0, len(data), chunk):
+        events += parser.feed_events(data[k : k + chunk])
+    events += parser.flush()
+    offsets = [e.offset for e in events]
+    assert offsets == sorted(offsets)
+    assert isinstance(events[-1], Truncated) and events[-1].offset > 2
+    assert [type(e) for e in events if isinstance(e, ChecksumMismatch)] == [ChecksumMismatch]
+    # Skipped and Truncated tile the stream exactly, end to end, with no byte reported twice
+    tiles = [e for e in events if isinstance(e, (Skipped, Truncated))]
+    assert b"".join(e.raw for e in tiles) == data
+    assert all(a.offset + len(a.raw) == b.offset for a, b in itertools.pairwise(tiles))
+    counters = parser.counters
+    assert counters.bytes_skipped + len(events[-1].raw) == len(data) and counters.truncated == 1
