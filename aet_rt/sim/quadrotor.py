@@ -7,12 +7,13 @@ is the wind gust generator, drawn from the ``numpy.random.Generator`` passed in.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
-from aet_rt.kinematics.so3 import exp_so3, skew
+from aet_rt.kinematics.so3 import SERIES_BELOW, exp_so3, skew
 
 FloatArray = NDArray[np.float64]
 GRAVITY = 9.80665
@@ -74,15 +75,22 @@ class QuadrotorState:
 
 
 class Quadrotor:
-    """Integrates the airframe with a fixed step; motor commands are thrust fractions in [0, 1]."""
+    """Integrates the airframe with a fixed step; motor commands are thrust fractions in [0, 1].
+
+    The state stays numpy arrays (what readers and tests use); the step itself is scalar float arithmetic, as
+    numpy's per-call overhead on 3-vectors cost ~20× the arithmetic (tools/bench/sim_physics.py).
+    """
 
     def __init__(self, params: QuadrotorParams | None = None, *, ground_z_m: float = 0.0) -> None:
         self.params = params or QuadrotorParams()
         self.state = QuadrotorState()
         self.ground_z_m = ground_z_m
         self._alloc = self.params.allocation()
+        self._alloc_rows: list[list[float]] = self._alloc.tolist()
         self._inertia = np.array(self.params.inertia_kg_m2)
         self.wind_m_s = np.zeros(3)
+        self._blend_dt = -1.0
+        self._blend = 0.0
 
     @property
     def allocation_matrix(self) -> FloatArray:
@@ -91,30 +99,66 @@ class Quadrotor:
     def step(self, dt: float, motor_commands: FloatArray, arm: ArmLoad | None = None) -> None:
         """Advance by ``dt`` seconds with motor commands (4,) in [0, 1] (thrust fraction of the maximum)."""
         p, s = self.params, self.state
-        cmd = np.clip(np.nan_to_num(np.asarray(motor_commands, dtype=np.float64)), 0.0, 1.0)
-        target = cmd * p.max_thrust_per_motor_n
-        blend = 1.0 - np.exp(-dt / p.motor_time_constant_s)
-        s.motor_thrust_n = s.motor_thrust_n + (target - s.motor_thrust_n) * blend
-        wrench = self._alloc @ s.motor_thrust_n
-        R = s.attitude
-        force_body = np.array([0.0, 0.0, wrench[0]])
-        torque_body = wrench[1:].copy() - p.angular_drag_nm_per_rad_s * s.rates_rad_s
-        total_mass = p.mass_kg
-        force_world = R @ force_body - p.linear_drag_n_per_m_s * (s.velocity_m_s - self.wind_m_s)
+        if dt != self._blend_dt:
+            self._blend_dt, self._blend = dt, 1.0 - math.exp(-dt / p.motor_time_constant_s)
+        blend, t_max = self._blend, p.max_thrust_per_motor_n
+        thrust = [
+            t + ((0.0 if c != c else min(1.0, max(0.0, c))) * t_max - t) * blend  # NaN → 0, then clip to [0, 1]
+            for t, c in zip(
+                s.motor_thrust_n.tolist(), np.asarray(motor_commands, dtype=np.float64).ravel().tolist(), strict=True
+            )
+        ]
+        t0, t1, t2, t3 = thrust
+        a_f, a_x, a_y, a_z = self._alloc_rows
+        collective = a_f[0] * t0 + a_f[1] * t1 + a_f[2] * t2 + a_f[3] * t3
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = s.attitude.ravel().tolist()
+        wx, wy, wz = s.rates_rad_s.tolist()
+        kw = p.angular_drag_nm_per_rad_s
+        tx = a_x[0] * t0 + a_x[1] * t1 + a_x[2] * t2 + a_x[3] * t3 - kw * wx
+        ty = a_y[0] * t0 + a_y[1] * t1 + a_y[2] * t2 + a_y[3] * t3 - kw * wy
+        tz = a_z[0] * t0 + a_z[1] * t1 + a_z[2] * t2 + a_z[3] * t3 - kw * wz
+        vx, vy, vz = s.velocity_m_s.tolist()
+        ux, uy, uz = self.wind_m_s.tolist()
+        kv = p.linear_drag_n_per_m_s
+        fx = r2 * collective - kv * (vx - ux)
+        fy = r5 * collective - kv * (vy - uy)
+        fz = r8 * collective - kv * (vz - uz)
+        mass = p.mass_kg
         if arm is not None:
-            total_mass += arm.mass_kg
-            arm_gravity_body = R.T @ np.array([0.0, 0.0, -arm.mass_kg * GRAVITY])
-            reaction_body = -arm.mass_kg * np.asarray(arm.com_accel_m_s2)
-            torque_body += np.cross(arm.com_m, arm_gravity_body + reaction_body)
-            force_world += R @ reaction_body
-        accel = force_world / total_mass - np.array([0.0, 0.0, GRAVITY])
-        s.specific_force_m_s2 = R.T @ (accel + np.array([0.0, 0.0, GRAVITY]))
-        w = s.rates_rad_s
-        w_dot = (torque_body - np.cross(w, self._inertia * w)) / self._inertia
-        s.rates_rad_s = w + w_dot * dt
-        s.attitude = R @ exp_so3(s.rates_rad_s * dt)
-        s.velocity_m_s = s.velocity_m_s + accel * dt
-        s.position_m = s.position_m + s.velocity_m_s * dt
+            m = arm.mass_kg
+            mass += m
+            cx, cy, cz = np.asarray(arm.com_m, dtype=np.float64).tolist()
+            ax, ay, az = np.asarray(arm.com_accel_m_s2, dtype=np.float64).tolist()
+            mg = m * GRAVITY
+            # arm gravity R^T (0, 0, −mg) plus the reaction −m·a of the arm's COM, both in the body frame
+            qx, qy, qz = -m * ax, -m * ay, -m * az
+            gx, gy, gz = qx - mg * r6, qy - mg * r7, qz - mg * r8
+            tx += cy * gz - cz * gy
+            ty += cz * gx - cx * gz
+            tz += cx * gy - cy * gx
+            fx += r0 * qx + r1 * qy + r2 * qz
+            fy += r3 * qx + r4 * qy + r5 * qz
+            fz += r6 * qx + r7 * qy + r8 * qz
+        # specific force: R^T (accel + g) = R^T f / m
+        sx, sy, sz = fx / mass, fy / mass, fz / mass
+        accel_z = sz - GRAVITY
+        s.specific_force_m_s2 = np.array(
+            [r0 * sx + r3 * sy + r6 * sz, r1 * sx + r4 * sy + r7 * sz, r2 * sx + r5 * sy + r8 * sz]
+        )
+        ix, iy, iz = p.inertia_kg_m2
+        # Euler: ω̇ = (τ − ω × Iω) / I
+        wx, wy, wz = (
+            wx + (tx - (wy * iz * wz - wz * iy * wy)) / ix * dt,
+            wy + (ty - (wz * ix * wx - wx * iz * wz)) / iy * dt,
+            wz + (tz - (wx * iy * wy - wy * ix * wx)) / iz * dt,
+        )
+        s.rates_rad_s = np.array([wx, wy, wz])
+        s.attitude = np.array(_mul(r0, r1, r2, r3, r4, r5, r6, r7, r8, _exp(wx * dt, wy * dt, wz * dt))).reshape(3, 3)
+        vx, vy, vz = vx + sx * dt, vy + sy * dt, vz + accel_z * dt
+        s.velocity_m_s = np.array([vx, vy, vz])
+        px, py, pz = s.position_m.tolist()
+        s.position_m = np.array([px + vx * dt, py + vy * dt, pz + vz * dt])
+        s.motor_thrust_n = np.array(thrust)
         self._ground_contact()
 
     def _ground_contact(self) -> None:
@@ -128,10 +172,39 @@ class Quadrotor:
             s.velocity_m_s = np.zeros(3)
         s.velocity_m_s[:2] = 0.0
         s.rates_rad_s = np.zeros(3)
-        yaw = np.arctan2(s.attitude[1, 0], s.attitude[0, 0])
+        yaw = math.atan2(s.attitude[1, 0], s.attitude[0, 0])
         s.attitude = exp_so3(np.array([0.0, 0.0, yaw]))
         s.on_ground = True
         s.specific_force_m_s2 = np.array([0.0, 0.0, GRAVITY])
+
+
+_Mat3 = tuple[float, float, float, float, float, float, float, float, float]
+
+
+def _exp(x: float, y: float, z: float) -> _Mat3:
+    """exp([v]×) row-major: I + A[v]× + B[v]×² (the series of :func:`aet_rt.kinematics.so3.abc_coefficients`)."""
+    a2 = x * x + y * y + z * z
+    if a2 < SERIES_BELOW * SERIES_BELOW:
+        A, B = 1.0 - a2 / 6.0, 0.5 - a2 / 24.0
+    else:
+        a = math.sqrt(a2)
+        A, B = math.sin(a) / a, (1.0 - math.cos(a)) / a2
+    bxy, bxz, byz = B * x * y, B * x * z, B * y * z
+    return (
+        1.0 - B * (y * y + z * z), bxy - A * z, bxz + A * y,
+        bxy + A * z, 1.0 - B * (x * x + z * z), byz - A * x,
+        bxz - A * y, byz + A * x, 1.0 - B * (x * x + y * y),
+    )  # fmt: skip
+
+
+def _mul(p0: float, p1: float, p2: float, p3: float, p4: float, p5: float, p6: float, p7: float, p8: float,
+         q: _Mat3) -> _Mat3:  # fmt: skip
+    q0, q1, q2, q3, q4, q5, q6, q7, q8 = q
+    return (
+        p0 * q0 + p1 * q3 + p2 * q6, p0 * q1 + p1 * q4 + p2 * q7, p0 * q2 + p1 * q5 + p2 * q8,
+        p3 * q0 + p4 * q3 + p5 * q6, p3 * q1 + p4 * q4 + p5 * q7, p3 * q2 + p4 * q5 + p5 * q8,
+        p6 * q0 + p7 * q3 + p8 * q6, p6 * q1 + p7 * q4 + p8 * q7, p6 * q2 + p7 * q5 + p8 * q8,
+    )  # fmt: skip
 
 
 def body_rate_matrix(w: FloatArray) -> FloatArray:
