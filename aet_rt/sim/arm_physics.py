@@ -15,6 +15,7 @@ section-1 travel (α ≈ 112°) needed ≈ 0.97 kg·cm of reel torque):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -54,10 +55,12 @@ class ArmPhysicsOutput:
 
 @dataclass(slots=True)
 class _ArmState:
-    w: FloatArray = field(default_factory=lambda: np.zeros((3, 2)))
-    w_dot: FloatArray = field(default_factory=lambda: np.zeros((3, 2)))
-    played_d: FloatArray = field(default_factory=lambda: np.zeros(6))
-    last_d: FloatArray = field(default_factory=lambda: np.zeros(6))
+    """Row-major (section, axis) floats: numpy's per-call overhead on six numbers cost ~10× the arithmetic."""
+
+    w: list[float] = field(default_factory=lambda: [0.0] * 6)
+    w_dot: list[float] = field(default_factory=lambda: [0.0] * 6)
+    played_d: list[float] = field(default_factory=lambda: [0.0] * 6)
+    last_d: list[float] = field(default_factory=lambda: [0.0] * 6)
 
 
 class ArmPhysics:
@@ -67,17 +70,23 @@ class ArmPhysics:
         self.params = params or ArmPhysicsParams()
         self._state = _ArmState()
         self._rho = np.array(self.params.tendon_radius_m)
+        p = self.params
+        self._rho6 = [float(p.tendon_radius_m[j // 2]) for j in range(6)]
+        self._k_e6 = [float(p.elastic_reel_load_nm_per_m[j // 2]) for j in range(6)]
+        self._play = [float(b) / 2.0 for b in p.backlash_m]
+        self._omega = 2.0 * math.pi * p.natural_frequency_hz
 
     @property
     def shape(self) -> ArmShape:
-        return ArmShape(self._state.w.copy())
+        return ArmShape(np.array(self._state.w).reshape(3, 2))
 
     def reset(self, w: FloatArray | None = None) -> None:
         self._state = _ArmState()
         if w is not None:
-            self._state.w = np.array(w, dtype=np.float64).reshape(3, 2)
-            self._state.played_d = self.motors_from_w(self._state.w)
-            self._state.last_d = self._state.played_d.copy()
+            w6 = np.array(w, dtype=np.float64).reshape(6)
+            self._state.w = w6.tolist()
+            self._state.played_d = self.motors_from_w(w6).tolist()
+            self._state.last_d = list(self._state.played_d)
 
     def motors_from_w(self, w: FloatArray) -> FloatArray:
         own = -self._rho[:, None] * np.asarray(w).reshape(3, 2)
@@ -92,46 +101,52 @@ class ArmPhysics:
     def step(self, dt: float, reel_d_m: FloatArray, gravity_base: FloatArray | None = None) -> ArmPhysicsOutput:
         """Advance by ``dt`` with reel displacements (6,) m; ``gravity_base`` is g's direction in the base frame."""
         p, s = self.params, self._state
-        d = np.asarray(reel_d_m, dtype=np.float64).reshape(6)
-        play = np.asarray(p.backlash_m) / 2.0
-        s.played_d = np.clip(s.played_d, d - play, d + play)
-        w_cmd = self.commanded_w(s.played_d)
+        d = np.asarray(reel_d_m, dtype=np.float64).reshape(6).tolist()
+        played = [min(max(x, dj - q), dj + q) for x, dj, q in zip(s.played_d, d, self._play, strict=True)]
+        s.played_d = played
+        rho = self._rho6
+        # w_cmd,i = −(D_i − D_{i−1}) / ρ_i (cumulative map), row-major (section, axis)
+        w_cmd = [-(played[j] - (played[j - 2] if j >= 2 else 0.0)) / rho[j] for j in range(6)]
         if gravity_base is not None:
-            g = np.asarray(gravity_base, dtype=np.float64)
+            g = np.asarray(gravity_base, dtype=np.float64).tolist()
             # In the base frame B (z_B down the unbent arm), a lateral g component droops the sections towards it.
-            w_cmd = w_cmd + p.gravity_sag_rad_per_g * np.array([-g[1], g[0]])[None, :]
-        omega = 2.0 * np.pi * p.natural_frequency_hz
-        w_ddot = omega**2 * (w_cmd - s.w) - 2.0 * p.damping_ratio * omega * s.w_dot
-        s.w_dot = s.w_dot + w_ddot * dt
-        s.w = s.w + s.w_dot * dt
-        d_rate = (d - s.last_d) / dt if dt > 0.0 else np.zeros(6)
+            sag_x, sag_y = p.gravity_sag_rad_per_g * -g[1], p.gravity_sag_rad_per_g * g[0]
+            w_cmd = [c + (sag_x if j % 2 == 0 else sag_y) for j, c in enumerate(w_cmd)]
+        omega = self._omega
+        k_p, k_d = omega**2, 2.0 * p.damping_ratio * omega
+        w_dot = [v + (k_p * (c - x) - k_d * v) * dt for x, v, c in zip(s.w, s.w_dot, w_cmd, strict=True)]
+        s.w_dot = w_dot
+        s.w = [x + v * dt for x, v in zip(s.w, w_dot, strict=True)]
+        d_rate = [(a - b) / dt for a, b in zip(d, s.last_d, strict=True)] if dt > 0.0 else [0.0] * 6
         s.last_d = d
         return self._loads(w_cmd, d_rate)
 
-    def _loads(self, w_cmd: FloatArray, d_rate: FloatArray) -> ArmPhysicsOutput:
+    def _loads(self, w_cmd: list[float], d_rate: list[float]) -> ArmPhysicsOutput:
         p, s = self.params, self._state
-        own_actual = -self._rho[:, None] * s.w
-        k_e = np.asarray(p.elastic_reel_load_nm_per_m)[:, None]
+        rho, k_e, w = self._rho6, self._k_e6, s.w
         # Each reel carries its own section's elastic moment (its tendons end on that section's disk) plus the
         # reflected inertia/damping of the section catching up with the tendons, and Coulomb friction.
-        omega = 2.0 * np.pi * p.natural_frequency_hz
-        lag = own_actual + self._rho[:, None] * w_cmd  # how far the shape trails what the tendons impose (m)
-        elastic = -k_e * own_actual
-        dynamic = k_e * lag * p.dynamic_load_factor * (omega / (2.0 * np.pi))
-        torque = (elastic + dynamic).reshape(6) - p.friction_nm * np.tanh(d_rate / 1e-3)
-        delta_t = torque / p.reel_radius_m
-        alpha = np.hypot(s.w[:, 0], s.w[:, 1])
+        dyn = p.dynamic_load_factor * (self._omega / (2.0 * math.pi))
+        torque = []
+        for j in range(6):
+            own_actual = -rho[j] * w[j]
+            lag = own_actual + rho[j] * w_cmd[j]  # how far the shape trails what the tendons impose (m)
+            elastic = -k_e[j] * own_actual
+            torque.append(elastic + k_e[j] * lag * dyn - p.friction_nm * math.tanh(d_rate[j] / 1e-3))
         n = p.spacer_disks_per_section
-        half = alpha / (2 * n)
-        sinc = np.where(half > 1e-9, np.sin(half) / np.where(half > 1e-9, half, 1.0), 1.0)
-        deficit = 2.0 * np.asarray(p.section_length_m) * (1.0 - sinc)
-        pre = np.repeat(p.pretension_n - 0.5 * p.tendon_stiffness_n_per_m * deficit, 2)
-        tension = np.stack([pre + np.abs(delta_t) / 2.0, pre - np.abs(delta_t) / 2.0], axis=-1)
-        slack = tension <= 0.0
+        tension: list[list[float]] = []
+        for i in range(3):
+            half = math.hypot(w[2 * i], w[2 * i + 1]) / (2 * n)
+            sinc = math.sin(half) / half if half > 1e-9 else 1.0
+            pre = p.pretension_n - 0.5 * p.tendon_stiffness_n_per_m * (2.0 * p.section_length_m[i] * (1.0 - sinc))
+            for j in (2 * i, 2 * i + 1):
+                delta = abs(torque[j] / p.reel_radius_m) / 2.0
+                tension.append([pre + delta, pre - delta])
+        t = np.array(tension)
         return ArmPhysicsOutput(
-            shape=ArmShape(s.w.copy()),
-            shape_rate=s.w_dot.copy(),
-            reel_torque_nm=torque,
-            tendon_tension_n=np.maximum(tension, 0.0),
-            slack=slack,
+            shape=ArmShape(np.array(w).reshape(3, 2)),
+            shape_rate=np.array(s.w_dot).reshape(3, 2),
+            reel_torque_nm=np.array(torque),
+            tendon_tension_n=np.maximum(t, 0.0),
+            slack=t <= 0.0,
         )

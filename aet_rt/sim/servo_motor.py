@@ -32,6 +32,9 @@ class ServoFault(IntFlag):
     OVERLOAD = 0x20
 
 
+_OVERLOAD, _VOLTAGE, _OVERHEAT = int(ServoFault.OVERLOAD), int(ServoFault.VOLTAGE), int(ServoFault.OVERHEAT)
+
+
 @dataclass(frozen=True, slots=True)
 class MotorParams:
     max_speed_steps_s: float = 3400.0  # ≈ 0.83 rev/s unloaded at 6 V
@@ -91,7 +94,7 @@ class ServoMotor:
 
     def step(self, dt: float, external_torque_nm: float) -> None:
         p, r, s = self.params, self.regs, self.state
-        torque_on = r.torque_enable == 1 and not (s.faults & r.unloading_mask)
+        torque_on = r.torque_enable == 1 and not (int(s.faults) & r.unloading_mask)  # int: IntFlag ops are slow
         demand = self._speed_demand() if torque_on else 0.0
         limit = p.max_speed_steps_s * min(1.0, s.voltage_v / p.supply_v)
         demand = max(-limit, min(limit, demand))
@@ -131,18 +134,20 @@ class ServoMotor:
 
     def _protect(self, dt: float) -> None:
         r, s = self.regs, self.state
-        faults = s.faults & ServoFault.OVERLOAD  # overload latches until torque is re-enabled
+        # plain int bits: IntFlag arithmetic costs more than the rest of the motor step
+        faults = int(s.faults) & _OVERLOAD  # overload latches until torque is re-enabled
         if not (r.min_voltage_dv / 10.0 <= s.voltage_v <= r.max_voltage_dv / 10.0):
-            faults |= ServoFault.VOLTAGE
+            faults |= _VOLTAGE
         if s.temperature_c > r.max_temperature_c:
-            faults |= ServoFault.OVERHEAT
+            faults |= _OVERHEAT
         if abs(s.load_permille) >= 10.0 * r.overload_torque_pct:
             s.overload_timer_s += dt
             if s.overload_timer_s >= r.protection_time_10ms * 0.01:
-                faults |= ServoFault.OVERLOAD
+                faults |= _OVERLOAD
         else:
             s.overload_timer_s = 0.0
-        s.faults = faults
+        if faults != s.faults:
+            s.faults = ServoFault(faults)
 
     def set_torque_enable(self, value: int) -> None:
         """Writing torque enable clears a latched overload (as the firmware does) and 128 re-zeroes at 2048."""

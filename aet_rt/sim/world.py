@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from aet_rt.config.devices import MotorAxis, ServoSpec
 from aet_rt.config.model import AetConfig
 from aet_rt.kinematics.attitude import mount_rotation
-from aet_rt.kinematics.fast import IDENTITY, Mat3, _coeffs, _mul, _mv
+from aet_rt.kinematics.fast import IDENTITY, Mat3, Vec3, _coeffs, _mul, _mv
 from aet_rt.kinematics.model import ArmGeometry, ArmModel
 from aet_rt.kinematics.shape import ArmShape
 from aet_rt.sim.arm_physics import ArmPhysics, ArmPhysicsOutput, ArmPhysicsParams
@@ -151,11 +151,20 @@ class World:
         self.bench = False  # True: the airframe is held on a stand (the authors' bench tests): only the arm moves
         self.reel_torque_nm: dict[int, float] = {i: 0.0 for i in self._ids}
         self.arm_output: ArmPhysicsOutput | None = None
-        self._disk_R_b, self._disk_p_b, com_b = arm_frames(self.arm.shape.w, self.model.geometry)
-        self.arm_load = ArmLoad(self.model.mass_kg, self._to_v(com_b), np.zeros(3))
-        self._com_hist: list[FloatArray] = [self.arm_load.com_m] * 2
-        self._disk_hist: list[tuple[FloatArray, FloatArray]] = []
-        self._mounts = np.stack([mount_rotation(sec.imu_mount) for sec in self.model.calibration.sections])
+        T = self.model.T_VB
+        self._R_VB: Mat3 = tuple(T[:3, :3].ravel().tolist())  # type: ignore[assignment]
+        self._t_VB: Vec3 = tuple(T[:3, 3].tolist())  # type: ignore[assignment]
+        self._arm_constants = _ArmConstants.of(self.model.geometry)
+        self._motor_loop = [(i, self.motors[i], float(self._direction[k]), int(self._index[k])) for k, i in
+                            enumerate(self._ids)]  # fmt: skip
+        self._disk_R_b, self._disk_p_b, com_b = _arm_frames(self.arm.shape.w, self._arm_constants)
+        com_v = self._to_v_scalar(*com_b)
+        self.arm_load = ArmLoad(self.model.mass_kg, np.array(com_v), np.zeros(3))
+        self._com_hist: list[Vec3] = [com_v, com_v]
+        self._disk_hist: list[tuple[list[Mat3], list[Vec3]]] = []
+        mounts = [mount_rotation(sec.imu_mount) for sec in self.model.calibration.sections]
+        self._mounts = np.stack(mounts)
+        self._mounts_scalar: list[Mat3] = [tuple(m.ravel().tolist()) for m in mounts]  # type: ignore[misc]
         self.end_disks = self._end_disk_truth()
 
     # -- set-up and inputs -------------------------------------------------------------------------------------
@@ -215,16 +224,17 @@ class World:
 
     def _arm_step(self) -> None:
         dt = self.arm_dt
-        g_base = self.R_IB.T @ np.array([0.0, 0.0, -1.0])
+        g_base = -self.R_IB[2]  # R_IB^T (0, 0, −1): g's direction in B
         out = self.arm.step(dt, self._ideal_d(self.reel_displacements_m()), g_base)
         self.arm_output = out
-        torque_d = self._map_a.T @ out.reel_torque_nm
-        for k, servo_id in enumerate(self._ids):
-            shaft = float(self._direction[k] * torque_d[self._index[k]])
-            self.reel_torque_nm[servo_id] = shaft
-            self.motors[servo_id].step(dt, shaft)
-        self._disk_R_b, self._disk_p_b, com_b = arm_frames(out.shape.w, self.model.geometry)
-        self.arm_load = self._arm_load(self._to_v(com_b))
+        torque_d = (self._map_a.T @ out.reel_torque_nm).tolist()
+        reel = self.reel_torque_nm
+        for servo_id, motor, direction, index in self._motor_loop:
+            shaft = direction * torque_d[index]
+            reel[servo_id] = shaft
+            motor.step(dt, shaft)
+        self._disk_R_b, self._disk_p_b, com_b = _arm_frames(out.shape.w, self._arm_constants)
+        self.arm_load = self._arm_load(self._to_v_scalar(*com_b))
         self.end_disks = self._end_disk_truth()
 
     def advance(self, seconds: float) -> None:
@@ -253,66 +263,121 @@ class World:
         out: FloatArray = x_b @ T[:3, :3].T + T[:3, 3]
         return out
 
-    def _arm_load(self, c: FloatArray) -> ArmLoad:
+    def _to_v_scalar(self, x: float, y: float, z: float) -> Vec3:
+        rx, ry, rz = _mv(self._R_VB, x, y, z)
+        tx, ty, tz = self._t_VB
+        return (rx + tx, ry + ty, rz + tz)
+
+    def _arm_load(self, c: Vec3) -> ArmLoad:
         prev, prev2 = self._com_hist
-        accel = (c - 2.0 * prev + prev2) / (self.arm_dt * self.arm_dt)
+        k = 1.0 / (self.arm_dt * self.arm_dt)
+        accel = [(c[j] - 2.0 * prev[j] + prev2[j]) * k for j in range(3)]
         self._com_hist = [c, prev]
-        return ArmLoad(self.model.mass_kg, c, accel)
+        return ArmLoad(self.model.mass_kg, np.array(c), np.array(accel))
 
     def _end_disk_truth(self) -> EndDiskTruth:
+        """The IMUs' truth in scalar arithmetic (numpy's per-call overhead on 3×3 algebra dominated it)."""
         s = self.quad.state
-        R_IB = self.R_IB
-        R = R_IB @ self._disk_R_b @ self._mounts
-        disks_v = self._to_v(self._disk_p_b)
-        p = s.position_m + disks_v @ s.attitude.T
+        att: Mat3 = tuple(s.attitude.ravel().tolist())  # type: ignore[assignment]
+        R_IB = _mul(att, self._R_VB)
+        ox, oy, oz = s.position_m.tolist()
+        R = [_mul(_mul(R_IB, Rb), mount) for Rb, mount in zip(self._disk_R_b, self._mounts_scalar, strict=True)]
+        p: list[Vec3] = []
+        for pb in self._disk_p_b:
+            dx, dy, dz = _mv(att, *self._to_v_scalar(*pb))
+            p.append((ox + dx, oy + dy, oz + dz))
         hist = self._disk_hist
         if not hist:
             hist[:] = [(R, p), (R, p)]
         (R1, p1), (_, p2) = hist
         dt = self.arm_dt
-        rate = _vee_skew(np.swapaxes(R1, -1, -2) @ R) / dt
-        accel = (p - 2.0 * p1 + p2) / (dt * dt)
-        f_world = accel + np.array([0.0, 0.0, GRAVITY])
-        f_imu = np.einsum("ikj,ik->ij", R, f_world)
+        k_rate, k_acc = 0.5 / dt, 1.0 / (dt * dt)
+        rates: list[float] = []
+        forces: list[float] = []
+        for i in range(3):
+            a, b = R1[i], R[i]
+            # vee of the antisymmetric part of R1ᵀR (the small-angle log), / dt
+            m21 = a[2] * b[1] + a[5] * b[4] + a[8] * b[7]
+            m12 = a[1] * b[2] + a[4] * b[5] + a[7] * b[8]
+            m02 = a[0] * b[2] + a[3] * b[5] + a[6] * b[8]
+            m20 = a[2] * b[0] + a[5] * b[3] + a[8] * b[6]
+            m10 = a[1] * b[0] + a[4] * b[3] + a[7] * b[6]
+            m01 = a[0] * b[1] + a[3] * b[4] + a[6] * b[7]
+            rates += [(m21 - m12) * k_rate, (m02 - m20) * k_rate, (m10 - m01) * k_rate]
+            fx, fy, fz = ((p[i][j] - 2.0 * p1[i][j] + p2[i][j]) * k_acc for j in range(3))
+            fz += GRAVITY
+            forces += [b[0] * fx + b[3] * fy + b[6] * fz, b[1] * fx + b[4] * fy + b[7] * fz,
+                       b[2] * fx + b[5] * fy + b[8] * fz]  # fmt: skip
         hist[:] = [(R, p), (R1, p1)]
-        return EndDiskTruth(self.time_s, R, rate, f_imu, p)
+        return EndDiskTruth(
+            self.time_s,
+            np.array(R).reshape(3, 3, 3),
+            np.array(rates).reshape(3, 3),
+            np.array(forces).reshape(3, 3),
+            np.array(p),
+        )
 
 
 def arm_frames(w: FloatArray, g: ArmGeometry) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """End-disk rotations R_B^{S_i} (3, 3, 3), positions (3, 3) and the arm's COM (3,) in B, in plain floats.
+    """End-disk rotations R_B^{S_i} (3, 3, 3), positions (3, 3) and the arm's COM (3,) in B.
 
-    The same model as ArmModel.disk_poses / ArmModel.com (the tests compare them); numpy's per-call overhead on
-    3×3 algebra cost most of a physics step, scalar arithmetic is several times faster.
+    The same model as ArmModel.disk_poses / ArmModel.com (the tests compare them), computed in plain floats.
     """
+    rotations, positions, com = _arm_frames(w, _ArmConstants.of(g))
+    return np.array(rotations).reshape(3, 3, 3), np.array(positions), np.array(com)
+
+
+@dataclass(frozen=True, slots=True)
+class _ArmConstants:
+    """An ArmGeometry's numbers as floats, read once (numpy scalar indexing is slow in the step)."""
+
+    lengths: tuple[float, float, float]
+    section_mass: tuple[float, float, float]
+    disk_mass: tuple[float, float, float]
+    tool: Vec3
+    tool_mass: float
+    total_mass: float
+
+    @classmethod
+    def of(cls, g: ArmGeometry) -> _ArmConstants:
+        def three(x: FloatArray) -> tuple[float, float, float]:
+            a, b, c = np.asarray(x, dtype=np.float64).reshape(3).tolist()
+            return (a, b, c)
+
+        total = float(g.section_mass_kg.sum() + g.disk_mass_kg.sum()) + g.tool_mass_kg
+        return cls(three(g.lengths_m), three(g.section_mass_kg), three(g.disk_mass_kg), three(g.tool_m),
+                   float(g.tool_mass_kg), total)  # fmt: skip
+
+
+def _arm_frames(w: FloatArray, g: _ArmConstants) -> tuple[list[Mat3], list[Vec3], Vec3]:
+    """:func:`arm_frames` as row-major tuples: numpy's per-call overhead on 3×3 algebra cost most of a physics
+    step, scalar arithmetic is several times faster."""
+    wf = np.asarray(w, dtype=np.float64).reshape(6).tolist()
     R: Mat3 = IDENTITY
     px = py = pz = 0.0
     rotations: list[Mat3] = []
     positions: list[tuple[float, float, float]] = []
     mx = my = mz = 0.0
     for i in range(3):
-        wx, wy = float(w[i, 0]), float(w[i, 1])
+        wx, wy = wf[2 * i], wf[2 * i + 1]
         a2, A, B, C, _, _ = _coeffs(wx, wy)
-        L = float(g.lengths_m[i])
+        L = g.lengths[i]
         cx, cy, cz = _mv(R, L * C * wy, -L * C * wx, L * B)  # arc centroid: (1 − A)/a² = C
-        m_arc = float(g.section_mass_kg[i])
+        m_arc = g.section_mass[i]
         mx, my, mz = mx + m_arc * (px + cx), my + m_arc * (py + cy), mz + m_arc * (pz + cz)
         dx, dy, dz = _mv(R, L * B * wy, -L * B * wx, L * A)
         px, py, pz = px + dx, py + dy, pz + dz
         bxy = B * wx * wy
         R = _mul(R, (1.0 - B * wy * wy, bxy, A * wy, bxy, 1.0 - B * wx * wx, -A * wx, -A * wy, A * wx, 1.0 - B * a2))
-        m_disk = float(g.disk_mass_kg[i])
+        m_disk = g.disk_mass[i]
         mx, my, mz = mx + m_disk * px, my + m_disk * py, mz + m_disk * pz
         rotations.append(R)
         positions.append((px, py, pz))
-    tx, ty, tz = _mv(R, float(g.tool_m[0]), float(g.tool_m[1]), float(g.tool_m[2]))
-    m_tool = g.tool_mass_kg
+    tx, ty, tz = _mv(R, *g.tool)
+    m_tool = g.tool_mass
     mx, my, mz = mx + m_tool * (px + tx), my + m_tool * (py + ty), mz + m_tool * (pz + tz)
-    total = float(g.section_mass_kg.sum() + g.disk_mass_kg.sum()) + m_tool
-    return (
-        np.array(rotations).reshape(3, 3, 3),
-        np.array(positions),
-        np.array([mx / total, my / total, mz / total]),
-    )
+    total = g.total_mass
+    return rotations, positions, (mx / total, my / total, mz / total)
 
 
 async def run_world(world: World, rate_hz: float | None = None) -> None:

@@ -48,13 +48,13 @@ BUS_HZ = 500.0
 
 
 def _best_us(fn: Any, n: int, repeats: int = 5) -> float:
-    """Best-of-``repeats`` mean µs per call of ``fn`` (the minimum is the least disturbed by the machine's load)."""
+    """Best-of-``repeats`` mean CPU µs per call of ``fn`` (CPU time and the minimum: the machine may be loaded)."""
     best = float("inf")
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for _ in range(n):
             fn()
-        best = min(best, (time.perf_counter() - t0) / n)
+        best = min(best, (time.process_time() - t0) / n)
     return best * 1e6
 
 
