@@ -153,7 +153,8 @@ class World:
         self.arm_output: ArmPhysicsOutput | None = None
         T = self.model.T_VB
         self._R_VB: Mat3 = tuple(T[:3, :3].ravel().tolist())  # type: ignore[assignment]
-        self._t_VB: Vec3 = tuple(T[:3, 3].tolist())  # type: ignore[assignment]
+        tx, ty, tz = T[:3, 3].tolist()
+        self._t_VB: Vec3 = (tx, ty, tz)
         self._arm_constants = _ArmConstants.of(self.model.geometry)
         self._motor_loop = [(i, self.motors[i], float(self._direction[k]), int(self._index[k])) for k, i in
                             enumerate(self._ids)]  # fmt: skip
