@@ -79,6 +79,24 @@ def encode_register(reg: Register, value: int) -> bytes:
     return word.to_bytes(reg.size, "little")
 
 
+# name → (address, end, size, sign bit, raw min, raw max): get/set run a few thousand times per simulated second
+_LAYOUT: dict[str, tuple[int, int, int, int | None, int, int]] = {
+    r.name: (r.address, r.end, r.size, r.sign_bit, r.raw_min, r.raw_max) for r in REGISTERS
+}
+_SPANS: dict[tuple[int, int], tuple[list[Register], frozenset[int]]] = {}  # (address, length) → touched, writable
+
+
+def _span(address: int, length: int) -> tuple[list[Register], frozenset[int]]:
+    """The registers a write of ``length`` bytes at ``address`` touches, and its writable addresses (cached)."""
+    key = (address, length)
+    found = _SPANS.get(key)
+    if found is None:
+        touched = [r for r in REGISTERS if r.address < address + length and r.end > address]
+        writable = frozenset(a for r in touched if r.writable for a in range(r.address, r.end))
+        found = _SPANS[key] = (touched, writable)
+    return found
+
+
 def factory_image() -> bytearray:
     image = bytearray(MEMORY_SIZE)
     for name, value in FACTORY.items():
@@ -130,13 +148,19 @@ class ServoMemory:
             self.set(name, value)
 
     def get(self, name: str) -> int:
-        reg = BY_NAME[name]
-        return decode_raw(reg, bytes(self.live[reg.address : reg.end]))
+        address, end, _, bit, _, _ = _LAYOUT[name]
+        word = int.from_bytes(self.live[address:end], "little")  # decode_raw, inlined
+        if bit is not None and word >> bit & 1:
+            return -(word & ~(1 << bit))
+        return word
 
     def set(self, name: str, value: int) -> None:
-        """Set a register's live value (the firmware's own updates: present values, status)."""
-        reg = BY_NAME[name]
-        self.live[reg.address : reg.end] = encode_register(reg, value)
+        """Set a register's live value (the firmware's own updates: present values, status), saturating."""
+        address, end, size, bit, lo, hi = _LAYOUT[name]
+        value = max(lo, min(hi, int(value)))  # encode_register, inlined
+        if bit is not None and value < 0:
+            value = (1 << bit) | -value
+        self.live[address:end] = value.to_bytes(size, "little")
 
     def read(self, address: int, length: int) -> bytes:
         return bytes(self.live[address : address + length]).ljust(length, b"\x00")
@@ -146,8 +170,7 @@ class ServoMemory:
 
         Returns the registers touched, for the firmware to act on."""
         unlocked = self.live[LOCK_ADDRESS] == 0
-        touched = [r for r in REGISTERS if r.address < address + len(data) and r.end > address]
-        writable = {a for r in touched if r.writable for a in range(r.address, r.end)}
+        touched, writable = _span(address, len(data))
         persisted = False
         for k, byte in enumerate(data):
             a = address + k

@@ -17,7 +17,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
 from aet_rt.sim.world import EndDiskTruth
 from protocols.witmotion.commands import OUTPUT_RATE_HZ, UNLOCK_KEY, BaudRate, Calibration, OutputRate
@@ -75,6 +74,73 @@ def euler_zyx_deg(R: FloatArray) -> tuple[float, float, float]:
     pitch = math.asin(max(-1.0, min(1.0, -R[2, 0])))
     yaw = math.atan2(R[1, 0], R[0, 0])
     return (math.degrees(roll), math.degrees(pitch), math.degrees(yaw))
+
+
+_Mat3 = tuple[float, float, float, float, float, float, float, float, float]
+_ACC_OFFSETS = (Register.AXOFFSET, Register.AYOFFSET, Register.AZOFFSET)
+_GYRO_OFFSETS = (Register.GXOFFSET, Register.GYOFFSET, Register.GZOFFSET)
+
+
+def _word(w: int) -> int:
+    """A register word as int16."""
+    return w - 0x10000 if w & 0x8000 else w
+
+
+def _euler_zyx_deg(R: _Mat3) -> tuple[float, float, float]:
+    """:func:`euler_zyx_deg` of a row-major 9-tuple."""
+    roll = math.atan2(R[7], R[8])
+    pitch = math.asin(max(-1.0, min(1.0, -R[6])))
+    yaw = math.atan2(R[3], R[0])
+    return (math.degrees(roll), math.degrees(pitch), math.degrees(yaw))
+
+
+def _exp(x: float, y: float, z: float) -> _Mat3:
+    """exp([v]×) (Rodrigues), row-major."""
+    a2 = x * x + y * y + z * z
+    if a2 < 1e-12:
+        A, B = 1.0 - a2 / 6.0, 0.5 - a2 / 24.0
+    else:
+        a = math.sqrt(a2)
+        A, B = math.sin(a) / a, (1.0 - math.cos(a)) / a2
+    bxy, bxz, byz = B * x * y, B * x * z, B * y * z
+    return (
+        1.0 - B * (y * y + z * z), bxy - A * z, bxz + A * y,
+        bxy + A * z, 1.0 - B * (x * x + z * z), byz - A * x,
+        bxz - A * y, byz + A * x, 1.0 - B * (x * x + y * y),
+    )  # fmt: skip
+
+
+def _rot_z(angle: float) -> _Mat3:
+    c, s = math.cos(angle), math.sin(angle)
+    return (c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+
+
+def _mul(P: _Mat3, Q: _Mat3) -> _Mat3:
+    p0, p1, p2, p3, p4, p5, p6, p7, p8 = P
+    q0, q1, q2, q3, q4, q5, q6, q7, q8 = Q
+    return (
+        p0 * q0 + p1 * q3 + p2 * q6, p0 * q1 + p1 * q4 + p2 * q7, p0 * q2 + p1 * q5 + p2 * q8,
+        p3 * q0 + p4 * q3 + p5 * q6, p3 * q1 + p4 * q4 + p5 * q7, p3 * q2 + p4 * q5 + p5 * q8,
+        p6 * q0 + p7 * q3 + p8 * q6, p6 * q1 + p7 * q4 + p8 * q7, p6 * q2 + p7 * q5 + p8 * q8,
+    )  # fmt: skip
+
+
+def _quat_xyzw(R: _Mat3) -> tuple[float, float, float, float]:
+    """Unit quaternion (x, y, z, w) of a rotation matrix: the largest-pivot method scipy's from_matrix uses."""
+    m = (R[0:3], R[3:6], R[6:9])
+    trace = R[0] + R[4] + R[8]
+    decision = (R[0], R[4], R[8], trace)
+    i = max(range(4), key=decision.__getitem__)  # the first of equal maxima, as numpy's argmax
+    if i == 3:
+        q = [m[2][1] - m[1][2], m[0][2] - m[2][0], m[1][0] - m[0][1], 1.0 + trace]
+    else:
+        j, k = (i + 1) % 3, (i + 2) % 3
+        q = [0.0, 0.0, 0.0, m[k][j] - m[j][k]]
+        q[i] = 1.0 - trace + 2.0 * m[i][i]
+        q[j] = m[j][i] + m[i][j]
+        q[k] = m[k][i] + m[i][k]
+    norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    return (q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm)
 
 
 def _clip(v: float, limit: float) -> float:
@@ -208,25 +274,38 @@ class WitDevice:
         """The outputs at ``now`` from the end disk ``disk`` (1-based) of the World's truth."""
         if self.faults.stuck and self.last is not None:
             return self.last
+        # Scalar arithmetic: numpy/scipy per-call overhead on 3-vectors cost ~10× the arithmetic here.
         n, rng = self.noise, self.rng
         i = disk - 1
-        acc = truth.specific_force_m_s2[i] / STANDARD_GRAVITY + self.accel_bias_g - self._offsets("acc")
-        acc = acc + rng.normal(0.0, 1.0, 3) * n.accel_noise_g
-        gyro = np.degrees(truth.rate_rad_s[i]) + self.gyro_bias_dps - self._offsets("gyro")
-        gyro = gyro + rng.normal(0.0, 1.0, 3) * n.gyro_noise_dps
-        R = truth.rotation[i]
+        regs = self.registers
+        acc_noise = rng.normal(0.0, 1.0, 3).tolist()
+        force, bias = truth.specific_force_m_s2[i].tolist(), self.accel_bias_g.tolist()
+        acc = [
+            f / STANDARD_GRAVITY + b - _word(regs[r]) * _ACC_LSB_G + e * n.accel_noise_g
+            for f, b, r, e in zip(force, bias, _ACC_OFFSETS, acc_noise, strict=True)
+        ]
+        gyro_noise = rng.normal(0.0, 1.0, 3).tolist()
+        rate, bias = truth.rate_rad_s[i].tolist(), self.gyro_bias_dps.tolist()
+        gyro = [
+            math.degrees(w) + b - _word(regs[r]) * _GYRO_LSB_DPS + e * n.gyro_noise_dps
+            for w, b, r, e in zip(rate, bias, _GYRO_OFFSETS, gyro_noise, strict=True)
+        ]
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = truth.rotation[i].ravel().tolist()
+        R: _Mat3 = (r0, r1, r2, r3, r4, r5, r6, r7, r8)
         if n.angle_noise_deg > 0.0:
-            R = R @ Rotation.from_rotvec(np.radians(rng.normal(0.0, n.angle_noise_deg, 3))).as_matrix()
+            x, y, z = (math.radians(v) for v in rng.normal(0.0, n.angle_noise_deg, 3).tolist())
+            R = _mul(R, _exp(x, y, z))
         if self.yaw_offset_deg:
-            R = Rotation.from_euler("z", -self.yaw_offset_deg, degrees=True).as_matrix() @ R
-        x, y, z, w = Rotation.from_matrix(R).as_quat()
-        q = (w, x, y, z) if w >= 0.0 else (-w, -x, -y, -z)
-        mag = R.T @ EARTH_FIELD_LSB
+            R = _mul(_rot_z(math.radians(-self.yaw_offset_deg)), R)
+        qx, qy, qz, qw = _quat_xyzw(R)
+        q = (qw, qx, qy, qz) if qw >= 0.0 else (-qw, -qx, -qy, -qz)
+        ex, ey, ez = EARTH_FIELD_LSB.tolist()
+        mag = (R[0] * ex + R[3] * ey + R[6] * ez, R[1] * ex + R[4] * ey + R[7] * ez, R[2] * ex + R[5] * ey + R[8] * ez)
         sample = ImuSample(
             time_s=now,
-            acc_g=tuple(_clip(float(v), 15.99) for v in acc),  # type: ignore[arg-type]
-            gyro_dps=tuple(_clip(float(v), 1999.0) for v in gyro),  # type: ignore[arg-type]
-            angles_deg=euler_zyx_deg(R),
+            acc_g=(_clip(acc[0], 15.99), _clip(acc[1], 15.99), _clip(acc[2], 15.99)),
+            gyro_dps=(_clip(gyro[0], 1999.0), _clip(gyro[1], 1999.0), _clip(gyro[2], 1999.0)),
+            angles_deg=_euler_zyx_deg(R),
             quaternion_wxyz=q,
             mag_lsb=(round(mag[0]), round(mag[1]), round(mag[2])),
             temperature_c=25.0,

@@ -382,39 +382,54 @@ def _arm_frames(w: FloatArray, g: _ArmConstants) -> tuple[list[Mat3], list[Vec3]
 
 
 async def run_world(world: World, rate_hz: float | None = None) -> None:
-    """Step ``world`` on absolute deadlines of the running loop (virtual or real time), forever.
+    """Step ``world`` on absolute deadlines of the running loop (virtual or real time), until cancelled.
 
     Each wake-up (every 1/``rate_hz`` s, default the physics rate) steps the world until its time has caught up
     with the loop's; after a stall, at most :data:`MAX_CATCH_UP_STEPS` steps are run and the rest are skipped
-    (counted in ``world.skipped_steps``) so a late loop never spirals.
+    (counted in ``world.skipped_steps``) so a late loop never spirals. The wake-ups are a chain of plain timer
+    callbacks, not a task sleeping on futures: at the physics rate the task machinery cost more than the physics.
+    An exception from a step ends the chain and is raised here.
     """
     loop = asyncio.get_running_loop()
-    period = world.dt if rate_hz is None else 1.0 / rate_hz
-    start = loop.time()
-    done = skipped = 0
-    k = 0
-    while True:
-        k += 1
-        await _sleep_until(loop, start + k * period)
-        due = int((loop.time() - start) / world.dt + 1e-6) - done - skipped
-        if due > MAX_CATCH_UP_STEPS:
-            skipped += due - MAX_CATCH_UP_STEPS
-            world.skipped_steps += due - MAX_CATCH_UP_STEPS
-            due = MAX_CATCH_UP_STEPS
-        for _ in range(due):
-            world.step()
-        done += due
-
-
-def _wake(fut: asyncio.Future[None]) -> None:
-    if not fut.done():
-        fut.set_result(None)
-
-
-async def _sleep_until(loop: asyncio.AbstractEventLoop, deadline: float) -> None:
-    fut: asyncio.Future[None] = loop.create_future()
-    handle = loop.call_at(deadline, _wake, fut)
+    done: asyncio.Future[None] = loop.create_future()
+    ticker = _Ticker(world, loop, world.dt if rate_hz is None else 1.0 / rate_hz, done)
     try:
-        await fut
+        await done
     finally:
-        handle.cancel()
+        ticker.stop()
+
+
+class _Ticker:
+    """The timer chain of :func:`run_world`."""
+
+    def __init__(self, world: World, loop: asyncio.AbstractEventLoop, period: float, done: asyncio.Future[None]):
+        self.world, self.loop, self.period, self.future = world, loop, period, done
+        self.start = loop.time()
+        self.k = 1
+        self.stepped = self.skipped = 0
+        self.handle: asyncio.TimerHandle | None = loop.call_at(self.start + period, self._tick)
+
+    def _tick(self) -> None:
+        world = self.world
+        try:
+            due = int((self.loop.time() - self.start) / world.dt + 1e-6) - self.stepped - self.skipped
+            if due > MAX_CATCH_UP_STEPS:
+                self.skipped += due - MAX_CATCH_UP_STEPS
+                world.skipped_steps += due - MAX_CATCH_UP_STEPS
+                due = MAX_CATCH_UP_STEPS
+            step = world.step
+            for _ in range(due):
+                step()
+            self.stepped += due
+        except Exception as exc:  # handed to the awaiting run_world
+            self.handle = None
+            if not self.future.done():
+                self.future.set_exception(exc)
+            return
+        self.k += 1
+        self.handle = self.loop.call_at(self.start + self.k * self.period, self._tick)
+
+    def stop(self) -> None:
+        if self.handle is not None:
+            self.handle.cancel()
+            self.handle = None
