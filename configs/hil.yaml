@@ -32,7 +32,7 @@ logging:
 
 hil:
   seed: 7
-  physics_hz: 2000
+  physics_hz: 1000           # airframe (motor lag 20 ms, flight board rate loop 500 Hz); the arm at 500 Hz
   serve:
     servo_bus: pty:/tmp/aet-hil/servo_bus
     imus:

@@ -34,5 +34,5 @@ logging:
 sim:
   seed: 1
   real_time: true            # `make run` paces the virtual vehicle with the wall clock; tests use false
-  physics_hz: 2000
+  physics_hz: 1000           # airframe (motor lag 20 ms, flight board rate loop 500 Hz); the arm at 500 Hz
   faults: {}

@@ -39,7 +39,7 @@ class FaultInjection(ConfigModel):
 class SimConfig(ConfigModel):
     seed: int = Field(default=0, ge=0, le=2**63 - 1)
     real_time: bool = False
-    physics_hz: float = Field(default=2000.0, gt=0.0, le=100000.0)
+    physics_hz: float = Field(default=1000.0, gt=0.0, le=100000.0)  # airframe rate; the arm runs at 500 Hz
     faults: FaultInjection = FaultInjection()
 
 
@@ -55,5 +55,5 @@ class HilServe(ConfigModel):
 class HilConfig(ConfigModel):
     serve: HilServe
     seed: int = Field(default=0, ge=0, le=2**63 - 1)
-    physics_hz: float = Field(default=2000.0, gt=0.0, le=100000.0)
+    physics_hz: float = Field(default=1000.0, gt=0.0, le=100000.0)  # airframe rate; the arm runs at 500 Hz
     faults: FaultInjection = FaultInjection()

@@ -187,6 +187,8 @@ class ServoEmulator:
                 m.set_torque_enable(value)
         elif name in ("goal_position", "min_angle_limit", "max_angle_limit", "offset"):
             self._push_goal()
+        elif name == "goal_speed":  # the 500 Hz cycle's own write: only this register moves (memory ≡ motor regs)
+            m.regs.goal_speed = round(self.memory.get(name) * self.speed_unit)
         else:
             self._push_all()
 

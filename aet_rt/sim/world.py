@@ -41,7 +41,7 @@ from aet_rt.sim.servo_motor import ServoMotor
 
 FloatArray = NDArray[np.float64]
 MM = 1e-3
-DEFAULT_PHYSICS_HZ = 2000.0
+DEFAULT_PHYSICS_HZ = 1000.0
 DEFAULT_ARM_HZ = 500.0
 MAX_CATCH_UP_STEPS = 200
 
@@ -126,7 +126,7 @@ class World:
         hz = physics_hz if physics_hz is not None else (sim.physics_hz if sim is not None else DEFAULT_PHYSICS_HZ)
         self.dt = 1.0 / float(hz)
         # The arm (3 Hz bandwidth), its servos and the end-disk truth run on an integer divider of the airframe
-        # rate: they cost most of a step and gain nothing from 2 kHz.
+        # rate: they cost most of a step and gain nothing from the airframe rate.
         self.arm_divider = max(1, round(float(hz) / arm_hz))
         self.arm_dt = self.dt * self.arm_divider
         self.time_s = 0.0
