@@ -162,6 +162,16 @@ class ServoMemory:
             value = (1 << bit) | -value
         self.live[address:end] = value.to_bytes(size, "little")
 
+    def set_many(self, names: tuple[str, ...], values: tuple[int, ...]) -> None:
+        """:meth:`set` for several registers at once (the present values, pulled at every status read)."""
+        live = self.live
+        for name, value in zip(names, values, strict=True):
+            address, end, size, bit, lo, hi = _LAYOUT[name]
+            value = max(lo, min(hi, value))
+            if bit is not None and value < 0:
+                value = (1 << bit) | -value
+            live[address:end] = value.to_bytes(size, "little")
+
     def read(self, address: int, length: int) -> bytes:
         return bytes(self.live[address : address + length]).ljust(length, b"\x00")
 

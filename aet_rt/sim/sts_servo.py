@@ -26,6 +26,8 @@ from protocols.sts.packets import (
 from protocols.sts.table import BAUD_RATES, SPEED_UNIT_COARSE, SPEED_UNIT_FINE, Register
 
 RESTART_OFFLINE_S = 1.8
+_PRESENT = ("present_position", "present_speed", "present_load", "present_voltage", "present_temperature",
+            "servo_status", "moving", "current_goal_position", "present_current")  # fmt: skip
 STEPS_PER_TURN = 4096
 
 
@@ -228,17 +230,21 @@ class ServoEmulator:
         return self.memory.get("offset") + self._turn_offset
 
     def _pull_present(self) -> None:
-        mem, s = self.memory, self.motor.state
-        unit = self.speed_unit
-        mem.set("present_position", round(s.position_steps) - self._frame_offset)
-        mem.set("present_speed", round(s.speed_steps_s / unit))
-        mem.set("present_load", round(s.load_permille))
-        mem.set("present_voltage", round(s.voltage_v * 10.0))
-        mem.set("present_temperature", round(s.temperature_c))
-        mem.set("servo_status", int(s.faults) & 0xFF)
-        mem.set("moving", int(s.moving))
-        mem.set("current_goal_position", self.motor.regs.goal_position - self._frame_offset)
-        mem.set("present_current", round(s.current_a / 6.5e-3))
+        s, offset = self.motor.state, self._frame_offset
+        self.memory.set_many(
+            _PRESENT,
+            (
+                round(s.position_steps) - offset,
+                round(s.speed_steps_s / self.speed_unit),
+                round(s.load_permille),
+                round(s.voltage_v * 10.0),
+                round(s.temperature_c),
+                int(s.faults) & 0xFF,
+                int(s.moving),
+                self.motor.regs.goal_position - offset,
+                round(s.current_a / 6.5e-3),
+            ),
+        )
 
     def _recentre(self, position: int) -> None:
         """Make the present position read ``position`` by moving the offset (EEPROM) and the whole-turn count."""

@@ -82,6 +82,11 @@ def frame_for(kind: FrameType, s: ImuSample) -> WitFrame:
     return GpsAccuracyFrame((0, 0, 0, 0))
 
 
+def _wake(waiter: asyncio.Future[None]) -> None:
+    if not waiter.done():
+        waiter.set_result(None)
+
+
 class _Port:
     """The IMU's UART on a link: baud mismatch, pacing, bit errors, unplugged."""
 
@@ -141,6 +146,7 @@ class WitStreamEmulator:
         self.counters = StreamCounters()
         self._commands = CommandParser()
         self._changed = asyncio.Event()
+        self._waiter: asyncio.Future[None] | None = None
 
     async def serve(self) -> None:
         stream = asyncio.create_task(self._stream(), name=f"wit-stream-{self.disk}")
@@ -165,14 +171,16 @@ class WitStreamEmulator:
                 if not self.device.command(cmd.register, cmd.value, loop.time()):
                     self.counters.commands_refused += 1
             self._changed.set()
+            if self._waiter is not None and not self._waiter.done():
+                self._waiter.set_result(None)
 
     async def _stream(self) -> None:
         loop = asyncio.get_running_loop()
         rate = self.device.rate_hz
         next_at = loop.time()
         while True:
-            with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(self._changed.wait(), max(0.0, next_at - loop.time()))
+            if not self._changed.is_set():
+                await self._sleep(loop, next_at)
             now = loop.time()
             if self._changed.is_set():
                 self._changed.clear()
@@ -187,6 +195,17 @@ class WitStreamEmulator:
             next_at += period
             if next_at < now:
                 next_at = now + period  # late: skip, never catch up
+
+    async def _sleep(self, loop: asyncio.AbstractEventLoop, deadline: float) -> None:
+        """Until ``deadline`` or a command, whichever first (a bare future and timer: ``wait_for`` on the event
+        made a task per period, which cost more than the frames)."""
+        waiter = self._waiter = loop.create_future()
+        timer = loop.call_at(max(deadline, loop.time()), _wake, waiter)
+        try:
+            await waiter
+        finally:
+            timer.cancel()
+            self._waiter = None
 
     def _reply_registers(self, now: float) -> None:
         d = self.device
