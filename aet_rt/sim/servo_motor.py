@@ -87,32 +87,46 @@ class ServoMotor:
         self.params = params or MotorParams()
         self.regs = MotorRegisters()
         self.state = MotorState(voltage_v=self.params.supply_v, temperature_c=self.params.ambient_c)
+        self._thermal_dt = self._thermal_tau = -1.0
+        self._thermal_blend = 0.0
 
     @property
     def shaft_angle_rad(self) -> float:
         return (self.state.position_steps - 2048.0) * 2.0 * math.pi / STEPS_PER_REV
 
     def step(self, dt: float, external_torque_nm: float) -> None:
+        """One fused pass (speed demand, drive, electrical, protection): six motors step at the arm rate."""
         p, r, s = self.params, self.regs, self.state
         torque_on = r.torque_enable == 1 and not (int(s.faults) & r.unloading_mask)  # int: IntFlag ops are slow
         demand = self._speed_demand() if torque_on else 0.0
         limit = p.max_speed_steps_s * min(1.0, s.voltage_v / p.supply_v)
         demand = max(-limit, min(limit, demand))
         accel = r.acceleration * 100.0 if r.acceleration > 0 else 1e6
-        delta = max(-accel * dt, min(accel * dt, demand - s.speed_steps_s))
-        commanded = s.speed_steps_s + delta
+        speed = s.speed_steps_s
+        delta = max(-accel * dt, min(accel * dt, demand - speed))
+        commanded = speed + delta
         # The drive must hold the reel against the tendon load; beyond its torque limit the load back-drives it.
-        torque_cap = p.stall_torque_nm * r.torque_limit / 1000.0 if torque_on else 0.0
+        stall = p.stall_torque_nm
+        torque_cap = stall * r.torque_limit / 1000.0 if torque_on else 0.0
+        load = abs(external_torque_nm)
         back_drive = 0.0
-        if abs(external_torque_nm) > torque_cap:
-            excess = abs(external_torque_nm) - torque_cap
-            back_drive = math.copysign(excess / p.stall_torque_nm * p.max_speed_steps_s, external_torque_nm)
-        s.speed_steps_s = commanded + back_drive if torque_on else back_drive
-        s.position_steps += s.speed_steps_s * dt
-        drive = min(abs(external_torque_nm), torque_cap)
-        s.load_permille = math.copysign(1000.0 * drive / p.stall_torque_nm, -external_torque_nm) if drive else 0.0
-        s.moving = abs(s.speed_steps_s) > 1.0
-        self._electrical(dt, drive)
+        if load > torque_cap:
+            back_drive = math.copysign((load - torque_cap) / stall * p.max_speed_steps_s, external_torque_nm)
+        speed = commanded + back_drive if torque_on else back_drive
+        s.speed_steps_s = speed
+        s.position_steps += speed * dt
+        drive = min(load, torque_cap)
+        s.load_permille = math.copysign(1000.0 * drive / stall, -external_torque_nm) if drive else 0.0
+        s.moving = moving = abs(speed) > 1.0
+        # electrical: current from the drive torque, supply sag, first-order winding temperature
+        current = p.current_at_stall_a * drive / stall + 0.05 * moving
+        s.current_a = current
+        s.voltage_v = p.supply_v - p.supply_resistance_ohm * current
+        target = p.ambient_c + p.temperature_rise_at_stall_c * (current / p.current_at_stall_a) ** 2
+        tau = p.thermal_time_constant_s
+        if dt != self._thermal_dt or tau != self._thermal_tau:
+            self._thermal_dt, self._thermal_tau, self._thermal_blend = dt, tau, 1.0 - math.exp(-dt / tau)
+        s.temperature_c += (target - s.temperature_c) * self._thermal_blend
         self._protect(dt)
 
     def _speed_demand(self) -> float:
@@ -124,13 +138,6 @@ class ServoMotor:
             cap = abs(r.goal_speed) if r.goal_speed else self.params.max_speed_steps_s
             return max(-cap, min(cap, demand))
         return 0.0
-
-    def _electrical(self, dt: float, drive_nm: float) -> None:
-        p, s = self.params, self.state
-        s.current_a = p.current_at_stall_a * drive_nm / p.stall_torque_nm + 0.05 * s.moving
-        s.voltage_v = p.supply_v - p.supply_resistance_ohm * s.current_a
-        target = p.ambient_c + p.temperature_rise_at_stall_c * (s.current_a / p.current_at_stall_a) ** 2
-        s.temperature_c += (target - s.temperature_c) * (1.0 - math.exp(-dt / p.thermal_time_constant_s))
 
     def _protect(self, dt: float) -> None:
         r, s = self.regs, self.state

@@ -136,16 +136,22 @@ def _run_cpu(cfg: AetConfig, run_physics: bool, seconds: float, profile: bool = 
             "world_steps": float(world.steps)}  # fmt: skip
 
 
+def _cpu(run: dict[str, float]) -> float:
+    return run["cpu_ms_per_sim_s"]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seconds", type=float, default=SIM_SECONDS, help="simulated seconds of each loop run")
     parser.add_argument("--profile", action="store_true", help="cProfile of the full run to stderr")
+    parser.add_argument("--repeats", type=int, default=3, help="runs of each loop measurement (the best counts)")
     args = parser.parse_args()
     cfg = load_config(CONFIG)
     out: dict[str, Any] = {"config": CONFIG.name, "sim_seconds": args.seconds}
     out.update(_physics(cfg))
-    emulators = _run_cpu(cfg, run_physics=False, seconds=args.seconds)
-    full = _run_cpu(cfg, run_physics=True, seconds=args.seconds, profile=args.profile)
+    # best of --repeats runs each: CPU time still grows when the other core's load evicts our caches
+    emulators = min((_run_cpu(cfg, False, args.seconds) for _ in range(args.repeats)), key=_cpu)
+    full = min((_run_cpu(cfg, True, args.seconds, args.profile) for _ in range(args.repeats)), key=_cpu)
     out["emulators_cpu_ms_per_sim_s"] = emulators["cpu_ms_per_sim_s"]
     out["sim_cpu_ms_per_sim_s"] = full["cpu_ms_per_sim_s"]
     out["sim_wall_ms_per_sim_s"] = full["wall_ms_per_sim_s"]
