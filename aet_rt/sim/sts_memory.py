@@ -164,11 +164,14 @@ class ServoMemory:
 
     def set_many(self, names: tuple[str, ...], values: tuple[int, ...]) -> None:
         """:meth:`set` for several registers at once (the present values, pulled at every status read)."""
-        live = self.live
+        live, layout = self.live, _LAYOUT
         for name, value in zip(names, values, strict=True):
-            address, end, size, bit, lo, hi = _LAYOUT[name]
-            value = max(lo, min(hi, value))
-            if bit is not None and value < 0:
+            address, end, size, bit, lo, hi = layout[name]
+            if value < lo:
+                value = lo
+            elif value > hi:
+                value = hi
+            if value < 0 and bit is not None:
                 value = (1 << bit) | -value
             live[address:end] = value.to_bytes(size, "little")
 

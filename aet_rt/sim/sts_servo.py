@@ -23,9 +23,20 @@ from protocols.sts.packets import (
     StatusPacket,
     encode_status,
 )
-from protocols.sts.table import BAUD_RATES, SPEED_UNIT_COARSE, SPEED_UNIT_FINE, Register
+from protocols.sts.table import BAUD_RATES, BY_NAME, SPEED_UNIT_COARSE, SPEED_UNIT_FINE, Register
 
 RESTART_OFFLINE_S = 1.8
+
+
+def _byte_register(name: str) -> int:
+    reg = BY_NAME[name]
+    if reg.size != 1 or reg.sign_bit is not None:
+        raise ValueError(f"{name} is not a single unsigned byte")  # the properties below read it as one
+    return reg.address
+
+
+_ERRORS = [ServoError(bits) for bits in range(0x80)]
+_ID, _BAUD, _RETURN_DELAY, _PHASE = (_byte_register(n) for n in ("id", "baud_rate", "return_delay", "phase"))
 _PRESENT = ("present_position", "present_speed", "present_load", "present_voltage", "present_temperature",
             "servo_status", "moving", "current_goal_position", "present_current")  # fmt: skip
 STEPS_PER_TURN = 4096
@@ -63,22 +74,23 @@ class ServoEmulator:
         self._hold_position()
 
     # -- identity and link facts -------------------------------------------------------------------------------
+    # Single unsigned bytes, read straight from live memory: the bus asks for them several times per packet.
     @property
     def servo_id(self) -> int:
-        return self.memory.get("id")
+        return self.memory.live[_ID]
 
     @property
     def baud(self) -> int:
-        code = self.memory.get("baud_rate")
-        return BAUD_RATES[code] if 0 <= code < len(BAUD_RATES) else 0
+        code = self.memory.live[_BAUD]
+        return BAUD_RATES[code] if code < len(BAUD_RATES) else 0
 
     @property
     def return_delay_s(self) -> float:
-        return self.memory.get("return_delay") * 2e-6
+        return self.memory.live[_RETURN_DELAY] * 2e-6
 
     @property
     def speed_unit(self) -> float:
-        return SPEED_UNIT_FINE if self.memory.get("phase") & 0x04 else SPEED_UNIT_COARSE
+        return SPEED_UNIT_FINE if self.memory.live[_PHASE] & 0x04 else SPEED_UNIT_COARSE
 
     def online(self, now: float) -> bool:
         return not self.faults.unplugged and now >= self.offline_until
@@ -163,7 +175,7 @@ class ServoEmulator:
         return self._status(data)
 
     def _status(self, data: bytes) -> bytes:
-        error = ServoError(int(self.motor.state.faults) & 0x7F)
+        error = _ERRORS[int(self.motor.state.faults) & 0x7F]  # a table: constructing the IntFlag per reply is slow
         self.counters["replies"] += 1
         return encode_status(StatusPacket(self.servo_id, error, data))
 
