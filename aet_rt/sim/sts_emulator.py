@@ -121,7 +121,9 @@ class StsBusEmulator:
         for baud in sorted({s.baud for s in self.servos}):
             if baud <= 0:  # a baud code outside the table: that servo's UART hears nothing we can model
                 continue
-            parser = self._parsers.setdefault(baud, HostParser())
+            parser = self._parsers.get(baud)
+            if parser is None:
+                parser = self._parsers[baud] = HostParser()
             for packet in parser.feed(resample(data, self.baud, baud)):
                 self.counters.packets += 1
                 self._dispatch(packet, baud, end)
