@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from aet_rt.kinematics.so3 import rot_x
 from aet_rt.sim.flight_control import (
@@ -92,3 +93,42 @@ def test_position_controller_climbs_to_setpoint() -> None:
 def test_thrust_axis_attitude_is_rotation() -> None:
     R = attitude_from_thrust_axis(np.array([0.2, -0.1, 1.0]), 0.7)
     assert np.allclose(R.T @ R, np.eye(3)) and np.isclose(np.linalg.det(R), 1.0)
+
+
+def _reference_step(quad: Quadrotor, dt: float, cmd: np.ndarray, arm: ArmLoad) -> None:
+    """The airframe's equations in plain numpy (what the scalar step must reproduce)."""
+    p, s = quad.params, quad.state
+    s.motor_thrust_n = s.motor_thrust_n + (np.clip(cmd, 0, 1) * p.max_thrust_per_motor_n - s.motor_thrust_n) * (
+        1.0 - np.exp(-dt / p.motor_time_constant_s)
+    )
+    wrench = p.allocation() @ s.motor_thrust_n
+    R, w, inertia, g = s.attitude, s.rates_rad_s, np.array(p.inertia_kg_m2), np.array([0.0, 0.0, GRAVITY])
+    reaction = -arm.mass_kg * arm.com_accel_m_s2
+    torque = wrench[1:] - p.angular_drag_nm_per_rad_s * w + np.cross(arm.com_m, R.T @ (-arm.mass_kg * g) + reaction)
+    drag = p.linear_drag_n_per_m_s * (s.velocity_m_s - quad.wind_m_s)
+    force = R @ (np.array([0.0, 0.0, wrench[0]]) + reaction) - drag
+    accel = force / (p.mass_kg + arm.mass_kg) - g
+    s.specific_force_m_s2 = R.T @ (accel + g)
+    s.rates_rad_s = w + (torque - np.cross(w, inertia * w)) / inertia * dt
+    s.attitude = R @ Rotation.from_rotvec(s.rates_rad_s * dt).as_matrix()
+    s.velocity_m_s = s.velocity_m_s + accel * dt
+    s.position_m = s.position_m + s.velocity_m_s * dt
+
+
+def test_scalar_step_matches_the_rigid_body_equations() -> None:
+    rng = np.random.default_rng(7)
+    fast, ref = Quadrotor(), Quadrotor()
+    for q in (fast, ref):
+        q.state.position_m = np.array([0.0, 0.0, 50.0])
+        q.state.attitude = rot_x(0.3)
+        q.wind_m_s = np.array([1.0, -0.5, 0.2])
+    for _ in range(500):
+        cmd = rng.uniform(0.2, 0.8, 4)
+        arm = ArmLoad(0.155, rng.normal(0.0, 0.1, 3), rng.normal(0.0, 2.0, 3))
+        fast.step(0.001, cmd, arm)
+        _reference_step(ref, 0.001, cmd, arm)
+    a, b = fast.state, ref.state
+    assert np.abs(a.rates_rad_s).max() > 0.1  # the loads really spun it up
+    for x, y in ((a.position_m, b.position_m), (a.velocity_m_s, b.velocity_m_s), (a.attitude, b.attitude),
+                 (a.rates_rad_s, b.rates_rad_s), (a.specific_force_m_s2, b.specific_force_m_s2)):  # fmt: skip
+        np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-9)

@@ -129,6 +129,28 @@ def test_run_world_keeps_world_time_with_the_loop(cfg: AetConfig) -> None:
     assert world.skipped_steps == 0
 
 
+def test_run_world_raises_what_a_step_raised_and_stops_stepping(cfg: AetConfig) -> None:
+    world = _world(cfg)
+    step = world.step
+
+    def failing() -> None:
+        if world.steps == 30:
+            raise FloatingPointError("diverged")
+        step()
+
+    world.step = failing  # type: ignore[method-assign]
+
+    async def main() -> None:
+        task = asyncio.create_task(run_world(world))
+        await asyncio.sleep(0.1)
+        assert task.done()
+        with pytest.raises(FloatingPointError, match="diverged"):
+            await task
+
+    run_virtual(main())
+    assert world.steps == 30  # no step after the failure: the timer chain ended
+
+
 def test_scalar_arm_frames_match_the_arm_model(cfg: AetConfig) -> None:
     model = ArmModel.from_config(cfg)
     rng = np.random.default_rng(5)
