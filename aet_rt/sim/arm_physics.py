@@ -16,6 +16,7 @@ section-1 travel (α ≈ 112°) needed ≈ 0.97 kg·cm of reel torque):
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -75,6 +76,8 @@ class ArmPhysics:
         self._k_e6 = [float(p.elastic_reel_load_nm_per_m[j // 2]) for j in range(6)]
         self._play = [float(b) / 2.0 for b in p.backlash_m]
         self._omega = 2.0 * math.pi * p.natural_frequency_hz
+        self._last: tuple[list[float], list[float], list[float]] = ([0.0] * 6, [0.0] * 6, [0.0] * 6)
+        self._output: ArmPhysicsOutput | None = None
 
     @property
     def shape(self) -> ArmShape:
@@ -100,15 +103,21 @@ class ArmPhysics:
 
     def step(self, dt: float, reel_d_m: FloatArray, gravity_base: FloatArray | None = None) -> ArmPhysicsOutput:
         """Advance by ``dt`` with reel displacements (6,) m; ``gravity_base`` is g's direction in the base frame."""
-        p, s = self.params, self._state
         d = np.asarray(reel_d_m, dtype=np.float64).reshape(6).tolist()
+        g = None if gravity_base is None else np.asarray(gravity_base, dtype=np.float64).reshape(3).tolist()
+        self.advance(dt, d, g)
+        return self.last_output()
+
+    def advance(self, dt: float, d: Sequence[float], g: Sequence[float] | None = None) -> list[float]:
+        """:meth:`step` on plain floats, returning only the reel torques (6,) N·m; :meth:`last_output` has the rest
+        (the World's hot path: building the output's arrays at every step cost as much as the physics)."""
+        p, s = self.params, self._state
         played = [min(max(x, dj - q), dj + q) for x, dj, q in zip(s.played_d, d, self._play, strict=True)]
         s.played_d = played
         rho = self._rho6
         # w_cmd,i = −(D_i − D_{i−1}) / ρ_i (cumulative map), row-major (section, axis)
         w_cmd = [-(played[j] - (played[j - 2] if j >= 2 else 0.0)) / rho[j] for j in range(6)]
-        if gravity_base is not None:
-            g = np.asarray(gravity_base, dtype=np.float64).tolist()
+        if g is not None:
             # In the base frame B (z_B down the unbent arm), a lateral g component droops the sections towards it.
             sag_x, sag_y = p.gravity_sag_rad_per_g * -g[1], p.gravity_sag_rad_per_g * g[0]
             w_cmd = [c + (sag_x if j % 2 == 0 else sag_y) for j, c in enumerate(w_cmd)]
@@ -116,14 +125,22 @@ class ArmPhysics:
         k_p, k_d = omega**2, 2.0 * p.damping_ratio * omega
         w_dot = [v + (k_p * (c - x) - k_d * v) * dt for x, v, c in zip(s.w, s.w_dot, w_cmd, strict=True)]
         s.w_dot = w_dot
-        s.w = [x + v * dt for x, v in zip(s.w, w_dot, strict=True)]
+        s.w = w = [x + v * dt for x, v in zip(s.w, w_dot, strict=True)]
         d_rate = [(a - b) / dt for a, b in zip(d, s.last_d, strict=True)] if dt > 0.0 else [0.0] * 6
-        s.last_d = d
-        return self._loads(w_cmd, d_rate)
+        s.last_d = list(d)
+        torque = self._torques(w_cmd, d_rate)
+        self._last = (torque, w, w_dot)
+        self._output = None
+        return torque
 
-    def _loads(self, w_cmd: list[float], d_rate: list[float]) -> ArmPhysicsOutput:
-        p, s = self.params, self._state
-        rho, k_e, w = self._rho6, self._k_e6, s.w
+    @property
+    def w(self) -> list[float]:
+        """The present configuration, row-major (section, axis) floats (a copy)."""
+        return list(self._state.w)
+
+    def _torques(self, w_cmd: list[float], d_rate: list[float]) -> list[float]:
+        p, w = self.params, self._state.w
+        rho, k_e = self._rho6, self._k_e6
         # Each reel carries its own section's elastic moment (its tendons end on that section's disk) plus the
         # reflected inertia/damping of the section catching up with the tendons, and Coulomb friction.
         dyn = p.dynamic_load_factor * (self._omega / (2.0 * math.pi))
@@ -133,6 +150,16 @@ class ArmPhysics:
             lag = own_actual + rho[j] * w_cmd[j]  # how far the shape trails what the tendons impose (m)
             elastic = -k_e[j] * own_actual
             torque.append(elastic + k_e[j] * lag * dyn - p.friction_nm * math.tanh(d_rate[j] / 1e-3))
+        return torque
+
+    def last_output(self) -> ArmPhysicsOutput:
+        """Shape, rates, reel torques and tendon tensions of the last step (built once, on demand)."""
+        if self._output is None:
+            self._output = self._build_output(*self._last)
+        return self._output
+
+    def _build_output(self, torque: list[float], w: list[float], w_dot: list[float]) -> ArmPhysicsOutput:
+        p = self.params
         n = p.spacer_disks_per_section
         tension: list[list[float]] = []
         for i in range(3):
@@ -145,7 +172,7 @@ class ArmPhysics:
         t = np.array(tension)
         return ArmPhysicsOutput(
             shape=ArmShape(np.array(w).reshape(3, 2)),
-            shape_rate=np.array(s.w_dot).reshape(3, 2),
+            shape_rate=np.array(w_dot).reshape(3, 2),
             reel_torque_nm=np.array(torque),
             tendon_tension_n=np.maximum(t, 0.0),
             slack=t <= 0.0,

@@ -51,6 +51,12 @@ def motor_index(spec: ServoSpec) -> int:
     return 2 * (spec.section - 1) + (0 if spec.axis is MotorAxis.R else 1)
 
 
+def _mat3(M: FloatArray) -> Mat3:
+    """A 3×3 array as a row-major 9-tuple."""
+    m0, m1, m2, m3, m4, m5, m6, m7, m8 = M.ravel().tolist()
+    return (m0, m1, m2, m3, m4, m5, m6, m7, m8)
+
+
 def _vee_skew(M: FloatArray) -> FloatArray:
     """vee of the antisymmetric part, batched over (..., 3, 3): the small-angle log of a rotation."""
     out: FloatArray = 0.5 * np.stack(
@@ -150,7 +156,8 @@ class World:
         self.rotor_commands = np.zeros(4)
         self.bench = False  # True: the airframe is held on a stand (the authors' bench tests): only the arm moves
         self.reel_torque_nm: dict[int, float] = {i: 0.0 for i in self._ids}
-        self.arm_output: ArmPhysicsOutput | None = None
+        self._stepped_arm = False
+        self._map_a_T = np.ascontiguousarray(self._map_a.T)
         T = self.model.T_VB
         self._R_VB: Mat3 = tuple(T[:3, :3].ravel().tolist())  # type: ignore[assignment]
         tx, ty, tz = T[:3, 3].tolist()
@@ -197,6 +204,11 @@ class World:
 
     # -- state -------------------------------------------------------------------------------------------------
     @property
+    def arm_output(self) -> ArmPhysicsOutput | None:
+        """The arm physics' output of the last arm step (None before the first)."""
+        return self.arm.last_output() if self._stepped_arm else None
+
+    @property
     def shape(self) -> ArmShape:
         return self.arm.shape
 
@@ -225,16 +237,17 @@ class World:
 
     def _arm_step(self) -> None:
         dt = self.arm_dt
-        g_base = -self.R_IB[2]  # R_IB^T (0, 0, −1): g's direction in B
-        out = self.arm.step(dt, self._ideal_d(self.reel_displacements_m()), g_base)
-        self.arm_output = out
-        torque_d = (self._map_a.T @ out.reel_torque_nm).tolist()
+        R_IB = _mul(_mat3(self.quad.state.attitude), self._R_VB)
+        g_base = (-R_IB[6], -R_IB[7], -R_IB[8])  # R_IB^T (0, 0, −1): g's direction in B
+        torque = self.arm.advance(dt, self._ideal_d(self.reel_displacements_m()).tolist(), g_base)
+        self._stepped_arm = True
+        torque_d = (self._map_a_T @ torque).tolist()
         reel = self.reel_torque_nm
         for servo_id, motor, direction, index in self._motor_loop:
             shaft = direction * torque_d[index]
             reel[servo_id] = shaft
             motor.step(dt, shaft)
-        self._disk_R_b, self._disk_p_b, com_b = _arm_frames(out.shape.w, self._arm_constants)
+        self._disk_R_b, self._disk_p_b, com_b = _arm_frames(self.arm.w, self._arm_constants)
         self.arm_load = self._arm_load(self._to_v_scalar(*com_b))
         self.end_disks = self._end_disk_truth()
 
@@ -279,7 +292,7 @@ class World:
     def _end_disk_truth(self) -> EndDiskTruth:
         """The IMUs' truth in scalar arithmetic (numpy's per-call overhead on 3×3 algebra dominated it)."""
         s = self.quad.state
-        att: Mat3 = tuple(s.attitude.ravel().tolist())  # type: ignore[assignment]
+        att = _mat3(s.attitude)
         R_IB = _mul(att, self._R_VB)
         ox, oy, oz = s.position_m.tolist()
         R = [_mul(_mul(R_IB, Rb), mount) for Rb, mount in zip(self._disk_R_b, self._mounts_scalar, strict=True)]
@@ -350,10 +363,10 @@ class _ArmConstants:
                    float(g.tool_mass_kg), total)  # fmt: skip
 
 
-def _arm_frames(w: FloatArray, g: _ArmConstants) -> tuple[list[Mat3], list[Vec3], Vec3]:
+def _arm_frames(w: FloatArray | list[float], g: _ArmConstants) -> tuple[list[Mat3], list[Vec3], Vec3]:
     """:func:`arm_frames` as row-major tuples: numpy's per-call overhead on 3×3 algebra cost most of a physics
     step, scalar arithmetic is several times faster."""
-    wf = np.asarray(w, dtype=np.float64).reshape(6).tolist()
+    wf = w if isinstance(w, list) else np.asarray(w, dtype=np.float64).reshape(6).tolist()
     R: Mat3 = IDENTITY
     px = py = pz = 0.0
     rotations: list[Mat3] = []
