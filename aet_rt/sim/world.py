@@ -170,10 +170,12 @@ class World:
         self.arm_load = ArmLoad(self.model.mass_kg, np.array(com_v), np.zeros(3))
         self._com_hist: list[Vec3] = [com_v, com_v]
         self._disk_hist: list[tuple[list[Mat3], list[Vec3]]] = []
+        self._truth: EndDiskTruth | None = None
+        self._truth_time = 0.0
         mounts = [mount_rotation(sec.imu_mount) for sec in self.model.calibration.sections]
         self._mounts = np.stack(mounts)
         self._mounts_scalar: list[Mat3] = [tuple(m.ravel().tolist()) for m in mounts]  # type: ignore[misc]
-        self.end_disks = self._end_disk_truth()
+        self._record_disks()
 
     # -- set-up and inputs -------------------------------------------------------------------------------------
     def rng(self, name: str) -> np.random.Generator:
@@ -200,7 +202,7 @@ class World:
         s.motor_thrust_n = np.full(4, hover * self.quad.params.max_thrust_per_motor_n)
         self.set_rotor_commands(np.full(4, hover))
         self._disk_hist.clear()
-        self.end_disks = self._end_disk_truth()
+        self._record_disks()
 
     # -- state -------------------------------------------------------------------------------------------------
     @property
@@ -249,7 +251,7 @@ class World:
             motor.step(dt, shaft)
         self._disk_R_b, self._disk_p_b, com_b = _arm_frames(self.arm.w, self._arm_constants)
         self.arm_load = self._arm_load(self._to_v_scalar(*com_b))
-        self.end_disks = self._end_disk_truth()
+        self._record_disks()
 
     def advance(self, seconds: float) -> None:
         """Step ``round(seconds / dt)`` times (tests and offline runs)."""
@@ -289,8 +291,9 @@ class World:
         self._com_hist = [c, prev]
         return ArmLoad(self.model.mass_kg, np.array(c), np.array(accel))
 
-    def _end_disk_truth(self) -> EndDiskTruth:
-        """The IMUs' truth in scalar arithmetic (numpy's per-call overhead on 3×3 algebra dominated it)."""
+    def _record_disks(self) -> None:
+        """End-disk rotations and world positions now (scalar: numpy's per-call overhead on 3×3 algebra dominated
+        it); their differences become rates and specific forces only when :attr:`end_disks` is read."""
         s = self.quad.state
         att = _mat3(s.attitude)
         R_IB = _mul(att, self._R_VB)
@@ -300,10 +303,19 @@ class World:
         for pb in self._disk_p_b:
             dx, dy, dz = _mv(att, *self._to_v_scalar(*pb))
             p.append((ox + dx, oy + dy, oz + dz))
-        hist = self._disk_hist
-        if not hist:
-            hist[:] = [(R, p), (R, p)]
-        (R1, p1), (_, p2) = hist
+        hist = self._disk_hist  # newest first; the first record stands in for the two before it (at rest)
+        hist[:] = [(R, p)] * 3 if not hist else [(R, p), hist[0], hist[1]]
+        self._truth, self._truth_time = None, self.time_s
+
+    @property
+    def end_disks(self) -> EndDiskTruth:
+        """What the end-disk IMUs would sense at the last arm step (index = disk − 1)."""
+        if self._truth is None:
+            self._truth = self._end_disk_truth()
+        return self._truth
+
+    def _end_disk_truth(self) -> EndDiskTruth:
+        (R, p), (R1, p1), (_, p2) = self._disk_hist
         dt = self.arm_dt
         k_rate, k_acc = 0.5 / dt, 1.0 / (dt * dt)
         rates: list[float] = []
@@ -322,9 +334,8 @@ class World:
             fz += GRAVITY
             forces += [b[0] * fx + b[3] * fy + b[6] * fz, b[1] * fx + b[4] * fy + b[7] * fz,
                        b[2] * fx + b[5] * fy + b[8] * fz]  # fmt: skip
-        hist[:] = [(R, p), (R1, p1)]
         return EndDiskTruth(
-            self.time_s,
+            self._truth_time,
             np.array(R).reshape(3, 3, 3),
             np.array(rates).reshape(3, 3),
             np.array(forces).reshape(3, 3),
