@@ -32,9 +32,11 @@ from numpy.typing import NDArray
 from aet_rt.config.devices import MotorAxis, ServoSpec
 from aet_rt.config.model import AetConfig
 from aet_rt.kinematics.attitude import mount_rotation
-from aet_rt.kinematics.fast import IDENTITY, Mat3, Vec3, _coeffs, _mul, _mv
-from aet_rt.kinematics.model import ArmGeometry, ArmModel
+from aet_rt.kinematics.fast import Mat3, Vec3, _mul, _mv
+from aet_rt.kinematics.model import ArmModel
 from aet_rt.kinematics.shape import ArmShape
+from aet_rt.sim.arm_frames import ArmConstants, arm_frames_scalar, mat3
+from aet_rt.sim.arm_frames import arm_frames as arm_frames  # re-exported: the tests and tools use it from here
 from aet_rt.sim.arm_physics import ArmPhysics, ArmPhysicsOutput, ArmPhysicsParams
 from aet_rt.sim.quadrotor import GRAVITY, ArmLoad, Quadrotor, QuadrotorParams
 from aet_rt.sim.servo_motor import ServoMotor
@@ -49,12 +51,6 @@ MAX_CATCH_UP_STEPS = 200
 def motor_index(spec: ServoSpec) -> int:
     """Column of a servo in D (logs' order): two per section, axis r first."""
     return 2 * (spec.section - 1) + (0 if spec.axis is MotorAxis.R else 1)
-
-
-def _mat3(M: FloatArray) -> Mat3:
-    """A 3×3 array as a row-major 9-tuple."""
-    m0, m1, m2, m3, m4, m5, m6, m7, m8 = M.ravel().tolist()
-    return (m0, m1, m2, m3, m4, m5, m6, m7, m8)
 
 
 def _vee_skew(M: FloatArray) -> FloatArray:
@@ -162,10 +158,10 @@ class World:
         self._R_VB: Mat3 = tuple(T[:3, :3].ravel().tolist())  # type: ignore[assignment]
         tx, ty, tz = T[:3, 3].tolist()
         self._t_VB: Vec3 = (tx, ty, tz)
-        self._arm_constants = _ArmConstants.of(self.model.geometry)
+        self._arm_constants = ArmConstants.of(self.model.geometry)
         self._motor_loop = [(i, self.motors[i], float(self._direction[k]), int(self._index[k])) for k, i in
                             enumerate(self._ids)]  # fmt: skip
-        self._disk_R_b, self._disk_p_b, com_b = _arm_frames(self.arm.shape.w, self._arm_constants)
+        self._disk_R_b, self._disk_p_b, com_b = arm_frames_scalar(self.arm.shape.w, self._arm_constants)
         com_v = self._to_v_scalar(*com_b)
         self.arm_load = ArmLoad(self.model.mass_kg, np.array(com_v), np.zeros(3))
         self._com_hist: list[Vec3] = [com_v, com_v]
@@ -239,7 +235,7 @@ class World:
 
     def _arm_step(self) -> None:
         dt = self.arm_dt
-        R_IB = _mul(_mat3(self.quad.state.attitude), self._R_VB)
+        R_IB = _mul(mat3(self.quad.state.attitude), self._R_VB)
         g_base = (-R_IB[6], -R_IB[7], -R_IB[8])  # R_IB^T (0, 0, −1): g's direction in B
         torque = self.arm.advance(dt, self._ideal_d(self.reel_displacements_m()).tolist(), g_base)
         self._stepped_arm = True
@@ -249,7 +245,7 @@ class World:
             shaft = direction * torque_d[index]
             reel[servo_id] = shaft
             motor.step(dt, shaft)
-        self._disk_R_b, self._disk_p_b, com_b = _arm_frames(self.arm.w, self._arm_constants)
+        self._disk_R_b, self._disk_p_b, com_b = arm_frames_scalar(self.arm.w, self._arm_constants)
         self.arm_load = self._arm_load(self._to_v_scalar(*com_b))
         self._record_disks()
 
@@ -295,7 +291,7 @@ class World:
         """End-disk rotations and world positions now (scalar: numpy's per-call overhead on 3×3 algebra dominated
         it); their differences become rates and specific forces only when :attr:`end_disks` is read."""
         s = self.quad.state
-        att = _mat3(s.attitude)
+        att = mat3(s.attitude)
         R_IB = _mul(att, self._R_VB)
         ox, oy, oz = s.position_m.tolist()
         R = [_mul(_mul(R_IB, Rb), mount) for Rb, mount in zip(self._disk_R_b, self._mounts_scalar, strict=True)]
@@ -341,68 +337,6 @@ class World:
             np.array(forces).reshape(3, 3),
             np.array(p),
         )
-
-
-def arm_frames(w: FloatArray, g: ArmGeometry) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """End-disk rotations R_B^{S_i} (3, 3, 3), positions (3, 3) and the arm's COM (3,) in B.
-
-    The same model as ArmModel.disk_poses / ArmModel.com (the tests compare them), computed in plain floats.
-    """
-    rotations, positions, com = _arm_frames(w, _ArmConstants.of(g))
-    return np.array(rotations).reshape(3, 3, 3), np.array(positions), np.array(com)
-
-
-@dataclass(frozen=True, slots=True)
-class _ArmConstants:
-    """An ArmGeometry's numbers as floats, read once (numpy scalar indexing is slow in the step)."""
-
-    lengths: tuple[float, float, float]
-    section_mass: tuple[float, float, float]
-    disk_mass: tuple[float, float, float]
-    tool: Vec3
-    tool_mass: float
-    total_mass: float
-
-    @classmethod
-    def of(cls, g: ArmGeometry) -> _ArmConstants:
-        def three(x: FloatArray) -> tuple[float, float, float]:
-            a, b, c = np.asarray(x, dtype=np.float64).reshape(3).tolist()
-            return (a, b, c)
-
-        total = float(g.section_mass_kg.sum() + g.disk_mass_kg.sum()) + g.tool_mass_kg
-        return cls(three(g.lengths_m), three(g.section_mass_kg), three(g.disk_mass_kg), three(g.tool_m),
-                   float(g.tool_mass_kg), total)  # fmt: skip
-
-
-def _arm_frames(w: FloatArray | list[float], g: _ArmConstants) -> tuple[list[Mat3], list[Vec3], Vec3]:
-    """:func:`arm_frames` as row-major tuples: numpy's per-call overhead on 3×3 algebra cost most of a physics
-    step, scalar arithmetic is several times faster."""
-    wf = w if isinstance(w, list) else np.asarray(w, dtype=np.float64).reshape(6).tolist()
-    R: Mat3 = IDENTITY
-    px = py = pz = 0.0
-    rotations: list[Mat3] = []
-    positions: list[tuple[float, float, float]] = []
-    mx = my = mz = 0.0
-    for i in range(3):
-        wx, wy = wf[2 * i], wf[2 * i + 1]
-        a2, A, B, C, _, _ = _coeffs(wx, wy)
-        L = g.lengths[i]
-        cx, cy, cz = _mv(R, L * C * wy, -L * C * wx, L * B)  # arc centroid: (1 − A)/a² = C
-        m_arc = g.section_mass[i]
-        mx, my, mz = mx + m_arc * (px + cx), my + m_arc * (py + cy), mz + m_arc * (pz + cz)
-        dx, dy, dz = _mv(R, L * B * wy, -L * B * wx, L * A)
-        px, py, pz = px + dx, py + dy, pz + dz
-        bxy = B * wx * wy
-        R = _mul(R, (1.0 - B * wy * wy, bxy, A * wy, bxy, 1.0 - B * wx * wx, -A * wx, -A * wy, A * wx, 1.0 - B * a2))
-        m_disk = g.disk_mass[i]
-        mx, my, mz = mx + m_disk * px, my + m_disk * py, mz + m_disk * pz
-        rotations.append(R)
-        positions.append((px, py, pz))
-    tx, ty, tz = _mv(R, *g.tool)
-    m_tool = g.tool_mass
-    mx, my, mz = mx + m_tool * (px + tx), my + m_tool * (py + ty), mz + m_tool * (pz + tz)
-    total = g.total_mass
-    return rotations, positions, (mx / total, my / total, mz / total)
 
 
 async def run_world(world: World, rate_hz: float | None = None) -> None:
