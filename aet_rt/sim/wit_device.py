@@ -81,6 +81,17 @@ _ACC_OFFSETS = (Register.AXOFFSET, Register.AYOFFSET, Register.AZOFFSET)
 _GYRO_OFFSETS = (Register.GXOFFSET, Register.GYOFFSET, Register.GZOFFSET)
 
 
+_DATA_REGISTERS = tuple(int(r) for r in (Register.AX, Register.GX, Register.ROLL, Register.HX, Register.Q0,
+                                          Register.TEMP))  # fmt: skip
+_FRAME_TYPES: dict[int, tuple[FrameType, ...]] = {}
+
+
+def _word16(value: float) -> int:
+    """A value in LSB, rounded, saturated to int16 and stored as a register word."""
+    v = round(value)
+    return (-32768 if v < -32768 else 32767 if v > 32767 else v) & 0xFFFF
+
+
 def _word(w: int) -> int:
     """A register word as int16."""
     return w - 0x10000 if w & 0x8000 else w
@@ -207,7 +218,10 @@ class WitDevice:
 
     def frame_types(self) -> list[FrameType]:
         mask = self.content_mask
-        return [FrameType(0x50 + n) for n in range(11) if mask >> n & 1]
+        kinds = _FRAME_TYPES.get(mask)
+        if kinds is None:
+            kinds = _FRAME_TYPES[mask] = tuple(FrameType(0x50 + n) for n in range(11) if mask >> n & 1)
+        return list(kinds)
 
     # -- commands ----------------------------------------------------------------------------------------------
     def command(self, register: int, value: int, now: float) -> bool:
@@ -318,18 +332,15 @@ class WitDevice:
     def _store(self, s: ImuSample) -> None:
         """Mirror the outputs into the data registers (READADDR and Modbus reads return these)."""
         regs = self.registers
-
-        def put(reg: int, value: float, lsb: float) -> None:
-            regs[reg] = max(-32768, min(32767, round(value / lsb))) & 0xFFFF
-
+        ax, gx, roll, hx, q0, temp = _DATA_REGISTERS  # plain ints: IntEnum arithmetic per register was slow
         for k in range(3):
-            put(Register.AX + k, s.acc_g[k], _ACC_LSB_G)
-            put(Register.GX + k, s.gyro_dps[k], _GYRO_LSB_DPS)
-            put(Register.ROLL + k, (s.angles_deg[k] + 180.0) % 360.0 - 180.0, _ANGLE_LSB_DEG)
-            regs[Register.HX + k] = s.mag_lsb[k] & 0xFFFF
+            regs[ax + k] = _word16(s.acc_g[k] / _ACC_LSB_G)
+            regs[gx + k] = _word16(s.gyro_dps[k] / _GYRO_LSB_DPS)
+            regs[roll + k] = _word16(((s.angles_deg[k] + 180.0) % 360.0 - 180.0) / _ANGLE_LSB_DEG)
+            regs[hx + k] = s.mag_lsb[k] & 0xFFFF
         for k in range(4):
-            put(Register.Q0 + k, min(s.quaternion_wxyz[k], 32767 / 32768), 1.0 / 32768.0)
-        put(Register.TEMP, s.temperature_c, 0.01)
+            regs[q0 + k] = _word16(min(s.quaternion_wxyz[k], 32767 / 32768) / (1.0 / 32768.0))
+        regs[temp] = _word16(s.temperature_c / 0.01)
 
     def register_block(self, start: int, count: int) -> list[int]:
         return [self.registers[start + k] for k in range(count)]
