@@ -2,12 +2,14 @@
 
 * ``quad_step_us``: one airframe step (:meth:`Quadrotor.step`, in the air, with the arm's load);
 * ``world_step_airframe_us``: one :meth:`World.step` that is not an arm step (wind + airframe);
-* ``world_arm_step_us``: one arm step (arm physics, six servo motors, COM load, end-disk truth);
+* ``world_arm_step_us``: one arm step (arm physics, six servo motors, COM load, end-disk poses; the IMU truth's
+  rates and specific forces are derived when an emulator reads them, which the loop runs below include);
 * ``world_step_us``: the mean World step at the configured rates (airframe at ``physics_hz``, arm at ``arm_hz``)
   and ``world_cpu_ms_per_sim_s``, the physics' CPU per simulated second;
 * ``emulators_cpu_ms_per_sim_s``: the emulators on the virtual loop without the physics task (3 streaming IMUs
-  at their configured rate, the servo bus answering a 500 Hz SYNC_WRITE + SYNC_READ of 8 bytes from 6 servos,
-  written as raw bytes by a minimal host that drains every link without parsing), memory links and loop included;
+  at their configured rate, the servo bus answering a 500 Hz SYNC_WRITE of goal speeds + SYNC_READ of 8 bytes
+  from 6 servos, pre-encoded bytes written by a minimal host that drains every link without parsing), memory
+  links and the loop included;
 * ``sim_cpu_ms_per_sim_s``: the same with the physics task (``build_sim`` as the runtime uses it), and
   ``sim_s_per_cpu_s``, its inverse: how many simulated seconds one CPU second buys.
 
@@ -96,6 +98,12 @@ async def _drain(link: Any) -> None:
             return
 
 
+def _speed(k: int) -> int:
+    """Goal speed of cycle ``k`` (steps/s, sign-magnitude bit 15): a slow sine, ±200 steps/s."""
+    v = round(200 * np.sin(k / 100.0))
+    return (1 << 15) | -v if v < 0 else v
+
+
 async def _host_and_sim(cfg: AetConfig, run_physics: bool, seconds: float) -> World:
     assert cfg.devices is not None
     world = _world(cfg)
@@ -105,12 +113,13 @@ async def _host_and_sim(cfg: AetConfig, run_physics: bool, seconds: float) -> Wo
     drains = [asyncio.create_task(_drain(link)) for link in links]
     ids = [s.id for s in cfg.devices.servo_bus.servos]
     read = sync_read(56, 8, ids)
+    # the host's requests are encoded beforehand: the run measures the emulators, not the host's encoder
+    cycles = [sync_write(46, 2, {i: _speed(k).to_bytes(2, "little") for i in ids}) + read for k in range(628)]
     loop = asyncio.get_running_loop()
     start = loop.time()
     try:
         for k in range(round(seconds * BUS_HZ)):
-            speed = int(200 * np.sin(k / 100.0)) & 0x7FFF
-            links[0].write(sync_write(46, 2, {i: speed.to_bytes(2, "little") for i in ids}) + read)
+            links[0].write(cycles[k % len(cycles)])
             await asyncio.sleep(max(0.0, start + (k + 1) / BUS_HZ - loop.time()))
     finally:
         for task in drains:
