@@ -32,16 +32,18 @@ from numpy.typing import NDArray
 from aet_rt.config.devices import MotorAxis, ServoSpec
 from aet_rt.config.model import AetConfig
 from aet_rt.kinematics.attitude import mount_rotation
-from aet_rt.kinematics.fast import IDENTITY, Mat3, _coeffs, _mul, _mv
-from aet_rt.kinematics.model import ArmGeometry, ArmModel
+from aet_rt.kinematics.fast import Mat3, Vec3, _mul, _mv
+from aet_rt.kinematics.model import ArmModel
 from aet_rt.kinematics.shape import ArmShape
+from aet_rt.sim.arm_frames import ArmConstants, arm_frames_scalar, mat3
+from aet_rt.sim.arm_frames import arm_frames as arm_frames  # re-exported: the tests and tools use it from here
 from aet_rt.sim.arm_physics import ArmPhysics, ArmPhysicsOutput, ArmPhysicsParams
 from aet_rt.sim.quadrotor import GRAVITY, ArmLoad, Quadrotor, QuadrotorParams
 from aet_rt.sim.servo_motor import ServoMotor
 
 FloatArray = NDArray[np.float64]
 MM = 1e-3
-DEFAULT_PHYSICS_HZ = 2000.0
+DEFAULT_PHYSICS_HZ = 1000.0
 DEFAULT_ARM_HZ = 500.0
 MAX_CATCH_UP_STEPS = 200
 
@@ -126,7 +128,7 @@ class World:
         hz = physics_hz if physics_hz is not None else (sim.physics_hz if sim is not None else DEFAULT_PHYSICS_HZ)
         self.dt = 1.0 / float(hz)
         # The arm (3 Hz bandwidth), its servos and the end-disk truth run on an integer divider of the airframe
-        # rate: they cost most of a step and gain nothing from 2 kHz.
+        # rate: they cost most of a step and gain nothing from the airframe rate.
         self.arm_divider = max(1, round(float(hz) / arm_hz))
         self.arm_dt = self.dt * self.arm_divider
         self.time_s = 0.0
@@ -150,13 +152,26 @@ class World:
         self.rotor_commands = np.zeros(4)
         self.bench = False  # True: the airframe is held on a stand (the authors' bench tests): only the arm moves
         self.reel_torque_nm: dict[int, float] = {i: 0.0 for i in self._ids}
-        self.arm_output: ArmPhysicsOutput | None = None
-        self._disk_R_b, self._disk_p_b, com_b = arm_frames(self.arm.shape.w, self.model.geometry)
-        self.arm_load = ArmLoad(self.model.mass_kg, self._to_v(com_b), np.zeros(3))
-        self._com_hist: list[FloatArray] = [self.arm_load.com_m] * 2
-        self._disk_hist: list[tuple[FloatArray, FloatArray]] = []
-        self._mounts = np.stack([mount_rotation(sec.imu_mount) for sec in self.model.calibration.sections])
-        self.end_disks = self._end_disk_truth()
+        self._stepped_arm = False
+        self._map_a_T = np.ascontiguousarray(self._map_a.T)
+        T = self.model.T_VB
+        self._R_VB: Mat3 = tuple(T[:3, :3].ravel().tolist())  # type: ignore[assignment]
+        tx, ty, tz = T[:3, 3].tolist()
+        self._t_VB: Vec3 = (tx, ty, tz)
+        self._arm_constants = ArmConstants.of(self.model.geometry)
+        self._motor_loop = [(i, self.motors[i], float(self._direction[k]), int(self._index[k])) for k, i in
+                            enumerate(self._ids)]  # fmt: skip
+        self._disk_R_b, self._disk_p_b, com_b = arm_frames_scalar(self.arm.shape.w, self._arm_constants)
+        com_v = self._to_v_scalar(*com_b)
+        self.arm_load = ArmLoad(self.model.mass_kg, np.array(com_v), np.zeros(3))
+        self._com_hist: list[Vec3] = [com_v, com_v]
+        self._disk_hist: list[tuple[list[Mat3], list[Vec3]]] = []
+        self._truth: EndDiskTruth | None = None
+        self._truth_time = 0.0
+        mounts = [mount_rotation(sec.imu_mount) for sec in self.model.calibration.sections]
+        self._mounts = np.stack(mounts)
+        self._mounts_scalar: list[Mat3] = [tuple(m.ravel().tolist()) for m in mounts]  # type: ignore[misc]
+        self._record_disks()
 
     # -- set-up and inputs -------------------------------------------------------------------------------------
     def rng(self, name: str) -> np.random.Generator:
@@ -183,9 +198,14 @@ class World:
         s.motor_thrust_n = np.full(4, hover * self.quad.params.max_thrust_per_motor_n)
         self.set_rotor_commands(np.full(4, hover))
         self._disk_hist.clear()
-        self.end_disks = self._end_disk_truth()
+        self._record_disks()
 
     # -- state -------------------------------------------------------------------------------------------------
+    @property
+    def arm_output(self) -> ArmPhysicsOutput | None:
+        """The arm physics' output of the last arm step (None before the first)."""
+        return self.arm.last_output() if self._stepped_arm else None
+
     @property
     def shape(self) -> ArmShape:
         return self.arm.shape
@@ -215,17 +235,19 @@ class World:
 
     def _arm_step(self) -> None:
         dt = self.arm_dt
-        g_base = self.R_IB.T @ np.array([0.0, 0.0, -1.0])
-        out = self.arm.step(dt, self._ideal_d(self.reel_displacements_m()), g_base)
-        self.arm_output = out
-        torque_d = self._map_a.T @ out.reel_torque_nm
-        for k, servo_id in enumerate(self._ids):
-            shaft = float(self._direction[k] * torque_d[self._index[k]])
-            self.reel_torque_nm[servo_id] = shaft
-            self.motors[servo_id].step(dt, shaft)
-        self._disk_R_b, self._disk_p_b, com_b = arm_frames(out.shape.w, self.model.geometry)
-        self.arm_load = self._arm_load(self._to_v(com_b))
-        self.end_disks = self._end_disk_truth()
+        R_IB = _mul(mat3(self.quad.state.attitude), self._R_VB)
+        g_base = (-R_IB[6], -R_IB[7], -R_IB[8])  # R_IB^T (0, 0, −1): g's direction in B
+        torque = self.arm.advance(dt, self._ideal_d(self.reel_displacements_m()).tolist(), g_base)
+        self._stepped_arm = True
+        torque_d = (self._map_a_T @ torque).tolist()
+        reel = self.reel_torque_nm
+        for servo_id, motor, direction, index in self._motor_loop:
+            shaft = direction * torque_d[index]
+            reel[servo_id] = shaft
+            motor.step(dt, shaft)
+        self._disk_R_b, self._disk_p_b, com_b = arm_frames_scalar(self.arm.w, self._arm_constants)
+        self.arm_load = self._arm_load(self._to_v_scalar(*com_b))
+        self._record_disks()
 
     def advance(self, seconds: float) -> None:
         """Step ``round(seconds / dt)`` times (tests and offline runs)."""
@@ -253,102 +275,119 @@ class World:
         out: FloatArray = x_b @ T[:3, :3].T + T[:3, 3]
         return out
 
-    def _arm_load(self, c: FloatArray) -> ArmLoad:
+    def _to_v_scalar(self, x: float, y: float, z: float) -> Vec3:
+        rx, ry, rz = _mv(self._R_VB, x, y, z)
+        tx, ty, tz = self._t_VB
+        return (rx + tx, ry + ty, rz + tz)
+
+    def _arm_load(self, c: Vec3) -> ArmLoad:
         prev, prev2 = self._com_hist
-        accel = (c - 2.0 * prev + prev2) / (self.arm_dt * self.arm_dt)
+        k = 1.0 / (self.arm_dt * self.arm_dt)
+        accel = [(c[j] - 2.0 * prev[j] + prev2[j]) * k for j in range(3)]
         self._com_hist = [c, prev]
-        return ArmLoad(self.model.mass_kg, c, accel)
+        return ArmLoad(self.model.mass_kg, np.array(c), np.array(accel))
+
+    def _record_disks(self) -> None:
+        """End-disk rotations and world positions now (scalar: numpy's per-call overhead on 3×3 algebra dominated
+        it); their differences become rates and specific forces only when :attr:`end_disks` is read."""
+        s = self.quad.state
+        att = mat3(s.attitude)
+        R_IB = _mul(att, self._R_VB)
+        ox, oy, oz = s.position_m.tolist()
+        R = [_mul(_mul(R_IB, Rb), mount) for Rb, mount in zip(self._disk_R_b, self._mounts_scalar, strict=True)]
+        p: list[Vec3] = []
+        for pb in self._disk_p_b:
+            dx, dy, dz = _mv(att, *self._to_v_scalar(*pb))
+            p.append((ox + dx, oy + dy, oz + dz))
+        hist = self._disk_hist  # newest first; the first record stands in for the two before it (at rest)
+        hist[:] = [(R, p)] * 3 if not hist else [(R, p), hist[0], hist[1]]
+        self._truth, self._truth_time = None, self.time_s
+
+    @property
+    def end_disks(self) -> EndDiskTruth:
+        """What the end-disk IMUs would sense at the last arm step (index = disk − 1)."""
+        if self._truth is None:
+            self._truth = self._end_disk_truth()
+        return self._truth
 
     def _end_disk_truth(self) -> EndDiskTruth:
-        s = self.quad.state
-        R_IB = self.R_IB
-        R = R_IB @ self._disk_R_b @ self._mounts
-        disks_v = self._to_v(self._disk_p_b)
-        p = s.position_m + disks_v @ s.attitude.T
-        hist = self._disk_hist
-        if not hist:
-            hist[:] = [(R, p), (R, p)]
-        (R1, p1), (_, p2) = hist
+        (R, p), (R1, p1), (_, p2) = self._disk_hist
         dt = self.arm_dt
-        rate = _vee_skew(np.swapaxes(R1, -1, -2) @ R) / dt
-        accel = (p - 2.0 * p1 + p2) / (dt * dt)
-        f_world = accel + np.array([0.0, 0.0, GRAVITY])
-        f_imu = np.einsum("ikj,ik->ij", R, f_world)
-        hist[:] = [(R, p), (R1, p1)]
-        return EndDiskTruth(self.time_s, R, rate, f_imu, p)
-
-
-def arm_frames(w: FloatArray, g: ArmGeometry) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """End-disk rotations R_B^{S_i} (3, 3, 3), positions (3, 3) and the arm's COM (3,) in B, in plain floats.
-
-    The same model as ArmModel.disk_poses / ArmModel.com (the tests compare them); numpy's per-call overhead on
-    3×3 algebra cost most of a physics step, scalar arithmetic is several times faster.
-    """
-    R: Mat3 = IDENTITY
-    px = py = pz = 0.0
-    rotations: list[Mat3] = []
-    positions: list[tuple[float, float, float]] = []
-    mx = my = mz = 0.0
-    for i in range(3):
-        wx, wy = float(w[i, 0]), float(w[i, 1])
-        a2, A, B, C, _, _ = _coeffs(wx, wy)
-        L = float(g.lengths_m[i])
-        cx, cy, cz = _mv(R, L * C * wy, -L * C * wx, L * B)  # arc centroid: (1 − A)/a² = C
-        m_arc = float(g.section_mass_kg[i])
-        mx, my, mz = mx + m_arc * (px + cx), my + m_arc * (py + cy), mz + m_arc * (pz + cz)
-        dx, dy, dz = _mv(R, L * B * wy, -L * B * wx, L * A)
-        px, py, pz = px + dx, py + dy, pz + dz
-        bxy = B * wx * wy
-        R = _mul(R, (1.0 - B * wy * wy, bxy, A * wy, bxy, 1.0 - B * wx * wx, -A * wx, -A * wy, A * wx, 1.0 - B * a2))
-        m_disk = float(g.disk_mass_kg[i])
-        mx, my, mz = mx + m_disk * px, my + m_disk * py, mz + m_disk * pz
-        rotations.append(R)
-        positions.append((px, py, pz))
-    tx, ty, tz = _mv(R, float(g.tool_m[0]), float(g.tool_m[1]), float(g.tool_m[2]))
-    m_tool = g.tool_mass_kg
-    mx, my, mz = mx + m_tool * (px + tx), my + m_tool * (py + ty), mz + m_tool * (pz + tz)
-    total = float(g.section_mass_kg.sum() + g.disk_mass_kg.sum()) + m_tool
-    return (
-        np.array(rotations).reshape(3, 3, 3),
-        np.array(positions),
-        np.array([mx / total, my / total, mz / total]),
-    )
+        k_rate, k_acc = 0.5 / dt, 1.0 / (dt * dt)
+        rates: list[float] = []
+        forces: list[float] = []
+        for i in range(3):
+            a, b = R1[i], R[i]
+            # vee of the antisymmetric part of R1ᵀR (the small-angle log), / dt
+            m21 = a[2] * b[1] + a[5] * b[4] + a[8] * b[7]
+            m12 = a[1] * b[2] + a[4] * b[5] + a[7] * b[8]
+            m02 = a[0] * b[2] + a[3] * b[5] + a[6] * b[8]
+            m20 = a[2] * b[0] + a[5] * b[3] + a[8] * b[6]
+            m10 = a[1] * b[0] + a[4] * b[3] + a[7] * b[6]
+            m01 = a[0] * b[1] + a[3] * b[4] + a[6] * b[7]
+            rates += [(m21 - m12) * k_rate, (m02 - m20) * k_rate, (m10 - m01) * k_rate]
+            fx, fy, fz = ((p[i][j] - 2.0 * p1[i][j] + p2[i][j]) * k_acc for j in range(3))
+            fz += GRAVITY
+            forces += [b[0] * fx + b[3] * fy + b[6] * fz, b[1] * fx + b[4] * fy + b[7] * fz,
+                       b[2] * fx + b[5] * fy + b[8] * fz]  # fmt: skip
+        return EndDiskTruth(
+            self._truth_time,
+            np.array(R).reshape(3, 3, 3),
+            np.array(rates).reshape(3, 3),
+            np.array(forces).reshape(3, 3),
+            np.array(p),
+        )
 
 
 async def run_world(world: World, rate_hz: float | None = None) -> None:
-    """Step ``world`` on absolute deadlines of the running loop (virtual or real time), forever.
+    """Step ``world`` on absolute deadlines of the running loop (virtual or real time), until cancelled.
 
     Each wake-up (every 1/``rate_hz`` s, default the physics rate) steps the world until its time has caught up
     with the loop's; after a stall, at most :data:`MAX_CATCH_UP_STEPS` steps are run and the rest are skipped
-    (counted in ``world.skipped_steps``) so a late loop never spirals.
+    (counted in ``world.skipped_steps``) so a late loop never spirals. The wake-ups are a chain of plain timer
+    callbacks, not a task sleeping on futures: at the physics rate the task machinery cost more than the physics.
+    An exception from a step ends the chain and is raised here.
     """
     loop = asyncio.get_running_loop()
-    period = world.dt if rate_hz is None else 1.0 / rate_hz
-    start = loop.time()
-    done = skipped = 0
-    k = 0
-    while True:
-        k += 1
-        await _sleep_until(loop, start + k * period)
-        due = int((loop.time() - start) / world.dt + 1e-6) - done - skipped
-        if due > MAX_CATCH_UP_STEPS:
-            skipped += due - MAX_CATCH_UP_STEPS
-            world.skipped_steps += due - MAX_CATCH_UP_STEPS
-            due = MAX_CATCH_UP_STEPS
-        for _ in range(due):
-            world.step()
-        done += due
-
-
-def _wake(fut: asyncio.Future[None]) -> None:
-    if not fut.done():
-        fut.set_result(None)
-
-
-async def _sleep_until(loop: asyncio.AbstractEventLoop, deadline: float) -> None:
-    fut: asyncio.Future[None] = loop.create_future()
-    handle = loop.call_at(deadline, _wake, fut)
+    done: asyncio.Future[None] = loop.create_future()
+    ticker = _Ticker(world, loop, world.dt if rate_hz is None else 1.0 / rate_hz, done)
     try:
-        await fut
+        await done
     finally:
-        handle.cancel()
+        ticker.stop()
+
+
+class _Ticker:
+    """The timer chain of :func:`run_world`."""
+
+    def __init__(self, world: World, loop: asyncio.AbstractEventLoop, period: float, done: asyncio.Future[None]):
+        self.world, self.loop, self.period, self.future = world, loop, period, done
+        self.start = loop.time()
+        self.k = 1
+        self.stepped = self.skipped = 0
+        self.handle: asyncio.TimerHandle | None = loop.call_at(self.start + period, self._tick)
+
+    def _tick(self) -> None:
+        world = self.world
+        try:
+            due = int((self.loop.time() - self.start) / world.dt + 1e-6) - self.stepped - self.skipped
+            if due > MAX_CATCH_UP_STEPS:
+                self.skipped += due - MAX_CATCH_UP_STEPS
+                world.skipped_steps += due - MAX_CATCH_UP_STEPS
+                due = MAX_CATCH_UP_STEPS
+            step = world.step
+            for _ in range(due):
+                step()
+            self.stepped += due
+        except Exception as exc:  # handed to the awaiting run_world
+            self.handle = None
+            if not self.future.done():
+                self.future.set_exception(exc)
+            return
+        self.k += 1
+        self.handle = self.loop.call_at(self.start + self.k * self.period, self._tick)
+
+    def stop(self) -> None:
+        if self.handle is not None:
+            self.handle.cancel()
+            self.handle = None
