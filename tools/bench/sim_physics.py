@@ -36,13 +36,13 @@ HERE = Path(__file__).resolve().parent
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
 sys.path.insert(0, str(HERE.parents[1]))
 
-from aet_rt.config import AetConfig, load_config  # noqa: E402
-from aet_rt.runtime import run_virtual  # noqa: E402
-from aet_rt.sim.backend import build_sim  # noqa: E402
-from aet_rt.sim.world import World  # noqa: E402
-from aet_rt.transport import open_link  # noqa: E402
-from aet_rt.transport.errors import LinkClosed  # noqa: E402
-from protocols.sts import sync_read, sync_write  # noqa: E402
+from aet_rt.config import AetConfig, load_config
+from aet_rt.runtime import run_virtual
+from aet_rt.sim.backend import build_sim
+from aet_rt.sim.world import World
+from aet_rt.transport import open_link
+from aet_rt.transport.errors import LinkClosed
+from protocols.sts import sync_read, sync_write
 
 CONFIG = HERE.parents[1] / "configs" / "sim.yaml"
 SIM_SECONDS = 10.0
