@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from aet_rt.runtime.clock import Clock
+from aet_rt.runtime.ticks import TickSource
 from aet_rt.sim.autopilot_commands import handle_command
 from aet_rt.sim.autopilot_flight import OFFBOARD_WARMUP_S, TICK_HZ, Airframe, FlightCore, Refusal
 from aet_rt.sim.autopilot_modes import Flavour, FlightMode, ModeTable
@@ -152,13 +153,37 @@ class Autopilot:
 
     # -- tasks --------------------------------------------------------------------------------------------------
 
-    async def run(self) -> None:
-        """Serve until cancelled (or the link closes): the receive loop and the 1 kHz master tick."""
+    async def run(self, tick: TickSource | None = None) -> None:
+        """Serve until cancelled (or the link closes): the receive loop and the 1 kHz master tick.
+
+        Without ``tick`` the master tick sleeps on the clock (exact on virtual time); on a real loop pass a
+        ``TimerfdTick(1e-3)``, since asyncio's timers round to whole milliseconds.
+        """
         self._boot = self.clock.now()
         async with asyncio.TaskGroup() as group:
             receiver = group.create_task(self._receive(), name="autopilot-rx")
-            ticker = group.create_task(self._tick_loop(), name="autopilot-tick")
+            beat = self._tick_loop() if tick is None else self._ticked(tick)
+            ticker = group.create_task(beat, name="autopilot-tick")
             receiver.add_done_callback(lambda _: ticker.cancel())
+
+    async def _ticked(self, tick: TickSource) -> None:
+        assert self._boot is not None
+        loop = asyncio.get_running_loop()
+        failed: asyncio.Future[None] = loop.create_future()
+
+        def on_tick(index: int, expirations: int) -> None:
+            self.counters.skipped_ticks += expirations - 1
+            try:
+                self._tick(index)
+            except Exception as exc:  # surfaced in run(), not lost in the loop's exception handler
+                if not failed.done():
+                    failed.set_exception(exc)
+
+        tick.start(loop, self._boot, on_tick)
+        try:
+            await failed
+        finally:
+            tick.stop()
 
     async def _tick_loop(self) -> None:
         assert self._boot is not None

@@ -201,8 +201,9 @@ class FlightCore:
         return None
 
     def takeoff(self, altitude_m: float | None, now: float) -> Refusal | None:
-        """AUTO.TAKEOFF to ``altitude_m`` above home (MIS_TAKEOFF_ALT when None)."""
-        alt = self.params["MIS_TAKEOFF_ALT"] if altitude_m is None or not math.isfinite(altitude_m) else altitude_m
+        """AUTO.TAKEOFF to ``altitude_m`` above home, raised to MIS_TAKEOFF_ALT as PX4's navigator does."""
+        minimum = self.params["MIS_TAKEOFF_ALT"]
+        alt = minimum if altitude_m is None or not math.isfinite(altitude_m) else max(altitude_m, minimum)
         self.failsafe = False
         self._enter(FlightMode.TAKEOFF)
         self._climb_to = float(self.home[2] + max(alt, 0.5))

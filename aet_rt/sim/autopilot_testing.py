@@ -123,7 +123,7 @@ class BoardBench:
     """
 
     def __init__(self, clock: Clock, *, physics_hz: float = 500.0, gcs_signing: SigningConfig | None = None,
-                 name: str = "flight-board", **autopilot: Any) -> None:  # fmt: skip
+                 name: str = "flight-board", tick: Any = None, **autopilot: Any) -> None:  # fmt: skip
         from aet_rt.sim.autopilot import Autopilot
         from aet_rt.transport import MemoryLink
 
@@ -132,11 +132,12 @@ class BoardBench:
         self.airframe = BareAirframe(rate_hz=physics_hz)
         self.board = Autopilot(self.airframe, self.link.device, clock=clock, **autopilot)
         self.gcs = GroundStation(self.link.host, clock, signing=gcs_signing)
+        self._tick = tick
         self._tasks: list[asyncio.Task[None]] = []
 
     async def __aenter__(self) -> BoardBench:
         await self.link.open()
-        runs = (self.board.run(), self.airframe.run(self.clock), self.gcs.run())
+        runs = (self.board.run(self._tick), self.airframe.run(self.clock), self.gcs.run())
         self._tasks = [asyncio.create_task(r) for r in runs]
         return self
 
@@ -157,6 +158,7 @@ class ServedBoard:
 
     def __init__(self, *, physics: bool = False, wait_s: float = 10.0, **autopilot: Any) -> None:
         self.port = 0
+        self.board: Any = None  # the Autopilot; read it only after the with-block (it lives on another thread)
         self._autopilot = autopilot
         self.error: BaseException | None = None
         self._physics = physics
@@ -178,7 +180,8 @@ class ServedBoard:
             self._loop = asyncio.get_running_loop()
             clock = RealClock()
             airframe = BareAirframe(rate_hz=500.0)
-            runs = [Autopilot(airframe, link, clock=clock, **self._autopilot).run()]
+            self.board = Autopilot(airframe, link, clock=clock, **self._autopilot)
+            runs = [self.board.run(_real_tick())]
             if self._physics:
                 runs.append(airframe.run(clock))
             self._task = asyncio.gather(*runs)
@@ -203,3 +206,14 @@ class ServedBoard:
         self._thread.join(self._wait_s)
         if self.error is not None:
             raise RuntimeError(f"emulator failed: {self.error!r}")
+
+
+def _real_tick() -> Any:
+    """A 1 kHz timerfd tick where the platform has one (Linux), else None (the board sleeps on the clock)."""
+    from aet_rt.runtime.errors import TickSourceError
+    from aet_rt.runtime.ticks import TimerfdTick
+
+    try:
+        return TimerfdTick(1e-3)
+    except (TickSourceError, OSError):
+        return None

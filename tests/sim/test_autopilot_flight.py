@@ -252,3 +252,22 @@ def test_offboard_loss_timeout_follows_com_of_loss_t_set_over_mavlink() -> None:
         assert b.airframe.quad.state.position_m == pytest.approx([0.0, 0.0, 1.5], abs=0.1)
 
     bench_run(body)
+
+
+@pytest.mark.parametrize("tick", ["sleep", "tick-source"])
+def test_a_stalled_loop_skips_ticks_counts_them_and_keeps_flying(tick: str) -> None:
+    from aet_rt.runtime import VirtualTick
+
+    async def main() -> None:
+        source = VirtualTick(1e-3) if tick == "tick-source" else None
+        async with BoardBench(VirtualClock.current(), tick=source) as b:
+            assert await b.gcs.arm() == D.MAV_RESULT_ACCEPTED
+            assert await b.gcs.command(D.MAV_CMD_NAV_TAKEOFF) == D.MAV_RESULT_ACCEPTED
+            await b.clock.sleep(6.0)
+            assert b.board.counters.skipped_ticks == 0
+            b.clock.advance(0.05)  # the VM stalls the guest for 50 ms (DESIGN §3)
+            await b.clock.sleep(3.0)
+            assert b.board.counters.skipped_ticks == pytest.approx(50, abs=1)
+            assert b.airframe.quad.state.position_m[2] == pytest.approx(2.5, abs=0.05)
+
+    run_virtual(main())
