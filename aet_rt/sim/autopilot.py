@@ -25,10 +25,11 @@ import numpy as np
 
 from aet_rt.runtime.clock import Clock
 from aet_rt.runtime.ticks import TickSource
+from aet_rt.sim.autopilot_ardupilot import ARDUPILOT_PARAMS
 from aet_rt.sim.autopilot_commands import handle_command
 from aet_rt.sim.autopilot_flight import OFFBOARD_WARMUP_S, TICK_HZ, Airframe, FlightCore, Refusal
 from aet_rt.sim.autopilot_modes import Flavour, FlightMode, ModeTable
-from aet_rt.sim.autopilot_params import ParamError, ParamStore
+from aet_rt.sim.autopilot_params import PX4_PARAMS, ParamError, ParamStore
 from aet_rt.sim.autopilot_setpoints import SetpointError, attitude_target, position_target
 from aet_rt.sim.autopilot_streams import Streams, message_name
 from aet_rt.sim.autopilot_telemetry import DEFAULT_INTERVALS, BoardInfo, Telemetry
@@ -91,9 +92,15 @@ class Autopilot:
         self.link = link
         self.clock = clock
         self.codec = MavlinkCodec(self.config.system_id, self.config.component_id, signing=signing)
-        self.params = ParamStore(flavour=self.config.flavour)
+        flavour = self.config.flavour
+        specs = PX4_PARAMS if flavour is Flavour.PX4 else ARDUPILOT_PARAMS
+        self.params = ParamStore(specs, flavour=flavour)
         self.core = FlightCore(
-            airframe, self.params, mass_kg=self.config.mass_kg, offboard_warmup_s=self.config.offboard_warmup_s
+            airframe,
+            self.params,
+            mass_kg=self.config.mass_kg,
+            offboard_warmup_s=self.config.offboard_warmup_s,
+            flavour=flavour,
         )
         self.modes = ModeTable(self.config.flavour)
         autopilot = D.MAV_AUTOPILOT_PX4 if self.config.flavour is Flavour.PX4 else D.MAV_AUTOPILOT_ARDUPILOTMEGA

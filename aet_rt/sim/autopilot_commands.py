@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from aet_rt.sim.autopilot_flight import FORCE_MAGIC, Refusal
-from aet_rt.sim.autopilot_modes import FlightMode
+from aet_rt.sim.autopilot_modes import Flavour, FlightMode
 from aet_rt.sim.autopilot_telemetry import HOME_ALT_M
 from protocols.mavlink import dialect
 
@@ -69,8 +69,8 @@ def _set_mode(ap: Autopilot, cmd: Command) -> int:
 
 
 def _takeoff(ap: Autopilot, cmd: Command) -> int:
-    amsl = cmd.params[6]
-    altitude = None if math.isnan(amsl) else amsl - HOME_ALT_M
+    alt = cmd.params[6]  # PX4: AMSL; ArduCopter: above home
+    altitude = None if math.isnan(alt) else alt - HOME_ALT_M if ap.config.flavour is Flavour.PX4 else alt
     return _result(ap, ap.core.takeoff(altitude, ap.now()), DENIED)
 
 

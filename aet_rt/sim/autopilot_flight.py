@@ -15,7 +15,8 @@ from typing import Protocol
 
 import numpy as np
 
-from aet_rt.sim.autopilot_modes import FlightMode
+from aet_rt.sim.autopilot_ardupilot import GUID_OPTION_THRUST, PX4_TO_ARDUPILOT, ardupilot_value, climb_rate
+from aet_rt.sim.autopilot_modes import Flavour, FlightMode
 from aet_rt.sim.autopilot_params import ParamStore
 from aet_rt.sim.autopilot_setpoints import AttitudeTarget, PositionTarget, Setpoint
 from aet_rt.sim.flight_control import (
@@ -38,7 +39,6 @@ OFFBOARD_MIN_GAP_S = 0.5  # > 2 Hz
 OFFBOARD_WARMUP_S = 0.5
 """How long set-points must have streamed before OFFBOARD is accepted. PX4's own check (commander's offboard
 check) only wants one within COM_OF_LOSS_T; 0 reproduces that, as clients like MAVSDK expect."""
-HOLD_MODES = frozenset({FlightMode.MANUAL, FlightMode.STABILIZED, FlightMode.ALTCTL, FlightMode.POSCTL})
 UNARMABLE = frozenset({FlightMode.LAND, FlightMode.RTL})
 _FAILSAFE = {
     0: FlightMode.POSCTL,
@@ -66,8 +66,8 @@ class Refusal(enum.Enum):
     UNARMABLE_MODE = "mode does not allow arming"
     NO_OFFBOARD_SIGNAL = "offboard set-points not streaming at > 2 Hz"
     IN_AIR = "in air: disarm refused without force"
-    NOT_ARMED = "not armed"
     NO_MODE = "no such mode"
+    NOT_GUIDED_AND_ARMED = "takeoff needs GUIDED and armed (ArduCopter)"
 
 
 @dataclass(frozen=True, slots=True)
@@ -88,10 +88,13 @@ class FlightCore:
         *,
         mass_kg: float | None = None,
         offboard_warmup_s: float = OFFBOARD_WARMUP_S,
+        flavour: Flavour = Flavour.PX4,
     ) -> None:
         quad = airframe.quad
         self.airframe = airframe
         self.params = params
+        self.flavour = flavour
+        self._climb_i = 0.0
         self.armed = False
         self.mode = FlightMode.POSCTL
         self.home = quad.state.position_m.copy()
@@ -132,19 +135,28 @@ class FlightCore:
         R = self.quad.state.attitude
         return float(math.atan2(R[1, 0], R[0, 0]))
 
+    def _p(self, px4_name: str) -> float:
+        """A parameter by its PX4 name, in PX4's units, whatever the flavour stores."""
+        if self.flavour is Flavour.ARDUPILOT:
+            return ardupilot_value(px4_name, self.params[PX4_TO_ARDUPILOT[px4_name][0]])
+        return self.params[px4_name]
+
+    @property
+    def _px4(self) -> bool:
+        return self.flavour is Flavour.PX4
+
     def apply_params(self) -> None:
         """Rebuild the loops from the parameters that map onto them (MC_*_P, MC_*RATE_MAX, tilt, speed)."""
-        p = self.params
         gains = replace(
             self._base_gains,
-            attitude_p=(p["MC_ROLL_P"], p["MC_PITCH_P"], p["MC_YAW_P"]),
+            attitude_p=(self._p("MC_ROLL_P"), self._p("MC_PITCH_P"), self._p("MC_YAW_P")),
             max_rate_rad_s=(
-                math.radians(p["MC_ROLLRATE_MAX"]),
-                math.radians(p["MC_PITCHRATE_MAX"]),
-                math.radians(p["MC_YAWRATE_MAX"]),
+                math.radians(self._p("MC_ROLLRATE_MAX")),
+                math.radians(self._p("MC_PITCHRATE_MAX")),
+                math.radians(self._p("MC_YAWRATE_MAX")),
             ),
-            max_tilt_rad=math.radians(p["MPC_TILTMAX_AIR"]),
-            max_speed_m_s=min(p["MPC_XY_VEL_MAX"], self._base_gains.max_speed_m_s),
+            max_tilt_rad=math.radians(self._p("MPC_TILTMAX_AIR")),
+            max_speed_m_s=min(self._p("MPC_XY_VEL_MAX"), self._base_gains.max_speed_m_s),
         )
         self._att = AttitudeController(gains)
         self._pos = PositionController(gains, self.quad.params, self._mass)
@@ -171,7 +183,7 @@ class FlightCore:
                 return Refusal.NOT_ON_GROUND
             if self.mode in UNARMABLE:
                 return Refusal.UNARMABLE_MODE
-            if self.mode is FlightMode.OFFBOARD and not self.offboard_signal(now):
+            if self.mode is FlightMode.OFFBOARD and self._px4 and not self.offboard_signal(now):
                 return Refusal.NO_OFFBOARD_SIGNAL
         self.armed = True
         self._armed_at = now
@@ -194,15 +206,18 @@ class FlightCore:
         return None
 
     def set_mode(self, mode: FlightMode, now: float) -> Refusal | None:
-        if mode is FlightMode.OFFBOARD and not self.offboard_signal(now):
-            return Refusal.NO_OFFBOARD_SIGNAL
+        if mode is FlightMode.OFFBOARD and self._px4 and not self.offboard_signal(now):
+            return Refusal.NO_OFFBOARD_SIGNAL  # ArduCopter enters GUIDED without a stream and holds
         self.failsafe = False
         self._enter(mode)
         return None
 
     def takeoff(self, altitude_m: float | None, now: float) -> Refusal | None:
         """AUTO.TAKEOFF to ``altitude_m`` above home, raised to MIS_TAKEOFF_ALT as PX4's navigator does."""
-        minimum = self.params["MIS_TAKEOFF_ALT"]
+        if not self._px4 and (not self.armed or self.mode is not FlightMode.OFFBOARD):
+            return Refusal.NOT_GUIDED_AND_ARMED  # ArduCopter takes off only armed, in GUIDED
+        self._setpoint = None if not self._px4 else self._setpoint
+        minimum = self._p("MIS_TAKEOFF_ALT")
         alt = minimum if altitude_m is None or not math.isfinite(altitude_m) else max(altitude_m, minimum)
         self.failsafe = False
         self._enter(FlightMode.TAKEOFF)
@@ -216,7 +231,7 @@ class FlightCore:
             self._yaw_sp = self._heading()
         self.mode = mode
         if mode is FlightMode.TAKEOFF and self._climb_to is None:
-            self._climb_to = float(self.home[2] + self.params["MIS_TAKEOFF_ALT"])
+            self._climb_to = float(self.home[2] + self._p("MIS_TAKEOFF_ALT"))
 
     def _reset_loops(self) -> None:
         self._rate.reset()
@@ -240,20 +255,20 @@ class FlightCore:
             self._landed_since = None
         if self.mode is FlightMode.OFFBOARD and self._setpoint_times:
             age = now - self._setpoint_times[-1]
-            if age > self.params["COM_OF_LOSS_T"]:
-                self._offboard_lost(now)
+            if age > self._p("COM_OF_LOSS_T"):
+                self._offboard_lost(now) if self._px4 else self._guided_timeout(now)
         if not self.armed or self._landed_since is None:
             return
         landed_for = now - self._landed_since
         in_air_before = self._landed_since > self._armed_at + 1e-9
-        limit = self.params["COM_DISARM_LAND"] if in_air_before else self.params["COM_DISARM_PRFLT"]
-        if self.mode is FlightMode.LAND and landed_for > self.params["COM_DISARM_LAND"] > 0:
+        limit = self._p("COM_DISARM_LAND") if in_air_before else self._p("COM_DISARM_PRFLT")
+        if self.mode is FlightMode.LAND and landed_for > self._p("COM_DISARM_LAND") > 0:
             self.disarm(now, True, "landed")
         elif limit > 0 and landed_for > limit and self.mode is not FlightMode.TAKEOFF and self._idle():
             self.disarm(now, True, "auto-disarm on ground")
 
     def _offboard_lost(self, now: float) -> None:
-        action = int(self.params["COM_OBL_RC_ACT"])
+        action = int(self.params["COM_OBL_RC_ACT"])  # PX4 only: ArduCopter never leaves GUIDED for this
         self.events.append(FlightEvent(now, f"offboard lost: COM_OBL_RC_ACT={action}"))
         self.failsafe = True
         if action == 6:
@@ -261,6 +276,13 @@ class FlightCore:
         elif action == 7:
             self.disarm(now, True, "offboard loss")
         self._enter(_FAILSAFE.get(action, FlightMode.HOLD))
+
+    def _guided_timeout(self, now: float) -> None:
+        """ArduCopter: an attitude target older than GUID_TIMEOUT gives way to a hold; position targets persist."""
+        if isinstance(self._setpoint, AttitudeTarget):
+            self.events.append(FlightEvent(now, "attitude target timed out: hold"))
+            self._setpoint = None
+            self._target = self.quad.state.position_m.copy()
 
     def _idle(self) -> bool:
         return self._collective < 0.5 * self._hover_fraction()
@@ -271,7 +293,7 @@ class FlightCore:
     def _guidance(self, now: float, dt: float) -> None:
         mode = self.mode
         if mode is FlightMode.OFFBOARD and isinstance(self._setpoint, AttitudeTarget):
-            self._attitude_target(self._setpoint)
+            self._attitude_target(self._setpoint, dt)
             return
         position: FloatArray | None = self._target
         velocity: FloatArray | None = None
@@ -299,14 +321,26 @@ class FlightCore:
         self._rates_sp = np.zeros(3)
         self._collective = 0.0
 
-    def _attitude_target(self, sp: AttitudeTarget) -> None:
+    def _attitude_target(self, sp: AttitudeTarget, dt: float) -> None:
         thrust = self._hover_fraction() if sp.thrust is None else sp.thrust
+        if not self._px4 and sp.thrust is not None and not int(self.params["GUID_OPTIONS"]) & GUID_OPTION_THRUST:
+            up, down = self.params["WPNAV_SPEED_UP"] * 0.01, self.params["WPNAV_SPEED_DN"] * 0.01
+            thrust = self._climb_collective(climb_rate(sp.thrust, up, down), dt)
         rates = np.zeros(3) if sp.body_rates is None else sp.body_rates
         self._collective = thrust
         if sp.attitude is not None:
             self._rates_sp = self._att.update(self.quad.state.attitude, sp.attitude, float(rates[2]))
         else:
             self._rates_sp = rates
+
+    def _climb_collective(self, climb_m_s: float, dt: float) -> float:
+        """Collective that flies a vertical speed (GUIDED's thrust-as-climb-rate), tilt compensated."""
+        s = self.quad.state
+        error = climb_m_s - float(s.velocity_m_s[2])
+        self._climb_i = float(np.clip(self._climb_i + error * dt, -2.0, 2.0))
+        accel = 3.0 * error + 0.5 * self._climb_i + GRAVITY
+        tilt = max(float(s.attitude[2, 2]), 0.5)
+        return float(np.clip(self._mass * accel / tilt / self._max_total, 0.0, 1.0))
 
     def _position_target(self, sp: PositionTarget, dt: float) -> bool:
         """Heading from the target; an acceleration-only target is flown here directly (True)."""
@@ -327,17 +361,17 @@ class FlightCore:
         return True
 
     def _climb(self, dt: float) -> FloatArray:
-        goal = self._climb_to if self._climb_to is not None else self.home[2] + self.params["MIS_TAKEOFF_ALT"]
-        self._target[2] = min(goal, self._target[2] + self.params["MPC_TKO_SPEED"] * dt)
+        goal = self._climb_to if self._climb_to is not None else self.home[2] + self._p("MIS_TAKEOFF_ALT")
+        self._target[2] = min(goal, self._target[2] + self._p("MPC_TKO_SPEED") * dt)
         if abs(self.quad.state.position_m[2] - goal) < 0.1:
             self._climb_to = None
-            self._enter(FlightMode.HOLD)
+            self._enter(FlightMode.HOLD if self._px4 else FlightMode.OFFBOARD)  # ArduCopter stays in GUIDED
             self._target[2] = goal
         return self._target
 
     def _descend(self, dt: float) -> tuple[FloatArray, FloatArray]:
         """Horizontal position hold, vertical velocity only (MPC_LAND_SPEED), as PX4's land does."""
-        speed = self.params["MPC_LAND_SPEED"]
+        speed = self._p("MPC_LAND_SPEED")
         self._target[2] = self.quad.state.position_m[2]
         return self._target, np.array([0.0, 0.0, -speed])
 
