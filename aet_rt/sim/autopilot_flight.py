@@ -40,14 +40,9 @@ OFFBOARD_WARMUP_S = 0.5
 """How long set-points must have streamed before OFFBOARD is accepted. PX4's own check (commander's offboard
 check) only wants one within COM_OF_LOSS_T; 0 reproduces that, as clients like MAVSDK expect."""
 UNARMABLE = frozenset({FlightMode.LAND, FlightMode.RTL})
-_FAILSAFE = {
-    0: FlightMode.POSCTL,
-    1: FlightMode.ALTCTL,
-    2: FlightMode.STABILIZED,
-    3: FlightMode.RTL,
-    4: FlightMode.LAND,
-    5: FlightMode.HOLD,
-}
+# COM_OBL_RC_ACT → mode (6 terminate and 7 disarm are handled apart). Without RC, position/altitude/manual hold.
+_FAILSAFE = dict(enumerate((FlightMode.POSCTL, FlightMode.ALTCTL, FlightMode.STABILIZED, FlightMode.RTL,
+                            FlightMode.LAND, FlightMode.HOLD)))  # fmt: skip
 
 
 class Airframe(Protocol):
