@@ -5,6 +5,14 @@ rate-monotonic order (highest rate first, then lower ``priority`` number, then t
 absolute grid ``first + tick · period``. A late tick is skipped and counted, never caught up: catching up would
 stack several ticks' work back to back exactly when the machine is already behind, and phases exist to keep that
 work spread. Tasks are synchronous ``fn(ctx)`` and must use ``ctx.dt`` (measured), not the nominal period.
+
+    table = [TaskSpec(name="ekf", rate_hz=1000, budget_us=250, fn=ekf.step),
+             TaskSpec(name="tension", rate_hz=200, phase=1, budget_us=150, fn=tension.step)]
+    sched = Scheduler(table, RealClock(), on_event=modes.on_scheduler_event)  # timerfd tick by default
+    await sched.run(side=[status_line(sched)])
+
+Async side work (status lines, logging, link supervision) runs as ordinary asyncio tasks beside the tick; heavy
+work goes through ``aet_rt.runtime.offload``.
 """
 
 from __future__ import annotations
@@ -13,6 +21,7 @@ import asyncio
 import math
 from collections.abc import Callable, Coroutine, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any, Protocol
 
 from aet_rt.runtime.clock import Clock, RealClock, VirtualClock
@@ -102,17 +111,21 @@ def _validate(specs: Sequence[TaskSpec], master_hz: float | None) -> tuple[float
     return master, dividers
 
 
-def default_tick(clock: Clock, period: float) -> TickSource:
-    """The tick that matches a clock: timerfd for the real clock, loop timers for the virtual one."""
+def default_tick(clock: Clock, period: float, lead_s: float = 0.0) -> TickSource:
+    """The tick that matches a clock: timerfd for the real clock (with ``lead_s`` spin), loop timers for virtual."""
     if isinstance(clock, VirtualClock):
         return VirtualTick(period)
     if isinstance(clock, RealClock):
-        return TimerfdTick(period)
+        return TimerfdTick(period, lead_s=lead_s, clock=clock)
     raise TaskSpecError("<table>", "tick", f"no default tick source for clock {type(clock).__name__}; pass tick=")
 
 
 class Scheduler:
-    """Runs a task table on one master tick. See the module docstring for the rules."""
+    """Runs a task table on one master tick. See the module docstring for the rules.
+
+    ``tick_lead_s`` (real clock only): wake that much early and spin to the deadline. Measured here with SCHED_FIFO,
+    100 µs took the 1 kHz p50 lateness from ~70 µs to ~3 µs for ~3-5 % more of a core (tools/bench/scheduler.py).
+    """
 
     def __init__(
         self,
@@ -121,6 +134,7 @@ class Scheduler:
         *,
         master_rate_hz: float | None = None,
         tick: TickSource | None = None,
+        tick_lead_s: float = 0.0,
         skip_threshold_s: float | None = None,
         shed_late_tasks: bool = True,
         max_consecutive_exceptions: int = 3,
@@ -131,7 +145,7 @@ class Scheduler:
         master, dividers = _validate(tasks, master_rate_hz)
         self.master_rate_hz = master
         self._clock = clock
-        self._tick = tick if tick is not None else default_tick(clock, 1.0 / master)
+        self._tick = tick if tick is not None else default_tick(clock, 1.0 / master, tick_lead_s)
         self.period = self._tick.period
         if abs(self.period * master - 1.0) > 1e-6:
             raise TaskSpecError("<table>", "tick", f"tick period {self.period} s ≠ 1/master rate {1 / master} s")
@@ -146,6 +160,7 @@ class Scheduler:
         order = sorted(range(len(made)), key=lambda i: (-made[i].spec.rate_hz, made[i].spec.priority, i))
         self._tasks = [made[i] for i in order]
         self._by_name = {t.spec.name: t for t in self._tasks}
+        self._stats = MappingProxyType({t.spec.name: t.stats for t in self._tasks})
         self.tick_stats = SchedulerStats(now)
         self.disabled: dict[str, TaskDisabled] = {}
         self._first = 0.0
@@ -161,7 +176,7 @@ class Scheduler:
     @property
     def stats(self) -> Mapping[str, TaskStats]:
         """Live per-task statistics, e.g. ``stats["ekf"].consecutive_overruns``."""
-        return {t.spec.name: t.stats for t in self._tasks}
+        return self._stats
 
     def deadline(self, tick: int) -> float:
         return self._first + tick * self.period

@@ -6,7 +6,7 @@ import asyncio
 
 import pytest
 
-from aet_rt.runtime import Clock, RealClock, VirtualClock, VirtualTimeError, VirtualTimeLoop, run_virtual
+from aet_rt.runtime import Clock, RealClock, VirtualClock, VirtualTimeError, run_virtual
 from aet_rt.runtime.testing import virtual_test
 
 
@@ -101,14 +101,8 @@ def test_deadlock_is_reported_not_hung() -> None:
     async def main() -> None:
         await asyncio.get_running_loop().create_future()  # nothing will ever resolve it
 
-    with asyncio.Runner(loop_factory=lambda: VirtualTimeLoop(idle_timeout=0.01)) as runner:
-        with pytest.raises(VirtualTimeError, match="deadlock"):
-            runner.run(main())
-        # The deadlocked task is still pending: cancel it here so the leak guard sees a clean loop.
-        loop = runner.get_loop()
-        for task in asyncio.all_tasks(loop):
-            task.cancel()
-        loop.run_until_complete(asyncio.sleep(0))
+    with pytest.raises(VirtualTimeError, match="deadlock"):
+        run_virtual(main(), idle_timeout=0.01)
 
 
 def test_executor_work_still_completes_on_virtual_loop() -> None:
