@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import math
 from collections.abc import Awaitable, Callable, Coroutine
 from dataclasses import dataclass, field
 from typing import Any, TextIO
@@ -37,9 +38,13 @@ class EventLog:
     out: TextIO
     clock: Clock
     lines: int = 0
+    origin: float = field(default=math.nan)
 
     def write(self, text: str) -> None:
-        self.out.write(f"[{self.clock.now():9.3f}s] {text}\n")
+        now = self.clock.now()
+        if math.isnan(self.origin):
+            self.origin = now  # times are seconds since the daemon started
+        self.out.write(f"[{now - self.origin:9.3f}s] {text}\n")
         self.lines += 1
 
     def flush(self) -> None:
@@ -67,7 +72,7 @@ async def _open_links(specs: list[str]) -> dict[str, ByteStream]:
 
 class Daemon:
     def __init__(self, cfg: AetConfig, clock: Clock, out: TextIO, *, sim_factory: SimFactory | None = None,
-                 mission: Mission | None = None) -> None:
+                 mission: Mission | None = None, tick_lead_s: float = 0.0) -> None:
         if cfg.devices is None:
             raise ValueError("the configuration has no devices section: nothing to run (is it a vehicle-only file?)")
         self.cfg, self.clock = cfg, clock
@@ -81,10 +86,11 @@ class Daemon:
             heartbeat_loss_s=fs.heartbeat_loss.after_s, consecutive_overruns=fs.task_overruns.count))
         self.devices = Devices()
         self.sim_factory, self.mission = sim_factory, mission
+        self.tick_lead_s = tick_lead_s
         self.loops: VehicleLoops | None = None
         self.scheduler: Scheduler | None = None
         self._stop = asyncio.Event()
-        self._missing_window: list[list[bool]] = []
+        self._event_second, self._events_in_second, self._events_suppressed = -1, 0, 0
 
     def apply_config(self, cfg: AetConfig) -> None:
         """An accepted hot reload: new gains, limits and thresholds from the next tick on."""
@@ -120,7 +126,7 @@ class Daemon:
                                       flight=self.devices.flight)
             specs = self.loops.task_specs(self._publish_task)
             self.scheduler = Scheduler(specs, self.clock, master_rate_hz=self.cfg.loops.master_hz,
-                                       on_event=self._on_scheduler_event)
+                                       on_event=self._on_scheduler_event, tick_lead_s=self.tick_lead_s)
             # Readiness is awaited beside the running loops: the servo bus only cycles when the speed loop asks.
             sides: list[Coroutine[Any, Any, None]] = [self._wait_ready(), self._status_side(), self._stop_watch()]
             if self.mission is not None:
@@ -244,7 +250,17 @@ class Daemon:
             self.scheduler.reset_window()
 
     def _on_scheduler_event(self, event: SchedulerEvent) -> None:
-        self.log.write(f"scheduler: {event}")
+        # Timing faults are counted in the status line; log the first few of each second, not a flood.
+        second = math.floor(self.clock.now())
+        if second != self._event_second:
+            if self._events_suppressed:
+                self.log.write(f"scheduler: {self._events_suppressed} more timing events in the last second")
+            self._event_second, self._events_in_second, self._events_suppressed = second, 0, 0
+        if self._events_in_second < 5:
+            self._events_in_second += 1
+            self.log.write(f"scheduler: {event}")
+        else:
+            self._events_suppressed += 1
 
 
 SimFactory = Callable[[AetConfig], Awaitable[Callable[[], Awaitable[None]]]]

@@ -60,15 +60,17 @@ def main(argv: list[str] | None = None) -> int:
     if args.duration is not None and args.duration <= 0:
         print("aet-run: --duration must be positive", file=sys.stderr)
         return 2
-    virtual = cfg.sim is not None and (args.virtual or (not cfg.sim.real_time and not args.real_time))
     if args.virtual and cfg.sim is None:
         print("aet-run: --virtual needs a config with a sim: section (the simulated vehicle)", file=sys.stderr)
         return 2
+    # The simulated vehicle always runs on virtual time (deterministic, never misses a tick); "real time" paces
+    # that virtual time by the wall clock. Real devices (hil.yaml, the vehicle) run on the real clock.
+    paced = cfg.sim is not None and (args.real_time or (cfg.sim.real_time and not args.virtual))
     out: TextIO = open(args.log, "w", encoding="utf-8") if args.log else sys.stdout  # noqa: SIM115
     try:
-        if virtual:
-            return run_virtual(_run(cfg, args, out, virtual=True))
-        return asyncio.run(_run(cfg, args, out, virtual=False))
+        if cfg.sim is not None:
+            return run_virtual(_run(cfg, args, out, virtual=True, paced=paced), pace=1.0 if paced else None)
+        return asyncio.run(_run(cfg, args, out, virtual=False, paced=False))
     except KeyboardInterrupt:
         return 0
     finally:
@@ -76,28 +78,34 @@ def main(argv: list[str] | None = None) -> int:
             out.close()
 
 
-async def _run(cfg: AetConfig, args: argparse.Namespace, out: TextIO, *, virtual: bool) -> int:
+async def _run(cfg: AetConfig, args: argparse.Namespace, out: TextIO, *, virtual: bool, paced: bool) -> int:
     clock: Clock = VirtualClock.current() if virtual else RealClock()
     sim_factory = None
     if cfg.sim is not None:
         from aet_rt.app.simulated import start_simulated_vehicle
 
         async def sim_factory(c: AetConfig):  # type: ignore[no-untyped-def]
-            _world, stop = await start_simulated_vehicle(c, seed=args.seed, real_time=not virtual)
+            _world, stop = await start_simulated_vehicle(c, seed=args.seed)
             return stop
 
     mission = _services(args)
-    daemon = Daemon(cfg, clock, out, sim_factory=sim_factory, mission=mission)
-    if not virtual:
-        for line in request_realtime().lines():
+    report = None if virtual else request_realtime()
+    # With SCHED_FIFO granted, wake 100 µs early and spin to the deadline: measured here, it is what brings the
+    # 1 kHz p99 lateness near the machine's floor (tools/bench/scheduler.py); without RT priority it only burns CPU.
+    lead = 100e-6 if report is not None and report.scheduling.granted else 0.0
+    daemon = Daemon(cfg, clock, out, sim_factory=sim_factory, mission=mission, tick_lead_s=lead)
+    if report is not None:
+        for line in report.lines():
             daemon.log.write(f"realtime: {line}")
+        daemon.log.write(f"realtime: master tick lead {lead * 1e6:.0f} µs")
     loop = asyncio.get_running_loop()
-    if not virtual:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            loop.add_signal_handler(sig, daemon.request_stop, signal.Signals(sig).name)
-        loop.add_signal_handler(signal.SIGHUP, lambda: _reload(daemon, args.config, loop))
-    mode = "simulated vehicle, virtual clock" if virtual else (
-        "simulated vehicle, real time" if cfg.sim is not None else "vehicle")
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, daemon.request_stop, signal.Signals(sig).name)
+    loop.add_signal_handler(signal.SIGHUP, lambda: _reload(daemon, args.config, loop))
+    mode = "vehicle, real clock"
+    if virtual:
+        mode = "simulated vehicle, virtual clock paced by the wall clock" if paced else (
+            "simulated vehicle, virtual clock, as fast as the CPU allows")
     daemon.log.write(f"aet-run: {args.config} ({mode})")
     return await daemon.run(args.duration)
 

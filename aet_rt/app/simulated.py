@@ -12,13 +12,11 @@ from aet_rt.sim.backend import build_sim
 from aet_rt.sim.world import World
 
 
-async def start_simulated_vehicle(cfg: AetConfig, *, seed: int | None = None,
-                                  real_time: bool = False) -> tuple[World, Callable[[], Awaitable[None]]]:
-    """Start the World and the emulators on the running loop; returns the World and an async stop function."""
+async def start_simulated_vehicle(cfg: AetConfig, *,
+                                  seed: int | None = None) -> tuple[World, Callable[[], Awaitable[None]]]:
+    """Start the World and the emulators on the running (virtual-time) loop; returns the World and a stop."""
     world = World(cfg, seed=seed)
-    # In real time, wake the physics at 500 Hz and step it in catch-up batches: waking at 2 kHz on a shared
-    # 2-core machine costs more than the physics itself.
-    handle = await build_sim(cfg, world, physics_wake_hz=500.0 if real_time else None)
+    handle = await build_sim(cfg, world)
     stops: list[Callable[[], Awaitable[None]]] = [handle.stop]
     board = _optional_flight_board(cfg, world)
     if board is not None:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import asyncio
 import selectors
+import time
 from collections.abc import Coroutine
 from typing import Any, TypeVar
 
@@ -49,6 +50,12 @@ class _AutojumpSelector(selectors.DefaultSelector):
             if ready:
                 return ready
         assert self.loop is not None
+        wait = self.loop._pacing_wait(timeout)
+        if wait > 0:
+            # Paced: hold virtual time back to the wall clock; real I/O (a signal's wake-up) may arrive meanwhile.
+            ready = super().select(wait)
+            if ready:
+                return ready
         self.loop._jump_to_next_timer(timeout)
         return []
 
@@ -56,8 +63,23 @@ class _AutojumpSelector(selectors.DefaultSelector):
 class VirtualTimeLoop(asyncio.SelectorEventLoop):
     """SelectorEventLoop on virtual time: see the module docstring."""
 
-    def __init__(self, start: float = 0.0, *, idle_timeout: float = 10.0, autojump_threshold: float = 0.0) -> None:
+    def __init__(
+        self,
+        start: float = 0.0,
+        *,
+        idle_timeout: float = 10.0,
+        autojump_threshold: float = 0.0,
+        pace: float | None = None,
+    ) -> None:
         self._virtual_now = float(start)
+        # pace: virtual seconds per wall second at most (1.0 = "real time"); None = as fast as the CPU allows.
+        # A paced loop still runs on virtual time, so it stays deterministic and never misses a tick: when the
+        # CPU cannot keep up, the simulation simply runs slower than the wall clock.
+        if pace is not None and not pace > 0:
+            raise VirtualTimeError(f"pace must be > 0 virtual s per wall s, got {pace}")
+        self._pace = pace
+        self._wall_origin = time.monotonic()
+        self._virtual_origin = self._virtual_now
         selector = _AutojumpSelector(idle_timeout, autojump_threshold)
         super().__init__(selector)
         selector.loop = self
@@ -73,6 +95,15 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
             raise VirtualTimeError(f"virtual time cannot go backwards (advance({dt}))")
         self._virtual_now += dt
 
+    def _pacing_wait(self, timeout: float) -> float:
+        """Wall seconds to wait before jumping to the next timer (0 when unpaced or behind the wall clock)."""
+        if self._pace is None:
+            return 0.0
+        scheduled: list[asyncio.TimerHandle] = self._scheduled  # type: ignore[attr-defined]
+        target = scheduled[0].when() if scheduled else self._virtual_now + timeout
+        due = self._wall_origin + (target - self._virtual_origin) / self._pace
+        return max(0.0, due - time.monotonic())
+
     def _jump_to_next_timer(self, timeout: float) -> None:
         # Land exactly on the earliest timer's deadline (the loop has already dropped cancelled heads) rather
         # than on now + (when - now), which can miss it by an ulp.
@@ -87,14 +118,22 @@ def new_virtual_loop(start: float = 0.0) -> VirtualTimeLoop:
 
 
 def run_virtual(
-    main: Coroutine[Any, Any, T], *, start: float = 0.0, idle_timeout: float = 10.0, debug: bool | None = None
+    main: Coroutine[Any, Any, T],
+    *,
+    start: float = 0.0,
+    idle_timeout: float = 10.0,
+    debug: bool | None = None,
+    pace: float | None = None,
 ) -> T:
     """Like ``asyncio.run`` but on a fresh ``VirtualTimeLoop`` whose time starts at ``start``.
 
     If the loop deadlocks, the tasks it strands are cancelled before the error propagates, so nothing is left
     pending behind the ``VirtualTimeError``.
     """
-    with asyncio.Runner(debug=debug, loop_factory=lambda: VirtualTimeLoop(start, idle_timeout=idle_timeout)) as runner:
+    def factory() -> VirtualTimeLoop:
+        return VirtualTimeLoop(start, idle_timeout=idle_timeout, pace=pace)
+
+    with asyncio.Runner(debug=debug, loop_factory=factory) as runner:
         try:
             return runner.run(main)
         except VirtualTimeError:

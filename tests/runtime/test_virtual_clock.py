@@ -110,3 +110,17 @@ def test_executor_work_still_completes_on_virtual_loop() -> None:
         return await asyncio.get_running_loop().run_in_executor(None, sum, [1, 2, 3])
 
     assert run_virtual(main()) == 6
+
+
+def test_paced_loop_never_runs_ahead_of_the_wall_clock() -> None:
+    """pace=1: virtual time may lag the wall clock (a slow CPU) but never leads it; values stay exact."""
+    import time as wall
+
+    async def main() -> float:
+        loop = asyncio.get_running_loop()
+        await asyncio.sleep(0.05)
+        return loop.time()
+
+    start = wall.monotonic()
+    assert run_virtual(main(), pace=1.0) == 0.05
+    assert wall.monotonic() - start >= 0.05
