@@ -214,6 +214,15 @@ class CoSim:
                 self.on_tick(self)
 
 
+def measured_arm_feed_forward(sim: CoSim) -> ArmFeedForward:
+    """The arm's gravity moment (body axes) from the shape the encoders read back; no acceleration term."""
+    model = sim.world.model
+    R = sim.world.quad.state.attitude
+    shape = model.shape_from_motors(sim.arm.encoder_d_m() * 1e3)
+    tau_body = R.T @ np.asarray(model.com_moment(shape, R))
+    return ArmFeedForward(model.mass_kg, np.zeros(3), tau_body)
+
+
 # -- outputs ---------------------------------------------------------------------------------------------------
 def finite(x: object) -> bool:
     if isinstance(x, dict):
