@@ -1,0 +1,127 @@
+"""Paper experiment (Fig. 7a): the configuration controller tracking section swings, next to the authors' log.
+
+Our cascade (ConfigurationController → TensionLoop → SpeedLoop on the World's reel servos) is driven with THE
+AUTHORS' desired α profile (file 14, β = 0: the log holds no direction angle); their own estimate and error columns
+are reported beside ours. Our α is read two ways: the runtime's estimate (shape_from_motors of the encoders) and
+the World's truth. By default the airframe is held still (World.bench: the arm's tracking hardly depends on the
+UAV's sub-degree hover motion and the airframe step is most of the cost); ``--in-flight`` hovers it instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from aet_rt.kinematics.shape import ArmShape
+from tools.experiments.cosim import AUTHORS, CoSim, Recorder, finish, measured_arm_feed_forward, pyplot, rmse
+
+LOG = AUTHORS / "14-Figure7a-manipulator_config_controller.csv"
+MAX_LAG_S = 3.0
+
+
+def load_log(path: Path = LOG) -> dict[str, np.ndarray[Any, Any]]:
+    d = np.genfromtxt(path, delimiter=",", skip_header=1)
+    return {"t": d[:, 0], "est": d[:, [1, 3, 5]], "des": d[:, [2, 4, 6]], "err": d[:, 7:10]}
+
+
+def lag_s(t: np.ndarray[Any, Any], des: np.ndarray[Any, Any], est: np.ndarray[Any, Any]) -> float:
+    """Delay τ ∈ [0, MAX_LAG_S] minimising the RMS of est(t) − des(t − τ) (uniform 0.01 s grid)."""
+    grid = np.arange(t[0], t[-1], 0.01)
+    d, e = np.interp(grid, t, des), np.interp(grid, t, est)
+    best, best_k = math.inf, 0
+    for k in range(int(MAX_LAG_S / 0.01) + 1):
+        r = float(np.mean((e[k:] - d[: len(d) - k]) ** 2))
+        if r < best:
+            best, best_k = r, k
+    return best_k * 0.01
+
+
+def stats(t: np.ndarray[Any, Any], des: np.ndarray[Any, Any], est: np.ndarray[Any, Any]) -> list[dict[str, float]]:
+    out = []
+    for i in range(3):
+        err = est[:, i] - des[:, i]
+        out.append({"rmse_deg": rmse(err), "max_abs_deg": float(np.abs(err).max()),
+                    "lag_s": lag_s(t, des[:, i], est[:, i])})
+    return out
+
+
+def run(log: dict[str, np.ndarray[Any, Any]], seconds: float, in_flight: bool) -> dict[str, Any]:
+    sim = CoSim(torque_ff=True)
+    sim.world.bench = not in_flight
+    model = sim.world.model
+    des_rad = np.radians(log["des"])
+    rec = Recorder()
+
+    def arm_setpoint(t: float) -> None:
+        alpha = np.array([np.interp(t, log["t"], des_rad[:, i]) for i in range(3)])
+        w = np.zeros((3, 2))
+        w[:, 0] = -alpha  # β = 0, as planning.section_swing
+        sim.arm.desired_shape = ArmShape(w)
+
+    def tick(s: CoSim) -> None:
+        est = model.shape_from_motors(s.arm.encoder_d_m() * 1e3).w
+        rec.add(t=s.t, est=np.degrees(np.hypot(est[:, 0], est[:, 1])).tolist(),
+                truth=np.degrees(np.hypot(s.world.shape.w[:, 0], s.world.shape.w[:, 1])).tolist(),
+                des=[float(np.interp(s.t, log["t"], log["des"][:, i])) for i in range(3)])
+
+    sim.arm_setpoint, sim.on_tick = arm_setpoint, tick
+    sim.arm_feed_forward = lambda t: measured_arm_feed_forward(sim)
+    sim.run(seconds)
+    return rec.rows
+
+
+def plot(log: dict[str, Any], ours: dict[str, Any]) -> Any:
+    plt = pyplot()
+    fig, ax = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    t = np.asarray(ours["t"])
+    sel = log["t"] <= t[-1]
+    for i in range(3):
+        a = ax[i]
+        a.plot(log["t"][sel], log["des"][sel, i], "k--", lw=1, label="desired (authors')")
+        a.plot(log["t"][sel], log["est"][sel, i], color="tab:red", lw=1, label="authors' in flight")
+        a.plot(t, np.asarray(ours["est"])[:, i], color="tab:blue", lw=1, label="ours (estimate)")
+        a.plot(t, np.asarray(ours["truth"])[:, i], color="tab:cyan", lw=0.8, ls=":", label="ours (truth)")
+        a.set_ylabel(f"section {i + 1} α (deg)")
+        a.legend(fontsize=7, loc="upper right")
+    ax[-1].set_xlabel("time (s)")
+    fig.suptitle("Configuration controller: authors' desired profile, their tracking vs ours (co-simulation)")
+    fig.tight_layout()
+    return fig
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--out", type=Path, default=Path("out/experiments"))
+    ap.add_argument("--seconds", type=float, default=None, help="simulated seconds (default: the whole log)")
+    ap.add_argument("--in-flight", action="store_true", help="hover the airframe instead of holding it")
+    args = ap.parse_args(argv)
+    log = load_log()
+    seconds = float(log["t"][-1]) if args.seconds is None else min(args.seconds, float(log["t"][-1]))
+    ours = run(log, seconds, args.in_flight)
+    t = np.asarray(ours["t"])
+    sel = log["t"] <= t[-1]
+    theirs = stats(log["t"][sel], log["des"][sel], log["est"][sel])
+    ours_est = stats(t, np.asarray(ours["des"]), np.asarray(ours["est"]))
+    ours_truth = stats(t, np.asarray(ours["des"]), np.asarray(ours["truth"]))
+    metrics = {
+        "log": LOG.name,
+        "simulated_s": float(t[-1]),
+        "airframe": "hovering" if args.in_flight else "held still (World.bench)",
+        "direction_beta_deg": 0.0,
+        "authors": {f"section_{i + 1}": theirs[i] for i in range(3)},
+        "ours_estimate": {f"section_{i + 1}": ours_est[i] for i in range(3)},
+        "ours_truth": {f"section_{i + 1}": ours_truth[i] for i in range(3)},
+        "note": "err = est − des; desired beyond a section's bending limit is clipped by our configuration "
+        "controller (section 3 limit 132°, the log asks up to 137.5°)",
+        "goal": "our RMSE per section no worse than the authors'",
+    }
+    ok = all(ours_truth[i]["rmse_deg"] <= theirs[i]["rmse_deg"] for i in range(3))
+    return finish("config_tracking", args.out, metrics, plot(log, ours), ok)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
