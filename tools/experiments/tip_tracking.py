@@ -24,7 +24,8 @@ STATIC_GOAL_M = 0.005
 MOVING_GOAL_M = 0.030
 BASE_DEG = (30.0, 40.0, 40.0)
 APPROACH_S = 8.0  # reach the start point first (the arm moves ≤ 10 mm/s at the reels)
-TIP_LOOP_GAIN = 1.5  # 1/s, integral of the encoder-predicted tip error
+POSE_FILTER_S = 1.0  # time constant of the UAV pose the world target is taken into the arm frame with
+TIP_LOOP_GAIN = 0.4  # 1/s, integral of the encoder-predicted tip error
 
 
 def base_shape() -> ArmShape:
@@ -53,9 +54,17 @@ def run(kind: str, seconds: float, radius_m: float, period_s: float, tip_loop: b
         ph = 2.0 * math.pi * (t - APPROACH_S) / period_s
         return p0_w + radius_m * np.array([math.cos(ph) - 1.0, math.sin(ph), 0.0])
 
+    pose = {"p": sim.hold.copy(), "R": np.eye(3)}
+
     def to_base(p_w: np.ndarray[Any, Any]) -> np.ndarray[Any, Any]:
+        # The slow arm cannot follow the airframe's sub-degree wobble; chasing it couples the two into an
+        # oscillation (arm motion → COM moment → attitude → IK). Track the low-passed UAV pose instead.
         s = sim.world.quad.state
-        p_v = s.attitude.T @ (p_w - s.position_m)
+        k = 0.01 / POSE_FILTER_S
+        pose["p"] = pose["p"] + k * (s.position_m - pose["p"])
+        u, _, vt = np.linalg.svd(pose["R"] + k * (s.attitude - pose["R"]))
+        pose["R"] = u @ vt
+        p_v = pose["R"].T @ (p_w - pose["p"])
         out: np.ndarray[Any, Any] = np.linalg.solve(T_VB, np.append(p_v, 1.0))[:3]
         return out
 
@@ -113,7 +122,7 @@ def plot(runs: list[dict[str, Any]]) -> Any:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", type=Path, default=Path("out/experiments"))
-    ap.add_argument("--seconds", type=float, default=24.0, help="simulated seconds per run")
+    ap.add_argument("--seconds", type=float, default=26.0, help="simulated seconds per run")
     ap.add_argument("--radius-m", type=float, default=0.05)
     ap.add_argument("--period-s", type=float, default=12.0)
     ap.add_argument("--no-tip-loop", action="store_true")
@@ -122,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
     with ProcessPoolExecutor(2) as pool:
         futs = [pool.submit(run, k, args.seconds, args.radius_m, args.period_s, loop) for k in ("static", "moving")]
         runs = [f.result() for f in futs]
-    static = summary(runs[0], APPROACH_S + 4.0)
+    static = summary(runs[0], APPROACH_S + 6.0)
     moving = summary(runs[1], APPROACH_S + 2.0)
     metrics = {
         "static": static,
