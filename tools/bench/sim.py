@@ -1,0 +1,119 @@
+"""Benchmark: the whole simulated stack on the virtual clock, and aet-hil's CPU in real time. Prints ONE JSON object.
+
+1. ``aet-run --config configs/sim.yaml --virtual --duration N`` in this process (imports done first): all loops,
+   all byte-level emulators and the physics. Reports simulated seconds per wall second (goal ≥ 5×) and CPU
+   seconds per simulated second, plus the last status line's task rates.
+2. ``aet-hil --config configs/hil.yaml --duration M`` as a child process in real time: its CPU use (% of one
+   core, from the child's rusage), or a note when aet_rt.sim.hil is absent.
+
+Wall-clock figures depend on the machine's load (2 shared cores); the load average is reported beside them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib.util
+import io
+import json
+import os
+import re
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+# tools/bench/protocols.py would shadow the protocols package (the script's directory comes first on sys.path)
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
+sys.path.insert(0, str(ROOT))
+GOAL_RTF = 5.0
+STATUS = re.compile(r"^\[\s*([0-9.]+)s\] (.*?) \|\| ")
+TASK = re.compile(r"(\w+) ([0-9.]+)Hz late p99 ([0-9.]+)µs ovr (\d+) skip (\d+)")
+
+
+def parse_tasks(line: str) -> dict[str, dict[str, float]]:
+    m = STATUS.match(line)
+    if not m:
+        return {}
+    return {t[0]: {"hz": float(t[1]), "late_p99_us": float(t[2]), "overruns": int(t[3]), "skips": int(t[4])}
+            for t in TASK.findall(m.group(2))}
+
+
+def bench_virtual(config: Path, duration: float) -> dict[str, Any]:
+    from aet_rt.app.main import main as aet_run
+
+    with tempfile.TemporaryDirectory() as tmp:
+        log = Path(tmp) / "run.log"
+        r0 = resource.getrusage(resource.RUSAGE_SELF)
+        w0 = time.perf_counter()
+        with contextlib.redirect_stdout(io.StringIO()):
+            rc = aet_run(["--config", str(config), "--virtual", "--duration", str(duration), "--log", str(log)])
+        wall = time.perf_counter() - w0
+        r1 = resource.getrusage(resource.RUSAGE_SELF)
+        lines = log.read_text(encoding="utf-8").splitlines()
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+    status = [ln for ln in lines if STATUS.match(ln)]
+    return {
+        "command": f"aet-run --config {config.relative_to(ROOT)} --virtual --duration {duration:g} (in-process)",
+        "exit_code": rc,
+        "simulated_s": duration,
+        "wall_s": round(wall, 3),
+        "cpu_s": round(cpu, 3),
+        "real_time_factor": round(duration / wall, 3),
+        "cpu_bound_real_time_factor": round(duration / cpu, 3) if cpu > 0 else None,
+        "cpu_s_per_simulated_s": round(cpu / duration, 4),
+        "status_lines": len(status),
+        "last_status_tasks": parse_tasks(status[-1]) if status else {},
+        "last_status_line": status[-1] if status else None,
+    }
+
+
+def bench_hil(config: Path, seconds: float) -> dict[str, Any]:
+    if importlib.util.find_spec("aet_rt.sim.hil") is None:
+        return {"skipped": "aet_rt.sim.hil is absent on this tree (branch `hil` not merged)"}
+    cmd = [sys.executable, "-m", "aet_rt.sim.hil", "--config", str(config), "--duration", str(seconds)]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    w0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - w0
+    out = proc.stdout.read() if proc.stdout else ""
+    err = proc.stderr.read() if proc.stderr else ""
+    cpu = usage.ru_utime + usage.ru_stime
+    return {
+        "command": " ".join(["aet-hil", *cmd[3:]]),
+        "exit_code": os.waitstatus_to_exitcode(status),
+        "wall_s": round(wall, 3),
+        "cpu_s": round(cpu, 3),
+        "cpu_percent_of_one_core": round(100.0 * cpu / wall, 1),
+        "note": "includes interpreter start-up and imports; nothing connected to its endpoints",
+        "last_stdout_line": out.strip().splitlines()[-1] if out.strip() else None,
+        "stderr_tail": err.strip().splitlines()[-3:] if err.strip() else [],
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--duration", type=float, default=20.0, help="simulated seconds on the virtual clock")
+    ap.add_argument("--config", type=Path, default=ROOT / "configs" / "sim.yaml")
+    ap.add_argument("--hil-config", type=Path, default=ROOT / "configs" / "hil.yaml")
+    ap.add_argument("--hil-seconds", type=float, default=10.0, help="real seconds of aet-hil (0: skip)")
+    args = ap.parse_args(argv)
+    result: dict[str, Any] = {"bench": "sim", "load_average_1min_before": os.getloadavg()[0]}
+    result["virtual"] = bench_virtual(args.config.resolve(), args.duration)
+    result["goal_real_time_factor"] = GOAL_RTF
+    result["goal_met"] = result["virtual"]["real_time_factor"] >= GOAL_RTF
+    if args.hil_seconds > 0:
+        result["hil"] = bench_hil(args.hil_config.resolve(), args.hil_seconds)
+    result["load_average_1min_after"] = os.getloadavg()[0]
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
