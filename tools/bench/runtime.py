@@ -1,0 +1,172 @@
+"""Benchmark: the runtime in real time against aet-hil in another process. Prints ONE JSON object.
+
+``aet-hil --config configs/hil.yaml`` serves the emulators (ptys + UDP); once its endpoints exist,
+``aet-run --config configs/hil.yaml --duration N`` runs against them as if they were the real devices. Reported:
+the runtime's CPU use (% of one core, from the child's rusage via os.wait4), and per task (parsed from aet-run's
+status lines, aet_rt/app/status.py) the achieved rate, the worst lateness p99 and the overruns / skipped (missed)
+ticks. Goal: runtime CPU ≤ 35 % of one core with every rate held (≥ 98 % of nominal in every status window after
+the first). Without aet_rt.sim.hil (or with ``--fallback``) it runs ``aet-run --config configs/sim.yaml
+--real-time`` instead — the emulators then share the runtime's process and CPU — and says so.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+# tools/bench/protocols.py would shadow the protocols package (the script's directory comes first on sys.path)
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
+sys.path.insert(0, str(ROOT))
+
+from tools.bench.sim import STATUS, parse_tasks  # noqa: E402
+
+GOAL_CPU_PERCENT = 35.0
+RATE_HELD = 0.98
+READY_TIMEOUT_S = 20.0
+
+
+def hil_available() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("aet_rt.sim.hil") is not None
+
+
+def nominal_rates(config: Path) -> dict[str, float]:
+    from aet_rt.config import load_config
+
+    return {name: spec.rate_hz for name, spec in load_config(config).loops.tasks().items()}
+
+
+def hil_endpoints(config: Path) -> list[Path]:
+    """The pty paths aet-hil will create (from the config's devices: links), to know when it is serving."""
+    from aet_rt.config import load_config
+
+    cfg = load_config(config)
+    links = [] if cfg.devices is None else [cfg.devices.servo_bus.link, *(i.link for i in cfg.devices.imus)]
+    return [Path(str(link).split(":", 1)[1]) for link in links if str(link).startswith("pty:")]
+
+
+def _env() -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": str(ROOT)}
+
+
+def start_hil(config: Path, seconds: float) -> subprocess.Popen[str]:
+    cmd = [sys.executable, "-m", "aet_rt.sim.hil", "--config", str(config), "--duration", str(seconds + 30.0)]
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    endpoints = hil_endpoints(config)
+    deadline = time.monotonic() + READY_TIMEOUT_S
+    while not all(p.exists() for p in endpoints):
+        if proc.poll() is not None or time.monotonic() > deadline:
+            err = proc.stderr.read() if proc.stderr and proc.poll() is not None else ""
+            proc.kill()
+            raise RuntimeError(f"aet-hil did not come up: {err.strip()[-400:]}")
+        time.sleep(0.1)
+    time.sleep(0.5)  # the UDP side binds right after the ptys
+    return proc
+
+
+def run_runtime(config: Path, seconds: float, extra: list[str]) -> tuple[int, float, float, list[str]]:
+    """(exit code, wall s, CPU s, log lines) of one aet-run child."""
+    with tempfile.TemporaryDirectory() as tmp:
+        log = Path(tmp) / "run.log"
+        cmd = [sys.executable, "-m", "aet_rt.app.main", "--config", str(config), *extra,
+               "--duration", str(seconds), "--log", str(log)]
+        w0 = time.perf_counter()
+        proc = subprocess.Popen(cmd, cwd=ROOT, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        _, status, usage = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - w0
+        lines = log.read_text(encoding="utf-8").splitlines() if log.exists() else []
+    return os.waitstatus_to_exitcode(status), wall, usage.ru_utime + usage.ru_stime, lines
+
+
+def summarise(lines: list[str], nominal: dict[str, float]) -> dict[str, Any]:
+    windows = [parse_tasks(ln) for ln in lines if STATUS.match(ln)]
+    steady = windows[1:] if len(windows) > 1 else windows
+    tasks: dict[str, Any] = {}
+    for name, hz in nominal.items():
+        seen = [w[name] for w in steady if name in w]
+        if not seen:
+            tasks[name] = {"nominal_hz": hz, "windows": 0, "held": False}
+            continue
+        rates = [s["hz"] for s in seen]
+        tasks[name] = {
+            "nominal_hz": hz,
+            "achieved_hz_mean": round(sum(rates) / len(rates), 2),
+            "achieved_hz_min": min(rates),
+            "late_p99_us_max": max(s["late_p99_us"] for s in seen),
+            "overruns": int(sum(s["overruns"] for s in seen)),
+            "missed_ticks": int(sum(s["skips"] for s in seen)),
+            "windows": len(seen),
+            # status rates are rounded to whole Hz: allow that rounding on slow tasks
+            "held": min(rates) >= RATE_HELD * hz - 0.5,
+        }
+    return {"status_windows": len(windows), "tasks": tasks}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--config", type=Path, default=ROOT / "configs" / "hil.yaml")
+    ap.add_argument("--fallback", action="store_true", help="in-process sim (configs/sim.yaml --real-time)")
+    args = ap.parse_args(argv)
+    result: dict[str, Any] = {"bench": "runtime", "seconds": args.seconds, "load_average_1min_before":
+                              os.getloadavg()[0]}
+    hil = None
+    if args.fallback or not hil_available():
+        config = ROOT / "configs" / "sim.yaml"
+        result["mode"] = ("FALLBACK: aet-run --config configs/sim.yaml --real-time (emulators and physics in the "
+                          "runtime's own process, so its CPU includes them)"
+                          + ("" if args.fallback else "; aet_rt.sim.hil is absent on this tree"))
+        extra = ["--real-time"]
+    else:
+        config = args.config.resolve()
+        result["mode"] = f"aet-run --config {config.relative_to(ROOT)} against aet-hil in another process"
+        extra = []
+        try:
+            hil = start_hil(config, args.seconds)
+        except RuntimeError as exc:
+            result["error"] = str(exc)
+            result["goal_met"] = False
+            print(json.dumps(result, indent=2))
+            return 1
+    try:
+        rc, wall, cpu, lines = run_runtime(config, args.seconds, extra)
+    finally:
+        if hil is not None:
+            hil.send_signal(signal.SIGINT)
+            try:
+                hil.wait(timeout=10.0)
+            except subprocess.TimeoutExpired:
+                hil.kill()
+    summary = summarise(lines, nominal_rates(config))
+    cpu_pct = 100.0 * cpu / wall if wall > 0 else float("nan")
+    result.update({
+        "exit_code": rc,
+        "wall_s": round(wall, 3),
+        "cpu_s": round(cpu, 3),
+        "cpu_percent_of_one_core": round(cpu_pct, 1),
+        "cpu_note": "whole child life, start-up and imports included",
+        **summary,
+        "goal": f"CPU ≤ {GOAL_CPU_PERCENT} % of one core, every rate held (≥ {RATE_HELD:.0%} of nominal)",
+        "load_average_1min_after": os.getloadavg()[0],
+    })
+    held = all(t["held"] for t in summary["tasks"].values())
+    result["all_rates_held"] = held
+    result["goal_met"] = bool(rc == 0 and held and cpu_pct <= GOAL_CPU_PERCENT)
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
