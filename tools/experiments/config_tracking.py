@@ -33,7 +33,7 @@ def lag_s(t: np.ndarray[Any, Any], des: np.ndarray[Any, Any], est: np.ndarray[An
     grid = np.arange(t[0], t[-1], 0.01)
     d, e = np.interp(grid, t, des), np.interp(grid, t, est)
     best, best_k = math.inf, 0
-    for k in range(int(MAX_LAG_S / 0.01) + 1):
+    for k in range(min(int(MAX_LAG_S / 0.01), len(grid) // 2) + 1):
         r = float(np.mean((e[k:] - d[: len(d) - k]) ** 2))
         if r < best:
             best, best_k = r, k

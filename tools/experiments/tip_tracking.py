@@ -34,7 +34,8 @@ def base_shape() -> ArmShape:
     return ArmShape(w)
 
 
-def run(kind: str, seconds: float, radius_m: float, period_s: float, tip_loop: bool) -> dict[str, Any]:
+def run(kind: str, seconds: float, radius_m: float, period_s: float, tip_loop: bool,
+        mode: str = "6d") -> dict[str, Any]:
     sim = CoSim(torque_ff=True)
     model = sim.world.model
     T_VB = model.T_VB
@@ -42,7 +43,7 @@ def run(kind: str, seconds: float, radius_m: float, period_s: float, tip_loop: b
     # World target at t = 0 with the UAV at its hover point and level.
     p0_w = sim.hold + (T_VB @ T0_B)[:3, 3]
     R_B = T0_B[:3, :3].copy()
-    tracker = model.ik_tracker("6d")
+    tracker = model.ik_tracker(mode)
     tracker.reset(base_shape())
     sim.arm.desired_shape = base_shape()
     correction = np.zeros(3)

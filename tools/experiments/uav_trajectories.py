@@ -22,7 +22,7 @@ from tools.experiments.cosim import CoSim, Recorder, finish, measured_arm_feed_f
 
 GOAL_M = 0.05
 ALTITUDE_M = 1.5
-ARM_SETTLE_S = 6.0
+ARM_SETTLE_S = 6.0  # the arm bends while the UAV holds, then the path starts
 BENT_DEG = (30.0, 45.0, 45.0)  # bending of sections 1-3 in the β = 0 plane while flying
 
 
@@ -48,7 +48,7 @@ def bent_shape() -> ArmShape:
     return ArmShape(w)
 
 
-def run(name: str, seconds: float | None) -> dict[str, Any]:
+def run(name: str, seconds: float | None, settle_s: float = 6.0) -> dict[str, Any]:
     sim = CoSim(torque_ff=True)
     path = make_path(name)
     start = path.setpoint(0.0)
@@ -57,23 +57,23 @@ def run(name: str, seconds: float | None) -> dict[str, Any]:
     shape = bent_shape()
     sim.arm.desired_shape = shape
     sim.arm_feed_forward = lambda t: measured_arm_feed_forward(sim)
-    total = ARM_SETTLE_S + path_duration(path)
+    total = settle_s + path_duration(path)
     if seconds is not None:
         total = min(total, seconds)
 
     def setpoint(t: float) -> UavSetpoint:
-        if t < ARM_SETTLE_S:
+        if t < settle_s:
             return UavSetpoint(sim.hold, np.zeros(3), np.zeros(3))
-        out: UavSetpoint = path.setpoint(t - ARM_SETTLE_S)
+        out: UavSetpoint = path.setpoint(t - settle_s)
         return out
 
     rec = Recorder()
 
     def tick(s: CoSim) -> None:
-        if s.t < ARM_SETTLE_S:
+        if s.t < settle_s:
             return
         sp = setpoint(s.t)
-        rec.add(t=s.t - ARM_SETTLE_S, p=s.world.quad.state.position_m.tolist(), p_d=sp.position_m.tolist())
+        rec.add(t=s.t - settle_s, p=s.world.quad.state.position_m.tolist(), p_d=sp.position_m.tolist())
 
     sim.uav_setpoint, sim.on_tick = setpoint, tick
     sim.run(total)
@@ -117,10 +117,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("out/experiments"))
     ap.add_argument("--seconds", type=float, default=None, help="cap each run's simulated duration (smoke tests)")
     ap.add_argument("--shapes", default="circle,rectangle,heart,figure_eight")
+    ap.add_argument("--arm-settle-s", type=float, default=ARM_SETTLE_S, help="hold while the arm bends")
     args = ap.parse_args(argv)
     names = args.shapes.split(",")
     with ProcessPoolExecutor(2) as pool:
-        runs = list(pool.map(run, names, [args.seconds] * len(names)))
+        runs = list(pool.map(run, names, [args.seconds] * len(names), [args.arm_settle_s] * len(names)))
     per_shape = {r["shape"]: summary(r) for r in runs}
     worst = max(v["position_rmse_m"] for v in per_shape.values())
     metrics = {
