@@ -28,7 +28,7 @@ ROOT = HERE.parents[1]
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
 sys.path.insert(0, str(ROOT))
 
-from tools.bench.sim import STATUS, parse_tasks  # noqa: E402
+from tools.bench.sim import STATUS, parse_tasks
 
 GOAL_CPU_PERCENT = 35.0
 RATE_HELD = 0.98

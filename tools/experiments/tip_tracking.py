@@ -1,10 +1,11 @@
 """Paper experiment: the arm's tip tracks a point fixed in the world through IK while the UAV holds.
 
-At 100 Hz the world target is taken into the arm base frame with the UAV's current pose, solved by
-ArmModel.ik_tracker (6-D: position + the start orientation, warm-started), and handed to the arm cascade as the desired
-shape. An outer tip loop integrates the tip error the *encoders* predict (FK of shape_from_motors), which takes
-out the cascade's steady length droop under the tendon load; ``--no-tip-loop`` runs the plain IK.
-Tip errors are measured on the World's truth: static hold ≤ 5 mm, a moving target (circle) ≤ 30 mm.
+At 100 Hz the world target is taken into the arm base frame with the UAV's low-passed pose and solved by
+ArmModel.ik_tracker (5-D: position + the start tool axis, warm-started; ``--ik-mode 6d`` pins the whole
+orientation); the solution is the arm cascade's desired shape. An outer tip loop integrates the tip error the
+*encoders* predict (FK of shape_from_motors), which takes out the cascade's steady length droop under the tendon
+load; ``--no-tip-loop`` runs the plain IK. Tip errors are measured on the World's truth: static hold ≤ 5 mm, a
+moving target (circle) ≤ 30 mm.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ def base_shape() -> ArmShape:
 
 
 def run(kind: str, seconds: float, radius_m: float, period_s: float, tip_loop: bool,
-        mode: str = "6d") -> dict[str, Any]:
+        mode: str = "5d") -> dict[str, Any]:
     sim = CoSim(torque_ff=True)
     model = sim.world.model
     T_VB = model.T_VB
@@ -94,7 +95,7 @@ def run(kind: str, seconds: float, radius_m: float, period_s: float, tip_loop: b
     return {"kind": kind, **rec.rows}
 
 
-def summary(r: dict[str, Any], settle_s: float) -> dict[str, float]:
+def summary(r: dict[str, Any], settle_s: float) -> dict[str, Any]:
     t = np.asarray(r["t"])
     n = np.linalg.norm(np.asarray(r["err"]), axis=1)
     sel = t >= settle_s
@@ -127,10 +128,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--radius-m", type=float, default=0.05)
     ap.add_argument("--period-s", type=float, default=12.0)
     ap.add_argument("--no-tip-loop", action="store_true")
+    ap.add_argument("--ik-mode", choices=("5d", "6d"), default="5d",
+                    help="5d: position + tool axis (the default; 6d also pins the roll about the axis)")
     args = ap.parse_args(argv)
     loop = not args.no_tip_loop
     with ProcessPoolExecutor(2) as pool:
-        futs = [pool.submit(run, k, args.seconds, args.radius_m, args.period_s, loop) for k in ("static", "moving")]
+        futs = [pool.submit(run, k, args.seconds, args.radius_m, args.period_s, loop, args.ik_mode)
+                for k in ("static", "moving")]
         runs = [f.result() for f in futs]
     static = summary(runs[0], APPROACH_S + 6.0)
     moving = summary(runs[1], APPROACH_S + 2.0)
@@ -139,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
         "moving": moving,
         "moving_target": {"circle_radius_m": args.radius_m, "period_s": args.period_s},
         "tip_loop": loop,
-        "ik": "ArmModel.ik_tracker('6d'), warm-started, 100 Hz",
+        "ik": f"ArmModel.ik_tracker('{args.ik_mode}'), warm-started, 100 Hz, target in the low-passed UAV frame",
         "tip_truth": "World.end_disks.position_m[2] (tool offset 0)",
         "goals_m": {"static": STATIC_GOAL_M, "moving": MOVING_GOAL_M},
     }

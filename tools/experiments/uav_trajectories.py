@@ -2,7 +2,8 @@
 
 Position RMSE per shape (goal ≤ 5 cm) against the planned path (planning.shapes), flown by our
 UavPositionController with the path's velocity/acceleration feed-forward and the held arm's COM moment as a
-body-torque feed-forward (from the shape the encoders read back). The arm bends first while the UAV holds; the path starts when the arm has settled.
+body-torque feed-forward (from the shape the encoders read back).
+The arm bends first while the UAV holds; the path starts when the arm has settled.
 """
 
 from __future__ import annotations
