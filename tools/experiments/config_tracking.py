@@ -16,8 +16,18 @@ from typing import Any
 
 import numpy as np
 
+from aet_rt.config import AetConfig, load_config
 from aet_rt.kinematics.shape import ArmShape
-from tools.experiments.cosim import AUTHORS, CoSim, Recorder, finish, measured_arm_feed_forward, pyplot, rmse
+from tools.experiments.cosim import (
+    AUTHORS,
+    DEFAULT_CONFIG,
+    CoSim,
+    Recorder,
+    finish,
+    measured_arm_feed_forward,
+    pyplot,
+    rmse,
+)
 
 LOG = AUTHORS / "14-Figure7a-manipulator_config_controller.csv"
 MAX_LAG_S = 3.0
@@ -49,8 +59,18 @@ def stats(t: np.ndarray[Any, Any], des: np.ndarray[Any, Any], est: np.ndarray[An
     return out
 
 
-def run(log: dict[str, np.ndarray[Any, Any]], seconds: float, in_flight: bool) -> dict[str, Any]:
-    sim = CoSim(torque_ff=True)
+def with_speed_limit(speed_mm_s: float | None) -> AetConfig:
+    """The sim config, optionally with another reel speed limit (the authors' flight log moves up to ~17 mm/s)."""
+    cfg = load_config(DEFAULT_CONFIG)
+    if speed_mm_s is None:
+        return cfg
+    arm = cfg.control.arm.model_copy(update={"motor_speed_limit_mm_s": speed_mm_s})
+    return cfg.model_copy(update={"control": cfg.control.model_copy(update={"arm": arm})})
+
+
+def run(log: dict[str, np.ndarray[Any, Any]], seconds: float, in_flight: bool,
+        speed_mm_s: float | None = None) -> dict[str, Any]:
+    sim = CoSim(with_speed_limit(speed_mm_s), torque_ff=True)
     sim.world.bench = not in_flight
     model = sim.world.model
     des_rad = np.radians(log["des"])
@@ -98,10 +118,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("out/experiments"))
     ap.add_argument("--seconds", type=float, default=None, help="simulated seconds (default: the whole log)")
     ap.add_argument("--in-flight", action="store_true", help="hover the airframe instead of holding it")
+    ap.add_argument("--speed-limit-mm-s", type=float, default=None, help="override the reel speed limit")
     args = ap.parse_args(argv)
     log = load_log()
     seconds = float(log["t"][-1]) if args.seconds is None else min(args.seconds, float(log["t"][-1]))
-    ours = run(log, seconds, args.in_flight)
+    ours = run(log, seconds, args.in_flight, args.speed_limit_mm_s)
     t = np.asarray(ours["t"])
     sel = log["t"] <= t[-1]
     theirs = stats(log["t"][sel], log["des"][sel], log["est"][sel])
@@ -112,6 +133,7 @@ def main(argv: list[str] | None = None) -> int:
         "simulated_s": float(t[-1]),
         "airframe": "hovering" if args.in_flight else "held still (World.bench)",
         "direction_beta_deg": 0.0,
+        "reel_speed_limit_mm_s": with_speed_limit(args.speed_limit_mm_s).control.arm.motor_speed_limit_mm_s,
         "authors": {f"section_{i + 1}": theirs[i] for i in range(3)},
         "ours_estimate": {f"section_{i + 1}": ours_est[i] for i in range(3)},
         "ours_truth": {f"section_{i + 1}": ours_truth[i] for i in range(3)},
