@@ -96,7 +96,9 @@ def plot(runs: list[dict[str, Any]]) -> Any:
         label = "with arm feed-forward" if r["feed_forward"] else "no feed-forward"
         ax[0].plot(r["t"], r["pitch"], label=f"pitch, {label}")
         ax[0].plot(r["t"], r["roll"], ls="--", label=f"roll, {label}")
-        ax[1].plot(r["t"], np.asarray(r["pos"])[:, 0] * 100, label=f"x, {label}")
+        pos = np.asarray(r["pos"]) * 100
+        ax[1].plot(r["t"], pos[:, 0], label=f"x, {label}")
+        ax[1].plot(r["t"], pos[:, 1], ls="--", label=f"y, {label}")
     for y in (GOAL_DEG, -GOAL_DEG):
         ax[0].axhline(y, color="g", lw=0.8, ls=":")
     for y in (PAPER_DEG, -PAPER_DEG):
