@@ -35,7 +35,8 @@ def make_path(name: str) -> Any:
         return figure_eight(1.2, 14.0, o)
     if name == "heart":
         return heart(1.0, 16.0, o)
-    return rectangle(2.0, 1.2, 14.0, altitude_m=ALTITUDE_M)
+    # corners as stops: the MINCO rectangle without them rounds the 2 × 1.2 m box into a bulging loop
+    return rectangle(2.0, 1.2, 16.0, stop_at_corners=True, altitude_m=ALTITUDE_M)
 
 
 def path_duration(path: Any) -> float:
