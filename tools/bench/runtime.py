@@ -76,18 +76,45 @@ def start_hil(config: Path, seconds: float) -> subprocess.Popen[str]:
     return proc
 
 
-def run_runtime(config: Path, seconds: float, extra: list[str]) -> tuple[int, float, float, list[str]]:
-    """(exit code, wall s, CPU s, log lines) of one aet-run child."""
+def proc_cpu_s(pid: int) -> float | None:
+    """utime + stime of a live process from /proc/<pid>/stat (None once it is gone)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def run_runtime(config: Path, seconds: float, extra: list[str]) -> dict[str, Any]:
+    """One aet-run child: exit code, wall and CPU over its life, steady CPU % after its first status line, log."""
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "run.log"
         cmd = [sys.executable, "-m", "aet_rt.app.main", "--config", str(config), *extra,
                "--duration", str(seconds), "--log", str(log)]
         w0 = time.perf_counter()
         proc = subprocess.Popen(cmd, cwd=ROOT, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        _, status, usage = os.wait4(proc.pid, 0)
+        first: tuple[float, float] | None = None
+        last: tuple[float, float] | None = None
+        while True:
+            # wait4(WNOHANG) reaps with the rusage (Popen.poll would reap it and lose the figures)
+            pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+            if pid == proc.pid:
+                break
+            cpu = proc_cpu_s(proc.pid)
+            now = time.perf_counter()
+            if cpu is not None:
+                if first is None and log.exists() and any(STATUS.match(ln) for ln in log.read_text().splitlines()):
+                    first = (now, cpu)
+                last = (now, cpu)
+            time.sleep(0.2)
+        proc.returncode = os.waitstatus_to_exitcode(status)
         wall = time.perf_counter() - w0
         lines = log.read_text(encoding="utf-8").splitlines() if log.exists() else []
-    return os.waitstatus_to_exitcode(status), wall, usage.ru_utime + usage.ru_stime, lines
+    steady = None
+    if first is not None and last is not None and last[0] - first[0] > 1.0:
+        steady = round(100.0 * (last[1] - first[1]) / (last[0] - first[0]), 1)
+    return {"exit_code": os.waitstatus_to_exitcode(status), "wall_s": wall,
+            "cpu_s": usage.ru_utime + usage.ru_stime, "steady_cpu_percent": steady, "lines": lines}
 
 
 def summarise(lines: list[str], nominal: dict[str, float]) -> dict[str, Any]:
@@ -141,7 +168,7 @@ def main(argv: list[str] | None = None) -> int:
             print(json.dumps(result, indent=2))
             return 1
     try:
-        rc, wall, cpu, lines = run_runtime(config, args.seconds, extra)
+        child = run_runtime(config, args.seconds, extra)
     finally:
         if hil is not None:
             hil.send_signal(signal.SIGINT)
@@ -149,14 +176,19 @@ def main(argv: list[str] | None = None) -> int:
                 hil.wait(timeout=10.0)
             except subprocess.TimeoutExpired:
                 hil.kill()
-    summary = summarise(lines, nominal_rates(config))
-    cpu_pct = 100.0 * cpu / wall if wall > 0 else float("nan")
+    rc, wall, cpu = child["exit_code"], child["wall_s"], child["cpu_s"]
+    summary = summarise(child["lines"], nominal_rates(config))
+    life_pct = 100.0 * cpu / wall if wall > 0 else float("nan")
+    steady_pct = child["steady_cpu_percent"]
+    cpu_pct = steady_pct if steady_pct is not None else life_pct
     result.update({
         "exit_code": rc,
         "wall_s": round(wall, 3),
         "cpu_s": round(cpu, 3),
-        "cpu_percent_of_one_core": round(cpu_pct, 1),
-        "cpu_note": "whole child life, start-up and imports included",
+        "cpu_percent_of_one_core": cpu_pct,
+        "cpu_percent_whole_life": round(life_pct, 1),
+        "cpu_note": "cpu_percent_of_one_core: /proc/<pid>/stat from the first status line to the end (steady "
+        "running); cpu_percent_whole_life: rusage over the child's life, start-up and imports included",
         **summary,
         "goal": f"CPU ≤ {GOAL_CPU_PERCENT} % of one core, every rate held (≥ {RATE_HELD:.0%} of nominal)",
         "load_average_1min_after": os.getloadavg()[0],
