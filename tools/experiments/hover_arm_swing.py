@@ -30,12 +30,13 @@ SETTLE_S = 1.0
 class SwingPlan:
     """The sections' swings one after another, sampled as shapes on the 100 Hz grid."""
 
-    def __init__(self, model: ArmModel, amplitude_deg: float, cycles: int) -> None:
+    def __init__(self, model: ArmModel, amplitude_deg: float, cycles: int, beta_deg: float = 0.0) -> None:
         self.pieces: list[tuple[float, MotorTrajectory]] = []
         t0 = SETTLE_S
         for sec in range(3):
             amp = min(math.radians(amplitude_deg), float(model.geometry.alpha_max_rad[sec]))
-            traj = section_swing(model, sec, amp, cycles=cycles, one_sided=True, dwell_s=0.3)
+            traj = section_swing(model, sec, amp, beta_rad=math.radians(beta_deg), cycles=cycles, one_sided=True,
+                                 dwell_s=0.3)
             self.pieces.append((t0, traj))
             t0 += traj.duration + 0.5
         self.duration = t0 + SETTLE_S
@@ -53,9 +54,10 @@ class SwingPlan:
         return min(len(self.times) - 1, max(0, round(t / 0.01)))
 
 
-def run(feed_forward: bool, amplitude_deg: float, cycles: int, seconds: float | None) -> dict[str, Any]:
+def run(feed_forward: bool, amplitude_deg: float, cycles: int, seconds: float | None,
+        beta_deg: float = 0.0) -> dict[str, Any]:
     sim = CoSim(torque_ff=feed_forward)
-    plan = SwingPlan(sim.world.model, amplitude_deg, cycles)
+    plan = SwingPlan(sim.world.model, amplitude_deg, cycles, beta_deg)
     rec = Recorder()
 
     def arm_setpoint(t: float) -> None:
@@ -124,14 +126,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=None, help="cap the simulated duration (smoke tests)")
     ap.add_argument("--amplitude-deg", type=float, default=60.0, help="stroke of each section (capped at its limit)")
     ap.add_argument("--cycles", type=int, default=1)
+    ap.add_argument("--beta-deg", type=float, default=0.0, help="swing plane (0: the arm loads the roll axis)")
     args = ap.parse_args(argv)
     with ProcessPoolExecutor(2) as pool:
-        futs = [pool.submit(run, ff, args.amplitude_deg, args.cycles, args.seconds) for ff in (False, True)]
+        futs = [pool.submit(run, ff, args.amplitude_deg, args.cycles, args.seconds, args.beta_deg) for ff in (False, True)]
         runs = [f.result() for f in futs]
     without, with_ff = (summary(r) for r in runs)
     metrics = {
         "amplitude_deg": args.amplitude_deg,
         "cycles": args.cycles,
+        "beta_deg": args.beta_deg,
         "simulated_s": float(runs[0]["t"][-1]),
         "without_feed_forward": without,
         "with_feed_forward": with_ff,
