@@ -129,7 +129,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--beta-deg", type=float, default=0.0, help="swing plane (0: the arm loads the roll axis)")
     args = ap.parse_args(argv)
     with ProcessPoolExecutor(2) as pool:
-        futs = [pool.submit(run, ff, args.amplitude_deg, args.cycles, args.seconds, args.beta_deg) for ff in (False, True)]
+        futs = [pool.submit(run, ff, args.amplitude_deg, args.cycles, args.seconds, args.beta_deg)
+                for ff in (False, True)]
         runs = [f.result() for f in futs]
     without, with_ff = (summary(r) for r in runs)
     metrics = {
