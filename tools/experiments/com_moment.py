@@ -9,6 +9,7 @@ moment (its arm load: the physical shape's COM, with dynamics, gravity sag and b
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -44,12 +45,14 @@ def moment_world(model: ArmModel, com_b: np.ndarray[Any, Any], R_IV: np.ndarray[
     return out
 
 
-def run(seconds: float, in_flight: bool) -> dict[str, Any]:
+def run(seconds: float, in_flight: bool, ideal_arm: bool = False) -> dict[str, Any]:
     d = np.genfromtxt(LOG, delimiter=",", skip_header=1)
     t_log, alpha = d[:, 0] + SETTLE_S, np.radians(d[:, [1, 3, 5]])
     beta = np.radians(d[:, [2, 4, 6]])
     sim = CoSim(torque_ff=True)
     sim.world.bench = not in_flight
+    if ideal_arm:  # diagnostic: which part of the error do backlash and gravity sag make?
+        sim.world.arm.params = replace(sim.world.arm.params, backlash_m=(0.0,) * 6, gravity_sag_rad_per_g=0.0)
     model = sim.world.model
     rec = Recorder()
 
@@ -110,14 +113,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("out/experiments"))
     ap.add_argument("--seconds", type=float, default=None, help="simulated seconds (default: the whole profile)")
     ap.add_argument("--in-flight", action="store_true", help="hover the airframe instead of holding it")
+    ap.add_argument("--ideal-arm", action="store_true", help="diagnostic: the physics without backlash and sag")
     args = ap.parse_args(argv)
     full = float(np.genfromtxt(LOG, delimiter=",", skip_header=1)[-1, 0]) + 2.0 * SETTLE_S
-    r = run(full if args.seconds is None else min(args.seconds, full), args.in_flight)
+    r = run(full if args.seconds is None else min(args.seconds, full), args.in_flight, args.ideal_arm)
     est, true, chord = (np.asarray(r[k]) for k in ("est", "true", "chord"))
     metrics = {
         "profile": LOG.name,
         "simulated_s": float(r["t"][-1]),
         "airframe": "hovering" if args.in_flight else "held still (World.bench)",
+        "arm_physics": "ideal (no backlash, no gravity sag): diagnostic" if args.ideal_arm else "as configured",
         "estimate_vs_truth": errors(est, true),
         "chord_midpoint_vs_truth": errors(chord, true),
         "truth_peak_kgcm": float(np.abs(true).max()),
