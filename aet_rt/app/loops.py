@@ -170,6 +170,7 @@ class VehicleLoops:
         if self.modes.arm in (ArmMode.OFF, ArmMode.RELAX) or not torque_sp.valid:
             speeds = np.zeros(6)
             self.speed_loop.reset()
+            self.tension.reset()
         else:
             speeds = self.speed_loop.update(torque_sp.value.torque_nm, measured, stale, ctx.dt)
         reel = speeds / self.reel_radius_m
@@ -183,7 +184,7 @@ class VehicleLoops:
         setpoint, disp = snap.tendon_setpoint, snap.motor_displacement
         if not (setpoint.valid and disp.valid):
             return
-        cmd = self.tension.update(setpoint.value.d_m, disp.value.d_m)
+        cmd = self.tension.update(setpoint.value.d_m, disp.value.d_m, ctx.dt)
         self._publisher.publish(
             Fields.REEL_TORQUE_SETPOINT,
             ReelTorqueSetpoint(cmd.torque_sp_nm, _bits(cmd.floor_active), _bits(cmd.saturated)), ctx.now)

@@ -28,6 +28,8 @@ N_MOTORS = 6
 @dataclass(frozen=True, slots=True)
 class CascadeGains:
     length_gain_nm_per_m: float = 20.0  # K_l: 1 mm of error asks 0.02 N·m (≈ 0.2 kg·cm)
+    length_integral_per_s: float = 0.5  # K_l·this integrates the length error: no droop under a holding load
+    integral_zone_m: float = 0.003  # integrate only this close to the set-point: no wind-up while slew-limited
     torque_p_m_s_per_nm: float = 0.7  # K_τP: with K_l + load stiffness ≈ 22 N·m/m, ζ ≈ 0.8, ω ≈ 9.4 rad/s
     torque_i_m_s2_per_nm: float = 4.0  # K_τI
     tension_limit_nm: float = 0.098  # ≈ 1 kg·cm of reel torque: never exceeded
@@ -79,16 +81,34 @@ class TensionLoop:
     def __init__(self, gains: CascadeGains, holding_load: Callable[[FloatArray], FloatArray] | None = None) -> None:
         self.gains = gains
         self._holding_load = holding_load
+        self._integral = np.zeros(N_MOTORS)  # N·m: the integral term's torque
 
-    def update(self, d_desired_m: FloatArray, d_measured_m: FloatArray) -> TensionCommand:
+    def reset(self) -> None:
+        self._integral[:] = 0.0
+
+    def update(self, d_desired_m: FloatArray, d_measured_m: FloatArray, dt: float = 0.0) -> TensionCommand:
         g = self.gains
         error = np.asarray(d_desired_m) - np.asarray(d_measured_m)
         ff = self._holding_load(np.asarray(d_desired_m)) if self._holding_load else np.zeros(N_MOTORS)
-        raw = g.length_gain_nm_per_m * error + ff
+        proportional = g.length_gain_nm_per_m * error + ff
         # Keep a loaded pair taut: while the holding load is above the floor, the drive never drops below it.
         loaded = np.abs(ff) > g.tension_floor_nm
         floor = np.sign(ff) * g.tension_floor_nm
-        below = loaded & (np.sign(raw) * np.sign(ff) * np.abs(raw) < g.tension_floor_nm)
+
+        def below_floor(raw: FloatArray) -> BoolArray:
+            out: BoolArray = loaded & (np.sign(raw) * np.sign(ff) * np.abs(raw) < g.tension_floor_nm)
+            return out
+
+        if dt > 0.0 and g.length_integral_per_s > 0.0:
+            # Integrate only while the output is inside the tension limit and above the floor (or unwinding).
+            candidate = self._integral + g.length_gain_nm_per_m * g.length_integral_per_s * error * dt
+            trial = proportional + candidate
+            inside = (np.abs(trial) <= g.tension_limit_nm) & ~below_floor(trial) & (np.abs(error) < g.integral_zone_m)
+            unwinding = np.sign(error) != np.sign(self._integral)
+            self._integral = np.where(inside | unwinding, candidate, self._integral)
+            self._integral = np.clip(self._integral, -g.tension_limit_nm, g.tension_limit_nm)
+        raw = proportional + self._integral
+        below = below_floor(raw)
         raw = np.where(below, floor, raw)
         torque = np.clip(raw, -g.tension_limit_nm, g.tension_limit_nm)
         return TensionCommand(torque, np.abs(raw) > g.tension_limit_nm, below)

@@ -29,7 +29,7 @@ def _run(d_desired: np.ndarray, seconds: float, gains: CascadeGains, ff: bool = 
     history = []
     for k in range(int(seconds * 1000)):
         if k % 5 == 0:
-            torque_sp = tension.update(d_desired, d).torque_sp_nm
+            torque_sp = tension.update(d_desired, d, 0.005).torque_sp_nm
         if k % 2 == 0:
             v = speed.update(torque_sp, K_LOAD * d, np.zeros(6, bool), 0.002)
         d = d + v * 0.001
@@ -39,8 +39,9 @@ def _run(d_desired: np.ndarray, seconds: float, gains: CascadeGains, ff: bool = 
 
 def test_step_converges_with_sub_millimetre_overshoot() -> None:
     target = np.array([0.01, -0.004, 0.012, 0.0, 0.02, 0.003])
-    d, hist = _run(target, 4.0, CascadeGains())
-    assert np.allclose(d, target, atol=2e-5)
+    # With an exact holding-load model the length integral has nothing to do: test the P cascade alone.
+    d, hist = _run(target, 4.0, CascadeGains(length_integral_per_s=0.0))
+    assert np.allclose(d, target, atol=5e-5)  # well inside the 0.3 mm reel backlash
     overshoot = np.max(np.abs(hist) - np.abs(target), axis=0)
     # The acceleration limit, not the PI, sets the overshoot: v²/2a at the speed limit is 1 mm.
     assert np.all(overshoot < 0.5e-3)
@@ -111,3 +112,13 @@ def test_configuration_controller_projects_onto_limits() -> None:
     assert not limited_ok and np.allclose(ok, _ideal_motors(ArmShape.from_alpha_beta(
         np.array([0.5, 0.5, 0.2]), np.array([0.3, 1.0, -2.0]))))
     assert np.all(np.abs(d) <= limits.travel_m)
+
+
+def test_length_integral_removes_the_droop_without_a_load_model() -> None:
+    """No holding-load feed-forward: P alone droops by K_LOAD·D/K_l; the integral brings the reel home."""
+    target = np.array([0.02, -0.01, 0.02, 0.0, 0.015, 0.005])
+    droop_only, _ = _run(target, 6.0, CascadeGains(length_integral_per_s=0.0), ff=False)
+    with_integral, hist = _run(target, 12.0, CascadeGains(), ff=False)
+    assert np.max(np.abs(droop_only - target)) > 1e-3  # ≈ 2 mm at 20 mm: the experiment's observation
+    assert np.allclose(with_integral, target, atol=1e-4)
+    assert np.all(np.max(np.abs(hist) - np.abs(target), axis=0) < 1e-3)  # conditional integration: no wind-up
