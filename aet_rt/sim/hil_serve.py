@@ -1,0 +1,216 @@
+"""The ``aet-hil`` rig: every emulator of a ``hil:`` config served in real time on its endpoint.
+
+* The servo bus and each IMU on a pty (:func:`~aet_rt.sim.backend.serve_on_pty`); the configured path becomes a
+  symlink to the /dev/pts slave. The bus echoes the host's bytes only if its ``hil.serve`` link says
+  ``?half_duplex=1`` (a one-wire adapter that loops back); the runtime's link option must then say the same.
+* The flight board (:class:`~aet_rt.sim.autopilot.Autopilot`) and the odometry on UDP (``udpout:`` sends to the
+  runtime's port; ``udp:`` binds and learns the peer).
+* The :class:`World` stepped on the real loop by :func:`run_world`.
+
+Every emulator's end of a link is wrapped in :class:`~aet_rt.sim.hil_link.WireFaults` (bit errors, link loss).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from aet_rt.config.devices import DevicesConfig, ImuProtocol
+from aet_rt.config.links import LinkKind, parse_link
+from aet_rt.config.model import AetConfig
+from aet_rt.devices.flight_health import signing_from_config
+from aet_rt.runtime.clock import Clock
+from aet_rt.sim.autopilot import Autopilot, AutopilotConfig
+from aet_rt.sim.backend import (
+    Emulator,
+    PtyService,
+    make_imu,
+    make_servos,
+    serve_on_pty,
+    sts_on_pty,
+    wit_modbus_on_pty,
+    wit_on_pty,
+)
+from aet_rt.sim.hil_link import WireFaults
+from aet_rt.sim.odometry_emulator import OdometryEmulator
+from aet_rt.sim.sts_servo import ServoEmulator
+from aet_rt.sim.wit_device import WitDevice
+from aet_rt.sim.world import World, run_world
+from aet_rt.transport import ByteStream, make_link, parse_spec
+
+WORLD_WAKE_HZ = 1000.0  # run_world wakes at 1 kHz and catches up in physics steps
+
+
+@dataclass(frozen=True, slots=True)
+class Endpoint:
+    """One served device, as ``aet-hil`` prints it."""
+
+    device: str  # servo_bus, imu1.., flight_board, odometry
+    kind: str  # "pty" or "udp"
+    served: str  # /dev/pts/N, or the local host:port the emulator sends from
+    link: str  # the symlink path, or where datagrams go ("peer" for a bound socket)
+    baud: int | None
+    note: str = ""
+
+    def line(self) -> str:
+        if self.kind == "pty":
+            text = f"{self.device} pty={self.served} link={self.link} baud={self.baud}"
+        else:
+            text = f"{self.device} udp={self.served} to={self.link}"
+        return f"{text} {self.note}".rstrip()
+
+
+@dataclass
+class HilRig:
+    """Everything ``aet-hil`` runs. ``stop()`` cancels the tasks, closes the links, removes the symlinks."""
+
+    world: World
+    clock: Clock
+    servos: dict[int, ServoEmulator] = field(default_factory=dict)
+    imus: dict[int, WitDevice] = field(default_factory=dict)
+    wires: dict[str, WireFaults] = field(default_factory=dict)
+    services: dict[str, PtyService] = field(default_factory=dict)
+    symlinks: dict[str, tuple[Path, str]] = field(default_factory=dict)
+    endpoints: list[Endpoint] = field(default_factory=list)
+    board: Autopilot | None = None
+    odometry: OdometryEmulator | None = None
+    tasks: list[asyncio.Task[None]] = field(default_factory=list)
+
+    async def stop(self) -> None:
+        for task in self.tasks:
+            task.cancel()
+        await asyncio.gather(*self.tasks, return_exceptions=True)
+        self.tasks.clear()
+        for service in self.services.values():
+            await service.stop()
+        for wire in self.wires.values():
+            await wire.close()  # a pty's master is closed already: this stops the wire's own task
+        for path, target in self.symlinks.values():
+            _remove_symlink(path, target)
+        self.symlinks.clear()
+
+    def failed(self) -> BaseException | None:
+        """The first emulator task that ended by itself (they serve forever): its exception, or a RuntimeError."""
+        for task in [*self.tasks, *(s.task for s in self.services.values())]:
+            if task.done() and not task.cancelled():
+                exc = task.exception()
+                return exc if exc is not None else RuntimeError(f"{task.get_name()} stopped")
+        return None
+
+
+def _devices(cfg: AetConfig) -> DevicesConfig:
+    if cfg.devices is None or cfg.hil is None:
+        raise ValueError("aet-hil needs a config with devices: and hil: sections")
+    return cfg.devices
+
+
+def _pty_target(link: str, what: str) -> Path:
+    spec = parse_link(link)
+    if spec.kind is not LinkKind.PTY:
+        raise ValueError(f"{what}: aet-hil serves byte-stream devices on pty: paths, got {link!r}")
+    return Path(spec.target)
+
+
+def _symlink(path: Path, target: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.is_symlink() or path.exists():
+        if not path.is_symlink():
+            raise ValueError(f"{path} exists and is not a symlink: refusing to replace it")
+        path.unlink()
+    path.symlink_to(target)
+
+
+def _remove_symlink(path: Path, target: str) -> None:
+    """Remove our symlink, not one a later aet-hil made at the same path."""
+    with contextlib.suppress(OSError):
+        if path.is_symlink() and os.readlink(path) == target:
+            path.unlink()
+
+
+def serve_echo(cfg: AetConfig) -> bool:
+    """Whether the served servo bus echoes the host's bytes: its hil.serve link says ``?half_duplex=1``."""
+    assert cfg.hil is not None
+    return parse_spec(cfg.hil.serve.servo_bus).option("half_duplex")
+
+
+async def _serve_pty(
+    rig: HilRig, name: str, path: Path, baud: int, make: Callable[[ByteStream, bool], Emulator], note: str = ""
+) -> None:
+    def wrapped(link: ByteStream, pace: bool) -> Emulator:
+        wire = rig.wires[name] = WireFaults(link, rig.world.rng(f"wire:{name}"))
+        return make(wire, pace)
+
+    service = rig.services[name] = await serve_on_pty(wrapped, baud)
+    _symlink(path, service.slave_path)
+    rig.symlinks[name] = (path, service.slave_path)
+    rig.endpoints.append(Endpoint(name, "pty", service.slave_path, str(path), baud, note))
+
+
+async def _serve_ptys(rig: HilRig, cfg: AetConfig) -> None:
+    devices, serve = _devices(cfg), cfg.hil.serve  # type: ignore[union-attr]
+    echo = serve_echo(cfg)
+    servos = make_servos(cfg, rig.world)
+    rig.servos = {s.servo_id: s for s in servos}
+    path = _pty_target(serve.servo_bus, "hil.serve.servo_bus")
+    note = f"echo={'on' if echo else 'off'} ids={','.join(map(str, rig.servos))}"
+    await _serve_pty(rig, "servo_bus", path, devices.servo_bus.baud, sts_on_pty(servos, echo=echo), note)
+    for imu in devices.imus:
+        if imu.disk not in serve.imus:
+            continue
+        path = _pty_target(serve.imus[imu.disk], f"hil.serve.imus.{imu.disk}")
+        device = rig.imus[imu.disk] = make_imu(imu, rig.world)
+        if imu.protocol is ImuProtocol.SERIAL_STREAM:
+            factory = wit_on_pty(device, rig.world, imu.disk)
+        else:
+            factory = wit_modbus_on_pty([(device, imu.disk)], rig.world, imu.modbus_response_us * 1e-6)
+        await _serve_pty(rig, f"imu{imu.disk}", path, imu.baud, factory, f"protocol={imu.protocol.value}")
+
+
+async def _open_udp(rig: HilRig, name: str, spec_text: str) -> WireFaults:
+    spec = parse_link(spec_text)
+    if spec.kind not in (LinkKind.UDP, LinkKind.UDPOUT):
+        raise ValueError(f"hil.serve.{name}: aet-hil serves MAVLink on udp:/udpout:, got {spec_text!r}")
+    link = make_link(spec_text)
+    await link.open()
+    wire = rig.wires[name] = WireFaults(link, rig.world.rng(f"wire:{name}"), backlog_limit=None)
+    local = getattr(link, "local_address", None)
+    served = f"{local[0]}:{local[1]}" if local is not None else "?"
+    to = f"{spec.target}:{spec.port}" if spec.kind is LinkKind.UDPOUT else "first-sender"
+    rig.endpoints.append(Endpoint(name, "udp", served, to, None))
+    return wire
+
+
+async def _serve_mavlink(rig: HilRig, cfg: AetConfig, seed: int, unix_time: Callable[[], float] | None) -> None:
+    devices, serve = _devices(cfg), cfg.hil.serve  # type: ignore[union-attr]
+    fb, odo = devices.flight_board, devices.odometry
+    wire = await _open_udp(rig, "flight_board", serve.flight_board)
+    board_cfg = AutopilotConfig(system_id=fb.target_system, component_id=fb.target_component or 1, seed=seed)
+    signing = signing_from_config(fb.signing, unix_time)
+    rig.board = Autopilot(rig.world, wire, clock=rig.clock, config=board_cfg, signing=signing)
+    rig.tasks.append(asyncio.create_task(rig.board.run(), name="hil-flight-board"))
+    wire = await _open_udp(rig, "odometry", serve.odometry)
+    rig.odometry = OdometryEmulator(
+        rig.world, wire, clock=rig.clock, rate_hz=odo.rate_hz, seed=seed,
+        system_id=odo.source_system, component_id=odo.source_component,
+    )  # fmt: skip
+    rig.tasks.append(asyncio.create_task(rig.odometry.run(), name="hil-odometry"))
+
+
+async def start_rig(
+    cfg: AetConfig, world: World, clock: Clock, *, unix_time: Callable[[], float] | None = None
+) -> HilRig:
+    """Serve every device of ``cfg`` and start the physics on the running (real-time) loop."""
+    _devices(cfg)
+    rig = HilRig(world, clock)
+    try:
+        await _serve_ptys(rig, cfg)
+        await _serve_mavlink(rig, cfg, world.seed, unix_time)
+    except BaseException:
+        await rig.stop()
+        raise
+    rig.tasks.append(asyncio.create_task(run_world(world, WORLD_WAKE_HZ), name="hil-world"))
+    return rig
