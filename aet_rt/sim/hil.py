@@ -1,0 +1,170 @@
+"""``aet-hil``: the vehicle's device emulators served in real time, for ``aet-run`` or a vendor tool to connect to.
+
+    aet-hil --config configs/hil.yaml [--seed N] [--duration S] [--faults-port P]
+
+Prints one line per served device (``servo_bus pty=/dev/pts/N link=/tmp/aet-hil/servo_bus baud=…``,
+``flight_board udp=HOST:PORT to=HOST:PORT``, …), the control port (``control tcp=127.0.0.1:P``), then ``ready``;
+afterwards a ``status`` line about once a second and, at exit, ``exit {json}`` with its own CPU use
+(``resource.getrusage``). SIGINT/SIGTERM or the end of ``--duration`` stop it cleanly (exit 0, symlinks removed).
+Exit 2: the config is invalid; exit 1: an endpoint could not be served or an emulator failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import datetime
+import json
+import resource
+import signal
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from aet_rt.config import load_config
+from aet_rt.config.errors import ConfigError
+from aet_rt.config.model import AetConfig
+from aet_rt.runtime.clock import RealClock
+from aet_rt.sim.hil_control import ControlServer
+from aet_rt.sim.hil_faults import FaultController
+from aet_rt.sim.hil_serve import HilRig, start_rig
+from aet_rt.sim.world import World
+from aet_rt.transport import TransportError
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="aet-hil", description="Serve the AET device emulators in real time.")
+    p.add_argument("--config", required=True, type=Path, help="a config with devices: and hil: (configs/hil.yaml)")
+    p.add_argument("--seed", type=int, default=None, help="world seed (default: hil.seed)")
+    p.add_argument("--duration", type=float, default=None, help="stop after S seconds (default: run until SIGINT)")
+    p.add_argument("--faults-port", type=int, default=0, help="TCP port of the fault control (default: any free)")
+    p.add_argument("--status-interval", type=float, default=1.0, help="seconds between status lines (0: none)")
+    return p
+
+
+def _say(text: str) -> None:
+    print(text, flush=True)
+
+
+def _unix_time(clock: RealClock) -> Callable[[], float]:
+    """Unix seconds on the loop's clock (MAVLink signing timestamps), fixed once at start-up."""
+    offset = datetime.datetime.now(datetime.UTC).timestamp() - clock.now()
+    return lambda: clock.now() + offset
+
+
+class Status:
+    """The once-a-second line: sim time, physics steps per second, skipped steps, bytes per link (to/from host)."""
+
+    def __init__(self, rig: HilRig) -> None:
+        self.rig = rig
+        self._last = (rig.clock.now(), rig.world.steps)
+
+    def line(self) -> str:
+        now, world = self.rig.clock.now(), self.rig.world
+        t0, steps0 = self._last
+        self._last = (now, world.steps)
+        rate = (world.steps - steps0) / max(now - t0, 1e-9)
+        links = " ".join(f"{n}={w.wire.to_host_bytes}/{w.wire.from_host_bytes}" for n, w in self.rig.wires.items())
+        return (
+            f"status sim={world.time_s:.2f}s steps/s={rate:.0f} skipped={world.skipped_steps} "
+            f"{links}"
+        )
+
+
+def _usage(rig: HilRig, wall_s: float, control: ControlServer) -> dict[str, Any]:
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    cpu = ru.ru_utime + ru.ru_stime
+    return {
+        "wall_s": round(wall_s, 3),
+        "cpu_user_s": round(ru.ru_utime, 3),
+        "cpu_system_s": round(ru.ru_stime, 3),
+        "cpu_fraction": round(cpu / wall_s, 4) if wall_s > 0 else None,
+        "max_rss_kib": ru.ru_maxrss,
+        "sim_time_s": round(rig.world.time_s, 3),
+        "world_steps": rig.world.steps,
+        "skipped_steps": rig.world.skipped_steps,
+        "control_commands": control.commands,
+        "control_refused": control.refused,
+        "links": {n: w.wire.as_dict() for n, w in rig.wires.items()},
+    }
+
+
+async def _wait(stop: asyncio.Event, rig: HilRig, args: argparse.Namespace, status: Status) -> BaseException | None:
+    clock = rig.clock
+    start = clock.now()
+    interval = args.status_interval if args.status_interval > 0 else 0.25
+    k = 0
+    while not stop.is_set():
+        k += 1
+        deadline = start + k * interval
+        if args.duration is not None:
+            deadline = min(deadline, start + args.duration)
+        try:
+            async with clock.timeout(max(deadline - clock.now(), 0.0)):
+                await stop.wait()
+        except TimeoutError:
+            pass
+        failure = rig.failed()
+        if failure is not None:
+            return failure
+        if args.status_interval > 0 and not stop.is_set():
+            _say(status.line())
+        if args.duration is not None and clock.now() - start >= args.duration:
+            break
+    return None
+
+
+async def _serve(cfg: AetConfig, args: argparse.Namespace) -> int:
+    assert cfg.hil is not None
+    clock = RealClock()
+    world = World(cfg, seed=args.seed)
+    signing = cfg.devices is not None and cfg.devices.flight_board.signing.enabled
+    rig = await start_rig(cfg, world, clock, unix_time=_unix_time(clock) if signing else None)
+    controller = FaultController(rig)
+    control: ControlServer | None = None
+    try:
+        controller.apply_config(cfg.hil.faults)
+        control = await ControlServer(controller, port=args.faults_port).open()
+        stop = asyncio.Event()
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, stop.set)
+        _say(f"aet-hil config={args.config} seed={world.seed} physics_hz={1.0 / world.dt:g}")
+        for endpoint in rig.endpoints:
+            _say(endpoint.line())
+        host, port = control.address
+        _say(f"control tcp={host}:{port}")
+        _say("ready")
+        start = clock.now()
+        failure = await _wait(stop, rig, args, Status(rig))
+        wall = clock.now() - start
+    finally:
+        if control is not None:
+            await control.close()
+        await rig.stop()
+    if failure is not None:
+        print(f"aet-hil: an emulator failed: {failure!r}", file=sys.stderr)
+    _say("exit " + json.dumps(_usage(rig, wall, control)))
+    return 1 if failure is not None else 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        cfg = load_config(args.config)
+    except ConfigError as exc:
+        print(f"aet-hil: {exc}", file=sys.stderr)
+        return 2
+    if cfg.hil is None or cfg.devices is None:
+        print(f"aet-hil: {args.config}: needs devices: and hil: sections", file=sys.stderr)
+        return 2
+    try:
+        return asyncio.run(_serve(cfg, args))
+    except (TransportError, OSError, ValueError) as exc:
+        print(f"aet-hil: cannot serve: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
