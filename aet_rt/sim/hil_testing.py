@@ -1,0 +1,159 @@
+"""``aet-hil`` in a subprocess, for tests and benches: start, read what it serves, send fault commands, stop.
+
+    with HilProcess(config_path, "--duration", "60") as hil:
+        hil.endpoints["servo_bus"]["link"]      # the symlink path; ["pty"] the /dev/pts path
+        hil.command({"fault": "imu_unplug", "disk": 2})
+    hil.returncode, hil.usage                   # exit status, the ``exit {json}`` line
+
+Every wait is bounded by ``wait_s`` (hang guards, not timing checks).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import select
+import signal
+import socket
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+ENDPOINT_DEVICES = ("servo_bus", "flight_board", "odometry", "control")
+
+
+def free_port(kind: int = socket.SOCK_DGRAM) -> int:
+    """A port the kernel just handed out on 127.0.0.1 (free now; another process could still take it)."""
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def parse_endpoint(line: str) -> tuple[str, dict[str, str]]:
+    """``servo_bus pty=/dev/pts/3 link=/tmp/x baud=1000000`` → ("servo_bus", {"pty": ..., "link": ..., ...})."""
+    name, *fields = line.split()
+    return name, dict(f.split("=", 1) for f in fields if "=" in f)
+
+
+class HilProcess:
+    """One ``aet-hil`` subprocess (see the module docstring)."""
+
+    def __init__(self, config: Path, *args: str, wait_s: float = 30.0, cwd: Path | None = None) -> None:
+        self.argv = [sys.executable, "-m", "aet_rt.sim.hil", "--config", str(config), *args]
+        self.wait_s = wait_s
+        self.cwd = cwd
+        self.endpoints: dict[str, dict[str, str]] = {}
+        self.lines: list[str] = []
+        self.usage: dict[str, Any] | None = None
+        self.returncode: int | None = None
+        self.stderr = ""
+        self._proc: subprocess.Popen[bytes] | None = None
+        self._out = b""
+        self._control: socket.socket | None = None
+        self._control_rx = b""
+
+    # -- life cycle -----------------------------------------------------------------------------------------------
+    def __enter__(self) -> HilProcess:
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        self._proc = subprocess.Popen(
+            self.argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, bufsize=0, env=env, cwd=self.cwd
+        )
+        try:
+            while True:
+                line = self.next_line()
+                if line is None:
+                    raise RuntimeError(f"aet-hil exited before ready: {self._finish()}")
+                if line == "ready":
+                    return self
+                if "=" in line and not line.startswith(("aet-hil", "status")):
+                    name, fields = parse_endpoint(line)
+                    self.endpoints[name] = fields
+        except BaseException:
+            self._finish(kill=True)
+            raise
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def stop(self, sig: int = signal.SIGTERM) -> int:
+        """Signal it, collect the rest of its output; the exit status."""
+        if self._proc is not None and self._proc.poll() is None:
+            self._proc.send_signal(sig)
+        self._finish()
+        assert self.returncode is not None
+        return self.returncode
+
+    def _finish(self, kill: bool = False) -> str:
+        if self._control is not None:
+            self._control.close()
+            self._control = None
+        proc = self._proc
+        if proc is None:
+            return self.stderr
+        if kill and proc.poll() is None:
+            proc.kill()
+        try:
+            out, err = proc.communicate(timeout=self.wait_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, err = proc.communicate()
+        self.returncode = proc.returncode
+        self.stderr = err.decode(errors="replace")
+        for line in (self._out + out).decode(errors="replace").splitlines():
+            self._keep(line)
+        self._out = b""
+        self._proc = None
+        return self.stderr
+
+    # -- output -----------------------------------------------------------------------------------------------------
+    def _keep(self, line: str) -> None:
+        self.lines.append(line)
+        if line.startswith("exit "):
+            self.usage = json.loads(line[5:])
+
+    def next_line(self) -> str | None:
+        """The next stdout line, or None at EOF; RuntimeError after ``wait_s`` of silence."""
+        assert self._proc is not None and self._proc.stdout is not None
+        fd = self._proc.stdout.fileno()
+        while b"\n" not in self._out:
+            ready, _, _ = select.select([fd], [], [], self.wait_s)
+            if not ready:
+                raise RuntimeError(f"aet-hil printed nothing for {self.wait_s} s")
+            chunk = os.read(fd, 65536)
+            if not chunk:
+                return None
+            self._out += chunk
+        raw, self._out = self._out.split(b"\n", 1)
+        line = raw.decode(errors="replace")
+        self._keep(line)
+        return line
+
+    def wait_status(self, count: int = 1) -> str:
+        """Read until ``count`` more status lines have been printed; the last one."""
+        seen = 0
+        while True:
+            line = self.next_line()
+            if line is None:
+                raise RuntimeError("aet-hil exited")
+            if line.startswith("status "):
+                seen += 1
+                if seen >= count:
+                    return line
+
+    # -- control port -----------------------------------------------------------------------------------------------
+    def command(self, cmd: object) -> dict[str, Any]:
+        """Send one command (an object, or a raw str line) to the control port; its reply."""
+        if self._control is None:
+            host, port = self.endpoints["control"]["tcp"].rsplit(":", 1)
+            self._control = socket.create_connection((host, int(port)), timeout=self.wait_s)
+        line = cmd if isinstance(cmd, str) else json.dumps(cmd)
+        self._control.sendall(line.encode() + b"\n")
+        while b"\n" not in self._control_rx:
+            chunk = self._control.recv(65536)
+            if not chunk:
+                raise RuntimeError("control port closed")
+            self._control_rx += chunk
+        reply, self._control_rx = self._control_rx.split(b"\n", 1)
+        out: dict[str, Any] = json.loads(reply)
+        return out
