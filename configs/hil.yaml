@@ -32,7 +32,7 @@ logging:
 
 hil:
   seed: 7
-  physics_hz: 2000
+  physics_hz: 1000                       # real time on one core beside the emulators (2 kHz costs ~80 % of it)
   serve:
     servo_bus: pty:/tmp/aet-hil/servo_bus
     imus:

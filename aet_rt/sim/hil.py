@@ -1,6 +1,6 @@
 """``aet-hil``: the vehicle's device emulators served in real time, for ``aet-run`` or a vendor tool to connect to.
 
-    aet-hil --config configs/hil.yaml [--seed N] [--duration S] [--faults-port P]
+    aet-hil --config configs/hil.yaml [--seed N] [--duration S] [--faults-port P] [--bench]
 
 Prints one line per served device (``servo_bus pty=/dev/pts/N link=/tmp/aet-hil/servo_bus baud=…``,
 ``flight_board udp=HOST:PORT to=HOST:PORT``, …), the control port (``control tcp=127.0.0.1:P``), then ``ready``;
@@ -39,6 +39,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=None, help="world seed (default: hil.seed)")
     p.add_argument("--duration", type=float, default=None, help="stop after S seconds (default: run until SIGINT)")
     p.add_argument("--faults-port", type=int, default=0, help="TCP port of the fault control (default: any free)")
+    p.add_argument("--bench", action="store_true", help="airframe held on a stand: only the arm moves (cheaper)")
     p.add_argument("--status-interval", type=float, default=1.0, help="seconds between status lines (0: none)")
     return p
 
@@ -119,6 +120,7 @@ async def _serve(cfg: AetConfig, args: argparse.Namespace) -> int:
     assert cfg.hil is not None
     clock = RealClock()
     world = World(cfg, seed=args.seed)
+    world.bench = args.bench
     signing = cfg.devices is not None and cfg.devices.flight_board.signing.enabled
     rig = await start_rig(cfg, world, clock, unix_time=_unix_time(clock) if signing else None)
     controller = FaultController(rig)

@@ -110,6 +110,8 @@ _COMMAND: TypeAdapter[Command] = TypeAdapter(Command)
 
 def parse_command(raw: object) -> Command:
     """A validated command from decoded JSON; :class:`FaultError` with a one-line reason otherwise."""
+    if not isinstance(raw, dict):
+        raise FaultError(f"a command is a JSON object with a 'fault' key, not {type(raw).__name__}")
     try:
         return _COMMAND.validate_python(raw)
     except ValidationError as exc:

@@ -39,10 +39,12 @@ from aet_rt.sim.hil_link import WireFaults
 from aet_rt.sim.odometry_emulator import OdometryEmulator
 from aet_rt.sim.sts_servo import ServoEmulator
 from aet_rt.sim.wit_device import WitDevice
-from aet_rt.sim.world import World, run_world
+from aet_rt.sim.world import World
 from aet_rt.transport import ByteStream, make_link, parse_spec
 
-WORLD_WAKE_HZ = 1000.0  # run_world wakes at 1 kHz and catches up in physics steps
+WORLD_WAKE_HZ = 1000.0
+WORLD_CHUNK_STEPS = 2  # physics steps between two chances for the emulators' I/O to run
+WORLD_MAX_LAG_S = 0.1  # further behind than this, physics steps are skipped (counted), never caught up
 
 
 @dataclass(frozen=True, slots=True)
@@ -212,5 +214,33 @@ async def start_rig(
     except BaseException:
         await rig.stop()
         raise
-    rig.tasks.append(asyncio.create_task(run_world(world, WORLD_WAKE_HZ), name="hil-world"))
+    rig.tasks.append(asyncio.create_task(step_in_real_time(world, clock), name="hil-world"))
     return rig
+
+
+async def step_in_real_time(world: World, clock: Clock, wake_hz: float = WORLD_WAKE_HZ) -> None:
+    """Keep ``world.time_s`` on the clock, forever, yielding to the loop every :data:`WORLD_CHUNK_STEPS` steps.
+
+    :func:`~aet_rt.sim.world.run_world` catches up in one go; on a busy real-time loop that blocks a servo reply
+    for tens of ms. Here a reply waits at most one chunk (~1 ms), and a loop more than :data:`WORLD_MAX_LAG_S`
+    behind skips steps (``world.skipped_steps``) rather than stalling the devices to catch up.
+    """
+    start = clock.now()
+    max_lag = max(1, round(WORLD_MAX_LAG_S / world.dt))
+    done = 0
+    while True:
+        elapsed = clock.now() - start
+        await clock.sleep_until(start + (int(elapsed * wake_hz) + 1) / wake_hz)
+        due = int((clock.now() - start) / world.dt + 1e-6) - done
+        if due > max_lag:
+            world.skipped_steps += due - max_lag
+            done += due - max_lag
+            due = max_lag
+        while due > 0:
+            n = min(due, WORLD_CHUNK_STEPS)
+            for _ in range(n):
+                world.step()
+            done += n
+            due -= n
+            if due > 0:
+                await asyncio.sleep(0)

@@ -130,7 +130,8 @@ class HilProcess:
         return line
 
     def wait_status(self, count: int = 1) -> str:
-        """Read until ``count`` more status lines have been printed; the last one."""
+        """Wait for ``count`` status lines printed after this call (older ones waiting in the pipe are skipped)."""
+        self._skip_waiting()
         seen = 0
         while True:
             line = self.next_line()
@@ -140,6 +141,18 @@ class HilProcess:
                 seen += 1
                 if seen >= count:
                     return line
+
+    def _skip_waiting(self) -> None:
+        assert self._proc is not None and self._proc.stdout is not None
+        fd = self._proc.stdout.fileno()
+        while select.select([fd], [], [], 0)[0]:
+            chunk = os.read(fd, 65536)
+            if not chunk:
+                break
+            self._out += chunk
+        *lines, self._out = self._out.split(b"\n")
+        for line in lines:
+            self._keep(line.decode(errors="replace"))
 
     # -- control port -----------------------------------------------------------------------------------------------
     def command(self, cmd: object) -> dict[str, Any]:

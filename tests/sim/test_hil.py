@@ -1,0 +1,307 @@
+"""``aet-hil`` end to end: the real console program in a subprocess, clients that know nothing of our code.
+
+One aet-hil per module (start-up costs seconds); its endpoints are moved to a temporary directory and free
+ports by a config that extends configs/hil.yaml. Feetech's SDK drives the servo bus through the configured
+symlink, our WitParser reads an IMU pty, pymavlink's mavutil talks to the flight board over UDP, and fault
+commands go to the control port. Real time: no timing asserts; every wait is a generous hang guard.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import socket
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+import serial
+
+from aet_rt.sim.hil_testing import HilProcess, free_port
+from protocols.witmotion.frames import AccelerationFrame
+from protocols.witmotion.parser import WitParser
+
+ROOT = Path(__file__).resolve().parents[2]
+IDS = (1, 2, 3, 4, 5, 6)
+WAIT_S = 30.0
+
+scs = pytest.importorskip("scservo_sdk")
+scs_def = pytest.importorskip("scservo_sdk.scservo_def")
+scs_port = pytest.importorskip("scservo_sdk.port_handler")
+mavutil = pytest.importorskip("pymavlink.mavutil")
+
+
+def hil_config(directory: Path, flight_port: int, odometry_port: int) -> Path:
+    """configs/hil.yaml with its ptys in ``directory`` and its UDP ports moved (what the runtime and aet-hil use)."""
+    links = {name: f"pty:{directory / name}" for name in ("servo_bus", "imu1", "imu2", "imu3")}
+    text = {
+        "extends": str(ROOT / "configs" / "hil.yaml"),
+        "devices": {
+            "servo_bus": {"link": links["servo_bus"]},
+            "imus": [
+                {"disk": d, "link": links[f"imu{d}"], "baud": 230400, "output_rate_hz": 200} for d in (1, 2, 3)
+            ],
+            "flight_board": {"link": f"udp:127.0.0.1:{flight_port}"},
+            "odometry": {"link": f"udp:127.0.0.1:{odometry_port}"},
+        },
+        "hil": {
+            "serve": {
+                "servo_bus": links["servo_bus"],
+                "imus": {d: links[f"imu{d}"] for d in (1, 2, 3)},
+                "flight_board": f"udpout:127.0.0.1:{flight_port}",
+                "odometry": f"udpout:127.0.0.1:{odometry_port}",
+            }
+        },
+    }
+    path = directory / "hil-test.yaml"
+    path.write_text(json.dumps(text, indent=1))  # JSON is YAML
+    return path
+
+
+@pytest.fixture(scope="module")
+def hil(tmp_path_factory: pytest.TempPathFactory) -> Iterator[HilProcess]:
+    directory = tmp_path_factory.mktemp("hil")
+    flight_port, odometry_port = free_port(), free_port()
+    config = hil_config(directory, flight_port, odometry_port)
+    with HilProcess(config, "--duration", "300", "--seed", "11", wait_s=WAIT_S, cwd=ROOT) as proc:
+        proc.flight_port = flight_port  # type: ignore[attr-defined]
+        yield proc
+
+
+# -- what it serves ---------------------------------------------------------------------------------------------
+
+
+def test_prints_every_endpoint_and_links_the_configured_paths(hil: HilProcess) -> None:
+    assert set(hil.endpoints) == {"servo_bus", "imu1", "imu2", "imu3", "flight_board", "odometry", "control"}
+    for name in ("servo_bus", "imu1", "imu2", "imu3"):
+        link = Path(hil.endpoints[name]["link"])
+        assert link.is_symlink() and str(link.resolve()) == hil.endpoints[name]["pty"]
+        assert hil.endpoints[name]["pty"].startswith("/dev/pts/")
+    assert hil.endpoints["flight_board"]["to"] == f"127.0.0.1:{hil.flight_port}"  # type: ignore[attr-defined]
+    assert hil.endpoints["servo_bus"]["echo"] == "off"
+    assert hil.wait_status().startswith("status sim=")
+
+
+# -- (a) Feetech's SDK on the servo bus -------------------------------------------------------------------------
+
+
+@pytest.fixture
+def sdk(monkeypatch: pytest.MonkeyPatch) -> Iterator[Any]:
+    monkeypatch.setattr(scs_port, "LATENCY_TIMER", 1000)  # packet timeout 2 s: a loaded machine is fine
+    previous = scs_def.SCS_GETEND()
+    try:
+        yield scs.PacketHandler(0)  # STS: little-endian
+    finally:
+        scs_def.SCS_SETEND(previous)
+
+
+def _sdk_session(ph: Any, path: str) -> dict[str, Any]:
+    port = scs.PortHandler(path)
+    assert port.openPort()
+    seen: dict[str, Any] = {}
+    try:
+        seen["ping"] = {i: ph.ping(port, i) for i in IDS}
+        reader = scs.GroupSyncRead(port, ph, 56, 6)  # present position, speed, load
+        for i in IDS:
+            assert reader.addParam(i)
+        seen["sync_read"] = reader.txRxPacket()
+        seen["values"] = {i: tuple(reader.getData(i, a, 2) for a in (56, 58, 60)) for i in IDS}
+        seen["single"] = {i: ph.read2ByteTxRx(port, i, 56) for i in IDS}
+    finally:
+        port.closePort()
+    return seen
+
+
+def test_feetech_sdk_pings_and_sync_reads_all_six_servos(hil: HilProcess, sdk: Any) -> None:
+    seen = _sdk_session(sdk, hil.endpoints["servo_bus"]["link"])  # the path aet-run opens
+    ok = scs_def.COMM_SUCCESS
+    for i in IDS:
+        model, result, error = seen["ping"][i]
+        assert (result, error) == (ok, 0), f"ping {i}: {sdk.getTxRxResult(result)}"
+        assert model > 0
+    assert seen["sync_read"] == ok
+    for i in IDS:
+        position, result, error = seen["single"][i]
+        assert (result, error) == (ok, 0)
+        sync_position = seen["values"][i][0]
+        assert 0 <= sync_position < 4096
+        # the arm rests: the shaft barely moves between the two reads (one count is a step of 0.088°)
+        assert abs(sync_position - position) <= 3
+
+
+# -- (b) our WitParser on an IMU pty ----------------------------------------------------------------------------
+
+
+def _frames(path: str, want: int) -> list[Any]:
+    parser = WitParser()
+    frames: list[Any] = []
+    with serial.Serial(path, 230400, timeout=0.5) as port:
+        for _ in range(int(WAIT_S / 0.5)):
+            frames += parser.feed(port.read(4096))
+            if sum(isinstance(f, AccelerationFrame) for f in frames) >= want:
+                break
+    return frames
+
+
+def test_wit_parser_reads_an_imu_pty_and_feels_one_g(hil: HilProcess) -> None:
+    frames = _frames(hil.endpoints["imu1"]["link"], want=20)
+    acc = [f.acceleration_g for f in frames if isinstance(f, AccelerationFrame)][-10:]
+    assert len(acc) == 10
+    for a in acc:  # the vehicle stands on the ground: the end disk senses gravity only
+        assert 0.9 < math.sqrt(sum(c * c for c in a)) < 1.1
+
+
+# -- (c) pymavlink's mavutil on the flight board ----------------------------------------------------------------
+
+
+@pytest.fixture
+def gcs(hil: HilProcess, monkeypatch: pytest.MonkeyPatch) -> Iterator[Any]:
+    previous = mavutil.current_dialect
+    monkeypatch.setenv("MAVLINK20", "1")
+    mavutil.set_dialect("common")
+    port = hil.flight_port  # type: ignore[attr-defined]
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
+    try:
+        yield conn
+    finally:
+        conn.close()
+        mavutil.set_dialect(previous)
+
+
+def test_mavutil_gets_heartbeat_and_a_parameter_over_udp(gcs: Any) -> None:
+    hb = gcs.wait_heartbeat(timeout=WAIT_S)  # the board sends to the runtime's port; mavutil listens there
+    assert hb is not None and hb.get_srcSystem() == 1
+    first = None
+    for _ in range(10):
+        gcs.mav.param_request_read_send(1, 1, b"", 0)
+        first = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=2.0)
+        if first is not None:
+            break
+    assert first is not None and first.param_index == 0
+    gcs.mav.param_request_read_send(1, 1, first.param_id.encode(), -1)
+    by_name = gcs.recv_match(type="PARAM_VALUE", condition="PARAM_VALUE.param_index==0", blocking=True, timeout=5)
+    assert by_name is not None and (by_name.param_id, by_name.param_value) == (first.param_id, first.param_value)
+
+
+# -- (d) fault commands on the control port ---------------------------------------------------------------------
+
+
+def _wire(hil: HilProcess, device: str) -> dict[str, Any]:
+    status = hil.command({"fault": "status"})
+    assert status["ok"]
+    out: dict[str, Any] = status["links"][device]
+    return out
+
+
+def _emitted(hil: HilProcess, device: str) -> int:
+    """Bytes the device sent: delivered, or dropped because no client reads the pty (a UART with no listener)."""
+    wire = _wire(hil, device)
+    return int(wire["to_host_bytes"] + wire["backlog_dropped_bytes"])
+
+
+def test_imu_unplug_silences_that_pty_and_replug_restores_it(hil: HilProcess) -> None:
+    assert hil.command({"fault": "imu_unplug", "disk": 2}) == {"ok": True, "fault": "imu_unplug", "disk": 2}
+    silent, talking = _emitted(hil, "imu2"), _emitted(hil, "imu1")
+    hil.wait_status(2)
+    assert _emitted(hil, "imu1") > talking
+    assert _emitted(hil, "imu2") == silent
+    assert hil.command({"fault": "imu_replug", "disk": 2})["ok"]
+    frames = _frames(hil.endpoints["imu2"]["link"], want=5)
+    assert sum(isinstance(f, AccelerationFrame) for f in frames) >= 5
+
+
+def test_servo_overload_shows_in_the_sdk_status_byte(hil: HilProcess, sdk: Any) -> None:
+    assert hil.command({"fault": "servo_overload", "id": 3})["ok"]
+    port = scs.PortHandler(hil.endpoints["servo_bus"]["link"])
+    assert port.openPort()
+    try:
+        _, result, error = sdk.ping(port, 3)
+        _, result4, error4 = sdk.ping(port, 4)
+    finally:
+        port.closePort()
+    assert result == result4 == scs_def.COMM_SUCCESS
+    assert "Overload" in sdk.getRxPacketError(error) and error4 == 0  # the SDK's own reading of the status byte
+    assert hil.command({"fault": "status"})["servos"]["3"]["overload"]
+
+
+def test_link_loss_drops_everything_then_clear_restores(hil: HilProcess) -> None:
+    reply = hil.command({"fault": "link_loss", "device": "odometry"})
+    assert reply == {"ok": True, "fault": "link_loss", "device": "odometry", "seconds": None}
+    before = _wire(hil, "odometry")
+    hil.wait_status()
+    after = _wire(hil, "odometry")
+    assert after["lost"] and after["to_host_bytes"] == before["to_host_bytes"]
+    assert after["lost_bytes"] > before["lost_bytes"]
+    assert hil.command({"fault": "clear"})["ok"]
+    hil.wait_status()
+    cleared = _wire(hil, "odometry")
+    assert not cleared["lost"] and cleared["to_host_bytes"] > after["to_host_bytes"]
+
+
+def _ping_result(sdk: Any, port: Any, servo_id: int) -> int | str:
+    try:
+        return int(sdk.ping(port, servo_id)[1])
+    except IndexError:  # this SDK indexes a damaged reply's data without checking its length
+        return "sdk crashed"
+
+
+def test_bit_error_rate_flips_bits_on_the_servo_bus(hil: HilProcess, sdk: Any) -> None:
+    assert hil.command({"fault": "bit_error_rate", "device": "servo_bus", "rate": 0.01})["ok"]
+    port = scs.PortHandler(hil.endpoints["servo_bus"]["link"])
+    assert port.openPort()
+    try:
+        results = [_ping_result(sdk, port, 1) for _ in range(20)]
+    finally:
+        port.closePort()
+        assert hil.command({"fault": "bit_error_rate", "rate": 0.0})["ok"]
+    assert _wire(hil, "servo_bus")["flipped_bits"] > 0
+    assert any(r != scs_def.COMM_SUCCESS for r in results)  # 20 pings ≈ 2000 bits each way at 1 %: some fail
+
+
+@pytest.mark.parametrize(
+    ("command", "reason"),
+    [
+        ({"fault": "servo_overload", "id": 42}, "no servo with id 42"),
+        ({"fault": "imu_unplug", "disk": 7}, "no IMU served on end disk 7"),
+        ({"fault": "link_loss", "device": "radio"}, "unknown device 'radio'"),
+        ({"fault": "bit_error_rate", "rate": 0.5}, "rate"),
+        ({"fault": "drop_replies", "probability": 1.5}, "probability"),
+        ({"fault": "late_replies", "id": 1, "device": "odometry", "probability": 0.1}, "only drop_replies"),
+        ({"fault": "meltdown"}, "meltdown"),
+        ({"fault": "imu_unplug", "disk": 2, "extra": 1}, "extra"),
+        ("{not json", "not JSON"),
+        ("[1, 2]", "fault"),
+    ],
+)
+def test_bad_commands_are_refused_and_change_nothing(hil: HilProcess, command: Any, reason: str) -> None:
+    before = hil.command({"fault": "status"})
+    reply = hil.command(command)
+    assert reply["ok"] is False and reason in reply["error"]
+    after = hil.command({"fault": "status"})
+    assert after["servos"] == before["servos"] and after["imus"] == before["imus"]
+    assert {n: (w["lost"], w["bit_error_rate"]) for n, w in after["links"].items()} == {
+        n: (w["lost"], w["bit_error_rate"]) for n, w in before["links"].items()
+    }
+
+
+def test_a_client_sending_no_newline_cannot_grow_the_server(hil: HilProcess) -> None:
+    host, port = hil.endpoints["control"]["tcp"].rsplit(":", 1)
+    with socket.create_connection((host, int(port)), timeout=WAIT_S) as s:
+        s.sendall(b"x" * 10000)
+        reply = s.recv(4096)
+    assert b"line too long" in reply
+    assert hil.command({"fault": "status"})["ok"]  # the server lives on
+
+
+# -- shutdown (last: it stops the module's process) -------------------------------------------------------------
+
+
+def test_sigint_stops_cleanly_removes_symlinks_and_reports_cpu(hil: HilProcess) -> None:
+    links = [Path(hil.endpoints[n]["link"]) for n in ("servo_bus", "imu1", "imu2", "imu3")]
+    assert hil.stop(signal.SIGINT) == 0, hil.stderr
+    assert not any(p.is_symlink() or p.exists() for p in links)
+    usage = hil.usage
+    assert usage is not None and usage["cpu_user_s"] > 0 and usage["world_steps"] > 0
+    assert usage["control_refused"] >= 10  # the refused commands above were counted
