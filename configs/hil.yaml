@@ -5,7 +5,8 @@ extends: vehicle.yaml
 devices:
   arm_sections: 3
   servo_bus:
-    link: pty:/tmp/aet-hil/servo_bus     # aet-hil symlinks its pty here
+    link: pty:/tmp/aet-hil/servo_bus     # aet-hil symlinks its pty here; no echo (add ?half_duplex=1 to both
+                                         # this link and hil.serve.servo_bus for a looping-back one-wire bus)
     baud: 1000000                        # nominal: the emulator paces replies at this wire rate
     servos:
       - {id: 1, name: s1_r, section: 1, axis: r}
@@ -15,6 +16,7 @@ devices:
       - {id: 5, name: s3_r, section: 3, axis: r}
       - {id: 6, name: s3_p, section: 3, axis: p}
     turnaround_us: 50                    # a pty and two processes: slower turnaround than a real bus
+    reply_timeout_margin_us: 20000       # aet-hil answers through its event loop: ms, not µs, on a busy machine
   imus:
     - {disk: 1, link: "pty:/tmp/aet-hil/imu1", baud: 230400, output_rate_hz: 200}
     - {disk: 2, link: "pty:/tmp/aet-hil/imu2", baud: 230400, output_rate_hz: 200}

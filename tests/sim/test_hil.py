@@ -8,6 +8,7 @@ commands go to the control port. Real time: no timing asserts; every wait is a g
 
 from __future__ import annotations
 
+import asyncio
 import json
 import math
 import signal
@@ -16,10 +17,17 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import serial
 
+from aet_rt.config import load_config
+from aet_rt.devices.imu_array import ImuArray
+from aet_rt.devices.servo_bus import ServoBus
+from aet_rt.runtime.clock import RealClock
 from aet_rt.sim.hil_testing import HilProcess, free_port
+from aet_rt.state import DeviceState, StateStore
+from aet_rt.transport import open_link
 from protocols.witmotion.frames import AccelerationFrame
 from protocols.witmotion.parser import WitParser
 
@@ -183,6 +191,44 @@ def test_mavutil_gets_heartbeat_and_a_parameter_over_udp(gcs: Any) -> None:
     gcs.mav.param_request_read_send(1, 1, first.param_id.encode(), -1)
     by_name = gcs.recv_match(type="PARAM_VALUE", condition="PARAM_VALUE.param_index==0", blocking=True, timeout=5)
     assert by_name is not None and (by_name.param_id, by_name.param_value) == (first.param_id, first.param_value)
+
+
+# -- the runtime's own drivers, as aet-run opens them --------------------------------------------------------
+
+
+def test_runtime_drivers_open_the_configured_links(hil: HilProcess) -> None:
+    cfg = load_config(hil.argv[hil.argv.index("--config") + 1])
+    assert cfg.devices is not None
+    bus_cfg, imus = cfg.devices.servo_bus, cfg.devices.imus
+
+    async def main() -> None:
+        clock = RealClock()
+        store = StateStore(n_servos=len(bus_cfg.servos))
+        link = await open_link(bus_cfg.transport_link)
+        bus = ServoBus(bus_cfg, link, clock, store.claim("servo_bus", ServoBus.fields(bus_cfg)))
+        imu_links = [await open_link(i.transport_link) for i in imus]
+        array = ImuArray(imus, imu_links, clock, store.claim("imu", ImuArray.fields(imus)))
+        try:
+            setup = await bus.configure()
+            assert [s.state for s in setup] == [DeviceState.OK] * 6
+            assert len({s.model for s in setup}) == 1
+            tasks = [asyncio.create_task(bus.run()), asyncio.create_task(array.run())]
+            for _ in range(200):
+                bus.submit_cycle(np.zeros(6))
+                await clock.sleep(0.005)  # pacing the submissions, not a timing condition
+            for task in tasks:
+                task.cancel()
+            await asyncio.gather(*tasks, return_exceptions=True)
+            health = bus.health()
+            assert health.counters["cycles"] > 0 and health.counters["checksum_errors"] == 0
+            for disk in store.snapshot().end_disks:  # on the ground, arm hanging straight: end disks level
+                assert not disk.value.stale
+                assert abs(math.degrees(disk.value.pitch_rad)) < 3 and abs(math.degrees(disk.value.roll_rad)) < 3
+        finally:
+            for each in (link, *imu_links):
+                await each.close()
+
+    asyncio.run(main())
 
 
 # -- (d) fault commands on the control port ---------------------------------------------------------------------
