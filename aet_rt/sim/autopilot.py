@@ -5,8 +5,13 @@ requested intervals, the parameter, command, mission-count and TIMESYNC protocol
 set-points that fly its own cascade (:mod:`aet_rt.sim.autopilot_flight`) on an :class:`Airframe`'s motors.
 Time is the injected clock's, counted from :meth:`Autopilot.run`'s start (``time_boot_ms``).
 
-    board = Autopilot(airframe, link.device, clock=VirtualClock.current())
-    task = asyncio.create_task(board.run())
+    board = Autopilot(world, link.device, clock=VirtualClock.current())   # world: .quad, .set_rotor_commands
+    odometry = OdometryEmulator(world, odometry_link.device, clock=clock)
+    tasks = [asyncio.create_task(board.run()), asyncio.create_task(odometry.run(boot_s=clock.now()))]
+
+Deviations from PX4 worth knowing: set-point triples (position, velocity, acceleration) are used whole or not at
+all, and an acceleration beside a position/velocity target is not fed forward; OFFBOARD is accepted only after
+``offboard_warmup_s`` of > 2 Hz set-points (PX4 itself needs just one within COM_OF_LOSS_T: set it to 0).
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ import numpy as np
 
 from aet_rt.runtime.clock import Clock
 from aet_rt.sim.autopilot_commands import handle_command
-from aet_rt.sim.autopilot_flight import TICK_HZ, Airframe, FlightCore, Refusal
+from aet_rt.sim.autopilot_flight import OFFBOARD_WARMUP_S, TICK_HZ, Airframe, FlightCore, Refusal
 from aet_rt.sim.autopilot_modes import Flavour, FlightMode, ModeTable
 from aet_rt.sim.autopilot_params import ParamError, ParamStore
 from aet_rt.sim.autopilot_setpoints import SetpointError, attitude_target, position_target
@@ -42,6 +47,7 @@ class AutopilotConfig:
     flavour: Flavour = Flavour.PX4
     seed: int = 0
     mass_kg: float | None = None  # what the board's position loop assumes (default: the airframe's)
+    offboard_warmup_s: float = OFFBOARD_WARMUP_S  # 0: PX4's own recency-only check
 
 
 @dataclass(slots=True)
@@ -63,6 +69,7 @@ class BoardCounters:
     received: int = 0
     ignored_not_for_us: int = 0
     bad_setpoints: int = 0
+    bad_messages: int = 0
     refused_params: int = 0
     skipped_ticks: int = 0
 
@@ -84,7 +91,9 @@ class Autopilot:
         self.clock = clock
         self.codec = MavlinkCodec(self.config.system_id, self.config.component_id, signing=signing)
         self.params = ParamStore(flavour=self.config.flavour)
-        self.core = FlightCore(airframe, self.params, mass_kg=self.config.mass_kg)
+        self.core = FlightCore(
+            airframe, self.params, mass_kg=self.config.mass_kg, offboard_warmup_s=self.config.offboard_warmup_s
+        )
         self.modes = ModeTable(self.config.flavour)
         autopilot = D.MAV_AUTOPILOT_PX4 if self.config.flavour is Flavour.PX4 else D.MAV_AUTOPILOT_ARDUPILOTMEGA
         rng = np.random.default_rng(self.config.seed)
@@ -100,6 +109,11 @@ class Autopilot:
         self._boot: float | None = None
 
     # -- time and output --------------------------------------------------------------------------------------
+
+    @property
+    def boot_s(self) -> float | None:
+        """Clock time of boot (None before :meth:`run`): share it with the odometry emulator's time_usec."""
+        return self._boot
 
     def now(self) -> float:
         """Seconds since boot (the run's start) on the injected clock."""
@@ -195,13 +209,17 @@ class Autopilot:
     def _dispatch(self, msg: Any) -> None:
         handler = _DISPATCH.get(msg.get_type())
         if handler is not None and self._for_us(msg):
-            handler(self, msg)
+            try:
+                handler(self, msg)
+            except (ValueError, OverflowError):  # a field no handler could use (NaN where an integer belongs)
+                self.counters.bad_messages += 1
 
     def _on_command(self, msg: Any) -> None:
         handle_command(self, msg)
 
     def _on_set_mode(self, msg: Any) -> None:
-        mode = self.modes.from_custom_mode(int(msg.custom_mode))
+        custom = msg.base_mode & D.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        mode = self.modes.from_custom_mode(int(msg.custom_mode)) if custom else None
         refusal = Refusal.NO_MODE if mode is None else self.set_mode(mode)
         result = D.MAV_RESULT_ACCEPTED if refusal is None else D.MAV_RESULT_TEMPORARILY_REJECTED
         src = (msg.get_srcSystem(), msg.get_srcComponent())

@@ -36,6 +36,8 @@ GUIDANCE_DIVIDER = 5  # 200 Hz
 FORCE_MAGIC = 21196.0
 OFFBOARD_MIN_GAP_S = 0.5  # > 2 Hz
 OFFBOARD_WARMUP_S = 0.5
+"""How long set-points must have streamed before OFFBOARD is accepted. PX4's own check (commander's offboard
+check) only wants one within COM_OF_LOSS_T; 0 reproduces that, as clients like MAVSDK expect."""
 HOLD_MODES = frozenset({FlightMode.MANUAL, FlightMode.STABILIZED, FlightMode.ALTCTL, FlightMode.POSCTL})
 UNARMABLE = frozenset({FlightMode.LAND, FlightMode.RTL})
 _FAILSAFE = {
@@ -79,7 +81,14 @@ class FlightEvent:
 class FlightCore:
     """Arming, modes and the control cascade of the emulated board."""
 
-    def __init__(self, airframe: Airframe, params: ParamStore, *, mass_kg: float | None = None) -> None:
+    def __init__(
+        self,
+        airframe: Airframe,
+        params: ParamStore,
+        *,
+        mass_kg: float | None = None,
+        offboard_warmup_s: float = OFFBOARD_WARMUP_S,
+    ) -> None:
         quad = airframe.quad
         self.airframe = airframe
         self.params = params
@@ -87,7 +96,9 @@ class FlightCore:
         self.mode = FlightMode.POSCTL
         self.home = quad.state.position_m.copy()
         self.events: list[FlightEvent] = []
+        self.failsafe = False  # a failsafe chose the mode; cleared by a commanded mode or disarm
         self._mass = quad.params.mass_kg if mass_kg is None else mass_kg
+        self._warmup = offboard_warmup_s
         self._max_total = 4.0 * quad.params.max_thrust_per_motor_n
         self._base_gains = FlightGains()
         self._mixer = Mixer(quad.params)
@@ -146,9 +157,9 @@ class FlightCore:
         self._setpoint_times.append(now)
 
     def offboard_signal(self, now: float) -> bool:
-        """PX4's rule: set-points for the last OFFBOARD_WARMUP_S at > 2 Hz, the newest fresh."""
-        times = [t for t in self._setpoint_times if now - t <= 1.0]
-        if not times or now - times[-1] >= OFFBOARD_MIN_GAP_S or now - times[0] < OFFBOARD_WARMUP_S:
+        """Set-points at > 2 Hz for the last ``offboard_warmup_s`` (up to 1 s), the newest fresh."""
+        times = [t for t in self._setpoint_times if now - t <= max(1.0, self._warmup)]
+        if not times or now - times[-1] >= OFFBOARD_MIN_GAP_S or now - times[0] < self._warmup:
             return False
         return all(b - a < OFFBOARD_MIN_GAP_S for a, b in itertools.pairwise(times))
 
@@ -176,6 +187,7 @@ class FlightCore:
         if not force and not self.on_ground:
             return Refusal.IN_AIR
         self.armed = False
+        self.failsafe = False
         self.motors = np.zeros(4)
         self.airframe.set_rotor_commands(self.motors)
         self.events.append(FlightEvent(now, f"disarmed ({why})"))
@@ -184,12 +196,14 @@ class FlightCore:
     def set_mode(self, mode: FlightMode, now: float) -> Refusal | None:
         if mode is FlightMode.OFFBOARD and not self.offboard_signal(now):
             return Refusal.NO_OFFBOARD_SIGNAL
+        self.failsafe = False
         self._enter(mode)
         return None
 
     def takeoff(self, altitude_m: float | None, now: float) -> Refusal | None:
         """AUTO.TAKEOFF to ``altitude_m`` above home (MIS_TAKEOFF_ALT when None)."""
         alt = self.params["MIS_TAKEOFF_ALT"] if altitude_m is None or not math.isfinite(altitude_m) else altitude_m
+        self.failsafe = False
         self._enter(FlightMode.TAKEOFF)
         self._climb_to = float(self.home[2] + max(alt, 0.5))
         return None
@@ -240,6 +254,7 @@ class FlightCore:
     def _offboard_lost(self, now: float) -> None:
         action = int(self.params["COM_OBL_RC_ACT"])
         self.events.append(FlightEvent(now, f"offboard lost: COM_OBL_RC_ACT={action}"))
+        self.failsafe = True
         if action == 6:
             self.disarm(now, True, "terminate")
         elif action == 7:

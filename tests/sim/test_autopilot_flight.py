@@ -141,6 +141,7 @@ def test_offboard_loss_lands_and_disarms() -> None:
         assert event.time_s - stopped == pytest.approx(1.0, abs=0.06)
         hb = await b.gcs.wait_for("HEARTBEAT")
         assert hb.custom_mode == Px4Main.AUTO << 16 | Px4AutoSub.LAND << 24
+        assert hb.system_status == D.MAV_STATE_CRITICAL  # PX4 reports an active failsafe so
         await b.clock.sleep(2.0)
         descent = [m.vz for m in b.gcs.of("LOCAL_POSITION_NED", b.clock.now() - 1.0)]
         assert np.mean(descent) == pytest.approx(0.7, abs=0.05)  # MPC_LAND_SPEED, NED z down
@@ -208,5 +209,46 @@ def test_body_rate_setpoint_turns_at_commanded_rate() -> None:
         rates = [m.yawspeed for m in b.gcs.of("ATTITUDE", t)]
         assert np.mean(rates) == pytest.approx(0.5, abs=0.03)
         assert b.airframe.quad.state.rates_rad_s[2] == pytest.approx(-0.5, abs=0.05)  # FLU z up
+
+    bench_run(body)
+
+
+def test_offboard_loss_return_to_launch() -> None:
+    async def body(b: BoardBench) -> None:
+        b.board.params.set("COM_OBL_RC_ACT", 3, D.MAV_PARAM_TYPE_INT32)  # return
+        stop = asyncio.Event()
+        away = asyncio.create_task(_stream(b, lambda: _position_setpoint(2.0, 1.5, -2.0, 0.0), 0.05, stop))
+        await _go_offboard(b)
+        await b.clock.sleep(6.0)
+        stop.set()
+        await away
+        await b.clock.sleep(1.2)
+        assert b.board.core.mode is FlightMode.RTL
+        await b.clock.sleep(4.0)
+        s = b.airframe.quad.state
+        assert float(np.linalg.norm(s.position_m[:2])) < 0.3  # back over home
+        await b.clock.sleep(6.0)
+        assert b.board.core.mode is FlightMode.LAND and s.on_ground and not b.board.core.armed
+
+    bench_run(body)
+
+
+def test_offboard_loss_timeout_follows_com_of_loss_t_set_over_mavlink() -> None:
+    async def body(b: BoardBench) -> None:
+        echo = b.gcs.wait_for("PARAM_VALUE")
+        b.gcs.send(D.MAVLink_param_set_message(1, 1, b"COM_OF_LOSS_T", 2.0, D.MAV_PARAM_TYPE_REAL32))
+        assert (await echo).param_value == pytest.approx(2.0)
+        b.board.params.set("COM_OBL_RC_ACT", 5, D.MAV_PARAM_TYPE_INT32)  # hold
+        stopped = await _hover_then_stop(b, 1.5)
+        await b.clock.sleep(1.9)
+        assert b.board.core.mode is FlightMode.OFFBOARD
+        await b.clock.sleep(0.3)
+        assert b.board.core.mode is FlightMode.HOLD
+        event = next(e for e in b.board.core.events if e.what.startswith("offboard lost"))
+        assert event.time_s - stopped == pytest.approx(2.0, abs=0.06)
+        hb = await b.gcs.wait_for("HEARTBEAT")
+        assert hb.custom_mode == Px4Main.AUTO << 16 | Px4AutoSub.LOITER << 24
+        await b.clock.sleep(2.0)
+        assert b.airframe.quad.state.position_m == pytest.approx([0.0, 0.0, 1.5], abs=0.1)
 
     bench_run(body)
