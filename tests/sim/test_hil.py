@@ -213,17 +213,22 @@ def test_runtime_drivers_open_the_configured_links(hil: HilProcess) -> None:
             assert [s.state for s in setup] == [DeviceState.OK] * 6
             assert len({s.model for s in setup}) == 1
             tasks = [asyncio.create_task(bus.run()), asyncio.create_task(array.run())]
+            fresh: list[list[Any]] = [[], [], []]
             for _ in range(200):
                 bus.submit_cycle(np.zeros(6))
                 await clock.sleep(0.005)  # pacing the submissions, not a timing condition
+                for k, disk in enumerate(store.snapshot().end_disks):
+                    if not disk.value.stale:
+                        fresh[k].append(disk.value)
             for task in tasks:
                 task.cancel()
             await asyncio.gather(*tasks, return_exceptions=True)
             health = bus.health()
             assert health.counters["cycles"] > 0 and health.counters["checksum_errors"] == 0
-            for disk in store.snapshot().end_disks:  # on the ground, arm hanging straight: end disks level
-                assert not disk.value.stale
-                assert abs(math.degrees(disk.value.pitch_rad)) < 3 and abs(math.degrees(disk.value.roll_rad)) < 3
+            for samples in fresh:  # on the ground, arm hanging straight: the end disks are level
+                assert samples
+                for a in samples:
+                    assert abs(math.degrees(a.pitch_rad)) < 3 and abs(math.degrees(a.roll_rad)) < 3
         finally:
             for each in (link, *imu_links):
                 await each.close()
@@ -249,6 +254,7 @@ def _emitted(hil: HilProcess, device: str) -> int:
 
 def test_imu_unplug_silences_that_pty_and_replug_restores_it(hil: HilProcess) -> None:
     assert hil.command({"fault": "imu_unplug", "disk": 2}) == {"ok": True, "fault": "imu_unplug", "disk": 2}
+    hil.wait_status()  # frames already on the (paced) wire when it was unplugged still arrive
     silent, talking = _emitted(hil, "imu2"), _emitted(hil, "imu1")
     hil.wait_status(2)
     assert _emitted(hil, "imu1") > talking
@@ -293,17 +299,18 @@ def _ping_result(sdk: Any, port: Any, servo_id: int) -> int | str:
         return "sdk crashed"
 
 
-def test_bit_error_rate_flips_bits_on_the_servo_bus(hil: HilProcess, sdk: Any) -> None:
+def test_bit_error_rate_flips_bits_on_the_servo_bus(hil: HilProcess, sdk: Any, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(scs_port, "LATENCY_TIMER", 100)  # a damaged reply costs a full timeout: keep it short
     assert hil.command({"fault": "bit_error_rate", "device": "servo_bus", "rate": 0.01})["ok"]
     port = scs.PortHandler(hil.endpoints["servo_bus"]["link"])
     assert port.openPort()
     try:
-        results = [_ping_result(sdk, port, 1) for _ in range(20)]
+        results = [_ping_result(sdk, port, 1) for _ in range(10)]
     finally:
         port.closePort()
         assert hil.command({"fault": "bit_error_rate", "rate": 0.0})["ok"]
     assert _wire(hil, "servo_bus")["flipped_bits"] > 0
-    assert any(r != scs_def.COMM_SUCCESS for r in results)  # 20 pings ≈ 2000 bits each way at 1 %: some fail
+    assert any(r != scs_def.COMM_SUCCESS for r in results)  # a ping moves ~220 bits: at 1 % most are damaged
 
 
 @pytest.mark.parametrize(
