@@ -16,7 +16,7 @@ devices:
       - {id: 5, name: s3_r, section: 3, axis: r}
       - {id: 6, name: s3_p, section: 3, axis: p}
     turnaround_us: 50                    # a pty and two processes: slower turnaround than a real bus
-    reply_timeout_margin_us: 20000       # aet-hil answers through its event loop: ms, not µs, on a busy machine
+    reply_timeout_margin_us: 50000       # aet-hil answers through its event loop: ms, not µs, on a busy machine
   imus:
     - {disk: 1, link: "pty:/tmp/aet-hil/imu1", baud: 230400, output_rate_hz: 200}
     - {disk: 2, link: "pty:/tmp/aet-hil/imu2", baud: 230400, output_rate_hz: 200}

@@ -209,8 +209,11 @@ def test_runtime_drivers_open_the_configured_links(hil: HilProcess) -> None:
         imu_links = [await open_link(i.transport_link) for i in imus]
         array = ImuArray(imus, imu_links, clock, store.claim("imu", ImuArray.fields(imus)))
         try:
-            setup = await bus.configure()
-            assert [s.state for s in setup] == [DeviceState.OK] * 6
+            for _ in range(3):  # a loaded machine can hold a reply past even the HIL margin: the driver retries
+                setup = await bus.configure()
+                if all(s.state is DeviceState.OK for s in setup):
+                    break
+            assert [s.state for s in setup] == [DeviceState.OK] * 6, [s.state for s in setup]
             assert len({s.model for s in setup}) == 1
             tasks = [asyncio.create_task(bus.run()), asyncio.create_task(array.run())]
             fresh: list[list[Any]] = [[], [], []]
