@@ -1,6 +1,7 @@
 """``aet-hil``: the vehicle's device emulators served in real time, for ``aet-run`` or a vendor tool to connect to.
 
     aet-hil --config configs/hil.yaml [--seed N] [--duration S] [--faults-port P] [--bench]
+            [--rt-priority N] [--cpus LIST]
 
 Prints one line per served device (``servo_bus pty=/dev/pts/N link=/tmp/aet-hil/servo_bus baud=…``,
 ``flight_board udp=HOST:PORT to=HOST:PORT``, …), the control port (``control tcp=127.0.0.1:P``), then ``ready``;
@@ -25,6 +26,7 @@ from typing import Any
 from aet_rt.config import load_config
 from aet_rt.config.errors import ConfigError
 from aet_rt.config.model import AetConfig
+from aet_rt.runtime import request_realtime
 from aet_rt.runtime.clock import RealClock
 from aet_rt.sim.hil_control import ControlServer
 from aet_rt.sim.hil_faults import FaultController
@@ -40,8 +42,22 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=None, help="stop after S seconds (default: run until SIGINT)")
     p.add_argument("--faults-port", type=int, default=0, help="TCP port of the fault control (default: any free)")
     p.add_argument("--bench", action="store_true", help="airframe held on a stand: only the arm moves (cheaper)")
+    p.add_argument("--rt-priority", type=int, default=None, metavar="N",
+                   help="SCHED_FIFO priority (below aet-run's 50, so the runtime still wins; default: none)")
+    p.add_argument("--cpus", type=_cpu_list, default=None, metavar="LIST",
+                   help="CPU affinity, e.g. 1 or 0,1 (aet-run on another core keeps both real-time)")
     p.add_argument("--status-interval", type=float, default=1.0, help="seconds between status lines (0: none)")
     return p
+
+
+def _cpu_list(text: str) -> list[int]:
+    try:
+        cpus = [int(c) for c in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: CPU numbers separated by commas, e.g. 1 or 0,1") from None
+    if any(c < 0 for c in cpus):
+        raise argparse.ArgumentTypeError(f"{text!r}: CPU numbers are >= 0")
+    return cpus
 
 
 def _say(text: str) -> None:
@@ -161,6 +177,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if cfg.hil is None or cfg.devices is None:
         print(f"aet-hil: {args.config}: needs devices: and hil: sections", file=sys.stderr)
         return 2
+    if args.rt_priority is not None or args.cpus is not None:
+        report = request_realtime(args.rt_priority, lock_memory=False, cpus=args.cpus, cpu_latency_us=None)
+        for line in report.lines():
+            print(f"aet-hil realtime: {line}", file=sys.stderr)
     try:
         return asyncio.run(_serve(cfg, args))
     except (TransportError, OSError, ValueError) as exc:
