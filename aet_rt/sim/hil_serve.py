@@ -19,7 +19,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from aet_rt.config.devices import DevicesConfig, ImuProtocol
+from aet_rt.config.devices import DevicesConfig, ImuConfig, ImuProtocol
 from aet_rt.config.links import LinkKind, parse_link
 from aet_rt.config.model import AetConfig
 from aet_rt.devices.flight_health import signing_from_config
@@ -160,16 +160,27 @@ async def _serve_ptys(rig: HilRig, cfg: AetConfig) -> None:
     path = _pty_target(serve.servo_bus, "hil.serve.servo_bus")
     note = f"echo={'on' if echo else 'off'} ids={','.join(map(str, rig.servos))}"
     await _serve_pty(rig, "servo_bus", path, devices.servo_bus.baud, sts_on_pty(servos, echo=echo), note)
+    buses: dict[Path, list[ImuConfig]] = {}
     for imu in devices.imus:
-        if imu.disk not in serve.imus:
-            continue
-        path = _pty_target(serve.imus[imu.disk], f"hil.serve.imus.{imu.disk}")
-        device = rig.imus[imu.disk] = make_imu(imu, rig.world)
-        if imu.protocol is ImuProtocol.SERIAL_STREAM:
-            factory = wit_on_pty(device, rig.world, imu.disk)
-        else:
-            factory = wit_modbus_on_pty([(device, imu.disk)], rig.world, imu.modbus_response_us * 1e-6)
-        await _serve_pty(rig, f"imu{imu.disk}", path, imu.baud, factory, f"protocol={imu.protocol.value}")
+        if imu.disk in serve.imus:
+            buses.setdefault(_pty_target(serve.imus[imu.disk], f"hil.serve.imus.{imu.disk}"), []).append(imu)
+    for path, imus in buses.items():
+        await _serve_imus(rig, path, imus)
+
+
+async def _serve_imus(rig: HilRig, path: Path, imus: list[ImuConfig]) -> None:
+    """One pty per IMU link: a streaming unit alone, or the Modbus units sharing one RS485 bus."""
+    first = imus[0]
+    name = "imu" + "+".join(str(i.disk) for i in imus)  # imu2; imu1+2+3 for a shared RS485 bus
+    units = [(make_imu(i, rig.world), i.disk) for i in imus]
+    rig.imus.update({disk: device for device, disk in units})
+    if first.protocol is ImuProtocol.SERIAL_STREAM:
+        if len(imus) > 1:
+            raise ValueError(f"hil.serve.imus: streaming IMUs cannot share {path} (only Modbus units share a bus)")
+        factory = wit_on_pty(units[0][0], rig.world, first.disk)
+    else:
+        factory = wit_modbus_on_pty(units, rig.world, first.modbus_response_us * 1e-6)
+    await _serve_pty(rig, name, path, first.baud, factory, f"protocol={first.protocol.value}")
 
 
 async def _open_udp(rig: HilRig, name: str, spec_text: str) -> WireFaults:

@@ -19,7 +19,9 @@ from aet_rt.sim.hil_link import WireFaults
 from aet_rt.sim.hil_serve import start_rig
 from aet_rt.sim.hil_testing import free_port
 from aet_rt.sim.world import World
-from aet_rt.transport import MemoryLink, PtyPair
+from aet_rt.transport import MemoryLink, PtyPair, open_link
+from protocols.witmotion.modbus import ReadRequest, ReadResponse, decode_response
+from protocols.witmotion.registers import Register
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -148,5 +150,44 @@ def test_config_faults_apply_at_start_and_clear_turns_them_off(tmp_path: Path) -
         finally:
             await rig.stop()
         assert not any((tmp_path / n).exists() for n in ("servo_bus", "imu1", "imu2", "imu3"))
+
+    asyncio.run(main())
+
+
+def test_modbus_imus_sharing_one_rs485_link_are_served_on_one_pty(tmp_path: Path) -> None:
+    bus, fb, odo = f"pty:{tmp_path / 'rs485'}", free_port(), free_port()
+    imus = ", ".join(
+        f'{{"disk": {d}, "protocol": "modbus", "link": "{bus}", "baud": 230400, "modbus_address": {0x4F + d},'
+        ' "output_rate_hz": 25, "modbus_response_us": 500, "stale_timeout_s": 0.08}'
+        for d in (1, 2, 3)
+    )
+    config = tmp_path / "rs485.yaml"
+    config.write_text(
+        f'extends: {ROOT / "configs" / "hil.yaml"}\n'
+        f'devices: {{servo_bus: {{link: "pty:{tmp_path / "servo_bus"}"}}, imus: [{imus}],\n'
+        f'  flight_board: {{link: "udp:127.0.0.1:{fb}"}}, odometry: {{link: "udp:127.0.0.1:{odo}"}}}}\n'
+        f'hil:\n  serve: {{servo_bus: "pty:{tmp_path / "servo_bus"}", imus: {{1: "{bus}", 2: "{bus}", 3: "{bus}"}},\n'
+        f'    flight_board: "udpout:127.0.0.1:{fb}", odometry: "udpout:127.0.0.1:{odo}"}}\n'
+    )
+    cfg = load_config(config)
+
+    async def main() -> None:
+        rig = await start_rig(cfg, World(cfg), RealClock())
+        client = await open_link(f"{bus}@230400")
+        try:
+            assert [e.device for e in rig.endpoints if e.kind == "pty"] == ["servo_bus", "imu1+2+3"]
+            request = ReadRequest(0x51, Register.AX, 3)  # the unit on end disk 2
+            client.write(request.encode())
+            frame = b""
+            async with asyncio.timeout(10.0):  # hang guard
+                while len(frame) < request.response_size:
+                    frame += await client.read(256)
+            reply = decode_response(frame, request)
+            assert isinstance(reply, ReadResponse) and reply.address == 0x51
+            acc_g = np.array(reply.values) * 16.0 / 32768.0
+            assert 0.9 < float(np.linalg.norm(acc_g)) < 1.1  # at rest: gravity
+        finally:
+            await client.close()
+            await rig.stop()
 
     asyncio.run(main())
