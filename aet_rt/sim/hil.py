@@ -183,6 +183,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"aet-hil realtime: {line}", file=sys.stderr)
     try:
         return asyncio.run(_serve(cfg, args))
+    except KeyboardInterrupt:  # before the signal handlers were installed: the rig was stopped on the way out
+        return 0
     except (TransportError, OSError, ValueError) as exc:
         print(f"aet-hil: cannot serve: {exc}", file=sys.stderr)
         return 1
