@@ -356,8 +356,10 @@ def test_a_client_sending_no_newline_cannot_grow_the_server(hil: HilProcess) -> 
 
 def test_sigint_stops_cleanly_removes_symlinks_and_reports_cpu(hil: HilProcess) -> None:
     links = [Path(hil.endpoints[n]["link"]) for n in ("servo_bus", "imu1", "imu2", "imu3")]
+    assert hil.command({"fault": "status"})["ok"]
+    assert not hil.command({"fault": "servo_overload", "id": 99})["ok"]
     assert hil.stop(signal.SIGINT) == 0, hil.stderr
     assert not any(p.is_symlink() or p.exists() for p in links)
     usage = hil.usage
     assert usage is not None and usage["cpu_user_s"] > 0 and usage["world_steps"] > 0
-    assert usage["control_refused"] >= 10  # the refused commands above were counted
+    assert usage["control_refused"] >= 1 and usage["control_commands"] > usage["control_refused"]
