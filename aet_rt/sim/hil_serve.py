@@ -24,6 +24,8 @@ from aet_rt.config.links import LinkKind, parse_link
 from aet_rt.config.model import AetConfig
 from aet_rt.devices.flight_health import signing_from_config
 from aet_rt.runtime.clock import Clock
+from aet_rt.runtime.errors import TickSourceError
+from aet_rt.runtime.ticks import TickSource, TimerfdTick
 from aet_rt.sim.autopilot import Autopilot, AutopilotConfig
 from aet_rt.sim.backend import (
     Emulator,
@@ -204,7 +206,7 @@ async def _serve_mavlink(rig: HilRig, cfg: AetConfig, seed: int, unix_time: Call
     board_cfg = AutopilotConfig(system_id=fb.target_system, component_id=fb.target_component or 1, seed=seed)
     signing = signing_from_config(fb.signing, unix_time)
     rig.board = Autopilot(rig.world, wire, clock=rig.clock, config=board_cfg, signing=signing)
-    rig.tasks.append(asyncio.create_task(rig.board.run(), name="hil-flight-board"))
+    rig.tasks.append(asyncio.create_task(rig.board.run(tick=_real_tick(1e-3)), name="hil-flight-board"))
     wire = await _open_udp(rig, "odometry", serve.odometry)
     rig.odometry = OdometryEmulator(
         rig.world, wire, clock=rig.clock, rate_hz=odo.rate_hz, seed=seed,
@@ -225,8 +227,66 @@ async def start_rig(
     except BaseException:
         await rig.stop()
         raise
-    rig.tasks.append(asyncio.create_task(step_in_real_time(world, clock), name="hil-world"))
+    tick = _real_tick(1.0 / WORLD_WAKE_HZ)
+    physics = step_in_real_time(world, clock) if tick is None else step_on_ticks(world, clock, tick)
+    rig.tasks.append(asyncio.create_task(physics, name="hil-world"))
     return rig
+
+
+def _real_tick(period: float) -> TickSource | None:
+    """A timerfd tick (Linux): wakes straight from epoll, not rounded to whole ms as ``call_at`` is."""
+    try:
+        return TimerfdTick(period)
+    except (TickSourceError, OSError):
+        return None
+
+
+class _Stepper:
+    """Keeps ``world.time_s`` on the clock in chunks of at most :data:`WORLD_CHUNK_STEPS` (see step_on_ticks)."""
+
+    def __init__(self, world: World, clock: Clock) -> None:
+        self.world, self.clock = world, clock
+        self.start = clock.now()
+        self.done = 0
+        self.max_lag = max(1, round(WORLD_MAX_LAG_S / world.dt))
+
+    def due(self) -> int:
+        due = int((self.clock.now() - self.start) / self.world.dt + 1e-6) - self.done
+        if due > self.max_lag:
+            self.world.skipped_steps += due - self.max_lag
+            self.done += due - self.max_lag
+            due = self.max_lag
+        return due
+
+    def step(self, limit: int) -> int:
+        n = min(self.due(), limit)
+        for _ in range(n):
+            self.world.step()
+        self.done += n
+        return n
+
+
+async def step_on_ticks(world: World, clock: Clock, tick: TickSource) -> None:
+    """The physics on a 1 kHz tick: each tick steps what is due, at most a chunk (a loop behind catches up over
+    the following ticks, the emulators' I/O running in between); further behind than WORLD_MAX_LAG_S, steps are
+    skipped (``world.skipped_steps``)."""
+    stepper = _Stepper(world, clock)
+    loop = asyncio.get_running_loop()
+    failed: asyncio.Future[None] = loop.create_future()  # never set unless the physics raises
+
+    def on_tick(index: int, expirations: int) -> None:
+        if failed.done():
+            return
+        try:
+            stepper.step(WORLD_CHUNK_STEPS)
+        except Exception as exc:  # handed to the task, so aet-hil reports it instead of logging every tick
+            failed.set_exception(exc)
+
+    tick.start(loop, stepper.start + tick.period, on_tick)
+    try:
+        await failed
+    finally:
+        tick.stop()
 
 
 async def step_in_real_time(world: World, clock: Clock, wake_hz: float = WORLD_WAKE_HZ) -> None:
@@ -236,22 +296,9 @@ async def step_in_real_time(world: World, clock: Clock, wake_hz: float = WORLD_W
     for tens of ms. Here a reply waits at most one chunk (~1 ms), and a loop more than :data:`WORLD_MAX_LAG_S`
     behind skips steps (``world.skipped_steps``) rather than stalling the devices to catch up.
     """
-    start = clock.now()
-    max_lag = max(1, round(WORLD_MAX_LAG_S / world.dt))
-    done = 0
+    stepper = _Stepper(world, clock)
     while True:
-        elapsed = clock.now() - start
-        await clock.sleep_until(start + (int(elapsed * wake_hz) + 1) / wake_hz)
-        due = int((clock.now() - start) / world.dt + 1e-6) - done
-        if due > max_lag:
-            world.skipped_steps += due - max_lag
-            done += due - max_lag
-            due = max_lag
-        while due > 0:
-            n = min(due, WORLD_CHUNK_STEPS)
-            for _ in range(n):
-                world.step()
-            done += n
-            due -= n
-            if due > 0:
-                await asyncio.sleep(0)
+        elapsed = clock.now() - stepper.start
+        await clock.sleep_until(stepper.start + (int(elapsed * wake_hz) + 1) / wake_hz)
+        while stepper.step(WORLD_CHUNK_STEPS) == WORLD_CHUNK_STEPS:
+            await asyncio.sleep(0)
