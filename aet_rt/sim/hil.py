@@ -28,7 +28,7 @@ from aet_rt.config.errors import ConfigError
 from aet_rt.config.model import AetConfig
 from aet_rt.runtime import request_realtime
 from aet_rt.runtime.clock import RealClock
-from aet_rt.sim.hil_control import ControlServer
+from aet_rt.sim.hil_control import ControlServer, TerminalControl
 from aet_rt.sim.hil_faults import FaultController
 from aet_rt.sim.hil_serve import HilRig, start_rig
 from aet_rt.sim.world import World
@@ -141,6 +141,7 @@ async def _serve(cfg: AetConfig, args: argparse.Namespace) -> int:
     rig = await start_rig(cfg, world, clock, unix_time=_unix_time(clock) if signing else None)
     controller = FaultController(rig)
     control: ControlServer | None = None
+    terminal: TerminalControl | None = None
     try:
         controller.apply_config(cfg.hil.faults)
         control = await ControlServer(controller, port=args.faults_port).open()
@@ -153,11 +154,16 @@ async def _serve(cfg: AetConfig, args: argparse.Namespace) -> int:
             _say(endpoint.line())
         host, port = control.address
         _say(f"control tcp={host}:{port}")
+        if sys.stdin is not None and sys.stdin.isatty():
+            terminal = TerminalControl(controller, sys.stdin.fileno(), _say).open()
+            _say("control tty: type JSON commands, e.g. {\"fault\": \"imu_unplug\", \"disk\": 2}")
         _say("ready")
         start = clock.now()
         failure = await _wait(stop, rig, args, Status(rig))
         wall = clock.now() - start
     finally:
+        if terminal is not None:
+            terminal.close()
         if control is not None:
             await control.close()
         await rig.stop()

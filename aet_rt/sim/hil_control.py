@@ -1,4 +1,5 @@
-"""``aet-hil``'s control port: JSON-line fault commands over TCP on 127.0.0.1 (``nc 127.0.0.1 PORT`` works).
+"""``aet-hil``'s control port: JSON-line fault commands over TCP on 127.0.0.1 (``nc 127.0.0.1 PORT`` works),
+and the same commands typed on its terminal (:class:`TerminalControl`, only when stdin is a TTY).
 
 Each line is one command (see :mod:`aet_rt.sim.hil_faults`); each gets one JSON reply line. A line longer than
 :data:`MAX_LINE` is refused and the connection closed (a client that never sends a newline cannot grow us).
@@ -9,6 +10,8 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import os
+from collections.abc import Callable
 
 from aet_rt.sim.hil_faults import FaultController
 from aet_rt.transport import ByteStream, LinkClosed, TcpListener
@@ -73,3 +76,35 @@ class ControlServer:
         self.commands += 1
         self.refused += not reply["ok"]
         link.write(json.dumps(reply).encode() + b"\n")
+
+
+class TerminalControl:
+    """Commands typed on a TTY (canonical mode: one line per read); replies printed as ``control {json}``."""
+
+    def __init__(self, controller: FaultController, fd: int, say: Callable[[str], None]) -> None:
+        self.controller = controller
+        self.fd = fd
+        self.say = say
+        self._loop: asyncio.AbstractEventLoop | None = None
+
+    def open(self) -> TerminalControl:
+        self._loop = asyncio.get_running_loop()
+        self._loop.add_reader(self.fd, self._on_line)
+        return self
+
+    def close(self) -> None:
+        if self._loop is not None:
+            self._loop.remove_reader(self.fd)
+            self._loop = None
+
+    def _on_line(self) -> None:
+        try:
+            data = os.read(self.fd, MAX_LINE)
+        except OSError:
+            data = b""
+        if not data:  # the terminal went away: stop listening, keep serving
+            self.close()
+            return
+        for line in data.splitlines():
+            if line.strip():
+                self.say("control " + json.dumps(self.controller.handle_line(line)))

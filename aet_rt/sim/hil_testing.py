@@ -39,10 +39,13 @@ def parse_endpoint(line: str) -> tuple[str, dict[str, str]]:
 class HilProcess:
     """One ``aet-hil`` subprocess (see the module docstring)."""
 
-    def __init__(self, config: Path, *args: str, wait_s: float = 30.0, cwd: Path | None = None) -> None:
+    def __init__(
+        self, config: Path, *args: str, wait_s: float = 30.0, cwd: Path | None = None, stdin: int | None = None
+    ) -> None:
         self.argv = [sys.executable, "-m", "aet_rt.sim.hil", "--config", str(config), *args]
         self.wait_s = wait_s
         self.cwd = cwd
+        self.stdin = subprocess.DEVNULL if stdin is None else stdin  # never the test runner's terminal
         self.endpoints: dict[str, dict[str, str]] = {}
         self.lines: list[str] = []
         self.usage: dict[str, Any] | None = None
@@ -57,7 +60,8 @@ class HilProcess:
     def __enter__(self) -> HilProcess:
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         self._proc = subprocess.Popen(
-            self.argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, bufsize=0, env=env, cwd=self.cwd
+            self.argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=self.stdin, bufsize=0, env=env,
+            cwd=self.cwd,
         )
         try:
             while True:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import asyncio
 import json
 import math
+import os
 import signal
 import socket
 from collections.abc import Iterator
@@ -363,3 +364,27 @@ def test_sigint_stops_cleanly_removes_symlinks_and_reports_cpu(hil: HilProcess) 
     usage = hil.usage
     assert usage is not None and usage["cpu_user_s"] > 0 and usage["world_steps"] > 0
     assert usage["control_refused"] >= 1 and usage["control_commands"] > usage["control_refused"]
+
+
+def test_commands_typed_on_its_terminal_are_answered(tmp_path: Path) -> None:
+    master, slave = os.openpty()  # aet-hil's stdin is a TTY, as when run by hand
+    try:
+        config = hil_config(tmp_path, free_port(), free_port())
+        with HilProcess(config, "--duration", "120", "--status-interval", "0", wait_s=WAIT_S, cwd=ROOT,
+                        stdin=slave) as proc:  # fmt: skip
+            replies = []
+            for line in (b'{"fault": "imu_unplug", "disk": 1}\n', b'{"fault": "imu_unplug", "disk": 5}\n'):
+                os.write(master, line)
+                while True:
+                    out = proc.next_line()
+                    assert out is not None, proc.stderr
+                    if out.startswith("control {"):
+                        replies.append(json.loads(out[8:]))
+                        break
+            assert proc.command({"fault": "status"})["imus"]["1"]["unplugged"]  # the TTY's command took effect
+        assert replies[0] == {"ok": True, "fault": "imu_unplug", "disk": 1}
+        assert replies[1]["ok"] is False and "end disk 5" in replies[1]["error"]
+        assert proc.returncode == 0
+    finally:
+        os.close(master)
+        os.close(slave)
