@@ -6,7 +6,9 @@
 Prints one line per served device (``servo_bus pty=/dev/pts/N link=/tmp/aet-hil/servo_bus baud=…``,
 ``flight_board udp=HOST:PORT to=HOST:PORT``, …), the control port (``control tcp=127.0.0.1:P``), then ``ready``;
 afterwards a ``status`` line about once a second and, at exit, ``exit {json}`` with its own CPU use
-(``resource.getrusage``). SIGINT/SIGTERM or the end of ``--duration`` stop it cleanly (exit 0, symlinks removed).
+(``resource.getrusage``: ``cpu_user_s``/``cpu_system_s`` since start; ``cpu_serving_s`` and ``cpu_fraction`` =
+serving CPU / wall time, from ``ready`` to the stop). SIGINT/SIGTERM or the end of ``--duration`` stop it
+cleanly (exit 0, symlinks removed). Fault commands: JSON lines on the control port, or typed on its terminal.
 Exit 2: the config is invalid; exit 1: an endpoint could not be served or an emulator failed.
 """
 
@@ -89,14 +91,21 @@ class Status:
         )
 
 
-def _usage(rig: HilRig, wall_s: float, control: ControlServer) -> dict[str, Any]:
+def _cpu_s() -> float:
     ru = resource.getrusage(resource.RUSAGE_SELF)
-    cpu = ru.ru_utime + ru.ru_stime
+    return float(ru.ru_utime + ru.ru_stime)
+
+
+def _usage(rig: HilRig, wall_s: float, cpu_at_ready_s: float, control: ControlServer) -> dict[str, Any]:
+    """Own CPU use: totals since start (imports included) and the serving part (from ``ready`` to the stop)."""
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    serving = ru.ru_utime + ru.ru_stime - cpu_at_ready_s
     return {
         "wall_s": round(wall_s, 3),
         "cpu_user_s": round(ru.ru_utime, 3),
         "cpu_system_s": round(ru.ru_stime, 3),
-        "cpu_fraction": round(cpu / wall_s, 4) if wall_s > 0 else None,
+        "cpu_serving_s": round(serving, 3),
+        "cpu_fraction": round(serving / wall_s, 4) if wall_s > 0 else None,
         "max_rss_kib": ru.ru_maxrss,
         "sim_time_s": round(rig.world.time_s, 3),
         "world_steps": rig.world.steps,
@@ -158,7 +167,7 @@ async def _serve(cfg: AetConfig, args: argparse.Namespace) -> int:
             terminal = TerminalControl(controller, sys.stdin.fileno(), _say).open()
             _say("control tty: type JSON commands, e.g. {\"fault\": \"imu_unplug\", \"disk\": 2}")
         _say("ready")
-        start = clock.now()
+        start, cpu_at_ready = clock.now(), _cpu_s()
         failure = await _wait(stop, rig, args, Status(rig))
         wall = clock.now() - start
     finally:
@@ -169,7 +178,7 @@ async def _serve(cfg: AetConfig, args: argparse.Namespace) -> int:
         await rig.stop()
     if failure is not None:
         print(f"aet-hil: an emulator failed: {failure!r}", file=sys.stderr)
-    _say("exit " + json.dumps(_usage(rig, wall, control)))
+    _say("exit " + json.dumps(_usage(rig, wall, cpu_at_ready, control)))
     return 1 if failure is not None else 0
 
 

@@ -274,13 +274,24 @@ async def step_on_ticks(world: World, clock: Clock, tick: TickSource) -> None:
     loop = asyncio.get_running_loop()
     failed: asyncio.Future[None] = loop.create_future()  # never set unless the physics raises
 
-    def on_tick(index: int, expirations: int) -> None:
+    pending = False  # a catch-up chunk is queued with call_soon
+
+    def chunk() -> None:
+        nonlocal pending
+        pending = False
         if failed.done():
             return
         try:
             stepper.step(WORLD_CHUNK_STEPS)
+            if stepper.due() > 0 and not pending:  # behind: continue after the loop has polled the devices' I/O
+                pending = True
+                loop.call_soon(chunk)
         except Exception as exc:  # handed to the task, so aet-hil reports it instead of logging every tick
             failed.set_exception(exc)
+
+    def on_tick(index: int, expirations: int) -> None:
+        if not pending:
+            chunk()
 
     tick.start(loop, stepper.start + tick.period, on_tick)
     try:
