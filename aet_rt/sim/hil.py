@@ -32,9 +32,9 @@ from aet_rt.runtime import request_realtime
 from aet_rt.runtime.clock import RealClock
 from aet_rt.sim.hil_control import ControlServer, TerminalControl
 from aet_rt.sim.hil_faults import FaultController
-from aet_rt.sim.hil_serve import HilRig, start_rig
+from aet_rt.sim.hil_serve import HilRig, serve_echo, start_rig
 from aet_rt.sim.world import World
-from aet_rt.transport import TransportError
+from aet_rt.transport import TransportError, parse_spec
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -60,6 +60,20 @@ def _cpu_list(text: str) -> list[int]:
     if any(c < 0 for c in cpus):
         raise argparse.ArgumentTypeError(f"{text!r}: CPU numbers are >= 0")
     return cpus
+
+
+def _echo_mismatch(cfg: AetConfig) -> str | None:
+    """The config layer matches endpoints without link options; an echo the runtime does not expect (or the
+    reverse) would still break the servo bus, so say so."""
+    assert cfg.devices is not None
+    served, opened = serve_echo(cfg), parse_spec(cfg.devices.servo_bus.link).option("half_duplex")
+    if served == opened:
+        return None
+    return (
+        f"hil.serve.servo_bus {'echoes' if served else 'does not echo'} the host's bytes but "
+        f"devices.servo_bus.link {'expects' if opened else 'does not expect'} one"
+        " (put ?half_duplex=1 on both links, or on neither)"
+    )
 
 
 def _say(text: str) -> None:
@@ -192,6 +206,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if cfg.hil is None or cfg.devices is None:
         print(f"aet-hil: {args.config}: needs devices: and hil: sections", file=sys.stderr)
         return 2
+    warning = _echo_mismatch(cfg)
+    if warning:
+        print(f"aet-hil: warning: {warning}", file=sys.stderr)
     if args.rt_priority is not None or args.cpus is not None:
         report = request_realtime(args.rt_priority, lock_memory=False, cpus=args.cpus, cpu_latency_us=None)
         for line in report.lines():

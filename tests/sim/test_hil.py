@@ -42,9 +42,12 @@ scs_port = pytest.importorskip("scservo_sdk.port_handler")
 mavutil = pytest.importorskip("pymavlink.mavutil")
 
 
-def hil_config(directory: Path, flight_port: int, odometry_port: int) -> Path:
-    """configs/hil.yaml with its ptys in ``directory`` and its UDP ports moved (what the runtime and aet-hil use)."""
+def hil_config(directory: Path, flight_port: int, odometry_port: int, *, echo: bool = False) -> Path:
+    """configs/hil.yaml with its ptys in ``directory`` and its UDP ports moved (what the runtime and aet-hil use);
+    ``echo``: a one-wire servo bus that loops the host's bytes back (``?half_duplex=1`` on both sides)."""
     links = {name: f"pty:{directory / name}" for name in ("servo_bus", "imu1", "imu2", "imu3")}
+    if echo:
+        links["servo_bus"] += "?half_duplex=1"
     text = {
         "extends": str(ROOT / "configs" / "hil.yaml"),
         "devices": {
@@ -138,6 +141,19 @@ def test_feetech_sdk_pings_and_sync_reads_all_six_servos(hil: HilProcess, sdk: A
         assert 0 <= sync_position < 4096
         # the arm rests: the shaft barely moves between the two reads (one count is a step of 0.088°)
         assert abs(sync_position - position) <= 3
+
+
+def test_an_echoing_bus_loops_the_request_back_before_the_reply(tmp_path: Path) -> None:
+    config = hil_config(tmp_path, free_port(), free_port(), echo=True)
+    with HilProcess(config, "--duration", "120", "--status-interval", "0", wait_s=WAIT_S, cwd=ROOT) as proc:
+        assert proc.endpoints["servo_bus"]["echo"] == "on"
+        ping = bytes([0xFF, 0xFF, 2, 2, 1, 0xFF & ~(2 + 2 + 1)])
+        with serial.Serial(proc.endpoints["servo_bus"]["link"], 1_000_000, timeout=WAIT_S) as port:
+            port.write(ping)
+            got = port.read(12)
+    assert "warning" not in proc.stderr  # both sides of the config agree on the echo
+    assert got[:6] == ping  # our own bytes first, as on a one-wire bus
+    assert got[6:9] == bytes([0xFF, 0xFF, 2]) and got[10] == 0  # then servo 2's status, no error
 
 
 # -- (b) our WitParser on an IMU pty ----------------------------------------------------------------------------
