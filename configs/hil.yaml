@@ -34,7 +34,7 @@ logging:
 
 hil:
   seed: 7
-  physics_hz: 1000                       # real time on one core beside the emulators (2 kHz costs ~80 % of it)
+  physics_hz: 1000           # airframe (motor lag 20 ms, flight board rate loop 500 Hz); the arm at 500 Hz
   serve:
     servo_bus: pty:/tmp/aet-hil/servo_bus
     imus:
