@@ -76,7 +76,7 @@ class Daemon:
         if cfg.devices is None:
             raise ValueError("the configuration has no devices section: nothing to run (is it a vehicle-only file?)")
         self.cfg, self.clock = cfg, clock
-        self.log = EventLog(out, clock)
+        self.log = EventLog(out, clock, origin=clock.now())
         self.store = StateStore(len(cfg.devices.servo_bus.servos), len(cfg.devices.imus))
         self.modes = ModeMachine()
         fs = cfg.failsafes
@@ -115,6 +115,9 @@ class Daemon:
                            f"{out.arm_to.value} on {out.event.value}: {out.reason}")
         elif isinstance(out, Refusal):
             self.log.write(f"refused {out.event.value}: {out.reason}")
+        elif event.source == "failsafe":
+            self.log.write(f"failsafe {event.kind.value}: {event.reason} (no mode change in "
+                           f"{self.modes.vehicle.value}/{self.modes.arm.value})")
         return out
 
     # --- lifecycle --------------------------------------------------------------------------------------------

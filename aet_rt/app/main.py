@@ -85,8 +85,8 @@ async def _run(cfg: AetConfig, args: argparse.Namespace, out: TextIO, *, virtual
         from aet_rt.app.simulated import start_simulated_vehicle
 
         async def sim_factory(c: AetConfig):  # type: ignore[no-untyped-def]
-            _world, stop = await start_simulated_vehicle(c, seed=args.seed)
-            return stop
+            vehicle = await start_simulated_vehicle(c, seed=args.seed)
+            return vehicle.stop
 
     mission = _services(args)
     report = None if virtual else request_realtime()

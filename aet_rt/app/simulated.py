@@ -3,37 +3,34 @@ behind memory links, so the daemon talks to it only through real bytes (ArduPilo
 
 from __future__ import annotations
 
-import importlib
-from collections.abc import Awaitable, Callable
-from typing import Any
+from dataclasses import dataclass
 
 from aet_rt.config import AetConfig
-from aet_rt.sim.backend import build_sim
+from aet_rt.sim.backend import SimHandle, build_sim
+from aet_rt.sim.flight_board_sim import FlightBoardSim, start_flight_board
 from aet_rt.sim.world import World
 
 
-async def start_simulated_vehicle(cfg: AetConfig, *,
-                                  seed: int | None = None) -> tuple[World, Callable[[], Awaitable[None]]]:
-    """Start the World and the emulators on the running (virtual-time) loop; returns the World and a stop."""
+@dataclass
+class SimulatedVehicle:
+    """The running simulation: the physics, the device emulators (with their fault knobs) and the flight board."""
+
+    world: World
+    devices: SimHandle
+    flight: FlightBoardSim
+
+    async def stop(self) -> None:
+        await self.flight.stop()
+        await self.devices.stop()
+
+
+async def start_simulated_vehicle(cfg: AetConfig, *, seed: int | None = None) -> SimulatedVehicle:
+    """Start the World and every emulator on the running (virtual-time) loop."""
     world = World(cfg, seed=seed)
-    handle = await build_sim(cfg, world)
-    stops: list[Callable[[], Awaitable[None]]] = [handle.stop]
-    board = _optional_flight_board(cfg, world)
-    if board is not None:
-        stops.insert(0, await board)
-
-    async def stop() -> None:
-        for fn in stops:
-            await fn()
-
-    return world, stop
-
-
-def _optional_flight_board(cfg: AetConfig, world: World) -> Awaitable[Callable[[], Awaitable[None]]] | None:
-    """The MAVLink autopilot + odometry emulators, when this build has them."""
+    devices = await build_sim(cfg, world)
     try:
-        module: Any = importlib.import_module("aet_rt.sim.flight_board_sim")
-    except ModuleNotFoundError:
-        return None
-    start: Callable[[AetConfig, World], Awaitable[Callable[[], Awaitable[None]]]] = module.start_flight_board
-    return start(cfg, world)
+        flight = await start_flight_board(cfg, world)
+    except BaseException:
+        await devices.stop()
+        raise
+    return SimulatedVehicle(world, devices, flight)

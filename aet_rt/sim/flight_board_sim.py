@@ -9,6 +9,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 from collections.abc import Awaitable, Callable
+from dataclasses import dataclass
 
 from aet_rt.config import AetConfig
 from aet_rt.config.links import LinkKind, parse_link
@@ -31,8 +32,15 @@ def _memory_name(link: str, what: str) -> str:
     return spec.target
 
 
-async def start_flight_board(cfg: AetConfig, world: World) -> Callable[[], Awaitable[None]]:
-    """Start both emulators on the running loop; returns the async stop function."""
+@dataclass
+class FlightBoardSim:
+    board: Autopilot
+    odometry: OdometryEmulator
+    stop: Callable[[], Awaitable[None]]
+
+
+async def start_flight_board(cfg: AetConfig, world: World) -> FlightBoardSim:
+    """Start both emulators on the running loop; the result holds them (fault knobs) and the async stop."""
     assert cfg.devices is not None
     fb, od = cfg.devices.flight_board, cfg.devices.odometry
     clock = _loop_clock()
@@ -55,4 +63,4 @@ async def start_flight_board(cfg: AetConfig, world: World) -> Callable[[], Await
             with contextlib.suppress(Exception):
                 await link.close()
 
-    return stop
+    return FlightBoardSim(board, odometry, stop)

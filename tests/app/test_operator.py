@@ -24,8 +24,8 @@ def test_commands_are_validated_and_refusals_keep_the_state(tmp_path: Path) -> N
         clock = VirtualClock.current()
 
         async def sim(c):  # type: ignore[no-untyped-def]
-            _world, stop = await start_simulated_vehicle(c, seed=3)
-            return stop
+            vehicle = await start_simulated_vehicle(c, seed=3)
+            return vehicle.stop
 
         daemon = Daemon(cfg, clock, log, sim_factory=sim)
         op = OperatorInterface(daemon, 0)
