@@ -15,6 +15,7 @@ import numpy as np
 
 from aet_rt.config import AetConfig
 from aet_rt.control.arm_cascade import CascadeGains, ConfigurationController, MotorLimits, SpeedLoop, TensionLoop
+from aet_rt.control.attitude_hold import disk_normal_target, hold_disk
 from aet_rt.control.modes import ArmMode, ModeMachine, VehicleMode
 from aet_rt.control.uav import HoverThrustEstimator, UavGains, UavPositionController
 from aet_rt.control.uav import UavSetpoint as ControlSetpoint
@@ -122,6 +123,7 @@ class VehicleLoops:
         self.ekf = AttitudeEkf()
         self.velocity = VelocityKf()
         self.desired_shape: KinShape = KinShape(np.zeros((3, 2)))
+        self.disk_target: tuple[int, float, float] | None = None  # (disk 0-based, pitch, roll) for attitude hold
         self.uav_reference: ControlSetpoint | None = None
         self._last_imu_stamp = -math.inf
         self._last_odo_stamp = -math.inf
@@ -197,7 +199,13 @@ class VehicleLoops:
                 self._publisher.publish(Fields.TENDON_SETPOINT,
                                         TendonSetpoint(disp.value.d_m, np.zeros(6)), ctx.now)
             return
-        d_desired, _limited = self.configuration.update(self.desired_shape)
+        desired = self.desired_shape
+        if self.modes.arm is ArmMode.ATTITUDE_HOLD and self.disk_target is not None:
+            disk, pitch, roll = self.disk_target
+            R_IV = _rotation(self.ekf.quaternion)
+            normal = disk_normal_target(pitch, roll, math.atan2(R_IV[1, 0], R_IV[0, 0]))
+            desired, _clipped = hold_disk(self.arm, desired, disk, normal, R_IV)
+        d_desired, _limited = self.configuration.update(desired)
         self._publisher.publish(Fields.TENDON_SETPOINT, TendonSetpoint(d_desired, np.zeros(6)), ctx.now)
 
     def position_task(self, ctx: TaskContext) -> None:

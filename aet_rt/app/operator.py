@@ -114,7 +114,7 @@ class OperatorInterface:
         if isinstance(command, TipPoseCommand):
             return self._tip(command)
         if isinstance(command, DiskAttitudeCommand):
-            return "disk attitude hold is not implemented in this build (the arm keeps its shape target)"
+            return self._hold(command)
         assert isinstance(command, WaypointsCommand)
         return self._start_waypoints(command)
 
@@ -145,6 +145,20 @@ class OperatorInterface:
         d.log.write(f"operator takeoff: OFFBOARD {result.outcome.value}")
         if result.outcome.value != "accepted":
             d.handle(Event(EventKind.LAND, "OFFBOARD refused by the flight board", d.clock.now()))
+
+    def _hold(self, command: DiskAttitudeCommand) -> str | None:
+        """Attitude hold of one end disk (IMU convention, world frame, yaw follows the UAV)."""
+        d = self.daemon
+        assert d.loops is not None
+        previous = d.loops.disk_target
+        d.loops.disk_target = (command.disk - 1, math.radians(command.pitch_deg), math.radians(command.roll_deg))
+        if d.modes.arm.value == "attitude_hold":
+            return None  # a new target for the mode already running
+        out = d.handle(Event(EventKind.ARM_ATTITUDE_HOLD, f"disk {command.disk}", d.clock.now()))
+        if isinstance(out, Refusal):
+            d.loops.disk_target = previous
+            return out.reason
+        return None
 
     def _set_shape(self, shape: ArmShape) -> str | None:
         loops = self.daemon.loops

@@ -50,7 +50,7 @@ def test_commands_are_validated_and_refusals_keep_the_state(tmp_path: Path) -> N
     run_virtual(main())
     log.close()
     ok = [r["ok"] for r in replies]
-    assert ok == [True, False, False, True, False, True, True, False], replies
+    assert ok == [True, False, False, True, False, True, True, True], replies
     assert "not allowed in vehicle mode 'idle'" in str(replies[1]["error"])  # takeoff before arming: refused
     assert "not JSON" in str(replies[2]["error"])
     assert "limits" in str(replies[4]["error"])
