@@ -71,15 +71,6 @@ def _bits(mask: np.ndarray[Any, np.dtype[np.bool_]]) -> int:
     return int(sum(1 << i for i, v in enumerate(mask) if v))
 
 
-def _rotation(q: np.ndarray[Any, Any]) -> np.ndarray[Any, Any]:
-    w, x, y, z = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
-
-
 @dataclass
 class LoopCounters:
     ekf_updates: int = 0
@@ -202,7 +193,7 @@ class VehicleLoops:
         desired = self.desired_shape
         if self.modes.arm is ArmMode.ATTITUDE_HOLD and self.disk_target is not None:
             disk, pitch, roll = self.disk_target
-            R_IV = _rotation(self.ekf.quaternion)
+            R_IV = self.ekf.rotation
             normal = disk_normal_target(pitch, roll, math.atan2(R_IV[1, 0], R_IV[0, 0]))
             desired, _clipped = hold_disk(self.arm, desired, disk, normal, R_IV)
         d_desired, _limited = self.configuration.update(desired)
@@ -216,7 +207,7 @@ class VehicleLoops:
         flying = self.modes.vehicle in (VehicleMode.TAKEOFF, VehicleMode.HOLD, VehicleMode.TRACK, VehicleMode.LAND)
         if self.flight is None or not flying or self.uav_reference is None:
             return
-        R = _rotation(q)
+        R = self.ekf.rotation
         imu = self.store.get(Fields.UAV_IMU)
         airborne = self.modes.vehicle in (VehicleMode.HOLD, VehicleMode.TRACK)  # on the ground thrust ≠ accel
         if airborne and imu.valid and np.all(np.isfinite(imu.value.accel_m_s2)):

@@ -31,6 +31,7 @@ from aet_rt.control.commands import (
 from aet_rt.control.modes import Event, EventKind, Refusal
 from aet_rt.control.uav import UavSetpoint
 from aet_rt.devices.flight_modes import FlightMode
+from aet_rt.estimation.attitude_model import rotation_matrix
 from aet_rt.kinematics.shape import ArmShape
 from aet_rt.transport import LinkClosed
 from aet_rt.transport.net import TcpLink, TcpListener
@@ -177,10 +178,8 @@ class OperatorInterface:
         target[:3, 3] = command.position_m
         mode = "6d"
         if command.quaternion_wxyz is not None:
-            w, x, y, z = np.asarray(command.quaternion_wxyz) / np.linalg.norm(command.quaternion_wxyz)
-            target[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                              [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                              [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
+            q = np.asarray(command.quaternion_wxyz, dtype=np.float64)
+            target[:3, :3] = rotation_matrix(q / np.linalg.norm(q))
         else:
             mode = "5d"
             axis = np.asarray(command.tool_axis, dtype=float)

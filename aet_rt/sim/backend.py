@@ -89,7 +89,7 @@ class SimHandle:
             await link.close()
 
 
-def _memory_name(link: str, what: str) -> str:
+def memory_link_name(link: str, what: str) -> str:
     spec = parse_link(link)
     if spec.kind is not LinkKind.MEMORY:
         raise ValueError(f"{what}: the in-process simulation needs a memory: link, got {link!r}")
@@ -112,7 +112,7 @@ async def build_sim(
     wake less often and catch up in steps of the physics dt."""
     devices = _devices(cfg)
     bus_cfg = devices.servo_bus
-    name = _memory_name(bus_cfg.link, "devices.servo_bus.link")
+    name = memory_link_name(bus_cfg.link, "devices.servo_bus.link")
     links = {name: MemoryLink(name, bus_cfg.baud, half_duplex=True, echo=echo, seed=world.seed)}
     servos = make_servos(cfg, world, eeprom_dir)
     bus = StsBusEmulator(links[name].device, servos)
@@ -121,7 +121,7 @@ async def build_sim(
     modbus: dict[str, list[tuple[WitDevice, int]]] = {}
     response_s: dict[str, float] = {}
     for k, imu in enumerate(devices.imus):
-        imu_name = _memory_name(imu.link, f"devices.imus[{k}].link")
+        imu_name = memory_link_name(imu.link, f"devices.imus[{k}].link")
         if imu_name not in links:
             rs485 = imu.protocol is ImuProtocol.MODBUS
             links[imu_name] = MemoryLink(imu_name, imu.baud, half_duplex=rs485, seed=world.seed)

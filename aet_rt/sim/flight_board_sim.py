@@ -12,9 +12,9 @@ from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 
 from aet_rt.config import AetConfig
-from aet_rt.config.links import LinkKind, parse_link
 from aet_rt.runtime import Clock, RealClock, VirtualClock, VirtualTimeLoop
 from aet_rt.sim.autopilot import Autopilot, AutopilotConfig
+from aet_rt.sim.backend import memory_link_name
 from aet_rt.sim.odometry_emulator import OdometryEmulator
 from aet_rt.sim.world import World
 from aet_rt.transport.memory import MemoryLink
@@ -23,13 +23,6 @@ from aet_rt.transport.memory import MemoryLink
 def _loop_clock() -> Clock:
     loop = asyncio.get_running_loop()
     return VirtualClock(loop) if isinstance(loop, VirtualTimeLoop) else RealClock()
-
-
-def _memory_name(link: str, what: str) -> str:
-    spec = parse_link(link)
-    if spec.kind is not LinkKind.MEMORY:
-        raise ValueError(f"{what}: the in-process simulation needs a memory: link, got {link!r}")
-    return spec.target
 
 
 @dataclass
@@ -44,8 +37,8 @@ async def start_flight_board(cfg: AetConfig, world: World) -> FlightBoardSim:
     assert cfg.devices is not None
     fb, od = cfg.devices.flight_board, cfg.devices.odometry
     clock = _loop_clock()
-    board_link = MemoryLink(_memory_name(fb.link, "devices.flight_board.link"), fb.baud, seed=world.seed)
-    odo_link = MemoryLink(_memory_name(od.link, "devices.odometry.link"), od.baud, seed=world.seed)
+    board_link = MemoryLink(memory_link_name(fb.link, "devices.flight_board.link"), fb.baud, seed=world.seed)
+    odo_link = MemoryLink(memory_link_name(od.link, "devices.odometry.link"), od.baud, seed=world.seed)
     for link in (board_link, odo_link):
         await link.open()
     board = Autopilot(world, board_link.device, clock=clock,
