@@ -32,6 +32,27 @@ def _link(spec: str) -> str:
 Link = Annotated[str, AfterValidator(_link)]
 
 
+class LinkedDevice(ConfigModel):
+    """A device on one link: the spec as written, what the transport opens, and the link/baud agreement."""
+
+    link: Link
+    baud: int | None = None
+
+    @property
+    def link_spec(self) -> LinkSpec:
+        return parse_link(self.link)
+
+    @property
+    def transport_link(self) -> str:
+        """The spec the transport opens (``@baud`` added)."""
+        return transport_spec(self.link, self.baud)
+
+    @model_validator(mode="after")
+    def _link_baud(self) -> Self:
+        check_link_baud(self.link, self.baud)
+        return self
+
+
 if TYPE_CHECKING:
     from aet_rt.config.model import AetConfig
 
@@ -136,7 +157,7 @@ def _wit_baud(v: int) -> int:
 Utilisation = Annotated[float, Field(ge=0.05, le=1.0)]
 
 
-class ServoBusConfig(ConfigModel):
+class ServoBusConfig(LinkedDevice):
     link: Link
     baud: Annotated[int, AfterValidator(_sts_baud)] = 1_000_000
     servos: tuple[ServoSpec, ...] = Field(min_length=1, max_length=24)
@@ -157,20 +178,6 @@ class ServoBusConfig(ConfigModel):
     )
     retry: RetryPolicy = RetryPolicy()
     max_utilisation: Utilisation = 0.8
-
-    @property
-    def link_spec(self) -> LinkSpec:
-        return parse_link(self.link)
-
-    @property
-    def transport_link(self) -> str:
-        """The spec the transport opens (``@baud`` added)."""
-        return transport_spec(self.link, self.baud)
-
-    @model_validator(mode="after")
-    def _link_baud(self) -> Self:
-        check_link_baud(self.link, self.baud)
-        return self
 
     @property
     def reply_timeout_margin_s(self) -> float:
@@ -212,7 +219,7 @@ MODBUS_BLOCKS: dict[ImuContent, tuple[int, int]] = {
 }
 
 
-class ImuConfig(ConfigModel):
+class ImuConfig(LinkedDevice):
     disk: int = Field(ge=1, le=8, description="end disk (section) the IMU sits on")
     protocol: ImuProtocol = ImuProtocol.SERIAL_STREAM
     link: Link
@@ -256,20 +263,6 @@ class ImuConfig(ConfigModel):
     def rrate_code(self) -> int:
         return int(OUTPUT_RATE_HZ[self.output_rate_hz])
 
-    @property
-    def link_spec(self) -> LinkSpec:
-        return parse_link(self.link)
-
-    @property
-    def transport_link(self) -> str:
-        """The spec the transport opens (``@baud`` added)."""
-        return transport_spec(self.link, self.baud)
-
-    @model_validator(mode="after")
-    def _link_baud(self) -> Self:
-        check_link_baud(self.link, self.baud)
-        return self
-
 
 class SigningConfig(ConfigModel):
     enabled: bool = False
@@ -295,7 +288,7 @@ def _needs_baud_if_serial(link: str, baud: int | None) -> None:
         raise ValueError("a serial link needs a baud")
 
 
-class FlightBoardConfig(ConfigModel):
+class FlightBoardConfig(LinkedDevice):
     link: Link
     baud: int | None = Field(
         default=921_600, ge=9600, le=12_000_000, description="UDP: the serial link behind, or null"
@@ -324,22 +317,8 @@ class FlightBoardConfig(ConfigModel):
         _needs_baud_if_serial(self.link, self.baud)
         return self
 
-    @property
-    def link_spec(self) -> LinkSpec:
-        return parse_link(self.link)
 
-    @property
-    def transport_link(self) -> str:
-        """The spec the transport opens (``@baud`` added)."""
-        return transport_spec(self.link, self.baud)
-
-    @model_validator(mode="after")
-    def _link_baud(self) -> Self:
-        check_link_baud(self.link, self.baud)
-        return self
-
-
-class OdometryConfig(ConfigModel):
+class OdometryConfig(LinkedDevice):
     link: Link
     baud: int | None = Field(default=None, ge=9600, le=12_000_000)
     message: Literal["ODOMETRY"] = "ODOMETRY"
@@ -357,20 +336,6 @@ class OdometryConfig(ConfigModel):
             raise ValueError(
                 f"timeout_s {self.timeout_s:g} s must exceed one odometry period ({1.0 / self.rate_hz:g} s)"
             )
-        return self
-
-    @property
-    def link_spec(self) -> LinkSpec:
-        return parse_link(self.link)
-
-    @property
-    def transport_link(self) -> str:
-        """The spec the transport opens (``@baud`` added)."""
-        return transport_spec(self.link, self.baud)
-
-    @model_validator(mode="after")
-    def _link_baud(self) -> Self:
-        check_link_baud(self.link, self.baud)
         return self
 
 
