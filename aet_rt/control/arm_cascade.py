@@ -62,10 +62,53 @@ class ConfigurationController:
     def update(self, desired: ArmShape) -> tuple[FloatArray, bool]:
         """Return (D_d (6,) m, limited) — ``limited`` when a bending or travel limit clipped the target."""
         shape, limited = self.limit_shape(desired)
-        d = np.asarray(self._motors_from_shape(shape), dtype=np.float64).reshape(N_MOTORS)
+        shape, travel_limited = self.limit_travel(shape)
+        d = self._motors(shape)
         travel = self._limits.travel_m
-        clipped = np.clip(d, -travel, travel)
-        return clipped, limited or bool((clipped != d).any())
+        clipped = np.clip(d, -travel, travel)  # only where a proximal section's own share already overruns
+        return clipped, limited or travel_limited or bool((clipped != d).any())
+
+    def limit_travel(self, shape: ArmShape) -> tuple[ArmShape, bool]:
+        """Shrink, proximal first, the bend of each section whose own motor pair would overrun its travel.
+
+        A distal section's motors carry the proximal sections' displacements too (cumulative map). Clipping D
+        per motor would leave the distal motors computed for the unreachable proximal bend, so the distal
+        section would take up the difference (the proximal error re-appearing there, of either sign). Scaling
+        the overrunning section's own bend (keeping its direction β) and recomputing the distal motors from the
+        reduced shape leaves the distal sections at their own targets whenever they fit.
+        """
+        travel = self._limits.travel_m
+        w = np.array(shape.w, dtype=np.float64)
+        d = self._motors(shape)
+        if np.all(np.abs(d) <= travel):
+            return shape, False
+        limited = False
+        for i in range(w.shape[0]):
+            full = d[2 * i : 2 * i + 2] if not limited else self._motors(ArmShape(w))[2 * i : 2 * i + 2]
+            if np.all(np.abs(full) <= travel):
+                continue
+            w_none = w.copy()
+            w_none[i] = 0.0
+            base = self._motors(ArmShape(w_none))[2 * i : 2 * i + 2]
+            w[i] *= _largest_fitting_scale(base, full - base, travel)
+            limited = True
+        return ArmShape(w), limited
+
+    def _motors(self, shape: ArmShape) -> FloatArray:
+        return np.asarray(self._motors_from_shape(shape), dtype=np.float64).reshape(N_MOTORS)
+
+
+def _largest_fitting_scale(base: FloatArray, slope: FloatArray, limit: float) -> float:
+    """Largest s ∈ [0, 1] with |base + s·slope| ≤ limit for every element (0 when base alone overruns)."""
+    s = 1.0
+    for b, k in zip(base.tolist(), slope.tolist(), strict=True):
+        if abs(b) > limit:
+            return 0.0
+        if b + k > limit:
+            s = min(s, (limit - b) / k)
+        elif b + k < -limit:
+            s = min(s, (-limit - b) / k)
+    return max(0.0, s)
 
 
 @dataclass(frozen=True, slots=True)

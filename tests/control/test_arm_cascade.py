@@ -122,3 +122,34 @@ def test_length_integral_removes_the_droop_without_a_load_model() -> None:
     assert np.max(np.abs(droop_only - target)) > 1e-3  # ≈ 2 mm at 20 mm: the experiment's observation
     assert np.allclose(with_integral, target, atol=1e-4)
     assert np.all(np.max(np.abs(hist) - np.abs(target), axis=0) < 1e-3)  # conditional integration: no wind-up
+
+
+def test_travel_limit_shrinks_the_overrunning_section_and_keeps_the_distal_bend() -> None:
+    """Sections 1 and 2 bent the same way: motor pair 2 needs 0.024·(1.2 + 1.5) = 64.8 mm > 60 mm of travel.
+
+    The projection shrinks section 2 to the bend that fits (60/24 − 1.2 = 1.3 rad) and section 3 keeps its own
+    +0.4 rad; plain per-motor clipping would have bent section 3 by only +0.2 rad (the 4.8 mm section 2 missed).
+    """
+    ctrl = ConfigurationController(_ideal_motors, MotorLimits(travel_m=0.06))
+    w = np.zeros((3, 2))
+    w[:, 0] = [-1.2, -1.5, 0.4]
+    d, limited = ctrl.update(ArmShape(w))
+    assert limited
+    assert np.allclose(d, [0.0288, 0.0, 0.06, 0.0, 0.0504, 0.0])
+    achieved = -np.diff(np.concatenate([[0.0], d[0::2]])) / 0.024
+    assert np.allclose(achieved, [-1.2, -1.3, 0.4])
+    clipped = np.clip(_ideal_motors(ArmShape(w)), -0.06, 0.06)  # the old per-motor clip, for contrast
+    assert np.isclose(-(clipped[4] - clipped[2]) / 0.024, 0.2)
+
+
+def test_travel_projection_keeps_direction_and_never_overruns() -> None:
+    ctrl = ConfigurationController(_ideal_motors, MotorLimits(travel_m=0.05))
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        shape = ArmShape.from_alpha_beta(rng.uniform(0.0, 1.8, 3), rng.uniform(-np.pi, np.pi, 3))
+        d, _limited = ctrl.update(shape)
+        assert np.all(np.abs(d) <= 0.05 + 1e-12)
+        projected, _ = ctrl.limit_travel(shape)
+        w0, w1 = np.asarray(shape.w), np.asarray(projected.w)
+        assert np.allclose(w0[:, 0] * w1[:, 1] - w0[:, 1] * w1[:, 0], 0.0, atol=1e-12)  # each section only scaled: β kept
+        assert np.all(np.einsum("ij,ij->i", w0, w1) >= -1e-15) and np.all(np.hypot(*w1.T) <= np.hypot(*w0.T) + 1e-12)

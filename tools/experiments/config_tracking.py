@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from aet_rt.config import AetConfig, load_config
+from aet_rt.kinematics.model import ArmModel
 from aet_rt.kinematics.shape import ArmShape
 from tools.experiments.cosim import (
     AUTHORS,
@@ -59,18 +60,22 @@ def stats(t: np.ndarray[Any, Any], des: np.ndarray[Any, Any], est: np.ndarray[An
     return out
 
 
-def with_speed_limit(speed_mm_s: float | None) -> AetConfig:
-    """The sim config, optionally with another reel speed limit (the authors' flight log moves up to ~17 mm/s)."""
+def with_speed_limit(speed_mm_s: float | None, travel_mm: float | None = None) -> AetConfig:
+    """The sim config, optionally with another reel speed limit (the authors' flight log moves up to ~17 mm/s)
+    and another reel travel limit (diagnostic: the log's bends need up to 73 mm on motor 3 with β = 0)."""
     cfg = load_config(DEFAULT_CONFIG)
-    if speed_mm_s is None:
-        return cfg
-    arm = cfg.control.arm.model_copy(update={"motor_speed_limit_mm_s": speed_mm_s})
-    return cfg.model_copy(update={"control": cfg.control.model_copy(update={"arm": arm})})
+    if speed_mm_s is not None:
+        arm = cfg.control.arm.model_copy(update={"motor_speed_limit_mm_s": speed_mm_s})
+        cfg = cfg.model_copy(update={"control": cfg.control.model_copy(update={"arm": arm})})
+    if travel_mm is not None:
+        motors = cfg.vehicle.motors.model_copy(update={"travel_limit_mm": travel_mm})
+        cfg = cfg.model_copy(update={"vehicle": cfg.vehicle.model_copy(update={"motors": motors})})
+    return cfg
 
 
 def run(log: dict[str, np.ndarray[Any, Any]], seconds: float, in_flight: bool,
-        speed_mm_s: float | None = None) -> dict[str, Any]:
-    sim = CoSim(with_speed_limit(speed_mm_s), torque_ff=True)
+        speed_mm_s: float | None = None, travel_mm: float | None = None) -> dict[str, Any]:
+    sim = CoSim(with_speed_limit(speed_mm_s, travel_mm), torque_ff=True)
     sim.world.bench = not in_flight
     model = sim.world.model
     des_rad = np.radians(log["des"])
@@ -92,6 +97,24 @@ def run(log: dict[str, np.ndarray[Any, Any]], seconds: float, in_flight: bool,
     sim.arm_feed_forward = lambda t: measured_arm_feed_forward(sim)
     sim.run(seconds)
     return rec.rows
+
+
+def travel_needed(cfg: AetConfig, log: dict[str, np.ndarray[Any, Any]], seconds: float) -> dict[str, Any]:
+    """The reel travel the log's bends need under our calibrated map with β = 0 (desired clipped to the α limits,
+    and the authors' own in-flight estimate), and for how long it exceeds the configured travel limit."""
+    model = ArmModel.from_config(cfg)
+    amax = np.degrees([s.alpha_max_rad for s in cfg.vehicle.arm.sections])
+    sel = log["t"] <= seconds
+    out: dict[str, Any] = {}
+    for key in ("des", "est"):
+        w = np.zeros((int(sel.sum()), 3, 2))
+        w[:, :, 0] = -np.radians(np.minimum(log[key][sel], amax))
+        d = np.abs(model.motors_from_shape(ArmShape(w)))
+        over = (d > cfg.vehicle.motors.travel_limit_mm).any(axis=1)
+        name = "desired" if key == "des" else "authors_estimate"
+        out[name] = {"max_abs_d_mm": d.max(axis=0).round(2).tolist(),
+                     "seconds_beyond_limit": float(over.sum() * np.median(np.diff(log["t"])))}
+    return out
 
 
 def plot(log: dict[str, Any], ours: dict[str, Any]) -> Any:
@@ -119,10 +142,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=None, help="simulated seconds (default: the whole log)")
     ap.add_argument("--in-flight", action="store_true", help="hover the airframe instead of holding it")
     ap.add_argument("--speed-limit-mm-s", type=float, default=None, help="override the reel speed limit")
+    ap.add_argument("--travel-limit-mm", type=float, default=None, help="diagnostic: override the reel travel limit")
     args = ap.parse_args(argv)
+    cfg = with_speed_limit(args.speed_limit_mm_s, args.travel_limit_mm)
     log = load_log()
     seconds = float(log["t"][-1]) if args.seconds is None else min(args.seconds, float(log["t"][-1]))
-    ours = run(log, seconds, args.in_flight, args.speed_limit_mm_s)
+    ours = run(log, seconds, args.in_flight, args.speed_limit_mm_s, args.travel_limit_mm)
     t = np.asarray(ours["t"])
     sel = log["t"] <= t[-1]
     theirs = stats(log["t"][sel], log["des"][sel], log["est"][sel])
@@ -133,7 +158,9 @@ def main(argv: list[str] | None = None) -> int:
         "simulated_s": float(t[-1]),
         "airframe": "hovering" if args.in_flight else "held still (World.bench)",
         "direction_beta_deg": 0.0,
-        "reel_speed_limit_mm_s": with_speed_limit(args.speed_limit_mm_s).control.arm.motor_speed_limit_mm_s,
+        "reel_speed_limit_mm_s": cfg.control.arm.motor_speed_limit_mm_s,
+        "reel_travel_limit_mm": cfg.vehicle.motors.travel_limit_mm,
+        "travel_needed": travel_needed(cfg, log, seconds),
         "authors": {f"section_{i + 1}": theirs[i] for i in range(3)},
         "ours_estimate": {f"section_{i + 1}": ours_est[i] for i in range(3)},
         "ours_truth": {f"section_{i + 1}": ours_truth[i] for i in range(3)},

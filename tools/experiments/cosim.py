@@ -132,8 +132,9 @@ class ArmDrive:
         else:
             self._d_d, _ = self.configuration.update(self.desired_shape)
 
-    def tension_step(self) -> None:
-        self.torque_sp = self.tension.update(self._d_d, self.encoder_d_m()).torque_sp_nm
+    def tension_step(self, dt: float) -> None:
+        # dt as the runtime's tension task passes it: without it the loop's length integral is off (P-only droop)
+        self.torque_sp = self.tension.update(self._d_d, self.encoder_d_m(), dt).torque_sp_nm
 
     def speed_step(self, dt: float) -> None:
         v = self.speed.update(self.torque_sp, self.measured_torque_nm(), np.zeros(6, dtype=bool), dt)
@@ -205,7 +206,7 @@ class CoSim:
                 self._position_step(1.0 / 100.0)
             if k % d200 == 0:
                 self.board.attitude_step()
-                self.arm.tension_step()
+                self.arm.tension_step(1.0 / 200.0)
             if k % d500 == 0:
                 self.board.rate_step(1.0 / 500.0)
                 self.arm.speed_step(1.0 / 500.0)
