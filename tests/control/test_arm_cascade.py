@@ -151,5 +151,6 @@ def test_travel_projection_keeps_direction_and_never_overruns() -> None:
         assert np.all(np.abs(d) <= 0.05 + 1e-12)
         projected, _ = ctrl.limit_travel(shape)
         w0, w1 = np.asarray(shape.w), np.asarray(projected.w)
-        assert np.allclose(w0[:, 0] * w1[:, 1] - w0[:, 1] * w1[:, 0], 0.0, atol=1e-12)  # each section only scaled: β kept
+        # each section only scaled: β kept
+        assert np.allclose(w0[:, 0] * w1[:, 1] - w0[:, 1] * w1[:, 0], 0.0, atol=1e-12)
         assert np.all(np.einsum("ij,ij->i", w0, w1) >= -1e-15) and np.all(np.hypot(*w1.T) <= np.hypot(*w0.T) + 1e-12)

@@ -1,9 +1,14 @@
 """Paper experiment (Fig. 5c): the arm's centre-of-mass moment estimate against the simulator's truth.
 
 The arm is driven (through the cascade) with the α profile of the authors' COM simulation (file 10, β = 0). At
-100 Hz the runtime's estimate ArmModel.com_moment(shape_from_motors(encoder D)) is compared with the World's own
-moment (its arm load: the physical shape's COM, with dynamics, gravity sag and backlash) — paper ±0.1 kg·cm, goal
-±0.05 kg·cm. The authors' chord-midpoint COM model is evaluated on the same estimated shape for comparison.
+100 Hz two estimates are compared with the World's own moment (its arm load: the physical shape's COM, with
+dynamics, gravity sag and backlash): ArmModel.com_moment of the shape the encoders map to (the reels' shape: it
+leads the physical arm by the arm's response), and of the shape :class:`ArmResponseModel` (the arm's response,
+identified from the simulator by tools/experiments/arm_response_id.py) predicts from the same encoders. The
+authors' chord-midpoint COM model is evaluated on the encoder shape for comparison.
+
+Metric: the error vector's largest component, max over the whole run (per axis, world axes, kg·cm) — the goal
+(±0.05 kg·cm) and the paper's band (±0.1 kg·cm) bound it; the RMS of the error vector's norm is reported too.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from aet_rt.control.arm_response import SIM_ARM_RESPONSE, ArmResponseModel
 from aet_rt.kinematics.model import ArmModel
 from aet_rt.kinematics.shape import ArmShape
 from aet_rt.sim.quadrotor import GRAVITY
@@ -54,6 +60,8 @@ def run(seconds: float, in_flight: bool, ideal_arm: bool = False) -> dict[str, A
     if ideal_arm:  # diagnostic: which part of the error do backlash and gravity sag make?
         sim.world.arm.params = replace(sim.world.arm.params, backlash_m=(0.0,) * 6, gravity_sag_rad_per_g=0.0)
     model = sim.world.model
+    response = ArmResponseModel(lambda d: model.shape_from_motors(d * 1e3), SIM_ARM_RESPONSE)
+    R_VB = model.T_VB[:3, :3]
     rec = Recorder()
 
     def arm_setpoint(t: float) -> None:
@@ -63,12 +71,16 @@ def run(seconds: float, in_flight: bool, ideal_arm: bool = False) -> dict[str, A
 
     def tick(s: CoSim) -> None:
         R = s.world.quad.state.attitude
-        est = model.shape_from_motors(s.arm.encoder_d_m() * 1e3)
+        d = s.arm.encoder_d_m()
+        est = model.shape_from_motors(d * 1e3)
         tau_est = np.asarray(model.com_moment(est, R))
+        g_base = (R @ R_VB).T @ np.array([0.0, 0.0, -1.0])
+        tau_resp = np.asarray(model.com_moment(response.update(d, 0.01, g_base), R))
         com_true_v = s.world.arm_load.com_m
         tau_true = np.cross(R @ com_true_v, np.array([0.0, 0.0, -GRAVITY * model.mass_kg]))
         tau_chord = moment_world(model, chord_midpoint_com_b(model, est), R)
-        rec.add(t=s.t, est=(tau_est / NM_PER_KGCM).tolist(), true=(tau_true / NM_PER_KGCM).tolist(),
+        rec.add(t=s.t, est=(tau_est / NM_PER_KGCM).tolist(), resp=(tau_resp / NM_PER_KGCM).tolist(),
+                true=(tau_true / NM_PER_KGCM).tolist(),
                 chord=(tau_chord / NM_PER_KGCM).tolist())
 
     sim.arm_setpoint, sim.on_tick = arm_setpoint, tick
@@ -87,14 +99,16 @@ def plot(r: dict[str, Any]) -> Any:
     plt = pyplot()
     fig, ax = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
     t = np.asarray(r["t"])
-    est, true, chord = (np.asarray(r[k]) for k in ("est", "true", "chord"))
+    est, resp, true, chord = (np.asarray(r[k]) for k in ("est", "resp", "true", "chord"))
     k = int(np.argmax(np.abs(true).max(axis=0)))  # the axis the planar motion loads
     ax[0].plot(t, true[:, k], "k", lw=1.2, label="simulator truth")
-    ax[0].plot(t, est[:, k], "tab:blue", lw=1, label="estimate (arc centroid, encoder shape)")
+    ax[0].plot(t, est[:, k], "tab:blue", lw=1, label="encoder shape (arc centroid)")
+    ax[0].plot(t, resp[:, k], "tab:green", lw=1, label="estimate: arm-response model (arc centroid)")
     ax[0].plot(t, chord[:, k], "tab:red", lw=0.8, ls="--", label="chord-midpoint model (authors')")
     ax[0].set_ylabel(f"COM moment τ_{'xyz'[k]} (kg·cm)")
     ax[0].legend(fontsize=7)
-    ax[1].plot(t, est[:, k] - true[:, k], "tab:blue", lw=1, label="estimate − truth")
+    ax[1].plot(t, est[:, k] - true[:, k], "tab:blue", lw=1, label="encoder shape − truth")
+    ax[1].plot(t, resp[:, k] - true[:, k], "tab:green", lw=1, label="estimate (response model) − truth")
     ax[1].plot(t, chord[:, k] - true[:, k], "tab:red", lw=0.8, ls="--", label="chord model − truth")
     for y in (GOAL_KGCM, -GOAL_KGCM):
         ax[1].axhline(y, color="g", lw=0.8, ls=":")
@@ -117,18 +131,25 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     full = float(np.genfromtxt(LOG, delimiter=",", skip_header=1)[-1, 0]) + 2.0 * SETTLE_S
     r = run(full if args.seconds is None else min(args.seconds, full), args.in_flight, args.ideal_arm)
-    est, true, chord = (np.asarray(r[k]) for k in ("est", "true", "chord"))
+    est, resp, true, chord = (np.asarray(r[k]) for k in ("est", "resp", "true", "chord"))
     metrics = {
         "profile": LOG.name,
         "simulated_s": float(r["t"][-1]),
         "airframe": "hovering" if args.in_flight else "held still (World.bench)",
         "arm_physics": "ideal (no backlash, no gravity sag): diagnostic" if args.ideal_arm else "as configured",
-        "estimate_vs_truth": errors(est, true),
+        "estimate_vs_truth": errors(resp, true),
+        "encoder_shape_vs_truth": errors(est, true),
         "chord_midpoint_vs_truth": errors(chord, true),
         "truth_peak_kgcm": float(np.abs(true).max()),
         "goal_kgcm": GOAL_KGCM,
         "paper_kgcm": PAPER_KGCM,
-        "estimate": "ArmModel.com_moment(shape_from_motors(quantised encoder D)), world axes",
+        "estimate": "ArmModel.com_moment(ArmResponseModel(quantised encoder D)), world axes",
+        "arm_response": {"natural_frequency_hz": SIM_ARM_RESPONSE.natural_frequency_hz,
+                         "damping_ratio": SIM_ARM_RESPONSE.damping_ratio,
+                         "backlash_mm": SIM_ARM_RESPONSE.backlash_m * 1e3,
+                         "gravity_sag_rad_per_g": SIM_ARM_RESPONSE.gravity_sag_rad_per_g},
+        "metric": "max_abs_kgcm = largest |error component| over the whole run (the goal bounds it); "
+        "rms_kgcm = RMS of the error vector's norm",
         "truth": "World.arm_load (COM of the physical shape: dynamics, gravity sag, backlash)",
     }
     ok = metrics["estimate_vs_truth"]["max_abs_kgcm"] <= GOAL_KGCM  # type: ignore[index]
