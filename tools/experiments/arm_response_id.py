@@ -67,7 +67,8 @@ def simulate(model: ArmModel, response: ArmResponse, d: np.ndarray[Any, Any]) ->
 def fit(model: ArmModel, d: np.ndarray[Any, Any], w: np.ndarray[Any, Any]) -> dict[str, Any]:
     def residual(p: np.ndarray[Any, Any]) -> np.ndarray[Any, Any]:
         r = ArmResponse(natural_frequency_hz=p[0], damping_ratio=p[1], backlash_m=p[2] * 1e-3)
-        return (simulate(model, r, d) - w).ravel()
+        out: np.ndarray[Any, Any] = (simulate(model, r, d) - w).ravel()
+        return out
 
     sol = least_squares(residual, x0=[2.0, 1.0, 0.1], bounds=([0.3, 0.1, 0.0], [20.0, 3.0, 2.0]), x_scale=[1, 1, 0.1])
     raw = np.degrees(rmse_of(np.asarray(model.shape_from_motors(d * 1e3).w).reshape(-1, 6) - w))

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from aet_rt.control.arm_response import SIM_ARM_RESPONSE, ArmResponseModel
+from aet_rt.control.arm_response import SIM_ARM_RESPONSE, ArmResponse, ArmResponseModel
 from aet_rt.kinematics.model import ArmModel
 from aet_rt.kinematics.shape import ArmShape
 from aet_rt.sim.quadrotor import GRAVITY
@@ -51,7 +51,8 @@ def moment_world(model: ArmModel, com_b: np.ndarray[Any, Any], R_IV: np.ndarray[
     return out
 
 
-def run(seconds: float, in_flight: bool, ideal_arm: bool = False) -> dict[str, Any]:
+def run(seconds: float, in_flight: bool, ideal_arm: bool = False,
+        response: ArmResponse = SIM_ARM_RESPONSE) -> dict[str, Any]:
     d = np.genfromtxt(LOG, delimiter=",", skip_header=1)
     t_log, alpha = d[:, 0] + SETTLE_S, np.radians(d[:, [1, 3, 5]])
     beta = np.radians(d[:, [2, 4, 6]])
@@ -60,7 +61,7 @@ def run(seconds: float, in_flight: bool, ideal_arm: bool = False) -> dict[str, A
     if ideal_arm:  # diagnostic: which part of the error do backlash and gravity sag make?
         sim.world.arm.params = replace(sim.world.arm.params, backlash_m=(0.0,) * 6, gravity_sag_rad_per_g=0.0)
     model = sim.world.model
-    response = ArmResponseModel(lambda d: model.shape_from_motors(d * 1e3), SIM_ARM_RESPONSE)
+    response_model = ArmResponseModel(lambda d: model.shape_from_motors(d * 1e3), response)
     R_VB = model.T_VB[:3, :3]
     rec = Recorder()
 
@@ -75,7 +76,7 @@ def run(seconds: float, in_flight: bool, ideal_arm: bool = False) -> dict[str, A
         est = model.shape_from_motors(d * 1e3)
         tau_est = np.asarray(model.com_moment(est, R))
         g_base = (R @ R_VB).T @ np.array([0.0, 0.0, -1.0])
-        tau_resp = np.asarray(model.com_moment(response.update(d, 0.01, g_base), R))
+        tau_resp = np.asarray(model.com_moment(response_model.update(d, 0.01, g_base), R))
         com_true_v = s.world.arm_load.com_m
         tau_true = np.cross(R @ com_true_v, np.array([0.0, 0.0, -GRAVITY * model.mass_kg]))
         tau_chord = moment_world(model, chord_midpoint_com_b(model, est), R)
@@ -128,9 +129,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=None, help="simulated seconds (default: the whole profile)")
     ap.add_argument("--in-flight", action="store_true", help="hover the airframe instead of holding it")
     ap.add_argument("--ideal-arm", action="store_true", help="diagnostic: the physics without backlash and sag")
+    ap.add_argument("--response-hz", type=float, default=None,
+                    help="sensitivity: the estimator's arm natural frequency instead of the identified one")
     args = ap.parse_args(argv)
+    response = SIM_ARM_RESPONSE
+    if args.response_hz is not None:
+        response = replace(response, natural_frequency_hz=args.response_hz)
     full = float(np.genfromtxt(LOG, delimiter=",", skip_header=1)[-1, 0]) + 2.0 * SETTLE_S
-    r = run(full if args.seconds is None else min(args.seconds, full), args.in_flight, args.ideal_arm)
+    r = run(full if args.seconds is None else min(args.seconds, full), args.in_flight, args.ideal_arm, response)
     est, resp, true, chord = (np.asarray(r[k]) for k in ("est", "resp", "true", "chord"))
     metrics = {
         "profile": LOG.name,
@@ -144,10 +150,9 @@ def main(argv: list[str] | None = None) -> int:
         "goal_kgcm": GOAL_KGCM,
         "paper_kgcm": PAPER_KGCM,
         "estimate": "ArmModel.com_moment(ArmResponseModel(quantised encoder D)), world axes",
-        "arm_response": {"natural_frequency_hz": SIM_ARM_RESPONSE.natural_frequency_hz,
-                         "damping_ratio": SIM_ARM_RESPONSE.damping_ratio,
-                         "backlash_mm": SIM_ARM_RESPONSE.backlash_m * 1e3,
-                         "gravity_sag_rad_per_g": SIM_ARM_RESPONSE.gravity_sag_rad_per_g},
+        "arm_response": {"natural_frequency_hz": response.natural_frequency_hz,
+                         "damping_ratio": response.damping_ratio, "backlash_mm": response.backlash_m * 1e3,
+                         "gravity_sag_rad_per_g": response.gravity_sag_rad_per_g},
         "metric": "max_abs_kgcm = largest |error component| over the whole run (the goal bounds it); "
         "rms_kgcm = RMS of the error vector's norm",
         "truth": "World.arm_load (COM of the physical shape: dynamics, gravity sag, backlash)",

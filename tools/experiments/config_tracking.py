@@ -89,7 +89,8 @@ def run(log: dict[str, np.ndarray[Any, Any]], seconds: float, in_flight: bool,
 
     def tick(s: CoSim) -> None:
         est = model.shape_from_motors(s.arm.encoder_d_m() * 1e3).w
-        rec.add(t=s.t, est=np.degrees(np.hypot(est[:, 0], est[:, 1])).tolist(),
+        limited, _ = s.arm.configuration.limit_shape(s.arm.desired_shape)
+        rec.add(t=s.t, travel_limited=s.arm.configuration.limit_travel(limited)[1], est=np.degrees(np.hypot(est[:, 0], est[:, 1])).tolist(),
                 truth=np.degrees(np.hypot(s.world.shape.w[:, 0], s.world.shape.w[:, 1])).tolist(),
                 des=[float(np.interp(s.t, log["t"], log["des"][:, i])) for i in range(3)])
 
@@ -153,6 +154,8 @@ def main(argv: list[str] | None = None) -> int:
     theirs = stats(log["t"][sel], log["des"][sel], log["est"][sel])
     ours_est = stats(t, np.asarray(ours["des"]), np.asarray(ours["est"]))
     ours_truth = stats(t, np.asarray(ours["des"]), np.asarray(ours["truth"]))
+    free = ~np.asarray(ours["travel_limited"], dtype=bool)
+    err_free = (np.asarray(ours["truth"]) - np.asarray(ours["des"]))[free]
     metrics = {
         "log": LOG.name,
         "simulated_s": float(t[-1]),
@@ -164,8 +167,12 @@ def main(argv: list[str] | None = None) -> int:
         "authors": {f"section_{i + 1}": theirs[i] for i in range(3)},
         "ours_estimate": {f"section_{i + 1}": ours_est[i] for i in range(3)},
         "ours_truth": {f"section_{i + 1}": ours_truth[i] for i in range(3)},
+        "travel_limited_s": float((~free).sum() * 0.01),
+        "ours_truth_rmse_deg_outside_travel_limited": [rmse(err_free[:, i]) for i in range(3)],
         "note": "err = est − des; desired beyond a section's bending limit is clipped by our configuration "
-        "controller (section 3 limit 132°, the log asks up to 137.5°)",
+        "controller (section 3 limit 132°, the log asks up to 137.5°); where a motor pair would overrun the reel "
+        "travel limit the controller shrinks that section's own bend (travel_limited_s; travel_needed shows "
+        "the log's bends need more than the configured travel with β = 0)",
         "goal": "our RMSE per section no worse than the authors'",
     }
     ok = all(ours_truth[i]["rmse_deg"] <= theirs[i]["rmse_deg"] for i in range(3))
