@@ -90,7 +90,8 @@ def run(log: dict[str, np.ndarray[Any, Any]], seconds: float, in_flight: bool,
     def tick(s: CoSim) -> None:
         est = model.shape_from_motors(s.arm.encoder_d_m() * 1e3).w
         limited, _ = s.arm.configuration.limit_shape(s.arm.desired_shape)
-        rec.add(t=s.t, travel_limited=s.arm.configuration.limit_travel(limited)[1], est=np.degrees(np.hypot(est[:, 0], est[:, 1])).tolist(),
+        rec.add(t=s.t, travel_limited=s.arm.configuration.limit_travel(limited)[1],
+                est=np.degrees(np.hypot(est[:, 0], est[:, 1])).tolist(),
                 truth=np.degrees(np.hypot(s.world.shape.w[:, 0], s.world.shape.w[:, 1])).tolist(),
                 des=[float(np.interp(s.t, log["t"], log["des"][:, i])) for i in range(3)])
 
