@@ -69,3 +69,34 @@ def test_bad_input_is_refused() -> None:
         model.update(np.zeros(6), -1.0)
     with pytest.raises(ValueError):
         ArmResponse(natural_frequency_hz=0.0)
+
+
+def test_identified_response_follows_the_simulated_arm() -> None:
+    """The simulator's arm under the cascade: the model's shape stays within 0.7° where the encoders' lead by >2°."""
+    from aet_rt.control.arm_response import SIM_ARM_RESPONSE
+    from tools.experiments.arm_response_id import excitation
+    from tools.experiments.cosim import CoSim
+
+    sim = CoSim()
+    sim.world.bench = True
+    model = sim.world.model
+    response = ArmResponseModel(lambda d: model.shape_from_motors(d * 1e3), SIM_ARM_RESPONSE)
+    errors: dict[str, list[float]] = {"model": [], "encoders": []}
+
+    def arm_setpoint(t: float) -> None:
+        sim.arm.desired_shape = excitation(t + 5.0)  # a fast stretch of the identification signal
+
+    def tick(s: CoSim) -> None:
+        d = s.arm.encoder_d_m()
+        truth = np.asarray(s.world.shape.w)
+        modelled = np.asarray(response.update(d, 0.01, np.array([0.0, 0.0, 1.0])).w)
+        errors["model"].append(float(np.abs(modelled - truth).max()))
+        errors["encoders"].append(float(np.abs(np.asarray(model.shape_from_motors(d * 1e3).w) - truth).max()))
+
+    sim.arm_setpoint, sim.on_tick = arm_setpoint, tick
+    sim.run(4.0)
+    settled = slice(100, None)  # the set-point starts away from the straight arm: skip the first second's jump
+    assert math.degrees(max(errors["encoders"][settled])) > 2.0
+    # play acts on the physics' own reel variables, the model's on the encoders': ~0.5° worst on section 3
+    assert math.degrees(max(errors["model"][settled])) < 0.7
+    assert math.degrees(float(np.mean(errors["model"][settled]))) < 0.25
