@@ -1,10 +1,16 @@
 """Paper experiment (Fig. 7a): the configuration controller tracking section swings, next to the authors' log.
 
 Our cascade (ConfigurationController → TensionLoop → SpeedLoop on the World's reel servos) is driven with THE
-AUTHORS' desired α profile (file 14, β = 0: the log holds no direction angle); their own estimate and error columns
+AUTHORS' desired α profile (file 14); their own estimate and error columns
 are reported beside ours. Our α is read two ways: the runtime's estimate (shape_from_motors of the encoders) and
 the World's truth. By default the airframe is held still (World.bench: the arm's tracking hardly depends on the
 UAV's sub-degree hover motion and the airframe step is most of the cost); ``--in-flight`` hovers it instead.
+
+The log holds no direction angles β. All sections in one plane, bent the same way (β = 0, 0, 0), is the one
+planar choice in which the log's bends do not fit the reels: it needs 73 mm on motor 3 for ~18 s where the
+travel limit is 60 mm (the authors' max-bending log reaches 58 mm) — yet the authors' arm flew those bends. The
+default is therefore the planar S-shape β = (0, 180°, 0), in which the log fits (≤ 55 mm); ``--beta-deg 0,0,0``
+runs the other (the configuration controller then shrinks section 2's bend to the travel for those 18 s).
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ from tools.experiments.cosim import (
 
 LOG = AUTHORS / "14-Figure7a-manipulator_config_controller.csv"
 MAX_LAG_S = 3.0
+DEFAULT_BETA_DEG = (0.0, 180.0, 0.0)
 
 
 def load_log(path: Path = LOG) -> dict[str, np.ndarray[Any, Any]]:
@@ -62,7 +69,7 @@ def stats(t: np.ndarray[Any, Any], des: np.ndarray[Any, Any], est: np.ndarray[An
 
 def with_speed_limit(speed_mm_s: float | None, travel_mm: float | None = None) -> AetConfig:
     """The sim config, optionally with another reel speed limit (the authors' flight log moves up to ~17 mm/s)
-    and another reel travel limit (diagnostic: the log's bends need up to 73 mm on motor 3 with β = 0)."""
+    and another reel travel limit (diagnostic)."""
     cfg = load_config(DEFAULT_CONFIG)
     if speed_mm_s is not None:
         arm = cfg.control.arm.model_copy(update={"motor_speed_limit_mm_s": speed_mm_s})
@@ -73,19 +80,18 @@ def with_speed_limit(speed_mm_s: float | None, travel_mm: float | None = None) -
     return cfg
 
 
-def run(log: dict[str, np.ndarray[Any, Any]], seconds: float, in_flight: bool,
-        speed_mm_s: float | None = None, travel_mm: float | None = None) -> dict[str, Any]:
+def run(log: dict[str, np.ndarray[Any, Any]], seconds: float, in_flight: bool, speed_mm_s: float | None = None,
+        travel_mm: float | None = None, beta_deg: tuple[float, ...] = DEFAULT_BETA_DEG) -> dict[str, Any]:
     sim = CoSim(with_speed_limit(speed_mm_s, travel_mm), torque_ff=True)
     sim.world.bench = not in_flight
     model = sim.world.model
     des_rad = np.radians(log["des"])
+    beta = np.radians(beta_deg)
     rec = Recorder()
 
     def arm_setpoint(t: float) -> None:
         alpha = np.array([np.interp(t, log["t"], des_rad[:, i]) for i in range(3)])
-        w = np.zeros((3, 2))
-        w[:, 0] = -alpha  # β = 0, as planning.section_swing
-        sim.arm.desired_shape = ArmShape(w)
+        sim.arm.desired_shape = planar_shape(alpha, beta)
 
     def tick(s: CoSim) -> None:
         est = model.shape_from_motors(s.arm.encoder_d_m() * 1e3).w
@@ -101,17 +107,22 @@ def run(log: dict[str, np.ndarray[Any, Any]], seconds: float, in_flight: bool,
     return rec.rows
 
 
-def travel_needed(cfg: AetConfig, log: dict[str, np.ndarray[Any, Any]], seconds: float) -> dict[str, Any]:
-    """The reel travel the log's bends need under our calibrated map with β = 0 (desired clipped to the α limits,
-    and the authors' own in-flight estimate), and for how long it exceeds the configured travel limit."""
+def planar_shape(alpha: np.ndarray[Any, Any], beta: np.ndarray[Any, Any]) -> ArmShape:
+    """w = (−α cos β, α sin β) per section (β = 0 as planning.section_swing), (..., 3) → (..., 3, 2)."""
+    return ArmShape(np.stack([-alpha * np.cos(beta), alpha * np.sin(beta)], axis=-1))
+
+
+def travel_needed(cfg: AetConfig, log: dict[str, np.ndarray[Any, Any]], seconds: float,
+                  beta_deg: tuple[float, ...]) -> dict[str, Any]:
+    """The reel travel the log's bends need under our calibrated map with directions β (desired clipped to the α
+    limits, and the authors' own in-flight estimate), and for how long it exceeds the configured travel limit."""
     model = ArmModel.from_config(cfg)
     amax = np.degrees([s.alpha_max_rad for s in cfg.vehicle.arm.sections])
     sel = log["t"] <= seconds
-    out: dict[str, Any] = {}
+    out: dict[str, Any] = {"beta_deg": list(beta_deg)}
     for key in ("des", "est"):
-        w = np.zeros((int(sel.sum()), 3, 2))
-        w[:, :, 0] = -np.radians(np.minimum(log[key][sel], amax))
-        d = np.abs(model.motors_from_shape(ArmShape(w)))
+        shape = planar_shape(np.radians(np.minimum(log[key][sel], amax)), np.radians(beta_deg))
+        d = np.abs(model.motors_from_shape(shape))
         over = (d > cfg.vehicle.motors.travel_limit_mm).any(axis=1)
         name = "desired" if key == "des" else "authors_estimate"
         out[name] = {"max_abs_d_mm": d.max(axis=0).round(2).tolist(),
@@ -145,11 +156,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--in-flight", action="store_true", help="hover the airframe instead of holding it")
     ap.add_argument("--speed-limit-mm-s", type=float, default=None, help="override the reel speed limit")
     ap.add_argument("--travel-limit-mm", type=float, default=None, help="diagnostic: override the reel travel limit")
+    ap.add_argument("--beta-deg", default=",".join(f"{b:g}" for b in DEFAULT_BETA_DEG),
+                    help="the sections' direction angles β1,β2,β3 (deg; the log has none)")
     args = ap.parse_args(argv)
+    beta_deg = tuple(float(x) for x in args.beta_deg.split(","))
+    if len(beta_deg) != 3:
+        ap.error("--beta-deg takes three comma-separated angles")
     cfg = with_speed_limit(args.speed_limit_mm_s, args.travel_limit_mm)
     log = load_log()
     seconds = float(log["t"][-1]) if args.seconds is None else min(args.seconds, float(log["t"][-1]))
-    ours = run(log, seconds, args.in_flight, args.speed_limit_mm_s, args.travel_limit_mm)
+    ours = run(log, seconds, args.in_flight, args.speed_limit_mm_s, args.travel_limit_mm, beta_deg)
     t = np.asarray(ours["t"])
     sel = log["t"] <= t[-1]
     theirs = stats(log["t"][sel], log["des"][sel], log["est"][sel])
@@ -161,10 +177,11 @@ def main(argv: list[str] | None = None) -> int:
         "log": LOG.name,
         "simulated_s": float(t[-1]),
         "airframe": "hovering" if args.in_flight else "held still (World.bench)",
-        "direction_beta_deg": 0.0,
+        "direction_beta_deg": list(beta_deg),
         "reel_speed_limit_mm_s": cfg.control.arm.motor_speed_limit_mm_s,
         "reel_travel_limit_mm": cfg.vehicle.motors.travel_limit_mm,
-        "travel_needed": travel_needed(cfg, log, seconds),
+        "travel_needed": travel_needed(cfg, log, seconds, beta_deg),
+        "travel_needed_all_beta_0": travel_needed(cfg, log, seconds, (0.0, 0.0, 0.0))["desired"],
         "authors": {f"section_{i + 1}": theirs[i] for i in range(3)},
         "ours_estimate": {f"section_{i + 1}": ours_est[i] for i in range(3)},
         "ours_truth": {f"section_{i + 1}": ours_truth[i] for i in range(3)},
@@ -172,8 +189,9 @@ def main(argv: list[str] | None = None) -> int:
         "ours_truth_rmse_deg_outside_travel_limited": [rmse(err_free[:, i]) for i in range(3)],
         "note": "err = est − des; desired beyond a section's bending limit is clipped by our configuration "
         "controller (section 3 limit 132°, the log asks up to 137.5°); where a motor pair would overrun the reel "
-        "travel limit the controller shrinks that section's own bend (travel_limited_s; travel_needed shows "
-        "the log's bends need more than the configured travel with β = 0)",
+        "travel limit the controller shrinks that section's own bend (travel_limited_s). The log has no β: "
+        "with all β = 0 its bends need more than the configured travel (travel_needed_all_beta_0), so the "
+        "default plane is the S-shape β = (0, 180, 0) in which they fit",
         "goal": "our RMSE per section no worse than the authors'",
     }
     ok = all(ours_truth[i]["rmse_deg"] <= theirs[i]["rmse_deg"] for i in range(3))
