@@ -43,14 +43,29 @@ class CascadeGains:
 class MotorLimits:
     travel_m: float = 0.06
     alpha_max_rad: tuple[float, float, float] = (1.8326, 2.0944, 2.3038)  # 105°, 120°, 132°
+    speed_m_s: float | None = None  # set: D_d never asks a motor to move faster (needs update()'s dt)
 
 
 class ConfigurationController:
-    """Desired shape → desired motor displacements (m), projecting onto the bending and travel limits."""
+    """Desired shape → desired motor displacements (m), projecting onto the bending, travel and speed limits.
+
+    A distal section's motors carry the proximal sections' displacements too (cumulative map). Clipping D per
+    motor would leave the distal motors computed for a proximal bend that is not reached, so the distal section
+    would take up the difference (the proximal error re-appearing there, of either sign). Instead, proximal
+    first, a section whose own motor pair would overrun its travel (or, with a speed limit, its reach in one
+    period) has its own bend moved only part of the way — towards the straight arm for travel, along the step
+    from the previous command for speed, keeping β — and the distal motors are computed from that reduced
+    shape, so distal sections stay on their own targets whenever they can.
+    """
 
     def __init__(self, motors_from_shape: Callable[[ArmShape], FloatArray], limits: MotorLimits) -> None:
         self._motors_from_shape = motors_from_shape
         self._limits = limits
+        self._last: tuple[FloatArray, FloatArray] | None = None  # (w, D_d) of the previous command
+
+    def reset(self) -> None:
+        """Forget the previous command (the next one is not rate limited)."""
+        self._last = None
 
     def limit_shape(self, shape: ArmShape) -> tuple[ArmShape, bool]:
         w = np.array(shape.w, dtype=np.float64)
@@ -59,55 +74,65 @@ class ConfigurationController:
         scale = np.where(alpha > amax, amax / np.maximum(alpha, 1e-12), 1.0)
         return ArmShape(w * scale[:, None]), bool((scale < 1.0).any())
 
-    def update(self, desired: ArmShape) -> tuple[FloatArray, bool]:
-        """Return (D_d (6,) m, limited) — ``limited`` when a bending or travel limit clipped the target."""
+    def update(self, desired: ArmShape, dt: float | None = None) -> tuple[FloatArray, bool]:
+        """Return (D_d (6,) m, limited) — ``limited`` when a bending, travel or speed limit held the target back.
+
+        ``dt`` (s since the previous call) enables the speed limit; without it only the travel is enforced."""
         shape, limited = self.limit_shape(desired)
-        shape, travel_limited = self.limit_travel(shape)
-        d = self._motors(shape)
         travel = self._limits.travel_m
-        clipped = np.clip(d, -travel, travel)  # only where a proximal section's own share already overruns
-        return clipped, limited or travel_limited or bool((clipped != d).any())
+        lo, hi = np.full(N_MOTORS, -travel), np.full(N_MOTORS, travel)
+        w = np.array(shape.w, dtype=np.float64)
+        anchor = np.zeros_like(w)
+        speed = self._limits.speed_m_s
+        if speed is not None and dt is not None and dt > 0.0 and self._last is not None:
+            anchor, last_d = self._last
+            lo, hi = np.maximum(lo, last_d - speed * dt), np.minimum(hi, last_d + speed * dt)
+        w, held = self._project(w, anchor, lo, hi)
+        d = self._motors(ArmShape(w))
+        clipped = np.clip(d, lo, hi)  # only where a proximal share alone already overruns
+        self._last = (w, clipped)
+        return clipped, limited or held or bool((clipped != d).any())
 
     def limit_travel(self, shape: ArmShape) -> tuple[ArmShape, bool]:
-        """Shrink, proximal first, the bend of each section whose own motor pair would overrun its travel.
-
-        A distal section's motors carry the proximal sections' displacements too (cumulative map). Clipping D
-        per motor would leave the distal motors computed for the unreachable proximal bend, so the distal
-        section would take up the difference (the proximal error re-appearing there, of either sign). Scaling
-        the overrunning section's own bend (keeping its direction β) and recomputing the distal motors from the
-        reduced shape leaves the distal sections at their own targets whenever they fit.
-        """
+        """The travel projection alone: each overrunning section's bend shrunk towards straight, proximal first."""
         travel = self._limits.travel_m
         w = np.array(shape.w, dtype=np.float64)
-        d = self._motors(shape)
-        if np.all(np.abs(d) <= travel):
-            return shape, False
+        projected, limited = self._project(w, np.zeros_like(w), np.full(N_MOTORS, -travel), np.full(N_MOTORS, travel))
+        return ArmShape(projected), limited
+
+    def _project(self, w: FloatArray, anchor: FloatArray, lo: FloatArray, hi: FloatArray) -> tuple[FloatArray, bool]:
+        d = self._motors(ArmShape(w))
+        if np.all((d >= lo) & (d <= hi)):
+            return w, False
+        w = w.copy()
         limited = False
         for i in range(w.shape[0]):
-            full = d[2 * i : 2 * i + 2] if not limited else self._motors(ArmShape(w))[2 * i : 2 * i + 2]
-            if np.all(np.abs(full) <= travel):
+            pair = slice(2 * i, 2 * i + 2)
+            full = d[pair] if not limited else self._motors(ArmShape(w))[pair]
+            if np.all((full >= lo[pair]) & (full <= hi[pair])):
                 continue
-            w_none = w.copy()
-            w_none[i] = 0.0
-            base = self._motors(ArmShape(w_none))[2 * i : 2 * i + 2]
-            w[i] *= _largest_fitting_scale(base, full - base, travel)
+            at_anchor = w.copy()
+            at_anchor[i] = anchor[i]
+            base = self._motors(ArmShape(at_anchor))[pair]
+            s = _largest_fitting_scale(base, full - base, lo[pair], hi[pair])
+            w[i] = anchor[i] + s * (w[i] - anchor[i])
             limited = True
-        return ArmShape(w), limited
+        return w, limited
 
     def _motors(self, shape: ArmShape) -> FloatArray:
         return np.asarray(self._motors_from_shape(shape), dtype=np.float64).reshape(N_MOTORS)
 
 
-def _largest_fitting_scale(base: FloatArray, slope: FloatArray, limit: float) -> float:
-    """Largest s ∈ [0, 1] with |base + s·slope| ≤ limit for every element (0 when base alone overruns)."""
+def _largest_fitting_scale(base: FloatArray, slope: FloatArray, lo: FloatArray, hi: FloatArray) -> float:
+    """Largest s ∈ [0, 1] with lo ≤ base + s·slope ≤ hi for every element (0 when base alone is outside)."""
     s = 1.0
-    for b, k in zip(base.tolist(), slope.tolist(), strict=True):
-        if abs(b) > limit:
+    for b, k, low, high in zip(base.tolist(), slope.tolist(), lo.tolist(), hi.tolist(), strict=True):
+        if not low <= b <= high:
             return 0.0
-        if b + k > limit:
-            s = min(s, (limit - b) / k)
-        elif b + k < -limit:
-            s = min(s, (-limit - b) / k)
+        if b + k > high:
+            s = min(s, (high - b) / k)
+        elif b + k < low:
+            s = min(s, (low - b) / k)
     return max(0.0, s)
 
 

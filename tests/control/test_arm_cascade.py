@@ -154,3 +154,29 @@ def test_travel_projection_keeps_direction_and_never_overruns() -> None:
         # each section only scaled: β kept
         assert np.allclose(w0[:, 0] * w1[:, 1] - w0[:, 1] * w1[:, 0], 0.0, atol=1e-12)
         assert np.all(np.einsum("ij,ij->i", w0, w1) >= -1e-15) and np.all(np.hypot(*w1.T) <= np.hypot(*w0.T) + 1e-12)
+
+
+def test_speed_limit_slows_the_section_that_cannot_keep_up_and_keeps_the_distal_one() -> None:
+    """Section 1 asked to jump 0.5 rad (12 mm on motor 1) at 10 mm/s, 100 Hz: D_d moves 0.1 mm per call.
+
+    Section 1 ramps at exactly 0.1 mm per call (120 calls); section 2 (+0.2 rad, opposite: its motors travel
+    12 − 4.8 = 7.2 mm) is slowed too; no motor step ever exceeds 0.1 mm and both arrive exactly.
+    """
+    ctrl = ConfigurationController(_ideal_motors, MotorLimits(travel_m=0.06, speed_m_s=0.01))
+    ctrl.update(ArmShape(np.zeros((3, 2))), 0.01)
+    w = np.zeros((3, 2))
+    w[:, 0] = [-0.5, 0.2, 0.0]
+    last = np.zeros(6)
+    for k in range(1, 131):
+        d, limited = ctrl.update(ArmShape(w), 0.01)
+        assert np.all(np.abs(d - last) <= 1e-4 + 1e-15)
+        achieved = -np.diff(np.concatenate([[0.0], d[0::2]])) / 0.024
+        assert np.isclose(achieved[0], -min(0.5, k * 1e-4 / 0.024))
+        if k < 120:
+            assert limited
+        last = d
+    assert np.allclose(achieved, [-0.5, 0.2, 0.0]) and not limited
+    # without dt the speed limit is off: the whole step at once
+    ctrl.reset()
+    d, _ = ctrl.update(ArmShape(-w))
+    assert np.allclose(d, _ideal_motors(ArmShape(-w)))

@@ -98,7 +98,8 @@ class ArmDrive:
         model = world.model
         sections = cfg.vehicle.arm.sections
         limits = MotorLimits(travel_m=cfg.vehicle.motors.travel_limit_m,
-                             alpha_max_rad=tuple(s.alpha_max_rad for s in sections))  # type: ignore[arg-type]
+                             alpha_max_rad=tuple(s.alpha_max_rad for s in sections),  # type: ignore[arg-type]
+                             speed_m_s=cfg.control.arm.motor_speed_limit_m_s)
         self.configuration = ConfigurationController(lambda s: model.motors_from_shape(s) * 1e-3, limits)
         gains = cascade_gains(cfg)
         self.tension = TensionLoop(gains)
@@ -130,7 +131,7 @@ class ArmDrive:
         if self.d_desired_m is not None:
             self._d_d = self.d_desired_m
         else:
-            self._d_d, _ = self.configuration.update(self.desired_shape)
+            self._d_d, _ = self.configuration.update(self.desired_shape, 1.0 / 100.0)
 
     def tension_step(self, dt: float) -> None:
         # dt as the runtime's tension task passes it: without it the loop's length integral is off (P-only droop)
