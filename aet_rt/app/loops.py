@@ -98,7 +98,8 @@ class VehicleLoops:
         self.gains = cascade_gains(cfg)
         sections = cfg.vehicle.arm.sections
         limits = MotorLimits(travel_m=cfg.vehicle.motors.travel_limit_m,
-                             alpha_max_rad=tuple(s.alpha_max_rad for s in sections))  # type: ignore[arg-type]
+                             alpha_max_rad=tuple(s.alpha_max_rad for s in sections),  # type: ignore[arg-type]
+                             speed_m_s=cfg.control.arm.motor_speed_limit_m_s)
         self.configuration = ConfigurationController(lambda s: self.arm.motors_from_shape(s) * 1e-3, limits)
         self.tension = TensionLoop(self.gains)
         self.speed_loop = SpeedLoop(self.gains)
@@ -189,6 +190,7 @@ class VehicleLoops:
             if disp.valid:  # relaxed: hold where the reels are, tension loop keeps the floor
                 self._publisher.publish(Fields.TENDON_SETPOINT,
                                         TendonSetpoint(disp.value.d_m, np.zeros(6)), ctx.now)
+            self.configuration.reset()  # the reels were not following its commands: no speed limit from them
             return
         desired = self.desired_shape
         if self.modes.arm is ArmMode.ATTITUDE_HOLD and self.disk_target is not None:
@@ -196,7 +198,7 @@ class VehicleLoops:
             R_IV = self.ekf.rotation
             normal = disk_normal_target(pitch, roll, math.atan2(R_IV[1, 0], R_IV[0, 0]))
             desired, _clipped = hold_disk(self.arm, desired, disk, normal, R_IV)
-        d_desired, _limited = self.configuration.update(desired)
+        d_desired, _limited = self.configuration.update(desired, ctx.dt)
         self._publisher.publish(Fields.TENDON_SETPOINT, TendonSetpoint(d_desired, np.zeros(6)), ctx.now)
 
     def position_task(self, ctx: TaskContext) -> None:
