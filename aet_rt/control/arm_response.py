@@ -40,9 +40,10 @@ class ArmResponse:
             raise ValueError("backlash_m must be >= 0 and gravity_sag_rad_per_g finite")
 
 
-# Fitted by tools/experiments/arm_response_id.py (30 s multi-sine on the held arm, 100 Hz encoders vs the
-# World's configuration): configuration RMSE 1.53° for the encoder shape, 0.09° for this model.
-SIM_ARM_RESPONSE = ArmResponse(natural_frequency_hz=3.02, damping_ratio=0.687, backlash_m=0.00031)
+# Fitted by tools/experiments/arm_response_id.py (its default 30 s multi-sine on the held arm, 100 Hz encoders
+# vs the World's configuration): configuration RMSE 1.65° for the encoder shape, 0.09° for this model. The
+# gravity sag is the physics' own value (the fit runs level, where it is unobservable).
+SIM_ARM_RESPONSE = ArmResponse(natural_frequency_hz=3.04, damping_ratio=0.72, backlash_m=0.00028)
 
 
 def _foh_matrices(omega: float, zeta: float, dt: float) -> tuple[FloatArray, FloatArray, FloatArray]:
