@@ -104,7 +104,8 @@ def real_delay(model: ArmModel, window_s: tuple[float, float] = (3.0, 29.0)) -> 
     step = 0.005
     grid = np.arange(window_s[0], window_s[1], step)
     a_i = np.interp(grid, t, alpha_imu)
-    rates = np.gradient(np.interp(grid, t, alpha_motor), grid)
+    coarse = np.arange(window_s[0], window_s[1], 0.5)  # the motor log updates in ~0.1 s stairs
+    rates = np.diff(np.interp(coarse, t, alpha_motor)) / 0.5
 
     def fit_at(delay: float) -> tuple[float, float]:
         a_m = np.interp(grid - delay, t, alpha_motor)
@@ -117,7 +118,7 @@ def real_delay(model: ArmModel, window_s: tuple[float, float] = (3.0, 29.0)) -> 
     k = int(np.argmin([sc[0] for sc in scores]))
     return {"log": FAST_LOG.name, "section": 1, "window_s": list(window_s), "best_delay_s": float(delays[k]),
             "rmse_deg_at_best_delay": scores[k][0], "rmse_deg_at_zero_delay": scores[len(delays) // 2][0],
-            "imu_over_motor_gain": scores[k][1], "peak_rate_deg_s": float(np.abs(rates).max()),
+            "imu_over_motor_gain": scores[k][1], "peak_rate_deg_s_over_0_5_s": float(np.abs(rates).max()),
             "motor_log_update_s": float(np.median(np.diff(t[np.flatnonzero(np.diff(d_mm[:, 0]))]))),
             "note": "best_delay_s = IMU tilt's delay behind the logged motor map (includes both sensors' latencies); "
             "the log's motor readings update in stairs, so a few tens of ms of arm lag cannot be resolved"}
