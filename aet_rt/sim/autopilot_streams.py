@@ -24,6 +24,7 @@ class Streams:
         self._defaults = {i: v for i, v in ((self._id(n), v) for n, v in defaults.items()) if i in self._streamable}
         self._interval = dict(self._defaults)
         self._due: dict[int, float] = {}
+        self._active: list[tuple[int, float, str]] | None = None  # (id, interval, name) in id order: due()'s table
 
     @staticmethod
     def _id(name: str) -> int:
@@ -40,6 +41,7 @@ class Streams:
         else:
             self._interval[msgid] = max(self.MIN_INTERVAL_S, interval_us * 1e-6)
         self._due.pop(msgid, None)
+        self._active = None
         return True
 
     def interval_us(self, msgid: int) -> int | None:
@@ -52,12 +54,12 @@ class Streams:
     def due(self, now: float) -> list[str]:
         """Names of the messages to send at ``now``, in message-id order."""
         out: list[str] = []
-        for msgid, interval in sorted(self._interval.items()):
-            if interval is None:
-                continue
+        if self._active is None:
+            self._active = [(i, v, str(message_name(i))) for i, v in sorted(self._interval.items()) if v is not None]
+        for msgid, interval, name in self._active:
             due = self._due.get(msgid, now)
             if now + 1e-9 >= due:
-                out.append(str(message_name(msgid)))
+                out.append(name)
                 due += interval
                 self._due[msgid] = due if due > now else now + interval
         return out

@@ -14,7 +14,7 @@ import numpy as np
 
 from aet_rt.sim.autopilot_flight import FlightCore
 from aet_rt.sim.autopilot_modes import FlightMode, ModeTable
-from aet_rt.sim.ned import attitude_to_ned, body_to_frd, euler_ned, quaternion_ned, world_to_ned
+from aet_rt.sim.ned import body_to_frd, euler_ned, quaternion_ned, world_to_ned
 from aet_rt.sim.quadrotor import GRAVITY
 from protocols.mavlink import dialect
 
@@ -23,6 +23,9 @@ HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M = 47.397742, 8.545594, 488.0  # PX4 SITL'
 EARTH_RADIUS_M = 6_378_137.0
 MAG_NED_GAUSS = np.array([0.21, 0.015, 0.43])  # roughly the field at the home location
 IMU_NOISE = {"accel": 0.02, "gyro": 0.002, "mag": 0.002}  # 1σ, SI units / gauss
+_NOISE_ACCEL, _NOISE_GYRO, _NOISE_MAG = IMU_NOISE["accel"], IMU_NOISE["gyro"], IMU_NOISE["mag"]
+_MAG_ENU = (float(MAG_NED_GAUSS[1]), float(MAG_NED_GAUSS[0]), -float(MAG_NED_GAUSS[2]))
+Vec3 = tuple[float, float, float]
 
 # Default stream intervals (s) a PX4 "onboard" link starts with; None = off until requested.
 DEFAULT_INTERVALS: dict[str, float | None] = {
@@ -103,9 +106,12 @@ class Telemetry:
         self.info = info
         self._rng = rng
         self.origin = core.quad.state.position_m.copy()  # the local NED frame's origin: where the board booted
+        self._builders: dict[str, Any] = {}
 
     def build(self, name: str, now: float) -> Any | None:
-        builder = getattr(self, "_" + name.lower(), None)
+        builder = self._builders.get(name)
+        if builder is None:
+            builder = self._builders[name] = getattr(self, "_" + name.lower(), None)
         return None if builder is None else builder(now)
 
     def can_build(self, name: str) -> bool:
@@ -118,11 +124,26 @@ class Telemetry:
         return world_to_ned(s.position_m - self.origin), world_to_ned(s.velocity_m_s)
 
     def _imu(self) -> tuple[np.ndarray[Any, Any], np.ndarray[Any, Any], np.ndarray[Any, Any]]:
+        accel, gyro, mag = self._imu_scalar()
+        return np.array(accel), np.array(gyro), np.array(mag)
+
+    def _imu_scalar(self) -> tuple[Vec3, Vec3, Vec3]:
+        """Accel (m/s², FRD), gyro (rad/s, FRD), mag (gauss, FRD) with noise; scalar (SCALED_IMU runs at 1 kHz)."""
         s = self.core.quad.state
-        n = self._rng.standard_normal(9)
-        accel = body_to_frd(s.specific_force_m_s2) + IMU_NOISE["accel"] * n[:3]
-        gyro = body_to_frd(s.rates_rad_s) + IMU_NOISE["gyro"] * n[3:6]
-        mag = attitude_to_ned(s.attitude).T @ MAG_NED_GAUSS + IMU_NOISE["mag"] * n[6:]
+        n = self._rng.standard_normal(9).tolist()
+        ka, kg, km = _NOISE_ACCEL, _NOISE_GYRO, _NOISE_MAG
+        fx, fy, fz = s.specific_force_m_s2.tolist()
+        wx, wy, wz = s.rates_rad_s.tolist()
+        accel = (fx + ka * n[0], -fy + ka * n[1], -fz + ka * n[2])  # FLU → FRD, then noise
+        gyro = (wx + kg * n[3], -wy + kg * n[4], -wz + kg * n[5])
+        # attitude_to_ned(R)ᵀ·m_NED with R_NED = NED_TO_ENU·R·FRD_TO_FLU: m_NED (n, e, d) is (e, n, −d) in ENU,
+        # the body vector is Rᵀ of that, then FLU → FRD
+        r = s.attitude.ravel().tolist()
+        me, mn, mu = _MAG_ENU
+        bx = r[0] * me + r[3] * mn + r[6] * mu
+        by = r[1] * me + r[4] * mn + r[7] * mu
+        bz = r[2] * me + r[5] * mn + r[8] * mu
+        mag = (bx + km * n[6], -by + km * n[7], -bz + km * n[8])
         return accel, gyro, mag
 
     def _global(self, ned: np.ndarray[Any, Any]) -> tuple[int, int, float]:
@@ -206,11 +227,12 @@ class Telemetry:
         )
 
     def _scaled_imu(self, now: float) -> Any:
-        accel, gyro, mag = self._imu()
-        mg = np.round(accel / GRAVITY * 1000.0).astype(int)
-        mrad = np.round(gyro * 1000.0).astype(int)
-        mgauss = np.round(mag * 1000.0).astype(int)
-        return D.MAVLink_scaled_imu_message(_ms(now), *map(int, mg), *map(int, mrad), *map(int, mgauss), 3500)
+        accel, gyro, mag = self._imu_scalar()
+        k = 1000.0 / GRAVITY
+        return D.MAVLink_scaled_imu_message(  # round(): half to even, as numpy's round was
+            _ms(now), *(round(a * k) for a in accel), *(round(g * 1000.0) for g in gyro),
+            *(round(m * 1000.0) for m in mag), 3500,
+        )  # fmt: skip
 
     def _raw_imu(self, now: float) -> Any:
         # ICM-20602-like scaling: ±16 g at 2048 LSB/g, ±2000 °/s at 16.4 LSB/(°/s), 1 mgauss per LSB.

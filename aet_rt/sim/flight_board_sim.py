@@ -13,7 +13,9 @@ from dataclasses import dataclass
 
 from aet_rt.config import AetConfig
 from aet_rt.runtime import Clock, RealClock, VirtualClock, VirtualTimeLoop
+from aet_rt.runtime.ticks import VirtualTick
 from aet_rt.sim.autopilot import Autopilot, AutopilotConfig
+from aet_rt.sim.autopilot_flight import TICK_HZ
 from aet_rt.sim.backend import memory_link_name
 from aet_rt.sim.odometry_emulator import OdometryEmulator
 from aet_rt.sim.world import World
@@ -45,8 +47,12 @@ async def start_flight_board(cfg: AetConfig, world: World) -> FlightBoardSim:
                       config=AutopilotConfig(system_id=fb.target_system, seed=world.seed))
     odometry = OdometryEmulator(world, odo_link.device, clock=clock, rate_hz=od.rate_hz, seed=world.seed + 1,
                                 system_id=od.source_system, component_id=od.source_component)
-    tasks = [asyncio.create_task(board.run(), name="sim-autopilot"),
-             asyncio.create_task(odometry.run(), name="sim-odometry")]
+    # On virtual time both stream from timer callbacks (exact there): a task sleeping per tick cost more.
+    virtual = isinstance(clock, VirtualClock)
+    board_tick = VirtualTick(1.0 / TICK_HZ) if virtual else None
+    odo_tick = VirtualTick(1.0 / od.rate_hz) if virtual else None
+    tasks = [asyncio.create_task(board.run(board_tick), name="sim-autopilot"),
+             asyncio.create_task(odometry.run(tick=odo_tick), name="sim-odometry")]
 
     async def stop() -> None:
         for task in tasks:

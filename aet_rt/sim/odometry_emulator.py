@@ -15,10 +15,11 @@ from typing import Any
 
 import numpy as np
 
-from aet_rt.kinematics.so3 import exp_so3
 from aet_rt.runtime.clock import Clock
+from aet_rt.runtime.ticks import TickSource
 from aet_rt.sim.autopilot_flight import Airframe
-from aet_rt.sim.ned import FloatArray, body_to_frd, quaternion_ned, world_to_ned
+from aet_rt.sim.ned import FloatArray, quaternion_ned_rows
+from aet_rt.sim.quadrotor import _exp, _mul
 from aet_rt.transport import ByteStream
 from protocols.mavlink import MavlinkCodec, SigningConfig, dialect
 
@@ -77,16 +78,24 @@ class OdometryEmulator:
         self.sent = 0
         self.boot_s: float | None = None
         self._rng = np.random.default_rng(seed)
+        self._cov_for: OdometryNoise | None = None
+        self._cov: tuple[list[float], list[float]] = ([], [])
 
     def relocalise(self, jump_m: FloatArray) -> None:
         """A map re-localisation: the pose jumps by ``jump_m`` (world) and reset_counter advances."""
         self.origin = self.origin - np.asarray(jump_m, dtype=float)
         self.reset_counter = (self.reset_counter + 1) & 0xFF
 
-    async def run(self, boot_s: float | None = None) -> None:
-        """Stream until cancelled; ``time_usec`` counts from ``boot_s`` (default: now)."""
+    async def run(self, boot_s: float | None = None, tick: TickSource | None = None) -> None:
+        """Stream until cancelled; ``time_usec`` counts from ``boot_s`` (default: now).
+
+        ``tick`` (a :class:`~aet_rt.runtime.ticks.VirtualTick` of period 1/rate on a virtual loop) emits from its
+        callbacks instead of a task sleeping on the clock; a late wake-up emits once, as the sleeping loop does."""
         self.boot_s = self.clock.now() if boot_s is None else boot_s
         start = self.clock.now()
+        if tick is not None:
+            await self._ticked(tick, start)
+            return
         n = 0
         while True:
             await self.clock.sleep_until(start + n / self.rate_hz)
@@ -94,21 +103,54 @@ class OdometryEmulator:
             n = max(n + 1, int((now - start) * self.rate_hz) + 1)  # late: skip, never burst
             self._emit(self.measure(now - self.boot_s))
 
+    async def _ticked(self, tick: TickSource, start: float) -> None:
+        loop = asyncio.get_running_loop()
+        failed: asyncio.Future[None] = loop.create_future()
+        boot = self.boot_s if self.boot_s is not None else start
+
+        def on_tick(index: int, expirations: int) -> None:
+            try:
+                self._emit(self.measure(self.clock.now() - boot))
+            except Exception as exc:  # surfaced in run(), not lost in the loop's exception handler
+                if not failed.done():
+                    failed.set_exception(exc)
+
+        tick.start(loop, start, on_tick)
+        try:
+            await failed
+        finally:
+            tick.stop()
+
     def measure(self, t_s: float) -> Any:
         """The ODOMETRY message of the airframe's state now, stamped ``t_s`` (s since boot)."""
         s = self.airframe.quad.state
-        nz, sig = self._rng.standard_normal(12), self.noise
-        position = world_to_ned(s.position_m - self.origin) + sig.position_m * nz[:3]
-        attitude = s.attitude @ exp_so3(sig.attitude_rad * nz[3:6])
-        velocity = body_to_frd(s.attitude.T @ s.velocity_m_s) + sig.velocity_m_s * nz[6:9]
-        rates = body_to_frd(s.rates_rad_s) + sig.rate_rad_s * nz[9:]
-        pose_cov = _covariance(sig.position_m, sig.attitude_rad)
-        vel_cov = _covariance(sig.velocity_m_s, sig.rate_rad_s)
+        nz, sig = self._rng.standard_normal(12).tolist(), self.noise
+        # Scalar 3-vector algebra: numpy's per-call overhead cost ~20× the arithmetic at 200 Hz.
+        px, py, pz = (s.position_m - self.origin).tolist()
+        lin, ang = sig.position_m, sig.attitude_rad
+        position = (py + lin * nz[0], px + lin * nz[1], -pz + lin * nz[2])  # ENU → NED, then noise
+        r = s.attitude.ravel().tolist()
+        R = _mul(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], _exp(ang * nz[3], ang * nz[4], ang * nz[5]))
+        vx, vy, vz = s.velocity_m_s.tolist()
+        bx, by, bz = (r[0] * vx + r[3] * vy + r[6] * vz, r[1] * vx + r[4] * vy + r[7] * vz,
+                      r[2] * vx + r[5] * vy + r[8] * vz)  # fmt: skip
+        vel, rate = sig.velocity_m_s, sig.rate_rad_s
+        velocity = (bx + vel * nz[6], -by + vel * nz[7], -bz + vel * nz[8])  # FLU → FRD, then noise
+        wx, wy, wz = s.rates_rad_s.tolist()
+        rates = (wx + rate * nz[9], -wy + rate * nz[10], -wz + rate * nz[11])
+        pose_cov, vel_cov = self._covariances()
         return D.MAVLink_odometry_message(
-            round(t_s * 1e6), D.MAV_FRAME_LOCAL_NED, D.MAV_FRAME_BODY_FRD, *map(float, position),
-            [float(v) for v in quaternion_ned(attitude)], *map(float, velocity), *map(float, rates),
+            round(t_s * 1e6), D.MAV_FRAME_LOCAL_NED, D.MAV_FRAME_BODY_FRD, *position,
+            quaternion_ned_rows(R), *velocity, *rates,
             pose_cov, vel_cov, self.reset_counter, D.MAV_ESTIMATOR_TYPE_LIDAR, 100,
         )  # fmt: skip
+
+    def _covariances(self) -> tuple[list[float], list[float]]:
+        sig = self.noise
+        if self._cov_for is not sig:  # noise is frozen: the covariances change only with the object
+            self._cov = (_covariance(sig.position_m, sig.attitude_rad), _covariance(sig.velocity_m_s, sig.rate_rad_s))
+            self._cov_for = sig
+        return list(self._cov[0]), list(self._cov[1])
 
     def _emit(self, msg: Any) -> None:
         f = self.faults

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from aet_rt.kinematics.so3 import SERIES_BELOW, exp_so3, skew
+from aet_rt.kinematics.so3 import SERIES_BELOW, skew
 
 FloatArray = NDArray[np.float64]
 GRAVITY = 9.80665
@@ -172,8 +172,11 @@ class Quadrotor:
             s.velocity_m_s = np.zeros(3)
         s.velocity_m_s[:2] = 0.0
         s.rates_rad_s = np.zeros(3)
-        yaw = math.atan2(s.attitude[1, 0], s.attitude[0, 0])
-        s.attitude = exp_so3(np.array([0.0, 0.0, yaw]))
+        r = s.attitude.ravel().tolist()
+        # exp([(0, 0, yaw)]×) = Rz(yaw) in closed form: keep the heading, level the rest
+        norm = math.hypot(r[0], r[3])
+        c, sn = (r[0] / norm, r[3] / norm) if norm > 0.0 else (1.0, 0.0)
+        s.attitude = np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]])
         s.on_ground = True
         s.specific_force_m_s2 = np.array([0.0, 0.0, GRAVITY])
 

@@ -4,9 +4,10 @@ Timing (what a driver sees): a reply starts ``return delay`` (register 7 × 2 µ
 after the request's last byte, and after the previous reply on the bus has ended; its bytes then take their wire
 time. SYNC_READ replies go out in request order, each after the previous one (a reply lost to the drop fault
 still uses its slot; an absent, unplugged or restarting servo has none — how real firmware times a missing
-predecessor is not documented). On a :class:`MemoryLink` the link models the wire time; on a pty (``pace=True``) the
-emulator writes each reply when its last byte would have crossed the wire, and writes the host's bytes back
-itself if the bus is configured to echo.
+predecessor is not documented). On a :class:`MemoryLink` the link models the wire time (the host's bytes are handed
+over at their arrival instant, the replies put on the wire at their start instants: no task wake-up or timer per
+frame); on a pty (``pace=True``) the emulator writes each reply when its last byte would have crossed the wire, and
+writes the host's bytes back itself if the bus is configured to echo.
 
 A servo whose baud register differs from the link's rate hears the host's bytes resampled at its own rate
 (:func:`aet_rt.sim.uart.resample`) and its replies reach the host resampled the other way: deterministic garbage.
@@ -25,6 +26,7 @@ from aet_rt.sim.sts_servo import ServoEmulator
 from aet_rt.sim.uart import resample
 from aet_rt.transport.base import ByteStream
 from aet_rt.transport.errors import LinkClosed
+from aet_rt.transport.memory import MemoryEndpoint
 from protocols.sts.packets import BROADCAST_ID, Instruction, InstructionPacket
 from protocols.sts.parser import HostParser
 
@@ -98,18 +100,25 @@ class StsBusEmulator:
     async def serve(self) -> None:
         loop = asyncio.get_running_loop()
         try:
+            if isinstance(self.link, MemoryEndpoint) and not self.pace:
+                with contextlib.suppress(LinkClosed):
+                    await self.link.deliver_to(lambda data: self._heard(data, loop.time()))
+                return
             while True:
                 try:
                     data = await self.link.read(4096)
                 except LinkClosed:
                     return
-                if self.echo:
-                    self.link.write(data)
-                self.receive(data, loop.time())
+                self._heard(data, loop.time())
         finally:
             for handle in self._time.handles:
                 handle.cancel()
             self._time.handles.clear()
+
+    def _heard(self, data: bytes, now: float) -> None:
+        if self.echo:
+            self.link.write(data)
+        self.receive(data, now)
 
     def receive(self, data: bytes, now: float) -> None:
         """Bytes from the host that arrived at ``now`` (the end of their last byte on a memory link)."""
@@ -187,10 +196,15 @@ class StsBusEmulator:
             if reply.baud != self.baud:
                 frame = resample(frame, reply.baud, self.baud)
             self.counters.replies += 1
+            if isinstance(self.link, MemoryEndpoint) and not self.pace:
+                with contextlib.suppress(LinkClosed):
+                    self.link.write_at(start, frame)  # the link reserves the wire: no timer per reply
+                continue
             at = start + wire if self.pace else start
             self._time.handles.append(loop.call_at(at, self._send, frame))
         self._time.tx_free = t
-        self._time.handles = [h for h in self._time.handles if not h.cancelled() and h.when() >= loop.time()]
+        if self._time.handles:
+            self._time.handles = [h for h in self._time.handles if not h.cancelled() and h.when() >= loop.time()]
 
     def _send(self, frame: bytes) -> None:
         if frame:

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from aet_rt.sim.ned import quaternion_xyzw as _quat_xyzw
 from aet_rt.sim.world import EndDiskTruth
 from protocols.witmotion.commands import OUTPUT_RATE_HZ, UNLOCK_KEY, BaudRate, Calibration, OutputRate
 from protocols.witmotion.frames import STANDARD_GRAVITY, FrameType
@@ -134,24 +135,6 @@ def _mul(P: _Mat3, Q: _Mat3) -> _Mat3:
         p3 * q0 + p4 * q3 + p5 * q6, p3 * q1 + p4 * q4 + p5 * q7, p3 * q2 + p4 * q5 + p5 * q8,
         p6 * q0 + p7 * q3 + p8 * q6, p6 * q1 + p7 * q4 + p8 * q7, p6 * q2 + p7 * q5 + p8 * q8,
     )  # fmt: skip
-
-
-def _quat_xyzw(R: _Mat3) -> tuple[float, float, float, float]:
-    """Unit quaternion (x, y, z, w) of a rotation matrix: the largest-pivot method scipy's from_matrix uses."""
-    m = (R[0:3], R[3:6], R[6:9])
-    trace = R[0] + R[4] + R[8]
-    decision = (R[0], R[4], R[8], trace)
-    i = max(range(4), key=decision.__getitem__)  # the first of equal maxima, as numpy's argmax
-    if i == 3:
-        q = [m[2][1] - m[1][2], m[0][2] - m[2][0], m[1][0] - m[0][1], 1.0 + trace]
-    else:
-        j, k = (i + 1) % 3, (i + 2) % 3
-        q = [0.0, 0.0, 0.0, m[k][j] - m[j][k]]
-        q[i] = 1.0 - trace + 2.0 * m[i][i]
-        q[j] = m[j][i] + m[i][j]
-        q[k] = m[k][i] + m[i][k]
-    norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    return (q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm)
 
 
 def _clip(v: float, limit: float) -> float:

@@ -180,8 +180,9 @@ class World:
 
     def set_rotor_commands(self, cmd4: FloatArray) -> None:
         """Thrust fractions (4,) in [0, 1] for the rotors (front-left, back-right, front-right, back-left)."""
-        cmd = np.asarray(cmd4, dtype=np.float64).reshape(4)
-        self.rotor_commands = np.clip(np.nan_to_num(cmd), 0.0, 1.0)
+        cmd = np.asarray(cmd4, dtype=np.float64).reshape(4).tolist()
+        # nan_to_num then clip, scalar (called at the board's 500 Hz): NaN → 0, ±inf → the bounds
+        self.rotor_commands = np.array([0.0 if c != c else (0.0 if c < 0.0 else (1.0 if c > 1.0 else c)) for c in cmd])
 
     @property
     def hover_command(self) -> float:

@@ -4,7 +4,12 @@ The model is a UART wire (pymodbus NullModem, ArduPilot ``SITL::SerialDevice``):
 transmitter for ``len * bits_per_byte / baud`` seconds starting when the transmitter is free, so back-to-back
 writes queue; each receiver gets the bytes when the last byte of each delivered chunk has crossed the wire, plus
 its fixed latency. Delivery is scheduled with the running loop's ``call_at``/``time()`` only, so it is exact and
-deterministic on a virtual-time loop. Order is kept per receiver by a FIFO, never by timer ties.
+deterministic on a virtual-time loop. All memory links of one loop share one delivery heap ordered by (arrival
+instant, write order) with one loop timer per distinct instant: chunks landing at the same instant (an echo and
+the device's copy, three IMUs streaming in step) cost one callback, and order is kept by the heap, never by timer
+ties. :meth:`MemoryEndpoint.write_at` puts bytes on the wire at a later instant without a timer of the writer's
+own (an emulator's reply after its return delay), and :meth:`MemoryEndpoint.deliver_to` hands arriving chunks to
+a callback at their arrival instant instead of waking a reader task (the emulators' side).
 
 Impairments belong to the *receiving* side (:class:`Direction`): a manipulator (split / drop / corrupt), chunking,
 latency, a bit-error rate and a chunk-drop probability from a seeded RNG. ``unplug()`` makes bytes vanish,
@@ -21,11 +26,11 @@ the others (it is a wire, not a connection): a reader of the far end waits until
 from __future__ import annotations
 
 import asyncio
+import heapq
 import itertools
 import math
 import random
 import weakref
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -38,6 +43,7 @@ Manipulator = Callable[[bytes], list[bytes]]
 
 _EPS = 1e-9  # timers may fire this much before their deadline (asyncio clock resolution)
 _NAMED: weakref.WeakValueDictionary[str, MemoryLink] = weakref.WeakValueDictionary()
+Receiver = Callable[[bytes], None]
 
 
 @dataclass(slots=True)
@@ -85,6 +91,49 @@ class Direction:
         return int(math.log(1.0 - self.rng.random()) / math.log(1.0 - p))
 
 
+class _Deliveries:
+    """Every pending memory-link delivery of one loop: a heap by (instant, write order), one timer per instant."""
+
+    __slots__ = ("__weakref__", "armed", "heap", "loop", "seq")
+
+    def __init__(self, loop: asyncio.AbstractEventLoop) -> None:
+        self.loop = loop
+        self.heap: list[tuple[float, int, MemoryEndpoint, bytes]] = []
+        self.armed: set[float] = set()
+        self.seq = itertools.count()
+
+    def push(self, due: float, receiver: MemoryEndpoint, chunk: bytes) -> None:
+        heapq.heappush(self.heap, (due, next(self.seq), receiver, chunk))
+        receiver._pending_bytes += len(chunk)
+        if due not in self.armed:
+            self.armed.add(due)
+            self.loop.call_at(due, self._fire, due)
+
+    def _fire(self, due: float) -> None:
+        self.armed.discard(due)
+        heap = self.heap
+        limit = self.loop.time() + _EPS
+        # Chunks written by the receivers called here (an instant reply on a baud-less link) wait for their own
+        # timer: delivery is never re-entrant, as with a reader task woken on the next loop iteration.
+        stop = next(self.seq)
+        while heap and heap[0][0] <= limit and heap[0][1] < stop:
+            _, _, receiver, chunk = heapq.heappop(heap)
+            receiver._deliver(chunk)
+        if heap and heap[0][0] not in self.armed:  # a real loop's timer fired a hair early: come back for it
+            self.armed.add(heap[0][0])
+            self.loop.call_at(heap[0][0], self._fire, heap[0][0])
+
+
+_SCHEDULERS: weakref.WeakKeyDictionary[asyncio.AbstractEventLoop, _Deliveries] = weakref.WeakKeyDictionary()
+
+
+def _deliveries(loop: asyncio.AbstractEventLoop) -> _Deliveries:
+    found = _SCHEDULERS.get(loop)
+    if found is None:
+        found = _SCHEDULERS[loop] = _Deliveries(loop)
+    return found
+
+
 class _Wire:
     """One transmitter's (or the shared half-duplex medium's) occupancy."""
 
@@ -112,52 +161,93 @@ class MemoryEndpoint(LinkBase):
         self.plugged = True
         self._link = link
         self._wire = _Wire()
-        self._queue: deque[tuple[float, bytes]] = deque()
         self._last_due = -math.inf
-        self._timer: asyncio.TimerHandle | None = None
+        self._pending_bytes = 0  # queued for this receiver in the loop's delivery heap
+        self._receiver: Receiver | None = None
+        self._receiver_done: asyncio.Future[None] | None = None
 
     async def _open_impl(self) -> None:
         return None
 
     def _send(self, data: bytes) -> None:
-        self._link._transmit(self, data)
+        self._link._transmit(self, data, None)
+
+    def write_at(self, when: float, data: bytes) -> None:
+        """:meth:`write`, but the bytes start on the wire at loop time ``when`` (or once the transmitter is free;
+        a past ``when`` means now). The wire is reserved now: a later write queues behind these bytes."""
+        if not isinstance(data, bytes | bytearray | memoryview):
+            raise TypeError(f"{self.name}: write_at() takes bytes, not {type(data).__name__}")
+        self._check_writable()
+        if not data:
+            return
+        self.counters.bytes_tx += len(data)
+        self.counters.chunks_tx += 1
+        self._link._transmit(self, bytes(data), when)
+
+    async def deliver_to(self, receiver: Receiver) -> None:
+        """Hand every chunk this endpoint receives to ``receiver(chunk)`` at its arrival instant (no reader task)
+        until the endpoint closes or the caller is cancelled; bytes already buffered go first. An exception from
+        ``receiver`` ends the delivery and is raised here."""
+        if self._receiver is not None:
+            raise RuntimeError(f"{self.name}: already delivering to a receiver")
+        self._check_writable()
+        buffered = self._rx.buffered
+        if buffered:
+            receiver(await self._rx.read(buffered))
+        done = self._receiver_done = asyncio.get_running_loop().create_future()
+        self._receiver = receiver
+        try:
+            await done
+        finally:
+            self._receiver = self._receiver_done = None
 
     def _abort_impl(self) -> None:
-        if self._timer is not None:
-            self._timer.cancel()
-            self._timer = None
-        self.rx.lost_bytes += sum(len(c) for _, c in self._queue)
-        self._queue.clear()
+        self.rx.lost_bytes += self._pending_bytes  # its chunks still in the heap are dropped when they come due
+        self._pending_bytes = 0
+        if self._receiver_done is not None and not self._receiver_done.done():
+            self._receiver_done.set_result(None)
 
-    def _receive(self, data: bytes, start: float, byte_time: float, loop: asyncio.AbstractEventLoop) -> None:
+    def _receive(self, data: bytes, start: float, byte_time: float, deliveries: _Deliveries) -> None:
         if not self.is_open:
             self.rx.lost_bytes += len(data)
             return
+        rx = self.rx
+        plain = rx.manipulator is None and rx.chunk_bytes is None
+        if plain and rx.drop_probability <= 0.0 and rx.bit_error_rate <= 0.0:
+            due = start + len(data) * byte_time + rx.latency_s  # the unimpaired wire: one chunk, no draws
+            if due < self._last_due:
+                due = self._last_due
+            self._last_due = due
+            deliveries.push(due, self, data)
+            return
         sent = 0
-        for chunk in self.rx.shape(data):
+        for chunk in rx.shape(data):
             sent += len(chunk)
-            due = max(start + sent * byte_time + self.rx.latency_s, self._last_due)
-            if self.rx.drop_probability > 0.0 and self.rx.rng.random() < self.rx.drop_probability:
-                self.rx.dropped_chunks += 1
+            due = max(start + sent * byte_time + rx.latency_s, self._last_due)
+            if rx.drop_probability > 0.0 and rx.rng.random() < rx.drop_probability:
+                rx.dropped_chunks += 1
                 continue
             self._last_due = due
-            self._queue.append((due, self.rx.corrupt(chunk)))
-        self._arm(loop)
+            deliveries.push(due, self, rx.corrupt(chunk))
 
-    def _arm(self, loop: asyncio.AbstractEventLoop) -> None:
-        if self._timer is None and self._queue:
-            self._timer = loop.call_at(self._queue[0][0], self._pump, loop)
-
-    def _pump(self, loop: asyncio.AbstractEventLoop) -> None:
-        self._timer = None
-        now = loop.time()
-        while self._queue and self._queue[0][0] <= now + _EPS:
-            _, chunk = self._queue.popleft()
-            if self.plugged and self._link.plugged and self.is_open:
-                self._rx.feed(chunk)
-            else:
-                self.rx.lost_bytes += len(chunk)
-        self._arm(loop)
+    def _deliver(self, chunk: bytes) -> None:
+        if not self.is_open:
+            return  # closed: counted as lost when it closed
+        self._pending_bytes -= len(chunk)
+        if not (self.plugged and self._link.plugged):
+            self.rx.lost_bytes += len(chunk)
+        elif self._receiver is not None:
+            counters = self.counters
+            counters.bytes_rx += len(chunk)
+            counters.chunks_rx += 1
+            try:
+                self._receiver(chunk)
+            except Exception as exc:  # handed to the awaiting deliver_to()
+                done, self._receiver = self._receiver_done, None
+                if done is not None and not done.done():
+                    done.set_exception(exc)
+        else:
+            self._rx.feed(chunk)
 
 
 class MemoryLink:
@@ -237,20 +327,26 @@ class MemoryLink:
         for endpoint in (self.host, *self.devices):
             await endpoint.close()
 
-    def _transmit(self, sender: MemoryEndpoint, data: bytes) -> None:
+    def _transmit(self, sender: MemoryEndpoint, data: bytes, at: float | None) -> None:
         if not (self.plugged and sender.plugged):
             sender.counters.tx_dropped_bytes += len(data)
             return
         loop = asyncio.get_running_loop()
         wire = self._shared_wire if self.half_duplex else sender._wire
         byte_time = self.byte_time
-        start = max(loop.time(), wire.busy_until)
+        now = loop.time()
+        start = now if at is None or at < now else at
+        if wire.busy_until > start:
+            start = wire.busy_until
         wire.busy_until = start + len(data) * byte_time
-        receivers = self.devices if sender is self.host else [self.host]
+        deliveries = _deliveries(loop)
+        if sender is self.host:
+            for receiver in self.devices:
+                receiver._receive(data, start, byte_time, deliveries)
+        else:
+            self.host._receive(data, start, byte_time, deliveries)
         if sender.echo:
-            receivers = [*receivers, sender]
-        for receiver in receivers:
-            receiver._receive(data, start, byte_time, loop)
+            sender._receive(data, start, byte_time, deliveries)
 
 
 # --- ready-made manipulators ------------------------------------------------------------------------------------
