@@ -8,6 +8,8 @@ time they are read. Replies are whole status frames; *when* they go out is the b
 
 from __future__ import annotations
 
+import operator
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,6 +42,25 @@ _ID, _BAUD, _RETURN_DELAY, _PHASE = (_byte_register(n) for n in ("id", "baud_rat
 _PRESENT = ("present_position", "present_speed", "present_load", "present_voltage", "present_temperature",
             "servo_status", "moving", "current_goal_position", "present_current")  # fmt: skip
 STEPS_PER_TURN = 4096
+_Span = tuple[tuple[str, ...], Callable[[tuple[int, ...]], tuple[int, ...]]]
+_PRESENT_SPANS: dict[tuple[int, int], _Span | None] = {}
+
+
+def _picker(indices: list[int]) -> Callable[[tuple[int, ...]], tuple[int, ...]]:
+    if len(indices) > 1:
+        return operator.itemgetter(*indices)
+    k = indices[0]
+    return lambda values: (values[k],)
+
+
+def _present_span(address: int, length: int) -> _Span | None:
+    """The present-value registers a read of ``length`` bytes at ``address`` covers: their names and a picker of
+    their values from the full _PRESENT tuple (cached per span; None if it covers none)."""
+    key = (address, length)
+    if key not in _PRESENT_SPANS:
+        hit = [k for k, n in enumerate(_PRESENT) if BY_NAME[n].address < address + length and BY_NAME[n].end > address]
+        _PRESENT_SPANS[key] = (tuple(_PRESENT[k] for k in hit), _picker(hit)) if hit else None
+    return _PRESENT_SPANS[key]
 
 
 @dataclass(slots=True)
@@ -147,7 +168,7 @@ class ServoEmulator:
         return self._status(self.read(address, length))
 
     def read(self, address: int, length: int) -> bytes:
-        self._pull_present()
+        self._pull_present(address, length)
         return self.memory.read(address, length)
 
     def action(self) -> None:
@@ -241,22 +262,27 @@ class ServoEmulator:
         """Encoder steps → reported steps: present = encoder − offset − whole turns reset."""
         return self.memory.get("offset") + self._turn_offset
 
-    def _pull_present(self) -> None:
+    def _pull_present(self, address: int = 0, length: int = 256) -> None:
+        """Present values from the motor into the registers a read of ``length`` bytes at ``address`` covers (the
+        others are refreshed by the read that covers them)."""
+        span = _present_span(address, length)
+        if not span:
+            return
         s, offset = self.motor.state, self._frame_offset
-        self.memory.set_many(
-            _PRESENT,
-            (
-                round(s.position_steps) - offset,
-                round(s.speed_steps_s / self.speed_unit),
-                round(s.load_permille),
-                round(s.voltage_v * 10.0),
-                round(s.temperature_c),
-                int(s.faults) & 0xFF,
-                int(s.moving),
-                self.motor.regs.goal_position - offset,
-                round(s.current_a / 6.5e-3),
-            ),
+        speed_unit = SPEED_UNIT_FINE if self.memory.live[_PHASE] & 0x04 else SPEED_UNIT_COARSE
+        values = (
+            round(s.position_steps) - offset,
+            round(s.speed_steps_s / speed_unit),
+            round(s.load_permille),
+            round(s.voltage_v * 10.0),
+            round(s.temperature_c),
+            int(s.faults) & 0xFF,
+            int(s.moving),
+            self.motor.regs.goal_position - offset,
+            round(s.current_a / 6.5e-3),
         )
+        names, pick = span
+        self.memory.set_many(names, pick(values))
 
     def _recentre(self, position: int) -> None:
         """Make the present position read ``position`` by moving the offset (EEPROM) and the whole-turn count."""

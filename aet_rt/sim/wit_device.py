@@ -78,8 +78,13 @@ def euler_zyx_deg(R: FloatArray) -> tuple[float, float, float]:
 
 
 _Mat3 = tuple[float, float, float, float, float, float, float, float, float]
-_ACC_OFFSETS = (Register.AXOFFSET, Register.AYOFFSET, Register.AZOFFSET)
-_GYRO_OFFSETS = (Register.GXOFFSET, Register.GYOFFSET, Register.GZOFFSET)
+# plain ints, not IntEnum members: list indexing by an IntEnum goes through __index__ (these run per sample)
+_ACC_OFFSETS = tuple(int(r) for r in (Register.AXOFFSET, Register.AYOFFSET, Register.AZOFFSET))
+_GYRO_OFFSETS = tuple(int(r) for r in (Register.GXOFFSET, Register.GYOFFSET, Register.GZOFFSET))
+_RRATE, _BAUD = int(Register.RRATE), int(Register.BAUD)
+_RATE_BY_CODE: dict[int, float] = {int(v): hz for hz, v in OUTPUT_RATE_HZ.items()}
+_BPS_BY_CODE: dict[int, int] = {int(b): b.bits_per_second for b in BaudRate}
+_EARTH_FIELD: tuple[float, float, float] = (200.0, 0.0, -400.0)
 
 
 _DATA_REGISTERS = tuple(int(r) for r in (Register.AX, Register.GX, Register.ROLL, Register.HX, Register.Q0,
@@ -186,14 +191,14 @@ class WitDevice:
     @property
     def rate_hz(self) -> float | None:
         """Output rate, None when off (RRATE OFF, SINGLE after its one set)."""
-        code = self.registers[Register.RRATE]
-        table = {int(v): hz for hz, v in OUTPUT_RATE_HZ.items()}
-        return table.get(code)
+        return _RATE_BY_CODE.get(self.registers[_RRATE])
 
     @property
     def baud(self) -> int:
         """The baud in effect (BAUD changes wait for SAVE)."""
-        return BaudRate(self.saved[Register.BAUD]).bits_per_second
+        code = self.saved[_BAUD]
+        bps = _BPS_BY_CODE.get(code)
+        return bps if bps is not None else BaudRate(code).bits_per_second  # raises for a code off the table
 
     @property
     def address(self) -> int:
@@ -275,28 +280,28 @@ class WitDevice:
         n, rng = self.noise, self.rng
         i = disk - 1
         regs = self.registers
-        acc_noise = rng.normal(0.0, 1.0, 3).tolist()
+        # one draw for the three noise vectors: the same stream as three draws of 3 (a Generator fills in order)
+        draw = rng.standard_normal(9 if n.angle_noise_deg > 0.0 else 6).tolist()
         force, bias = truth.specific_force_m_s2[i].tolist(), self.accel_bias_g.tolist()
         acc = [
             f / STANDARD_GRAVITY + b - _word(regs[r]) * _ACC_LSB_G + e * n.accel_noise_g
-            for f, b, r, e in zip(force, bias, _ACC_OFFSETS, acc_noise, strict=True)
+            for f, b, r, e in zip(force, bias, _ACC_OFFSETS, draw[0:3], strict=True)
         ]
-        gyro_noise = rng.normal(0.0, 1.0, 3).tolist()
         rate, bias = truth.rate_rad_s[i].tolist(), self.gyro_bias_dps.tolist()
         gyro = [
             math.degrees(w) + b - _word(regs[r]) * _GYRO_LSB_DPS + e * n.gyro_noise_dps
-            for w, b, r, e in zip(rate, bias, _GYRO_OFFSETS, gyro_noise, strict=True)
+            for w, b, r, e in zip(rate, bias, _GYRO_OFFSETS, draw[3:6], strict=True)
         ]
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = truth.rotation[i].ravel().tolist()
         R: _Mat3 = (r0, r1, r2, r3, r4, r5, r6, r7, r8)
         if n.angle_noise_deg > 0.0:
-            x, y, z = (math.radians(v) for v in rng.normal(0.0, n.angle_noise_deg, 3).tolist())
-            R = _mul(R, _exp(x, y, z))
+            k = math.radians(n.angle_noise_deg)
+            R = _mul(R, _exp(k * draw[6], k * draw[7], k * draw[8]))
         if self.yaw_offset_deg:
             R = _mul(_rot_z(math.radians(-self.yaw_offset_deg)), R)
         qx, qy, qz, qw = _quat_xyzw(R)
         q = (qw, qx, qy, qz) if qw >= 0.0 else (-qw, -qx, -qy, -qz)
-        ex, ey, ez = EARTH_FIELD_LSB.tolist()
+        ex, ey, ez = _EARTH_FIELD
         mag = (R[0] * ex + R[3] * ey + R[6] * ez, R[1] * ex + R[4] * ey + R[7] * ez, R[2] * ex + R[5] * ey + R[8] * ez)
         sample = ImuSample(
             time_s=now,

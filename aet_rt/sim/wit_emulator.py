@@ -82,11 +82,6 @@ def frame_for(kind: FrameType, s: ImuSample) -> WitFrame:
     return GpsAccuracyFrame((0, 0, 0, 0))
 
 
-def _wake(waiter: asyncio.Future[None]) -> None:
-    if not waiter.done():
-        waiter.set_result(None)
-
-
 class _Port:
     """The IMU's UART on a link: baud mismatch, pacing, bit errors, unplugged."""
 
@@ -136,7 +131,10 @@ class _Port:
 
 
 class WitStreamEmulator:
-    """A streaming WitMotion IMU on end disk ``disk``, serving the device end of ``link``."""
+    """A streaming WitMotion IMU on end disk ``disk``, serving the device end of ``link``.
+
+    The period is a chain of loop timers (one callback per period, no task wake-up); a command that changes the
+    rate restarts the schedule at once, as the unit does."""
 
     def __init__(self, link: ByteStream, device: WitDevice, world: World, disk: int, *, pace: bool = False) -> None:
         self.device = device
@@ -145,16 +143,22 @@ class WitStreamEmulator:
         self.port = _Port(link, device, pace)
         self.counters = StreamCounters()
         self._commands = CommandParser()
-        self._changed = asyncio.Event()
-        self._waiter: asyncio.Future[None] | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._timer: asyncio.Handle | None = None
+        self._rate: float | None = None
+        self._next_at = 0.0
 
     async def serve(self) -> None:
-        stream = asyncio.create_task(self._stream(), name=f"wit-stream-{self.disk}")
+        loop = self._loop = asyncio.get_running_loop()
+        self._rate = self.device.rate_hz
+        self._next_at = loop.time()
+        self._timer = loop.call_soon(self._period)
         try:
             await self._receive()
         finally:
-            stream.cancel()
-            await asyncio.gather(stream, return_exceptions=True)
+            if self._timer is not None:
+                self._timer.cancel()
+                self._timer = None
             self.port.cancel()
 
     async def _receive(self) -> None:
@@ -170,42 +174,29 @@ class WitStreamEmulator:
                 self.counters.commands += 1
                 if not self.device.command(cmd.register, cmd.value, loop.time()):
                     self.counters.commands_refused += 1
-            self._changed.set()
-            if self._waiter is not None and not self._waiter.done():
-                self._waiter.set_result(None)
+            self._commanded(loop.time())
 
-    async def _stream(self) -> None:
-        loop = asyncio.get_running_loop()
-        rate = self.device.rate_hz
-        next_at = loop.time()
-        while True:
-            if not self._changed.is_set():
-                await self._sleep(loop, next_at)
-            now = loop.time()
-            if self._changed.is_set():
-                self._changed.clear()
-                self._reply_registers(now)
-                if self.device.rate_hz != rate:
-                    rate, next_at = self.device.rate_hz, now  # a new rate starts a new schedule
-                elif now < next_at - 1e-12:
-                    continue
-            period = 1.0 / rate if rate else _IDLE_POLL_S
-            if rate and not self.device.faults.unplugged:
-                self._tick(now, period)
-            next_at += period
-            if next_at < now:
-                next_at = now + period  # late: skip, never catch up
+    def _commanded(self, now: float) -> None:
+        """After commands: answer register reads now; a new rate starts a new schedule now."""
+        self._reply_registers(now)
+        if self.device.rate_hz != self._rate:
+            self._rate, self._next_at = self.device.rate_hz, now
+            if self._timer is not None:
+                self._timer.cancel()
+            self._period()
 
-    async def _sleep(self, loop: asyncio.AbstractEventLoop, deadline: float) -> None:
-        """Until ``deadline`` or a command, whichever first (a bare future and timer: ``wait_for`` on the event
-        made a task per period, which cost more than the frames)."""
-        waiter = self._waiter = loop.create_future()
-        timer = loop.call_at(max(deadline, loop.time()), _wake, waiter)
-        try:
-            await waiter
-        finally:
-            timer.cancel()
-            self._waiter = None
+    def _period(self) -> None:
+        loop = self._loop
+        assert loop is not None
+        now = loop.time()
+        rate = self._rate
+        period = 1.0 / rate if rate else _IDLE_POLL_S
+        if rate and not self.device.faults.unplugged:
+            self._tick(now, period)
+        self._next_at += period
+        if self._next_at < now:
+            self._next_at = now + period  # late: skip, never catch up
+        self._timer = loop.call_at(self._next_at, self._period)
 
     def _reply_registers(self, now: float) -> None:
         d = self.device

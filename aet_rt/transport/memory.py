@@ -94,10 +94,10 @@ class Direction:
 class _Deliveries:
     """Every pending memory-link delivery of one loop: a heap by (instant, write order), one timer per instant."""
 
-    __slots__ = ("__weakref__", "armed", "heap", "loop", "seq")
+    __slots__ = ("__weakref__", "_loop", "armed", "heap", "seq")
 
     def __init__(self, loop: asyncio.AbstractEventLoop) -> None:
-        self.loop = loop
+        self._loop = weakref.ref(loop)  # weak: this is the value of a WeakKeyDictionary keyed by the loop
         self.heap: list[tuple[float, int, MemoryEndpoint, bytes]] = []
         self.armed: set[float] = set()
         self.seq = itertools.count()
@@ -109,10 +109,17 @@ class _Deliveries:
             self.armed.add(due)
             self.loop.call_at(due, self._fire, due)
 
+    @property
+    def loop(self) -> asyncio.AbstractEventLoop:
+        loop = self._loop()
+        if loop is None:
+            raise RuntimeError("memory-link deliveries outlived their event loop")
+        return loop
+
     def _fire(self, due: float) -> None:
         self.armed.discard(due)
-        heap = self.heap
-        limit = self.loop.time() + _EPS
+        heap, loop = self.heap, self.loop
+        limit = loop.time() + _EPS
         # Chunks written by the receivers called here (an instant reply on a baud-less link) wait for their own
         # timer: delivery is never re-entrant, as with a reader task woken on the next loop iteration.
         stop = next(self.seq)
@@ -121,7 +128,7 @@ class _Deliveries:
             receiver._deliver(chunk)
         if heap and heap[0][0] not in self.armed:  # a real loop's timer fired a hair early: come back for it
             self.armed.add(heap[0][0])
-            self.loop.call_at(heap[0][0], self._fire, heap[0][0])
+            loop.call_at(heap[0][0], self._fire, heap[0][0])
 
 
 _SCHEDULERS: weakref.WeakKeyDictionary[asyncio.AbstractEventLoop, _Deliveries] = weakref.WeakKeyDictionary()
@@ -276,6 +283,7 @@ class MemoryLink:
         self.rx_limit = rx_limit
         self.plugged = True
         self._shared_wire = _Wire()
+        self._deliveries: _Deliveries | None = None
         self.host = MemoryEndpoint(self, "host", echo=echo)
         self.devices: list[MemoryEndpoint] = [MemoryEndpoint(self, "device")]
         previous = _NAMED.get(name)
@@ -339,7 +347,9 @@ class MemoryLink:
         if wire.busy_until > start:
             start = wire.busy_until
         wire.busy_until = start + len(data) * byte_time
-        deliveries = _deliveries(loop)
+        deliveries = self._deliveries
+        if deliveries is None or deliveries._loop() is not loop:
+            deliveries = self._deliveries = _deliveries(loop)
         if sender is self.host:
             for receiver in self.devices:
                 receiver._receive(data, start, byte_time, deliveries)

@@ -2,7 +2,8 @@
 
 1. ``aet-run --config configs/sim.yaml --virtual --duration N`` in this process (imports done first): all loops,
    all byte-level emulators and the physics. Reports simulated seconds per wall second (goal ≥ 5×) and CPU
-   seconds per simulated second, plus the last status line's task rates.
+   seconds per simulated second, plus the last status line's task rates. ``--components`` adds a second,
+   instrumented run: CPU ms per simulated second of each simulation entry point (physics, emulators, memory links).
 2. ``aet-hil --config configs/hil.yaml --duration M`` as a child process in real time: its CPU use (% of one
    core, from the child's rusage), or a note when aet_rt.sim.hil is absent.
 
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import importlib
 import importlib.util
 import io
 import json
@@ -44,9 +46,54 @@ def parse_tasks(line: str) -> dict[str, dict[str, float]]:
             for t in TASK.findall(m.group(2))}
 
 
-def bench_virtual(config: Path, duration: float) -> dict[str, Any]:
+# Entry points of the simulation side, timed (thread CPU time) when --components is given (label, module, class,
+# method). Nested entries (indented labels) are included in their parent's figure.
+COMPONENTS = [
+    ("world.step", "aet_rt.sim.world", "World", "step"),
+    ("  quadrotor.step", "aet_rt.sim.quadrotor", "Quadrotor", "step"),
+    ("  world._arm_step", "aet_rt.sim.world", "World", "_arm_step"),
+    ("autopilot._tick", "aet_rt.sim.autopilot", "Autopilot", "_tick"),
+    ("  telemetry.build", "aet_rt.sim.autopilot_telemetry", "Telemetry", "build"),
+    ("  autopilot.send", "aet_rt.sim.autopilot", "Autopilot", "send"),
+    ("odometry.measure", "aet_rt.sim.odometry_emulator", "OdometryEmulator", "measure"),
+    ("odometry._emit", "aet_rt.sim.odometry_emulator", "OdometryEmulator", "_emit"),
+    ("sts_bus.receive", "aet_rt.sim.sts_emulator", "StsBusEmulator", "receive"),
+    ("wit_stream._tick", "aet_rt.sim.wit_emulator", "WitStreamEmulator", "_tick"),
+    ("  wit_device.sample", "aet_rt.sim.wit_device", "WitDevice", "sample"),
+    ("memory._transmit", "aet_rt.transport.memory", "MemoryLink", "_transmit"),
+    ("memory._deliver", "aet_rt.transport.memory", "MemoryEndpoint", "_deliver"),
+    ("memory._pump", "aet_rt.transport.memory", "MemoryEndpoint", "_pump"),  # before the shared delivery heap
+]
+
+
+def _instrument() -> tuple[dict[str, list[float]], list[tuple[type, str, Any]]]:
+    """Wrap the component entry points with call counters and CPU-time sums; returns (sums, undo list)."""
+    sums: dict[str, list[float]] = {}
+    undo: list[tuple[type, str, Any]] = []
+    for label, module, cls_name, method in COMPONENTS:
+        cls = getattr(importlib.import_module(module), cls_name, None)
+        original = getattr(cls, method, None) if cls is not None else None
+        if cls is None or original is None:
+            continue
+        acc = sums[label] = [0.0, 0.0]
+
+        def timed(*args: Any, _f: Any = original, _acc: list[float] = acc, **kw: Any) -> Any:
+            t = time.thread_time()  # CPU time: a wall clock would count the time this process was preempted
+            try:
+                return _f(*args, **kw)
+            finally:
+                _acc[0] += 1
+                _acc[1] += time.thread_time() - t
+
+        undo.append((cls, method, original))
+        setattr(cls, method, timed)
+    return sums, undo
+
+
+def bench_virtual(config: Path, duration: float, components: bool = False) -> dict[str, Any]:
     from aet_rt.app.main import main as aet_run
 
+    sums, undo = _instrument() if components else ({}, [])
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "run.log"
         r0 = resource.getrusage(resource.RUSAGE_SELF)
@@ -56,9 +103,11 @@ def bench_virtual(config: Path, duration: float) -> dict[str, Any]:
         wall = time.perf_counter() - w0
         r1 = resource.getrusage(resource.RUSAGE_SELF)
         lines = log.read_text(encoding="utf-8").splitlines()
+    for cls, method, original in undo:
+        setattr(cls, method, original)
     cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
     status = [ln for ln in lines if STATUS.match(ln)]
-    return {
+    out: dict[str, Any] = {
         "command": f"aet-run --config {config.relative_to(ROOT)} --virtual --duration {duration:g} (in-process)",
         "exit_code": rc,
         "simulated_s": duration,
@@ -71,6 +120,14 @@ def bench_virtual(config: Path, duration: float) -> dict[str, Any]:
         "last_status_tasks": parse_tasks(status[-1]) if status else {},
         "last_status_line": status[-1] if status else None,
     }
+    if components:
+        out["components_ms_per_simulated_s"] = {
+            label.strip(): {"ms": round(1000.0 * t / duration, 1), "calls_per_s": round(n / duration)}
+            for label, (n, t) in sums.items() if n
+        }
+        out["components_note"] = ("thread CPU time around each entry point (the wrapping adds ~1 µs per call); an "
+                                  "entry indented in COMPONENTS is part of the one above it")
+    return out
 
 
 def bench_hil(config: Path, seconds: float) -> dict[str, Any]:
@@ -103,9 +160,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--config", type=Path, default=ROOT / "configs" / "sim.yaml")
     ap.add_argument("--hil-config", type=Path, default=ROOT / "configs" / "hil.yaml")
     ap.add_argument("--hil-seconds", type=float, default=10.0, help="real seconds of aet-hil (0: skip)")
+    ap.add_argument("--components", action="store_true", help="also time the simulation's entry points (a second run)")
     args = ap.parse_args(argv)
     result: dict[str, Any] = {"bench": "sim", "load_average_1min_before": os.getloadavg()[0]}
     result["virtual"] = bench_virtual(args.config.resolve(), args.duration)
+    if args.components:
+        timed = bench_virtual(args.config.resolve(), args.duration, components=True)
+        result["sim_components"] = {k: timed[k] for k in ("cpu_s_per_simulated_s", "components_ms_per_simulated_s",
+                                                          "components_note")}
     result["goal_real_time_factor"] = GOAL_RTF
     result["goal_met"] = result["virtual"]["real_time_factor"] >= GOAL_RTF
     if args.hil_seconds > 0:
