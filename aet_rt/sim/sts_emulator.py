@@ -81,6 +81,8 @@ class StsBusEmulator:
         self.counters = BusCounters()
         self._parsers: dict[int, HostParser] = {}
         self._time = _Timeline()
+        # a memory link times the replies itself: they go onto its wire at their start instants, without a timer
+        self._wire: MemoryEndpoint | None = link if isinstance(link, MemoryEndpoint) and not pace else None
 
     def servo(self, servo_id: int) -> ServoEmulator:
         for s in self.servos:
@@ -100,9 +102,9 @@ class StsBusEmulator:
     async def serve(self) -> None:
         loop = asyncio.get_running_loop()
         try:
-            if isinstance(self.link, MemoryEndpoint) and not self.pace:
+            if self._wire is not None:
                 with contextlib.suppress(LinkClosed):
-                    await self.link.deliver_to(lambda data: self._heard(data, loop.time()))
+                    await self._wire.deliver_to(lambda data: self._heard(data, loop.time()))
                 return
             while True:
                 try:
@@ -183,22 +185,25 @@ class StsBusEmulator:
     def _schedule(self, replies: list[_Pending], end: float) -> None:
         loop = asyncio.get_running_loop()
         t = max(end, self._time.tx_free)
+        wire_link, baud = self._wire, self.baud
         for reply in replies:
             servo, frame = reply.servo, reply.frame
             if frame is None:
                 continue
-            start = t + servo.return_delay_s + self._lateness(servo)
-            wire = len(frame) * self.byte_time * self.baud / reply.baud  # sent at the servo's own rate
+            f = servo.faults
+            start = t + servo.return_delay_s + (self._lateness(servo) if f.late_reply_probability > 0.0 else 0.0)
+            wire = len(frame) * self.byte_time * baud / reply.baud  # sent at the servo's own rate
             t = start + wire
-            frame = self._impair(servo, frame)
-            if frame is None:
-                continue
-            if reply.baud != self.baud:
-                frame = resample(frame, reply.baud, self.baud)
+            if f.drop_reply_probability > 0.0 or f.corrupt_reply_probability > 0.0:
+                frame = self._impair(servo, frame)
+                if frame is None:
+                    continue
+            if reply.baud != baud:
+                frame = resample(frame, reply.baud, baud)
             self.counters.replies += 1
-            if isinstance(self.link, MemoryEndpoint) and not self.pace:
+            if wire_link is not None:
                 with contextlib.suppress(LinkClosed):
-                    self.link.write_at(start, frame)  # the link reserves the wire: no timer per reply
+                    wire_link.write_at(start, frame)  # the link reserves the wire: no timer per reply
                 continue
             at = start + wire if self.pace else start
             self._time.handles.append(loop.call_at(at, self._send, frame))

@@ -42,7 +42,8 @@ _ID, _BAUD, _RETURN_DELAY, _PHASE = (_byte_register(n) for n in ("id", "baud_rat
 _PRESENT = ("present_position", "present_speed", "present_load", "present_voltage", "present_temperature",
             "servo_status", "moving", "current_goal_position", "present_current")  # fmt: skip
 STEPS_PER_TURN = 4096
-_Span = tuple[tuple[str, ...], Callable[[tuple[int, ...]], tuple[int, ...]]]
+_Layout = tuple[int, int, int, int | None, int, int]  # address, end, size, sign bit, raw min, raw max
+_Span = tuple[tuple[_Layout, ...], Callable[[tuple[int, ...]], tuple[int, ...]]]
 _PRESENT_SPANS: dict[tuple[int, int], _Span | None] = {}
 
 
@@ -54,12 +55,14 @@ def _picker(indices: list[int]) -> Callable[[tuple[int, ...]], tuple[int, ...]]:
 
 
 def _present_span(address: int, length: int) -> _Span | None:
-    """The present-value registers a read of ``length`` bytes at ``address`` covers: their names and a picker of
+    """The present-value registers a read of ``length`` bytes at ``address`` covers: their layouts and a picker of
     their values from the full _PRESENT tuple (cached per span; None if it covers none)."""
     key = (address, length)
     if key not in _PRESENT_SPANS:
         hit = [k for k, n in enumerate(_PRESENT) if BY_NAME[n].address < address + length and BY_NAME[n].end > address]
-        _PRESENT_SPANS[key] = (tuple(_PRESENT[k] for k in hit), _picker(hit)) if hit else None
+        layouts = tuple((r.address, r.end, r.size, r.sign_bit, r.raw_min, r.raw_max) for r in
+                        (BY_NAME[_PRESENT[k]] for k in hit))  # fmt: skip
+        _PRESENT_SPANS[key] = (layouts, _picker(hit)) if hit else None
     return _PRESENT_SPANS[key]
 
 
@@ -281,8 +284,13 @@ class ServoEmulator:
             self.motor.regs.goal_position - offset,
             round(s.current_a / 6.5e-3),
         )
-        names, pick = span
-        self.memory.set_many(names, pick(values))
+        layouts, pick = span
+        live = self.memory.live
+        for (address, end, size, bit, lo, hi), value in zip(layouts, pick(values), strict=True):
+            value = lo if value < lo else hi if value > hi else value  # ServoMemory.set, inlined per register
+            if value < 0 and bit is not None:
+                value = (1 << bit) | -value
+            live[address:end] = value.to_bytes(size, "little")
 
     def _recentre(self, position: int) -> None:
         """Make the present position read ``position`` by moving the offset (EEPROM) and the whole-turn count."""
