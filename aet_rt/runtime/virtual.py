@@ -5,8 +5,9 @@ blocking; if none is ready and a timer is pending, virtual time jumps to that ti
 So ``asyncio.sleep``, ``wait_for``, ``timeout``, ``call_at`` and all code built on them run on virtual time,
 deterministically (the loop's own FIFO/heap order decides callback order) and as fast as the CPU allows.
 
-Real file descriptors (pty, UDP) are still polled, but only between jumps: data arriving from outside lands at an
-arbitrary virtual instant, so such tests are not deterministic. Use in-memory links on virtual time. When no timer
+Real file descriptors (pty, UDP) are still polled, but only between jumps (not on iterations that run ready
+callbacks without moving time): data arriving from outside lands at an arbitrary virtual instant, so such tests are
+not deterministic. Use in-memory links on virtual time. When no timer
 is pending and nothing is ready, only a thread or process (executor, ``call_soon_threadsafe``) could still wake the
 loop; it then waits for real, up to ``idle_timeout`` seconds, and raises ``VirtualTimeError`` (a deadlock).
 """
@@ -34,8 +35,12 @@ class _AutojumpSelector(selectors.DefaultSelector):
         self._threshold = autojump_threshold
 
     def select(self, timeout: float | None = None) -> list[tuple[selectors.SelectorKey, int]]:
+        if timeout == 0:
+            # Callbacks are ready at this instant: real fds wait for the next jump (they land at an arbitrary
+            # virtual instant anyway), which saves a poll on every loop iteration that does not move time.
+            return []
         ready = super().select(0)
-        if ready or timeout == 0:
+        if ready:
             return ready
         if timeout is None:
             ready = super().select(self._idle_timeout)

@@ -17,6 +17,7 @@ all, and an acceleration beside a position/velocity target is not fed forward; O
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import random
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -34,6 +35,7 @@ from aet_rt.sim.autopilot_setpoints import SetpointError, attitude_target, posit
 from aet_rt.sim.autopilot_streams import Streams, message_name
 from aet_rt.sim.autopilot_telemetry import DEFAULT_INTERVALS, BoardInfo, Telemetry
 from aet_rt.transport import ByteStream, LinkClosed
+from aet_rt.transport.memory import MemoryEndpoint
 from protocols.mavlink import MavlinkCodec, SigningConfig, dialect
 
 D: Any = dialect
@@ -217,16 +219,23 @@ class Autopilot:
             self._send_param(self._param_queue.pop(0))
 
     async def _receive(self) -> None:
+        if isinstance(self.link, MemoryEndpoint):  # bytes handed over at their arrival instant: no task wake-up
+            with contextlib.suppress(LinkClosed):
+                await self.link.deliver_to(self._heard)
+            return
         while True:
             try:
                 data = await self.link.read(4096)
             except LinkClosed:
                 return
-            if self.faults.input_lost:
-                continue
-            for msg in self.codec.feed(data):
-                self.counters.received += 1
-                self._dispatch(msg)
+            self._heard(data)
+
+    def _heard(self, data: bytes) -> None:
+        if self.faults.input_lost:
+            return
+        for msg in self.codec.feed(data):
+            self.counters.received += 1
+            self._dispatch(msg)
 
     # -- incoming messages -----------------------------------------------------------------------------------
 
