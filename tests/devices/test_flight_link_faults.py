@@ -123,7 +123,7 @@ async def test_link_closed_fails_then_reconnects(clock: VirtualClock) -> None:
         health = store.get(Fields.health("flight_board")).value
         assert health.state is DeviceState.FAILED and "link closed" in (health.last_error or "")
         assert not link.connected and not link.send_attitude_target([1.0, 0.0, 0.0, 0.0], None, 0.5)
-        await clock.sleep(1.5)
+        await clock.sleep(1.55)  # past the watchdog's 3.1 s evaluation: not a tie whose order is the loop's choice
         assert len(wires) == 2 and link.connected
         assert store.get(Fields.health("flight_board")).value.state is DeviceState.OK
         assert link.counters["reconnects"] == 1
