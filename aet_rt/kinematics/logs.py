@@ -3,11 +3,15 @@
 Column names are matched without their unit suffix, case and surrounding blanks (``length_1 (mm)`` → ``length_1``).
 Variants between files: the IMU attitude is ``endN_pitch`` (figures 4a–c) or ``endN_IMU_pitch`` (figure 5a).
 Required: time, ``length_1..6`` and the three IMUs' pitch/roll; everything else is optional.
+Also read: any column order, CRLF, a UTF-8 BOM or UTF-16 (Excel "Unicode text"), ';' or tab separators (';' with
+decimal commas), trailing empty columns, extra non-numeric columns, a last row cut short, and empty/NaN cells (such
+rows are dropped and counted). Text in a used column, duplicate used columns or ragged rows are errors with the line.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,6 +44,7 @@ class ArmLog:
     motor_speed_mm_s: FloatArray | None = None  # (N, 6)
     authors_alpha_beta_deg: FloatArray | None = None  # (N, 3, 2) the authors' (α, β) estimate
     authors_est_raw_deg: FloatArray | None = None  # (N, 3, 2) the ``endN_est_pitch/roll`` columns as stored
+    dropped_rows: int = 0  # rows of the file left out for empty or non-finite values
 
     @property
     def n(self) -> int:
@@ -74,40 +79,102 @@ class ArmLog:
         )
 
 
-def _read_table(path: Path) -> tuple[list[str], FloatArray]:
+def _decode(path: Path) -> str:
     try:
-        with path.open(encoding="utf-8-sig", newline="") as fh:
-            rows = list(csv.reader(fh))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise LogFormatError(str(path), f"cannot read: {exc}") from None
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise LogFormatError(str(path), f"cannot read: {exc.strerror or exc}") from None
+    # Excel's "Unicode text" export is UTF-16 with a BOM; everything else here is UTF-8 (BOM or not)
+    encoding = "utf-16" if raw[:2] in (b"\xff\xfe", b"\xfe\xff") else "utf-8-sig"
+    try:
+        return raw.decode(encoding)
+    except UnicodeDecodeError as exc:
+        raise LogFormatError(str(path), f"not a text CSV ({encoding}): {exc.reason} at byte {exc.start}") from None
+
+
+def _delimiter(first_line: str) -> str:
+    """The header's separator: ',' (the authors'), or ';' / tab as spreadsheet exports in other locales write."""
+    counts = {d: first_line.count(d) for d in (",", ";", "\t")}
+    best = max(counts, key=lambda d: counts[d])
+    return best if counts[best] else ","
+
+
+def _read_table(path: Path) -> tuple[list[str], list[tuple[int, list[str]]], bool]:
+    """Header, (line number, cells) of every non-blank row, and whether decimals are written with a comma."""
+    text = _decode(path)
+    if not text.strip():
+        raise LogFormatError(str(path), "empty file")
+    delimiter = _delimiter(text.lstrip("\r\n").splitlines()[0])
+    reader = csv.reader(io.StringIO(text, newline=""), delimiter=delimiter)
+    try:
+        rows = [(reader.line_num, row) for row in reader if any(c.strip() for c in row)]
+    except csv.Error as exc:
+        raise LogFormatError(str(path), f"line {reader.line_num}: {exc}") from None
     if not rows:
         raise LogFormatError(str(path), "empty file")
-    header, body = rows[0], [r for r in rows[1:] if any(c.strip() for c in r)]
+    (_, header), body = rows[0], rows[1:]
+    while header and not header[-1].strip():  # trailing empty columns (a spreadsheet's ",,,")
+        header = header[:-1]
     if not body:
         raise LogFormatError(str(path), "no data rows")
-    data = np.empty((len(body), len(header)))
-    for i, row in enumerate(body):
-        if len(row) != len(header):
-            raise LogFormatError(str(path), f"line {i + 2}: {len(row)} fields, header has {len(header)}")
-        try:
-            data[i] = [float(c) for c in row]
-        except ValueError as exc:
-            raise LogFormatError(str(path), f"line {i + 2}: {exc}") from None
-    return header, data
+    width = len(header)
+    out: list[tuple[int, list[str]]] = []
+    for k, (line, row) in enumerate(body):
+        extra = row[width:]
+        if any(c.strip() for c in extra):
+            raise LogFormatError(str(path), f"line {line}: {len(row)} fields, header has {width}")
+        if len(row) < width and k != len(body) - 1:  # only the last row may be cut short (logging stopped)
+            raise LogFormatError(str(path), f"line {line}: {len(row)} fields, header has {width}")
+        out.append((line, row[:width] + [""] * (width - len(row))))
+    return header, out, delimiter == ";"
+
+
+_MISSING = {"", "nan", "-nan", "na", "n/a", "null", "none", "-"}
 
 
 class _Columns:
-    def __init__(self, path: Path, header: list[str], data: FloatArray) -> None:
+    """Columns by normalised name, converted to float on first use (empty/NaN cells → NaN, text → error)."""
+
+    def __init__(self, path: Path, header: list[str], rows: list[tuple[int, list[str]]], decimal_comma: bool) -> None:
         self.path = str(path)
-        self.index = {_key(h): j for j, h in enumerate(header)}
-        self.data = data
+        self.header = header
+        self.index: dict[str, list[int]] = {}
+        for j, h in enumerate(header):
+            self.index.setdefault(_key(h), []).append(j)
+        self.rows = rows
+        self.decimal_comma = decimal_comma
+        self.used: list[FloatArray] = []
+
+    def _convert(self, j: int) -> FloatArray:
+        cells = [row[j] for _, row in self.rows]
+        if self.decimal_comma:
+            cells = [c.replace(",", ".") for c in cells]
+        try:  # the common case: every cell a number
+            fast: FloatArray = np.asarray(cells, dtype=np.float64)
+            return fast
+        except ValueError:
+            pass
+        col = np.empty(len(self.rows))
+        for i, (line, row) in enumerate(self.rows):
+            cell = row[j].strip()
+            if cell.lower() in _MISSING:
+                col[i] = np.nan
+                continue
+            try:
+                col[i] = float(cells[i])
+            except ValueError:
+                reason = f"line {line}: column {self.header[j]!r}: not a number: {cell!r}"
+                raise LogFormatError(self.path, reason) from None
+        return col
 
     def find(self, *names: str) -> FloatArray | None:
         for n in names:
-            j = self.index.get(n)
-            if j is not None:
-                col: FloatArray = self.data[:, j]
-                return col
+            js = self.index.get(n)
+            if js is None:
+                continue
+            if len(js) > 1:
+                raise LogFormatError(self.path, f"column {n!r} appears {len(js)} times (columns {[j + 1 for j in js]})")
+            return self._convert(js[0])
         return None
 
     def block(self, patterns: list[tuple[str, ...]]) -> tuple[FloatArray | None, list[str]]:
@@ -127,24 +194,41 @@ def _per_disk(cols: _Columns, stems: tuple[tuple[str, ...], tuple[str, ...]]) ->
     return (None if flat is None else flat.reshape(-1, 3, 2)), missing
 
 
+def _optional(block: FloatArray | None) -> FloatArray | None:
+    """An optional block that is empty throughout (exported but never logged) counts as absent."""
+    return None if block is None or not np.any(np.isfinite(block)) else block
+
+
 def load_log(path: str | Path) -> ArmLog:
-    """Read one CSV log; :class:`LogFormatError` names the file and every missing required column."""
+    """Read one CSV log; :class:`LogFormatError` names the file and every missing required column.
+
+    Rows with an empty or non-finite value in a column that is used are dropped (``dropped_rows``)."""
     p = Path(path)
-    header, data = _read_table(p)
-    cols = _Columns(p, header, data)
+    cols = _Columns(p, *_read_table(p))
     t = cols.find(*TIME_NAMES)
     D, miss_d = cols.block([(f"length_{k}",) for k in range(1, 7)])
     imu, miss_i = _per_disk(cols, (("end{i}_imu_pitch", "end{i}_pitch"), ("end{i}_imu_roll", "end{i}_roll")))
     missing = (["Time (s)"] if t is None else []) + miss_d + miss_i
     if t is None or D is None or imu is None:
         raise LogFormatError(str(p), f"missing columns: {', '.join(missing)}", tuple(missing))
-    if not np.all(np.isfinite(data)):
-        raise LogFormatError(str(p), "non-finite values in the data")
-    if np.any(np.diff(t) < 0.0):
-        raise LogFormatError(str(p), "time column is not non-decreasing")
-    torque, _ = cols.block([(f"torque_{k}",) for k in range(1, 7)])
-    speed, _ = cols.block([(f"vmotor_{k}",) for k in range(1, 7)])
-    rates, _ = _per_disk(cols, (("end{i}_wx",), ("end{i}_wy",)))
-    ab, _ = _per_disk(cols, (("sec{i}_alpha",), ("sec{i}_beta",)))
-    est, _ = _per_disk(cols, (("end{i}_est_pitch",), ("end{i}_est_roll",)))
-    return ArmLog(str(p), t, D, imu, torque, rates, speed, ab, est)
+    torque = _optional(cols.block([(f"torque_{k}",) for k in range(1, 7)])[0])
+    speed = _optional(cols.block([(f"vmotor_{k}",) for k in range(1, 7)])[0])
+    rates = _optional(_per_disk(cols, (("end{i}_wx",), ("end{i}_wy",)))[0])
+    ab = _optional(_per_disk(cols, (("sec{i}_alpha",), ("sec{i}_beta",)))[0])
+    est = _optional(_per_disk(cols, (("end{i}_est_pitch",), ("end{i}_est_roll",)))[0])
+    blocks = [t, D, imu, torque, rates, speed, ab, est]
+    n = t.shape[0]
+    ok = np.all([np.isfinite(b.reshape(n, -1)).all(axis=1) for b in blocks if b is not None], axis=0)
+    if not np.any(ok):
+        raise LogFormatError(str(p), f"no usable rows: all {n} have empty or non-finite values")
+    if np.any(np.diff(t[ok]) < 0.0):
+        line = cols.rows[int(np.flatnonzero(ok)[np.flatnonzero(np.diff(t[ok]) < 0.0)[0] + 1])][0]
+        raise LogFormatError(str(p), f"line {line}: time column is not non-decreasing")
+
+    def keep(b: FloatArray | None) -> FloatArray | None:
+        return None if b is None else b[ok]
+
+    dropped = int(n - np.count_nonzero(ok))
+    return ArmLog(
+        str(p), t[ok], D[ok], imu[ok], keep(torque), keep(rates), keep(speed), keep(ab), keep(est), dropped
+    )

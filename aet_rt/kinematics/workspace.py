@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from aet_rt.kinematics.calibration_errors import LogFormatError
 from aet_rt.kinematics.so3 import FloatArray
 
 IntArray = NDArray[np.int64]
@@ -199,18 +200,34 @@ def xoz_map(
 
 
 def load_authors_map(path: Path) -> dict[tuple[int, int], float]:
-    """The authors' Fig. 4f CSV: (X, Z) cells (cm) of the Y = 0 slice → their colour value (a sample count)."""
+    """The authors' Fig. 4f CSV: (X, Z) cells (cm) of the Y = 0 slice → their colour value (a sample count).
+
+    :class:`LogFormatError` (file and line) for an unreadable file, missing columns or a non-numeric cell."""
     out: dict[tuple[int, int], float] = {}
-    with path.open(newline="", encoding="utf-8") as fh:
-        reader = csv.reader(fh)
-        header = next(reader)
-        ix = next(i for i, h in enumerate(header) if h.startswith("X"))
-        iz = next(i for i, h in enumerate(header) if h.startswith("Z"))
-        iv = next(i for i, h in enumerate(header) if h.lower().startswith("color"))
-        for row in reader:
-            if row:
-                out[(round(float(row[ix])), round(float(row[iz])))] = float(row[iv])
+    try:
+        with path.open(newline="", encoding="utf-8-sig") as fh:
+            reader = csv.reader(fh)
+            header = [h.strip() for h in next(reader, [])]
+            ix, iz, iv = (_column(path, header, name) for name in ("x", "z", "color"))
+            for row in reader:
+                if not any(c.strip() for c in row):
+                    continue
+                try:
+                    out[(round(float(row[ix])), round(float(row[iz])))] = float(row[iv])
+                except (ValueError, IndexError):
+                    raise LogFormatError(str(path), f"line {reader.line_num}: not an X, Z, colour row: {row}") from None
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise LogFormatError(str(path), f"cannot read: {exc}") from None
+    if not out:
+        raise LogFormatError(str(path), "no data rows")
     return out
+
+
+def _column(path: Path, header: list[str], name: str) -> int:
+    for i, h in enumerate(header):
+        if h.lower() == name or h.lower().startswith((name + " ", name + "(")):
+            return i
+    raise LogFormatError(str(path), f"no {name!r} column in the header {header}", (name,))
 
 
 def iou(a: set[tuple[int, int]], b: set[tuple[int, int]]) -> float:

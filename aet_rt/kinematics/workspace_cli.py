@@ -14,6 +14,7 @@ import numpy as np
 
 from aet_rt.config import ConfigError, load_config
 from aet_rt.kinematics import workspace as ws
+from aet_rt.kinematics.calibration_errors import LogFormatError
 from aet_rt.kinematics.model import ArmModel
 
 AUTHORS_FILE = "6-Figure4f-XOZ_workspace_and_dexterity_rate.csv"
@@ -35,7 +36,7 @@ EXPLANATION = (
 
 def find_authors_map(explicit: Path | None) -> Path | None:
     if explicit is not None:
-        return explicit if explicit.is_file() else None
+        return explicit  # given by the user: load_authors_map says why, if it cannot be read
     for base in (REPO / ".." / "shared", REPO / ".." / ".." / "shared", Path.cwd() / ".." / "shared"):
         candidate = base / "data" / "authors" / AUTHORS_FILE
         if candidate.is_file():
@@ -128,8 +129,14 @@ def main(argv: list[str] | None = None) -> int:
     args = _parse(argv)
     try:
         model = ArmModel.from_config(load_config(args.config))
-    except ConfigError as exc:
+        authors_path = find_authors_map(args.authors_map)
+        authors = ws.load_authors_map(authors_path) if authors_path is not None else None
+        args.out.mkdir(parents=True, exist_ok=True)  # before minutes of sampling, not after
+    except (ConfigError, LogFormatError) as exc:
         print(f"aet-workspace: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"aet-workspace: --out {args.out}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     g = model.geometry
     lengths = g.lengths_m if args.section_length_mm is None else np.full(3, args.section_length_mm / 1000.0)
@@ -146,9 +153,6 @@ def main(argv: list[str] | None = None) -> int:
         fold=not args.no_fold, planar=args.planar, motor_filter=motor_filter,
     )  # fmt: skip
     elapsed = time.perf_counter() - t0
-    authors_path = find_authors_map(args.authors_map)
-    authors = ws.load_authors_map(authors_path) if authors_path is not None else None
-    args.out.mkdir(parents=True, exist_ok=True)
     _write_csv(args.out / "workspace_xoz.csv", m)
     _write_png(args.out / "workspace_xoz.png", m, authors)
     summary: dict[str, object] = {
