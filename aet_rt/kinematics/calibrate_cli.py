@@ -33,9 +33,36 @@ from aet_rt.kinematics.calibration_run import (
     with_record,
 )
 from aet_rt.kinematics.calibration_yaml import write_calibration
-from aet_rt.kinematics.logs import load_log
+from aet_rt.kinematics.logs import ArmLog, load_log
 
 DEFAULT_RADIUS_MM = 25.0
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _check_inputs(args: argparse.Namespace, logs: list[ArmLog]) -> None:
+    """What would otherwise fail after minutes of fitting, or inside numpy."""
+    if args.write is not None and not args.write.is_file():
+        raise CalibrationError(f"--write {args.write}: not an existing vehicle YAML")
+    if args.lofo and len(logs) + len(args.holdout) < 2:
+        raise CalibrationError("--lofo needs at least two logs (one is held out at a time)")
+    if args.holdout or args.lofo:
+        return
+    for log in logs:  # scored on its odd 10-s blocks
+        if log.t_s[-1] - log.t_s[0] <= 10.0:
+            span = float(log.t_s[-1] - log.t_s[0])
+            raise CalibrationError(
+                f"{log.path}: {span:.1f} s long: its odd 10-s blocks, held out for the score, are empty "
+                "(use a longer log, --holdout or --lofo)"
+            )
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -46,7 +73,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--model", action="append", choices=sorted(MODELS), help="parameter set (repeat to compare)")
     p.add_argument("--base", choices=("authors", "ideal"), default="authors", help="start and prior of the fit")
     p.add_argument("--vehicle", type=Path, help="vehicle YAML for the tendon radii (default 25 mm)")
-    p.add_argument("--step", type=int, default=8, help="use every STEP-th sample in the cost")
+    p.add_argument("--step", type=_positive, default=8, help="use every STEP-th sample in the cost")
     p.add_argument("--prior-weight", type=float, default=10.0, help="pull towards the base (chosen by LOFO)")
     p.add_argument("--no-audit", action="store_true", help="skip the per-log column-sign audit")
     p.add_argument("--write", type=Path, help="vehicle YAML whose calibration block to replace")
@@ -130,7 +157,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         radius = _radii(args.vehicle)
         base = authors_solver() if args.base == "authors" else LOG_CONVENTIONS
-        fit_logs = prepare([load_log(p) for p in args.logs], base, radius, not args.no_audit)
+        loaded = [load_log(p) for p in args.logs]
+        _check_inputs(args, loaded)
+        fit_logs = prepare(loaded, base, radius, not args.no_audit)
         held = prepare([load_log(p) for p in args.holdout], base, radius, not args.no_audit)
         results = []
         for model in args.model or ["sgains+delay"]:

@@ -229,6 +229,4 @@ def load_log(path: str | Path) -> ArmLog:
         return None if b is None else b[ok]
 
     dropped = int(n - np.count_nonzero(ok))
-    return ArmLog(
-        str(p), t[ok], D[ok], imu[ok], keep(torque), keep(rates), keep(speed), keep(ab), keep(est), dropped
-    )
+    return ArmLog(str(p), t[ok], D[ok], imu[ok], keep(torque), keep(rates), keep(speed), keep(ab), keep(est), dropped)

@@ -36,7 +36,7 @@ EXPLANATION = (
 
 def find_authors_map(explicit: Path | None) -> Path | None:
     if explicit is not None:
-        return explicit  # given by the user: load_authors_map says why, if it cannot be read
+        return explicit if explicit.exists() else None  # a file that exists but cannot be read is an error
     for base in (REPO / ".." / "shared", REPO / ".." / ".." / "shared", Path.cwd() / ".." / "shared"):
         candidate = base / "data" / "authors" / AUTHORS_FILE
         if candidate.is_file():
