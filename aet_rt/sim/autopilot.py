@@ -9,8 +9,8 @@ Time is the injected clock's, counted from :meth:`Autopilot.run`'s start (``time
     odometry = OdometryEmulator(world, odometry_link.device, clock=clock)
     tasks = [asyncio.create_task(board.run()), asyncio.create_task(odometry.run(boot_s=clock.now()))]
 
-Deviations from PX4 worth knowing: set-point triples (position, velocity, acceleration) are used whole or not at
-all, and an acceleration beside a position/velocity target is not fed forward; OFFBOARD is accepted only after
+Set-point axes are taken one by one, as PX4 does (an ignore bit per axis of type_mask). Deviations from PX4 worth
+knowing: an acceleration beside a position/velocity target is not fed forward; OFFBOARD is accepted only after
 ``offboard_warmup_s`` of > 2 Hz set-points (PX4 itself needs just one within COM_OF_LOSS_T: set it to 0).
 """
 

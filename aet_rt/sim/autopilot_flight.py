@@ -295,7 +295,7 @@ class FlightCore:
         if mode is FlightMode.OFFBOARD and isinstance(self._setpoint, PositionTarget):
             if self._position_target(self._setpoint, dt):
                 return
-            position, velocity = self._setpoint.position, self._setpoint.velocity
+            position, velocity = _axes(self._setpoint, self.quad.state.position_m)
         elif mode is FlightMode.TAKEOFF:
             position = self._climb(dt)
         elif mode is FlightMode.LAND:
@@ -345,7 +345,7 @@ class FlightCore:
             self._yaw_sp = float(self._yaw_sp + sp.yaw_rate * dt)
         if sp.position is not None or sp.velocity is not None or sp.acceleration is None:
             return False
-        accel = sp.acceleration + np.array([0.0, 0.0, GRAVITY])
+        accel = np.nan_to_num(sp.acceleration) + np.array([0.0, 0.0, GRAVITY])
         accel[2] = max(accel[2], 0.2 * GRAVITY)
         R = self.quad.state.attitude
         self._att_sp = AttitudeSetpoint(
@@ -393,3 +393,11 @@ class FlightCore:
             torque = self._rate.update(self.quad.state.rates_rad_s, self._rates_sp, dt, integrate=in_air)
             self.motors = self._mixer.mix(self._collective * self._max_total, torque)
         self.airframe.set_rotor_commands(self.motors)
+
+
+def _axes(sp: PositionTarget, here: FloatArray) -> tuple[FloatArray | None, FloatArray | None]:
+    """Per-axis set-points as the position loop takes them: an axis without a position target is not pulled
+    anywhere (its target is where the airframe is), one without a velocity target has no feed-forward."""
+    position = None if sp.position is None else np.where(np.isnan(sp.position), here, sp.position)
+    velocity = None if sp.velocity is None else np.nan_to_num(sp.velocity)
+    return position, velocity

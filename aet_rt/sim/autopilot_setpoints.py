@@ -20,9 +20,9 @@ ATT_IGNORE_THRUST = 64
 ATT_IGNORE_ATTITUDE = 128
 
 # SET_POSITION_TARGET_LOCAL_NED type_mask (POSITION_TARGET_TYPEMASK)
-POS_IGNORE_POSITION = 1 | 2 | 4
-POS_IGNORE_VELOCITY = 8 | 16 | 32
-POS_IGNORE_ACCEL = 64 | 128 | 256
+POS_IGNORE_POSITION_AXES = (1, 2, 4)  # x, y, z (NED)
+POS_IGNORE_VELOCITY_AXES = (8, 16, 32)
+POS_IGNORE_ACCEL_AXES = (64, 128, 256)
 POS_FORCE = 512
 POS_IGNORE_YAW = 1024
 POS_IGNORE_YAW_RATE = 2048
@@ -43,7 +43,8 @@ class AttitudeTarget:
 
 @dataclass(frozen=True, slots=True)
 class PositionTarget:
-    """World position/velocity/acceleration (ENU) and heading (rad, CCW from east); None where ignored."""
+    """World position/velocity/acceleration (ENU) and heading (rad, CCW from east); None where ignored whole,
+    NaN on an axis whose ignore bit alone is set."""
 
     position: FloatArray | None
     velocity: FloatArray | None
@@ -81,20 +82,24 @@ def attitude_target(msg: Any) -> AttitudeTarget:
     return AttitudeTarget(attitude, rates, thrust)
 
 
-def _vector(msg: Any, names: tuple[str, str, str], ignored: bool) -> FloatArray | None:
-    if ignored:
+def _vector(msg: Any, names: tuple[str, str, str], mask: int, bits: tuple[int, int, int]) -> FloatArray | None:
+    """A NED triple in world ENU; an axis whose ignore bit is set is NaN (PX4: not controlled on that axis)."""
+    used = [not mask & b for b in bits]
+    if not any(used):
         return None
-    return ned_to_world(np.array(_finite(tuple(float(getattr(msg, n)) for n in names), names[0])))
+    ned = np.array([float(getattr(msg, n)) if u else math.nan for n, u in zip(names, used, strict=True)])
+    _finite(tuple(float(v) for v, u in zip(ned, used, strict=True) if u), names[0])
+    return ned_to_world(ned)
 
 
 def position_target(msg: Any) -> PositionTarget:
-    """Decode SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED; each triple is used whole or not at all."""
+    """Decode SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED, axis by axis as PX4 does (ignored axes NaN)."""
     if int(msg.coordinate_frame) != MAV_FRAME_LOCAL_NED:
         raise SetpointError(f"coordinate_frame {msg.coordinate_frame} unsupported (only LOCAL_NED)")
     mask = int(msg.type_mask)
-    position = _vector(msg, ("x", "y", "z"), bool(mask & POS_IGNORE_POSITION))
-    velocity = _vector(msg, ("vx", "vy", "vz"), bool(mask & POS_IGNORE_VELOCITY))
-    accel = None if mask & POS_FORCE else _vector(msg, ("afx", "afy", "afz"), bool(mask & POS_IGNORE_ACCEL))
+    position = _vector(msg, ("x", "y", "z"), mask, POS_IGNORE_POSITION_AXES)
+    velocity = _vector(msg, ("vx", "vy", "vz"), mask, POS_IGNORE_VELOCITY_AXES)
+    accel = None if mask & POS_FORCE else _vector(msg, ("afx", "afy", "afz"), mask, POS_IGNORE_ACCEL_AXES)
     yaw = None if mask & POS_IGNORE_YAW else yaw_ned_to_world(_finite((msg.yaw,), "yaw")[0])
     yaw_rate = None if mask & POS_IGNORE_YAW_RATE else -_finite((msg.yaw_rate,), "yaw_rate")[0]
     if position is None and velocity is None and accel is None:
