@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import math
 import signal
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
 from aet_rt.app.check import check_config
 from aet_rt.app.daemon import Daemon, Mission
@@ -26,17 +28,39 @@ from aet_rt.config.reload import plan_reload
 from aet_rt.runtime import Clock, RealClock, VirtualClock, request_realtime, run_virtual
 
 
+def _number(text: str, kind: type[int] | type[float], what: str, ok: Callable[[float], bool]) -> Any:
+    try:
+        value = kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: not {what}") from None
+    if not ok(value):
+        raise argparse.ArgumentTypeError(f"{text}: not {what}")
+    return value
+
+
+def _positive_s(text: str) -> float:
+    return float(_number(text, float, "a positive number of seconds", lambda v: math.isfinite(v) and v > 0.0))
+
+
+def _seed(text: str) -> int:
+    return int(_number(text, int, "a seed (an integer 0 .. 2**63-1)", lambda v: 0 <= v < 2**63))
+
+
+def _port(text: str) -> int:
+    return int(_number(text, int, "a TCP port (1..65535)", lambda v: 1 <= v <= 65535))
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="aet-run", description="aet-rt onboard daemon")
     p.add_argument("--config", required=True, type=Path, help="YAML configuration")
     p.add_argument("--check", action="store_true", help="validate (including the bus budget) and exit")
-    p.add_argument("--duration", type=float, default=None, metavar="S", help="run for S seconds, then stop")
+    p.add_argument("--duration", type=_positive_s, default=None, metavar="S", help="run for S seconds, then stop")
     clock = p.add_mutually_exclusive_group()
     clock.add_argument("--virtual", action="store_true", help="simulated vehicle on the virtual clock (fast)")
     clock.add_argument("--real-time", action="store_true", help="simulated vehicle paced by the wall clock")
-    p.add_argument("--seed", type=int, default=None, help="override sim.seed")
+    p.add_argument("--seed", type=_seed, default=None, help="override sim.seed")
     p.add_argument("--demo", action="store_true", help="fly the demo: take off, hover, swing the arm, land")
-    p.add_argument("--command-port", type=int, default=None, metavar="PORT",
+    p.add_argument("--command-port", type=_port, default=None, metavar="PORT",
                    help="operator commands as JSON lines on tcp://127.0.0.1:PORT (see aet_rt/control/commands.py)")
     p.add_argument("--log", type=Path, default=None, help="write the event/status log here instead of stdout")
     return p
@@ -57,16 +81,17 @@ def main(argv: list[str] | None = None) -> int:
         print(f"aet-run: {args.config} has no devices section (a vehicle-only file); nothing to run",
               file=sys.stderr)
         return 2
-    if args.duration is not None and args.duration <= 0:
-        print("aet-run: --duration must be positive", file=sys.stderr)
-        return 2
     if args.virtual and cfg.sim is None:
         print("aet-run: --virtual needs a config with a sim: section (the simulated vehicle)", file=sys.stderr)
         return 2
     # The simulated vehicle always runs on virtual time (deterministic, never misses a tick); "real time" paces
     # that virtual time by the wall clock. Real devices (hil.yaml, the vehicle) run on the real clock.
     paced = cfg.sim is not None and (args.real_time or (cfg.sim.real_time and not args.virtual))
-    out: TextIO = open(args.log, "w", encoding="utf-8") if args.log else sys.stdout  # noqa: SIM115
+    try:
+        out: TextIO = open(args.log, "w", encoding="utf-8") if args.log else sys.stdout  # noqa: SIM115
+    except OSError as exc:
+        print(f"aet-run: --log {args.log}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
     try:
         if cfg.sim is not None:
             return run_virtual(_run(cfg, args, out, virtual=True, paced=paced), pace=1.0 if paced else None)

@@ -41,8 +41,8 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="aet-hil", description="Serve the AET device emulators in real time.")
     p.add_argument("--config", required=True, type=Path, help="a config with devices: and hil: (configs/hil.yaml)")
     p.add_argument("--seed", type=int, default=None, help="world seed (default: hil.seed)")
-    p.add_argument("--duration", type=float, default=None, help="stop after S seconds (default: run until SIGINT)")
-    p.add_argument("--faults-port", type=int, default=0, help="TCP port of the fault control (default: any free)")
+    p.add_argument("--duration", type=_positive_s, default=None, help="stop after S seconds (default: until SIGINT)")
+    p.add_argument("--faults-port", type=_port, default=0, help="TCP port of the fault control (default: any free)")
     p.add_argument("--bench", action="store_true", help="airframe held on a stand: only the arm moves (cheaper)")
     p.add_argument("--rt-priority", type=int, default=None, metavar="N",
                    help="SCHED_FIFO priority (below aet-run's 50, so the runtime still wins; default: none)")
@@ -50,6 +50,26 @@ def _parser() -> argparse.ArgumentParser:
                    help="CPU affinity, e.g. 1 or 0,1 (aet-run on another core keeps both real-time)")
     p.add_argument("--status-interval", type=float, default=1.0, help="seconds between status lines (0: none)")
     return p
+
+
+def _port(text: str) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: not a port number") from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{port}: a TCP port is 0..65535 (0: any free)")
+    return port
+
+
+def _positive_s(text: str) -> float:
+    try:
+        seconds = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: not a number of seconds") from None
+    if not seconds > 0.0:
+        raise argparse.ArgumentTypeError(f"{text}: must be positive")
+    return seconds
 
 
 def _cpu_list(text: str) -> list[int]:
