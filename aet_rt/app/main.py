@@ -26,6 +26,7 @@ from aet_rt.app.daemon import Daemon, Mission
 from aet_rt.config import AetConfig, ConfigError, load_config
 from aet_rt.config.reload import plan_reload
 from aet_rt.runtime import Clock, RealClock, VirtualClock, request_realtime, run_virtual
+from aet_rt.transport import OpenFailed
 
 
 def _number(text: str, kind: type[int] | type[float], what: str, ok: Callable[[float], bool]) -> Any:
@@ -98,6 +99,10 @@ def main(argv: list[str] | None = None) -> int:
         return asyncio.run(_run(cfg, args, out, virtual=False, paced=False))
     except KeyboardInterrupt:
         return 0
+    except OpenFailed as exc:
+        hint = " (is aet-hil running with this config?)" if cfg.hil is not None else ""
+        print(f"aet-run: cannot open a device link: {exc}{hint}", file=sys.stderr)
+        return 1
     finally:
         if out is not sys.stdout:
             out.close()
