@@ -92,11 +92,30 @@ def _decode(path: Path) -> str:
         raise LogFormatError(str(path), f"not a text CSV ({encoding}): {exc.reason} at byte {exc.start}") from None
 
 
-def _delimiter(first_line: str) -> str:
+def _first_record(text: str) -> str:
+    """The header record: up to the first line break outside quotes (spreadsheets put "name\n(unit)" in cells)."""
+    quoted = False
+    for i, ch in enumerate(text):
+        if ch == '"':
+            quoted = not quoted
+        elif ch in "\r\n" and not quoted:
+            return text[:i]
+    return text
+
+
+def _delimiter(header: str) -> str:
     """The header's separator: ',' (the authors'), or ';' / tab as spreadsheet exports in other locales write."""
-    counts = {d: first_line.count(d) for d in (",", ";", "\t")}
+    counts = {d: header.count(d) for d in (",", ";", "\t")}
     best = max(counts, key=lambda d: counts[d])
     return best if counts[best] else ","
+
+
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell.replace(",", "."))
+    except ValueError:
+        return False
+    return True
 
 
 def _read_table(path: Path) -> tuple[list[str], list[tuple[int, list[str]]], bool]:
@@ -104,7 +123,7 @@ def _read_table(path: Path) -> tuple[list[str], list[tuple[int, list[str]]], boo
     text = _decode(path)
     if not text.strip():
         raise LogFormatError(str(path), "empty file")
-    delimiter = _delimiter(text.lstrip("\r\n").splitlines()[0])
+    delimiter = _delimiter(_first_record(text.lstrip("\r\n")))
     reader = csv.reader(io.StringIO(text, newline=""), delimiter=delimiter)
     try:
         rows = [(reader.line_num, row) for row in reader if any(c.strip() for c in row)]
@@ -115,6 +134,12 @@ def _read_table(path: Path) -> tuple[list[str], list[tuple[int, list[str]]], boo
     (_, header), body = rows[0], rows[1:]
     while header and not header[-1].strip():  # trailing empty columns (a spreadsheet's ",,,")
         header = header[:-1]
+    if header and all(_is_number(c.strip()) for c in header if c.strip()):
+        raise LogFormatError(
+            str(path),
+            f"line {rows[0][0]}: no header row (the first line is numbers); the authors' data_availability CSVs "
+            "have none: take the column names from their .xlsx (as the files in shared/data/authors do)",
+        )
     if not body:
         raise LogFormatError(str(path), "no data rows")
     width = len(header)

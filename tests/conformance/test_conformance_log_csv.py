@@ -89,6 +89,10 @@ VARIANTS: dict[str, Callable[[list[list[str]]], str | bytes]] = {
         "\n", "\n\n", 3
     ),
     "extra text column": _text_column,
+    # the authors' .xlsx headers are "name\n(unit)" in one cell; a spreadsheet saves them quoted, over two lines
+    "multi-line header cells, semicolon": lambda rows: _csv(
+        [[h.replace(" (", "\n(") for h in rows[0]]] + [[c.replace(".", ",") for c in r] for r in rows[1:]], ";"
+    ),
 }
 
 
@@ -163,6 +167,7 @@ def _time_backwards(rows: list[list[str]]) -> str:
         (_duplicate, r"column 'length_1' appears 2 times"),
         (_time_backwards, r"line 21: time column is not non-decreasing"),
         (lambda rows: _csv(rows[:1]), "no data rows"),
+        (lambda rows: _csv(rows[1:]), "line 1: no header row"),  # as the authors' data_availability/*.csv
         (lambda rows: _csv([rows[0]] + [["nan"] * len(HEADER)] * 3), "no usable rows"),
         (lambda rows: ",,,\r\n\r\n", "empty file"),
         (lambda rows: b"\x89PNG\r\n\x1a\n\x00\x00\xff\xd8", "not a text CSV"),
