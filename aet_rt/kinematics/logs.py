@@ -5,13 +5,15 @@ Variants between files: the IMU attitude is ``endN_pitch`` (figures 4a–c) or `
 Required: time, ``length_1..6`` and the three IMUs' pitch/roll; everything else is optional.
 Also read: any column order, CRLF, a UTF-8 BOM or UTF-16 (Excel "Unicode text"), ';' or tab separators (';' with
 decimal commas), trailing empty columns, extra non-numeric columns, a last row cut short, and empty/NaN cells (such
-rows are dropped and counted). Text in a used column, duplicate used columns or ragged rows are errors with the line.
+rows are dropped and counted), units in the header (``Time (ms)``, ``length_1 (m)``, ``end1_pitch (rad)``; an unknown
+unit is an error). Text in a used column, duplicate used columns, ragged rows or no header are errors with the line.
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,12 +25,31 @@ from aet_rt.kinematics.calibration_errors import LogFormatError
 
 FloatArray = NDArray[np.float64]
 
-_UNIT = re.compile(r"\s*\(.*\)\s*$")
+_UNIT = re.compile(r"\s*\((.*)\)\s*$")
 TIME_NAMES = ("time", "t", "timestamp")
+
+_DEG = {"": 1.0, "degree": 1.0, "degrees": 1.0, "deg": 1.0, "°": 1.0, "rad": 180.0 / math.pi}
+_KGCM_PER_NM = 1.0 / 0.0980665
+_KGCM = {"": 1.0, "kg·cm": 1.0, "kg*cm": 1.0, "kgcm": 1.0, "kg.cm": 1.0}
+_KGCM |= {nm: _KGCM_PER_NM for nm in ("n·m", "nm", "n*m", "n.m")}
+_UNITS: list[tuple[re.Pattern[str], dict[str, float]]] = [
+    (re.compile(r"time|t|timestamp"), {"": 1.0, "s": 1.0, "sec": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6}),
+    (re.compile(r"length_\d"), {"": 1.0, "mm": 1.0, "cm": 10.0, "m": 1000.0}),
+    (re.compile(r"vmotor_\d"), {"": 1.0, "mm/s": 1.0, "cm/s": 10.0, "m/s": 1000.0}),
+    (re.compile(r"torque_\d"), _KGCM),
+    (re.compile(r"end\d_w[xy]"), {"": 1.0, "rad/s": 1.0, "deg/s": math.pi / 180.0, "°/s": math.pi / 180.0}),
+    (re.compile(r"end\d_(imu_|est_)?(pitch|roll)|sec\d_(alpha|beta)"), _DEG),
+]
+"""Units a header may state, per quantity, as the factor to the unit ArmLog keeps ("" = none stated)."""
 
 
 def _key(name: str) -> str:
     return _UNIT.sub("", name.replace("\ufeff", "")).strip().lower()
+
+
+def _unit(name: str) -> str:
+    match = _UNIT.search(name)
+    return "" if match is None else match.group(1).strip().lower().replace("μ", "µ")
 
 
 @dataclass(frozen=True, slots=True)
@@ -199,8 +220,19 @@ class _Columns:
                 continue
             if len(js) > 1:
                 raise LogFormatError(self.path, f"column {n!r} appears {len(js)} times (columns {[j + 1 for j in js]})")
-            return self._convert(js[0])
+            return self._convert(js[0]) * self._scale(n, js[0])
         return None
+
+    def _scale(self, key: str, j: int) -> float:
+        """The factor from the unit the header states to the one ArmLog keeps; an unknown unit is an error."""
+        unit = _unit(self.header[j])
+        for pattern, table in _UNITS:
+            if pattern.fullmatch(key):
+                if unit not in table:
+                    known = ", ".join(u for u in table if u)
+                    raise LogFormatError(self.path, f"column {self.header[j]!r}: unit {unit!r} not one of {known}")
+                return table[unit]
+        return 1.0
 
     def block(self, patterns: list[tuple[str, ...]]) -> tuple[FloatArray | None, list[str]]:
         cols, missing = [], []

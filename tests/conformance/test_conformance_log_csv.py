@@ -193,3 +193,30 @@ def test_authors_map_variants_and_errors(tmp_path: Path) -> None:
     p.write_text("X (cm),Y (cm),Z (cm),Color value\n1,0,x,3\n", encoding="utf-8")
     with pytest.raises(LogFormatError, match="line 2"):
         load_authors_map(p)
+
+
+def test_units_stated_in_the_header_are_converted(tmp_path: Path) -> None:
+    rows = _table()
+    plain = load_log(_write(tmp_path, _csv(rows)))
+    scaled = [list(r) for r in rows]
+    units = {"Time (s)": ("Time (ms)", 1e3), "length_3 (mm)": ("length_3 (m)", 1e-3),
+             "end2_pitch (degree)": ("end2_pitch (rad)", np.pi / 180.0),
+             "end1_wx (rad/s)": ("end1_wx (deg/s)", 180.0 / np.pi)}  # fmt: skip
+    for name, (renamed, factor) in units.items():
+        j = HEADER.index(name)
+        scaled[0][j] = renamed
+        for r in scaled[1:]:
+            r[j] = repr(float(r[j]) * factor)
+    log = load_log(_write(tmp_path, _csv(scaled)))
+    np.testing.assert_allclose(log.t_s, plain.t_s, rtol=1e-12)
+    np.testing.assert_allclose(log.D_mm, plain.D_mm, rtol=1e-12)
+    np.testing.assert_allclose(log.imu_pitch_roll_deg, plain.imu_pitch_roll_deg, rtol=1e-12)
+    assert log.rates_rad_s is not None and plain.rates_rad_s is not None
+    np.testing.assert_allclose(log.rates_rad_s, plain.rates_rad_s, rtol=1e-12)
+
+
+def test_an_unknown_unit_is_refused(tmp_path: Path) -> None:
+    rows = _table()
+    rows[0][0] = "Time (min)"
+    with pytest.raises(LogFormatError, match=r"column 'Time \(min\)': unit 'min' not one of s, sec, ms"):
+        load_log(_write(tmp_path, _csv(rows)))
