@@ -53,7 +53,7 @@ def _load_one(path: Path) -> tuple[Any, dict[PathKey, tuple[str, int]]]:
         line = mark.line + 1 if mark is not None else None
         problem = getattr(exc, "problem", None) or str(exc)
         raise ConfigError([ConfigIssue("", f"YAML syntax: {problem}", file, line)]) from exc
-    lines: dict[PathKey, tuple[str, int]] = {}
+    lines: dict[PathKey, tuple[str, int]] = {(): (file, 1)}  # an empty file: missing fields still name it
     if node is not None:
         _record(node, (), file, lines)
     return data, lines
@@ -85,7 +85,14 @@ def load_yaml_tree(path: Path, _seen: tuple[Path, ...] = ()) -> tuple[dict[str, 
     if not isinstance(parent, str):
         file, line = lines.get(("extends",), (str(path), 1))
         raise ConfigError([ConfigIssue("extends", "must be a file name (string)", file, line)])
-    base, base_map = load_yaml_tree(path.parent / parent, (*_seen, path))
+    target = path.parent / parent
+    if not target.is_file():
+        file, line = lines.get(("extends",), (str(path), 1))
+        why = "is a directory" if target.is_dir() else "no such file"
+        raise ConfigError(
+            [ConfigIssue("extends", f"{parent!r} ({target}): {why}; it is relative to this file", file, line)]
+        )
+    base, base_map = load_yaml_tree(target, (*_seen, path))
     merged_lines = dict(base_map.lines)
     merged_lines.update({k: v for k, v in lines.items() if k != ("extends",)})
     return _merge(base, data), SourceMap(merged_lines)
