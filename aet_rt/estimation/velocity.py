@@ -16,7 +16,6 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
-from filterpy.kalman import predict as kalman_predict
 from numpy.typing import ArrayLike
 
 from aet_rt.estimation import _checks
@@ -89,15 +88,18 @@ class VelocityKf:
         self._models: dict[float, tuple[FloatArray, FloatArray, FloatArray]] = {}
 
     def _model(self, dt: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """(F, Q, B) of a step dt: constant acceleration input, white acceleration noise (cached: dt repeats)."""
+        """(F, Q, B) of a step dt: constant acceleration input, white acceleration noise (cached: dt repeats on
+        the virtual clock; on the real clock it jitters, so a miss must be cheap: literal matrices, not np.block)."""
         cached = self._models.get(dt)
         if cached is not None:
             return cached
-        eye = np.eye(3)
-        F = np.block([[eye, dt * eye], [np.zeros((3, 3)), eye]])
         q = self.config.accel_noise**2
-        Q = q * np.block([[dt**3 / 3.0 * eye, dt**2 / 2.0 * eye], [dt**2 / 2.0 * eye, dt * eye]])
-        B = np.vstack([0.5 * dt * dt * eye, dt * eye])
+        a, b, c, h = q * (dt**3 / 3.0), q * (dt**2 / 2.0), q * dt, 0.5 * dt * dt
+        F = np.array(((1.0, 0.0, 0.0, dt, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0, dt, 0.0), (0.0, 0.0, 1.0, 0.0, 0.0, dt),
+                      (0.0, 0.0, 0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0, 1.0)))
+        Q = np.array(((a, 0.0, 0.0, b, 0.0, 0.0), (0.0, a, 0.0, 0.0, b, 0.0), (0.0, 0.0, a, 0.0, 0.0, b),
+                      (b, 0.0, 0.0, c, 0.0, 0.0), (0.0, b, 0.0, 0.0, c, 0.0), (0.0, 0.0, b, 0.0, 0.0, c)))
+        B = np.array(((h, 0.0, 0.0), (0.0, h, 0.0), (0.0, 0.0, h), (dt, 0.0, 0.0), (0.0, dt, 0.0), (0.0, 0.0, dt)))
         if len(self._models) > 16:
             self._models.clear()
         self._models[dt] = (F, Q, B)
@@ -107,8 +109,8 @@ class VelocityKf:
         if dt <= 0.0:
             return x, P
         F, Q, B = self._model(dt)
-        x_next, P_next = kalman_predict(x, P, F, Q, a, B)  # filterpy's primitive: cheap, and not the bottleneck
-        return x_next, P_next
+        # filterpy.kalman.predict(x, P, F, Q, a, B) inlined (its alpha² = 1 factor dropped): same dots, same order
+        return np.dot(F, x) + np.dot(B, a), np.dot(np.dot(F, P), F.T) + Q
 
     def predict(self, t: float, accel_world: ArrayLike) -> None:
         """Propagate to ``t`` with the world-frame acceleration (gravity removed) held since the last call."""

@@ -202,3 +202,29 @@ def test_bad_inputs_raise_typed_errors() -> None:
     with pytest.raises(EstimatorTimeError):
         kf.predict(0.5, np.zeros(3))
     assert kf.stats.predictions == 0
+
+
+def _reference_model(dt: float, accel_noise: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The model as written before the fast path: np.block of the textbook blocks."""
+    eye = np.eye(3)
+    F = np.block([[eye, dt * eye], [np.zeros((3, 3)), eye]])
+    Q = accel_noise**2 * np.block([[dt**3 / 3.0 * eye, dt**2 / 2.0 * eye], [dt**2 / 2.0 * eye, dt * eye]])
+    B = np.vstack([0.5 * dt * dt * eye, dt * eye])
+    return F, Q, B
+
+
+def test_fast_model_and_propagation_equal_the_block_form_and_filterpy_bit_for_bit() -> None:
+    from filterpy.kalman import predict as kalman_predict
+
+    rng = np.random.default_rng(3)
+    kf = VelocityKf()
+    for dt in [1e-3, 1e-3 + 3.7e-7, 0.0123, *rng.uniform(1e-4, 0.05, 40)]:
+        F, Q, B = kf._model(float(dt))
+        F0, Q0, B0 = _reference_model(float(dt), kf.config.accel_noise)
+        assert np.array_equal(F, F0) and np.array_equal(Q, Q0) and np.array_equal(B, B0)
+        x, a = rng.normal(size=6), rng.normal(size=3)
+        A = rng.normal(size=(6, 6))
+        P = A @ A.T
+        x1, P1 = kf._propagate(x, P, a, float(dt))
+        x0, P0 = kalman_predict(x, P, F0, Q0, a, B0)
+        assert np.array_equal(x1, x0) and np.array_equal(P1, P0)
