@@ -6,6 +6,8 @@
 * :class:`EndDiskFilter` — per end disk, gravity direction from the WitMotion IMU and the shape model.
 """
 
+from typing import TYPE_CHECKING
+
 from aet_rt.estimation.attitude import (
     CHI2_999,
     AttitudeEkf,
@@ -13,7 +15,6 @@ from aet_rt.estimation.attitude import (
     EkfHealth,
     EkfStats,
 )
-from aet_rt.estimation.attitude_reference import FilterpyAttitudeEkf
 from aet_rt.estimation.end_disk import EndDiskFilter, EndDiskFilterConfig, EndDiskStats
 from aet_rt.estimation.errors import EstimationError, EstimatorInputError, EstimatorTimeError
 from aet_rt.estimation.velocity import (
@@ -23,6 +24,19 @@ from aet_rt.estimation.velocity import (
     VelocityKfStats,
     world_acceleration,
 )
+
+if TYPE_CHECKING:
+    from aet_rt.estimation.attitude_reference import FilterpyAttitudeEkf
+
+
+def __getattr__(name: str) -> object:
+    # filterpy imports scipy.stats (~1-2 s of start-up): only the tests and benchmarks need the reference filter
+    if name == "FilterpyAttitudeEkf":
+        from aet_rt.estimation.attitude_reference import FilterpyAttitudeEkf
+
+        return FilterpyAttitudeEkf
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "CHI2_999",

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.stats import chi2
+from scipy.special import chdtri
 
 from aet_rt.estimation import _checks
 from aet_rt.estimation.attitude_model import (
@@ -36,7 +36,8 @@ from aet_rt.estimation.attitude_model import (
 from aet_rt.estimation.errors import EstimatorInputError, EstimatorTimeError
 from aet_rt.kinematics.so3 import FloatArray
 
-CHI2_999 = {k: float(chi2.ppf(0.999, k)) for k in (1, 2, 3, 6)}  # Mahalanobis gates: 99.9 % quantiles
+# Mahalanobis gates: 99.9 % chi-square quantiles (= scipy.stats.chi2.ppf(0.999, k); scipy.stats costs ~1 s to import)
+CHI2_999 = {k: float(chdtri(k, 0.001)) for k in (1, 2, 3, 6)}
 
 
 @dataclass(frozen=True, slots=True)
