@@ -229,7 +229,8 @@ class Daemon:
         overload = tuple(bool(s.value.error_flags & 0x20) for s in snap.servos)
         worst_overruns = 0
         if self.scheduler is not None:
-            worst_overruns = max(t.consecutive_overruns for t in self.scheduler.snapshot().tasks)
+            # the live counters: a full snapshot (every task's percentiles) 31 times a second is wasted work
+            worst_overruns = max(t.consecutive_overruns for t in self.scheduler.stats.values())
         return HealthInputs(
             time_s=now, servo_missing_in_window=missing, servo_overload=overload,
             imu_age_s=tuple(d.age(now) for d in snap.end_disks), odometry_age_s=snap.odometry.age(now),

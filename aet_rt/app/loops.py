@@ -131,9 +131,10 @@ class VehicleLoops:
     # --- 1 kHz ------------------------------------------------------------------------------------------------
     def ekf_task(self, ctx: TaskContext) -> None:
         imu = self.store.get(Fields.UAV_IMU)
-        if not imu.valid or not np.all(np.isfinite(imu.value.gyro_rad_s)):
+        gyro = imu.value.gyro_rad_s.tolist()  # three Python floats: cheaper to test and to hand on than the array
+        if not imu.valid or not all(map(math.isfinite, gyro)):
             return
-        self.ekf.predict(ctx.now, imu.value.gyro_rad_s)
+        self.ekf.predict(ctx.now, gyro)
         if imu.stamp > self._last_imu_stamp:
             self._last_imu_stamp = imu.stamp
             if self.ekf.update_accel(imu.value.accel_m_s2):

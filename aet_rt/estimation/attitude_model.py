@@ -64,7 +64,8 @@ def rotation_matrix(q: FloatArray) -> FloatArray:
 
     The homogeneous form (q ⊗ v ⊗ q*, quadratic in q): the Jacobians below are its derivatives.
     """
-    w, x, y, z = q
+    # Python floats: the same IEEE arithmetic as numpy scalars at a fraction of the per-operation cost
+    w, x, y, z = q.tolist() if isinstance(q, np.ndarray) else q
     return np.array(
         [
             [w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)],

@@ -281,3 +281,19 @@ def test_first_yaw_fixes_the_heading_and_a_lost_tilt_is_reacquired() -> None:
     assert ekf.stats.realignments["accel"] == 1
     assert float(angle_between(ekf.gravity_direction, up)) < 1e-6
     assert ekf.health.healthy
+
+
+def test_rotation_matrix_on_python_floats_equals_the_numpy_scalar_form_bit_for_bit() -> None:
+    from aet_rt.estimation.attitude_model import rotation_matrix
+
+    rng = np.random.default_rng(11)
+    for q in rng.normal(size=(200, 4)):
+        q = q / np.linalg.norm(q)
+        w, x, y, z = q  # numpy scalars: the form before the fast path
+        ref = np.array([
+            [w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z],
+        ])
+        assert np.array_equal(rotation_matrix(q), ref)
+        assert np.array_equal(rotation_matrix(tuple(q.tolist())), ref)
