@@ -107,9 +107,11 @@ def attitude_from_euler(msg: Any) -> UavAttitude | None:
 
 def imu_from_scaled(msg: Any) -> ImuSample:
     """SCALED_IMU(2/3) or RAW_IMU (ArduPilot fills RAW_IMU in the same mG / mrad/s units) → FLU, SI."""
-    accel = np.array([msg.xacc, msg.yacc, msg.zacc], dtype=np.float64) * MG_TO_M_S2
-    gyro = np.array([msg.xgyro, msg.ygyro, msg.zgyro], dtype=np.float64) * MRAD_TO_RAD
-    return ImuSample(frd_to_flu(accel), frd_to_flu(gyro))
+    # 1 kHz: scalar arithmetic, FRD → FLU by negating y and z (the same IEEE products as the array form)
+    mg, mrad = MG_TO_M_S2, MRAD_TO_RAD
+    accel = np.array((msg.xacc * mg, -(msg.yacc * mg), -(msg.zacc * mg)))
+    gyro = np.array((msg.xgyro * mrad, -(msg.ygyro * mrad), -(msg.zgyro * mrad)))
+    return ImuSample(accel, gyro)
 
 
 def imu_from_highres(msg: Any) -> ImuSample:

@@ -136,6 +136,7 @@ class ServoBus:
         self.reprobe_period_s = reprobe_period_s
         self._next_probe = -math.inf
         self._probe_turn = 0
+        self._expects: dict[tuple[int, ...], tuple[Expect, ...]] = {}
 
     # --- the 500 Hz task's side --------------------------------------------------------------------------------
 
@@ -316,7 +317,7 @@ class ServoBus:
         if speed:
             io.send(sync_write(_GOAL_SPEED.address, _GOAL_SPEED.size, speed))
         end = io.send(sync_read(cfg.sync_read_address, cfg.sync_read_len, [s.servo_id for s in active]))
-        outcomes = await io.collect([self._expect(s, cfg.sync_read_len) for s in active], end)
+        outcomes = await io.collect(self._cycle_expects(active), end)
         await self._retry_missing(active, outcomes, start)
         self.cycles += 1
         for s, out in zip(active, outcomes, strict=True):
@@ -362,6 +363,15 @@ class ServoBus:
             if isinstance(again, Reply):
                 self._count_miss(s, out)  # the first try still failed; the retry saved the cycle
                 outcomes[k] = again
+
+    def _cycle_expects(self, active: list[ServoSlot]) -> tuple[Expect, ...]:
+        """The sync read's expectations; the same tuple while the active set is unchanged (StsIo caches its
+        layout by identity)."""
+        key = tuple(s.index for s in active)
+        cached = self._expects.get(key)
+        if cached is None:
+            cached = self._expects[key] = tuple(self._expect(s, self.config.sync_read_len) for s in active)
+        return cached
 
     def _expect(self, s: ServoSlot, length: int) -> Expect:
         return Expect(s.servo_id, length, self._delay_s(s))

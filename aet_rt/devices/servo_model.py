@@ -14,7 +14,7 @@ import numpy as np
 from aet_rt.config.devices import MotorAxis, ServoSpec
 from aet_rt.devices.health import HealthTracker
 from aet_rt.state import N_MOTORS, NEVER, DeviceState, MotorDisplacement, ServoFeedback
-from protocols.sts import RAD_PER_STEP, STEPS_PER_REV, Register, decode_raw, register
+from protocols.sts import RAD_PER_STEP, STEPS_PER_REV, Register, register
 from protocols.sts.table import DEFAULT_SPEED_UNIT
 
 MAX_SHAFT_SPEED_STEPS_S = 4000.0
@@ -138,15 +138,28 @@ class FeedbackDecoder:
             reg = register(name)
             inside = reg.address >= address and reg.end <= address + length
             self.slots.append((reg, reg.address - address) if inside else None)
+        # (start, end, sign mask) per register: decode_raw unrolled for the 500 Hz path (tests check they agree)
+        self._layout = [
+            None if slot is None else (slot[1], slot[1] + slot[0].size, _sign_mask(slot[0])) for slot in self.slots
+        ]
 
     def decode(self, data: bytes, speed_unit: float, error: int) -> tuple[ServoFeedback, int | None]:
         """The feedback and the raw position in steps (None if outside the window)."""
-        raw = [
-            None if slot is None else decode_raw(slot[0], data[slot[1] : slot[1] + slot[0].size]) for slot in self.slots
-        ]
+        raw: list[int | None] = []
+        for field_ in self._layout:
+            if field_ is None:
+                raw.append(None)
+                continue
+            start, end, sign = field_
+            word = int.from_bytes(data[start:end], "little")
+            raw.append(-(word & ~sign) if word & sign else word)  # sign-magnitude, as decode_raw
         scales = (RAD_PER_STEP, speed_unit * RAD_PER_STEP, 1e-3, 0.1, 1.0)
         si = [math.nan if r is None else r * k for r, k in zip(raw, scales, strict=True)]
         return ServoFeedback(si[0], si[1], si[2], si[3], si[4], error), raw[0]
+
+
+def _sign_mask(reg: Register) -> int:
+    return 0 if reg.sign_bit is None else 1 << reg.sign_bit
 
 
 def displacement(slots: Sequence[ServoSlot], radius_m: float) -> tuple[MotorDisplacement, float]:

@@ -92,6 +92,8 @@ class StsIo:
         self._on_lost = on_lost
         self._echo_misses_in_row = 0
         self._wire_free = -1.0
+        self._plan_for: Sequence[Expect] | None = None
+        self._plan_cache: tuple[dict[int, int], list[float], list[float]] = ({}, [], [])
 
     # --- reader life cycle -------------------------------------------------------------------------------------
 
@@ -167,12 +169,8 @@ class StsIo:
         """Await one reply per ``expect`` entry, in order; see the module docstring for the deadlines."""
         n = len(expect)
         outcomes: list[Outcome | None] = [None] * n
-        position = {e.servo_id: k for k, e in enumerate(expect)}
-        slots = [self.reply_wire_s(e.length) + e.delay_s for e in expect]
-        earliest, t = [], request_end
-        for e in expect:
-            t += self.reply_wire_s(e.length)
-            earliest.append(t - _EPS)
+        position, slots, ahead = self._plan(expect)
+        earliest = [request_end + a - _EPS for a in ahead]
         corrupt_seen: set[int] = set()
         anchor, anchor_k, nxt = request_end + self.latency_s, -1, 0
         while nxt < n:
@@ -192,6 +190,21 @@ class StsIo:
             while nxt < n and outcomes[nxt] is not None:
                 nxt += 1
         return [o if o is not None else Miss.MISSING for o in outcomes]
+
+    def _plan(self, expect: Sequence[Expect]) -> tuple[dict[int, int], list[float], list[float]]:
+        """Per request layout: position of each ID, each reply's slot, and the wire time up to the end of each
+        reply. The cycle sends the same tuple of expectations every time: computed once for it."""
+        if expect is self._plan_for:
+            return self._plan_cache
+        position = {e.servo_id: k for k, e in enumerate(expect)}
+        wire = [self.reply_wire_s(e.length) for e in expect]
+        slots = [w + e.delay_s for w, e in zip(wire, expect, strict=True)]
+        ahead, t = [], 0.0
+        for w in wire:
+            t += w
+            ahead.append(t)
+        self._plan_for, self._plan_cache = expect, (position, slots, ahead)
+        return self._plan_cache
 
     def _match(
         self,

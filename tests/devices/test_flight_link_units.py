@@ -111,3 +111,22 @@ def test_battery_unknown_fields_are_nan() -> None:
     msg = mav.sys_status_encode(0, 0, 0, 0, 0xFFFF, -1, -1, 0, 0, 0, 0, 0, 0)
     b = battery(msg)
     assert math.isnan(b.voltage_v) and math.isnan(b.current_a) and math.isnan(b.remaining)
+
+
+def test_scaled_imu_scalar_path_equals_the_array_form_bit_for_bit() -> None:
+    import random
+
+    import numpy as np
+
+    from aet_rt.devices import flight_telemetry as telem
+    from aet_rt.devices.frames import frd_to_flu
+
+    rng = random.Random(9)
+    for _ in range(500):
+        v = [rng.randint(-32768, 32767) for _ in range(9)]
+        msg = mavlink.MAVLink_scaled_imu_message(rng.randint(0, 2**31), *v, 0)
+        got = telem.imu_from_scaled(msg)
+        # the array form it replaced
+        accel = np.array([msg.xacc, msg.yacc, msg.zacc], dtype=np.float64) * telem.MG_TO_M_S2
+        gyro = np.array([msg.xgyro, msg.ygyro, msg.zgyro], dtype=np.float64) * telem.MRAD_TO_RAD
+        assert np.array_equal(got.accel_m_s2, frd_to_flu(accel)) and np.array_equal(got.gyro_rad_s, frd_to_flu(gyro))

@@ -639,3 +639,30 @@ def test_configure_and_safe_stop_on_a_dead_link_return_data() -> None:
             assert rig.bus.health().state is DeviceState.FAILED
 
     run_virtual(main())
+
+
+def test_feedback_decoder_fast_path_equals_decode_raw_on_random_windows() -> None:
+    import math
+    import random
+
+    from aet_rt.devices.servo_model import FeedbackDecoder
+    from protocols.sts import RAD_PER_STEP, decode_raw
+
+    rng = random.Random(5)
+    negatives = 0
+    for address, length in [(56, 8), (56, 15), (58, 6), (60, 4), (56, 2)]:
+        decoder = FeedbackDecoder(address, length)
+        for _ in range(300):
+            data = bytes(rng.randrange(256) for _ in range(length))
+            unit = rng.choice([1.0, 50.0 / 0.732])
+            # the decoder before its unrolled fast path
+            raw = [None if s is None else decode_raw(s[0], data[s[1] : s[1] + s[0].size]) for s in decoder.slots]
+            scales = (RAD_PER_STEP, unit * RAD_PER_STEP, 1e-3, 0.1, 1.0)
+            want = [math.nan if r is None else r * k for r, k in zip(raw, scales, strict=True)]
+            feedback, position = decoder.decode(data, unit, 3)
+            got = [feedback.position_rad, feedback.speed_rad_s, feedback.load_fraction, feedback.voltage_v,
+                   feedback.temperature_c]
+            assert position == raw[0] and feedback.error_flags == 3
+            assert all((math.isnan(w) and math.isnan(g)) or w == g for w, g in zip(want, got, strict=True))
+            negatives += any(r is not None and r < 0 for r in raw)
+    assert negatives > 100  # sign-magnitude registers with the sign bit set were exercised
