@@ -29,10 +29,11 @@ E_Z = np.array([0.0, 0.0, 1.0])
 def world_acceleration(rotation: ArrayLike, accel_body: ArrayLike, gravity: float = 9.80665) -> FloatArray:
     """^I a = R a_meas − g e_z, with R the body → world rotation and a_meas the accelerometer's specific force."""
     R = np.asarray(rotation, dtype=np.float64)
-    if R.shape != (3, 3) or not np.isfinite(R).all():
+    if R.shape != (3, 3) or not math.isfinite(float(R.sum())):  # one reduction, as _checks.vector
         raise EstimatorInputError("rotation", rotation, "must be a finite 3×3 matrix")
     a = _checks.vector("accel_body", accel_body, 3)
-    out: FloatArray = R @ a - gravity * E_Z
+    out: FloatArray = R @ a
+    out[2] -= gravity  # = R a − g e_z exactly (x − 0·g is x), without two more temporaries
     return out
 
 

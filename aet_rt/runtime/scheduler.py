@@ -22,7 +22,7 @@ import math
 from collections.abc import Callable, Coroutine, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 from aet_rt.runtime.clock import Clock, RealClock, VirtualClock
 from aet_rt.runtime.errors import TaskSpecError
@@ -40,9 +40,11 @@ from aet_rt.runtime.stats import TaskStats
 from aet_rt.runtime.ticks import TickSource, TimerfdTick, VirtualTick
 
 
-@dataclass(frozen=True, slots=True)
-class TaskContext:
-    """What a task gets each run: the tick, its ideal and actual start time, the measured dt, the clock."""
+class TaskContext(NamedTuple):
+    """What a task gets each run: the tick, its ideal and actual start time, the measured dt, the clock.
+
+    A NamedTuple, immutable like a frozen dataclass: ~2000 are built a second, each a third of the cost.
+    """
 
     tick: int
     deadline: float

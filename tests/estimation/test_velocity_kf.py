@@ -228,3 +228,15 @@ def test_fast_model_and_propagation_equal_the_block_form_and_filterpy_bit_for_bi
         x1, P1 = kf._propagate(x, P, a, float(dt))
         x0, P0 = kalman_predict(x, P, F0, Q0, a, B0)
         assert np.array_equal(x1, x0) and np.array_equal(P1, P0)
+
+
+def test_world_acceleration_equals_r_a_minus_g_ez_bit_for_bit() -> None:
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        R = Rotation.random(random_state=rng).as_matrix()
+        a = rng.normal(0.0, 5.0, 3) + np.array([0.0, 0.0, 9.8])
+        assert np.array_equal(world_acceleration(R, a), R @ a - 9.80665 * np.array([0.0, 0.0, 1.0]))
+    with pytest.raises(EstimatorInputError):
+        world_acceleration(np.full((3, 3), math.nan), np.zeros(3))
+    with pytest.raises(EstimatorInputError):
+        world_acceleration(np.diag([1.0, math.inf, 1.0]), np.zeros(3))
