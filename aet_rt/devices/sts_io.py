@@ -85,7 +85,7 @@ class StsIo:
         self.latency_s = latency_s
         self.margin_s = margin_s
         self._rx: deque[_Rx] = deque()
-        self._wake = asyncio.Event()
+        self._waiter: asyncio.Future[bool] | None = None  # _next's wait: True when woken, False on its deadline
         self._reader: asyncio.Task[None] | None = None
         self._users = 0
         self.lost: str | None = None
@@ -117,7 +117,7 @@ class StsIo:
                 self._feed(chunk, self.clock.now())
         except LinkClosed as exc:
             self.lost = exc.reason
-            self._wake.set()
+            self._wake()
             if self._on_lost is not None:
                 self._on_lost()
 
@@ -138,7 +138,12 @@ class StsIo:
             self._echo_misses_in_row += dropped
             if self._echo_auto and self._echo_misses_in_row >= 4 and parser.counters.echoes == 0:
                 self.echo = False  # half-duplex adapter that does not echo: stop expecting it
-        self._wake.set()
+        self._wake()
+
+    def _wake(self) -> None:
+        waiter = self._waiter
+        if waiter is not None and not waiter.done():
+            waiter.set_result(True)
 
     # --- requests ----------------------------------------------------------------------------------------------
 
@@ -240,12 +245,22 @@ class StsIo:
             remaining = deadline - self.clock.now()
             if remaining <= 0:
                 return None
-            self._wake.clear()
+            # A bare future and one timer per wait (not an Event under asyncio.timeout): this runs per reply, 3000
+            # times a second. The timer is set as asyncio.timeout(remaining) would: loop time + remaining.
+            loop = asyncio.get_running_loop()
+            waiter = self._waiter = loop.create_future()
+            timer = loop.call_at(loop.time() + remaining, _expire, waiter)
             try:
-                async with self.clock.timeout(remaining):
-                    await self._wake.wait()
-            except TimeoutError:
-                if not self._rx:
-                    self.check()
-                    return None
+                woken = await waiter
+            finally:
+                timer.cancel()
+                self._waiter = None
+            if not woken and not self._rx:
+                self.check()
+                return None
         return self._rx.popleft()
+
+
+def _expire(waiter: asyncio.Future[bool]) -> None:
+    if not waiter.done():
+        waiter.set_result(False)
