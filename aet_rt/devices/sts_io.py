@@ -18,10 +18,12 @@ import enum
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import cast
 
 from aet_rt.devices.health import HealthTracker
 from aet_rt.runtime import Clock
 from aet_rt.transport import ByteStream, LinkClosed
+from aet_rt.transport.base import ListenableStream
 from protocols.stream import ChecksumMismatch, Located
 from protocols.sts import BusParser, StatusPacket
 from protocols.sts.wire import status_size
@@ -88,6 +90,7 @@ class StsIo:
         self._waiter: asyncio.Future[bool] | None = None  # _next's wait: True when woken, False on its deadline
         self._reader: asyncio.Task[None] | None = None
         self._users = 0
+        self._listening = False
         self.lost: str | None = None
         self._on_lost = on_lost
         self._echo_misses_in_row = 0
@@ -98,17 +101,40 @@ class StsIo:
     # --- reader life cycle -------------------------------------------------------------------------------------
 
     def acquire(self) -> None:
-        """Start the reader if nobody holds it (configure, run and safe_stop each hold it while they work)."""
+        """Start reading if nobody holds the reader (configure, run and safe_stop each hold it while they work).
+
+        A link that can listen hands its chunks straight to the parser as they arrive; any other is read by a
+        reader task. Listening saves the reader task's wake-up on every reply (3000 a second at 500 Hz)."""
         self._users += 1
-        if self._reader is None or self._reader.done():
+        if self._listening:
+            return
+        if isinstance(self.link, ListenableStream) and self.lost is None:
+            self._listening = True
+            self.link.listen(self._on_data, self._on_closed)
+        elif self._reader is None or self._reader.done():
             self._reader = asyncio.get_running_loop().create_task(self._read_loop(), name=f"{self.link.info.name}:rx")
 
     async def release(self) -> None:
         self._users = max(0, self._users - 1)
+        if self._users == 0 and self._listening:
+            self._listening = False
+            cast(ListenableStream, self.link).unlisten()
         if self._users == 0 and self._reader is not None:
             reader, self._reader = self._reader, None
             reader.cancel()
             await asyncio.gather(reader, return_exceptions=True)
+
+    def _on_data(self, chunk: bytes) -> None:
+        self._feed(chunk, self.clock.now())
+
+    def _on_closed(self, reason: str) -> None:
+        self._lose(reason)
+
+    def _lose(self, reason: str) -> None:
+        self.lost = reason
+        self._wake()
+        if self._on_lost is not None:
+            self._on_lost()
 
     async def _read_loop(self) -> None:
         try:
@@ -116,10 +142,7 @@ class StsIo:
                 chunk = await self.link.read(4096)
                 self._feed(chunk, self.clock.now())
         except LinkClosed as exc:
-            self.lost = exc.reason
-            self._wake()
-            if self._on_lost is not None:
-                self._on_lost()
+            self._lose(exc.reason)
 
     def _feed(self, chunk: bytes, now: float) -> None:
         parser = self.parser

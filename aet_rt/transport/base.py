@@ -98,6 +98,16 @@ class ByteStream(Protocol):
     def abort(self) -> None: ...
 
 
+@runtime_checkable
+class ListenableStream(ByteStream, Protocol):
+    """A stream that can hand each received chunk to a callback as it arrives instead of buffering it for
+    ``read()``: a driver that parses synchronously saves a task wake-up per chunk (see :meth:`RxBuffer.listen`)."""
+
+    def listen(self, on_data: Callable[[bytes], None], on_closed: Callable[[str], None]) -> None: ...
+
+    def unlisten(self) -> None: ...
+
+
 class RxBuffer:
     """Receive side shared by all links: chunks in, ``read()`` out, optional back-pressure.
 
@@ -126,6 +136,7 @@ class RxBuffer:
         self._size = 0
         self._waiter: asyncio.Future[None] | None = None
         self._closed: str | None = None
+        self._listener: tuple[Callable[[bytes], None], Callable[[str], None]] | None = None
 
     def set_flow_control(self, pause: Callable[[], None], resume: Callable[[], None]) -> None:
         """Use back-pressure (a transport's pause_reading/resume_reading) instead of dropping on overrun."""
@@ -139,8 +150,29 @@ class RxBuffer:
     def buffered(self) -> int:
         return self._size
 
+    def listen(self, on_data: Callable[[bytes], None], on_closed: Callable[[str], None]) -> None:
+        """From now on pass each chunk to ``on_data`` as it arrives (what is buffered first), and the end of the
+        stream to ``on_closed``; ``read()`` is refused meanwhile. ``unlisten()`` returns to buffering."""
+        if self._waiter is not None:
+            raise ConcurrentRead(self._name)
+        self._listener = (on_data, on_closed)
+        if self._chunks:
+            data = b"".join(self._chunks)
+            self.clear()
+            on_data(data)
+        if self._closed is not None:
+            on_closed(self._closed)
+
+    def unlisten(self) -> None:
+        self._listener = None
+
     def feed(self, data: bytes) -> None:
         if not data or self._closed is not None:
+            return
+        if self._listener is not None:
+            self._counters.bytes_rx += len(data)
+            self._counters.chunks_rx += 1
+            self._listener[0](bytes(data))
             return
         if self._pause is None and self._size + len(data) > self._limit:
             self._counters.rx_overrun_bytes += len(data)
@@ -158,16 +190,21 @@ class RxBuffer:
         """No more data will come; buffered bytes stay readable."""
         if self._closed is None:
             self._closed = reason
+            if self._listener is not None:
+                self._listener[1](reason)
         self._wake()
 
     def clear(self) -> None:
         self._chunks.clear()
         self._size = 0
+        if self._paused and self._resume is not None:
+            self._paused = False
+            self._resume()
 
     async def read(self, max_bytes: int) -> bytes:
         if max_bytes < 1:
             raise ValueError(f"max_bytes must be >= 1, got {max_bytes}")
-        if self._waiter is not None:
+        if self._waiter is not None or self._listener is not None:
             raise ConcurrentRead(self._name)
         while not self._chunks:
             if self._closed is not None:

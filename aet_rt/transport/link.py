@@ -6,6 +6,7 @@ import asyncio
 import dataclasses
 import enum
 import logging
+from collections.abc import Callable
 
 from aet_rt.transport import registry
 from aet_rt.transport.base import DEFAULT_RX_LIMIT, LinkCounters, LinkInfo, RxBuffer
@@ -63,6 +64,15 @@ class LinkBase:
         if self._phase is _Phase.NEW:
             raise LinkClosed(self.name, "not open")
         return await self._rx.read(max_bytes)
+
+    def listen(self, on_data: Callable[[bytes], None], on_closed: Callable[[str], None]) -> None:
+        """See :meth:`RxBuffer.listen`: chunks go to ``on_data`` as they arrive; loss or close to ``on_closed``."""
+        if self._phase is _Phase.NEW:
+            raise LinkClosed(self.name, "not open")
+        self._rx.listen(on_data, on_closed)
+
+    def unlisten(self) -> None:
+        self._rx.unlisten()
 
     def write(self, data: bytes) -> None:
         if not isinstance(data, bytes | bytearray | memoryview):

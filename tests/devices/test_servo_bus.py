@@ -666,3 +666,58 @@ def test_feedback_decoder_fast_path_equals_decode_raw_on_random_windows() -> Non
             assert all((math.isnan(w) and math.isnan(g)) or w == g for w, g in zip(want, got, strict=True))
             negatives += any(r is not None and r < 0 for r in raw)
     assert negatives > 100  # sign-magnitude registers with the sign bit set were exercised
+
+
+class _ReaderOnly:
+    """The host link without listen(): forces StsIo's reader-task path."""
+
+    def __init__(self, link: Any) -> None:
+        self._link = link
+
+    def __getattr__(self, name: str) -> Any:
+        if name in ("listen", "unlisten"):
+            raise AttributeError(name)
+        return getattr(self._link, name)
+
+    @property
+    def info(self) -> Any:
+        return self._link.info
+
+    @property
+    def counters(self) -> Any:
+        return self._link.counters
+
+    @property
+    def is_open(self) -> bool:
+        return bool(self._link.is_open)
+
+
+def test_listening_and_reader_task_paths_give_the_same_cycles_stamps_and_counters() -> None:
+    from aet_rt.transport.base import ListenableStream
+
+    def scenario(listen: bool) -> list[Any]:
+        async def main() -> list[Any]:
+            async with ServoRig() as rig:
+                if not listen:
+                    await rig.bus.io.release()  # configure held it; swap in a reader-only view of the same link
+                    rig.bus.io = rig.bus._make_io(_ReaderOnly(rig.bus.io.link))  # type: ignore[arg-type]
+                assert isinstance(rig.bus.io.link, ListenableStream) is listen
+                _present(rig)
+                rig.start()
+                out: list[Any] = []
+                for k, victim in enumerate([None, 2, None, 5, 5, None]):
+                    if victim is not None:
+                        rig.fake.faults[victim] = Fault(drop=k % 2 == 1, corrupt=k % 2 == 0, times=1,
+                                                        only=Instruction.SYNC_READ)
+                    await rig.cycles(1)
+                    snap = rig.store.snapshot()
+                    out.append([(s.stamp, s.value.stale, s.value.position_rad) for s in snap.servos])
+                out.append([rig.bus.servo_health(k).counters for k in range(6)])
+                out.append(rig.bus.cycles)
+                return out
+
+        return run_virtual(main())
+
+    listened, read = scenario(True), scenario(False)
+    assert listened == read
+    assert any(stale for row in listened[:-2] for _, stale, _ in row)  # the faults did bite
