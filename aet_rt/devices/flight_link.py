@@ -32,7 +32,7 @@ from aet_rt.devices.flight_setpoints import SetpointStream, attitude_target, pos
 from aet_rt.devices.flight_timesync import TimesyncEstimator
 from aet_rt.runtime import Clock
 from aet_rt.state import Fields, FlightBoardStatus, Stamped, StateStore
-from aet_rt.transport import ByteStream, LinkClosed, open_link
+from aet_rt.transport import ByteStream, LinkClosed, open_link, receive
 from protocols.mavlink import MavlinkCodec, build_message
 
 MAV_TYPE_ONBOARD_CONTROLLER = 18
@@ -168,16 +168,15 @@ class FlightLink(FlightOperations):
             await asyncio.gather(*tasks, return_exceptions=True)
 
     async def _read_loop(self, link: ByteStream) -> str:
-        while True:
-            try:
-                data = await link.read(READ_SIZE)
-            except LinkClosed as exc:
-                return exc.reason
-            except OSError as exc:
-                return repr(exc)
-            now = self._clock.now()
-            for msg in self.codec.feed(data):
-                self._dispatch(msg, now)
+        try:
+            return await receive(link, self._on_bytes, READ_SIZE)
+        except OSError as exc:
+            return repr(exc)
+
+    def _on_bytes(self, data: bytes) -> None:
+        now = self._clock.now()
+        for msg in self.codec.feed(data):
+            self._dispatch(msg, now)
 
     # -- sending ----------------------------------------------------------------------------------------------
 

@@ -23,7 +23,7 @@ from aet_rt.config.devices import OdometryConfig
 from aet_rt.devices.frames import FloatArray, frd_to_flu, ned_to_enu, quaternion_ned_frd_to_enu_flu, rotate
 from aet_rt.runtime import Clock
 from aet_rt.state import NEVER, DeviceHealth, DeviceState, Fields, Odometry, Stamped, StateStore
-from aet_rt.transport import ByteStream, LinkClosed, open_link
+from aet_rt.transport import ByteStream, LinkClosed, open_link, receive
 from protocols.mavlink import MavlinkCodec, SigningConfig
 
 MAV_FRAME_LOCAL_NED = 1
@@ -169,12 +169,9 @@ class OdometryLink:
     async def _serve(self, link: ByteStream) -> None:
         self._link = link
         try:
-            while True:
-                data = await link.read(4096)
-                now = self._clock.now()
-                for msg in self.codec.feed(data):
-                    self._on_message(msg, now)
-        except (LinkClosed, OSError) as exc:
+            reason = await receive(link, self._on_bytes)
+            self.last_error = f"link closed: {LinkClosed(link.info.name, reason)}"
+        except OSError as exc:
             self.last_error = f"link closed: {exc}"
         except Exception as exc:
             self.counters["internal_errors"] += 1
@@ -183,6 +180,11 @@ class OdometryLink:
             self._link = None
             with contextlib.suppress(Exception):
                 await link.close()
+
+    def _on_bytes(self, data: bytes) -> None:
+        now = self._clock.now()
+        for msg in self.codec.feed(data):
+            self._on_message(msg, now)
 
     def _on_message(self, msg: Any, now: float) -> None:
         if msg.get_type() != self.config.message:

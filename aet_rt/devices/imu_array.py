@@ -26,7 +26,7 @@ from aet_rt.devices.retry import Retries
 from aet_rt.devices.wit_imu import CommandResult, WitImu, pitch_roll_from_quaternion
 from aet_rt.runtime import Clock
 from aet_rt.state import FieldKey, Fields, Publisher
-from aet_rt.transport import ByteStream, LinkClosed
+from aet_rt.transport import ByteStream, LinkClosed, receive
 from protocols.errors import EncodeError
 from protocols.witmotion import (
     AngleFrame,
@@ -64,15 +64,14 @@ class _StreamImu:
     async def run(self) -> None:
         while True:
             link = self.link
-            try:
-                while True:
-                    chunk = await link.read(4096)
-                    self._dispatch(chunk, self.clock.now())
-            except LinkClosed as exc:
-                if self.link is not link:  # replaced (reopened at another baud): read the new one
-                    continue
-                self.imu.link_lost(exc.reason, self.clock.now())
-                return
+            reason = await receive(link, self._on_bytes)
+            if self.link is not link:  # replaced (reopened at another baud): read the new one
+                continue
+            self.imu.link_lost(reason, self.clock.now())
+            return
+
+    def _on_bytes(self, chunk: bytes) -> None:
+        self._dispatch(chunk, self.clock.now())
 
     def _dispatch(self, chunk: bytes, now: float) -> None:
         imu = self.imu

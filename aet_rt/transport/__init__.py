@@ -8,7 +8,7 @@
 * Every open link is in :func:`open_links` until closed; the test suite fails a test that leaks one.
 """
 
-from aet_rt.transport.base import ByteStream, LinkCounters, LinkInfo, LinkKind
+from aet_rt.transport.base import ByteStream, LinkCounters, LinkInfo, LinkKind, ListenableStream, receive
 from aet_rt.transport.errors import ConcurrentRead, LinkClosed, OpenFailed, SpecError, TransportError
 from aet_rt.transport.memory import (
     Direction,
@@ -37,6 +37,7 @@ __all__ = [
     "LinkInfo",
     "LinkKind",
     "LinkSpec",
+    "ListenableStream",
     "Manipulator",
     "MemoryEndpoint",
     "MemoryLink",
@@ -57,6 +58,7 @@ __all__ = [
     "open_link",
     "open_links",
     "parse_spec",
+    "receive",
     "set_ftdi_latency_timer",
     "split_at",
     "split_every",

@@ -108,6 +108,40 @@ class ListenableStream(ByteStream, Protocol):
     def unlisten(self) -> None: ...
 
 
+async def receive(link: ByteStream, on_chunk: Callable[[bytes], None], max_bytes: int = 4096) -> str:
+    """Hand every received chunk to ``on_chunk`` until the link closes; returns the reason it closed.
+
+    A :class:`ListenableStream` calls ``on_chunk`` from its receive callback (no task wake-up per chunk); any
+    other stream is read in a loop (its OSError propagates). An exception from ``on_chunk`` ends the wait and is
+    raised here, as it would be from a read loop."""
+    if not isinstance(link, ListenableStream):
+        while True:
+            try:
+                data = await link.read(max_bytes)
+            except LinkClosed as exc:
+                return exc.reason
+            on_chunk(data)
+    done: asyncio.Future[str] = asyncio.get_running_loop().create_future()
+
+    def on_data(data: bytes) -> None:
+        if done.done():
+            return
+        try:
+            on_chunk(data)
+        except Exception as exc:
+            done.set_exception(exc)
+
+    def on_closed(reason: str) -> None:
+        if not done.done():
+            done.set_result(reason)
+
+    link.listen(on_data, on_closed)
+    try:
+        return await done
+    finally:
+        link.unlisten()
+
+
 class RxBuffer:
     """Receive side shared by all links: chunks in, ``read()`` out, optional back-pressure.
 

@@ -46,3 +46,64 @@ def test_listen_on_an_unopened_link_is_refused() -> None:
     link = MemoryLink("unopened", 1_000_000)
     with pytest.raises(LinkClosed):
         link.device.listen(lambda b: None, lambda r: None)
+
+
+class _ReadOnly:
+    """A stream with read() only (not a ListenableStream)."""
+
+    def __init__(self, link: object) -> None:
+        self._link = link
+
+    def __getattr__(self, name: str) -> object:
+        if name in ("listen", "unlisten"):
+            raise AttributeError(name)
+        return getattr(self._link, name)
+
+
+def test_receive_gives_the_same_chunks_and_reason_listening_or_reading() -> None:
+    from aet_rt.transport import receive
+
+    def scenario(listen: bool) -> tuple[list[tuple[float, bytes]], str]:
+        async def main() -> tuple[list[tuple[float, bytes]], str]:
+            link = await MemoryLink("rx", 115_200).open()
+            loop = asyncio.get_running_loop()
+            stream = link.device if listen else _ReadOnly(link.device)
+            assert isinstance(stream, ListenableStream) is listen
+            got: list[tuple[float, bytes]] = []
+
+            async def writer() -> None:
+                for k in range(5):
+                    link.host.write(bytes([k]) * (k + 1))
+                    await asyncio.sleep(0.002)
+                await link.close()
+
+            w = asyncio.create_task(writer())
+            reason = await receive(stream, lambda b: got.append((loop.time(), b)))  # type: ignore[arg-type]
+            await w
+            return got, reason
+
+        return run_virtual(main())
+
+    listened, read = scenario(True), scenario(False)
+    assert listened == read
+    assert len(listened[0]) == 5 and listened[1]
+
+
+def test_receive_raises_what_the_chunk_handler_raised_and_stops_listening() -> None:
+    from aet_rt.transport import receive
+
+    async def main() -> bytes:
+        link = await MemoryLink("boom", 1_000_000).open()
+        link.host.write(b"x")
+
+        def handler(b: bytes) -> None:
+            raise ValueError("bad chunk")
+
+        with pytest.raises(ValueError, match="bad chunk"):
+            await receive(link.device, handler)
+        link.host.write(b"y")
+        data = await link.device.read()  # no longer listening: read() works again
+        await link.close()
+        return data
+
+    assert run_virtual(main()) == b"y"
