@@ -24,11 +24,12 @@ from aet_rt.devices.flight_odometry import OdometryLink
 from aet_rt.devices.imu_array import ImuArray
 from aet_rt.devices.servo_bus import ServoBus
 from aet_rt.devices.servo_model import ReelGeometry
-from aet_rt.runtime import Clock, Scheduler, SchedulerEvent, TaskContext
+from aet_rt.runtime import Clock, Scheduler, SchedulerEvent, TaskContext, TicksSkipped
 from aet_rt.state import DeviceState, Fields, StateStore
 from aet_rt.transport import ByteStream, open_link
 
 READY_TIMEOUT_S = 3.0
+STALL_LOG_S = 0.02  # a master tick this late means the loop was frozen, not merely busy
 
 
 @dataclass
@@ -254,7 +255,11 @@ class Daemon:
             self.scheduler.reset_window()
 
     def _on_scheduler_event(self, event: SchedulerEvent) -> None:
-        # Timing faults are counted in the status line; log the first few of each second, not a flood.
+        # Timing faults are counted in the status line; log the first few of each second, not a flood. A stall
+        # (the loop frozen ≥ 20 ms: a blocking call, or the guest descheduled) is rare and always worth a line.
+        if isinstance(event, TicksSkipped) and event.lateness_s >= STALL_LOG_S:
+            self.log.write(f"scheduler: {event}")
+            return
         second = math.floor(self.clock.now())
         if second != self._event_second:
             if self._events_suppressed:

@@ -5,8 +5,11 @@
 the runtime's CPU use (% of one core, from the child's rusage via os.wait4), and per task (parsed from aet-run's
 status lines, aet_rt/app/status.py) the achieved rate, the worst lateness p99 and the overruns / skipped (missed)
 ticks. Goal: runtime CPU ≤ 35 % of one core with every rate held (≥ 98 % of nominal in every status window after
-the first). Without aet_rt.sim.hil (or with ``--fallback``) it runs ``aet-run --config configs/sim.yaml
---real-time`` instead — the emulators then share the runtime's process and CPU — and says so.
+the first). This shared VM freezes the whole guest for ~100 ms at times (the C timerfd floor of
+tools/bench/scheduler.py sees the same gaps): the ticks lost in such stalls (TicksSkipped ≥ 20 ms late in the log)
+are also reported, with each task's rate excluding them and the guest's steal time. Without aet_rt.sim.hil (or
+with ``--fallback``) it runs ``aet-run --config configs/sim.yaml --real-time`` instead — the emulators then
+share the runtime's process and CPU — and says so.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -117,9 +121,37 @@ def run_runtime(config: Path, seconds: float, extra: list[str]) -> dict[str, Any
             "cpu_s": usage.ru_utime + usage.ru_stime, "steady_cpu_percent": steady, "lines": lines}
 
 
-def summarise(lines: list[str], nominal: dict[str, float]) -> dict[str, Any]:
-    windows = [parse_tasks(ln) for ln in lines if STATUS.match(ln)]
-    steady = windows[1:] if len(windows) > 1 else windows
+SKIPPED = re.compile(r"^\[\s*([0-9.]+)s\] scheduler: TicksSkipped\(first=\d+, count=(\d+), lateness_s=([0-9.e-]+)\)")
+STALL_S = 0.02  # = aet_rt.app.daemon.STALL_LOG_S (always logged): the loop was frozen, not merely busy
+
+
+def stall_skips(lines: list[str], status_times: list[float]) -> list[int]:
+    """Master ticks skipped inside stalls (≥ STALL_S late), per status window, from the logged TicksSkipped events
+    (the daemon logs every one of them)."""
+    out = [0] * len(status_times)
+    for ln in lines:
+        m = SKIPPED.match(ln)
+        if m is None or float(m.group(3)) < STALL_S:
+            continue
+        t = float(m.group(1))
+        k = next((i for i, end in enumerate(status_times) if t <= end), None)
+        if k is not None:
+            out[k] += int(m.group(2))
+    return out
+
+
+def guest_steal_s() -> float:
+    """Seconds of CPU the hypervisor took from this guest (all CPUs; /proc/stat steal column)."""
+    fields = Path("/proc/stat").read_text().splitlines()[0].split()
+    return int(fields[8]) / os.sysconf("SC_CLK_TCK") if len(fields) > 8 else 0.0
+
+
+def summarise(lines: list[str], nominal: dict[str, float], master_hz: float = 1000.0) -> dict[str, Any]:
+    status = [ln for ln in lines if STATUS.match(ln)]
+    windows = [parse_tasks(ln) for ln in status]
+    stalls = stall_skips(lines, [float(m.group(1)) for ln in status if (m := STATUS.match(ln))])
+    first = 1 if len(windows) > 1 else 0
+    steady, steady_stalls = windows[first:], stalls[first:]
     tasks: dict[str, Any] = {}
     for name, hz in nominal.items():
         seen = [w[name] for w in steady if name in w]
@@ -127,6 +159,9 @@ def summarise(lines: list[str], nominal: dict[str, float]) -> dict[str, Any]:
             tasks[name] = {"nominal_hz": hz, "windows": 0, "held": False}
             continue
         rates = [s["hz"] for s in seen]
+        # the rate each window would have had without the ticks lost while the whole guest was frozen
+        unstalled = [w[name]["hz"] + st * hz / master_hz for w, st in zip(steady, steady_stalls, strict=True)
+                     if name in w]
         tasks[name] = {
             "nominal_hz": hz,
             "achieved_hz_mean": round(sum(rates) / len(rates), 2),
@@ -137,8 +172,10 @@ def summarise(lines: list[str], nominal: dict[str, float]) -> dict[str, Any]:
             "windows": len(seen),
             # status rates are rounded to whole Hz: allow that rounding on slow tasks
             "held": min(rates) >= RATE_HELD * hz - 0.5,
+            "achieved_hz_min_excluding_stalls": round(min(unstalled), 2),
+            "held_excluding_stalls": min(unstalled) >= RATE_HELD * hz - 0.5,
         }
-    return {"status_windows": len(windows), "tasks": tasks}
+    return {"status_windows": len(windows), "ticks_skipped_in_stalls": sum(steady_stalls), "tasks": tasks}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -167,6 +204,7 @@ def main(argv: list[str] | None = None) -> int:
             result["goal_met"] = False
             print(json.dumps(result, indent=2))
             return 1
+    steal0 = guest_steal_s()
     try:
         child = run_runtime(config, args.seconds, extra)
     finally:
@@ -177,6 +215,7 @@ def main(argv: list[str] | None = None) -> int:
             except subprocess.TimeoutExpired:
                 hil.kill()
     rc, wall, cpu = child["exit_code"], child["wall_s"], child["cpu_s"]
+    steal = guest_steal_s() - steal0
     summary = summarise(child["lines"], nominal_rates(config))
     life_pct = 100.0 * cpu / wall if wall > 0 else float("nan")
     steady_pct = child["steady_cpu_percent"]
@@ -192,9 +231,13 @@ def main(argv: list[str] | None = None) -> int:
         **summary,
         "goal": f"CPU ≤ {GOAL_CPU_PERCENT} % of one core, every rate held (≥ {RATE_HELD:.0%} of nominal)",
         "load_average_1min_after": os.getloadavg()[0],
+        "guest_steal_percent_of_all_cpus": round(100.0 * steal / (wall * (os.cpu_count() or 1)), 1) if wall > 0
+        else None,
     })
     held = all(t["held"] for t in summary["tasks"].values())
     result["all_rates_held"] = held
+    result["all_rates_held_excluding_stalls"] = all(t.get("held_excluding_stalls", False)
+                                                    for t in summary["tasks"].values())
     result["goal_met"] = bool(rc == 0 and held and cpu_pct <= GOAL_CPU_PERCENT)
     print(json.dumps(result, indent=2))
     return 0
