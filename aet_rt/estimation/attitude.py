@@ -38,6 +38,7 @@ from aet_rt.kinematics.so3 import FloatArray
 
 # Mahalanobis gates: 99.9 % chi-square quantiles (= scipy.stats.chi2.ppf(0.999, k); scipy.stats costs ~1 s to import)
 CHI2_999 = {k: float(chdtri(k, 0.001)) for k in (1, 2, 3, 6)}
+_EYE7 = np.eye(7)
 
 
 @dataclass(frozen=True, slots=True)
@@ -135,36 +136,25 @@ class AttitudeEkf:
         s = 0.5 if angle < 1e-9 else math.sin(0.5 * angle) / angle
         sx, sy, sz = s * ax, s * ay, s * az
         h = -0.5 * dt
-        # F = [[Φ, −½dt Ξ(q)], [0, I]] (attitude_model.transition), built flat: np.fromiter beats np.array here
-        F = np.fromiter(
-            (
-                c, -sx, -sy, -sz, -h * qx, -h * qy, -h * qz,
-                sx, c, sz, -sy, h * w, -h * qz, h * qy,
-                sy, -sz, c, sx, h * qz, h * w, -h * qx,
-                sz, sy, -sx, c, -h * qy, h * qx, h * w,
-                0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0,
-                0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0,
-                0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0,
-            ),
-            np.float64,
-            49,
-        ).reshape(7, 7)  # fmt: skip
-        # Q: Ξ Ξᵀ = I − q qᵀ for a unit quaternion
+        # F = [[Φ, −½dt Ξ(q)], [0, I]] (attitude_model.transition): the attitude rows into a copy of I
+        F = _EYE7.copy()
+        F.flat[:28] = (
+            c, -sx, -sy, -sz, -h * qx, -h * qy, -h * qz,
+            sx, c, sz, -sy, h * w, -h * qz, h * qy,
+            sy, -sz, c, sx, h * qz, h * w, -h * qx,
+            sz, sy, -sx, c, -h * qy, h * qx, h * w,
+        )  # fmt: skip
+        # Q: Ξ Ξᵀ = I − q qᵀ for a unit quaternion; the bias block b·I
         k = self._qg * dt
         b = self._qb * dt
-        Q = np.fromiter(
-            (
-                k * (1 - w * w), -k * w * qx, -k * w * qy, -k * w * qz, 0.0, 0.0, 0.0,
-                -k * qx * w, k * (1 - qx * qx), -k * qx * qy, -k * qx * qz, 0.0, 0.0, 0.0,
-                -k * qy * w, -k * qy * qx, k * (1 - qy * qy), -k * qy * qz, 0.0, 0.0, 0.0,
-                -k * qz * w, -k * qz * qx, -k * qz * qy, k * (1 - qz * qz), 0.0, 0.0, 0.0,
-                0.0, 0.0, 0.0, 0.0, b, 0.0, 0.0,
-                0.0, 0.0, 0.0, 0.0, 0.0, b, 0.0,
-                0.0, 0.0, 0.0, 0.0, 0.0, 0.0, b,
-            ),
-            np.float64,
-            49,
-        ).reshape(7, 7)  # fmt: skip
+        Q = np.zeros((7, 7))
+        Q[:4, :4] = (
+            (k * (1 - w * w), -k * w * qx, -k * w * qy, -k * w * qz),
+            (-k * qx * w, k * (1 - qx * qx), -k * qx * qy, -k * qx * qz),
+            (-k * qy * w, -k * qy * qx, k * (1 - qy * qy), -k * qy * qz),
+            (-k * qz * w, -k * qz * qx, -k * qz * qy, k * (1 - qz * qz)),
+        )  # fmt: skip
+        Q[4, 4] = Q[5, 5] = Q[6, 6] = b
         nw = c * w - sx * qx - sy * qy - sz * qz
         nx = sx * w + c * qx + sz * qy - sy * qz
         ny = sy * w - sz * qx + c * qy + sx * qz

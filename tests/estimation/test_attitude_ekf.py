@@ -297,3 +297,47 @@ def test_rotation_matrix_on_python_floats_equals_the_numpy_scalar_form_bit_for_b
         ])
         assert np.array_equal(rotation_matrix(q), ref)
         assert np.array_equal(rotation_matrix(tuple(q.tolist())), ref)
+
+
+def _reference_predict_P(x: np.ndarray, P: np.ndarray, gyro: np.ndarray, dt: float, qg: float, qb: float) -> np.ndarray:
+    """The covariance step as written before the template fast path (flat np.fromiter of F and Q)."""
+    w, qx, qy, qz, bx, by, bz = x.tolist()
+    gx, gy, gz = gyro.tolist()
+    ax, ay, az = (gx - bx) * dt, (gy - by) * dt, (gz - bz) * dt
+    angle = math.sqrt(ax * ax + ay * ay + az * az)
+    c = math.cos(0.5 * angle)
+    s = 0.5 if angle < 1e-9 else math.sin(0.5 * angle) / angle
+    sx, sy, sz = s * ax, s * ay, s * az
+    h = -0.5 * dt
+    F = np.fromiter((
+        c, -sx, -sy, -sz, -h * qx, -h * qy, -h * qz, sx, c, sz, -sy, h * w, -h * qz, h * qy,
+        sy, -sz, c, sx, h * qz, h * w, -h * qx, sz, sy, -sx, c, -h * qy, h * qx, h * w,
+        0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+    ), np.float64, 49).reshape(7, 7)
+    k, b = qg * dt, qb * dt
+    Q = np.fromiter((
+        k * (1 - w * w), -k * w * qx, -k * w * qy, -k * w * qz, 0.0, 0.0, 0.0,
+        -k * qx * w, k * (1 - qx * qx), -k * qx * qy, -k * qx * qz, 0.0, 0.0, 0.0,
+        -k * qy * w, -k * qy * qx, k * (1 - qy * qy), -k * qy * qz, 0.0, 0.0, 0.0,
+        -k * qz * w, -k * qz * qx, -k * qz * qy, k * (1 - qz * qz), 0.0, 0.0, 0.0,
+        0.0, 0.0, 0.0, 0.0, b, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, b, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, b,
+    ), np.float64, 49).reshape(7, 7)
+    return np.dot(np.dot(F, P), F.T) + Q
+
+
+def test_predict_covariance_equals_the_flat_fromiter_form_bit_for_bit() -> None:
+    rng = np.random.default_rng(8)
+    ekf = AttitudeEkf()
+    ekf.predict(0.0, np.zeros(3))
+    t = 0.0
+    for _ in range(300):
+        dt = 1e-3 + float(rng.uniform(-2e-4, 8e-4))
+        gyro = rng.normal(0.0, 0.8, 3)
+        x0, P0, t0 = ekf.x.copy(), ekf.P.copy(), t
+        t += dt
+        ekf.predict(t, gyro)
+        want = _reference_predict_P(x0, P0, gyro, t - t0, ekf._qg, ekf._qb)  # the dt the filter sees
+        if ekf.stats.predictions % 64 == 0:  # the periodic re-symmetrisation
+            want = 0.5 * (want + want.T)
+        assert np.array_equal(ekf.P, want)
+        ekf.update_accel(9.80665 * np.array([0.0, 0.0, 1.0]) + rng.normal(0.0, 0.3, 3))
