@@ -2,7 +2,8 @@
 
 ``ekf_step_us``: AttitudeEkf.step (gyro predict + accelerometer update) per call, on a synthetic 1 kHz IMU
 stream of a manoeuvring UAV; ``filterpy_reference_step_us``: the same model on filterpy's EKF. Also the
-VelocityKf 1 kHz predict and 200 Hz odometry update, and the EndDiskFilter step. Goal: EKF step ≤ 80 µs.
+VelocityKf 1 kHz predict (exact 1 ms steps, and with real-clock dt jitter) and 200 Hz odometry update, and the
+EndDiskFilter step. Goal: EKF step ≤ 80 µs.
 """
 
 from __future__ import annotations
@@ -64,6 +65,11 @@ def main() -> None:
     vkf = VelocityKf()
     vargs = [(k * 1e-3, np.array([0.1, 0.0, 0.0])) for k in range(n)]
     v_pred = time_steps(vkf.predict, n, vargs)
+    # on the real clock each tick's dt differs slightly (the model cache misses): what the 1 kHz task really pays
+    jitter = np.random.default_rng(2).uniform(-20e-6, 20e-6, n)
+    vkf_rt = VelocityKf()
+    jargs = [(k * 1e-3 + float(jitter[k]), np.array([0.1, 0.0, 0.0])) for k in range(n)]
+    v_pred_rt = time_steps(vkf_rt.predict, n, jargs)
     odom = [(k * 5e-3 + 0.5, np.zeros(3), np.zeros(3), k * 5e-3 + 0.5 - 0.012) for k in range(0, 3000)]
     vkf2 = VelocityKf()
     v_upd = []
@@ -87,6 +93,7 @@ def main() -> None:
                 "filterpy_reference_step_us": percentiles(ref_times[100:]),
                 "goal_ekf_step_us": 80,
                 "velocity_predict_us": percentiles(v_pred[100:]),
+                "velocity_predict_jittered_dt_us": percentiles(v_pred_rt[100:]),
                 "velocity_delayed_odometry_update_us": percentiles(v_upd[10:]),
                 "end_disk_predict_us": percentiles(d_step[100:]),
             }
