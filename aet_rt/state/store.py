@@ -95,6 +95,7 @@ class StateStore:
         self._health: list[FieldKey[DeviceHealth]] = []
         self._version = 0
         self._snapshot: VehicleState | None = None
+        self._health_view: Mapping[str, Stamped[DeviceHealth]] | None = None
         by_attr = {k.attr: k for k in SCALAR_FIELDS}
         self._scalar_order = [by_attr[name] for name in VehicleState._fields[4:]]
 
@@ -110,7 +111,7 @@ class StateStore:
             if key.attr == "health" and key not in self._values:
                 self._values[key] = Stamped(key.initial)
                 self._health.append(key)
-                self._snapshot = None
+                self._snapshot = self._health_view = None
             self._owners[key] = writer
         return Publisher(self, writer, claimed)
 
@@ -134,6 +135,8 @@ class StateStore:
         self._values[key] = Stamped(value, float(stamp), bool(valid))
         self._version += 1
         self._snapshot = None
+        if key.attr == "health":
+            self._health_view = None
 
     def get(self, key: FieldKey[T]) -> Stamped[T]:
         self._check_known(key, creating=False)
@@ -146,11 +149,14 @@ class StateStore:
 
     def _build(self) -> VehicleState:
         values = self._values
+        health = self._health_view
+        if health is None:  # health records change a few times a second; the 1 kHz IMU field changes every tick
+            health = self._health_view = MappingProxyType({cast(str, k.index): values[k] for k in self._health})
         return VehicleState(
             self._version,
             tuple([values[k] for k in self._servo_keys]),
             tuple([values[k] for k in self._disk_keys]),
-            MappingProxyType({cast(str, k.index): values[k] for k in self._health}),
+            health,
             *[values[k] for k in self._scalar_order],
         )
 

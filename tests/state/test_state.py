@@ -196,3 +196,24 @@ def test_stale_lists_the_fields_past_their_limits() -> None:
     limits = {Fields.UAV_ATTITUDE: 0.002, Fields.end_disk(0): 0.005, Fields.end_disk(1): 1.0}
     assert store.snapshot().stale(1.001, limits) == ("end_disks[0]", "end_disks[1]")
     assert store.snapshot().stale(1.003, {Fields.UAV_ATTITUDE: 0.002}) == ("uav_attitude",)
+
+
+def test_snapshot_health_mapping_is_reused_until_a_health_record_is_written() -> None:
+    from aet_rt.state import DeviceHealth, DeviceState, Fields, ImuSample, StateStore
+
+    store = StateStore()
+    health = store.claim("bus", [Fields.health("bus"), Fields.health("bus/s1")])
+    imu = store.claim("board", [Fields.UAV_IMU])
+    imu.publish(Fields.UAV_IMU, ImuSample(np.zeros(3), np.zeros(3)), 1.0)
+    first = store.snapshot()
+    imu.publish(Fields.UAV_IMU, ImuSample(np.ones(3), np.zeros(3)), 2.0)
+    second = store.snapshot()
+    assert second is not first and second.uav_imu.stamp == 2.0
+    assert second.health is first.health  # nothing in it changed: the same read-only view
+    health.publish(Fields.health("bus/s1"), DeviceHealth(DeviceState.OK, {"cycles": 3}), 3.0)
+    third = store.snapshot()
+    assert third.health is not second.health
+    assert third.health["bus/s1"].value.counters["cycles"] == 3 and third.health["bus/s1"].stamp == 3.0
+    assert third.health["bus"] == second.health["bus"]
+    store.claim("imu", [Fields.health("imu1")])  # a new health field appears in the next snapshot
+    assert set(store.snapshot().health) == {"bus", "bus/s1", "imu1"}
