@@ -18,10 +18,12 @@ import enum
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import cast
 
 from aet_rt.devices.health import HealthTracker
 from aet_rt.runtime import Clock
 from aet_rt.transport import ByteStream, LinkClosed
+from aet_rt.transport.base import ListenableStream
 from protocols.stream import ChecksumMismatch, Located
 from protocols.sts import BusParser, StatusPacket
 from protocols.sts.wire import status_size
@@ -85,28 +87,54 @@ class StsIo:
         self.latency_s = latency_s
         self.margin_s = margin_s
         self._rx: deque[_Rx] = deque()
-        self._wake = asyncio.Event()
+        self._waiter: asyncio.Future[bool] | None = None  # _next's wait: True when woken, False on its deadline
         self._reader: asyncio.Task[None] | None = None
         self._users = 0
+        self._listening = False
         self.lost: str | None = None
         self._on_lost = on_lost
         self._echo_misses_in_row = 0
         self._wire_free = -1.0
+        self._plan_for: Sequence[Expect] | None = None
+        self._plan_cache: tuple[dict[int, int], list[float], list[float]] = ({}, [], [])
 
     # --- reader life cycle -------------------------------------------------------------------------------------
 
     def acquire(self) -> None:
-        """Start the reader if nobody holds it (configure, run and safe_stop each hold it while they work)."""
+        """Start reading if nobody holds the reader (configure, run and safe_stop each hold it while they work).
+
+        A link that can listen hands its chunks straight to the parser as they arrive; any other is read by a
+        reader task. Listening saves the reader task's wake-up on every reply (3000 a second at 500 Hz)."""
         self._users += 1
-        if self._reader is None or self._reader.done():
+        if self._listening:
+            return
+        if isinstance(self.link, ListenableStream) and self.lost is None:
+            self._listening = True
+            self.link.listen(self._on_data, self._on_closed)
+        elif self._reader is None or self._reader.done():
             self._reader = asyncio.get_running_loop().create_task(self._read_loop(), name=f"{self.link.info.name}:rx")
 
     async def release(self) -> None:
         self._users = max(0, self._users - 1)
+        if self._users == 0 and self._listening:
+            self._listening = False
+            cast(ListenableStream, self.link).unlisten()
         if self._users == 0 and self._reader is not None:
             reader, self._reader = self._reader, None
             reader.cancel()
             await asyncio.gather(reader, return_exceptions=True)
+
+    def _on_data(self, chunk: bytes) -> None:
+        self._feed(chunk, self.clock.now())
+
+    def _on_closed(self, reason: str) -> None:
+        self._lose(reason)
+
+    def _lose(self, reason: str) -> None:
+        self.lost = reason
+        self._wake()
+        if self._on_lost is not None:
+            self._on_lost()
 
     async def _read_loop(self) -> None:
         try:
@@ -114,10 +142,7 @@ class StsIo:
                 chunk = await self.link.read(4096)
                 self._feed(chunk, self.clock.now())
         except LinkClosed as exc:
-            self.lost = exc.reason
-            self._wake.set()
-            if self._on_lost is not None:
-                self._on_lost()
+            self._lose(exc.reason)
 
     def _feed(self, chunk: bytes, now: float) -> None:
         parser = self.parser
@@ -136,7 +161,12 @@ class StsIo:
             self._echo_misses_in_row += dropped
             if self._echo_auto and self._echo_misses_in_row >= 4 and parser.counters.echoes == 0:
                 self.echo = False  # half-duplex adapter that does not echo: stop expecting it
-        self._wake.set()
+        self._wake()
+
+    def _wake(self) -> None:
+        waiter = self._waiter
+        if waiter is not None and not waiter.done():
+            waiter.set_result(True)
 
     # --- requests ----------------------------------------------------------------------------------------------
 
@@ -167,12 +197,8 @@ class StsIo:
         """Await one reply per ``expect`` entry, in order; see the module docstring for the deadlines."""
         n = len(expect)
         outcomes: list[Outcome | None] = [None] * n
-        position = {e.servo_id: k for k, e in enumerate(expect)}
-        slots = [self.reply_wire_s(e.length) + e.delay_s for e in expect]
-        earliest, t = [], request_end
-        for e in expect:
-            t += self.reply_wire_s(e.length)
-            earliest.append(t - _EPS)
+        position, slots, ahead = self._plan(expect)
+        earliest = [request_end + a - _EPS for a in ahead]
         corrupt_seen: set[int] = set()
         anchor, anchor_k, nxt = request_end + self.latency_s, -1, 0
         while nxt < n:
@@ -192,6 +218,21 @@ class StsIo:
             while nxt < n and outcomes[nxt] is not None:
                 nxt += 1
         return [o if o is not None else Miss.MISSING for o in outcomes]
+
+    def _plan(self, expect: Sequence[Expect]) -> tuple[dict[int, int], list[float], list[float]]:
+        """Per request layout: position of each ID, each reply's slot, and the wire time up to the end of each
+        reply. The cycle sends the same tuple of expectations every time: computed once for it."""
+        if expect is self._plan_for:
+            return self._plan_cache
+        position = {e.servo_id: k for k, e in enumerate(expect)}
+        wire = [self.reply_wire_s(e.length) for e in expect]
+        slots = [w + e.delay_s for w, e in zip(wire, expect, strict=True)]
+        ahead, t = [], 0.0
+        for w in wire:
+            t += w
+            ahead.append(t)
+        self._plan_for, self._plan_cache = expect, (position, slots, ahead)
+        return self._plan_cache
 
     def _match(
         self,
@@ -227,12 +268,22 @@ class StsIo:
             remaining = deadline - self.clock.now()
             if remaining <= 0:
                 return None
-            self._wake.clear()
+            # A bare future and one timer per wait (not an Event under asyncio.timeout): this runs per reply, 3000
+            # times a second. The timer is set as asyncio.timeout(remaining) would: loop time + remaining.
+            loop = asyncio.get_running_loop()
+            waiter = self._waiter = loop.create_future()
+            timer = loop.call_at(loop.time() + remaining, _expire, waiter)
             try:
-                async with self.clock.timeout(remaining):
-                    await self._wake.wait()
-            except TimeoutError:
-                if not self._rx:
-                    self.check()
-                    return None
+                woken = await waiter
+            finally:
+                timer.cancel()
+                self._waiter = None
+            if not woken and not self._rx:
+                self.check()
+                return None
         return self._rx.popleft()
+
+
+def _expire(waiter: asyncio.Future[bool]) -> None:
+    if not waiter.done():
+        waiter.set_result(False)

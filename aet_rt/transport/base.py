@@ -98,6 +98,50 @@ class ByteStream(Protocol):
     def abort(self) -> None: ...
 
 
+@runtime_checkable
+class ListenableStream(ByteStream, Protocol):
+    """A stream that can hand each received chunk to a callback as it arrives instead of buffering it for
+    ``read()``: a driver that parses synchronously saves a task wake-up per chunk (see :meth:`RxBuffer.listen`)."""
+
+    def listen(self, on_data: Callable[[bytes], None], on_closed: Callable[[str], None]) -> None: ...
+
+    def unlisten(self) -> None: ...
+
+
+async def receive(link: ByteStream, on_chunk: Callable[[bytes], None], max_bytes: int = 4096) -> str:
+    """Hand every received chunk to ``on_chunk`` until the link closes; returns the reason it closed.
+
+    A :class:`ListenableStream` calls ``on_chunk`` from its receive callback (no task wake-up per chunk); any
+    other stream is read in a loop (its OSError propagates). An exception from ``on_chunk`` ends the wait and is
+    raised here, as it would be from a read loop."""
+    if not isinstance(link, ListenableStream):
+        while True:
+            try:
+                data = await link.read(max_bytes)
+            except LinkClosed as exc:
+                return exc.reason
+            on_chunk(data)
+    done: asyncio.Future[str] = asyncio.get_running_loop().create_future()
+
+    def on_data(data: bytes) -> None:
+        if done.done():
+            return
+        try:
+            on_chunk(data)
+        except Exception as exc:
+            done.set_exception(exc)
+
+    def on_closed(reason: str) -> None:
+        if not done.done():
+            done.set_result(reason)
+
+    link.listen(on_data, on_closed)
+    try:
+        return await done
+    finally:
+        link.unlisten()
+
+
 class RxBuffer:
     """Receive side shared by all links: chunks in, ``read()`` out, optional back-pressure.
 
@@ -126,6 +170,7 @@ class RxBuffer:
         self._size = 0
         self._waiter: asyncio.Future[None] | None = None
         self._closed: str | None = None
+        self._listener: tuple[Callable[[bytes], None], Callable[[str], None]] | None = None
 
     def set_flow_control(self, pause: Callable[[], None], resume: Callable[[], None]) -> None:
         """Use back-pressure (a transport's pause_reading/resume_reading) instead of dropping on overrun."""
@@ -139,8 +184,29 @@ class RxBuffer:
     def buffered(self) -> int:
         return self._size
 
+    def listen(self, on_data: Callable[[bytes], None], on_closed: Callable[[str], None]) -> None:
+        """From now on pass each chunk to ``on_data`` as it arrives (what is buffered first), and the end of the
+        stream to ``on_closed``; ``read()`` is refused meanwhile. ``unlisten()`` returns to buffering."""
+        if self._waiter is not None:
+            raise ConcurrentRead(self._name)
+        self._listener = (on_data, on_closed)
+        if self._chunks:
+            data = b"".join(self._chunks)
+            self.clear()
+            on_data(data)
+        if self._closed is not None:
+            on_closed(self._closed)
+
+    def unlisten(self) -> None:
+        self._listener = None
+
     def feed(self, data: bytes) -> None:
         if not data or self._closed is not None:
+            return
+        if self._listener is not None:
+            self._counters.bytes_rx += len(data)
+            self._counters.chunks_rx += 1
+            self._listener[0](bytes(data))
             return
         if self._pause is None and self._size + len(data) > self._limit:
             self._counters.rx_overrun_bytes += len(data)
@@ -158,16 +224,21 @@ class RxBuffer:
         """No more data will come; buffered bytes stay readable."""
         if self._closed is None:
             self._closed = reason
+            if self._listener is not None:
+                self._listener[1](reason)
         self._wake()
 
     def clear(self) -> None:
         self._chunks.clear()
         self._size = 0
+        if self._paused and self._resume is not None:
+            self._paused = False
+            self._resume()
 
     async def read(self, max_bytes: int) -> bytes:
         if max_bytes < 1:
             raise ValueError(f"max_bytes must be >= 1, got {max_bytes}")
-        if self._waiter is not None:
+        if self._waiter is not None or self._listener is not None:
             raise ConcurrentRead(self._name)
         while not self._chunks:
             if self._closed is not None:
