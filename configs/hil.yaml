@@ -22,7 +22,8 @@ devices:
     - {disk: 2, link: "pty:/tmp/aet-hil/imu2", baud: 230400, output_rate_hz: 200}
     - {disk: 3, link: "pty:/tmp/aet-hil/imu3", baud: 230400, output_rate_hz: 200}
   flight_board:
-    link: udp:127.0.0.1:14550            # the runtime listens; the emulated autopilot sends here
+    link: udp:127.0.0.1:14540            # the runtime listens; the emulated autopilot's TELEM1 sends here (PX4's
+                                         # onboard port; 14550 is the ground station's, hil.serve.gcs)
     baud: 921600                         # budget as if a 921600-baud TELEM port sat behind the UDP bridge
   odometry:
     link: udp:127.0.0.1:14560
@@ -41,7 +42,8 @@ hil:
       1: pty:/tmp/aet-hil/imu1
       2: pty:/tmp/aet-hil/imu2
       3: pty:/tmp/aet-hil/imu3
-    flight_board: udpout:127.0.0.1:14550
+    flight_board: udpout:127.0.0.1:14540   # TELEM1: the companion (aet-run)
+    gcs: udpout:127.0.0.1:14550            # TELEM2: a ground station (QGC, mavutil udpin:127.0.0.1:14550); null: off
     odometry: udpout:127.0.0.1:14560
   faults:                                # all off; override per test run, e.g. with a file that extends this one
     bit_error_rate: 0.0

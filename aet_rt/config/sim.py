@@ -6,6 +6,7 @@ from pydantic import Field, model_validator
 
 from aet_rt.config.base import ConfigModel
 from aet_rt.config.devices import Link
+from aet_rt.config.links import LinkKind, parse_link
 
 Probability = float
 
@@ -48,8 +49,19 @@ class HilServe(ConfigModel):
 
     servo_bus: Link
     imus: dict[int, Link] = Field(description="end disk → link")
-    flight_board: Link
+    flight_board: Link  # the companion's link (TELEM1): aet-run
     odometry: Link
+    gcs: Link | None = Field(default=None, description="the board's second MAVLink link, for a ground station")
+
+    @model_validator(mode="after")
+    def _gcs_apart(self) -> HilServe:
+        if self.gcs is not None:
+            gcs, board = parse_link(self.gcs), parse_link(self.flight_board)
+            if gcs.kind not in (LinkKind.UDP, LinkKind.UDPOUT):
+                raise ValueError(f"gcs: the ground-station link is udp: or udpout:, got {self.gcs!r}")
+            if (gcs.target, gcs.port) == (board.target, board.port):
+                raise ValueError(f"gcs: {self.gcs!r} is the flight_board link's address: give it its own port")
+        return self
 
 
 class HilConfig(ConfigModel):

@@ -29,6 +29,7 @@ from aet_rt.runtime.ticks import TickSource
 from aet_rt.sim.autopilot_ardupilot import ARDUPILOT_PARAMS
 from aet_rt.sim.autopilot_commands import handle_command
 from aet_rt.sim.autopilot_flight import OFFBOARD_WARMUP_S, TICK_HZ, Airframe, FlightCore, Refusal
+from aet_rt.sim.autopilot_links import BoardLink, forward_to, raw_frame
 from aet_rt.sim.autopilot_modes import Flavour, FlightMode, ModeTable
 from aet_rt.sim.autopilot_params import PX4_PARAMS, ParamError, ParamStore
 from aet_rt.sim.autopilot_setpoints import SetpointError, attitude_target, position_target
@@ -79,7 +80,9 @@ class BoardCounters:
 
 
 class Autopilot:
-    """The emulated flight board on one MAVLink link (see the module docstring)."""
+    """The emulated flight board on its MAVLink links (see the module docstring and
+    :mod:`~aet_rt.sim.autopilot_links`): ``link`` is the first (TELEM1, the companion); :meth:`add_link` adds
+    more (a ground station's), each with its own streams, routed as a real autopilot routes."""
 
     def __init__(
         self,
@@ -91,9 +94,7 @@ class Autopilot:
         signing: SigningConfig | None = None,
     ) -> None:
         self.config = config or AutopilotConfig()
-        self.link = link
         self.clock = clock
-        self.codec = MavlinkCodec(self.config.system_id, self.config.component_id, signing=signing)
         flavour = self.config.flavour
         specs = PX4_PARAMS if flavour is Flavour.PX4 else ARDUPILOT_PARAMS
         self.params = ParamStore(specs, flavour=flavour)
@@ -108,15 +109,37 @@ class Autopilot:
         autopilot = D.MAV_AUTOPILOT_PX4 if self.config.flavour is Flavour.PX4 else D.MAV_AUTOPILOT_ARDUPILOTMEGA
         rng = np.random.default_rng(self.config.seed)
         self.telemetry = Telemetry(self.core, self.modes, BoardInfo(autopilot=autopilot), rng)
-        streamable = {n for n in DEFAULT_INTERVALS if self.telemetry.can_build(n)}
-        self.streams = Streams(DEFAULT_INTERVALS, streamable)
+        self._streamable = {n for n in DEFAULT_INTERVALS if self.telemetry.can_build(n)}
+        self.links: list[BoardLink] = []
+        self.primary = self.add_link(link, "telem1", signing=signing)
+        self._current = self.primary  # the link whose message is being handled: replies go back on it
         self.faults = BoardFaults(rng=random.Random(self.config.seed))
         self.counters = BoardCounters()
         self.refusals: list[Refusal] = []
         self.commands_seen: list[tuple[int, int]] = []
         self.after_ack: list[Any] = []  # replies a command handler produced, sent after its COMMAND_ACK
-        self._param_queue: list[int] = []
         self._boot: float | None = None
+
+    def add_link(self, link: ByteStream, name: str, *, signing: SigningConfig | None = None) -> BoardLink:
+        """Serve another MAVLink link (before :meth:`run`): default stream intervals, its own sequence numbers."""
+        ids = (self.config.system_id, self.config.component_id)
+        board_link = BoardLink.make(name, link, ids, Streams(DEFAULT_INTERVALS, self._streamable), signing)
+        self.links.append(board_link)
+        return board_link
+
+    # The first link's parts, as before there were several (tests, aet-hil's status, the sim).
+    @property
+    def link(self) -> ByteStream:
+        return self.primary.stream
+
+    @property
+    def codec(self) -> MavlinkCodec:
+        return self.primary.codec
+
+    @property
+    def streams(self) -> Streams:
+        """The intervals of the link being served (a command's sender), else the first link's."""
+        return self._current.streams
 
     # -- time and output --------------------------------------------------------------------------------------
 
@@ -130,23 +153,28 @@ class Autopilot:
         return 0.0 if self._boot is None else self.clock.now() - self._boot
 
     def send(self, msg: Any) -> None:
-        """Encode and write one message, through the output faults."""
+        """Encode and write one message on the link being served (a reply goes back to its sender)."""
+        self.send_on(self._current, msg)
+
+    def send_on(self, link: BoardLink, msg: Any) -> None:
+        """Encode and write one message on ``link``, through the output faults."""
         f = self.faults
-        if f.output_lost or not self.link.is_open:
+        if f.output_lost or not link.stream.is_open:
             return
-        frame = self.codec.encode(msg)
+        frame = link.codec.encode(msg)
+        self._emit(link, frame)
+
+    def _emit(self, link: BoardLink, frame: bytes) -> None:
+        f = self.faults
         if f.drop_fraction > 0.0 and f.rng.random() < f.drop_fraction:
             f.dropped += 1
             return
         self.counters.sent += 1
+        link.counters.sent += 1
         if f.delay_s > 0.0:
-            asyncio.get_running_loop().call_later(f.delay_s, self._write_late, frame)
+            asyncio.get_running_loop().call_later(f.delay_s, link.write, frame)
         else:
-            self.link.write(frame)
-
-    def _write_late(self, frame: bytes) -> None:
-        if self.link.is_open:
-            self.link.write(frame)
+            link.write(frame)
 
     def send_once(self, msgid: int) -> bool:
         """REQUEST_MESSAGE: send one right after the command's ACK; False if the board has no such message."""
@@ -170,10 +198,12 @@ class Autopilot:
         """
         self._boot = self.clock.now()
         async with asyncio.TaskGroup() as group:
-            receiver = group.create_task(self._receive(), name="autopilot-rx")
+            receiver = group.create_task(self._receive(self.primary), name="autopilot-rx")
+            # a ground station's link closing does not stop the board; the first link's does
+            others = [group.create_task(self._receive(o), name=f"autopilot-rx-{o.name}") for o in self.links[1:]]
             beat = self._tick_loop() if tick is None else self._ticked(tick)
-            ticker = group.create_task(beat, name="autopilot-tick")
-            receiver.add_done_callback(lambda _: ticker.cancel())
+            rest = [*others, group.create_task(beat, name="autopilot-tick")]
+            receiver.add_done_callback(lambda _: [task.cancel() for task in rest])
 
     async def _ticked(self, tick: TickSource) -> None:
         assert self._boot is not None
@@ -211,31 +241,58 @@ class Autopilot:
     def _tick(self, n: int) -> None:
         now = self.now()
         self.core.tick(n, now)
-        for name in self.streams.due(now):
-            if name == "HEARTBEAT" and self.faults.heartbeats_stopped:
-                continue
-            self.send(self.telemetry.build(name, now))
-        if self._param_queue and n % 2 == 0:  # paced: 500 PARAM_VALUE/s
-            self._send_param(self._param_queue.pop(0))
+        built: dict[str, Any] = {}  # one message per tick, encoded per link (each its own sequence)
+        for link in self.links:
+            for name in link.streams.due(now):
+                if name == "HEARTBEAT" and self.faults.heartbeats_stopped:
+                    continue
+                msg = built.get(name)
+                if msg is None:
+                    msg = built[name] = self.telemetry.build(name, now)
+                self.send_on(link, msg)
+            if link.param_queue and n % 2 == 0:  # paced: 500 PARAM_VALUE/s per link
+                self._current = link
+                self._send_param(link.param_queue.pop(0))
+        self._current = self.primary
 
-    async def _receive(self) -> None:
-        if isinstance(self.link, MemoryEndpoint):  # bytes handed over at their arrival instant: no task wake-up
+    async def _receive(self, link: BoardLink) -> None:
+        def heard(data: bytes) -> None:
+            self._heard(link, data)
+
+        if isinstance(link.stream, MemoryEndpoint):  # bytes handed over at their arrival instant: no task wake-up
             with contextlib.suppress(LinkClosed):
-                await self.link.deliver_to(self._heard)
+                await link.stream.deliver_to(heard)
             return
         while True:
             try:
-                data = await self.link.read(4096)
+                data = await link.stream.read(4096)
             except LinkClosed:
                 return
-            self._heard(data)
+            heard(data)
 
-    def _heard(self, data: bytes) -> None:
+    def _heard(self, link: BoardLink, data: bytes) -> None:
         if self.faults.input_lost:
             return
-        for msg in self.codec.feed(data):
+        routed = len(self.links) > 1
+        for msg in link.codec.feed(data):
             self.counters.received += 1
-            self._dispatch(msg)
+            link.counters.received += 1
+            if routed:
+                self._route(link, msg)
+            self._current = link
+            try:
+                self._dispatch(msg)
+            finally:
+                self._current = self.primary
+
+    def _route(self, link: BoardLink, msg: Any) -> None:
+        link.seen.add((int(msg.get_srcSystem()), int(msg.get_srcComponent())))
+        targets = forward_to(self.links, link, msg, (self.config.system_id, self.config.component_id))
+        if targets and not self.faults.output_lost:
+            frame = raw_frame(msg)
+            for other in targets:
+                other.counters.forwarded_out += 1
+                other.write(frame)
 
     # -- incoming messages -----------------------------------------------------------------------------------
 
@@ -280,7 +337,7 @@ class Autopilot:
         self.core.offer_setpoint(setpoint, self.now())
 
     def _on_param_list(self, msg: Any) -> None:
-        self._param_queue = list(range(len(self.params)))
+        self._current.param_queue = list(range(len(self.params)))
 
     def _on_param_read(self, msg: Any) -> None:
         index = int(msg.param_index)

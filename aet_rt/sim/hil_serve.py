@@ -206,6 +206,8 @@ async def _serve_mavlink(rig: HilRig, cfg: AetConfig, seed: int, unix_time: Call
     board_cfg = AutopilotConfig(system_id=fb.target_system, component_id=fb.target_component or 1, seed=seed)
     signing = signing_from_config(fb.signing, unix_time)
     rig.board = Autopilot(rig.world, wire, clock=rig.clock, config=board_cfg, signing=signing)
+    if serve.gcs is not None:  # TELEM2: a ground station beside the companion, with its own streams
+        rig.board.add_link(await _open_udp(rig, "gcs", serve.gcs), "gcs")
     rig.tasks.append(asyncio.create_task(rig.board.run(tick=_real_tick(1e-3)), name="hil-flight-board"))
     wire = await _open_udp(rig, "odometry", serve.odometry)
     rig.odometry = OdometryEmulator(
