@@ -193,6 +193,8 @@ async def _serve(cfg: AetConfig, args: argparse.Namespace) -> int:
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, stop.set)
         _say(f"aet-hil config={args.config} seed={world.seed} physics_hz={1.0 / world.dt:g}")
+        for note in rig.notes:
+            print(f"aet-hil: {note}", file=sys.stderr)
         for endpoint in rig.endpoints:
             _say(endpoint.line())
         host, port = control.address

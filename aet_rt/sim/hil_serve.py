@@ -38,6 +38,7 @@ from aet_rt.sim.backend import (
     wit_on_pty,
 )
 from aet_rt.sim.hil_link import WireFaults
+from aet_rt.sim.hil_lock import PathLock, lock_path
 from aet_rt.sim.odometry_emulator import OdometryEmulator
 from aet_rt.sim.sts_servo import ServoEmulator
 from aet_rt.sim.wit_device import WitDevice
@@ -83,6 +84,12 @@ class HilRig:
     board: Autopilot | None = None
     odometry: OdometryEmulator | None = None
     tasks: list[asyncio.Task[None]] = field(default_factory=list)
+    locks: list[PathLock] = field(default_factory=list)  # one per served path (see hil_lock)
+
+    @property
+    def notes(self) -> list[str]:
+        """What start-up had to say (a stale lock taken over)."""
+        return [n for n in (lock.note() for lock in self.locks) if n is not None]
 
     async def stop(self) -> None:
         for task in self.tasks:
@@ -96,6 +103,9 @@ class HilRig:
         for path, target in self.symlinks.values():
             _remove_symlink(path, target)
         self.symlinks.clear()
+        for lock in self.locks:
+            lock.release()
+        self.locks.clear()
 
     def failed(self) -> BaseException | None:
         """The first emulator task that ended by itself (they serve forever): its exception, or a RuntimeError."""
@@ -148,6 +158,7 @@ async def _serve_pty(
         wire = rig.wires[name] = WireFaults(link, rig.world.rng(f"wire:{name}"))
         return make(wire, pace)
 
+    rig.locks.append(lock_path(path))  # before anything is served: a second aet-hil stops here
     service = rig.services[name] = await serve_on_pty(wrapped, baud)
     _symlink(path, service.slave_path)
     rig.symlinks[name] = (path, service.slave_path)

@@ -77,6 +77,10 @@ class HilProcess:
             self._finish(kill=True)
             raise
 
+    @property
+    def pid(self) -> int | None:
+        return None if self._proc is None else self._proc.pid
+
     def __exit__(self, *exc: object) -> None:
         self.stop()
 

@@ -14,6 +14,8 @@ import math
 import os
 import signal
 import socket
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -42,7 +44,9 @@ scs_port = pytest.importorskip("scservo_sdk.port_handler")
 mavutil = pytest.importorskip("pymavlink.mavutil")
 
 
-def hil_config(directory: Path, flight_port: int, odometry_port: int, *, echo: bool = False) -> Path:
+def hil_config(
+    directory: Path, flight_port: int, odometry_port: int, *, echo: bool = False, gcs_port: int | None = None
+) -> Path:
     """configs/hil.yaml with its ptys in ``directory`` and its UDP ports moved (what the runtime and aet-hil use);
     ``echo``: a one-wire servo bus that loops the host's bytes back (``?half_duplex=1`` on both sides)."""
     links = {name: f"pty:{directory / name}" for name in ("servo_bus", "imu1", "imu2", "imu3")}
@@ -64,6 +68,7 @@ def hil_config(directory: Path, flight_port: int, odometry_port: int, *, echo: b
                 "imus": {d: links[f"imu{d}"] for d in (1, 2, 3)},
                 "flight_board": f"udpout:127.0.0.1:{flight_port}",
                 "odometry": f"udpout:127.0.0.1:{odometry_port}",
+                "gcs": None if gcs_port is None else f"udpout:127.0.0.1:{gcs_port}",
             }
         },
     }
@@ -75,10 +80,12 @@ def hil_config(directory: Path, flight_port: int, odometry_port: int, *, echo: b
 @pytest.fixture(scope="module")
 def hil(tmp_path_factory: pytest.TempPathFactory) -> Iterator[HilProcess]:
     directory = tmp_path_factory.mktemp("hil")
-    flight_port, odometry_port = free_port(), free_port()
-    config = hil_config(directory, flight_port, odometry_port)
+    flight_port, odometry_port, gcs_port = free_port(), free_port(), free_port()
+    config = hil_config(directory, flight_port, odometry_port, gcs_port=gcs_port)
     with HilProcess(config, "--duration", "300", "--seed", "11", wait_s=WAIT_S, cwd=ROOT) as proc:
         proc.flight_port = flight_port  # type: ignore[attr-defined]
+        proc.gcs_port = gcs_port  # type: ignore[attr-defined]
+        proc.config = config  # type: ignore[attr-defined]
         yield proc
 
 
@@ -86,7 +93,8 @@ def hil(tmp_path_factory: pytest.TempPathFactory) -> Iterator[HilProcess]:
 
 
 def test_prints_every_endpoint_and_links_the_configured_paths(hil: HilProcess) -> None:
-    assert set(hil.endpoints) == {"servo_bus", "imu1", "imu2", "imu3", "flight_board", "odometry", "control"}
+    names = {"servo_bus", "imu1", "imu2", "imu3", "flight_board", "odometry", "gcs", "control"}
+    assert set(hil.endpoints) == names
     for name in ("servo_bus", "imu1", "imu2", "imu3"):
         link = Path(hil.endpoints[name]["link"])
         assert link.is_symlink() and str(link.resolve()) == hil.endpoints[name]["pty"]
@@ -193,6 +201,51 @@ def gcs(hil: HilProcess, monkeypatch: pytest.MonkeyPatch) -> Iterator[Any]:
     finally:
         conn.close()
         mavutil.set_dialect(previous)
+
+
+def test_companion_and_gcs_at_once_each_acked_alone(hil: HilProcess, gcs: Any) -> None:
+    """mavutil as the companion on TELEM1 (the runtime's port) and a second mavutil as a ground station on
+    TELEM2: both hear the board; the GCS reads a parameter and sees the companion's mode change; ACKs go to the
+    sender only."""
+    companion = gcs  # on flight_port, as aet-run
+    station = mavutil.mavlink_connection(
+        f"udpin:127.0.0.1:{hil.gcs_port}", source_system=255, source_component=190  # type: ignore[attr-defined]
+    )
+    try:
+        for conn in (companion, station):
+            assert conn.wait_heartbeat(timeout=WAIT_S) is not None
+        value = None
+        for _ in range(10):
+            station.mav.param_request_read_send(1, 1, b"", 0)
+            value = station.recv_match(type="PARAM_VALUE", blocking=True, timeout=2.0)
+            if value is not None:
+                break
+        assert value is not None
+        hold = (mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 2, 0)  # PX4 ALTCTL (from POSCTL)
+        ack = None
+        for _ in range(10):
+            companion.mav.command_long_send(1, 1, mavutil.mavlink.MAV_CMD_DO_SET_MODE, 0, *hold, 0, 0, 0, 0)
+            ack = companion.recv_match(type="COMMAND_ACK", blocking=True, timeout=2.0)
+            if ack is not None:
+                break
+        assert ack is not None and ack.result == 0
+        beat = station.recv_match(type="HEARTBEAT", condition="HEARTBEAT.custom_mode==2<<16",
+                                  blocking=True, timeout=5.0)  # fmt: skip
+        assert beat is not None
+        assert station.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.5) is None
+    finally:
+        station.close()
+
+
+def test_a_second_aet_hil_on_the_same_paths_refuses_naming_the_first(hil: HilProcess) -> None:
+    links = {n: os.readlink(hil.endpoints[n]["link"]) for n in ("servo_bus", "imu1")}
+    proc = subprocess.run(
+        [sys.executable, "-m", "aet_rt.sim.hil", "--config", str(hil.config), "--duration", "5"],  # type: ignore[attr-defined]
+        cwd=ROOT, capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL,
+    )  # fmt: skip
+    assert proc.returncode == 1, proc.stderr
+    assert "served by another aet-hil" in proc.stderr and f"pid {hil.pid}" in proc.stderr
+    assert {n: os.readlink(hil.endpoints[n]["link"]) for n in links} == links  # the first keeps its symlinks
 
 
 def test_mavutil_gets_heartbeat_and_a_parameter_over_udp(gcs: Any) -> None:
