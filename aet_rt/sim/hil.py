@@ -9,7 +9,9 @@ afterwards a ``status`` line about once a second and, at exit, ``exit {json}`` w
 (``resource.getrusage``: ``cpu_user_s``/``cpu_system_s`` since start; ``cpu_serving_s`` and ``cpu_fraction`` =
 serving CPU / wall time, from ``ready`` to the stop). SIGINT/SIGTERM or the end of ``--duration`` stop it
 cleanly (exit 0, symlinks removed). Fault commands: JSON lines on the control port, or typed on its terminal.
-Exit 2: the config is invalid; exit 1: an endpoint could not be served or an emulator failed.
+Exit 2: the config is invalid; exit 1: an endpoint could not be served (another aet-hil holds its path: see
+:mod:`~aet_rt.sim.hil_lock`) or an emulator failed. The flight board serves ``hil.serve.flight_board`` (the
+companion) and, if set, ``hil.serve.gcs`` (a ground station), routed as an autopilot routes its links.
 """
 
 from __future__ import annotations

@@ -217,9 +217,7 @@ class FaultController:
     def _link_loss(self, device: str, seconds: float | None) -> dict[str, Any]:
         wire = self.rig.wires[self._device(device)]
         self._cancel_restore(device)
-        wire.lost = True
-        if device == "flight_board" and self.rig.board is not None:
-            self.rig.board.faults.output_lost = self.rig.board.faults.input_lost = True
+        wire.lost = True  # that link only: the board's other link (gcs) keeps talking, as TELEM2 would
         if seconds is not None:
             self._restores[device] = asyncio.get_running_loop().call_later(seconds, self._restore, device)
         return {"device": device, "seconds": seconds}
@@ -227,8 +225,6 @@ class FaultController:
     def _restore(self, device: str) -> None:
         self._cancel_restore(device)
         self.rig.wires[device].lost = False
-        if device == "flight_board" and self.rig.board is not None:
-            self.rig.board.faults.output_lost = self.rig.board.faults.input_lost = False
 
     def _cancel_restore(self, device: str) -> None:
         handle = self._restores.pop(device, None)

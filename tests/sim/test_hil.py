@@ -365,6 +365,18 @@ def test_link_loss_drops_everything_then_clear_restores(hil: HilProcess) -> None
     assert not cleared["lost"] and cleared["to_host_bytes"] > after["to_host_bytes"]
 
 
+def test_losing_the_companion_link_leaves_the_gcs_link_talking(hil: HilProcess) -> None:
+    assert hil.command({"fault": "link_loss", "device": "flight_board"})["ok"]
+    try:
+        before = {n: _wire(hil, n) for n in ("flight_board", "gcs")}
+        hil.wait_status()
+        after = {n: _wire(hil, n) for n in ("flight_board", "gcs")}
+        assert after["flight_board"]["to_host_bytes"] == before["flight_board"]["to_host_bytes"]
+        assert after["gcs"]["to_host_bytes"] > before["gcs"]["to_host_bytes"]  # heartbeats, telemetry
+    finally:
+        assert hil.command({"fault": "clear"})["ok"]
+
+
 def _ping_result(sdk: Any, port: Any, servo_id: int) -> int | str:
     try:
         return int(sdk.ping(port, servo_id)[1])
