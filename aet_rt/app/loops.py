@@ -15,6 +15,8 @@ import numpy as np
 
 from aet_rt.config import AetConfig
 from aet_rt.control.arm_cascade import CascadeGains, ConfigurationController, MotorLimits, SpeedLoop, TensionLoop
+from aet_rt.control.arm_feed_forward import ArmFeedForwardLoop, BoardAttitudeModel
+from aet_rt.control.arm_response import SIM_ARM_RESPONSE
 from aet_rt.control.attitude_hold import disk_normal_target, hold_disk
 from aet_rt.control.modes import ArmMode, ModeMachine, VehicleMode
 from aet_rt.control.uav import HoverThrustEstimator, UavGains, UavPositionController
@@ -112,6 +114,9 @@ class VehicleLoops:
         uav = cfg.control.uav
         self.hover = HoverThrustEstimator(initial=uav.hover_thrust)
         self.position_ctrl = UavPositionController(uav_gains(cfg), self.hover)
+        self.arm_ff = ArmFeedForwardLoop(self.arm, SIM_ARM_RESPONSE, BoardAttitudeModel.from_gains(
+            cfg.vehicle.uav.inertia_kg_m2, uav.board_attitude_p_per_s, uav.board_rate_p_per_s,
+            uav.board_rate_i_per_s2, uav.arm_moment_offset_limit_rad))
         self.ekf = AttitudeEkf()
         self.velocity = VelocityKf()
         self.desired_shape: KinShape = KinShape(np.zeros((3, 2)))
@@ -215,8 +220,12 @@ class VehicleLoops:
         if airborne and imu.valid and np.all(np.isfinite(imu.value.accel_m_s2)):
             a_world = world_acceleration(R, imu.value.accel_m_s2)
             self.hover.update(self._last_thrust, float(a_world[2]), float(R[2, 2]))
+        disp = self.store.get(Fields.MOTOR_DISPLACEMENT)
+        ff = (self.arm_ff.update(disp.value.d_m if disp.valid else None, R, ctx.now)
+              if self.cfg.control.uav.arm_moment_feedforward else None)
         target = self.position_ctrl.update(self.velocity.position, self.velocity.velocity, R,
-                                           self.uav_reference, ctx.dt)
+                                           self.uav_reference, ctx.dt, ff, self.cfg.vehicle.uav.mass_kg)
+        target = self.arm_ff.apply(target, ff, ctx.dt)
         self._publisher.publish(Fields.ATTITUDE_TARGET,
                                 AttitudeTargetRecord(target.quaternion_wxyz, np.zeros(3), target.thrust), ctx.now)
         if self.flight.send_attitude_target(target.quaternion_wxyz.tolist(), None, target.thrust):

@@ -86,7 +86,15 @@ class UavControlConfig(ConfigModel):
     hover_thrust: float = Field(default=0.5, gt=0.0, lt=1.0, description="normalised thrust in hover (~50 %)")
     thrust_min: float = Field(default=0.1, ge=0.0, le=1.0)
     thrust_max: float = Field(default=0.85, ge=0.0, le=1.0)
-    arm_moment_feedforward: bool = True  # compensate the arm's COM moment (KINEMATICS.md §5)
+    arm_moment_feedforward: bool = Field(
+        default=True, description="feed the arm's moment (as an attitude offset) and the reaction of its motion "
+        "(into the thrust vector) forward to the flight board (control/arm_feed_forward.py); off for A/B")
+    # The board's roll/pitch loops, for turning the moment into an attitude offset (inertia-scaled, as the
+    # emulator's FlightGains; on PX4 MC_ROLL_P and MC_ROLLRATE_P/I divided by the normalised-torque scale).
+    board_attitude_p_per_s: float = Field(default=7.0, gt=0.0, le=50.0, description="rad/s per rad")
+    board_rate_p_per_s: float = Field(default=18.0, gt=0.0, le=500.0, description="rad/s² per rad/s")
+    board_rate_i_per_s2: float = Field(default=10.0, ge=0.0, le=500.0, description="rad/s³ per rad/s")
+    arm_moment_offset_limit_deg: float = Field(default=5.0, gt=0.0, le=20.0)
 
     @model_validator(mode="after")
     def _thrust_order(self) -> UavControlConfig:
@@ -97,6 +105,10 @@ class UavControlConfig(ConfigModel):
     @property
     def tilt_limit_rad(self) -> float:
         return math.radians(self.tilt_limit_deg)
+
+    @property
+    def arm_moment_offset_limit_rad(self) -> float:
+        return math.radians(self.arm_moment_offset_limit_deg)
 
     @property
     def yaw_rate_limit_rad_s(self) -> float:

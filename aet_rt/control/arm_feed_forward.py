@@ -1,0 +1,156 @@
+"""The arm's feed-forward to the UAV loop at 100 Hz: its moment on the airframe and the reaction of its motion.
+
+:class:`ArmFeedForwardEstimator` follows the physical arm with :class:`ArmResponseModel` (the sections lag the
+reels), and from the modelled w, ẇ, ẅ gives the arm's COM, its acceleration relative to the airframe and the
+moment the arm exerts about the UAV centre (gravity and reaction, KINEMATICS.md §5) as an
+:class:`ArmFeedForward` for :class:`UavPositionController`.
+
+SET_ATTITUDE_TARGET carries no torque, and PX4 ignores its roll/pitch rates when an attitude is given, so the
+moment reaches the board as an attitude offset. The board's loops make torque J·k_rate·(k_att·e − ω) + I with a
+rate integrator İ = J·k_i·(k_att·e − ω). Holding the airframe level (ω = 0) against a feed-forward torque τ needs
+the attitude error e = (τ − I)/(J·k_rate·k_att) while the board's integrator drifts towards τ with time constant
+k_rate/k_i. :class:`MomentOffset` runs that integrator model and returns e: the changing part of the moment is
+produced at once, the steady part is left to the board's integrator, which holds it anyway. Its accuracy is that
+of the board's gains and inertia in the configuration.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from aet_rt.control.arm_response import ArmResponse, ArmResponseModel
+from aet_rt.control.uav import GRAVITY, ArmFeedForward, AttitudeTarget
+from aet_rt.kinematics.model import ArmModel
+from aet_rt.sim.arm_frames import ArmConstants, arm_frames_scalar
+
+FloatArray = NDArray[np.float64]
+STEP_S = 0.01  # the Taylor step along the modelled motion for the COM's second difference
+GAP_S = 0.05  # a longer pause between updates: the arm is taken as settled again
+
+
+@dataclass(frozen=True, slots=True)
+class BoardAttitudeModel:
+    """The flight board's roll/pitch attitude P and rate PI loops, as torque per attitude error."""
+
+    stiffness_nm_per_rad: tuple[float, float]  # J·k_rate·k_att, roll and pitch
+    integrator_time_s: tuple[float, float]  # k_rate/k_i: how fast the board's integrator takes a torque over
+    max_offset_rad: float = math.radians(5.0)
+
+    def __post_init__(self) -> None:
+        if min(*self.stiffness_nm_per_rad, *self.integrator_time_s) <= 0.0 or not self.max_offset_rad > 0.0:
+            raise ValueError("stiffness, integrator time and offset limit must be positive")
+
+    @classmethod
+    def from_gains(cls, inertia_kg_m2: tuple[float, float, float], attitude_p: float, rate_p: float,
+                   rate_i: float, max_offset_rad: float = math.radians(5.0)) -> BoardAttitudeModel:
+        """From inertia-scaled gains (rad/s per rad, rad/s² per rad/s, rad/s³ per rad/s)."""
+        jx, jy = inertia_kg_m2[0], inertia_kg_m2[1]
+        tau_i = rate_p / rate_i if rate_i > 0.0 else math.inf
+        return cls((jx * rate_p * attitude_p, jy * rate_p * attitude_p), (tau_i, tau_i), max_offset_rad)
+
+
+class MomentOffset:
+    """Body torque feed-forward → roll/pitch attitude offset the board turns into that torque (module doc)."""
+
+    def __init__(self, board: BoardAttitudeModel) -> None:
+        self.board = board
+        self._k = np.array(board.stiffness_nm_per_rad)
+        self._tau = np.array(board.integrator_time_s)
+        self._held: FloatArray | None = None  # the modelled board integrator's share of the feed-forward, N·m
+
+    def reset(self) -> None:
+        self._held = None
+
+    def update(self, torque_body_nm: FloatArray, dt: float) -> FloatArray:
+        """Offset (3,) rad, body axes (yaw 0), to add to the attitude set-point for ``torque_body_nm``."""
+        tau = np.asarray(torque_body_nm, dtype=np.float64)[:2]
+        if self._held is None:  # start settled: the board's integrator holds what there is
+            self._held = tau.copy()
+        offset = np.clip((tau - self._held) / self._k, -self.board.max_offset_rad, self.board.max_offset_rad)
+        # The board integrates what the offset actually asks for (clipped), over its time constant.
+        self._held = self._held + (1.0 - np.exp(-dt / self._tau)) * self._k * offset
+        return np.array([offset[0], offset[1], 0.0])
+
+
+def offset_attitude(target: AttitudeTarget, offset_body_rad: FloatArray) -> AttitudeTarget:
+    """The target with its attitude rotated by the body-axis offset: q ⊗ exp(offset/2)."""
+    v = np.asarray(offset_body_rad, dtype=np.float64)
+    angle = float(np.linalg.norm(v))
+    if angle == 0.0:
+        return target
+    w0, x0, y0, z0 = (float(c) for c in target.quaternion_wxyz)
+    s = math.sin(0.5 * angle) / angle
+    w1, x1, y1, z1 = math.cos(0.5 * angle), v[0] * s, v[1] * s, v[2] * s
+    q = np.array([w0 * w1 - x0 * x1 - y0 * y1 - z0 * z1, w0 * x1 + x0 * w1 + y0 * z1 - z0 * y1,
+                  w0 * y1 - x0 * z1 + y0 * w1 + z0 * x1, w0 * z1 + x0 * y1 - y0 * x1 + z0 * w1])
+    q /= np.linalg.norm(q)
+    return replace(target, quaternion_wxyz=q if q[0] >= 0.0 else -q)
+
+
+class ArmFeedForwardEstimator:
+    """Reel displacements (m, motor order) + airframe attitude → :class:`ArmFeedForward` of the physical arm."""
+
+    def __init__(self, model: ArmModel, response: ArmResponse) -> None:
+        self.model = model
+        self.response = ArmResponseModel(lambda d: model.shape_from_motors(d * 1e3), response)
+        self._constants = ArmConstants.of(model.geometry)
+        self._R_VB = model.T_VB[:3, :3].copy()
+        self._t_VB = model.T_VB[:3, 3].copy()
+        self._last: float | None = None
+
+    def reset(self) -> None:
+        self.response.reset()
+        self._last = None
+
+    def update(self, d_m: FloatArray, R_IV: FloatArray, now: float) -> ArmFeedForward:
+        """One reading of D at time ``now``; the moment is about the UAV centre, body axes; accel world axes."""
+        R = np.asarray(R_IV, dtype=np.float64)
+        if self._last is None or not (0.0 <= now - self._last <= GAP_S):
+            self.response.reset()
+            dt = 0.0
+        else:
+            dt = now - self._last
+        self._last = now
+        R_IB = R @ self._R_VB
+        w = np.asarray(self.response.update(d_m, dt, -R_IB[2]).w).reshape(6)  # g's direction in B: R_IBᵀ(0,0,−1)
+        w_dot, w_ddot = self.response.rate.reshape(6), self.response.acceleration.reshape(6)
+        h = STEP_S
+        ahead = self._com_v(w + w_dot * h + 0.5 * w_ddot * h * h)
+        behind = self._com_v(w - w_dot * h + 0.5 * w_ddot * h * h)
+        com = self._com_v(w)
+        accel_v = (ahead - 2.0 * com + behind) / (h * h)
+        m = self.model.mass_kg
+        # What the arm does to the body (as the airframe feels it): c × m(Rᵀ g − c̈)
+        moment = np.cross(com, m * (R[2] * -GRAVITY - accel_v))
+        return ArmFeedForward(m, R @ accel_v, moment)
+
+    def _com_v(self, w: FloatArray) -> FloatArray:
+        com_b = np.array(arm_frames_scalar(w.tolist(), self._constants)[2])
+        out: FloatArray = self._R_VB @ com_b + self._t_VB
+        return out
+
+
+class ArmFeedForwardLoop:
+    """The 100 Hz task's use of the two: the feed-forward for the position loop, the offset on its target."""
+
+    def __init__(self, model: ArmModel, response: ArmResponse, board: BoardAttitudeModel) -> None:
+        self.estimator = ArmFeedForwardEstimator(model, response)
+        self.offset = MomentOffset(board)
+
+    def update(self, d_m: FloatArray | None, R_IV: FloatArray, now: float) -> ArmFeedForward | None:
+        """None (and a fresh start next time) without a finite reading of D."""
+        if d_m is None or not np.all(np.isfinite(d_m)):
+            self.estimator.reset()
+            return None
+        return self.estimator.update(d_m, R_IV, now)
+
+    def apply(self, target: AttitudeTarget, ff: ArmFeedForward | None, dt: float) -> AttitudeTarget:
+        """The target with the attitude offset that makes its ``torque_ff_nm`` on the board."""
+        if ff is None:
+            self.offset.reset()
+            return target
+        return offset_attitude(target, self.offset.update(target.torque_ff_nm, dt))
