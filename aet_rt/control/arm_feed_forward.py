@@ -98,8 +98,10 @@ class ArmFeedForwardEstimator:
         self.model = model
         self.response = ArmResponseModel(lambda d: model.shape_from_motors(d * 1e3), response)
         self._constants = ArmConstants.of(model.geometry)
-        self._R_VB = model.T_VB[:3, :3].copy()
-        self._t_VB = model.T_VB[:3, 3].copy()
+        self._R_VB_m = model.T_VB[:3, :3].copy()
+        self._R_VB = tuple(self._R_VB_m.ravel().tolist())
+        self._t_VB = tuple(model.T_VB[:3, 3].tolist())
+        self._mass = float(model.mass_kg)
         self._last: float | None = None
 
     def reset(self) -> None:
@@ -115,23 +117,30 @@ class ArmFeedForwardEstimator:
         else:
             dt = now - self._last
         self._last = now
-        R_IB = R @ self._R_VB
+        R_IB = R @ self._R_VB_m
         w = np.asarray(self.response.update(d_m, dt, -R_IB[2]).w).reshape(6)  # g's direction in B: R_IBᵀ(0,0,−1)
         w_dot, w_ddot = self.response.rate.reshape(6), self.response.acceleration.reshape(6)
         h = STEP_S
-        ahead = self._com_v(w + w_dot * h + 0.5 * w_ddot * h * h)
-        behind = self._com_v(w - w_dot * h + 0.5 * w_ddot * h * h)
+        bend = 0.5 * h * h * w_ddot
         com = self._com_v(w)
-        accel_v = (ahead - 2.0 * com + behind) / (h * h)
-        m = self.model.mass_kg
-        # What the arm does to the body (as the airframe feels it): c × m(Rᵀ g − c̈)
-        moment = np.cross(com, m * (R[2] * -GRAVITY - accel_v))
-        return ArmFeedForward(m, R @ accel_v, moment)
+        ahead, behind = self._com_v(w + w_dot * h + bend), self._com_v(w - w_dot * h + bend)
+        ax, ay, az = ((a - 2.0 * c + b) / (h * h) for a, c, b in zip(ahead, com, behind, strict=True))
+        cx, cy, cz = com
+        m, g = self._mass, GRAVITY
+        # What the arm does to the body (as the airframe feels it): c × m(Rᵀ g − c̈), in scalars (np.cross is slow)
+        fx, fy, fz = -m * (g * R[2, 0] + ax), -m * (g * R[2, 1] + ay), -m * (g * R[2, 2] + az)
+        moment = np.array([cy * fz - cz * fy, cz * fx - cx * fz, cx * fy - cy * fx])
+        return ArmFeedForward(m, R @ np.array([ax, ay, az]), moment)
 
-    def _com_v(self, w: FloatArray) -> FloatArray:
-        com_b = np.array(arm_frames_scalar(w.tolist(), self._constants)[2])
-        out: FloatArray = self._R_VB @ com_b + self._t_VB
-        return out
+    def _com_v(self, w: FloatArray) -> tuple[float, float, float]:
+        """The arm's COM in V (scalar: three of these per tick)."""
+        bx, by, bz = arm_frames_scalar(w.tolist(), self._constants)[2]
+        return _mv(self._R_VB, bx, by, bz, self._t_VB)
+
+
+def _mv(R: tuple[float, ...], x: float, y: float, z: float, t: tuple[float, ...]) -> tuple[float, float, float]:
+    return (R[0] * x + R[1] * y + R[2] * z + t[0], R[3] * x + R[4] * y + R[5] * z + t[1],
+            R[6] * x + R[7] * y + R[8] * z + t[2])
 
 
 class ArmFeedForwardLoop:

@@ -102,7 +102,7 @@ class ArmResponseModel:
         if gravity_base is not None:
             g = np.asarray(gravity_base, dtype=np.float64).reshape(3)
             k = self.response.gravity_sag_rad_per_g
-            u = u + np.tile([k * -g[1], k * g[0]], 3)
+            u = u + np.array([k * -g[1], k * g[0]] * 3)  # np.tile costs more than the rest of the step
         if first:  # start at rest on the first reading: the arm is taken as settled
             self._x = np.vstack([u, np.zeros(6)])
         elif dt > 0.0:

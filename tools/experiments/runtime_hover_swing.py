@@ -14,15 +14,14 @@ import asyncio
 import io
 import json
 import math
-from collections.abc import Awaitable, Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from aet_rt.app import mission as demo
 from aet_rt.app.daemon import Daemon
-from aet_rt.app.mission import demo_flight
 from aet_rt.app.simulated import SimulatedVehicle, start_simulated_vehicle
 from aet_rt.config import AetConfig, load_config
 from aet_rt.control.modes import ArmMode, VehicleMode
@@ -34,17 +33,24 @@ SIM = ROOT / "configs" / "sim.yaml"
 GOAL_DEG = 2.0
 DEMO_S = 21.0
 
-Mission = Callable[[Daemon], Awaitable[None]]
-
-
 def with_feed_forward(cfg: AetConfig, on: bool) -> AetConfig:
     uav = cfg.control.uav.model_copy(update={"arm_moment_feedforward": on})
     return cfg.model_copy(update={"control": cfg.control.model_copy(update={"uav": uav})})
 
 
-def fly(feed_forward: bool, seconds: float = DEMO_S, mission: Mission = demo_flight, seed: int = 1,
+def fly(feed_forward: bool, seconds: float = DEMO_S, *, swing_s: float | None = None, seed: int = 1,
         config: Path = SIM) -> dict[str, Any]:
-    """One run; returns the samples taken during the swing and the daemon's log."""
+    """One run of the demo (its swing shortened to ``swing_s`` if given): the samples taken during the swing and
+    the daemon's log."""
+    swing_before = demo.SWING_S
+    demo.SWING_S = swing_before if swing_s is None else swing_s
+    try:
+        return _fly(feed_forward, seconds, seed, config)
+    finally:
+        demo.SWING_S = swing_before
+
+
+def _fly(feed_forward: bool, seconds: float, seed: int, config: Path) -> dict[str, Any]:
     cfg = with_feed_forward(load_config(config), feed_forward)
     holder: dict[str, SimulatedVehicle] = {}
     rows: dict[str, list[Any]] = {"t": [], "roll": [], "pitch": [], "pos": [], "alpha": []}
@@ -78,7 +84,7 @@ def fly(feed_forward: bool, seconds: float = DEMO_S, mission: Mission = demo_fli
         async def scenario(d: Daemon) -> None:
             sampler = asyncio.ensure_future(sample(d, clock))
             try:
-                await mission(d)
+                await demo.demo_flight(d)
             finally:
                 sampler.cancel()
 
@@ -110,10 +116,11 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seconds", type=float, default=DEMO_S)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--swing-s", type=float, default=None, help="the demo's swing duration (default its own)")
     ap.add_argument("--out", type=Path, default=None, help="also write the JSON here")
     args = ap.parse_args(argv)
     with ProcessPoolExecutor(2) as pool:
-        futs = [pool.submit(fly, ff, args.seconds, seed=args.seed) for ff in (False, True)]
+        futs = [pool.submit(fly, ff, args.seconds, swing_s=args.swing_s, seed=args.seed) for ff in (False, True)]
         runs = [f.result() for f in futs]
     without, with_ff = (summary(r) for r in runs)
     metrics = {
@@ -121,6 +128,7 @@ def main(argv: list[str] | None = None) -> int:
         "architecture": "aet-run daemon + simulated vehicle, byte-level links, virtual clock",
         "mission": "aet_rt.app.mission.demo_flight",
         "seed": args.seed,
+        "swing_s": demo.SWING_S if args.swing_s is None else args.swing_s,
         "without_feed_forward": without,
         "with_feed_forward": with_ff,
         "goal_deg": GOAL_DEG,
