@@ -59,6 +59,13 @@ def uav_gains(cfg: AetConfig) -> UavGains:
     )
 
 
+def board_model(cfg: AetConfig) -> BoardAttitudeModel:
+    uav = cfg.control.uav
+    return BoardAttitudeModel.from_gains(cfg.vehicle.uav.inertia_kg_m2, uav.board_attitude_p_per_s,
+                                         uav.board_rate_p_per_s, uav.board_rate_i_per_s2,
+                                         uav.arm_moment_offset_limit_rad)
+
+
 class ServoSink(Protocol):
     def submit_cycle(self, goal_speeds: Sequence[float] | np.ndarray[Any, Any]) -> object: ...
 
@@ -114,9 +121,7 @@ class VehicleLoops:
         uav = cfg.control.uav
         self.hover = HoverThrustEstimator(initial=uav.hover_thrust)
         self.position_ctrl = UavPositionController(uav_gains(cfg), self.hover)
-        self.arm_ff = ArmFeedForwardLoop(self.arm, SIM_ARM_RESPONSE, BoardAttitudeModel.from_gains(
-            cfg.vehicle.uav.inertia_kg_m2, uav.board_attitude_p_per_s, uav.board_rate_p_per_s,
-            uav.board_rate_i_per_s2, uav.arm_moment_offset_limit_rad))
+        self.arm_ff = ArmFeedForwardLoop(self.arm, SIM_ARM_RESPONSE, board_model(cfg))
         self.ekf = AttitudeEkf()
         self.velocity = VelocityKf()
         self.desired_shape: KinShape = KinShape(np.zeros((3, 2)))
@@ -133,6 +138,7 @@ class VehicleLoops:
         self.tension.gains = self.gains
         self.speed_loop.gains = self.gains
         self.position_ctrl.gains = uav_gains(cfg)
+        self.arm_ff.offset.board = board_model(cfg)
 
     # --- 1 kHz ------------------------------------------------------------------------------------------------
     def ekf_task(self, ctx: TaskContext) -> None:

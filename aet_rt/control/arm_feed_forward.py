@@ -58,9 +58,18 @@ class MomentOffset:
 
     def __init__(self, board: BoardAttitudeModel) -> None:
         self.board = board
+        self._held: FloatArray | None = None  # the modelled board integrator's share of the feed-forward, N·m
+
+    @property
+    def board(self) -> BoardAttitudeModel:
+        return self._board
+
+    @board.setter
+    def board(self, board: BoardAttitudeModel) -> None:
+        """New gains (a reload) at a tick boundary; the integrator model keeps its state."""
+        self._board = board
         self._k = np.array(board.stiffness_nm_per_rad)
         self._tau = np.array(board.integrator_time_s)
-        self._held: FloatArray | None = None  # the modelled board integrator's share of the feed-forward, N·m
 
     def reset(self) -> None:
         self._held = None

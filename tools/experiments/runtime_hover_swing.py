@@ -53,7 +53,7 @@ def fly(feed_forward: bool, seconds: float = DEMO_S, *, swing_s: float | None = 
 def _fly(feed_forward: bool, seconds: float, seed: int, config: Path) -> dict[str, Any]:
     cfg = with_feed_forward(load_config(config), feed_forward)
     holder: dict[str, SimulatedVehicle] = {}
-    rows: dict[str, list[Any]] = {"t": [], "roll": [], "pitch": [], "pos": [], "alpha": []}
+    rows: dict[str, list[Any]] = {"t": [], "roll": [], "pitch": [], "pos": [], "alpha": [], "tracking": []}
     out = io.StringIO()
 
     async def sample(d: Daemon, clock: VirtualClock) -> None:
@@ -72,6 +72,9 @@ def _fly(feed_forward: bool, seconds: float, seed: int, config: Path) -> dict[st
             rows["pitch"].append(pitch)
             rows["pos"].append((s.position_m - anchor).tolist())
             rows["alpha"].append(np.degrees(np.hypot(w[:, 0], w[:, 1])).tolist())
+            loops = d.loops
+            if loops is not None and loops.uav_reference is not None:  # the position loop's own error
+                rows["tracking"].append(float(np.linalg.norm(loops.velocity.position - loops.uav_reference.position_m)))
 
     async def main() -> None:
         clock = VirtualClock.current()
@@ -108,6 +111,8 @@ def summary(r: dict[str, Any]) -> dict[str, float]:
         "rms_tilt_deg": float(np.sqrt(np.mean(roll**2 + pitch**2))),
         "max_position_deviation_m": float(np.linalg.norm(pos, axis=1).max()),
         "max_horizontal_deviation_m": float(np.linalg.norm(pos[:, :2], axis=1).max()),
+        "max_vertical_deviation_m": float(np.abs(pos[:, 2]).max()),
+        "max_tracking_error_m": float(max(r["tracking"], default=math.nan)),
         "peak_alpha_deg": float(np.asarray(r["alpha"]).max()),
     }
 
