@@ -1,8 +1,9 @@
 """The arm's feed-forward to the UAV loop at 100 Hz: its moment on the airframe and the reaction of its motion.
 
 :class:`ArmFeedForwardEstimator` follows the physical arm with :class:`ArmResponseModel` (the sections lag the
-reels), and from the modelled w, ẇ, ẅ gives the arm's COM, its acceleration relative to the airframe and the
-moment the arm exerts about the UAV centre (gravity and reaction, KINEMATICS.md §5) as an
+reels) and from the modelled w gives the arm's COM, its acceleration relative to the airframe (the second
+difference of the modelled COM, one tick late: one COM evaluation per tick, and the modelled motion is smooth) and
+the moment the arm exerts about the UAV centre (gravity and reaction, KINEMATICS.md §5) as an
 :class:`ArmFeedForward` for :class:`UavPositionController`.
 
 SET_ATTITUDE_TARGET carries no torque, and PX4 ignores its roll/pitch rates when an attitude is given, so the
@@ -28,7 +29,6 @@ from aet_rt.kinematics.model import ArmModel
 from aet_rt.sim.arm_frames import ArmConstants, arm_frames_scalar
 
 FloatArray = NDArray[np.float64]
-STEP_S = 0.01  # the Taylor step along the modelled motion for the COM's second difference
 GAP_S = 0.05  # a longer pause between updates: the arm is taken as settled again
 
 
@@ -112,34 +112,48 @@ class ArmFeedForwardEstimator:
         self._t_VB = tuple(model.T_VB[:3, 3].tolist())
         self._mass = float(model.mass_kg)
         self._last: float | None = None
+        self._history: list[tuple[tuple[float, float, float], float]] = []  # (COM in V, dt before it), newest last
 
     def reset(self) -> None:
         self.response.reset()
         self._last = None
+        self._history.clear()
 
     def update(self, d_m: FloatArray, R_IV: FloatArray, now: float) -> ArmFeedForward:
         """One reading of D at time ``now``; the moment is about the UAV centre, body axes; accel world axes."""
         R = np.asarray(R_IV, dtype=np.float64)
         if self._last is None or not (0.0 <= now - self._last <= GAP_S):
             self.response.reset()
+            self._history.clear()
             dt = 0.0
         else:
             dt = now - self._last
         self._last = now
         R_IB = R @ self._R_VB_m
         w = np.asarray(self.response.update(d_m, dt, -R_IB[2]).w).reshape(6)  # g's direction in B: R_IBᵀ(0,0,−1)
-        w_dot, w_ddot = self.response.rate.reshape(6), self.response.acceleration.reshape(6)
-        h = STEP_S
-        bend = 0.5 * h * h * w_ddot
         com = self._com_v(w)
-        ahead, behind = self._com_v(w + w_dot * h + bend), self._com_v(w - w_dot * h + bend)
-        ax, ay, az = ((a - 2.0 * c + b) / (h * h) for a, c, b in zip(ahead, com, behind, strict=True))
+        ax, ay, az = self._second_difference(com, dt)
         cx, cy, cz = com
         m, g = self._mass, GRAVITY
         # What the arm does to the body (as the airframe feels it): c × m(Rᵀ g − c̈), in scalars (np.cross is slow)
         fx, fy, fz = -m * (g * R[2, 0] + ax), -m * (g * R[2, 1] + ay), -m * (g * R[2, 2] + az)
         moment = np.array([cy * fz - cz * fy, cz * fx - cx * fz, cx * fy - cy * fx])
         return ArmFeedForward(m, R @ np.array([ax, ay, az]), moment)
+
+    def _second_difference(self, com: tuple[float, float, float], dt: float) -> tuple[float, float, float]:
+        """c̈ of the modelled COM over its last three ticks (one tick late; one COM evaluation per tick)."""
+        if dt <= 0.0:
+            self._history.clear()
+        hist = self._history
+        hist.append((com, dt))
+        if len(hist) > 3:
+            del hist[0]
+        if len(hist) < 3:
+            return (0.0, 0.0, 0.0)
+        (c0, _), (c1, h1), (c2, h2) = hist
+        k = 2.0 / (h1 + h2)
+        ax, ay, az = (k * ((b2 - b1) / h2 - (b1 - b0) / h1) for b0, b1, b2 in zip(c0, c1, c2, strict=True))
+        return ax, ay, az
 
     def _com_v(self, w: FloatArray) -> tuple[float, float, float]:
         """The arm's COM in V (scalar: three of these per tick)."""

@@ -76,20 +76,6 @@ class ArmResponseModel:
     def shape(self) -> ArmShape:
         return ArmShape(self._x[0].reshape(3, 2).copy())
 
-    @property
-    def rate(self) -> FloatArray:
-        """ẇ (3, 2) rad/s of the modelled sections."""
-        out: FloatArray = self._x[1].reshape(3, 2).copy()
-        return out
-
-    @property
-    def acceleration(self) -> FloatArray:
-        """ẅ (3, 2) rad/s² now: the model's own equation at the last input (for COM-acceleration feed-forward)."""
-        zeta = self.response.damping_ratio
-        a = self._omega**2 * (self._u - self._x[0]) - 2.0 * zeta * self._omega * self._x[1]
-        out: FloatArray = a.reshape(3, 2)
-        return out
-
     def update(self, d_m: FloatArray, dt: float, gravity_base: FloatArray | None = None) -> ArmShape:
         """One reading of D (6,) m taken ``dt`` s after the previous; ``gravity_base`` is g's direction in B."""
         d = np.asarray(d_m, dtype=np.float64).reshape(N_MOTORS)

@@ -61,10 +61,14 @@ def test_com_acceleration_is_the_modelled_arms(model: ArmModel) -> None:
         coms.append(R @ (R_VB @ np.asarray(model.com(est.response.shape)) + t_VB))
         accels.append(ff.com_accel_world_m_s2)
     c, acc = np.asarray(coms), np.asarray(accels)
-    fd = (c[2:] - 2 * c[1:-1] + c[:-2]) / 0.01**2  # central second difference of the modelled COM
+    # The COM's acceleration along the modelled motion, from the model's own (numpy) COM, central differences;
+    # the feed-forward's is one tick late, and its rotation to world axes ignores the airframe's own turning.
+    fd = (c[2:] - 2 * c[1:-1] + c[:-2]) / 0.01**2
     peak = np.abs(fd).max()
     assert peak > 0.1  # m/s²: the swing accelerates the COM
-    assert np.abs(acc[1:-1] - fd).max() < 0.1 * peak
+    assert np.abs(acc[2:] - fd).max() < 1e-6 * peak
+    assert np.abs(acc[1:-1] - fd).max() < 0.2 * peak  # one tick late is close to now: the motion is smooth
+    assert np.allclose(acc[:2], 0.0)  # no acceleration before three ticks of history
 
 
 def test_offset_turns_the_moment_into_torque_on_the_emulated_board() -> None:
