@@ -14,7 +14,7 @@ import pytest
 
 from tools.experiments.runtime_hover_swing import GOAL_DEG, fly, summary
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]  # two ~20 s runs; more on a loaded machine
 SWING_S = 4.0
 SECONDS = 8.2  # the swing starts ~4.1 s in (board ready, take-off): stop when it ends
 
