@@ -90,6 +90,7 @@ class VehicleLoops:
         self.cfg, self.store, self.modes = cfg, store, modes
         self.servos, self.flight = servos, flight
         self.arm = ArmModel.from_config(cfg)
+        self._shape_tracker = self.arm.shape_tracker()  # map + calibrated hysteresis/backlash/lag, at 500 Hz
         self.counters = LoopCounters()
         self._publisher = store.claim(self.WRITER, [
             Fields.ARM_SHAPE, Fields.TENDON_SETPOINT, Fields.REEL_TORQUE_SETPOINT, Fields.SERVO_COMMAND,
@@ -152,7 +153,7 @@ class VehicleLoops:
         snap = self.store.snapshot()
         disp = snap.motor_displacement
         if disp.valid and np.all(np.isfinite(disp.value.d_m)):
-            shape = self.arm.shape_from_motors(disp.value.d_m * 1e3)
+            shape = self._shape_tracker.update(disp.value.d_m * 1e3, ctx.dt)
             self._publisher.publish(Fields.ARM_SHAPE, ArmShape(shape.w, np.zeros((3, 2))), ctx.now)
         if self.servos is None:
             return

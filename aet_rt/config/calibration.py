@@ -54,6 +54,12 @@ class SectionCalibration(ConfigModel):
     motors: tuple[MotorCalibration, MotorCalibration] = (MotorCalibration(), MotorCalibration())
     # Angle of this section's motor axes (first motor) in the base disk, degrees.
     motor_axes_deg: float = Field(default=0.0, ge=-360.0, le=360.0)
+    # Friction hysteresis of the bend: the section keeps its bend until the map's w moves more than this away
+    # (a 2-D play on w_i); the arm rests where it was last pushed, not where the map says (data/authors logs).
+    hysteresis_deg: float = Field(default=0.0, ge=0.0, le=10.0)
+    # Drag: the fraction of the next (distal) section's bend this section takes on as well (the distal tendons'
+    # tension also bends the sections they pass through); w_i += drag_i · w_{i+1}. Unused on section 3.
+    drag: float = Field(default=0.0, ge=-0.5, le=0.5)
     imu_mount: ImuMount = ImuMount()
 
 

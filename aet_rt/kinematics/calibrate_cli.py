@@ -69,6 +69,8 @@ def _radii(vehicle: Path | None) -> tuple[float, float, float]:
 
 def _print_score(s: HeldOutScore, out: list[str]) -> None:
     flip = f"  [column sign reversed in this log: motor {', '.join(str(j + 1) for j in s.flips)}]" if s.flips else ""
+    if s.turned:
+        flip += f"  [IMU turned 180° about its axis in this log: disk {', '.join(str(i + 1) for i in s.turned)}]"
     out.append(f"  held out {s.name}{flip}")
     out.append(f"    ideal map       {s.ideal.line()}")
     out.append(f"    authors' solver {s.authors_solver.line()}")
@@ -111,7 +113,8 @@ def _run_model(
             _print_score(s, out)
     elif not args.lofo:
         halves = [
-            PreparedLog(p.log, p.flips, p.fit.rows(block_mask(p.fit.t_s, 10.0, False)), p.score) for p in fit_logs
+            PreparedLog(p.log, p.flips, p.fit.rows(block_mask(p.fit.t_s, 10.0, False)), p.score, p.turned)
+            for p in fit_logs
         ]
         res = fit_on(halves, base, radius, model, args.step, args.prior_weight)
         for p in fit_logs:

@@ -107,6 +107,23 @@ def _backlash(_: Sequence[float]) -> list[Param]:
     return [Param(_motor(i, k, "deadband_mm"), 0.0, 2.0, 0.0, 8.0) for i in range(3) for k in (0, 1)]
 
 
+def _hysteresis(_: Sequence[float]) -> list[Param]:
+    return [Param(("sections", i, "hysteresis_deg"), 0.0, 2.0, 0.0, 8.0) for i in range(3)]
+
+
+def _hysteresis_one(_: Sequence[float]) -> list[Param]:
+    paths = [("sections", i, "hysteresis_deg") for i in range(3)]
+    return [Param(paths[0], 0.0, 2.0, 0.0, 8.0, tuple(paths[1:]))]
+
+
+def _drag(_: Sequence[float]) -> list[Param]:
+    return [Param(("sections", i, "drag"), 0.0, 0.1, -0.4, 0.4) for i in (0, 1)]
+
+
+def _drag_distal(_: Sequence[float]) -> list[Param]:
+    return [Param(("sections", 1, "drag"), 0.0, 0.1, -0.4, 0.4)]
+
+
 GROUPS: dict[str, Callable[[Sequence[float]], list[Param]]] = {
     "gains": _gains,
     "section_gains": _section_gains,
@@ -118,10 +135,29 @@ GROUPS: dict[str, Callable[[Sequence[float]], list[Param]]] = {
     "delay": _delay,
     "lag": _lag,
     "backlash": _backlash,
+    "hysteresis": _hysteresis,
+    "hysteresis1": _hysteresis_one,
+    "drag": _drag,
+    "drag2": _drag_distal,
 }
 
 MODELS: dict[str, tuple[str, ...]] = {
     "delay": ("delay",),
+    "hyst": ("hysteresis",),
+    "drag+delay": ("drag", "delay"),
+    "drag2+hyst+delay": ("drag2", "hysteresis", "delay"),
+    "coupling+drag2+hyst+delay": ("coupling", "drag2", "hysteresis", "delay"),
+    "sgains+drag2+hyst+delay": ("section_gains", "drag2", "hysteresis", "delay"),
+    "sgains+drag+delay": ("section_gains", "drag", "delay"),
+    "sgains+drag+hyst+delay": ("section_gains", "drag", "hysteresis", "delay"),
+    "coupling+drag+delay": ("coupling", "drag", "delay"),
+    "drag+hyst+delay": ("drag", "hysteresis", "delay"),
+    "hyst1": ("hysteresis1",),
+    "hyst+delay": ("hysteresis", "delay"),
+    "sgains+hyst+delay": ("section_gains", "hysteresis", "delay"),
+    "sgains+hyst1+delay": ("section_gains", "hysteresis1", "delay"),
+    "sgains+coupling+hyst+delay": ("section_gains", "coupling", "hysteresis", "delay"),
+    "coupling+hyst+delay": ("coupling", "hysteresis", "delay"),
     "backlash": ("backlash",),
     "lag": ("lag",),
     "backlash+delay": ("backlash", "delay"),
@@ -193,18 +229,23 @@ class FitData:
     disks: tuple[int, ...] = (0, 1, 2)  # end disks (0-based) that enter the fit
     # Rows that count (a held-in or held-out segment); the motor dynamics still run over the whole log.
     use: NDArray[np.bool_] | None = None
+    turned: tuple[int, ...] = ()  # 0-based end disks whose IMU this log has turned 180° about its axis
 
     @classmethod
-    def from_log(cls, log: ArmLog, flips: Sequence[int] = (), disks: Sequence[int] = (0, 1, 2)) -> FitData:
+    def from_log(
+        cls, log: ArmLog, flips: Sequence[int] = (), disks: Sequence[int] = (0, 1, 2), turned: Sequence[int] = ()
+    ) -> FitData:
         D = log.D_mm.copy()
         for j in flips:
             D[:, j] = -D[:, j]
         u = gravity_from_pitch_roll(log.imu_pitch_roll_deg)
-        return cls(log.path, log.t_s, D, u, tuple(flips), tuple(disks))
+        for i in turned:
+            u[:, i, :2] = -u[:, i, :2]  # R_z(π) of the IMU frame: gravity's x, y components change sign
+        return cls(log.path, log.t_s, D, u, tuple(flips), tuple(disks), None, tuple(turned))
 
     def rows(self, mask: NDArray[np.bool_]) -> FitData:
         use = mask if self.use is None else (mask & self.use)
-        return FitData(self.name, self.t_s, self.D_mm, self.u_imu, self.flips, self.disks, use)
+        return FitData(self.name, self.t_s, self.D_mm, self.u_imu, self.flips, self.disks, use, self.turned)
 
     def used(self, a: FloatArray) -> FloatArray:
         out: FloatArray = a if self.use is None else a[self.use]
@@ -326,21 +367,3 @@ def _std(J: FloatArray, r: FloatArray, n: int) -> FloatArray:
         return np.full(n, np.nan)
     out: FloatArray = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     return out
-
-
-def audit_signs(
-    cal: ArmCalibration, radius_mm: Sequence[float], log: ArmLog, factor: float = 1.25, margin_deg: float = 2.0
-) -> tuple[int, ...]:
-    """Motor columns whose reversed sign fits this log's IMUs clearly better (a column-convention check).
-
-    Reversing a column is reported when it lowers the mean tilt error of some disk by ``factor`` and by more
-    than ``margin_deg`` without making any disk worse than that margin.
-    """
-    base_err = Summary.of(tilt_errors_deg(cal, radius_mm, FitData.from_log(log))).mean
-    flips = []
-    for j in range(6):
-        err = Summary.of(tilt_errors_deg(cal, radius_mm, FitData.from_log(log, (j,)))).mean
-        better = (err * factor < base_err) & (err + margin_deg < base_err)
-        if np.any(better) and np.all(err <= base_err + margin_deg):
-            flips.append(j)
-    return tuple(flips)

@@ -1,8 +1,9 @@
 """Held-out evaluation of calibration fits: file hold-out, leave-one-file-out, interleaved segments.
 
 Every score reported here is on data the fit did not see. A log whose column sign disagrees with the base
-calibration for some motor (:func:`~aet_rt.kinematics.calibration.audit_signs`) is scored with that column
-reversed (and says so), and the end disks that motor drives are left out of any fit that uses the log.
+calibration for some motor, or an end-disk IMU turned 180° about its axis
+(:func:`~aet_rt.kinematics.calibration_audit.audit_log`), is scored with that corrected (and says so); the end disks
+a reversed motor drives are left out of any fit that uses the log.
 """
 
 from __future__ import annotations
@@ -20,10 +21,10 @@ from aet_rt.kinematics.calibration import (
     FitData,
     FitResult,
     Summary,
-    audit_signs,
     fit_calibration,
     tilt_errors_deg,
 )
+from aet_rt.kinematics.calibration_audit import audit_log
 from aet_rt.kinematics.logs import ArmLog
 
 FloatArray = NDArray[np.float64]
@@ -50,7 +51,8 @@ class PreparedLog:
     log: ArmLog
     flips: tuple[int, ...]
     fit: FitData  # disks driven by a flipped motor left out
-    score: FitData  # all disks, flipped columns corrected
+    score: FitData  # all disks, flipped columns and turned IMUs corrected
+    turned: tuple[int, ...] = ()
 
     @property
     def name(self) -> str:
@@ -60,19 +62,20 @@ class PreparedLog:
 def prepare(logs: Sequence[ArmLog], base: ArmCalibration, radius_mm: Sequence[float], audit: bool) -> list[PreparedLog]:
     out = []
     for log in logs:
-        flips = audit_signs(base, radius_mm, log) if audit else ()
+        turned, flips = audit_log(base, radius_mm, log) if audit else ((), ())
         first_bad = min((j // 2 for j in flips), default=3)
-        fit = FitData.from_log(log, (), tuple(range(first_bad)))
-        out.append(PreparedLog(log, flips, fit, FitData.from_log(log, flips)))
+        fit = FitData.from_log(log, (), tuple(range(first_bad)), turned)
+        out.append(PreparedLog(log, flips, fit, FitData.from_log(log, flips, turned=turned), turned))
     return out
 
 
-def authors_errors(log: ArmLog) -> FloatArray | None:
-    """Tilt error (N, 3) of the authors' own logged estimate, where the log has it."""
+def authors_errors(log: ArmLog, u_imu: FloatArray | None = None) -> FloatArray | None:
+    """Tilt error (N, 3) of the authors' own logged estimate, where the log has it (``u_imu``: corrected IMUs)."""
     est = log.authors_estimate_deg
     if est is None:
         return None
-    u, v = gravity_from_pitch_roll(est), gravity_from_pitch_roll(log.imu_pitch_roll_deg)
+    u = gravity_from_pitch_roll(est)
+    v = gravity_from_pitch_roll(log.imu_pitch_roll_deg) if u_imu is None else u_imu
     out: FloatArray = np.degrees(np.arctan2(np.linalg.norm(np.cross(u, v), axis=-1), np.sum(u * v, axis=-1)))
     return out
 
@@ -85,6 +88,7 @@ class HeldOutScore:
     authors_solver: Summary
     authors_logged: Summary | None
     after: Summary
+    turned: tuple[int, ...] = ()
 
 
 def score(
@@ -93,7 +97,7 @@ def score(
     data = prepared.score if rows is None else prepared.score.rows(rows)
     log = prepared.log if rows is None else prepared.log.select(rows)
     name = prepared.name if rows is None else f"{prepared.name} (held-out segments)"
-    logged = authors_errors(log)
+    logged = authors_errors(log, data.used(data.u_imu))
     return HeldOutScore(
         name,
         prepared.flips,
@@ -101,6 +105,7 @@ def score(
         Summary.of(tilt_errors_deg(authors_solver(), radius_mm, data)),
         None if logged is None else Summary.of(logged),
         Summary.of(tilt_errors_deg(fitted, radius_mm, data)),
+        prepared.turned,
     )
 
 

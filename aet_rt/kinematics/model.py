@@ -18,7 +18,7 @@ from aet_rt.kinematics import attitude, fk, limits, tendons
 from aet_rt.kinematics.errors import KinematicsInputError
 from aet_rt.kinematics.ik import IkParams, IkReason, IkResult, IkSolver, IkTracker
 from aet_rt.kinematics.limits import LimitReport
-from aet_rt.kinematics.motor_map import MotorMap, check_motors
+from aet_rt.kinematics.motor_map import MotorMap, MotorMapFilter, check_motors
 from aet_rt.kinematics.shape import ArmShape
 from aet_rt.kinematics.so3 import FloatArray, rot_y
 
@@ -103,6 +103,14 @@ class ArmModel:
     def shape_from_motors(self, D_mm: FloatArray) -> ArmShape:
         """Shape from the six motor readings (mm), (6,) or (N, 6), through the calibrated map."""
         return self.motor_map.shape_from_motors(D_mm)
+
+    def shape_tracker(self) -> MotorMapFilter:
+        """A streaming estimator (one per consumer): the map plus the calibrated backlash, lag and bend hysteresis.
+
+        :meth:`shape_from_motors` is the memoryless map; the hysteresis needs the history, so the 500 Hz shape
+        estimate runs through one of these.
+        """
+        return MotorMapFilter(self.calibration, tuple(self.geometry.radii_m))
 
     def motors_from_shape(self, shape: ArmShape | FloatArray) -> FloatArray:
         """Motor readings (mm) that produce ``shape`` (the inverse map), (..., 6)."""

@@ -57,6 +57,21 @@ def gain_matrix(cal: ArmCalibration, radii_m: float | Sequence[float]) -> FloatA
     return G
 
 
+def drag_matrix(cal: ArmCalibration) -> FloatArray:
+    """I + K (6×6, block-upper-bidiagonal): w = (I + K)·w_map.
+
+    Section i takes on drag_i of section i+1's mapped bend and section i+1 keeps the rest, so the distal disk's
+    tilt (≈ the sum of the bends its tendons pass) is unchanged to first order: the tendon length constraint.
+    """
+    out = np.eye(N_MOTORS)
+    for i in range(N_SECTIONS - 1):
+        k = cal.sections[i].drag
+        nxt = slice(2 * i + 2, 2 * i + 4)
+        out[2 * i : 2 * i + 2, nxt] = k * np.eye(2)
+        out[nxt, nxt] -= k * np.eye(2)
+    return out
+
+
 def offsets_m(cal: ArmCalibration) -> FloatArray:
     return np.array([m.offset_mm * MM for sec in cal.sections for m in sec.motors])
 
@@ -80,6 +95,7 @@ class MotorMap:
 
     G: FloatArray
     D0_m: FloatArray
+    drag: FloatArray = field(default_factory=lambda: np.eye(N_MOTORS))  # I + K, see :func:`drag_matrix`
     _G_inv_blocks: tuple[FloatArray, ...] = field(repr=False, default=())
 
     @classmethod
@@ -88,12 +104,12 @@ class MotorMap:
         G = gain_matrix(cal, radii_m)
         blocks = (G[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] for i in range(N_SECTIONS))
         inv = tuple(np.asarray(np.linalg.inv(b), dtype=np.float64) for b in blocks)
-        return cls(G=G, D0_m=offsets_m(cal), _G_inv_blocks=inv)
+        return cls(G=G, D0_m=offsets_m(cal), drag=drag_matrix(cal), _G_inv_blocks=inv)
 
     def shape_from_motors(self, D_mm: object) -> ArmShape:
         """w from motor readings (mm, logs' order and sign), D of shape (6,) or (N, 6)."""
         D = check_motors(D_mm) * MM
-        q = -(D - self.D0_m) @ self.G.T
+        q = -(D - self.D0_m) @ (self.drag @ self.G).T
         return ArmShape(q.reshape(*q.shape[:-1], N_SECTIONS, 2))
 
     def motors_from_shape(self, shape: ArmShape) -> FloatArray:
@@ -101,6 +117,7 @@ class MotorMap:
         q = shape.q
         if not np.all(np.isfinite(q)):
             raise KinematicsInputError("shape", "contains NaN or inf")
+        q = np.asarray(np.linalg.solve(self.drag, q.reshape(-1, N_MOTORS).T).T.reshape(q.shape), dtype=np.float64)
         d = np.zeros(q.shape)
         for i in range(N_SECTIONS):
             blk = slice(2 * i, 2 * i + 2)
@@ -139,16 +156,19 @@ class _DynState:
 
 
 class MotorMapFilter:
-    """Streaming D → w with the calibrated backlash (play) and first-order lag per motor."""
+    """Streaming D → w with the calibrated backlash (play) and lag per motor and the bend hysteresis per section."""
 
     def __init__(self, cal: ArmCalibration, radii_m: float | Sequence[float]) -> None:
         self.map = MotorMap.from_calibration(cal, radii_m)
         play, tau = _motor_params(cal)
         self._state = _DynState(play, tau)
+        self._hysteresis = hysteresis_rad(cal)
+        self._held: FloatArray | None = None
 
     def reset(self) -> None:
         self._state.out = None
         self._state.lagged = None
+        self._held = None
 
     def update(self, D_mm: object, dt: float) -> ArmShape:
         """One reading (6,) taken ``dt`` s after the previous one (ignored on the first call)."""
@@ -158,7 +178,9 @@ class MotorMapFilter:
         if not (np.isfinite(dt) and dt >= 0.0):
             raise KinematicsInputError("dt", f"must be finite and >= 0, got {dt}")
         eff = self._state.step(D * MM, float(dt))
-        return self.map.shape_from_motors(eff / MM)
+        w = self.map.shape_from_motors(eff / MM).w
+        self._held = w.copy() if self._held is None else play_step(self._held, w, self._hysteresis)
+        return ArmShape(self._held)
 
 
 def compensate_motors(cal: ArmCalibration, D_mm: object, t_s: object) -> FloatArray:
@@ -181,6 +203,39 @@ def compensate_motors(cal: ArmCalibration, D_mm: object, t_s: object) -> FloatAr
     return result
 
 
+def hysteresis_rad(cal: ArmCalibration) -> FloatArray:
+    return np.radians([sec.hysteresis_deg for sec in cal.sections])
+
+
+def play_step(held: FloatArray, w: FloatArray, radius: FloatArray) -> FloatArray:
+    """One step of the 2-D play per section: ``held`` (3, 2) follows ``w`` only beyond ``radius`` (3,) rad."""
+    d = w - held
+    n = np.hypot(d[:, 0], d[:, 1])
+    pull = np.where(n > radius, 1.0 - radius / np.where(n > 0.0, n, 1.0), 0.0)
+    out: FloatArray = held + pull[:, None] * d
+    return out
+
+
+def bend_play(w: FloatArray, radius: FloatArray) -> FloatArray:
+    """The play over a run: w (N, 3, 2) → the bends the sections hold, starting at the first sample."""
+    if not np.any(radius > 0.0) or w.shape[0] == 0:
+        return w
+    rows = w.reshape(w.shape[0], -1).tolist()  # plain floats: the recursion is sequential, numpy per step is slow
+    rad = [float(r) for r in radius]
+    held = list(rows[0])
+    out: list[float] = []
+    for row in rows:
+        for i in range(N_SECTIONS):
+            dx, dy = row[2 * i] - held[2 * i], row[2 * i + 1] - held[2 * i + 1]
+            n = (dx * dx + dy * dy) ** 0.5
+            if n > rad[i]:
+                f = 1.0 - rad[i] / n
+                held[2 * i] += f * dx
+                held[2 * i + 1] += f * dy
+        out.extend(held)
+    return np.array(out, dtype=np.float64).reshape(w.shape)
+
+
 def align_to_imu(cal: ArmCalibration, D_mm: FloatArray, t_s: FloatArray) -> FloatArray:
     """The readings the IMU columns correspond to: D at t − ``imu_delay_s`` (linear interpolation, held at ends)."""
     if cal.imu_delay_s == 0.0:
@@ -196,4 +251,5 @@ def shape_from_log(
     D = compensate_motors(cal, D_mm, t_s)
     if align:
         D = align_to_imu(cal, D, np.asarray(t_s, dtype=np.float64))
-    return MotorMap.from_calibration(cal, radii_m).shape_from_motors(D)
+    w = MotorMap.from_calibration(cal, radii_m).shape_from_motors(D).w
+    return ArmShape(bend_play(w, hysteresis_rad(cal)))

@@ -10,7 +10,8 @@ import yaml
 from calib_data import authors_file
 
 from aet_rt.config.calibration import LOG_CONVENTIONS, ArmCalibration
-from aet_rt.kinematics.calibration import FitData, Summary, audit_signs, fit_calibration, tilt_errors_deg
+from aet_rt.kinematics.calibration import FitData, Summary, fit_calibration, tilt_errors_deg
+from aet_rt.kinematics.calibration_audit import audit_signs
 from aet_rt.kinematics.calibration_errors import CalibrationError, FitError
 from aet_rt.kinematics.calibration_run import authors_solver, block_mask
 from aet_rt.kinematics.calibration_yaml import replace_calibration

@@ -1,0 +1,87 @@
+"""Distal drag, bend hysteresis and the per-log IMU-turn audit (the calibration model of issue #5)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from calib_data import authors_file
+
+from aet_rt.config.calibration import ArmCalibration, SectionCalibration
+from aet_rt.kinematics.calibration_audit import audit_imu_turns, audit_log
+from aet_rt.kinematics.calibration_run import authors_solver
+from aet_rt.kinematics.logs import load_log
+from aet_rt.kinematics.motor_map import MotorMap, MotorMapFilter, bend_play, shape_from_log
+
+RADIUS = (25.0, 25.0, 25.0)
+
+
+def _with(cal: ArmCalibration, **per_section: tuple[float, float, float]) -> ArmCalibration:
+    secs = tuple(
+        s.model_copy(update={k: v[i] for k, v in per_section.items()}) for i, s in enumerate(cal.sections)
+    )
+    return cal.model_copy(update={"sections": secs})
+
+
+def test_drag_moves_bend_proximally_and_keeps_distal_tilt() -> None:
+    base = authors_solver()
+    dragged = _with(base, drag=(0.1, 0.2, 0.0))
+    D = np.array([0.0, 0.0, 0.0, 0.0, 3.0, -2.0])  # a small section-3 bend only
+    w0 = MotorMap.from_calibration(base, 0.025).shape_from_motors(D).w
+    w1 = MotorMap.from_calibration(dragged, 0.025).shape_from_motors(D).w
+    assert np.allclose(w0[:2], 0.0) and np.linalg.norm(w0[2]) > 0.05
+    assert np.allclose(w1[1], 0.2 * w0[2]) and np.allclose(w1[2], 0.8 * w0[2])  # section 2 takes 20 %
+    assert np.allclose(w1[0], 0.0)  # section 1 follows section 2's *mapped* bend, which is zero here
+    assert np.allclose(w1.sum(axis=0), w0.sum(axis=0))  # the distal disk's tilt (small angles) is unchanged
+
+
+@pytest.mark.parametrize("drag", [(0.0, 0.0, 0.0), (0.06, 0.12, 0.0), (-0.2, 0.3, 0.0)])
+def test_round_trip_with_drag(drag: tuple[float, float, float]) -> None:
+    mm = MotorMap.from_calibration(_with(authors_solver(), drag=drag), RADIUS[0] * 1e-3)
+    rng = np.random.default_rng(3)
+    D = rng.uniform(-20.0, 20.0, size=(50, 6))
+    assert np.allclose(mm.motors_from_shape(mm.shape_from_motors(D)), D, atol=1e-9)
+
+
+def test_play_holds_the_bend_until_pushed_past_it() -> None:
+    rho = np.radians([2.0, 0.0, 1.0])
+    t = np.linspace(0.0, 1.0, 201)
+    w = np.zeros((t.size, 3, 2))
+    w[:, :, 0] = np.radians(30.0) * np.sin(np.pi * t)[:, None]  # out to 30° and back to straight
+    held = bend_play(w, rho)
+    assert np.allclose(held[-1, 1], 0.0)  # no play: back to straight
+    assert np.degrees(held[-1, 0, 0]) == pytest.approx(2.0, abs=1e-9)  # stays 2° bent, where it was pushed
+    assert np.degrees(held[-1, 2, 0]) == pytest.approx(1.0, abs=1e-9)
+    assert np.all(np.linalg.norm(held - w, axis=-1) <= rho + 1e-12)
+
+
+def test_stream_equals_batch_with_hysteresis_and_drag() -> None:
+    log = load_log(authors_file("7-")).select(slice(0, 1500))
+    cal = _with(authors_solver(), drag=(0.06, 0.12, 0.0), hysteresis_deg=(0.4, 1.2, 0.9))
+    batch = shape_from_log(cal, 0.025, log.D_mm, log.t_s, align=False).w
+    f = MotorMapFilter(cal, 0.025)
+    dts = np.diff(log.t_s, prepend=log.t_s[0])
+    stream = np.stack([f.update(d, float(dt)).w for d, dt in zip(log.D_mm, dts, strict=True)])
+    assert np.allclose(stream, batch, atol=1e-12)
+    plain = MotorMap.from_calibration(cal, 0.025).shape_from_motors(log.D_mm).w
+    assert np.abs(stream - plain).max() > np.radians(0.5)  # the hysteresis acts
+    f.reset()
+    assert np.allclose(f.update(log.D_mm[200], 0.01).w, plain[200])
+
+
+def test_audit_finds_a_turned_imu_and_not_on_clean_logs() -> None:
+    log = load_log(authors_file("7-"))
+    base = authors_solver()
+    assert audit_log(base, RADIUS, log) == ((), ())
+    pr = log.imu_pitch_roll_deg.copy()
+    # the IMU on disk 3 turned by 180° about its axis: pitch → −pitch, roll → −roll (gravity's x, y flip)
+    pr[:, 2, :] = -pr[:, 2, :]
+    assert audit_imu_turns(base, RADIUS, replace(log, imu_pitch_roll_deg=pr)) == (2,)
+
+
+def test_config_refuses_bad_drag_and_hysteresis() -> None:
+    with pytest.raises(ValueError):
+        SectionCalibration(hysteresis_deg=-1.0)
+    with pytest.raises(ValueError):
+        SectionCalibration(drag=0.9)
