@@ -9,11 +9,16 @@ S_i = diag(sign) of the section's two motors, K_i = diag(1/r) of their effective
 section's motor axes in the base disk, ψ the base rotation (a pure β offset), c_i the coupling of each motor to
 the previous section's reading and P_i = S_i Q(θ_i)ᵀ Q(θ_{i−1}) S_{i−1} the previous section's reading expressed
 in this section's motor axes (so c = 1 with equal radii is eq. (3): w_i = −(m_i − m_{i−1})).
-This is w = −G·(D − D0) with G 6×6 block-lower-bidiagonal. The defaults are the literal eq. (3) map
-(sign +1, angle 0, coupling 1, geometric radius, no lag); the logs' own conventions are :data:`LOG_CONVENTIONS`.
+This is w_map = −G·(D − D0) with G 6×6 block-lower-bidiagonal. Distal drag then moves a share κ_i of section
+i+1's bend into section i (its tendons' tension bends the sections they pass), keeping the distal tilt:
+w_i = w_map,i + κ_i w_map,i+1 − κ_{i−1} w_map,i, i.e. w = (I + K)·w_map. The defaults are the literal eq. (3)
+map (sign +1, angle 0, coupling 1, geometric radius, no drag, no lag); the logs' own conventions are
+:data:`LOG_CONVENTIONS`.
 
-Beyond the map: per-motor backlash (a play of ``deadband_mm``) and first-order lag (``lag_s``), a fixed delay of
-the IMU columns relative to the encoders, and a small mounting rotation of each end-disk IMU.
+Beyond the map, with memory: per-motor backlash (a play of ``deadband_mm``) and first-order lag (``lag_s``), and
+per-section bend hysteresis (a 2-D play of ``hysteresis_deg`` on w_i: friction keeps the bend where it was last
+pushed). For comparison with the IMUs only: a fixed delay of the IMU columns relative to the encoders and a small
+mounting rotation of each end-disk IMU.
 """
 
 from __future__ import annotations
@@ -75,8 +80,13 @@ class FitRecord(ConfigModel):
     held_out_p95_deg: tuple[float, float, float] | None = None
     ideal_mean_deg: tuple[float, float, float] | None = None
     authors_mean_deg: tuple[float, float, float] | None = None
-    # One standard deviation per fitted parameter, keyed by its path (e.g. "sections[1].motors[0].coupling").
+    # One standard deviation per fitted parameter, keyed by its path (e.g. "sections[1].motors[0].coupling"):
+    # the formal one of the final fit, and the jackknife one over the leave-one-file-out fits (the honest one).
     std: dict[str, float] = Field(default_factory=dict)
+    fold_std: dict[str, float] = Field(default_factory=dict)
+    # Per held-out file: mean tilt error per disk, calibrated and the authors' solver.
+    per_file_mean_deg: dict[str, tuple[float, float, float]] = Field(default_factory=dict)
+    per_file_authors_deg: dict[str, tuple[float, float, float]] = Field(default_factory=dict)
 
 
 class ArmCalibration(ConfigModel):

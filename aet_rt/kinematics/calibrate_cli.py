@@ -27,6 +27,7 @@ from aet_rt.kinematics.calibration_run import (
     authors_solver,
     block_mask,
     fit_on,
+    fold_std,
     leave_one_file_out,
     prepare,
     score,
@@ -36,6 +37,7 @@ from aet_rt.kinematics.calibration_yaml import write_calibration
 from aet_rt.kinematics.logs import load_log
 
 DEFAULT_RADIUS_MM = 25.0
+DEFAULT_MODEL = "drag+hyst+delay"  # chosen by leave-one-file-out (aet_rt/kinematics/calibration.py)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -47,7 +49,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--base", choices=("authors", "ideal"), default="authors", help="start and prior of the fit")
     p.add_argument("--vehicle", type=Path, help="vehicle YAML for the tendon radii (default 25 mm)")
     p.add_argument("--step", type=int, default=8, help="use every STEP-th sample in the cost")
-    p.add_argument("--prior-weight", type=float, default=10.0, help="pull towards the base (chosen by LOFO)")
+    p.add_argument("--prior-weight", type=float, default=1.0, help="pull towards the base (chosen by LOFO)")
     p.add_argument("--no-audit", action="store_true", help="skip the per-log column-sign audit")
     p.add_argument("--write", type=Path, help="vehicle YAML whose calibration block to replace")
     return p
@@ -79,10 +81,13 @@ def _print_score(s: HeldOutScore, out: list[str]) -> None:
     out.append(f"    calibrated      {s.after.line()}")
 
 
-def _params(res: FitResult, out: list[str]) -> None:
-    out.append(f"  {res.n_parameters} parameters:")
-    for p, x, s in zip(res.params, res.x, res.std, strict=True):
-        out.append(f"    {p.name:42s} {x:9.4f} ± {s:.4f}")
+def _params(res: FitResult, out: list[str], folds: Sequence[FitResult]) -> None:
+    jack = fold_std(folds)
+    note = " (formal ± , then ± over the leave-one-file-out fits)" if jack is not None else " (formal ±)"
+    out.append(f"  {res.n_parameters} parameters{note}:")
+    for k, (p, x, s) in enumerate(zip(res.params, res.x, res.std, strict=True)):
+        extra = "" if jack is None else f"  ± {jack[k]:.4f}"
+        out.append(f"    {p.name:42s} {x:9.4f} ± {s:.4f}{extra}")
 
 
 def _pooled(scores: Sequence[HeldOutScore]) -> str:
@@ -101,10 +106,12 @@ def _run_model(
     base = authors_solver() if args.base == "authors" else LOG_CONVENTIONS
     out = [f"model {model} (base: {args.base})"]
     scores: list[HeldOutScore] = []
+    folds: list[FitResult] = []
     if args.lofo:
-        for s, _ in leave_one_file_out(fit_logs + held, base, radius, model, args.step, args.prior_weight):
+        for s, res in leave_one_file_out(fit_logs + held, base, radius, model, args.step, args.prior_weight):
             _print_score(s, out)
             scores.append(s)
+            folds.append(res)
         out.append(f"  LOFO: {_pooled(scores)}")
     if held:
         res = fit_on(fit_logs, base, radius, model, args.step, args.prior_weight)
@@ -122,10 +129,10 @@ def _run_model(
             _print_score(s, out)
             scores.append(s)
     final = fit_on(fit_logs, base, radius, model, args.step, args.prior_weight)
-    _params(final, out)
+    _params(final, out, folds)
     names = [h.name for h in held] if held else [p.name for p in fit_logs]
     scheme = "leave-one-file-out" if args.lofo and not held else ("held-out files" if held else "odd 10-s blocks")
-    return with_record(final, scores, names, scheme), out
+    return with_record(final, scores, names, scheme, folds), out
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -136,7 +143,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         fit_logs = prepare([load_log(p) for p in args.logs], base, radius, not args.no_audit)
         held = prepare([load_log(p) for p in args.holdout], base, radius, not args.no_audit)
         results = []
-        for model in args.model or ["sgains+delay"]:
+        for model in args.model or [DEFAULT_MODEL]:
             cal, lines = _run_model(model, args, fit_logs, held, radius)
             print("\n".join(lines), flush=True)
             results.append(cal)

@@ -6,13 +6,17 @@ u_model − u_imu (≈ the angle for small errors) with a soft-L1 loss, each fil
 pulling every parameter to its nominal value (so an unexcited parameter stays put instead of wandering).
 Parameter groups are named (:data:`GROUPS`) and combined into models (:data:`MODELS`) compared by held-out error.
 
-Findings on data/authors (leave-one-file-out over files 1, 2, 3, 7; mean tilt error per disk, degrees): the logs
-are mutually inconsistent beyond a few tenths of a degree (section-1 gain ≈ 22 mm in the multi-section file 1,
-25 mm in file 7, 28 mm in files 2/3; motor 5 counts the other way in files 2/3), so per-motor radii, couplings,
-tendon angles, IMU mounts, backlash and lag all fit their own file and lose on the held-out one. What carries
-over: one effective radius per section, pulled towards the authors' solver (prior weight 10), and a small IMU
-delay: 4 parameters, pooled held-out 4.06/5.30/9.26 against the authors' 4.14/6.09/9.49, every disk better in
-3 of 4 held-out files (file 7: 2.42/2.54/3.45 vs 2.51/3.24/3.86); the multi-section file 1 loses 0.1–0.3°.
+Findings on data/authors (leave-one-file-out over files 1, 2, 3, 7; mean tilt error per disk, degrees):
+files 2 and 3 read the third IMU turned 180° about its axis (:mod:`~aet_rt.kinematics.calibration_audit`; this
+was earlier taken for a reversed motor-5 column). Once that is corrected, two effects carry from file to file:
+the tendons of a section also bend the section they pass through (distal drag, tendon-length conserving:
+κ2 ≈ 0.12 of section 3's bend goes into section 2, κ1 ≈ 0.03 of section 2's into section 1), and friction
+holds each bend within ~0.4–1.2° of where it was last pushed (per-section 2-D play), plus a ~10 ms IMU delay:
+6 parameters, the authors' map otherwise fixed. Held out, the multi-section file 1 goes from 4.36/5.81/5.41
+(authors' solver) to 3.88/4.48/5.02 and file 7 from 2.51/3.24/3.86 to 2.37/2.16/3.74; on files 2/3 the
+second disk halves and the third loses 0.1–0.2°. Free couplings, per-motor radii, section gains, tendon
+angles, IMU mounts, motor backlash and lag fit their own files and lose on a held-out one (file 1's third disk
+rises to 5.5–7°).
 """
 
 from __future__ import annotations
@@ -120,6 +124,11 @@ def _drag(_: Sequence[float]) -> list[Param]:
     return [Param(("sections", i, "drag"), 0.0, 0.1, -0.4, 0.4) for i in (0, 1)]
 
 
+def _drag_tight(_: Sequence[float]) -> list[Param]:
+    # κ1 (section 2 on section 1) is pulled harder to 0: files 2/3 (extreme bends) ask for 0.05–0.07, file 7 for less
+    return [Param(("sections", 0, "drag"), 0.0, 0.02, -0.4, 0.4), Param(("sections", 1, "drag"), 0.0, 0.1, -0.4, 0.4)]
+
+
 def _drag_distal(_: Sequence[float]) -> list[Param]:
     return [Param(("sections", 1, "drag"), 0.0, 0.1, -0.4, 0.4)]
 
@@ -139,19 +148,19 @@ GROUPS: dict[str, Callable[[Sequence[float]], list[Param]]] = {
     "hysteresis1": _hysteresis_one,
     "drag": _drag,
     "drag2": _drag_distal,
+    "drag_tight": _drag_tight,
 }
 
 MODELS: dict[str, tuple[str, ...]] = {
     "delay": ("delay",),
     "hyst": ("hysteresis",),
-    "drag+delay": ("drag", "delay"),
+    "drag+delay": ("drag_tight", "delay"),
     "drag2+hyst+delay": ("drag2", "hysteresis", "delay"),
+    "drag+hyst+delay": ("drag_tight", "hysteresis", "delay"),  # the shipped model
     "coupling+drag2+hyst+delay": ("coupling", "drag2", "hysteresis", "delay"),
     "sgains+drag2+hyst+delay": ("section_gains", "drag2", "hysteresis", "delay"),
-    "sgains+drag+delay": ("section_gains", "drag", "delay"),
-    "sgains+drag+hyst+delay": ("section_gains", "drag", "hysteresis", "delay"),
-    "coupling+drag+delay": ("coupling", "drag", "delay"),
-    "drag+hyst+delay": ("drag", "hysteresis", "delay"),
+    "sgains+drag+hyst+delay": ("section_gains", "drag_tight", "hysteresis", "delay"),
+    "dragfree+hyst+delay": ("drag", "hysteresis", "delay"),
     "hyst1": ("hysteresis1",),
     "hyst+delay": ("hysteresis", "delay"),
     "sgains+hyst+delay": ("section_gains", "hysteresis", "delay"),

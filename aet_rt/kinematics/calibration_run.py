@@ -109,10 +109,29 @@ def score(
     )
 
 
+def _r3(a: FloatArray) -> tuple[float, float, float]:
+    return (round(float(a[0]), 3), round(float(a[1]), 3), round(float(a[2]), 3))
+
+
+def fold_std(folds: Sequence[FitResult]) -> FloatArray | None:
+    """Jackknife standard deviation of the parameters over leave-one-out fits (None for fewer than 2)."""
+    if len(folds) < 2:
+        return None
+    x = np.stack([f.x for f in folds])
+    n = x.shape[0]
+    out: FloatArray = np.sqrt((n - 1) / n * np.sum((x - x.mean(0)) ** 2, axis=0))
+    return out
+
+
 def with_record(
-    result: FitResult, scores: Sequence[HeldOutScore], held_out: Sequence[str], scheme: str = "held-out files"
+    result: FitResult,
+    scores: Sequence[HeldOutScore],
+    held_out: Sequence[str],
+    scheme: str = "held-out files",
+    folds: Sequence[FitResult] = (),
 ) -> ArmCalibration:
-    """The fitted calibration carrying its provenance, parameter std and pooled held-out score."""
+    """The fitted calibration carrying its provenance, parameter std and held-out scores (per file and pooled)."""
+    jack = fold_std(folds)
     rec = FitRecord(
         fitted_from=tuple(Path(n).name for n in result.fitted_from),
         held_out=tuple(held_out),
@@ -123,6 +142,9 @@ def with_record(
         ideal_mean_deg=_mean3([s.ideal.mean for s in scores]),
         authors_mean_deg=_mean3([s.authors_solver.mean for s in scores]),
         std={p.name: float(f"{s:.4g}") for p, s in zip(result.params, result.std, strict=True)},
+        fold_std={} if jack is None else {p.name: float(f"{s:.4g}") for p, s in zip(result.params, jack, strict=True)},
+        per_file_mean_deg={s.name: _r3(s.after.mean) for s in scores},
+        per_file_authors_deg={s.name: _r3(s.authors_solver.mean) for s in scores},
     )
     return result.calibration.model_copy(update={"fit": rec})
 
@@ -141,8 +163,10 @@ def fit_on(
     model: str,
     step: int,
     prior_weight: float,
+    loss_scale_deg: float = 3.0,
 ) -> FitResult:
-    return fit_calibration([p.fit for p in train], base, radius_mm, model, step=step, prior_weight=prior_weight)
+    data = [p.fit for p in train]
+    return fit_calibration(data, base, radius_mm, model, step, prior_weight, loss_scale_deg)
 
 
 def leave_one_file_out(
@@ -152,11 +176,12 @@ def leave_one_file_out(
     model: str,
     step: int,
     prior_weight: float,
+    loss_scale_deg: float = 3.0,
 ) -> list[tuple[HeldOutScore, FitResult]]:
     out = []
     for k, held in enumerate(prepared):
         train = [p for j, p in enumerate(prepared) if j != k]
-        res = fit_on(train, base, radius_mm, model, step, prior_weight)
+        res = fit_on(train, base, radius_mm, model, step, prior_weight, loss_scale_deg)
         out.append((score(res.calibration, held, radius_mm), res))
     return out
 

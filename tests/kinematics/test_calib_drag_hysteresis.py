@@ -85,3 +85,29 @@ def test_config_refuses_bad_drag_and_hysteresis() -> None:
         SectionCalibration(hysteresis_deg=-1.0)
     with pytest.raises(ValueError):
         SectionCalibration(drag=0.9)
+
+
+def test_shipped_config_model_uses_drag_and_hysteresis() -> None:
+    """ArmModel.from_config carries the calibrated drag in its map and the hysteresis in its streaming tracker."""
+    from pathlib import Path
+
+    from aet_rt.config import load_config
+    from aet_rt.kinematics.model import ArmModel
+
+    root = Path(__file__).resolve().parents[2]
+    model = ArmModel.from_config(load_config(root / "configs" / "vehicle.yaml"))
+    cal = model.calibration
+    drag = [s.drag for s in cal.sections]
+    hyst = np.radians([s.hysteresis_deg for s in cal.sections])
+    no_drag = tuple(s.model_copy(update={"drag": 0.0}) for s in cal.sections)
+    plain = MotorMap.from_calibration(cal.model_copy(update={"sections": no_drag}), tuple(model.geometry.radii_m))
+    D = np.array([0.0, 0.0, 0.0, 0.0, 10.0, 0.0])
+    w = model.shape_from_motors(D).w
+    assert drag[1] > 0.0 and np.all(hyst > 0.0)
+    assert np.allclose(w[1], drag[1] * plain.shape_from_motors(D).w[2])
+    tracker = model.shape_tracker()
+    tracker.update(np.zeros(6), 0.0)
+    out = tracker.update(np.array([-20.0, 0.0, 0.0, 0.0, 0.0, 0.0]), 0.01).w  # a big step, then back to zero
+    back = tracker.update(np.zeros(6), 0.01).w
+    assert np.linalg.norm(out[0]) > 0.3
+    assert np.linalg.norm(back[0]) == pytest.approx(hyst[0], abs=1e-9)  # section 1 stays bent by its play
