@@ -111,3 +111,18 @@ def test_shipped_config_model_uses_drag_and_hysteresis() -> None:
     back = tracker.update(np.zeros(6), 0.01).w
     assert np.linalg.norm(out[0]) > 0.3
     assert np.linalg.norm(back[0]) == pytest.approx(hyst[0], abs=1e-9)  # section 1 stays bent by its play
+
+
+def test_single_section_fit_generalises_to_the_multi_section_log() -> None:
+    """Fitted on files 2, 3, 7 only (one section at a time), the shipped model beats the authors' solver on every
+    disk of the multi-section file 1 it never saw."""
+    from aet_rt.kinematics.calibration_run import fit_on, prepare, score
+
+    base = authors_solver()
+    logs = [load_log(authors_file(p)) for p in ("1-", "2-", "3-", "7-")]
+    prepared = prepare(logs, base, RADIUS, audit=True)
+    assert [p.turned for p in prepared] == [(), (2,), (2,), ()]
+    res = fit_on(prepared[1:], base, RADIUS, "drag+hyst+delay", step=40, prior_weight=1.0)
+    held = score(res.calibration, prepared[0], RADIUS)
+    assert np.all(held.after.mean < held.authors_solver.mean)
+    assert 0.05 < res.calibration.sections[1].drag < 0.2  # section 3 drags section 2 by roughly a tenth
