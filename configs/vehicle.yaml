@@ -34,25 +34,26 @@ vehicle:
       - {sign: 1, offset_mm: 0.0, effective_radius_mm: 23.80952381, coupling: 1.0, deadband_mm: 0.0, lag_s: 0.0}
       - {sign: -1, offset_mm: 0.0, effective_radius_mm: 23.80952381, coupling: 1.0, deadband_mm: 0.0, lag_s: 0.0}
       motor_axes_deg: -90.0
-      hysteresis_deg: 0.6252267852
-      drag: 0.04108360168
+      hysteresis_deg: 0.6480995715
+      drag: 0.02872385522
       imu_mount: {tilt_x_deg: 0.0, tilt_y_deg: 0.0, yaw_deg: 0.0}
     - motors:
       - {sign: 1, offset_mm: 0.0, effective_radius_mm: 24.03846154, coupling: 0.875, deadband_mm: 0.0, lag_s: 0.0}
       - {sign: -1, offset_mm: 0.0, effective_radius_mm: 24.03846154, coupling: 0.875, deadband_mm: 0.0, lag_s: 0.0}
       motor_axes_deg: 0.0
-      hysteresis_deg: 1.301847758
-      drag: 0.1243013766
+      hysteresis_deg: 1.441866376
+      drag: 0.13109933
       imu_mount: {tilt_x_deg: 0.0, tilt_y_deg: 0.0, yaw_deg: 0.0}
     - motors:
       - {sign: 1, offset_mm: 0.0, effective_radius_mm: 20.83333333, coupling: 0.625, deadband_mm: 0.0, lag_s: 0.0}
       - {sign: -1, offset_mm: 0.0, effective_radius_mm: 20.83333333, coupling: 0.625, deadband_mm: 0.0, lag_s: 0.0}
       motor_axes_deg: 90.0
-      hysteresis_deg: 1.014526978
+      hysteresis_deg: 0.9702691598
       drag: 0.0
       imu_mount: {tilt_x_deg: 0.0, tilt_y_deg: 0.0, yaw_deg: 0.0}
     base_yaw_deg: 0.0
-    imu_delay_s: 0.009758385557
+    drag_from: own
+    imu_delay_s: 0.009599844105
     fit:
       fitted_from: [1-Figure4a-arm_basis_verification.csv, 2-Figure4b-arm_max_bending_angle.csv, 3-Figure4c-arm_max_move_speed.csv,
         7-Figure5a-arm_single_config_evaluation.csv]
@@ -60,19 +61,19 @@ vehicle:
         7-Figure5a-arm_single_config_evaluation.csv]
       model: 'drag+hyst+delay; prior weight 1; held-out scores: leave-one-file-out'
       n_parameters: 6
-      held_out_mean_deg: [3.602, 3.542, 4.961]
-      held_out_p95_deg: [14.062, 8.76, 12.841]
+      held_out_mean_deg: [3.866, 4.354, 4.876]
+      held_out_p95_deg: [15.191, 12.458, 12.794]
       ideal_mean_deg: [3.805, 7.304, 9.97]
       authors_mean_deg: [4.145, 6.091, 5.002]
-      std: {'sections[0].drag': 0.0007917, 'sections[1].drag': 0.0007921, 'sections[0].hysteresis_deg': 0.0245, 'sections[1].hysteresis_deg': 0.03126,
-        'sections[2].hysteresis_deg': 0.04432, imu_delay_s: 0.0003371}
-      fold_std: {'sections[0].drag': 0.0114, 'sections[1].drag': 0.01254, 'sections[0].hysteresis_deg': 0.1444, 'sections[1].hysteresis_deg': 0.1477,
-        'sections[2].hysteresis_deg': 0.07835, imu_delay_s: 0.00739}
+      std: {'sections[0].drag': 0.0009305, 'sections[1].drag': 0.001077, 'sections[0].hysteresis_deg': 0.02619, 'sections[1].hysteresis_deg': 0.03399,
+        'sections[2].hysteresis_deg': 0.04711, imu_delay_s: 0.000357}
+      fold_std: {'sections[0].drag': 0.01176, 'sections[1].drag': 0.01619, 'sections[0].hysteresis_deg': 0.2748, 'sections[1].hysteresis_deg': 0.1202,
+        'sections[2].hysteresis_deg': 0.122, imu_delay_s: 0.008587}
       per_file_mean_deg:
-        1-Figure4a-arm_basis_verification.csv: [3.881, 4.483, 5.02]
-        2-Figure4b-arm_max_bending_angle.csv: [3.645, 4.127, 6.192]
-        3-Figure4c-arm_max_move_speed.csv: [4.514, 3.402, 4.893]
-        7-Figure5a-arm_single_config_evaluation.csv: [2.368, 2.156, 3.739]
+        1-Figure4a-arm_basis_verification.csv: [3.985, 4.208, 4.951]
+        2-Figure4b-arm_max_bending_angle.csv: [4.104, 5.758, 6.042]
+        3-Figure4c-arm_max_move_speed.csv: [5.018, 4.599, 4.756]
+        7-Figure5a-arm_single_config_evaluation.csv: [2.36, 2.851, 3.755]
       per_file_authors_deg:
         1-Figure4a-arm_basis_verification.csv: [4.36, 5.81, 5.406]
         2-Figure4b-arm_max_bending_angle.csv: [4.326, 8.155, 6.049]

@@ -10,10 +10,11 @@ section's motor axes in the base disk, ψ the base rotation (a pure β offset), 
 the previous section's reading and P_i = S_i Q(θ_i)ᵀ Q(θ_{i−1}) S_{i−1} the previous section's reading expressed
 in this section's motor axes (so c = 1 with equal radii is eq. (3): w_i = −(m_i − m_{i−1})).
 This is w_map = −G·(D − D0) with G 6×6 block-lower-bidiagonal. Distal drag then moves a share κ_i of section
-i+1's bend into section i (its tendons' tension bends the sections they pass), keeping the distal tilt:
-w_i = w_map,i + κ_i w_map,i+1 − κ_{i−1} w_map,i, i.e. w = (I + K)·w_map. The defaults are the literal eq. (3)
-map (sign +1, angle 0, coupling 1, geometric radius, no drag, no lag); the logs' own conventions are
-:data:`LOG_CONVENTIONS`.
+i+1's own-tendon term o_{i+1} = −G_{i+1,i+1}·d_{i+1} (its tendons' pull also bends the sections they pass) into
+section i, keeping the distal tilt: w_i = w_map,i + κ_i o_{i+1} − κ_{i−1} o_i, i.e. w = −M·(D − D0) with
+M = G + K·blockdiag(G) (``drag_from: map`` drives it by the whole mapped bend instead: M = (I + K)·G).
+The defaults are the literal eq. (3) map (sign +1, angle 0, coupling 1, geometric radius, no drag, no lag); the
+logs' own conventions are :data:`LOG_CONVENTIONS`.
 
 Beyond the map, with memory: per-motor backlash (a play of ``deadband_mm``) and first-order lag (``lag_s``), and
 per-section bend hysteresis (a 2-D play of ``hysteresis_deg`` on w_i: friction keeps the bend where it was last
@@ -62,8 +63,8 @@ class SectionCalibration(ConfigModel):
     # Friction hysteresis of the bend: the section keeps its bend until the map's w moves more than this away
     # (a 2-D play on w_i); the arm rests where it was last pushed, not where the map says (data/authors logs).
     hysteresis_deg: float = Field(default=0.0, ge=0.0, le=10.0)
-    # Drag: the fraction of the next (distal) section's bend this section takes on as well (the distal tendons'
-    # tension also bends the sections they pass through); w_i += drag_i · w_{i+1}. Unused on section 3.
+    # Drag: the fraction of the next (distal) section's own-tendon bend this section takes on instead (the distal
+    # tendons' pull also bends the sections they pass through). Unused on section 3.
     drag: float = Field(default=0.0, ge=-0.5, le=0.5)
     imu_mount: ImuMount = ImuMount()
 
@@ -98,6 +99,9 @@ class ArmCalibration(ConfigModel):
         SectionCalibration(),
     )
     base_yaw_deg: float = Field(default=0.0, ge=-360.0, le=360.0)
+    # What drives the distal drag: the distal section's mapped bend ("map") or only its own-tendon term ("own",
+    # −G_ii·d_i: the tendon pull itself, not the bend the cumulative readings of the proximal motors imply).
+    drag_from: Literal["map", "own"] = "own"
     # Delay of the IMU columns behind the encoder columns (positive: the IMU lags).
     imu_delay_s: float = Field(default=0.0, ge=-0.5, le=0.5)
     fit: FitRecord | None = None

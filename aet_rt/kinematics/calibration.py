@@ -9,14 +9,16 @@ Parameter groups are named (:data:`GROUPS`) and combined into models (:data:`MOD
 Findings on data/authors (leave-one-file-out over files 1, 2, 3, 7; mean tilt error per disk, degrees):
 files 2 and 3 read the third IMU turned 180° about its axis (:mod:`~aet_rt.kinematics.calibration_audit`; this
 was earlier taken for a reversed motor-5 column). Once that is corrected, two effects carry from file to file:
-the tendons of a section also bend the section they pass through (distal drag, tendon-length conserving:
-κ2 ≈ 0.12 of section 3's bend goes into section 2, κ1 ≈ 0.03 of section 2's into section 1), and friction
-holds each bend within ~0.4–1.2° of where it was last pushed (per-section 2-D play), plus a ~10 ms IMU delay:
-6 parameters, the authors' map otherwise fixed. Held out, the multi-section file 1 goes from 4.36/5.81/5.41
-(authors' solver) to 3.88/4.48/5.02 and file 7 from 2.51/3.24/3.86 to 2.37/2.16/3.74; on files 2/3 the
-second disk halves and the third loses 0.1–0.2°. Free couplings, per-motor radii, section gains, tendon
-angles, IMU mounts, motor backlash and lag fit their own files and lose on a held-out one (file 1's third disk
-rises to 5.5–7°).
+a section's tendon pull also bends the section it passes through (distal drag driven by the own-tendon term,
+tendon-length conserving: κ2 ≈ 0.13 of section 3's into section 2, κ1 ≈ 0.03 of section 2's into section 1),
+and friction holds each bend within ~0.6–1.4° of where it was last pushed (per-section 2-D play), plus a ~10 ms
+IMU delay: 6 parameters, the authors' map otherwise fixed. Held out, the multi-section file 1 goes from
+4.36/5.81/5.41 (authors' solver) to 3.98/4.21/4.95, file 7 from 2.51/3.24/3.86 to 2.36/2.85/3.76, file 2 from
+4.33/8.16/6.05 to 4.10/5.76/6.04; file 3 from 5.38/7.16/4.70 to 5.02/4.60/4.76 (its third disk loses 0.06°).
+Driving the drag by the whole mapped bend (``drag_from: map``) or leaving κ1 free (``dragfree+…``) wins more
+on some disks and loses file 7's first or files 2/3's third disk by 0.1–0.3°. Free couplings, per-motor radii,
+section gains, tendon angles, IMU mounts, motor backlash and lag fit their own files and lose on a held-out one
+(file 1's third disk rises to 5.5–7°).
 """
 
 from __future__ import annotations

@@ -1,8 +1,9 @@
 """The calibrated linear map between the six motor readings D and the arm configuration w (KINEMATICS.md §3).
 
-w = −G·(D − D0), G 6×6 block-lower-bidiagonal (see :mod:`aet_rt.config.calibration`). D is in mm at the edge
-(the logs' and the servos' unit) and in metres inside; w in rad. :class:`MotorMapFilter` adds the calibrated
-backlash and lag for 500 Hz use; :func:`compensate_motors` is its batch twin for logs.
+w = −M·(D − D0): G 6×6 block-lower-bidiagonal plus the distal drag (see :mod:`aet_rt.config.calibration`). D is
+in mm at the edge (the logs' and the servos' unit) and in metres inside; w in rad. :class:`MotorMapFilter` adds the
+calibrated backlash and lag per motor and the bend hysteresis per section for 500 Hz use; :func:`shape_from_log` is
+its batch twin for logs.
 """
 
 from __future__ import annotations
@@ -60,7 +61,7 @@ def gain_matrix(cal: ArmCalibration, radii_m: float | Sequence[float]) -> FloatA
 def drag_matrix(cal: ArmCalibration) -> FloatArray:
     """I + K (6×6, block-upper-bidiagonal): w = (I + K)·w_map.
 
-    Section i takes on drag_i of section i+1's mapped bend and section i+1 keeps the rest, so the distal disk's
+    Section i takes on drag_i of section i+1's bend term and section i+1 keeps the rest, so the distal disk's
     tilt (≈ the sum of the bends its tendons pass) is unchanged to first order: the tendon length constraint.
     """
     out = np.eye(N_MOTORS)
@@ -89,43 +90,46 @@ def check_motors(D_mm: object, argument: str = "D_mm") -> FloatArray:
     return D
 
 
+def total_map(cal: ArmCalibration, G: FloatArray) -> FloatArray:
+    """M of w = −M·(D − D0): G with the distal drag applied to the mapped bends or to the own-tendon terms."""
+    K = drag_matrix(cal) - np.eye(N_MOTORS)
+    if cal.drag_from == "map":
+        return G + K @ G
+    own = np.zeros_like(G)
+    for i in range(N_SECTIONS):
+        blk = slice(2 * i, 2 * i + 2)
+        own[blk, blk] = G[blk, blk]
+    return G + K @ own
+
+
 @dataclass(frozen=True, slots=True)
 class MotorMap:
-    """The linear map; ``G`` in rad/m, ``D0_m`` the encoder offsets in m."""
+    """The linear map; ``G`` (rad/m) the block-lower motor map, ``M`` it with the drag, ``D0_m`` the offsets (m)."""
 
     G: FloatArray
     D0_m: FloatArray
-    drag: FloatArray = field(default_factory=lambda: np.eye(N_MOTORS))  # I + K, see :func:`drag_matrix`
-    _G_inv_blocks: tuple[FloatArray, ...] = field(repr=False, default=())
+    M: FloatArray
+    _M_inv: FloatArray = field(repr=False)
 
     @classmethod
     def from_calibration(cls, cal: ArmCalibration, radii_m: float | Sequence[float]) -> MotorMap:
         """The map of ``cal`` for geometric tendon radii ``radii_m`` (per section, or one for all)."""
         G = gain_matrix(cal, radii_m)
-        blocks = (G[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] for i in range(N_SECTIONS))
-        inv = tuple(np.asarray(np.linalg.inv(b), dtype=np.float64) for b in blocks)
-        return cls(G=G, D0_m=offsets_m(cal), drag=drag_matrix(cal), _G_inv_blocks=inv)
+        M = total_map(cal, G)
+        return cls(G=G, D0_m=offsets_m(cal), M=M, _M_inv=np.asarray(np.linalg.inv(M), dtype=np.float64))
 
     def shape_from_motors(self, D_mm: object) -> ArmShape:
         """w from motor readings (mm, logs' order and sign), D of shape (6,) or (N, 6)."""
         D = check_motors(D_mm) * MM
-        q = -(D - self.D0_m) @ (self.drag @ self.G).T
+        q = -(D - self.D0_m) @ self.M.T
         return ArmShape(q.reshape(*q.shape[:-1], N_SECTIONS, 2))
 
     def motors_from_shape(self, shape: ArmShape) -> FloatArray:
-        """Motor readings (mm) that produce ``shape``: forward substitution through the block-lower G."""
+        """Motor readings (mm) that produce ``shape`` (the inverse of the 6×6 map)."""
         q = shape.q
         if not np.all(np.isfinite(q)):
             raise KinematicsInputError("shape", "contains NaN or inf")
-        q = np.asarray(np.linalg.solve(self.drag, q.reshape(-1, N_MOTORS).T).T.reshape(q.shape), dtype=np.float64)
-        d = np.zeros(q.shape)
-        for i in range(N_SECTIONS):
-            blk = slice(2 * i, 2 * i + 2)
-            rhs = -q[..., blk]
-            if i > 0:
-                rhs = rhs - d[..., 2 * i - 2 : 2 * i] @ self.G[blk, 2 * i - 2 : 2 * i].T
-            d[..., blk] = rhs @ self._G_inv_blocks[i].T
-        out: FloatArray = (d + self.D0_m) / MM
+        out: FloatArray = (-q @ self._M_inv.T + self.D0_m) / MM
         return out
 
 

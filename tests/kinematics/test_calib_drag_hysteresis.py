@@ -32,13 +32,26 @@ def test_drag_moves_bend_proximally_and_keeps_distal_tilt() -> None:
     w1 = MotorMap.from_calibration(dragged, 0.025).shape_from_motors(D).w
     assert np.allclose(w0[:2], 0.0) and np.linalg.norm(w0[2]) > 0.05
     assert np.allclose(w1[1], 0.2 * w0[2]) and np.allclose(w1[2], 0.8 * w0[2])  # section 2 takes 20 %
-    assert np.allclose(w1[0], 0.0)  # section 1 follows section 2's *mapped* bend, which is zero here
+    assert np.allclose(w1[0], 0.0)  # section 2's own tendons are idle: nothing drags section 1
     assert np.allclose(w1.sum(axis=0), w0.sum(axis=0))  # the distal disk's tilt (small angles) is unchanged
+    # A section-2-only move: the section-3 motors follow it (cumulative readings), so "map" drags by the bend the
+    # coupling term implies while "own" drags by section 3's own pull only.
+    D2 = np.array([0.0, 0.0, 0.0, 10.0, 2.0, 0.0])
+    own = MotorMap.from_calibration(dragged, 0.025).shape_from_motors(D2).w
+    by_map = MotorMap.from_calibration(dragged.model_copy(update={"drag_from": "map"}), 0.025).shape_from_motors(D2).w
+    plain = MotorMap.from_calibration(base, 0.025)
+    o2, o3 = -(plain.G[2:4, 2:4] @ (D2[2:4] * 1e-3)), -(plain.G[4:, 4:] @ (D2[4:] * 1e-3))
+    w_plain = plain.shape_from_motors(D2).w
+    assert np.allclose(own[1] - w_plain[1], 0.2 * o3 - 0.1 * o2)  # takes from section 3, gives to section 1
+    assert np.allclose(by_map[1] - w_plain[1], 0.2 * w_plain[2] - 0.1 * w_plain[1])
+    assert not np.allclose(own, by_map)
 
 
+@pytest.mark.parametrize("source", ["own", "map"])
 @pytest.mark.parametrize("drag", [(0.0, 0.0, 0.0), (0.06, 0.12, 0.0), (-0.2, 0.3, 0.0)])
-def test_round_trip_with_drag(drag: tuple[float, float, float]) -> None:
-    mm = MotorMap.from_calibration(_with(authors_solver(), drag=drag), RADIUS[0] * 1e-3)
+def test_round_trip_with_drag(drag: tuple[float, float, float], source: str) -> None:
+    cal = _with(authors_solver(), drag=drag).model_copy(update={"drag_from": source})
+    mm = MotorMap.from_calibration(cal, RADIUS[0] * 1e-3)
     rng = np.random.default_rng(3)
     D = rng.uniform(-20.0, 20.0, size=(50, 6))
     assert np.allclose(mm.motors_from_shape(mm.shape_from_motors(D)), D, atol=1e-9)
