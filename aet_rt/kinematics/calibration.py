@@ -6,13 +6,19 @@ u_model − u_imu (≈ the angle for small errors) with a soft-L1 loss, each fil
 pulling every parameter to its nominal value (so an unexcited parameter stays put instead of wandering).
 Parameter groups are named (:data:`GROUPS`) and combined into models (:data:`MODELS`) compared by held-out error.
 
-Findings on data/authors (leave-one-file-out over files 1, 2, 3, 7; mean tilt error per disk, degrees): the logs
-are mutually inconsistent beyond a few tenths of a degree (section-1 gain ≈ 22 mm in the multi-section file 1,
-25 mm in file 7, 28 mm in files 2/3; motor 5 counts the other way in files 2/3), so per-motor radii, couplings,
-tendon angles, IMU mounts, backlash and lag all fit their own file and lose on the held-out one. What carries
-over: one effective radius per section, pulled towards the authors' solver (prior weight 10), and a small IMU
-delay: 4 parameters, pooled held-out 4.06/5.30/9.26 against the authors' 4.14/6.09/9.49, every disk better in
-3 of 4 held-out files (file 7: 2.42/2.54/3.45 vs 2.51/3.24/3.86); the multi-section file 1 loses 0.1–0.3°.
+Findings on data/authors (leave-one-file-out over files 1, 2, 3, 7; mean tilt error per disk, degrees):
+files 2 and 3 read the third IMU turned 180° about its axis (:mod:`~aet_rt.kinematics.calibration_audit`; this
+was earlier taken for a reversed motor-5 column). Once that is corrected, two effects carry from file to file:
+a section's tendon pull also bends the section it passes through (distal drag driven by the own-tendon term,
+tendon-length conserving: κ2 ≈ 0.13 of section 3's into section 2, κ1 ≈ 0.03 of section 2's into section 1),
+and friction holds each bend within ~0.6–1.4° of where it was last pushed (per-section 2-D play), plus a ~10 ms
+IMU delay: 6 parameters, the authors' map otherwise fixed. Held out, the multi-section file 1 goes from
+4.36/5.81/5.41 (authors' solver) to 3.98/4.21/4.95, file 7 from 2.51/3.24/3.86 to 2.36/2.85/3.76, file 2 from
+4.33/8.16/6.05 to 4.10/5.76/6.04; file 3 from 5.38/7.16/4.70 to 5.02/4.60/4.76 (its third disk loses 0.06°).
+Driving the drag by the whole mapped bend (``drag_from: map``) or leaving κ1 free (``dragfree+…``) wins more
+on some disks and loses file 7's first or files 2/3's third disk by 0.1–0.3°. Free couplings, per-motor radii,
+section gains, tendon angles, IMU mounts, motor backlash and lag fit their own files and lose on a held-out one
+(file 1's third disk rises to 5.5–7°).
 """
 
 from __future__ import annotations
@@ -107,6 +113,28 @@ def _backlash(_: Sequence[float]) -> list[Param]:
     return [Param(_motor(i, k, "deadband_mm"), 0.0, 2.0, 0.0, 8.0) for i in range(3) for k in (0, 1)]
 
 
+def _hysteresis(_: Sequence[float]) -> list[Param]:
+    return [Param(("sections", i, "hysteresis_deg"), 0.0, 2.0, 0.0, 8.0) for i in range(3)]
+
+
+def _hysteresis_one(_: Sequence[float]) -> list[Param]:
+    paths = [("sections", i, "hysteresis_deg") for i in range(3)]
+    return [Param(paths[0], 0.0, 2.0, 0.0, 8.0, tuple(paths[1:]))]
+
+
+def _drag(_: Sequence[float]) -> list[Param]:
+    return [Param(("sections", i, "drag"), 0.0, 0.1, -0.4, 0.4) for i in (0, 1)]
+
+
+def _drag_tight(_: Sequence[float]) -> list[Param]:
+    # κ1 (section 2 on section 1) is pulled harder to 0: files 2/3 (extreme bends) ask for 0.05–0.07, file 7 for less
+    return [Param(("sections", 0, "drag"), 0.0, 0.02, -0.4, 0.4), Param(("sections", 1, "drag"), 0.0, 0.1, -0.4, 0.4)]
+
+
+def _drag_distal(_: Sequence[float]) -> list[Param]:
+    return [Param(("sections", 1, "drag"), 0.0, 0.1, -0.4, 0.4)]
+
+
 GROUPS: dict[str, Callable[[Sequence[float]], list[Param]]] = {
     "gains": _gains,
     "section_gains": _section_gains,
@@ -118,10 +146,29 @@ GROUPS: dict[str, Callable[[Sequence[float]], list[Param]]] = {
     "delay": _delay,
     "lag": _lag,
     "backlash": _backlash,
+    "hysteresis": _hysteresis,
+    "hysteresis1": _hysteresis_one,
+    "drag": _drag,
+    "drag2": _drag_distal,
+    "drag_tight": _drag_tight,
 }
 
 MODELS: dict[str, tuple[str, ...]] = {
     "delay": ("delay",),
+    "hyst": ("hysteresis",),
+    "drag+delay": ("drag_tight", "delay"),
+    "drag2+hyst+delay": ("drag2", "hysteresis", "delay"),
+    "drag+hyst+delay": ("drag_tight", "hysteresis", "delay"),  # the shipped model
+    "coupling+drag2+hyst+delay": ("coupling", "drag2", "hysteresis", "delay"),
+    "sgains+drag2+hyst+delay": ("section_gains", "drag2", "hysteresis", "delay"),
+    "sgains+drag+hyst+delay": ("section_gains", "drag_tight", "hysteresis", "delay"),
+    "dragfree+hyst+delay": ("drag", "hysteresis", "delay"),
+    "hyst1": ("hysteresis1",),
+    "hyst+delay": ("hysteresis", "delay"),
+    "sgains+hyst+delay": ("section_gains", "hysteresis", "delay"),
+    "sgains+hyst1+delay": ("section_gains", "hysteresis1", "delay"),
+    "sgains+coupling+hyst+delay": ("section_gains", "coupling", "hysteresis", "delay"),
+    "coupling+hyst+delay": ("coupling", "hysteresis", "delay"),
     "backlash": ("backlash",),
     "lag": ("lag",),
     "backlash+delay": ("backlash", "delay"),
@@ -193,18 +240,23 @@ class FitData:
     disks: tuple[int, ...] = (0, 1, 2)  # end disks (0-based) that enter the fit
     # Rows that count (a held-in or held-out segment); the motor dynamics still run over the whole log.
     use: NDArray[np.bool_] | None = None
+    turned: tuple[int, ...] = ()  # 0-based end disks whose IMU this log has turned 180° about its axis
 
     @classmethod
-    def from_log(cls, log: ArmLog, flips: Sequence[int] = (), disks: Sequence[int] = (0, 1, 2)) -> FitData:
+    def from_log(
+        cls, log: ArmLog, flips: Sequence[int] = (), disks: Sequence[int] = (0, 1, 2), turned: Sequence[int] = ()
+    ) -> FitData:
         D = log.D_mm.copy()
         for j in flips:
             D[:, j] = -D[:, j]
         u = gravity_from_pitch_roll(log.imu_pitch_roll_deg)
-        return cls(log.path, log.t_s, D, u, tuple(flips), tuple(disks))
+        for i in turned:
+            u[:, i, :2] = -u[:, i, :2]  # R_z(π) of the IMU frame: gravity's x, y components change sign
+        return cls(log.path, log.t_s, D, u, tuple(flips), tuple(disks), None, tuple(turned))
 
     def rows(self, mask: NDArray[np.bool_]) -> FitData:
         use = mask if self.use is None else (mask & self.use)
-        return FitData(self.name, self.t_s, self.D_mm, self.u_imu, self.flips, self.disks, use)
+        return FitData(self.name, self.t_s, self.D_mm, self.u_imu, self.flips, self.disks, use, self.turned)
 
     def used(self, a: FloatArray) -> FloatArray:
         out: FloatArray = a if self.use is None else a[self.use]
@@ -326,21 +378,3 @@ def _std(J: FloatArray, r: FloatArray, n: int) -> FloatArray:
         return np.full(n, np.nan)
     out: FloatArray = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     return out
-
-
-def audit_signs(
-    cal: ArmCalibration, radius_mm: Sequence[float], log: ArmLog, factor: float = 1.25, margin_deg: float = 2.0
-) -> tuple[int, ...]:
-    """Motor columns whose reversed sign fits this log's IMUs clearly better (a column-convention check).
-
-    Reversing a column is reported when it lowers the mean tilt error of some disk by ``factor`` and by more
-    than ``margin_deg`` without making any disk worse than that margin.
-    """
-    base_err = Summary.of(tilt_errors_deg(cal, radius_mm, FitData.from_log(log))).mean
-    flips = []
-    for j in range(6):
-        err = Summary.of(tilt_errors_deg(cal, radius_mm, FitData.from_log(log, (j,)))).mean
-        better = (err * factor < base_err) & (err + margin_deg < base_err)
-        if np.any(better) and np.all(err <= base_err + margin_deg):
-            flips.append(j)
-    return tuple(flips)
