@@ -7,26 +7,29 @@
 
 SIGINT/SIGTERM stop cleanly (servo speeds to zero, links closed, log flushed, exit 0); SIGHUP reloads the
 config file: in-flight changes (gains, limits, thresholds) are applied at a tick boundary, anything else is
-refused with the reason and the running configuration stays.
+refused with the reason and the running configuration stays. These signals are blocked from the first line of
+``main`` (the imports come after: they take seconds on a loaded board) until the event loop's handlers are in
+place, so one that arrives during start-up waits and is then handled (logged as arriving during start-up); one
+that arrives after the loop has finished is reported on stderr and changes nothing.
 """
 
 from __future__ import annotations
 
 import argparse
-import asyncio
 import math
 import signal
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
-from aet_rt.app.check import check_config
-from aet_rt.app.daemon import Daemon, Mission
-from aet_rt.config import AetConfig, ConfigError, load_config
-from aet_rt.config.reload import plan_reload
-from aet_rt.runtime import Clock, RealClock, VirtualClock, request_realtime, run_virtual
-from aet_rt.transport import OpenFailed
+if TYPE_CHECKING:  # the runtime imports wait until the signals are blocked (see main)
+    import asyncio
+
+    from aet_rt.app.daemon import Daemon, Mission
+    from aet_rt.config import AetConfig
+
+HANDLED_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
 def _number(text: str, kind: type[int] | type[float], what: str, ok: Callable[[float], bool]) -> Any:
@@ -68,6 +71,27 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, HANDLED_SIGNALS)
+    try:
+        return _main(argv)
+    finally:
+        _drain_late_signals()
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def _drain_late_signals() -> None:
+    """Consume the handled signals still pending (they arrived after the loop stopped): the run is over."""
+    while (info := signal.sigtimedwait(HANDLED_SIGNALS, 0)) is not None:
+        print(f"aet-run: {signal.Signals(info.si_signo).name} after the run had ended: nothing to do",
+              file=sys.stderr)
+
+
+def _main(argv: list[str] | None) -> int:
+    from aet_rt.app.check import check_config
+    from aet_rt.config import ConfigError, load_config
+    from aet_rt.runtime import run_virtual
+    from aet_rt.transport import OpenFailed
+
     args = _parser().parse_args(argv)
     if args.check:
         ok, report = check_config(args.config)
@@ -96,6 +120,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if cfg.sim is not None:
             return run_virtual(_run(cfg, args, out, virtual=True, paced=paced), pace=1.0 if paced else None)
+        import asyncio
+
         return asyncio.run(_run(cfg, args, out, virtual=False, paced=False))
     except KeyboardInterrupt:
         return 0
@@ -109,6 +135,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 async def _run(cfg: AetConfig, args: argparse.Namespace, out: TextIO, *, virtual: bool, paced: bool) -> int:
+    from aet_rt.app.daemon import Daemon
+    from aet_rt.runtime import Clock, RealClock, VirtualClock, request_realtime
+
     clock: Clock = VirtualClock.current() if virtual else RealClock()
     sim_factory = None
     if cfg.sim is not None:
@@ -128,16 +157,29 @@ async def _run(cfg: AetConfig, args: argparse.Namespace, out: TextIO, *, virtual
         for line in report.lines():
             daemon.log.write(f"realtime: {line}")
         daemon.log.write(f"realtime: master tick lead {lead * 1e6:.0f} µs")
-    loop = asyncio.get_running_loop()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        loop.add_signal_handler(sig, daemon.request_stop, signal.Signals(sig).name)
-    loop.add_signal_handler(signal.SIGHUP, lambda: _reload(daemon, args.config, loop))
     mode = "vehicle, real clock"
     if virtual:
         mode = "simulated vehicle, virtual clock paced by the wall clock" if paced else (
             "simulated vehicle, virtual clock, as fast as the CPU allows")
     daemon.log.write(f"aet-run: {args.config} ({mode})")
-    return await daemon.run(args.duration)
+    _handle_signals(daemon, args.config)
+    try:
+        return await daemon.run(args.duration)
+    finally:  # the loop's handlers go with the loop: from here on a signal waits, and main drains it
+        signal.pthread_sigmask(signal.SIG_BLOCK, HANDLED_SIGNALS)
+
+
+def _handle_signals(daemon: Daemon, config: Path) -> None:
+    """Hand the signals to the event loop, then unblock them: those that came during start-up are handled now."""
+    import asyncio
+
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, daemon.request_stop, signal.Signals(sig).name)
+    loop.add_signal_handler(signal.SIGHUP, lambda: _reload(daemon, config, loop))
+    for sig in sorted(signal.sigpending() & set(HANDLED_SIGNALS)):
+        daemon.log.write(f"aet-run: {signal.Signals(sig).name} arrived during start-up; handled now")
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, HANDLED_SIGNALS)
 
 
 def _services(args: argparse.Namespace) -> Mission | None:
@@ -156,12 +198,16 @@ def _services(args: argparse.Namespace) -> Mission | None:
         return None
 
     async def run_all(daemon: Daemon) -> None:
+        import asyncio
+
         await asyncio.gather(*(part(daemon) for part in parts))
 
     return run_all
 
 
 def _reload(daemon: Daemon, path: Path, loop: asyncio.AbstractEventLoop) -> None:
+    from aet_rt.config.reload import plan_reload
+
     plan = plan_reload(daemon.cfg, path)
     for line in plan.explain().splitlines():
         daemon.log.write(line)

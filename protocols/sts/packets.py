@@ -19,10 +19,12 @@ MAX_ID = 0xFD
 """Highest unicast ID (253)."""
 MAX_LEN = 0xFF
 """LEN is one byte."""
-MAX_STATUS_DATA = 128
-"""Longest status data accepted. The memory table ends at 87; reads up to 128 bytes still parse, while a false
-header's LEN stays bounded so a resync never waits long for bytes that are not a frame."""
-MAX_STATUS_LEN = MAX_STATUS_DATA + 2
+MAX_STATUS_LEN = 250
+"""Longest status LEN accepted: Feetech's SDK (``scservo_sdk``, ``RXPACKET_MAX_LEN``) drops a reply whose LEN is
+larger, so no servo answer longer than this is ever read. The memory table ends at 87, but a READ may ask for any
+length; a false header's LEN is still bounded (a resync waits for at most 254 bytes)."""
+MAX_STATUS_DATA = MAX_STATUS_LEN - 2
+"""Longest status data (248 bytes), and the longest READ / SYNC_READ length the encoders build."""
 
 
 class Instruction(IntEnum):

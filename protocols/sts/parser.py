@@ -4,10 +4,10 @@
 :class:`RawParser` either kind as raw frames (for the dissector of mixed captures).
 
 The hunt: ``bytes.find`` for ``FF FF``, then ID, LEN and the checksum (a frame's bytes from ID through CHK sum
-to 0xFF mod 256). A candidate that fails (bad ID, impossible LEN, bad checksum, impossible content) costs one
-byte: the scan resumes at the second ``FF``. Every byte fed ends up in exactly one of: a frame, a ``Skipped``
-run, a stripped echo, or the retained tail; ``ChecksumMismatch``/``Oversize``/``Truncated`` events describe
-failed candidates whose bytes are then reported as skipped.
+to 0xFF mod 256). A candidate that fails (bad ID, impossible LEN or INST/ERR code, bad checksum, impossible
+content) costs one byte: the scan resumes at the second ``FF``. Every byte fed ends up in exactly one of: a frame,
+a ``Skipped`` run, a stripped echo, or the retained tail; ``ChecksumMismatch``/``Oversize``/``Truncated`` events
+describe failed candidates whose bytes are then reported as skipped.
 
 The checksum has a blind spot: LEN one too large, with the next frame's first ``FF`` taken as checksum, sums
 right. The damaged frame then takes one byte of its successor, which is lost too; a driver that checks the
@@ -60,6 +60,11 @@ class _Scanner(Generic[F]):
 
     _max_id: ClassVar[int]
     _max_len: ClassVar[int]
+    _code_ok: ClassVar[bytes]
+    """Per INST/ERR byte value, nonzero if a frame may carry it: checked before waiting for the body, so a false
+    header with a long LEN and an impossible code does not hold the hunt for up to 254 bytes."""
+    _long_len: ClassVar[int] = MAX_LEN
+    """A candidate with a larger LEN that holds a whole valid frame is taken for a false header (see BusParser)."""
 
     def __init__(self) -> None:
         self._buf = b""
@@ -97,6 +102,8 @@ class _Scanner(Generic[F]):
         max_id = self._max_id
         max_len = self._max_len
         make = self._make
+        code_ok = self._code_ok
+        long_len = self._long_len
         find = buf.find
         n = len(buf)
         acc = scan = 0  # acc: first byte not yet accounted for; scan: where the hunt resumes
@@ -133,7 +140,13 @@ class _Scanner(Generic[F]):
                     out.append(Oversize(base + h, buf[h : h + 4], length))
                 scan = h + 1
                 continue
+            if h + 4 < n and not code_ok[buf[h + 4]]:
+                scan = h + 1
+                continue
             end = h + 4 + length
+            if length > long_len and self._holds_a_frame(buf, h + 2, min(end, n)):
+                scan = h + 1
+                continue
             if end > n:
                 if not final:
                     keep = h
@@ -172,6 +185,18 @@ class _Scanner(Generic[F]):
         self._buf = buf[keep:]
         self._base = base + keep
 
+    def _holds_a_frame(self, buf: bytes, lo: int, hi: int) -> bool:
+        """Whether ``buf[lo:hi]`` contains a whole frame with a good checksum (the content left to ``_make``)."""
+        j = buf.find(HEADER, lo, hi)
+        while j >= 0:
+            if j + 4 < hi and buf[j + 2] <= self._max_id and self._code_ok[buf[j + 4]]:
+                length = buf[j + 3]
+                end = j + 4 + length
+                if 2 <= length <= self._max_len and end <= hi and sum(buf[j + 2 : end]) & 0xFF == 0xFF:
+                    return True
+            j = buf.find(HEADER, j + 1, hi)
+        return False
+
     def _skip(self, buf: bytes, acc: int, upto: int, out: list[Any]) -> int:
         """Report ``buf[acc:upto]`` as skipped now, so events stay in offset order; returns the new ``acc``."""
         if upto > acc:
@@ -185,6 +210,7 @@ class HostParser(_Scanner[InstructionPacket]):
 
     _max_id = BROADCAST_ID
     _max_len = MAX_LEN
+    _code_ok = bytes(code is not None for code in INSTRUCTION_BY_CODE)
 
     def _make(self, buf: bytes, start: int, end: int) -> InstructionPacket | None:
         instruction = INSTRUCTION_BY_CODE[buf[start + 4]]
@@ -209,6 +235,11 @@ class BusParser(_Scanner[StatusPacket]):
 
     _max_id = MAX_ID
     _max_len = MAX_STATUS_LEN
+    _code_ok = bytes(error <= 0x7F for error in range(256))
+    # Replies of more than 128 data bytes are rare (the memory table has 87) but legal up to the SDK's limit. In
+    # line noise a false header with such a LEN would swallow the real replies behind it (its checksum passes one
+    # time in 256) and hold the hunt meanwhile; one that holds a whole valid reply gives way to that reply.
+    _long_len = 130
 
     def __init__(self) -> None:
         super().__init__()
@@ -280,6 +311,7 @@ class RawParser(_Scanner[bytes]):
 
     _max_id = BROADCAST_ID
     _max_len = MAX_LEN
+    _code_ok = bytes(code <= 0x7F or INSTRUCTION_BY_CODE[code] is not None for code in range(256))
 
     def _make(self, buf: bytes, start: int, end: int) -> bytes | None:
         code = buf[start + 4]

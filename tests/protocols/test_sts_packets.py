@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 
 from protocols.errors import DecodeError, EncodeError
 from protocols.sts import (
+    MAX_STATUS_DATA,
     BusParser,
     HostParser,
     Instruction,
@@ -150,7 +151,7 @@ def test_explicit_decoders() -> None:
         (lambda: read(300, 56, 2), "servo_id"),
         (lambda: read(1, 256, 2), "address"),
         (lambda: read(1, 56, 0), "length"),
-        (lambda: read(1, 56, 200), "length"),
+        (lambda: read(1, 56, MAX_STATUS_DATA + 1), "length"),
         (lambda: write(1, 42, b""), "data"),
         (lambda: write(1, 42, bytes(253)), "data"),
         (lambda: write(255, 42, b"\x00"), "servo_id"),
@@ -196,14 +197,14 @@ def instruction_calls(draw: st.DrawFn) -> tuple[bytes, InstructionPacket]:
     """(encoded bytes, the packet a decoder must find), one case per instruction."""
     kind = draw(st.sampled_from(list(Instruction)))
     if kind is Instruction.READ:
-        i, a, n = draw(ids), draw(addresses), draw(st.integers(1, 128))
+        i, a, n = draw(ids), draw(addresses), draw(st.integers(1, MAX_STATUS_DATA))
         return read(i, a, n), InstructionPacket(i, kind, bytes((a, n)))
     if kind in (Instruction.WRITE, Instruction.REG_WRITE):
         i, a, d = draw(ids_or_broadcast), draw(addresses), draw(payloads)
         encoder = write if kind is Instruction.WRITE else reg_write
         return encoder(i, a, d), InstructionPacket(i, kind, bytes((a,)) + d)
     if kind is Instruction.SYNC_READ:
-        a, n = draw(addresses), draw(st.integers(1, 128))
+        a, n = draw(addresses), draw(st.integers(1, MAX_STATUS_DATA))
         servo_ids = draw(st.lists(ids, min_size=1, max_size=40, unique=True))
         return sync_read(a, n, servo_ids), InstructionPacket(0xFE, kind, bytes((a, n, *servo_ids)))
     if kind is Instruction.SYNC_WRITE:
@@ -236,7 +237,7 @@ def test_every_instruction_round_trips(case: tuple[bytes, InstructionPacket]) ->
 
 
 @FIXED
-@given(st.integers(0, 253), st.integers(0, 0x7F), st.binary(max_size=128))
+@given(st.integers(0, 253), st.integers(0, 0x7F), st.binary(max_size=MAX_STATUS_DATA))
 def test_status_round_trips(servo_id: int, error: int, data: bytes) -> None:
     packet = StatusPacket(servo_id, ServoError(error), data)
     encoded = encode_status(packet)

@@ -9,8 +9,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from protocols.errors import EncodeError
 from protocols.stream import ChecksumMismatch, Located, Oversize, Skipped, Truncated
 from protocols.sts import (
+    MAX_STATUS_DATA,
+    MAX_STATUS_LEN,
     BusParser,
     HostParser,
     Instruction,
@@ -18,6 +21,7 @@ from protocols.sts import (
     RawParser,
     ServoError,
     StatusPacket,
+    decode_status,
     encode_status,
     ping,
     read,
@@ -122,7 +126,7 @@ def test_ff_noise_is_resynchronised() -> None:
 
 
 def test_impossible_lengths_count_as_oversize() -> None:
-    for length in (0, 1, 131, 255):
+    for length in (0, 1, MAX_STATUS_LEN + 1, 255):
         parser = BusParser()
         events = _events(parser, [b"\xff\xff\x01" + bytes((length,)) + REPLY_1])
         assert parser.counters.oversize == 1 and [e.raw for e in events if isinstance(e, Located)] == [REPLY_1]
@@ -131,6 +135,28 @@ def test_impossible_lengths_count_as_oversize() -> None:
     assert big[3] == 255
     assert HostParser().feed(big) == [InstructionPacket(1, Instruction.WRITE, bytes(253))]
     assert BusParser().feed(encode_status(StatusPacket(1, ServoError.NONE, bytes(128))))[0].data == bytes(128)
+
+
+def test_long_read_replies_up_to_the_sdk_limit_decode() -> None:
+    """Feetech's SDK reads replies with LEN up to 250: a READ of 130 bytes (or the whole table) must decode."""
+    for n in (71, 129, 130, MAX_STATUS_DATA):
+        data = bytes((7 * k) & 0xFF for k in range(n))
+        reply = encode_status(StatusPacket(3, ServoError.NONE, data))
+        assert reply[3] == n + 2
+        stream = b"\x00\xff" + reply + REPLY_1
+        for chunks in ([stream], [stream[i : i + 5] for i in range(0, len(stream), 5)]):
+            parser = BusParser()
+            events = _events(parser, chunks)
+            assert [e.frame for e in events if isinstance(e, Located)] == [
+                StatusPacket(3, ServoError.NONE, data),
+                decode_status(REPLY_1),
+            ]
+            _check_accounting(parser, events, len(stream))
+    assert read(1, 0, MAX_STATUS_DATA)[6] == MAX_STATUS_DATA
+    with pytest.raises(EncodeError):
+        read(1, 0, MAX_STATUS_DATA + 1)
+    with pytest.raises(EncodeError):
+        encode_status(StatusPacket(1, ServoError.NONE, bytes(MAX_STATUS_DATA + 1)))
 
 
 def test_every_flipped_bit_loses_only_its_frame() -> None:
@@ -188,13 +214,38 @@ def test_truncation_at_every_cut() -> None:
 
 
 def test_flush_finds_a_frame_inside_a_false_header() -> None:
-    stream = b"\xff\xff\x01\x40" + ACK
+    stream = b"\xff\xff\x01\x40\x00" + ACK
     parser = BusParser()
     assert parser.feed(stream) == []
     events = parser.flush()
     assert [e.raw for e in events if isinstance(e, Located)] == [ACK]
     assert parser.counters.truncated == 1
     assert parser.flush() == []
+
+
+def test_a_false_header_with_a_long_len_gives_way_to_the_replies_it_holds() -> None:
+    """LEN 200 is a legal reply now; a false one must neither hold nor swallow the whole replies behind it."""
+    replies = [REPLY_1, REPLY_2, ACK]
+    for tail in (b"", bytes(300)):  # still waiting for its 204 bytes / long enough to be checked (and fail)
+        stream = b"\xff\xff\x01\xc8\x00" + b"".join(replies) + tail
+        parser = BusParser()
+        events = parser.feed_events(stream)
+        assert [e.raw for e in events if isinstance(e, Located)] == replies
+        _check_accounting(parser, events, len(stream))
+    # a genuine long reply whose data holds no whole frame is still one frame, even fed byte by byte
+    data = bytes(range(200))
+    reply = encode_status(StatusPacket(1, ServoError.NONE, data))
+    parser = BusParser()
+    assert [f.data for i in range(len(reply)) for f in parser.feed(reply[i : i + 1])] == [data]
+
+
+def test_a_false_header_with_an_impossible_code_does_not_hold_the_hunt() -> None:
+    """ERR with bit 7 set (status) or an unknown instruction code: the frame behind is found without waiting."""
+    for parser, frame, code in ((BusParser(), ACK, 0x80), (HostParser(), ping(2), 0x07), (RawParser(), ACK, 0x90)):
+        stream = b"\xff\xff\x01\xf0" + bytes((code,)) + frame
+        events = parser.feed_events(stream)
+        assert [e.raw for e in events if isinstance(e, Located)] == [frame], parser
+        _check_accounting(parser, events, len(stream))
 
 
 def test_host_parser_skips_non_instructions() -> None:
@@ -300,7 +351,7 @@ def test_without_expect_echo_a_read_echo_fools_the_parser() -> None:
 
 
 host_frames = st.one_of(
-    st.builds(read, st.integers(0, 253), st.integers(0, 255), st.integers(1, 128)),
+    st.builds(read, st.integers(0, 253), st.integers(0, 255), st.integers(1, MAX_STATUS_DATA)),
     st.builds(ping, st.integers(0, 254)),
     st.builds(write, st.integers(0, 254), st.integers(0, 255), st.binary(min_size=1, max_size=16)),
     st.builds(lambda ids: sync_read(56, 6, ids), st.lists(st.integers(0, 253), min_size=1, max_size=6, unique=True)),

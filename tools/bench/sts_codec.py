@@ -1,7 +1,10 @@
 """Benchmark of the STS codec: parser feed rate and encode rate. Prints one JSON object.
 
 Stream: a long bus-side capture of status packets (six servos, L=6 replies as in the 500 Hz cycle, and L=8),
-a noise byte every ~50 frames and a corrupted frame every ~500, fed in chunks of several sizes.
+a noise byte every ~50 frames and a corrupted frame every ~500, fed in chunks of several sizes. Resync cost: the
+same replies between bursts of line noise rich in ``FF`` (false headers), fed in 16-byte reads; reports the frames
+recovered, the parse rate and how many bytes after its end a good frame is reported (a false header's LEN holds
+the hunt until that many bytes have arrived).
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import random
 import time
 from collections.abc import Callable
 
+from protocols.stream import Located
 from protocols.sts import (
     BusParser,
     Dissector,
@@ -48,6 +52,33 @@ def _status_stream(rng: random.Random) -> tuple[bytes, int]:
         if k % 50 == 49:
             out.append(rng.randrange(256))
     return bytes(out), good
+
+
+def _noisy_stream(rng: random.Random, n_frames: int = 4000) -> tuple[bytes, int]:
+    out = bytearray()
+    for k in range(n_frames):
+        noise = bytes(0xFF if rng.random() < 0.3 else rng.randrange(256) for _ in range(rng.randrange(0, 24)))
+        out += noise
+        out += encode_status(StatusPacket(1 + k % 6, ServoError.NONE, bytes(rng.randrange(256) for _ in range(6))))
+    return bytes(out), n_frames
+
+
+def _resync(stream: bytes, chunk: int = 16) -> dict[str, float]:
+    """Frames recovered from a noisy stream and how late (in bytes) each is reported, feeding ``chunk`` at a time."""
+    delays: list[int] = []
+    t0 = time.perf_counter()
+    parser = BusParser()
+    for i in range(0, len(stream), chunk):
+        fed = min(i + chunk, len(stream))
+        events = parser.feed_events(stream[i:fed])
+        delays.extend(fed - (e.offset + len(e.raw)) for e in events if isinstance(e, Located))
+    seconds = time.perf_counter() - t0
+    return {
+        "frames": len(delays),
+        "bytes_per_s": round(len(stream) / seconds),
+        "mean_delay_bytes": round(sum(delays) / max(1, len(delays)), 1),
+        "max_delay_bytes": max(delays, default=0),
+    }
 
 
 def _best(run: Callable[[], int], repeat: int = 3) -> tuple[float, int]:
@@ -98,6 +129,10 @@ def main() -> None:
     part = stream[: len(stream) // 10]
     seconds, records = _best(lambda: len(Dissector("bus").feed(part)), repeat=1)
     result["dissector_records_per_s"] = round(records / seconds)
+    noisy, sent = _noisy_stream(random.Random(253))
+    resync = _resync(noisy)
+    result["resync_frames_sent"] = sent
+    result.update({f"resync_{key}": value for key, value in resync.items()})
     result["goal_feed_frames_per_s"] = 300_000
     print(json.dumps(result))
 
