@@ -39,12 +39,42 @@ def _run(capsys: pytest.CaptureFixture[str], argv: list[str]) -> tuple[int, list
 
 
 def _frame_bytes(record: dict[str, Any]) -> bytes | None:
-    """The frame's bytes as a record shows them (each protocol's dissector names the key its own way)."""
-    for key in ("bytes", "hex", "raw"):
-        value = record.get(key)
-        if isinstance(value, str) and _HEX_TEXT.match(value):
-            return bytes.fromhex(value)
+    """The record's bytes as it shows them (``bytes``, the same key for every protocol)."""
+    value = record.get("bytes")
+    if isinstance(value, str) and _HEX_TEXT.match(value):
+        return bytes.fromhex(value)
     return None
+
+
+_ERRORS = {"checksum_error", "oversize", "truncated", "skipped", "signature_rejected", "unknown_message", "rejected"}
+
+
+@pytest.mark.parametrize(("protocol", "name", "extra"), CASES)
+def test_every_protocol_uses_the_same_record_keys(capsys: pytest.CaptureFixture[str], protocol: str, name: str,
+                                                  extra: list[str]) -> None:
+    """offset, length, direction, type first; frames: code ... fields; errors: error; bytes last (see --help)."""
+    _, records, _ = _run(capsys, ["--protocol", protocol, *extra, str(CAPTURES / name)])
+    frames = errors = 0
+    for record in records:
+        keys = list(record)
+        assert keys[:4] == ["offset", "length", "direction", "type"] and keys[-1] == "bytes", record
+        assert record["direction"] in ("host", "bus", None)
+        assert record["length"] == len(record["bytes"].split())
+        if record["type"] in _ERRORS:
+            errors += 1
+            assert keys[4] == "error" and isinstance(record["error"], str) and "fields" not in record, record
+        else:
+            frames += 1
+            assert keys[4] == "code" and isinstance(record["fields"], dict) and "error" not in record, record
+            assert record["code"] is None or isinstance(record["code"], int)
+    assert frames > 100 and errors >= 1
+
+
+def test_help_documents_the_record_keys(capsys: pytest.CaptureFixture[str]) -> None:
+    assert decode.main(["--help"]) == 0
+    text = capsys.readouterr().out
+    for key in ("offset", "length", "direction", "type", "code", "fields", "error", "bytes"):
+        assert f"\n  {key} " in text, key
 
 
 @pytest.mark.parametrize(("protocol", "name", "extra"), CASES)

@@ -3,6 +3,7 @@
 Each record is one JSON object per line: the byte offset in the capture, the frame type, fields in engineering
 units and raw, and separate records for checksum errors, resync skips and a truncated tail. ``--summary``
 prints one JSON object of counts instead. The capture is read in chunks, so captures of any size stream.
+The keys are the same for every protocol (:mod:`protocols.dissection`; summarised in :data:`SCHEMA`).
 """
 
 from __future__ import annotations
@@ -28,6 +29,26 @@ PROTOCOLS: dict[str, tuple[str, str]] = {
     "mavlink": ("protocols.mavlink", "Dissector"),
 }
 """Protocol name → (module, class), imported only when asked for (python-can ``BACKENDS`` style)."""
+
+
+SCHEMA = """\
+record keys (every protocol; one JSON object per line):
+  offset     byte offset of the record's first byte in the capture
+  length     number of bytes the record covers
+  direction  "host" or "bus" (who sent it); null where the bytes cannot tell
+  type       frame name (sts READ/STATUS/..., wit acceleration/command/..., wit-modbus read_request/...,
+             mavlink HEARTBEAT/...) or an error: checksum_error, oversize, truncated, skipped
+             (bytes dropped; a failed candidate's bytes also appear here), signature_rejected,
+             unknown_message, rejected
+  code       frames: the protocol's number for the type (STS instruction, WitMotion type byte,
+             Modbus function, MAVLink msgid), null where it has none
+  id / address / sysid, compid, seq, signed
+             frames: the protocol's header (STS servo ID, Modbus slave address, MAVLink source)
+  fields     frames: the decoded content; integers as sent under "raw" where the protocol scales
+             them (STS registers: {"value": SI, "unit": ..., "raw": register units})
+  error      errors: what went wrong; details: expected/received, declared_length, msgid
+  bytes      the record's bytes as hex text ("ff ff 01 ...")
+"""
 
 
 class DissectorLike(Protocol):
@@ -157,19 +178,24 @@ class SkipMerger:
 def _join(first: dict[str, Any], second: dict[str, Any]) -> dict[str, Any]:
     joined = dict(first)
     joined["length"] = first["length"] + second["length"]
-    for key, value in second.items():
-        if key not in ("offset", "length", "type") and isinstance(value, str) and isinstance(first.get(key), str):
-            joined[key] = f"{first[key]} {value}".strip()  # the hex text of the bytes
+    joined["bytes"] = f"{first['bytes']} {second['bytes']}".strip()
     return joined
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="aet-decode", description=__doc__.split("\n\n")[0])
+    description = "Dissect a capture of one device protocol into JSON lines (one record per frame or error)."
+    parser = argparse.ArgumentParser(prog="aet-decode", description=description, epilog=SCHEMA,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--protocol", required=True, choices=sorted(PROTOCOLS), help="device protocol")
     parser.add_argument("--direction", choices=["host", "bus"], default=None,
-                        help="which side sent the bytes (default: both interleaved where the protocol allows)")
-    parser.add_argument("--summary", action="store_true", help="print only counts per frame type and counters")
-    parser.add_argument("--hex", action="store_true", help="the input is hex text (dump or logic-analyser CSV)")
+                        help="decode only what one side sends: host (requests, commands) or bus (replies, IMU "
+                             "output). Default: both interleaved for sts and wit-modbus, the IMU's output for "
+                             "wit; mavlink frames name their sender, so it only labels the records")
+    parser.add_argument("--summary", action="store_true",
+                        help="print one JSON object instead: bytes, records, counts per type, parser counters")
+    parser.add_argument("--hex", action="store_true",
+                        help="the input is hex text: plain hex, xxd, hexdump -C, od -tx1, or a logic-analyser CSV "
+                             "with 0x values")
     parser.add_argument("file", help="capture file, or - for standard input")
     return parser
 

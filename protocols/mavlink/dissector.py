@@ -1,13 +1,20 @@
-"""JSON-ready records of a MAVLink byte stream, for ``aet-decode`` and capture analysis."""
+"""JSON-ready records of a MAVLink byte stream, for ``aet-decode`` and capture analysis.
+
+Records follow :mod:`protocols.dissection`: ``code`` is the msgid, the header keys ``sysid``, ``compid``,
+``seq``, ``signed`` (and the signature's ``link_id``, ``signature_timestamp``, ``signature_verified``), ``fields``
+the message's fields as sent, then ``units``, ``si`` (non-SI fields converted) and ``enums`` (names of values).
+``direction`` is the one the dissector was given (a MAVLink frame names its sender in sysid/compid instead).
+"""
 
 from __future__ import annotations
 
 import math
 from typing import Any
 
+from protocols.dissection import error_record, frame_record, stream_error_record
 from protocols.mavlink.codec import MavlinkCodec
 from protocols.mavlink.dialect import IFLAG_SIGNED, enum_label
-from protocols.mavlink.events import MavlinkCounters, MavlinkEvent, Rejected, SignatureRejected, UnknownMessage
+from protocols.mavlink.events import MavlinkCounters, MavlinkEvent, SignatureRejected, UnknownMessage
 from protocols.mavlink.signing import SigningConfig
 from protocols.stream import ChecksumMismatch, Located, Skipped, Truncated
 
@@ -35,37 +42,32 @@ def _json_value(value: Any) -> Any:
     return value
 
 
-def message_record(offset: int, msg: Any) -> Record:
+def message_record(offset: int, msg: Any, direction: str | None = None) -> Record:
     """One decoded frame: header facts, fields (in the units the message defines), units and enum names."""
     header = msg.get_header()
+    buf = bytes(msg.get_msgbuf())
     fields = {name: _json_value(msg.format_attr(name)) for name in msg.get_fieldnames()}
-    record: Record = {
-        "offset": offset,
-        "type": msg.get_type(),
-        "msgid": header.msgId,
+    head: Record = {
         "sysid": header.srcSystem,
         "compid": header.srcComponent,
         "seq": header.seq,
-        "length": len(msg.get_msgbuf()),
         "signed": bool(header.incompat_flags & IFLAG_SIGNED),
-        "fields": fields,
     }
-    if record["signed"]:
-        buf = msg.get_msgbuf()
-        record["link_id"] = buf[-13]
-        record["signature_timestamp"] = int.from_bytes(buf[-12:-6], "little")
-        record["signature_verified"] = bool(msg.get_signed())  # False when the dissector has no key
+    if head["signed"]:
+        head["link_id"] = buf[-13]
+        head["signature_timestamp"] = int.from_bytes(buf[-12:-6], "little")
+        head["signature_verified"] = bool(msg.get_signed())  # False when the dissector has no key
+    notes: Record = {}
     units = {k: v for k, v in msg.fieldunits_by_name.items() if v}
     if units:
-        record["units"] = units
+        notes["units"] = units
         si = _si_values(fields, units)
         if si:
-            record["si"] = si
+            notes["si"] = si
     enums = _enum_names(msg, fields)
     if enums:
-        record["enums"] = enums
-    record["bytes"] = bytes(msg.get_msgbuf()).hex(" ")
-    return record
+        notes["enums"] = enums
+    return frame_record(offset, buf, direction, msg.get_type(), header.msgId, head, fields, notes)
 
 
 def _si_values(fields: Record, units: dict[str, str]) -> Record:
@@ -95,25 +97,19 @@ def _enum_names(msg: Any, fields: Record) -> Record:
     return names
 
 
-def event_record(event: MavlinkEvent) -> Record:
-    """An error event as a record with the same ``offset``/``type``/``raw`` keys as a frame record."""
+def event_record(event: MavlinkEvent, direction: str | None = None) -> Record:
+    """A frame or an error event as a record (the schema of :mod:`protocols.dissection`)."""
     if isinstance(event, Located):
-        return message_record(event.offset, event.frame)
-    record: Record = {"offset": event.offset, "length": len(event.raw)}
-    if isinstance(event, ChecksumMismatch):
-        record.update(type="checksum_error", expected=event.expected, received=event.received)
-    elif isinstance(event, Skipped):
-        record["type"] = "skipped"
-    elif isinstance(event, Truncated):
-        record["type"] = "truncated"
-    elif isinstance(event, SignatureRejected):
-        record.update(type="signature_rejected", msgid=event.msgid, reason=event.reason)
-    elif isinstance(event, UnknownMessage):
-        record.update(type="unknown_message", msgid=event.msgid)
-    elif isinstance(event, Rejected):
-        record.update(type="rejected", reason=event.reason)
-    record["bytes"] = event.raw.hex(" ")
-    return record
+        return message_record(event.offset, event.frame, direction)
+    if isinstance(event, ChecksumMismatch | Skipped | Truncated):
+        return stream_error_record(event, direction)
+    offset, raw = event.offset, event.raw
+    if isinstance(event, SignatureRejected):
+        return error_record(offset, raw, direction, "signature_rejected", event.reason, msgid=event.msgid)
+    if isinstance(event, UnknownMessage):
+        text = f"message id {event.msgid} is not in the dialect"
+        return error_record(offset, raw, direction, "unknown_message", text, msgid=event.msgid)
+    return error_record(offset, raw, direction, "rejected", event.reason)
 
 
 class Dissector:
@@ -130,10 +126,10 @@ class Dissector:
         return self._codec.counters
 
     def feed(self, data: bytes | bytearray | memoryview) -> list[Record]:
-        return [event_record(e) for e in self._codec.feed_events(data)]
+        return [event_record(e, self.direction) for e in self._codec.feed_events(data)]
 
     def flush(self) -> list[Record]:
-        return [event_record(e) for e in self._codec.flush()]
+        return [event_record(e, self.direction) for e in self._codec.flush()]
 
     def summary(self) -> Record:
         """Per-source frame and loss counts, beyond the flat counters."""

@@ -10,9 +10,11 @@ A retried instruction identical to the previous one is therefore reported as an 
 happens to equal its request (PING → ERR 0x01 ack): the bytes cannot tell. For a capture known to hold each host
 frame once (a sniffer on the wire, or the host's RX without its TX), pass ``echo=False``.
 
-Records: frames (``type`` = instruction name or ``STATUS``, with ``offset``, ``id``, fields as
-``{"value": SI, "unit": ..., "raw": register units}`` and ``raw`` hex), and ``checksum_error`` / ``oversize`` /
-``truncated`` for failed candidates, whose bytes then also appear in a ``skipped`` record (bytes dropped).
+Records follow :mod:`protocols.dissection`: frames have ``type`` = instruction name (``code`` its byte) or
+``STATUS`` (``code`` None), ``direction`` host / bus, header ``id`` (and ``echo`` on a host frame heard back), and
+``fields`` with registers as ``{"value": SI, "unit": ..., "raw": register units}``; a status packet's ERR byte
+is ``fields.servo_error`` (flag names) and ``fields.servo_error_raw``. ``checksum_error`` / ``oversize`` /
+``truncated`` describe failed candidates, whose bytes then also appear in a ``skipped`` record (bytes dropped).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from collections import Counter, deque
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from protocols.dissection import frame_record, stream_error_record
 from protocols.stream import ChecksumMismatch, Located, Oversize, Skipped, StreamEvent, Truncated
 from protocols.sts.packets import (
     BROADCAST_ID,
@@ -136,12 +139,7 @@ class Dissector:
         return record
 
     def _error_record(self, event: Skipped | ChecksumMismatch | Oversize | Truncated) -> Record:
-        record: Record = {"offset": event.offset, "length": len(event.raw), "hex": _hex(event.raw)}
-        if isinstance(event, ChecksumMismatch):
-            return {"type": "checksum_error", **record, "expected": event.expected, "received": event.received}
-        if isinstance(event, Oversize):
-            return {"type": "oversize", **record, "length": event.length}
-        return {"type": "skipped" if isinstance(event, Skipped) else "truncated", **record}
+        return stream_error_record(event, self.direction)
 
     def _frame_record(self, located: Located[Any]) -> Record:
         frame = located.frame
@@ -216,12 +214,10 @@ class Dissector:
         return out
 
     def _instruction_record(self, offset: int, packet: InstructionPacket, raw: bytes, echo: bool) -> Record:
-        record: Record = {"offset": offset, "type": packet.instruction.name, "id": packet.servo_id}
-        if echo:
-            record["echo"] = True
-        record.update(self._instruction_fields(packet))
-        record["raw"] = _hex(raw)
-        return record
+        header: Record = {"id": packet.servo_id, "echo": True} if echo else {"id": packet.servo_id}
+        instruction = packet.instruction
+        fields = self._instruction_fields(packet)
+        return frame_record(offset, raw, "host", instruction.name, int(instruction), header, fields)
 
     def _instruction_fields(self, packet: InstructionPacket) -> Record:
         instruction, params = packet.instruction, packet.params
@@ -252,18 +248,14 @@ class Dissector:
 
     def _status_record(self, offset: int, packet: StatusPacket, raw: bytes, request: _Expected | None) -> Record:
         error = ServoError(packet.error)
-        record: Record = {
-            "offset": offset,
-            "type": "STATUS",
-            "id": packet.servo_id,
-            "error": [flag.name for flag in ServoError if flag and flag in error],
-            "error_raw": int(error),
+        fields: Record = {
+            "servo_error": [flag.name for flag in ServoError if flag and flag in error],
+            "servo_error_raw": int(error),
             "data": _hex(packet.data),
         }
         if request is not None:
-            record["request"] = request.request
+            fields["request"] = request.request
             if request.address is not None:
-                record["address"] = request.address
-                record["registers"] = self._registers(request.address, packet.data)
-        record["raw"] = _hex(raw)
-        return record
+                fields["address"] = request.address
+                fields["registers"] = self._registers(request.address, packet.data)
+        return frame_record(offset, raw, "bus", "STATUS", None, {"id": packet.servo_id}, fields)

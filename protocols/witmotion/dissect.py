@@ -1,7 +1,8 @@
 """JSON-ready records of WitMotion traffic, for the capture decoder ``aet-decode``.
 
-Every record has ``offset`` (absolute stream offset of its first byte), ``type`` and ``bytes`` (hex of the
-wire bytes); decoded frames add their engineering fields and ``raw`` (the integers as sent); checksum errors,
+Records follow :mod:`protocols.dissection`: output frames (``direction`` bus, ``code`` the type byte 0x50–0x5A)
+and command frames (host, ``type`` command) carry their engineering values in ``fields`` and the integers as
+sent in ``fields.raw``; Modbus frames add the slave ``address`` and ``code`` = function byte. Checksum errors,
 skipped garbage and a truncated tail are records of their own.
 """
 
@@ -9,6 +10,8 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
+from protocols.dissection import frame_record as record_of_frame
+from protocols.dissection import stream_error_record
 from protocols.stream import ChecksumMismatch, Located, ParserCounters, Skipped, Truncated
 from protocols.witmotion.commands import (
     UNLOCK_KEY,
@@ -28,29 +31,18 @@ from protocols.witmotion.registers import Register, register_name
 Record = dict[str, Any]
 
 
-def _event_record(event: object) -> Record:
-    if isinstance(event, ChecksumMismatch):
-        return {
-            "offset": event.offset,
-            "type": "checksum_error",
-            "bytes": event.raw.hex(" "),
-            "expected": event.expected,
-            "received": event.received,
-        }
-    if isinstance(event, Skipped):
-        return {"offset": event.offset, "type": "skipped", "length": len(event.raw), "bytes": event.raw.hex(" ")}
-    if isinstance(event, Truncated):
-        return {"offset": event.offset, "type": "truncated", "length": len(event.raw), "bytes": event.raw.hex(" ")}
+def _event_record(event: object, direction: str | None) -> Record:
+    if isinstance(event, ChecksumMismatch | Skipped | Truncated):
+        return stream_error_record(event, direction)
     raise TypeError(f"not a stream event: {event!r}")
 
 
 def frame_record(offset: int, frame: WitFrame, raw: bytes) -> Record:
     kind = frame_type_of(frame)
     name = "unknown" if isinstance(frame, UnknownFrame) else FrameType(kind).name.lower()
-    record: Record = {"offset": offset, "type": name, "frame_type": kind, "bytes": raw.hex(" ")}
-    record.update(frame.units())
-    record["raw"] = dict(zip(frame.RAW_NAMES, frame.raw, strict=True))
-    return record
+    fields = dict(frame.units())
+    fields["raw"] = dict(zip(frame.RAW_NAMES, frame.raw, strict=True))
+    return record_of_frame(offset, raw, "bus", name, kind, {}, fields)
 
 
 def _command_meaning(command: Command) -> str | list[str] | None:
@@ -78,19 +70,12 @@ def _command_meaning(command: Command) -> str | list[str] | None:
 
 
 def command_record(offset: int, command: Command, raw: bytes) -> Record:
-    record: Record = {
-        "offset": offset,
-        "type": "command",
-        "bytes": raw.hex(" "),
-        "register": command.register,
-        "register_name": command.name,
-        "value": command.value,
-    }
+    fields: Record = {"register": command.register, "register_name": command.name, "value": command.value}
     meaning = _command_meaning(command)
     if meaning is not None:
-        record["meaning"] = meaning
-    record["raw"] = {"register": command.register, "dl": command.value & 0xFF, "dh": command.value >> 8}
-    return record
+        fields["meaning"] = meaning
+    fields["raw"] = {"register": command.register, "dl": command.value & 0xFF, "dh": command.value >> 8}
+    return record_of_frame(offset, raw, "host", "command", None, {}, fields)
 
 
 class Dissector:
@@ -117,28 +102,30 @@ class Dissector:
             if isinstance(event.frame, Command):
                 return command_record(event.offset, event.frame, event.raw)
             return frame_record(event.offset, event.frame, event.raw)
-        return _event_record(event)
+        return _event_record(event, self.direction or "bus")
 
 
 def modbus_record(offset: int, frame: ModbusFrame, raw: bytes) -> Record:
-    record: Record = {"offset": offset, "type": "", "bytes": raw.hex(" "), "address": frame.address}
+    fields: Record
     if isinstance(frame, ReadRequest):
-        record.update(type="read_request", start=frame.start, start_name=register_name(frame.start), count=frame.count)
-        record["raw"] = {"start": frame.start, "count": frame.count}
+        kind, direction = "read_request", "host"
+        fields = {"start": frame.start, "start_name": register_name(frame.start), "count": frame.count}
+        fields["raw"] = {"start": frame.start, "count": frame.count}
     elif isinstance(frame, ReadResponse):
-        record.update(type="read_response", start=frame.start, count=len(frame.values))
+        kind, direction = "read_response", "bus"
+        fields = {"start": frame.start, "count": len(frame.values)}
         if frame.start is not None:
-            record.update(frame.decoded())
-        record["raw"] = {"values": list(frame.values)}
+            fields.update(frame.decoded())
+        fields["raw"] = {"values": list(frame.values)}
     elif isinstance(frame, ExceptionResponse):
-        record.update(type="exception", function=frame.function, code=frame.code)
-        record["raw"] = {"function": frame.function, "code": frame.code}
+        kind, direction = "exception", "bus"
+        fields = {"function": frame.function, "exception_code": frame.code}
+        fields["raw"] = {"function": frame.function, "code": frame.code}
     else:
-        kind = "write_request" if isinstance(frame, WriteRequest) else "write_response"
-        record.update(type=kind, register=frame.register, register_name=register_name(frame.register))
-        record["value"] = frame.value
-        record["raw"] = {"register": frame.register, "value": frame.value}
-    return record
+        kind, direction = ("write_request", "host") if isinstance(frame, WriteRequest) else ("write_response", "bus")
+        fields = {"register": frame.register, "register_name": register_name(frame.register), "value": frame.value}
+        fields["raw"] = {"register": frame.register, "value": frame.value}
+    return record_of_frame(offset, raw, direction, kind, raw[1], {"address": frame.address}, fields)
 
 
 class ModbusDissector:
@@ -161,4 +148,4 @@ class ModbusDissector:
     def _record(self, event: object) -> Record:
         if isinstance(event, Located):
             return modbus_record(event.offset, event.frame, event.raw)
-        return _event_record(event)
+        return _event_record(event, self.direction)

@@ -196,6 +196,7 @@ def test_dissector_records_are_json_with_offsets_and_errors() -> None:
     frames = [r for r in lines if r["type"] not in {"skipped", "checksum_error", "truncated"}]
     assert [r["type"] for r in frames][:3] == ["HEARTBEAT", "ATTITUDE_QUATERNION", "SCALED_IMU"]
     assert frames[0]["offset"] == 2 + 21 and frames[0]["sysid"] == 1 and frames[0]["seq"] == 0
+    assert frames[0]["code"] == 0 and frames[0]["length"] == 21 and frames[0]["direction"] is None
     assert frames[0]["enums"]["type"] == "MAV_TYPE_QUADROTOR"
     assert bytes.fromhex(frames[0]["bytes"]) == stream[:21]
     odometry = next(r for r in frames if r["type"] == "ODOMETRY")
@@ -230,4 +231,4 @@ def test_dissector_with_key_verifies() -> None:
     record = Dissector(signing=SigningConfig(KEY, 0, Clock())).feed(frame)[0]
     assert record["signature_verified"] is True
     tampered = Dissector(signing=SigningConfig(KEY, 0, Clock())).feed(frame[:-1] + b"\x00")[0]
-    assert tampered["type"] == "signature_rejected" and tampered["reason"] == "bad_signature"
+    assert tampered["type"] == "signature_rejected" and tampered["error"] == "bad_signature"

@@ -59,11 +59,12 @@ def test_sync_read_replies_are_named_with_units() -> None:
         records, dissector = _decode(stream, chunk=chunk)
         assert [r["type"] for r in records] == ["SYNC_READ", "STATUS", "STATUS"]
         request, first, second = records
-        assert request["ids"] == [1, 2] and request["address"] == 56 and request["length"] == 8
-        assert "present_temperature" in request["registers"]
+        fields = request["fields"]
+        assert fields["ids"] == [1, 2] and fields["address"] == 56 and fields["length"] == 8
+        assert "present_temperature" in request["fields"]["registers"]
         for record, steps, volts, celsius in ((first, 2048, 12.1, 30), (second, 2047, 11.9, 35)):
-            regs = record["registers"]
-            assert record["request"] == "SYNC_READ"
+            regs = record["fields"]["registers"]
+            assert record["fields"]["request"] == "SYNC_READ" and record["direction"] == "bus"
             assert regs["present_position"]["raw"] == steps
             assert regs["present_position"]["value"] == pytest.approx(steps * STEP)
             assert regs["present_position"]["unit"] == "rad"
@@ -78,7 +79,8 @@ def test_read_echo_in_a_tee_capture_is_not_a_status() -> None:
     reply = encode_status(StatusPacket(1, ServoError.NONE, (2048).to_bytes(2, "little")))
     records, dissector = _decode(request + request + reply)
     assert [(r["type"], r.get("echo", False)) for r in records] == [("READ", False), ("READ", True), ("STATUS", False)]
-    assert records[2]["registers"]["present_position"]["raw"] == 2048
+    assert records[2]["fields"]["registers"]["present_position"]["raw"] == 2048
+    assert [r["direction"] for r in records] == ["host", "host", "bus"]
     assert dissector.counters["echoes"] == 1
 
 
@@ -90,7 +92,7 @@ def test_reply_identical_to_its_request() -> None:
     assert [(r["type"], r.get("echo", False)) for r in records] == [("PING", False), ("PING", True), ("STATUS", False)]
     dissector = Dissector(None, echo=False)
     records = dissector.feed(frame * 2) + dissector.flush()
-    assert [r["type"] for r in records] == ["PING", "STATUS"] and records[1]["error"] == ["VOLTAGE"]
+    assert [r["type"] for r in records] == ["PING", "STATUS"] and records[1]["fields"]["servo_error"] == ["VOLTAGE"]
     assert dissector.counters["missing_replies"] == 0
 
 
@@ -100,19 +102,20 @@ def test_write_ack_and_instruction_fields() -> None:
     records, dissector = _decode(stream)
     assert [r["type"] for r in records] == ["WRITE", "STATUS", "OFFSET_CAL", "PING"]
     write_record, ack_record, cal, _ = records
-    assert write_record["registers"]["goal_speed"]["raw"] == -100
-    assert write_record["registers"]["goal_speed"]["value"] == pytest.approx(-100 * STEP)
-    assert ack_record["request"] == "WRITE" and ack_record["error"] == ["VOLTAGE", "OVERLOAD"]
-    assert ack_record["error_raw"] == 0x21
-    assert cal["position"]["raw"] == 1024
+    assert write_record["fields"]["registers"]["goal_speed"]["raw"] == -100 and write_record["code"] == 0x03
+    assert write_record["fields"]["registers"]["goal_speed"]["value"] == pytest.approx(-100 * STEP)
+    assert ack_record["fields"]["request"] == "WRITE" and ack_record["fields"]["servo_error"] == ["VOLTAGE", "OVERLOAD"]
+    assert ack_record["fields"]["servo_error_raw"] == 0x21 and ack_record["code"] is None
+    assert cal["fields"]["position"]["raw"] == 1024
     assert dissector.counters["missing_replies"] == 1  # the PING's reply never came
 
 
 def test_sync_write_fields() -> None:
     stream = sync_write_registers("goal_speed", {1: 1000 * STEP, 2: -1000 * STEP})
     (record,), _ = _decode(stream)
-    assert record["type"] == "SYNC_WRITE" and record["address"] == 46 and record["length"] == 2
-    assert [(s["id"], s["registers"]["goal_speed"]["raw"]) for s in record["servos"]] == [(1, 1000), (2, -1000)]
+    assert record["type"] == "SYNC_WRITE" and record["fields"]["address"] == 46 and record["fields"]["length"] == 2
+    servos = record["fields"]["servos"]
+    assert [(s["id"], s["registers"]["goal_speed"]["raw"]) for s in servos] == [(1, 1000), (2, -1000)]
 
 
 def test_errors_and_noise_become_records() -> None:
@@ -122,9 +125,11 @@ def test_errors_and_noise_become_records() -> None:
     records, dissector = _decode(stream)
     types = [r["type"] for r in records]
     assert types == ["SYNC_READ", "skipped", "checksum_error", "skipped", "STATUS", "truncated", "skipped"]
-    assert records[1] == {"type": "skipped", "offset": 10, "length": 2, "hex": "00 13"}
+    assert records[1] == {"offset": 10, "length": 2, "direction": None, "type": "skipped",
+                          "error": "bytes outside any frame", "bytes": "00 13"}
     assert records[2]["offset"] == 12 and records[2]["received"] == 0x55
-    assert records[4]["id"] == 2 and records[4]["registers"]["present_voltage"]["value"] == pytest.approx(11.9)
+    assert records[4]["id"] == 2
+    assert records[4]["fields"]["registers"]["present_voltage"]["value"] == pytest.approx(11.9)
     assert records[5]["offset"] == len(stream) - 5 and records[5]["length"] == 5
     counters = dissector.counters
     assert counters["checksum_errors"] == 1 and counters["truncated"] == 1 and counters["missing_replies"] == 1
@@ -147,7 +152,7 @@ def test_errors_and_noise_become_records() -> None:
 def test_dissector_never_raises(pieces: list[bytes], direction: str | None) -> None:
     records, dissector = _decode(b"".join(pieces), direction, chunk=7)
     assert all({"type", "offset"} <= set(r) for r in records)
-    assert dissector.counters["frames"] == sum(1 for r in records if "raw" in r)
+    assert dissector.counters["frames"] == sum(1 for r in records if "fields" in r)
 
 
 def test_directions() -> None:
@@ -165,7 +170,7 @@ def test_missing_servo_in_a_sync_read_is_counted() -> None:
     assert [r["type"] for r in records] == ["SYNC_READ", "STATUS", "WRITE"]
     assert dissector.counters["missing_replies"] == 1 and dissector.counters["unsolicited_replies"] == 0
     records, dissector = _decode(REPLY_2)
-    assert dissector.counters["unsolicited_replies"] == 1 and "registers" not in records[0]
+    assert dissector.counters["unsolicited_replies"] == 1 and "registers" not in records[0]["fields"]
 
 
 def _generator() -> ModuleType:
@@ -190,8 +195,8 @@ def test_capture_file_is_reproducible_and_decodes() -> None:
     assert counters["missing_replies"] == 1 and counters["unsolicited_replies"] == 0
     assert counters["bytes_skipped"] == cycles // gen.NOISE_EVERY + (6 + 6)  # noise bytes + the damaged reply
     statuses = [r for r in records if r["type"] == "STATUS"]
-    assert all(r["request"] == "SYNC_READ" for r in statuses)
-    positions = [r["registers"]["present_position"]["value"] for r in statuses]
+    assert all(r["fields"]["request"] == "SYNC_READ" for r in statuses)
+    positions = [r["fields"]["registers"]["present_position"]["value"] for r in statuses]
     assert all(abs(p - math.pi) < 1.0 for p in positions)
     for chunk in (1, 333):
         again, _ = _decode(data, chunk=chunk)

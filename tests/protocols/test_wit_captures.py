@@ -72,8 +72,10 @@ def test_stream_dissector_records_are_json_and_cover_the_file() -> None:
     kinds = {r["type"] for r in records}
     assert {"acceleration", "angular_rate", "angle", "checksum_error", "skipped"} <= kinds
     first = next(r for r in records if r["type"] == "acceleration")
-    assert set(first) >= {"offset", "bytes", "acceleration_g", "acceleration_mps2", "temperature_c", "raw"}
-    assert set(first["raw"]) == {"ax", "ay", "az", "temperature"}
+    assert set(first) >= {"offset", "length", "direction", "type", "code", "fields", "bytes"}
+    assert first["code"] == 0x51 and first["direction"] == "bus" and first["length"] == 11
+    assert set(first["fields"]) == {"acceleration_g", "acceleration_mps2", "temperature_c", "raw"}
+    assert set(first["fields"]["raw"]) == {"ax", "ay", "az", "temperature"}
     covered = sum(len(r["bytes"].split()) for r in records if r["type"] not in ("checksum_error",))
     assert covered == len(data)
     assert dissector.counters.frames == sum(1 for r in records if r["type"] not in ("checksum_error", "skipped"))
@@ -82,8 +84,9 @@ def test_stream_dissector_records_are_json_and_cover_the_file() -> None:
 def test_command_dissector() -> None:
     data = b"".join(configure_sequence(encode_output_rate(200)))
     records = Dissector("host").feed(data)
-    assert [r.get("meaning") for r in records] == ["unlock", "HZ_200", "save"]
-    assert records[1]["register_name"] == "RRATE" and records[1]["offset"] == 5
+    assert [r["fields"].get("meaning") for r in records] == ["unlock", "HZ_200", "save"]
+    assert records[1]["fields"]["register_name"] == "RRATE" and records[1]["offset"] == 5
+    assert {r["direction"] for r in records} == {"host"}
 
 
 def test_modbus_dissector_records() -> None:
@@ -94,6 +97,10 @@ def test_modbus_dissector_records() -> None:
     kinds = {r["type"] for r in records}
     assert {"read_request", "read_response", "write_request", "write_response", "exception", "checksum_error"} <= kinds
     reply = next(r for r in records if r["type"] == "read_response")
-    assert reply["start"] == 0x34 and "roll_deg" in reply and len(reply["raw"]["values"]) == 12
+    fields = reply["fields"]
+    assert fields["start"] == 0x34 and "roll_deg" in fields and len(fields["raw"]["values"]) == 12
+    assert reply["code"] == 0x03 and reply["direction"] == "bus" and reply["address"] == 0x50
+    exception = next(r for r in records if r["type"] == "exception")
+    assert exception["code"] == 0x83 and exception["fields"]["exception_code"] == 2
     with pytest.raises(ValueError):
         ModbusDissector("sideways")  # type: ignore[arg-type]
