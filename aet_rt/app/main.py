@@ -31,6 +31,12 @@ if TYPE_CHECKING:  # the runtime imports wait until the signals are blocked (see
 
 HANDLED_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
+_EPILOG = """\
+signals: SIGINT/SIGTERM stop cleanly (servo speeds zeroed, links closed, log flushed, exit 0); SIGHUP reloads
+the config file (gains, limits, thresholds apply at a tick boundary; anything else is refused and logged).
+exit codes: 0 ok; 1 a device link could not be opened (or --check found problems); 2 bad arguments or config.
+"""
+
 
 def _number(text: str, kind: type[int] | type[float], what: str, ok: Callable[[float], bool]) -> Any:
     try:
@@ -55,18 +61,27 @@ def _port(text: str) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="aet-run", description="aet-rt onboard daemon")
+    p = argparse.ArgumentParser(prog="aet-run", description="aet-rt onboard daemon", epilog=_EPILOG,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--config", required=True, type=Path, help="YAML configuration")
-    p.add_argument("--check", action="store_true", help="validate (including the bus budget) and exit")
-    p.add_argument("--duration", type=_positive_s, default=None, metavar="S", help="run for S seconds, then stop")
+    p.add_argument("--check", action="store_true",
+                   help="validate (including the bus budget), print the plan and exit: 0 ok, 1 with the reasons")
+    p.add_argument("--duration", type=_positive_s, default=None, metavar="S",
+                   help="run for S seconds (simulated seconds on the virtual clock), then stop (default: until a "
+                        "signal)")
     clock = p.add_mutually_exclusive_group()
-    clock.add_argument("--virtual", action="store_true", help="simulated vehicle on the virtual clock (fast)")
-    clock.add_argument("--real-time", action="store_true", help="simulated vehicle paced by the wall clock")
-    p.add_argument("--seed", type=_seed, default=None, help="override sim.seed")
+    clock.add_argument("--virtual", action="store_true",
+                       help="simulated vehicle on the virtual clock, as fast as the CPU allows (needs a sim: "
+                            "section)")
+    clock.add_argument("--real-time", action="store_true",
+                       help="simulated vehicle, virtual clock paced by the wall clock (the default when sim.real_time "
+                            "is set; real devices always run on the real clock)")
+    p.add_argument("--seed", type=_seed, default=None, help="override sim.seed (the simulated vehicle only)")
     p.add_argument("--demo", action="store_true", help="fly the demo: take off, hover, swing the arm, land")
     p.add_argument("--command-port", type=_port, default=None, metavar="PORT",
                    help="operator commands as JSON lines on tcp://127.0.0.1:PORT (see aet_rt/control/commands.py)")
-    p.add_argument("--log", type=Path, default=None, help="write the event/status log here instead of stdout")
+    p.add_argument("--log", type=Path, default=None, metavar="FILE",
+                   help="write the event/status log to FILE (replaced) instead of stdout")
     return p
 
 

@@ -66,17 +66,23 @@ def _check_inputs(args: argparse.Namespace, logs: list[ArmLog]) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="aet-calibrate", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="aet-calibrate", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("logs", nargs="+", type=Path, help="logs to fit (authors' CSV format)")
-    p.add_argument("--holdout", action="append", type=Path, default=[], help="log to score on, never fitted")
+    p.add_argument("--holdout", action="append", type=Path, default=[], metavar="LOG",
+                   help="log to score on, never fitted (repeatable)")
     p.add_argument("--lofo", action="store_true", help="leave-one-file-out over all logs given")
-    p.add_argument("--model", action="append", choices=sorted(MODELS), help="parameter set (repeat to compare)")
-    p.add_argument("--base", choices=("authors", "ideal"), default="authors", help="start and prior of the fit")
+    p.add_argument("--model", action="append", choices=sorted(MODELS), metavar="NAME",
+                   help=f"parameter set, repeat to compare (default sgains+delay): {', '.join(sorted(MODELS))}")
+    p.add_argument("--base", choices=("authors", "ideal"), default="authors",
+                   help="start and prior of the fit: the authors' solver or the ideal eq.-(3) map (default authors)")
     p.add_argument("--vehicle", type=Path, help="vehicle YAML for the tendon radii (default 25 mm)")
-    p.add_argument("--step", type=_positive, default=8, help="use every STEP-th sample in the cost")
-    p.add_argument("--prior-weight", type=float, default=10.0, help="pull towards the base (chosen by LOFO)")
+    p.add_argument("--step", type=_positive, default=8, help="use every STEP-th sample in the cost (default 8)")
+    p.add_argument("--prior-weight", type=float, default=10.0,
+                   help="weight of the pull towards the base (default 10, a value chosen by LOFO)")
     p.add_argument("--no-audit", action="store_true", help="skip the per-log column-sign audit")
-    p.add_argument("--write", type=Path, help="vehicle YAML whose calibration block to replace")
+    p.add_argument("--write", type=Path, metavar="VEHICLE_YAML",
+                   help="replace this vehicle YAML's calibration block with the fit (of the last --model)")
     return p
 
 

@@ -46,12 +46,17 @@ def find_authors_map(explicit: Path | None) -> Path | None:
 
 def _parse(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="aet-workspace", description=__doc__)
-    ap.add_argument("--out", type=Path, default=Path("workspace_out"), help="output directory")
-    ap.add_argument("--samples", type=int, default=2_500_000, help="number of sampled shapes")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--config", type=Path, default=REPO / "configs" / "vehicle.yaml")
-    ap.add_argument("--authors-map", type=Path, default=None, help=f"path of {AUTHORS_FILE}")
-    ap.add_argument("--section-length-mm", type=float, default=None, help="override all section lengths")
+    ap.add_argument("--out", type=Path, default=Path("workspace_out"),
+                    help="output directory (default: workspace_out)")
+    ap.add_argument("--samples", type=int, default=2_500_000,
+                    help="number of sampled shapes, 1000 .. 1e8 (default 2500000)")
+    ap.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
+    ap.add_argument("--config", type=Path, default=REPO / "configs" / "vehicle.yaml",
+                    help="config with the vehicle's arm geometry (default: configs/vehicle.yaml)")
+    ap.add_argument("--authors-map", type=Path, default=None,
+                    help=f"path of {AUTHORS_FILE} (default: looked for in shared/data/authors/)")
+    ap.add_argument("--section-length-mm", type=float, default=None,
+                    help="override all section lengths, 50 .. 500 mm")
     ap.add_argument("--planar", action="store_true", help="bend in the XOZ plane only (planar dexterity)")
     ap.add_argument("--no-fold", action="store_true", help="literal |Y| < 0.5 cm slice instead of axial folding")
     ap.add_argument("--motor-limits", action="store_true", help="also require |D| within the motor travel limit")

@@ -40,15 +40,18 @@ from aet_rt.transport import TransportError, parse_spec
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="aet-hil", description="Serve the AET device emulators in real time.")
     p.add_argument("--config", required=True, type=Path, help="a config with devices: and hil: (configs/hil.yaml)")
-    p.add_argument("--seed", type=int, default=None, help="world seed (default: hil.seed)")
-    p.add_argument("--duration", type=_positive_s, default=None, help="stop after S seconds (default: until SIGINT)")
-    p.add_argument("--faults-port", type=_port, default=0, help="TCP port of the fault control (default: any free)")
+    p.add_argument("--seed", type=int, default=None, help="world seed (default: the config's sim.seed, else hil.seed)")
+    p.add_argument("--duration", type=_positive_s, default=None, metavar="S",
+                   help="stop after S seconds (default: until SIGINT/SIGTERM)")
+    p.add_argument("--faults-port", type=_port, default=0, metavar="PORT",
+                   help="TCP port of the fault control on 127.0.0.1 (default: any free one, printed as 'control')")
     p.add_argument("--bench", action="store_true", help="airframe held on a stand: only the arm moves (cheaper)")
     p.add_argument("--rt-priority", type=int, default=None, metavar="N",
                    help="SCHED_FIFO priority (below aet-run's 50, so the runtime still wins; default: none)")
     p.add_argument("--cpus", type=_cpu_list, default=None, metavar="LIST",
                    help="CPU affinity, e.g. 1 or 0,1 (aet-run on another core keeps both real-time)")
-    p.add_argument("--status-interval", type=float, default=1.0, help="seconds between status lines (0: none)")
+    p.add_argument("--status-interval", type=float, default=1.0, metavar="S",
+                   help="seconds between status lines (default 1; 0: none)")
     return p
 
 
