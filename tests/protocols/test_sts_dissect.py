@@ -118,6 +118,20 @@ def test_sync_write_fields() -> None:
     assert [(s["id"], s["registers"]["goal_speed"]["raw"]) for s in servos] == [(1, 1000), (2, -1000)]
 
 
+def test_a_read_of_more_than_128_bytes_decodes_by_register() -> None:
+    """READ 0x00, 130: the whole memory table and beyond (Feetech's SDK accepts replies up to LEN 250)."""
+    data = bytearray(130)
+    data[56:58] = (2048).to_bytes(2, "little")
+    request = read(1, 0x00, 130)
+    reply = encode_status(StatusPacket(1, ServoError.NONE, bytes(data)))
+    for direction, stream in ((None, request + request + reply), ("bus", reply)):
+        records, _ = _decode(stream, direction, chunk=7)
+        status = records[-1]
+        assert status["type"] == "STATUS" and status["length"] == 136 and status["fields"]["data"] == data.hex(" ")
+        if direction is None:
+            assert status["fields"]["registers"]["present_position"]["raw"] == 2048
+
+
 def test_errors_and_noise_become_records() -> None:
     bad = bytearray(REPLY_1)
     bad[6] ^= 0x04
