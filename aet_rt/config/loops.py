@@ -38,7 +38,7 @@ class LoopsConfig(ConfigModel):
     speed: LoopSpec = LoopSpec(rate_hz=500, budget_us=300, priority=1)  # tendon speed loop + shape estimation
     tension: LoopSpec = LoopSpec(rate_hz=200, budget_us=100, priority=2)
     geometric: LoopSpec = LoopSpec(rate_hz=100, budget_us=200, priority=3, phase=1)
-    position: LoopSpec = LoopSpec(rate_hz=100, budget_us=150, priority=4, phase=3)
+    position: LoopSpec = LoopSpec(rate_hz=100, budget_us=300, priority=4, phase=3)  # incl. arm feed-forward
     # 30 Hz does not divide 1 kHz; ÷32 gives 31.25 Hz.
     publish: LoopSpec = LoopSpec(rate_hz=31.25, budget_us=200, priority=5, phase=7)
 

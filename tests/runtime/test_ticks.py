@@ -6,7 +6,16 @@ import asyncio
 
 import pytest
 
-from aet_rt.runtime import RealClock, Scheduler, TaskSpec, TickSourceError, TimerfdTick, VirtualClock, VirtualTick
+from aet_rt.runtime import (
+    RealClock,
+    Scheduler,
+    TaskContext,
+    TaskSpec,
+    TickSourceError,
+    TimerfdTick,
+    VirtualClock,
+    VirtualTick,
+)
 from aet_rt.runtime.testing import virtual_test
 
 
@@ -117,13 +126,19 @@ def test_lead_must_be_below_the_period() -> None:
 
 
 def test_scheduler_tick_lead_starts_tasks_at_or_after_their_deadline() -> None:
+    # Real clock: run until 20 ticks have started (not for a fixed 50 ms, which a loaded machine can spend stalled).
     starts: list[float] = []
-    spec = TaskSpec(name="ekf", rate_hz=1000, budget_us=1000, fn=lambda ctx: starts.append(ctx.now - ctx.deadline))
+    scheduler: list[Scheduler] = []
+
+    def ekf(ctx: TaskContext) -> None:
+        starts.append(ctx.now - ctx.deadline)
+        if len(starts) == 20:
+            scheduler[0].stop()
 
     async def main() -> None:
-        sched = Scheduler([spec], RealClock(), tick_lead_s=200e-6)
-        snap = await sched.run(duration=0.05)
-        assert snap.ticks + snap.skipped_ticks == 50
+        scheduler.append(Scheduler([TaskSpec(name="ekf", rate_hz=1000, budget_us=1000, fn=ekf)], RealClock(),
+                                   tick_lead_s=200e-6))
+        await asyncio.wait_for(scheduler[0].run(), 60.0)
 
     asyncio.run(main())
-    assert starts and min(starts) >= 0.0
+    assert len(starts) == 20 and min(starts) >= 0.0
