@@ -191,8 +191,12 @@ def test_busiest_tick_uses_phases(tmp_path: Path) -> None:
     cfg = load_config(SIM)
     tick = next(i for i in budget_report(cfg).items if "busiest tick" in i.subject)
     t = cfg.loops
-    # Default phases keep geometric/position/publish off the tick where ekf + speed + tension coincide.
-    assert tick.need_s == pytest.approx((t.ekf.budget_us + t.speed.budget_us + t.tension.budget_us) * 1e-6)
+    # Default phases keep geometric/position/publish off the tick where ekf + speed + tension coincide; position
+    # and publish (÷10 phase 3, ÷32 phase 7) meet on odd ticks, where speed never runs.
+    coinciding = (t.ekf.budget_us + t.speed.budget_us + t.tension.budget_us,
+                  t.ekf.budget_us + t.position.budget_us + t.publish.budget_us)
+    assert tick.need_s == pytest.approx(max(coinciding) * 1e-6)
+    assert "geometric" not in tick.subject and not ("speed" in tick.subject and "position" in tick.subject)
     path = write(tmp_path, "c.yaml", "loops:\n  geometric: {rate_hz: 100, budget_us: 200, priority: 60, phase: 0}\n")
     tick = next(i for i in budget_report(load_config(path)).items if "busiest tick" in i.subject)
     assert "ekf + speed + tension + geometric" in tick.subject
