@@ -25,8 +25,8 @@ from numpy.typing import NDArray
 
 from aet_rt.control.arm_response import ArmResponse, ArmResponseModel
 from aet_rt.control.uav import GRAVITY, ArmFeedForward, AttitudeTarget
+from aet_rt.kinematics.frames_scalar import ArmConstants, arm_frames_scalar
 from aet_rt.kinematics.model import ArmModel
-from aet_rt.sim.arm_frames import ArmConstants, arm_frames_scalar
 
 FloatArray = NDArray[np.float64]
 GAP_S = 0.05  # a longer pause between updates: the arm is taken as settled again

@@ -1,17 +1,16 @@
-"""The arm's end-disk frames and centre of mass in plain floats, for the World's arm step.
+"""The arm's end-disk frames and centre of mass as arrays, for the World and the tests.
 
-The same model as ArmModel.disk_poses / ArmModel.com (the tests compare them); numpy's per-call overhead on 3×3
-algebra cost most of a physics step, scalar arithmetic is several times faster. Rotations are row-major 9-tuples.
+The scalar model lives in :mod:`aet_rt.kinematics.frames_scalar` (the runtime's feed-forward uses it too).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from numpy.typing import NDArray
 
-from aet_rt.kinematics.fast import IDENTITY, Mat3, Vec3, _coeffs, _mul, _mv
+from aet_rt.kinematics.fast import Mat3
+from aet_rt.kinematics.frames_scalar import ArmConstants as ArmConstants  # re-exported: the sim's public names
+from aet_rt.kinematics.frames_scalar import arm_frames_scalar as arm_frames_scalar
 from aet_rt.kinematics.model import ArmGeometry
 
 FloatArray = NDArray[np.float64]
@@ -30,56 +29,3 @@ def arm_frames(w: FloatArray, g: ArmGeometry) -> tuple[FloatArray, FloatArray, F
     """
     rotations, positions, com = arm_frames_scalar(w, ArmConstants.of(g))
     return np.array(rotations).reshape(3, 3, 3), np.array(positions), np.array(com)
-
-
-@dataclass(frozen=True, slots=True)
-class ArmConstants:
-    """An ArmGeometry's numbers as floats, read once (numpy scalar indexing is slow in the step)."""
-
-    lengths: tuple[float, float, float]
-    section_mass: tuple[float, float, float]
-    disk_mass: tuple[float, float, float]
-    tool: Vec3
-    tool_mass: float
-    total_mass: float
-
-    @classmethod
-    def of(cls, g: ArmGeometry) -> ArmConstants:
-        def three(x: FloatArray) -> tuple[float, float, float]:
-            a, b, c = np.asarray(x, dtype=np.float64).reshape(3).tolist()
-            return (a, b, c)
-
-        total = float(g.section_mass_kg.sum() + g.disk_mass_kg.sum()) + g.tool_mass_kg
-        return cls(three(g.lengths_m), three(g.section_mass_kg), three(g.disk_mass_kg), three(g.tool_m),
-                   float(g.tool_mass_kg), total)  # fmt: skip
-
-
-def arm_frames_scalar(w: FloatArray | list[float], g: ArmConstants) -> tuple[list[Mat3], list[Vec3], Vec3]:
-    """:func:`arm_frames` as row-major tuples: numpy's per-call overhead on 3×3 algebra cost most of a physics
-    step, scalar arithmetic is several times faster."""
-    wf = w if isinstance(w, list) else np.asarray(w, dtype=np.float64).reshape(6).tolist()
-    R: Mat3 = IDENTITY
-    px = py = pz = 0.0
-    rotations: list[Mat3] = []
-    positions: list[tuple[float, float, float]] = []
-    mx = my = mz = 0.0
-    for i in range(3):
-        wx, wy = wf[2 * i], wf[2 * i + 1]
-        a2, A, B, C, _, _ = _coeffs(wx, wy)
-        L = g.lengths[i]
-        cx, cy, cz = _mv(R, L * C * wy, -L * C * wx, L * B)  # arc centroid: (1 − A)/a² = C
-        m_arc = g.section_mass[i]
-        mx, my, mz = mx + m_arc * (px + cx), my + m_arc * (py + cy), mz + m_arc * (pz + cz)
-        dx, dy, dz = _mv(R, L * B * wy, -L * B * wx, L * A)
-        px, py, pz = px + dx, py + dy, pz + dz
-        bxy = B * wx * wy
-        R = _mul(R, (1.0 - B * wy * wy, bxy, A * wy, bxy, 1.0 - B * wx * wx, -A * wx, -A * wy, A * wx, 1.0 - B * a2))
-        m_disk = g.disk_mass[i]
-        mx, my, mz = mx + m_disk * px, my + m_disk * py, mz + m_disk * pz
-        rotations.append(R)
-        positions.append((px, py, pz))
-    tx, ty, tz = _mv(R, *g.tool)
-    m_tool = g.tool_mass
-    mx, my, mz = mx + m_tool * (px + tx), my + m_tool * (py + ty), mz + m_tool * (pz + tz)
-    total = g.total_mass
-    return rotations, positions, (mx / total, my / total, mz / total)
