@@ -233,7 +233,7 @@ class VehicleLoops:
               if self.cfg.control.uav.arm_moment_feedforward else None)
         target = self.position_ctrl.update(self.velocity.position, self.velocity.velocity, R,
                                            self.uav_reference, ctx.dt, ff, self.cfg.vehicle.uav.mass_kg)
-        target = self.arm_ff.apply(target, ff, ctx.dt)
+        target = self.arm_ff.apply(target, ff, ctx.dt, max_tilt_rad=self.position_ctrl.gains.max_tilt_rad)
         self._publisher.publish(Fields.ATTITUDE_TARGET,
                                 AttitudeTargetRecord(target.quaternion_wxyz, np.zeros(3), target.thrust), ctx.now)
         if self.flight.send_attitude_target(target.quaternion_wxyz.tolist(), None, target.thrust):

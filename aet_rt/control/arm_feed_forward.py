@@ -12,7 +12,8 @@ rate integrator İ = J·k_i·(k_att·e − ω). Holding the airframe level (ω =
 the attitude error e = (τ − I)/(J·k_rate·k_att) while the board's integrator drifts towards τ with time constant
 k_rate/k_i. :class:`MomentOffset` runs that integrator model and returns e: the changing part of the moment is
 produced at once, the steady part is left to the board's integrator, which holds it anyway. Its accuracy is that
-of the board's gains and inertia in the configuration.
+of the board's gains and inertia in the configuration. The offset comes after the position loop's tilt clip, so
+:class:`ArmFeedForwardLoop` clips the offset set-point's tilt again (:func:`limit_tilt`).
 """
 
 from __future__ import annotations
@@ -24,12 +25,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from aet_rt.control.arm_response import ArmResponse, ArmResponseModel
-from aet_rt.control.uav import GRAVITY, ArmFeedForward, AttitudeTarget
+from aet_rt.control.uav import (
+    GRAVITY,
+    ArmFeedForward,
+    AttitudeTarget,
+    attitude_from_thrust_axis,
+    quaternion_from_matrix,
+)
 from aet_rt.kinematics.frames_scalar import ArmConstants, arm_frames_scalar
 from aet_rt.kinematics.model import ArmModel
 
 FloatArray = NDArray[np.float64]
 GAP_S = 0.05  # a longer pause between updates: the arm is taken as settled again
+TILT_TOLERANCE_RAD = 1e-9  # the position loop's own clip lands on the limit up to rounding: leave that target be
 
 
 @dataclass(frozen=True, slots=True)
@@ -98,6 +106,26 @@ def offset_attitude(target: AttitudeTarget, offset_body_rad: FloatArray) -> Atti
                   w0 * y1 - x0 * z1 + y0 * w1 + z0 * x1, w0 * z1 + x0 * y1 - y0 * x1 + z0 * w1])
     q /= np.linalg.norm(q)
     return replace(target, quaternion_wxyz=q if q[0] >= 0.0 else -q)
+
+
+def limit_tilt(target: AttitudeTarget, max_tilt_rad: float) -> AttitudeTarget:
+    """The target with its tilt (body z from vertical) clipped to ``max_tilt_rad``, yaw kept.
+
+    Yaw is the position loop's (:func:`attitude_from_thrust_axis`), so a clipped target is the one that loop makes
+    for the clipped thrust axis. The collective thrust stays: it is the thrust vector's share along the measured
+    body z (:class:`UavPositionController`), which the set-point's clip does not move.
+    """
+    w, x, y, z = (float(c) for c in target.quaternion_wxyz)
+    zx, zy, zz = 2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y)  # body z in world
+    horizontal = math.hypot(zx, zy)
+    if math.atan2(horizontal, zz) <= max_tilt_rad + TILT_TOLERANCE_RAD:
+        return target
+    yx, yy = 2.0 * (x * y - w * z), 1.0 - 2.0 * (x * x + z * z)  # body y's horizontal part: y ⊥ (cos ψ, sin ψ, 0)
+    yaw = math.atan2(-yx, yy)
+    s = math.sin(max_tilt_rad) / horizontal
+    axis = np.array([zx * s, zy * s, math.cos(max_tilt_rad)])
+    q = quaternion_from_matrix(attitude_from_thrust_axis(axis, yaw))
+    return replace(target, quaternion_wxyz=q, tilt_limited=True)
 
 
 class ArmFeedForwardEstimator:
@@ -180,9 +208,13 @@ class ArmFeedForwardLoop:
             return None
         return self.estimator.update(d_m, R_IV, now)
 
-    def apply(self, target: AttitudeTarget, ff: ArmFeedForward | None, dt: float) -> AttitudeTarget:
-        """The target with the attitude offset that makes its ``torque_ff_nm`` on the board."""
+    def apply(self, target: AttitudeTarget, ff: ArmFeedForward | None, dt: float, *,
+              max_tilt_rad: float) -> AttitudeTarget:
+        """The target with the attitude offset that makes its ``torque_ff_nm`` on the board, tilt within the limit.
+
+        The offset comes after the position loop's tilt clip, so the sum is clipped again (:func:`limit_tilt`).
+        """
         if ff is None:
             self.offset.reset()
-            return target
-        return offset_attitude(target, self.offset.update(target.torque_ff_nm, dt))
+            return limit_tilt(target, max_tilt_rad)
+        return limit_tilt(offset_attitude(target, self.offset.update(target.torque_ff_nm, dt)), max_tilt_rad)

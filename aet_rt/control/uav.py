@@ -128,14 +128,15 @@ class UavPositionController:
         tilt_limited = horizontal > limit
         if tilt_limited:
             thrust_vec[:2] *= limit / horizontal
-        R_sp = _attitude_from_thrust_axis(thrust_vec, sp.yaw_rad)
+        R_sp = attitude_from_thrust_axis(thrust_vec, sp.yaw_rad)
         thrust = float(np.dot(thrust_vec, R[:, 2])) / GRAVITY * self.hover.hover
         clipped = float(np.clip(thrust, g.thrust_min, g.thrust_max))
         torque_ff = np.zeros(3) if arm is None else -np.asarray(arm.com_moment_body_nm, dtype=np.float64)
         return AttitudeTarget(quaternion_from_matrix(R_sp), clipped, torque_ff, tilt_limited, clipped != thrust)
 
 
-def _attitude_from_thrust_axis(z_axis: FloatArray, yaw: float) -> FloatArray:
+def attitude_from_thrust_axis(z_axis: FloatArray, yaw: float) -> FloatArray:
+    """R_I^V with body z along ``z_axis`` and yaw ``yaw``: body y ⊥ (cos yaw, sin yaw, 0)."""
     z = z_axis / np.linalg.norm(z_axis)
     x_c = np.array([np.cos(yaw), np.sin(yaw), 0.0])
     y = np.cross(z, x_c)

@@ -134,4 +134,4 @@ def test_loop_without_a_reading_gives_none_and_restarts_settled(model: ArmModel)
     assert ff is not None and np.allclose(ff.com_accel_world_m_s2, 0.0, atol=1e-9)
     assert np.linalg.norm(ff.com_moment_body_nm[:2]) > 0.02 * GRAVITY * model.mass_kg  # COM > 2 cm off-centre
     target = AttitudeTarget(np.array([1.0, 0.0, 0.0, 0.0]), 0.5, np.array([0.1, 0.0, 0.0]), False, False)
-    assert loop.apply(target, None, 0.01) is target
+    assert loop.apply(target, None, 0.01, max_tilt_rad=0.5) is target
