@@ -38,6 +38,7 @@ from aet_rt.state import (
 from aet_rt.state import AttitudeTarget as AttitudeTargetRecord
 
 STALL_TORQUE_NM = 4.5 * 0.0980665  # STS3032: load is reported as a fraction of this
+_ZERO_RATES = np.zeros((3, 2))  # the shape record's rates: the motor map gives none (records copy their arrays)
 
 
 def cascade_gains(cfg: AetConfig) -> CascadeGains:
@@ -165,9 +166,10 @@ class VehicleLoops:
     def speed_task(self, ctx: TaskContext) -> None:
         snap = self.store.snapshot()
         disp = snap.motor_displacement
-        if disp.valid and np.all(np.isfinite(disp.value.d_m)):
-            shape = self._shape_tracker.update(disp.value.d_m * 1e3, ctx.dt)
-            self._publisher.publish(Fields.ARM_SHAPE, ArmShape(shape.w, np.zeros((3, 2))), ctx.now)
+        d_m = disp.value.d_m.tolist()
+        if disp.valid and all(map(math.isfinite, d_m)):
+            w = self._shape_tracker.update_m(d_m, ctx.dt)
+            self._publisher.publish(Fields.ARM_SHAPE, ArmShape(np.array(w).reshape(3, 2), _ZERO_RATES), ctx.now)
         if self.servos is None:
             return
         torque_sp = snap.reel_torque_setpoint

@@ -8,6 +8,8 @@ its batch twin for logs.
 
 from __future__ import annotations
 
+import math
+import operator
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -160,31 +162,81 @@ class _DynState:
 
 
 class MotorMapFilter:
-    """Streaming D → w with the calibrated backlash (play) and lag per motor and the bend hysteresis per section."""
+    """Streaming D → w with the calibrated backlash (play) and lag per motor and the bend hysteresis per section.
+
+    The 500 Hz path (:meth:`update_m`) works on six Python floats: at this size numpy's per-call overhead is
+    most of the cost. :func:`shape_from_log` is the numpy batch twin it is tested against.
+    """
 
     def __init__(self, cal: ArmCalibration, radii_m: float | Sequence[float]) -> None:
         self.map = MotorMap.from_calibration(cal, radii_m)
         play, tau = _motor_params(cal)
-        self._state = _DynState(play, tau)
-        self._hysteresis = hysteresis_rad(cal)
-        self._held: FloatArray | None = None
+        self._half: list[float] = (0.5 * play).tolist()
+        self._tau: list[float] = tau.tolist()
+        self._rows: list[list[float]] = (-self.map.M).tolist()  # w = (−M)·(D − D0)
+        self._d0: list[float] = self.map.D0_m.tolist()
+        self._radius: list[float] = hysteresis_rad(cal).tolist()
+        self._has_play = any(r > 0.0 for r in self._radius)
+        self._keep_dt = math.nan
+        self._keep: list[float] = [0.0] * N_MOTORS
+        self._out: list[float] | None = None  # after the backlash (m)
+        self._lagged: list[float] = []  # after the lag (m)
+        self._held: list[float] = []  # the bends the sections hold (rad), flat (w1x, w1y, ..., w3y)
 
     def reset(self) -> None:
-        self._state.out = None
-        self._state.lagged = None
-        self._held = None
+        self._out = None
 
     def update(self, D_mm: object, dt: float) -> ArmShape:
         """One reading (6,) taken ``dt`` s after the previous one (ignored on the first call)."""
         D = check_motors(D_mm)
         if D.ndim != 1:
             raise KinematicsInputError("D_mm", f"update takes one reading of shape (6,), got {D.shape}")
-        if not (np.isfinite(dt) and dt >= 0.0):
+        w = self.update_m((D * MM).tolist(), dt)
+        return ArmShape(np.array(w, dtype=np.float64).reshape(N_SECTIONS, 2))
+
+    def update_m(self, D_m: Sequence[float], dt: float) -> list[float]:
+        """:meth:`update` on six finite readings in metres; returns w flat (w1x, w1y, ..., w3y) in rad."""
+        if len(D_m) != N_MOTORS or not all(map(math.isfinite, D_m)):
+            raise KinematicsInputError("D_m", f"must be {N_MOTORS} finite readings, got {list(D_m)}")
+        if not (math.isfinite(dt) and dt >= 0.0):
             raise KinematicsInputError("dt", f"must be finite and >= 0, got {dt}")
-        eff = self._state.step(D * MM, float(dt))
-        w = self.map.shape_from_motors(eff / MM).w
-        self._held = w.copy() if self._held is None else play_step(self._held, w, self._hysteresis)
-        return ArmShape(self._held)
+        if self._out is None:
+            self._out = list(D_m)
+            self._lagged = list(D_m)
+            self._held = self._map(self._lagged)
+            return list(self._held)
+        self._lag_step(D_m, dt)
+        w = self._map(self._lagged)
+        if not self._has_play:
+            self._held = w
+            return list(w)
+        held, rad = self._held, self._radius
+        for i in range(N_SECTIONS):  # bend_play's step, operation for operation
+            dx, dy = w[2 * i] - held[2 * i], w[2 * i + 1] - held[2 * i + 1]
+            n = (dx * dx + dy * dy) ** 0.5
+            if n > rad[i]:
+                f = 1.0 - rad[i] / n
+                held[2 * i] += f * dx
+                held[2 * i + 1] += f * dy
+        return list(held)
+
+    def _lag_step(self, D_m: Sequence[float], dt: float) -> None:
+        """_DynState.step on floats: clip to the play around D, then the first-order lag."""
+        if dt != self._keep_dt:
+            self._keep_dt = dt
+            self._keep = [math.exp(-dt / tau) if tau > 0.0 else 0.0 for tau in self._tau]
+        out, lagged = self._out, self._lagged
+        assert out is not None
+        for j in range(N_MOTORS):
+            d, h = D_m[j], self._half[j]
+            o = min(max(out[j], d - h), d + h)
+            out[j] = o
+            k = self._keep[j]
+            lagged[j] = k * lagged[j] + (1.0 - k) * o
+
+    def _map(self, D_m: list[float]) -> list[float]:
+        x = [d - d0 for d, d0 in zip(D_m, self._d0, strict=True)]
+        return [sum(map(operator.mul, row, x)) for row in self._rows]
 
 
 def compensate_motors(cal: ArmCalibration, D_mm: object, t_s: object) -> FloatArray:

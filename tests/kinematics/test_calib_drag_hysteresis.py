@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -10,6 +11,7 @@ from calib_data import authors_file
 
 from aet_rt.config.calibration import ArmCalibration, SectionCalibration
 from aet_rt.kinematics.calibration_audit import audit_imu_turns, audit_log
+from aet_rt.kinematics.calibration_errors import KinematicsInputError
 from aet_rt.kinematics.calibration_run import authors_solver
 from aet_rt.kinematics.logs import load_log
 from aet_rt.kinematics.motor_map import MotorMap, MotorMapFilter, bend_play, shape_from_log
@@ -139,3 +141,26 @@ def test_single_section_fit_generalises_to_the_multi_section_log() -> None:
     held = score(res.calibration, prepared[0], RADIUS)
     assert np.all(held.after.mean < held.authors_solver.mean)
     assert 0.05 < res.calibration.sections[1].drag < 0.2  # section 3 drags section 2 by roughly a tenth
+
+
+def test_shipped_tracker_float_path_equals_the_batch_log_path() -> None:
+    """The 500 Hz float path (update_m, metres) reproduces shape_from_log on a whole authors' log with the
+    shipped drag, hysteresis and backlash; bad readings are refused."""
+    from pathlib import Path
+
+    from aet_rt.config import load_config
+    from aet_rt.kinematics.model import ArmModel
+
+    model = ArmModel.from_config(load_config(Path(__file__).resolve().parents[2] / "configs" / "vehicle.yaml"))
+    log = load_log(authors_file("1-"))
+    radii = tuple(model.geometry.radii_m)
+    batch = shape_from_log(model.calibration, radii, log.D_mm, log.t_s, align=False).w.reshape(-1, 6)
+    tracker = model.shape_tracker()
+    dts = np.diff(log.t_s, prepend=log.t_s[0]).tolist()
+    stream = np.array([tracker.update_m(d, dt) for d, dt in zip((log.D_mm * 1e-3).tolist(), dts, strict=True)])
+    assert np.abs(stream - batch).max() <= 1e-12
+    assert np.abs(stream - model.shape_from_motors(log.D_mm).w.reshape(-1, 6)).max() > np.radians(0.1)
+    with pytest.raises(KinematicsInputError):
+        tracker.update_m([0.0, 0.0, math.nan, 0.0, 0.0, 0.0], 0.002)
+    with pytest.raises(KinematicsInputError):
+        tracker.update_m([0.0] * 5, 0.002)

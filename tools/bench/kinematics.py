@@ -120,6 +120,23 @@ def bench_shape_estimation(model: ArmModel, n: int = 5000) -> float:
     return (time.perf_counter() - t0) / n * 1e6
 
 
+def bench_shape_tracker(model: ArmModel, n: int = 5000) -> dict[str, float]:
+    """The 500 Hz streaming estimate (backlash, lag, map, hysteresis): the task's float path and the array API."""
+    rng = np.random.default_rng(4)
+    D = model.motors_from_shape(random_shapes(model, n, rng))
+    D_m = (D * 1e-3).tolist()
+    tracker = model.shape_tracker()
+    t0 = time.perf_counter()
+    for d in D_m:
+        tracker.update_m(d, 0.002)
+    floats = (time.perf_counter() - t0) / n * 1e6
+    t0 = time.perf_counter()
+    for d in D:
+        tracker.update(d, 0.002)
+    arrays = (time.perf_counter() - t0) / n * 1e6
+    return {"update_m_us": round(floats, 2), "update_mm_array_us": round(arrays, 2)}
+
+
 def bench_fk_jacobian(model: ArmModel, n: int = 20000) -> tuple[float, float]:
     g = model.geometry
     L = (float(g.lengths_m[0]), float(g.lengths_m[1]), float(g.lengths_m[2]))
@@ -158,6 +175,7 @@ def main() -> None:
             "seed_table_build_ms": round(table_ms, 2),
         },
         "shape_estimation_us_per_reading": round(bench_shape_estimation(model), 2),
+        "shape_tracker": bench_shape_tracker(model),
         "fk_jacobian_us": round(fused, 2),
         "fk_jacobian_numpy_us": round(vectorised, 2),
         "floor_reference_loop": bench_floor(),
