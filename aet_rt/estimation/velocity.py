@@ -70,52 +70,74 @@ class VelocityKfHealth:
     reasons: tuple[str, ...]
 
 
+_Vec = tuple[float, float, float, float, float, float]  # (p, v): px, py, pz, vx, vy, vz
+_Cov = tuple[float, float, float]  # one axis' (σ_pp, σ_pv, σ_vv): every axis has the same one (see VelocityKf)
+
+
+def _floats3(argument: str, value: ArrayLike) -> tuple[float, float, float]:
+    if isinstance(value, np.ndarray) and value.shape == (3,):
+        a, b, c = value.tolist()  # one C call instead of three numpy scalar conversions
+        if not math.isfinite(a + b + c):
+            raise EstimatorInputError(argument, value, "must be finite")
+        return (float(a), float(b), float(c))
+    return _checks.vec3(argument, value)
+
+
+def _propagate(x: _Vec, P: _Cov, a: tuple[float, float, float], dt: float, q: float) -> tuple[_Vec, _Cov]:
+    """x ← F x + B a, P ← F P Fᵀ + Q for one axis' 2×2 (p, v) block: F = [[1, dt], [0, 1]], B = (dt²/2, dt)."""
+    if dt <= 0.0:
+        return x, P
+    h = 0.5 * dt * dt
+    pp, pv, vv = P
+    x_new = (x[0] + dt * x[3] + h * a[0], x[1] + dt * x[4] + h * a[1], x[2] + dt * x[5] + h * a[2],
+             x[3] + dt * a[0], x[4] + dt * a[1], x[5] + dt * a[2])
+    pv_dt = pv + dt * vv
+    return x_new, (pp + dt * pv + dt * pv_dt + q * (dt**3 / 3.0), pv_dt + q * (dt**2 / 2.0), vv + q * dt)
+
+
 class VelocityKf:
-    """State (p, v) in the world frame; ``predict`` at the IMU rate, ``update_odometry`` whenever a frame arrives."""
+    """State (p, v) in the world frame; ``predict`` at the IMU rate, ``update_odometry`` whenever a frame arrives.
+
+    F, Q (white acceleration), H = I and R act on each axis' (p, v) pair alike and the prior is the same on every
+    axis, so the 6×6 covariance is kron(C, I₃) for one 2×2 C at all times: the filter carries C (three floats) and
+    the state as six Python floats, which at 1 kHz costs a few µs where the 6×6 numpy form cost tens.
+    """
 
     def __init__(self, config: VelocityKfConfig | None = None, position0: ArrayLike = (0.0, 0.0, 0.0)) -> None:
         self.config = cfg = config or VelocityKfConfig()
-        self.x = np.concatenate([_checks.vector("position0", position0, 3), np.zeros(3)])
-        self.P = np.diag([cfg.initial_position_sigma**2] * 3 + [cfg.initial_velocity_sigma**2] * 3)
+        p0 = _checks.vec3("position0", position0)
+        self._x: _Vec = (*p0, 0.0, 0.0, 0.0)
+        self._C: _Cov = (cfg.initial_position_sigma**2, 0.0, cfg.initial_velocity_sigma**2)
+        self._q = cfg.accel_noise**2
+        self._r = (cfg.odometry_position_noise**2, cfg.odometry_velocity_noise**2)
         self.t: float | None = None
         self.stats = VelocityKfStats()
         self.last_odometry_t: float | None = None
         self._lost = False
-        # ring: (t0, x at t0, P at t0, input applied from t0 to the next entry's t0 / self.t)
+        # ring: (t0, x at t0, C at t0, input applied from t0 to the next entry's t0 / self.t)
         self._times: deque[float] = deque()
-        self._ring: deque[tuple[FloatArray, FloatArray, FloatArray]] = deque()
-        r = np.array([cfg.odometry_position_noise**2] * 3 + [cfg.odometry_velocity_noise**2] * 3)
-        self._R = np.diag(r)
-        self._models: dict[float, tuple[FloatArray, FloatArray, FloatArray]] = {}
+        self._ring: deque[tuple[_Vec, _Cov, tuple[float, float, float]]] = deque()
 
-    def _model(self, dt: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """(F, Q, B) of a step dt: constant acceleration input, white acceleration noise (cached: dt repeats on
-        the virtual clock; on the real clock it jitters, so a miss must be cheap: literal matrices, not np.block)."""
-        cached = self._models.get(dt)
-        if cached is not None:
-            return cached
-        q = self.config.accel_noise**2
-        a, b, c, h = q * (dt**3 / 3.0), q * (dt**2 / 2.0), q * dt, 0.5 * dt * dt
-        F = np.array(((1.0, 0.0, 0.0, dt, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0, dt, 0.0), (0.0, 0.0, 1.0, 0.0, 0.0, dt),
-                      (0.0, 0.0, 0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0, 1.0)))
-        Q = np.array(((a, 0.0, 0.0, b, 0.0, 0.0), (0.0, a, 0.0, 0.0, b, 0.0), (0.0, 0.0, a, 0.0, 0.0, b),
-                      (b, 0.0, 0.0, c, 0.0, 0.0), (0.0, b, 0.0, 0.0, c, 0.0), (0.0, 0.0, b, 0.0, 0.0, c)))
-        B = np.array(((h, 0.0, 0.0), (0.0, h, 0.0), (0.0, 0.0, h), (dt, 0.0, 0.0), (0.0, dt, 0.0), (0.0, 0.0, dt)))
-        if len(self._models) > 16:
-            self._models.clear()
-        self._models[dt] = (F, Q, B)
-        return F, Q, B
+    @property
+    def x(self) -> FloatArray:
+        """The state (p, v), a copy."""
+        return np.array(self._x, dtype=np.float64)
 
-    def _propagate(self, x: FloatArray, P: FloatArray, a: FloatArray, dt: float) -> tuple[FloatArray, FloatArray]:
-        if dt <= 0.0:
-            return x, P
-        F, Q, B = self._model(dt)
-        # filterpy.kalman.predict(x, P, F, Q, a, B) inlined (its alpha² = 1 factor dropped): same dots, same order
-        return np.dot(F, x) + np.dot(B, a), np.dot(np.dot(F, P), F.T) + Q
+    @x.setter
+    def x(self, value: ArrayLike) -> None:
+        arr = _checks.vector("x", value, 6)
+        self._x = tuple(arr.tolist())
+
+    @property
+    def P(self) -> FloatArray:
+        """The 6×6 covariance of (p, v)."""
+        pp, pv, vv = self._C
+        out: FloatArray = np.kron(np.array([[pp, pv], [pv, vv]]), np.eye(3))
+        return out
 
     def predict(self, t: float, accel_world: ArrayLike) -> None:
         """Propagate to ``t`` with the world-frame acceleration (gravity removed) held since the last call."""
-        a = _checks.vector("accel_world", accel_world, 3)
+        a = _floats3("accel_world", accel_world)
         t = _checks.scalar("t", t)
         if self.t is None:
             self.t = t
@@ -124,23 +146,24 @@ class VelocityKf:
             raise EstimatorTimeError("t", t, self.t)
         if t == self.t:
             return
-        self._times.append(self.t)
-        self._ring.append((self.x, self.P, a))
+        times, ring = self._times, self._ring
+        times.append(self.t)
+        ring.append((self._x, self._C, a))
         horizon = t - self.config.history
-        while self._times and self._times[0] < horizon:
-            self._times.popleft()
-            self._ring.popleft()
-        self.x, self.P = self._propagate(self.x, self.P, a, t - self.t)
+        while times and times[0] < horizon:
+            times.popleft()
+            ring.popleft()
+        self._x, self._C = _propagate(self._x, self._C, a, t - self.t, self._q)
         self.t = t
         self.stats.predictions += 1
         self._check_loss()
 
     def update_odometry(self, t_meas: float, position: ArrayLike, velocity: ArrayLike) -> bool:
         """Fuse an odometry frame stamped ``t_meas`` (may be older than the filter time). Returns acceptance."""
-        p = _checks.vector("position", position, 3)
-        v = _checks.vector("velocity", velocity, 3)
+        p = _floats3("position", position)
+        v = _floats3("velocity", velocity)
         t_meas = _checks.scalar("t_meas", t_meas)
-        z = np.concatenate([p, v])
+        z: _Vec = (*p, *v)
         if self.t is None:
             self.t = t_meas
         now = self.t
@@ -157,45 +180,54 @@ class VelocityKf:
         self.stats.last_delay = now - t_meas
         return self._update_in_past(t_meas, now, z)
 
-    def _innovate(self, x: FloatArray, P: FloatArray, z: FloatArray) -> tuple[FloatArray, FloatArray] | None:
-        """Gated update (H = I); None when rejected."""
-        y = z - x
-        S = P + self._R
-        S_inv = np.linalg.inv(S)
-        d2 = float(y @ S_inv @ y)
+    def _innovate(self, x: _Vec, C: _Cov, z: _Vec) -> tuple[_Vec, _Cov] | None:
+        """Gated update (H = I, per axis S = C + diag(r_p, r_v)); None when rejected."""
+        pp, pv, vv = C
+        s_pp, s_vv = pp + self._r[0], vv + self._r[1]
+        det = s_pp * s_vv - pv * pv
+        i_pp, i_pv, i_vv = s_vv / det, -pv / det, s_pp / det  # S⁻¹
+        y = [zi - xi for zi, xi in zip(z, x, strict=True)]
+        d2 = sum(i_pp * y[j] * y[j] + 2.0 * i_pv * y[j] * y[j + 3] + i_vv * y[j + 3] * y[j + 3] for j in range(3))
         st = self.stats
         if not d2 <= self.config.gate_chi2:
             st.rejected += 1
             st.consecutive_rejections += 1
             return None
-        K = P @ S_inv
-        P_new = P - K @ P
+        k_pp, k_pv = pp * i_pp + pv * i_pv, pp * i_pv + pv * i_vv  # K = C S⁻¹ (not symmetric)
+        k_vp, k_vv = pv * i_pp + vv * i_pv, pv * i_pv + vv * i_vv
         st.accepted += 1
         st.consecutive_rejections = 0
-        return x + K @ y, 0.5 * (P_new + P_new.T)
+        x_new = tuple([x[j] + k_pp * y[j] + k_pv * y[j + 3] for j in range(3)]
+                      + [x[j + 3] + k_vp * y[j] + k_vv * y[j + 3] for j in range(3)])
+        # P − K P, symmetrised
+        n_pp = pp - (k_pp * pp + k_pv * pv)
+        n_pv = 0.5 * ((pv - (k_pp * pv + k_pv * vv)) + (pv - (k_vp * pp + k_vv * pv)))
+        n_vv = vv - (k_vp * pv + k_vv * vv)
+        return x_new, (n_pp, n_pv, n_vv)  # type: ignore[return-value]
 
-    def _update_now(self, z: FloatArray) -> bool:
-        out = self._innovate(self.x, self.P, z)
+    def _update_now(self, z: _Vec) -> bool:
+        out = self._innovate(self._x, self._C, z)
         if out is None:
             return False
-        self.x, self.P = out
+        self._x, self._C = out
         return True
 
-    def _update_in_past(self, t_meas: float, now: float, z: FloatArray) -> bool:
+    def _update_in_past(self, t_meas: float, now: float, z: _Vec) -> bool:
         times = list(self._times)
         k = bisect.bisect_right(times, t_meas) - 1
         ends = [*times[1:], now]
-        x, P, a = self._ring[k]
-        x, P = self._propagate(x, P, a, t_meas - times[k])
-        out = self._innovate(x, P, z)
+        q = self._q
+        x, C, a = self._ring[k]
+        x, C = _propagate(x, C, a, t_meas - times[k], q)
+        out = self._innovate(x, C, z)
         if out is None:
             return False
-        x, P = self._propagate(*out, a, ends[k] - t_meas)
+        x, C = _propagate(*out, a, ends[k] - t_meas, q)
         for j in range(k + 1, len(times)):
             a_j = self._ring[j][2]
-            self._ring[j] = (x, P, a_j)
-            x, P = self._propagate(x, P, a_j, ends[j] - times[j])
-        self.x, self.P = x, P
+            self._ring[j] = (x, C, a_j)
+            x, C = _propagate(x, C, a_j, ends[j] - times[j], q)
+        self._x, self._C = x, C
         return True
 
     def _check_loss(self) -> None:
@@ -213,16 +245,16 @@ class VelocityKf:
 
     @property
     def position(self) -> FloatArray:
-        return self.x[:3].copy()
+        return np.array(self._x[:3], dtype=np.float64)
 
     @property
     def velocity(self) -> FloatArray:
-        return self.x[3:].copy()
+        return np.array(self._x[3:], dtype=np.float64)
 
     @property
     def health(self) -> VelocityKfHealth:
         reasons = []
-        if not (np.isfinite(self.x).all() and np.isfinite(self.P).all()):
+        if not all(map(math.isfinite, (*self._x, *self._C))):
             reasons.append("not finite")
         lost = self.odometry_lost
         if lost:
@@ -232,4 +264,4 @@ class VelocityKf:
         return VelocityKfHealth(not reasons, lost, tuple(reasons))
 
     def position_sigma(self) -> float:
-        return math.sqrt(max(float(np.trace(self.P[:3, :3])), 0.0))
+        return math.sqrt(max(3.0 * self._C[0], 0.0))

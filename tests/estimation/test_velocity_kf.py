@@ -213,21 +213,38 @@ def _reference_model(dt: float, accel_noise: float) -> tuple[np.ndarray, np.ndar
     return F, Q, B
 
 
-def test_fast_model_and_propagation_equal_the_block_form_and_filterpy_bit_for_bit() -> None:
+def test_per_axis_float_filter_equals_the_6x6_filterpy_filter() -> None:
+    """The 2×2-per-axis float form against filterpy's full 6×6 predict/update (textbook F, Q, B; H = I), on a
+    run with real-clock dt jitter, odometry every 5 ms on time and one gated outlier."""
     from filterpy.kalman import predict as kalman_predict
+    from filterpy.kalman import update as kalman_update
 
-    rng = np.random.default_rng(3)
-    kf = VelocityKf()
-    for dt in [1e-3, 1e-3 + 3.7e-7, 0.0123, *rng.uniform(1e-4, 0.05, 40)]:
-        F, Q, B = kf._model(float(dt))
-        F0, Q0, B0 = _reference_model(float(dt), kf.config.accel_noise)
-        assert np.array_equal(F, F0) and np.array_equal(Q, Q0) and np.array_equal(B, B0)
-        x, a = rng.normal(size=6), rng.normal(size=3)
-        A = rng.normal(size=(6, 6))
-        P = A @ A.T
-        x1, P1 = kf._propagate(x, P, a, float(dt))
-        x0, P0 = kalman_predict(x, P, F0, Q0, a, B0)
-        assert np.array_equal(x1, x0) and np.array_equal(P1, P0)
+    cfg = VelocityKfConfig()
+    flight = Flight(7, cfg)
+    rng = np.random.default_rng(8)
+    kf = VelocityKf(cfg)
+    x, P = np.zeros(6), np.diag([cfg.initial_position_sigma**2] * 3 + [cfg.initial_velocity_sigma**2] * 3)
+    R = np.diag([cfg.odometry_position_noise**2] * 3 + [cfg.odometry_velocity_noise**2] * 3)
+    t_prev = 0.0
+    kf.predict(0.0, np.zeros(3))
+    for k in range(1, 1501):
+        t = k * DT + float(rng.uniform(-20e-6, 20e-6))
+        a = flight.tick()
+        F, Q, B = _reference_model(t - t_prev, cfg.accel_noise)
+        x, P = kalman_predict(x, P, F, Q, a, B)  # the input over the interval ending at t
+        kf.predict(t, a)
+        t_prev = t
+        if k % 5 == 0:
+            p, v = flight.odometry()
+            if k == 1000:
+                p = p + 3.0  # a loop-closure jump: both must refuse it
+                assert not kf.update_odometry(t, p, v)
+                continue
+            assert kf.update_odometry(t, p, v)
+            x, P = kalman_update(x, P, np.concatenate([p, v]), R, np.eye(6))
+    assert kf.stats.rejected == 1 and kf.stats.accepted == 299
+    assert np.abs(kf.x - x).max() < 1e-9
+    assert np.abs(kf.P - P).max() < 1e-12
 
 
 def test_world_acceleration_equals_r_a_minus_g_ez_bit_for_bit() -> None:
