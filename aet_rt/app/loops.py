@@ -22,7 +22,7 @@ from aet_rt.control.modes import ArmMode, ModeMachine, VehicleMode
 from aet_rt.control.uav import HoverThrustEstimator, UavGains, UavPositionController
 from aet_rt.control.uav import UavSetpoint as ControlSetpoint
 from aet_rt.devices.servo_model import motor_order
-from aet_rt.estimation import AttitudeEkf, VelocityKf, world_acceleration
+from aet_rt.estimation import AttitudeEkf, VelocityKf, world_acceleration, world_acceleration_q
 from aet_rt.kinematics.model import ArmModel
 from aet_rt.kinematics.shape import ArmShape as KinShape
 from aet_rt.runtime import TaskContext, TaskSpec
@@ -151,11 +151,12 @@ class VehicleLoops:
         self.ekf.predict(ctx.now, gyro)
         if imu.stamp > self._last_imu_stamp:
             self._last_imu_stamp = imu.stamp
-            if self.ekf.update_accel(imu.value.accel_m_s2):
+            accel = imu.value.accel_m_s2.tolist()
+            if self.ekf.update_accel(accel):  # raises on a non-finite sample: the floats below are checked
                 self.counters.ekf_updates += 1
             else:
                 self.counters.ekf_rejected += 1
-            self.velocity.predict(ctx.now, world_acceleration(self.ekf.rotation, imu.value.accel_m_s2))
+            self.velocity.predict(ctx.now, world_acceleration_q(self.ekf.x[:4].tolist(), accel))
         odo = self.store.get(Fields.ODOMETRY)
         if odo.valid and odo.stamp > self._last_odo_stamp and odo.stamp <= ctx.now:
             self._last_odo_stamp = odo.stamp

@@ -23,6 +23,7 @@ from aet_rt.estimation.velocity import (
     VelocityKfHealth,
     VelocityKfStats,
     world_acceleration,
+    world_acceleration_q,
 )
 
 if TYPE_CHECKING:
@@ -56,4 +57,5 @@ __all__ = [
     "VelocityKfHealth",
     "VelocityKfStats",
     "world_acceleration",
+    "world_acceleration_q",
 ]

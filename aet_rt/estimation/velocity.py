@@ -13,6 +13,7 @@ from __future__ import annotations
 import bisect
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -35,6 +36,21 @@ def world_acceleration(rotation: ArrayLike, accel_body: ArrayLike, gravity: floa
     out: FloatArray = R @ a
     out[2] -= gravity  # = R a − g e_z exactly (x − 0·g is x), without two more temporaries
     return out
+
+
+def world_acceleration_q(
+    quaternion: Sequence[float], accel_body: Sequence[float], gravity: float = 9.80665
+) -> tuple[float, float, float]:
+    """:func:`world_acceleration` for the 1 kHz path: R from the unit quaternion (w, x, y, z) body → world as in
+    ``attitude_model.rotation_matrix``, on Python floats, inputs already checked (the EKF's state, its accepted
+    accelerometer sample)."""
+    w, x, y, z = quaternion
+    ax, ay, az = accel_body
+    return (
+        (w * w + x * x - y * y - z * z) * ax + 2 * (x * y - w * z) * ay + 2 * (x * z + w * y) * az,
+        2 * (x * y + w * z) * ax + (w * w - x * x + y * y - z * z) * ay + 2 * (y * z - w * x) * az,
+        2 * (x * z - w * y) * ax + 2 * (y * z + w * x) * ay + (w * w - x * x - y * y + z * z) * az - gravity,
+    )
 
 
 @dataclass(frozen=True, slots=True)

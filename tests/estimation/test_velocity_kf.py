@@ -257,3 +257,15 @@ def test_world_acceleration_equals_r_a_minus_g_ez_bit_for_bit() -> None:
         world_acceleration(np.full((3, 3), math.nan), np.zeros(3))
     with pytest.raises(EstimatorInputError):
         world_acceleration(np.diag([1.0, math.inf, 1.0]), np.zeros(3))
+
+
+def test_float_world_acceleration_from_the_quaternion_equals_the_matrix_form() -> None:
+    from aet_rt.estimation import world_acceleration_q
+    from aet_rt.estimation.attitude_model import rotation_matrix
+
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        q = Rotation.random(random_state=rng).as_quat(scalar_first=True)
+        a = rng.normal(0.0, 5.0, 3) + np.array([0.0, 0.0, 9.8])
+        out = world_acceleration_q(q.tolist(), a.tolist())
+        assert np.abs(np.array(out) - world_acceleration(rotation_matrix(q), a)).max() <= 1e-13
