@@ -120,6 +120,8 @@ class VehicleLoops:
         # motor frame (positive drive pulls the r/p tendon), so reorder and apply each servo's direction.
         self._bus_of_motor = np.array(motor_order(servos_cfg), dtype=np.int64)
         self._direction = np.array([servos_cfg[i].direction for i in self._bus_of_motor], dtype=np.float64)
+        self._bus_list: list[int] = self._bus_of_motor.tolist()  # Python ints index the snapshot's tuple faster
+        self._load_to_torque = self._direction * STALL_TORQUE_NM  # direction is ±1: the same products as before
         uav = cfg.control.uav
         self.hover = HoverThrustEstimator(initial=uav.hover_thrust)
         self.position_ctrl = UavPositionController(uav_gains(cfg), self.hover)
@@ -174,9 +176,10 @@ class VehicleLoops:
         if self.servos is None:
             return
         torque_sp = snap.reel_torque_setpoint
-        feedback = [snap.servos[i] for i in self._bus_of_motor]
+        servos = snap.servos
+        feedback = [servos[i] for i in self._bus_list]
         stale = np.array([f.value.stale or not f.valid for f in feedback], dtype=bool)
-        measured = np.array([f.value.load_fraction for f in feedback]) * self._direction * STALL_TORQUE_NM
+        measured = np.array([f.value.load_fraction for f in feedback]) * self._load_to_torque
         if self.modes.arm in (ArmMode.OFF, ArmMode.RELAX) or not torque_sp.valid:
             speeds = np.zeros(6)
             self.speed_loop.reset()
