@@ -22,7 +22,7 @@ from aet_rt.control.modes import ArmMode, ModeMachine, VehicleMode
 from aet_rt.control.uav import HoverThrustEstimator, UavGains, UavPositionController
 from aet_rt.control.uav import UavSetpoint as ControlSetpoint
 from aet_rt.devices.servo_model import motor_order
-from aet_rt.estimation import AttitudeEkf, VelocityKf, world_acceleration
+from aet_rt.estimation import AttitudeEkf, VelocityKf, world_acceleration, world_acceleration_q
 from aet_rt.kinematics.model import ArmModel
 from aet_rt.kinematics.shape import ArmShape as KinShape
 from aet_rt.runtime import TaskContext, TaskSpec
@@ -38,6 +38,7 @@ from aet_rt.state import (
 from aet_rt.state import AttitudeTarget as AttitudeTargetRecord
 
 STALL_TORQUE_NM = 4.5 * 0.0980665  # STS3032: load is reported as a fraction of this
+_ZERO_RATES = np.zeros((3, 2))  # the shape record's rates: the motor map gives none (records copy their arrays)
 
 
 def cascade_gains(cfg: AetConfig) -> CascadeGains:
@@ -119,6 +120,8 @@ class VehicleLoops:
         # motor frame (positive drive pulls the r/p tendon), so reorder and apply each servo's direction.
         self._bus_of_motor = np.array(motor_order(servos_cfg), dtype=np.int64)
         self._direction = np.array([servos_cfg[i].direction for i in self._bus_of_motor], dtype=np.float64)
+        self._bus_list: list[int] = self._bus_of_motor.tolist()  # Python ints index the snapshot's tuple faster
+        self._load_to_torque = self._direction * STALL_TORQUE_NM  # direction is ±1: the same products as before
         uav = cfg.control.uav
         self.hover = HoverThrustEstimator(initial=uav.hover_thrust)
         self.position_ctrl = UavPositionController(uav_gains(cfg), self.hover)
@@ -150,11 +153,12 @@ class VehicleLoops:
         self.ekf.predict(ctx.now, gyro)
         if imu.stamp > self._last_imu_stamp:
             self._last_imu_stamp = imu.stamp
-            if self.ekf.update_accel(imu.value.accel_m_s2):
+            accel = imu.value.accel_m_s2.tolist()
+            if self.ekf.update_accel(accel):  # raises on a non-finite sample: the floats below are checked
                 self.counters.ekf_updates += 1
             else:
                 self.counters.ekf_rejected += 1
-            self.velocity.predict(ctx.now, world_acceleration(self.ekf.rotation, imu.value.accel_m_s2))
+            self.velocity.predict(ctx.now, world_acceleration_q(self.ekf.x[:4].tolist(), accel))
         odo = self.store.get(Fields.ODOMETRY)
         if odo.valid and odo.stamp > self._last_odo_stamp and odo.stamp <= ctx.now:
             self._last_odo_stamp = odo.stamp
@@ -165,15 +169,17 @@ class VehicleLoops:
     def speed_task(self, ctx: TaskContext) -> None:
         snap = self.store.snapshot()
         disp = snap.motor_displacement
-        if disp.valid and np.all(np.isfinite(disp.value.d_m)):
-            shape = self._shape_tracker.update(disp.value.d_m * 1e3, ctx.dt)
-            self._publisher.publish(Fields.ARM_SHAPE, ArmShape(shape.w, np.zeros((3, 2))), ctx.now)
+        d_m = disp.value.d_m.tolist()
+        if disp.valid and all(map(math.isfinite, d_m)):
+            w = self._shape_tracker.update_m(d_m, ctx.dt)
+            self._publisher.publish(Fields.ARM_SHAPE, ArmShape(np.array(w).reshape(3, 2), _ZERO_RATES), ctx.now)
         if self.servos is None:
             return
         torque_sp = snap.reel_torque_setpoint
-        feedback = [snap.servos[i] for i in self._bus_of_motor]
+        servos = snap.servos
+        feedback = [servos[i] for i in self._bus_list]
         stale = np.array([f.value.stale or not f.valid for f in feedback], dtype=bool)
-        measured = np.array([f.value.load_fraction for f in feedback]) * self._direction * STALL_TORQUE_NM
+        measured = np.array([f.value.load_fraction for f in feedback]) * self._load_to_torque
         if self.modes.arm in (ArmMode.OFF, ArmMode.RELAX) or not torque_sp.valid:
             speeds = np.zeros(6)
             self.speed_loop.reset()
