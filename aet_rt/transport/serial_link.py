@@ -1,4 +1,7 @@
-"""Serial ports (USB-serial adapters, UARTs, ptys) on pyserial-asyncio, 8N1, tuned for low latency.
+"""Serial ports (USB-serial adapters, UARTs, ptys) opened with pyserial, 8N1, tuned for low latency.
+
+On POSIX the descriptor is then read and written straight from the event loop (:mod:`serial_fd`, one syscall per
+readiness); pyserial-asyncio's transport remains for what only it handles (pyserial URL handlers, Windows).
 
 USB-serial adapters hold received bytes until their latency timer expires (FTDI: 16 ms by default), which would
 make a 2 ms servo cycle impossible. On Linux we ask for ASYNC_LOW_LATENCY (TIOCSSERIAL, through pyserial) and set
@@ -22,6 +25,7 @@ import serial_asyncio
 from aet_rt.transport.base import LinkInfo, LinkKind
 from aet_rt.transport.errors import OpenFailed
 from aet_rt.transport.link import LinkBase, StreamProtocol, describe_os_error
+from aet_rt.transport.serial_fd import FdSerialIo
 from aet_rt.transport.spec import LinkSpec
 
 log = logging.getLogger(__name__)
@@ -58,6 +62,7 @@ class SerialLink(LinkBase):
         self._low_latency = low_latency
         self._sysfs = sysfs
         self._transport: asyncio.Transport | None = None
+        self._io: FdSerialIo | None = None
         self.latency = LatencyReport()
 
     @property
@@ -65,6 +70,43 @@ class SerialLink(LinkBase):
         return self._port
 
     async def _open_impl(self) -> None:
+        if os.name == "posix" and "://" not in self._port:
+            port = self._open_fd_io()
+        else:
+            port = await self._open_transport()
+        if self._low_latency and self.info.kind is LinkKind.SERIAL:
+            self.latency = tune_low_latency(port, self._port, self._sysfs)
+            timer = self.latency.latency_timer_ms
+            if timer is not None:
+                self._info = dataclasses.replace(self._info, latency_s=timer / 1000.0)
+            log.info("%s: low latency: %s", self.name, self.latency)
+
+    def _open_fd_io(self) -> Any:
+        try:
+            port = serial.Serial(
+                self._port,
+                baudrate=self.info.baud,
+                bytesize=serial.EIGHTBITS,
+                parity=serial.PARITY_NONE,
+                stopbits=serial.STOPBITS_ONE,
+                timeout=0,
+                write_timeout=0,
+                exclusive=True,
+            )
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise OpenFailed(self._port, *describe_os_error(exc)) from exc
+        self._io = FdSerialIo(
+            port,
+            asyncio.get_running_loop(),
+            on_data=self._rx.feed,
+            on_lost=self._io_lost,
+            on_pause_writing=self._pause_writing,
+            on_resume_writing=self._resume_writing,
+        )
+        self._rx.set_flow_control(self._io.pause_reading, self._io.resume_reading)
+        return port
+
+    async def _open_transport(self) -> Any:
         loop = asyncio.get_running_loop()
         try:
             transport, _ = await serial_asyncio.create_serial_connection(
@@ -82,14 +124,16 @@ class SerialLink(LinkBase):
         self._transport = transport
         transport.set_write_buffer_limits(high=0)
         self._rx.set_flow_control(transport.pause_reading, transport.resume_reading)
-        if self._low_latency and self.info.kind is LinkKind.SERIAL:
-            self.latency = tune_low_latency(transport.serial, self._port, self._sysfs)
-            timer = self.latency.latency_timer_ms
-            if timer is not None:
-                self._info = dataclasses.replace(self._info, latency_s=timer / 1000.0)
-            log.info("%s: low latency: %s", self.name, self.latency)
+        return transport.serial
+
+    def _io_lost(self, reason: str) -> None:
+        self._lost(reason)
+        self._transport_gone()
 
     def _send(self, data: bytes) -> None:
+        if self._io is not None:
+            self._io.write(data)
+            return
         assert self._transport is not None
         self._transport.write(data)
 
@@ -98,6 +142,11 @@ class SerialLink(LinkBase):
         await self._wait_gone()
 
     def _abort_impl(self) -> None:
+        io, self._io = self._io, None
+        if io is not None:
+            io.release()
+            self._transport_gone()
+            return
         # abort, not close: a close would wait to flush bytes a dead or absent device may never take.
         transport, self._transport = self._transport, None
         if transport is None or (self._gone is not None and self._gone.done()):

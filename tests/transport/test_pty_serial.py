@@ -41,6 +41,37 @@ async def test_serial_link_on_the_slave_path_talks_to_the_master_both_ways() -> 
 
 
 @pytest.mark.asyncio
+async def test_client_write_larger_than_the_tty_buffer_is_queued_and_drain_waits_for_it() -> None:
+    async with PtyPair(1_000_000) as pair:
+        client = pair.client()
+        await client.open()
+        burst = bytes(range(256)) * 1024  # 256 KiB: far beyond the pty buffer, so part of it must wait
+        client.write(burst)
+        client.write(b"tail")  # queued behind the burst, in order
+        drained = asyncio.get_running_loop().create_task(client.drain())
+        assert await _read_exactly(pair.master, len(burst) + 4) == burst + b"tail"
+        await asyncio.wait_for(drained, GUARD)
+        assert client.counters.bytes_tx == len(burst) + 4
+        await client.close()
+
+
+@pytest.mark.asyncio
+async def test_client_write_after_the_pty_is_gone_loses_the_link_with_the_reason() -> None:
+    pair = await PtyPair(1_000_000).open()
+    client = pair.client()
+    await client.open()
+    await pair.close()
+    with pytest.raises(LinkClosed) as info:
+        for _ in range(1000):  # the hang-up reaches us either as a read (EIO) or as a failed write
+            client.write(b"x")
+            await asyncio.sleep(0)
+    assert "connection lost" in info.value.reason and "failed" in info.value.reason
+    with pytest.raises(LinkClosed):
+        await asyncio.wait_for(client.read(), GUARD)
+    await client.close()
+
+
+@pytest.mark.asyncio
 async def test_open_link_pty_spec_reaches_the_emulator_and_can_reopen() -> None:
     async with PtyPair(115_200) as pair:
         for text in (b"first", b"second"):
