@@ -314,9 +314,11 @@ class ServoBus:
         io.discard_pending()
         reel = goals.tolist()
         speed = {s.servo_id: self._speed_bytes(s, reel[s.motor]) for s in active if s.spec.mode is ServoMode.SPEED}
+        request = sync_read(cfg.sync_read_address, cfg.sync_read_len, [s.servo_id for s in active])
         if speed:
-            io.send(sync_write(_GOAL_SPEED.address, _GOAL_SPEED.size, speed))
-        end = io.send(sync_read(cfg.sync_read_address, cfg.sync_read_len, [s.servo_id for s in active]))
+            end = io.send_all((sync_write(_GOAL_SPEED.address, _GOAL_SPEED.size, speed), request))
+        else:
+            end = io.send(request)
         outcomes = await io.collect(self._cycle_expects(active), end)
         await self._retry_missing(active, outcomes, start)
         self.cycles += 1

@@ -184,6 +184,19 @@ class StsIo:
         self._wire_free = max(now, self._wire_free) + self.link.info.wire_time(len(frame))
         return self._wire_free
 
+    def send_all(self, frames: Sequence[bytes]) -> float:
+        """Write ``frames`` back to back in one write (one syscall, one wake-up of the adapter's reader); returns
+        when the last byte leaves the wire. The wire carries exactly what separate :meth:`send` calls would."""
+        self.check()
+        data = frames[0] if len(frames) == 1 else b"".join(frames)
+        self.link.write(data)
+        if self.echo:
+            for frame in frames:
+                self.parser.expect_echo(frame)
+        now = self.clock.now()
+        self._wire_free = max(now, self._wire_free) + self.link.info.wire_time(len(data))
+        return self._wire_free
+
     def discard_pending(self) -> None:
         """Before a request: whatever already arrived belongs to an earlier one."""
         while self._rx:

@@ -173,6 +173,24 @@ def test_echo_is_stripped_on_a_one_wire_bus() -> None:
     run_virtual(main())
 
 
+def test_speed_write_and_sync_read_leave_in_one_write_per_cycle_and_their_echoes_are_stripped() -> None:
+    async def main() -> None:
+        async with ServoRig(echo=True) as rig:
+            _present(rig)
+            rig.start()
+            await rig.cycles(2, speeds=(0.5,) * 6)
+            writes0 = rig.link.host.counters.chunks_tx
+            await rig.cycles(10, speeds=(0.5,) * 6)
+            assert rig.link.host.counters.chunks_tx - writes0 == 10  # one syscall per cycle, not two
+            assert all(servo.word(46, 15) > 0 for servo in rig.servos.values())  # the speed part reached them
+            snap = rig.store.snapshot()
+            assert all(not s.value.stale for s in snap.servos)
+            counters = rig.bus.health().counters
+            assert "echo_mismatch" not in counters and "unexpected" not in counters and "late" not in counters
+
+    run_virtual(main())
+
+
 def test_unexpected_echo_is_never_taken_for_a_reply() -> None:
     """The adapter echoes but the driver was told it does not: echoed PING/READ frames parse as valid status
     frames from the very servo asked, but arrive too early to be its reply and are refused."""
