@@ -248,16 +248,20 @@ class HilHandle:
                 path.unlink()
 
 
-def _pty_path(link: str, what: str) -> Path:
+def pty_target(link: str, what: str) -> Path:
+    """The path a ``pty:`` link spec names; ``ValueError`` for any other kind (``what`` names the config field)."""
     spec = parse_link(link)
     if spec.kind is not LinkKind.PTY:
         raise ValueError(f"{what}: aet-hil serves byte-stream devices on pty: paths, got {link!r}")
     return Path(spec.target)
 
 
-def _symlink(path: Path, target: str) -> None:
+def serve_symlink(path: Path, target: str) -> None:
+    """Point ``path`` at a served pty, replacing an old symlink but never a real file."""
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.is_symlink() or path.exists():
+        if not path.is_symlink():
+            raise ValueError(f"{path} exists and is not a symlink: refusing to replace it")
         path.unlink()
     path.symlink_to(target)
 
@@ -280,14 +284,14 @@ async def serve_hil(
     servos = make_servos(cfg, world, eeprom_dir)
     handle = HilHandle(world, {}, {}, servos, {})
     try:
-        path = _pty_path(serve.servo_bus, "hil.serve.servo_bus")
+        path = pty_target(serve.servo_bus, "hil.serve.servo_bus")
         service = await serve_on_pty(sts_on_pty(servos, echo=echo), devices.servo_bus.baud)
         handle.services["servo_bus"], handle.links["servo_bus"] = service, path
-        _symlink(path, service.slave_path)
+        serve_symlink(path, service.slave_path)
         for imu in devices.imus:
             if imu.disk not in serve.imus:
                 continue
-            path = _pty_path(serve.imus[imu.disk], f"hil.serve.imus[{imu.disk}]")
+            path = pty_target(serve.imus[imu.disk], f"hil.serve.imus[{imu.disk}]")
             device = handle.imus[imu.disk] = make_imu(imu, world, imu_noise)
             if imu.protocol is ImuProtocol.SERIAL_STREAM:
                 factory = wit_on_pty(device, world, imu.disk)
@@ -295,7 +299,7 @@ async def serve_hil(
                 factory = wit_modbus_on_pty([(device, imu.disk)], world, imu.modbus_response_us * 1e-6)
             service = await serve_on_pty(factory, imu.baud)
             handle.services[f"imu{imu.disk}"], handle.links[f"imu{imu.disk}"] = service, path
-            _symlink(path, service.slave_path)
+            serve_symlink(path, service.slave_path)
     except BaseException:
         await handle.stop()
         raise

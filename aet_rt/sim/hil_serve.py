@@ -32,7 +32,9 @@ from aet_rt.sim.backend import (
     PtyService,
     make_imu,
     make_servos,
+    pty_target,
     serve_on_pty,
+    serve_symlink,
     sts_on_pty,
     wit_modbus_on_pty,
     wit_on_pty,
@@ -122,22 +124,6 @@ def _devices(cfg: AetConfig) -> DevicesConfig:
     return cfg.devices
 
 
-def _pty_target(link: str, what: str) -> Path:
-    spec = parse_link(link)
-    if spec.kind is not LinkKind.PTY:
-        raise ValueError(f"{what}: aet-hil serves byte-stream devices on pty: paths, got {link!r}")
-    return Path(spec.target)
-
-
-def _symlink(path: Path, target: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if path.is_symlink() or path.exists():
-        if not path.is_symlink():
-            raise ValueError(f"{path} exists and is not a symlink: refusing to replace it")
-        path.unlink()
-    path.symlink_to(target)
-
-
 def _remove_symlink(path: Path, target: str) -> None:
     """Remove our symlink, not one a later aet-hil made at the same path."""
     with contextlib.suppress(OSError):
@@ -160,7 +146,7 @@ async def _serve_pty(
 
     rig.locks.append(lock_path(path))  # before anything is served: a second aet-hil stops here
     service = rig.services[name] = await serve_on_pty(wrapped, baud)
-    _symlink(path, service.slave_path)
+    serve_symlink(path, service.slave_path)
     rig.symlinks[name] = (path, service.slave_path)
     rig.endpoints.append(Endpoint(name, "pty", service.slave_path, str(path), baud, note))
 
@@ -170,13 +156,13 @@ async def _serve_ptys(rig: HilRig, cfg: AetConfig) -> None:
     echo = serve_echo(cfg)
     servos = make_servos(cfg, rig.world)
     rig.servos = {s.servo_id: s for s in servos}
-    path = _pty_target(serve.servo_bus, "hil.serve.servo_bus")
+    path = pty_target(serve.servo_bus, "hil.serve.servo_bus")
     note = f"echo={'on' if echo else 'off'} ids={','.join(map(str, rig.servos))}"
     await _serve_pty(rig, "servo_bus", path, devices.servo_bus.baud, sts_on_pty(servos, echo=echo), note)
     buses: dict[Path, list[ImuConfig]] = {}
     for imu in devices.imus:
         if imu.disk in serve.imus:
-            buses.setdefault(_pty_target(serve.imus[imu.disk], f"hil.serve.imus.{imu.disk}"), []).append(imu)
+            buses.setdefault(pty_target(serve.imus[imu.disk], f"hil.serve.imus.{imu.disk}"), []).append(imu)
     for path, imus in buses.items():
         await _serve_imus(rig, path, imus)
 
