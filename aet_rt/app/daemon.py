@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any, TextIO
 
 from aet_rt.app.loops import VehicleLoops
-from aet_rt.app.status import status_line
+from aet_rt.app.status import SLOW_SIM_NOTE, PaceMeter, status_line
 from aet_rt.config import AetConfig
 from aet_rt.control.failsafes import FailsafeMonitor, FailsafeThresholds, HealthInputs
 from aet_rt.control.modes import Event, EventKind, ModeMachine, Refusal, Transition
@@ -24,7 +24,7 @@ from aet_rt.devices.flight_odometry import OdometryLink
 from aet_rt.devices.imu_array import ImuArray
 from aet_rt.devices.servo_bus import ServoBus
 from aet_rt.devices.servo_model import ReelGeometry
-from aet_rt.runtime import Clock, Scheduler, SchedulerEvent, TaskContext, TicksSkipped
+from aet_rt.runtime import Clock, Scheduler, SchedulerEvent, TaskContext, TicksSkipped, VirtualClock
 from aet_rt.state import DeviceState, Fields, StateStore
 from aet_rt.transport import ByteStream, open_link
 
@@ -248,11 +248,25 @@ class Daemon:
 
     async def _status_side(self) -> None:
         period = self.cfg.logging.status_period_s
+        wall = self._paced_wall_elapsed()
+        pace = PaceMeter(self.clock.now(), wall) if wall is not None else None
         while True:
             await self.clock.sleep(period)
             assert self.scheduler is not None
-            self.log.write(self.status().split("] ", 1)[1])
+            line = self.status().split("] ", 1)[1]
+            wall = self._paced_wall_elapsed()
+            if pace is not None and wall is not None:
+                factor = pace.window(self.clock.now(), wall)
+                line += pace.suffix(factor)
+                if pace.suffix(factor) and not pace.warned:
+                    pace.warned = True
+                    self.log.write(SLOW_SIM_NOTE)
+            self.log.write(line)
             self.scheduler.reset_window()
+
+    def _paced_wall_elapsed(self) -> float | None:
+        """Wall seconds of a paced simulation (``--real-time``); ``None`` on the vehicle or unpaced."""
+        return self.clock.loop.wall_elapsed() if isinstance(self.clock, VirtualClock) else None
 
     def _on_scheduler_event(self, event: SchedulerEvent) -> None:
         # Timing faults are counted in the status line; log the first few of each second, not a flood. A stall

@@ -100,6 +100,13 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
             raise VirtualTimeError(f"virtual time cannot go backwards (advance({dt}))")
         self._virtual_now += dt
 
+    def wall_elapsed(self) -> float | None:
+        """Wall seconds since the loop was made, when it is paced (``None`` unpaced: the wall clock is irrelevant).
+
+        With ``time() - start`` it tells how far a paced simulation lags the wall clock (the CPU could not keep up).
+        """
+        return None if self._pace is None else time.monotonic() - self._wall_origin
+
     def _pacing_wait(self, timeout: float) -> float:
         """Wall seconds to wait before jumping to the next timer (0 when unpaced or behind the wall clock)."""
         if self._pace is None:
