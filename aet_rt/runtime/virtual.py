@@ -15,14 +15,45 @@ loop; it then waits for real, up to ``idle_timeout`` seconds, and raises ``Virtu
 from __future__ import annotations
 
 import asyncio
+import collections
+import contextvars
+import numbers
 import selectors
 import time
-from collections.abc import Coroutine
-from typing import Any, TypeVar
+from asyncio import base_events, events
+from asyncio.log import logger as asyncio_logger
+from collections.abc import Callable, Coroutine
+from heapq import heapify, heappop, heappush
+from typing import Any, TypeVar, TypeVarTuple, cast
 
 from aet_rt.runtime.errors import VirtualTimeError
 
 T = TypeVar("T")
+_Ts = TypeVarTuple("_Ts")
+
+# --- timers: a heap of float keys instead of TimerHandles ---------------------------------------------------------
+# asyncio keeps TimerHandles themselves in its heap, so each heap step calls TimerHandle.__lt__ (Python): ~84,000
+# calls per simulated second in the sim. _Due is the deadline as a float with the handle attached, so heapq
+# compares in C. It orders by the deadline alone and with `<` only, exactly like TimerHandle.__lt__, so the heap
+# makes the same moves as asyncio's: timers sharing a deadline still run in the stock loop's (deterministic) order.
+class _Due(float):
+    __slots__ = ("handle",)
+    handle: Any  # the asyncio.TimerHandle; Any because its _scheduled/_cancelled slots are untyped
+
+
+# Same thresholds as asyncio's own cleanup of cancelled timers, so the heap is pruned at the same moments.
+_MIN_SCHEDULED = int(getattr(base_events, "_MIN_SCHEDULED_TIMER_HANDLES", 100))
+_MIN_CANCELLED_FRACTION = float(getattr(base_events, "_MIN_CANCELLED_TIMER_HANDLES_FRACTION", 0.5))
+_MAX_SELECT_TIMEOUT = float(getattr(base_events, "MAXIMUM_SELECT_TIMEOUT", 24 * 3600))
+_format_handle: Callable[[asyncio.Handle], str] = getattr(base_events, "_format_handle", repr)
+
+# Handles are built by filling their slots (what Handle.__init__ does outside debug mode) instead of through two
+# Python __init__ calls and a get_debug() each. Only done while the slots are exactly the ones this Python's
+# asyncio defines; a version that adds one falls back to the constructors.
+_LEAN_HANDLES = tuple(events.Handle.__slots__) == (
+    "_callback", "_args", "_cancelled", "_loop", "_source_traceback", "_repr", "__weakref__", "_context",
+) and tuple(events.TimerHandle.__slots__) == ("_scheduled", "_when")
+_new_handle = object.__new__
 
 
 class _AutojumpSelector(selectors.DefaultSelector):
@@ -33,13 +64,28 @@ class _AutojumpSelector(selectors.DefaultSelector):
         self.loop: VirtualTimeLoop | None = None
         self._idle_timeout = idle_timeout
         self._threshold = autojump_threshold
+        # The raw epoll poll, when the default selector is epoll: asked "anything ready?" before every jump, it
+        # almost always answers no, and then the Python wrapper of selectors.select is pure overhead.
+        raw = getattr(self, "_selector", None)
+        self._raw_poll: Callable[[float, int], list[tuple[int, int]]] | None = (
+            raw.poll if isinstance(self, selectors.EpollSelector) and raw is not None else None
+        )
+
+    def poll_now(self) -> list[tuple[selectors.SelectorKey, int]]:
+        """Real fds ready right now, without waiting."""
+        raw = self._raw_poll
+        # epoll is level-triggered here (selectors never asks for EPOLLET): whatever the raw poll saw, the full
+        # select(0) sees again and maps to keys.
+        if raw is not None and not raw(0, len(self._fd_to_key) or 1):  # type: ignore[attr-defined]
+            return []
+        return super().select(0)
 
     def select(self, timeout: float | None = None) -> list[tuple[selectors.SelectorKey, int]]:
         if timeout == 0:
             # Callbacks are ready at this instant: real fds wait for the next jump (they land at an arbitrary
             # virtual instant anyway), which saves a poll on every loop iteration that does not move time.
             return []
-        ready = super().select(0)
+        ready = self.poll_now()
         if ready:
             return ready
         if timeout is None:
@@ -67,6 +113,19 @@ class _AutojumpSelector(selectors.DefaultSelector):
 
 class VirtualTimeLoop(asyncio.SelectorEventLoop):
     """SelectorEventLoop on virtual time: see the module docstring."""
+
+    # asyncio internals this loop reads and writes (untyped in the stubs).
+    _scheduled: list[_Due]
+    _ready: collections.deque[Any]
+    _timer_cancelled_count: int
+    _stopping: bool
+    _closed: bool
+    _debug: bool
+    _selector: _AutojumpSelector
+    _current_handle: Any
+    _check_thread: Callable[[], None]
+    _check_callback: Callable[[object, str], None]
+    _process_events: Callable[[list[tuple[selectors.SelectorKey, int]]], None]
 
     def __init__(
         self,
@@ -100,20 +159,147 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
             raise VirtualTimeError(f"virtual time cannot go backwards (advance({dt}))")
         self._virtual_now += dt
 
+    # --- scheduling: asyncio's own methods, re-done for the _Due heap and lean handles ----------------------------
+    def call_at(
+        self, when: float, callback: Callable[[*_Ts], object], *args: *_Ts, context: contextvars.Context | None = None
+    ) -> asyncio.TimerHandle:
+        if when is None:
+            raise TypeError("when cannot be None")
+        if type(when) is not float and not isinstance(cast(object, when), numbers.Real):
+            # float() would take "1.5"; asyncio would only fail later, comparing it with another deadline.
+            raise TypeError(f"when must be a real number, not {type(when).__name__}")
+        if self._closed:
+            raise RuntimeError("Event loop is closed")
+        timer: Any
+        if _LEAN_HANDLES and not self._debug:
+            timer = _new_handle(asyncio.TimerHandle)
+            timer._context = contextvars.copy_context() if context is None else context
+            timer._loop = self
+            timer._callback = callback
+            timer._args = args
+            timer._cancelled = False
+            timer._repr = None
+            timer._source_traceback = None
+            timer._when = when
+        else:
+            if self._debug:
+                self._check_thread()
+                self._check_callback(callback, "call_at")
+            timer = asyncio.TimerHandle(when, callback, args, self, context)
+            if timer._source_traceback:
+                del timer._source_traceback[-1]
+        due = _Due(when)
+        due.handle = timer
+        heappush(self._scheduled, due)
+        timer._scheduled = True
+        return timer  # type: ignore[no-any-return]
+
+    def call_later(
+        self, delay: float, callback: Callable[[*_Ts], object], *args: *_Ts, context: contextvars.Context | None = None
+    ) -> asyncio.TimerHandle:
+        if delay is None:
+            raise TypeError("delay must not be None")
+        timer: Any = self.call_at(self._virtual_now + delay, callback, *args, context=context)
+        if timer._source_traceback:
+            del timer._source_traceback[-1]
+        return timer  # type: ignore[no-any-return]
+
+    def call_soon(
+        self, callback: Callable[[*_Ts], object], *args: *_Ts, context: contextvars.Context | None = None
+    ) -> asyncio.Handle:
+        if not _LEAN_HANDLES or self._debug:
+            return super().call_soon(callback, *args, context=context)
+        if self._closed:
+            raise RuntimeError("Event loop is closed")
+        handle: Any = _new_handle(asyncio.Handle)
+        handle._context = contextvars.copy_context() if context is None else context
+        handle._loop = self
+        handle._callback = callback
+        handle._args = args
+        handle._cancelled = False
+        handle._repr = None
+        handle._source_traceback = None
+        self._ready.append(handle)
+        return handle  # type: ignore[no-any-return]
+
+    def _run_once(self) -> None:
+        """asyncio's ``_run_once`` (same steps, same order) on the ``_Due`` heap, with no selector call when
+        callbacks are ready (the selector would return at once without polling anyway)."""
+        scheduled = self._scheduled
+        count = len(scheduled)
+        if count > _MIN_SCHEDULED and self._timer_cancelled_count / count > _MIN_CANCELLED_FRACTION:
+            # Many cancelled timers: rebuild the heap without them (asyncio's rule and its heapify).
+            kept: list[_Due] = []
+            for due in scheduled:
+                if due.handle._cancelled:
+                    due.handle._scheduled = False
+                else:
+                    kept.append(due)
+            heapify(kept)
+            self._scheduled = scheduled = kept
+            self._timer_cancelled_count = 0
+        else:
+            while scheduled and scheduled[0].handle._cancelled:
+                self._timer_cancelled_count -= 1
+                heappop(scheduled).handle._scheduled = False
+
+        ready = self._ready
+        if not ready and not self._stopping:
+            timeout = min(max(0.0, scheduled[0] - self._virtual_now), _MAX_SELECT_TIMEOUT) if scheduled else None
+            if timeout != 0:  # 0: a timer is due now, nothing to wait or jump for
+                event_list = self._selector.select(timeout)
+                if event_list:
+                    self._process_events(event_list)
+                del event_list  # breaks cycles when an exception occurs, as asyncio does
+
+        end_time = self._virtual_now + self._clock_resolution
+        while scheduled and scheduled[0] < end_time:
+            handle = heappop(scheduled).handle
+            handle._scheduled = False
+            ready.append(handle)
+
+        ntodo = len(ready)
+        if self._debug:
+            self._run_ready_debug(ntodo)
+            return
+        for _ in range(ntodo):
+            handle = ready.popleft()
+            if not handle._cancelled:
+                handle._run()
+        handle = None  # breaks cycles when an exception occurs, as asyncio does
+
+    def _run_ready_debug(self, ntodo: int) -> None:
+        # asyncio's debug branch: flags callbacks that took too long (here: too much virtual time).
+        ready = self._ready
+        for _ in range(ntodo):
+            handle = ready.popleft()
+            if handle._cancelled:
+                continue
+            try:
+                self._current_handle = handle
+                t0 = self.time()
+                handle._run()
+                dt = self.time() - t0
+                if dt >= self.slow_callback_duration:
+                    asyncio_logger.warning("Executing %s took %.3f seconds", _format_handle(handle), dt)
+            finally:
+                self._current_handle = None
+        handle = None
+
     def _pacing_wait(self, timeout: float) -> float:
         """Wall seconds to wait before jumping to the next timer (0 when unpaced or behind the wall clock)."""
         if self._pace is None:
             return 0.0
-        scheduled: list[asyncio.TimerHandle] = self._scheduled  # type: ignore[attr-defined]
-        target = scheduled[0].when() if scheduled else self._virtual_now + timeout
+        scheduled = self._scheduled
+        target = scheduled[0].handle.when() if scheduled else self._virtual_now + timeout
         due = self._wall_origin + (target - self._virtual_origin) / self._pace
         return max(0.0, due - time.monotonic())
 
     def _jump_to_next_timer(self, timeout: float) -> None:
         # Land exactly on the earliest timer's deadline (the loop has already dropped cancelled heads) rather
         # than on now + (when - now), which can miss it by an ulp.
-        scheduled: list[asyncio.TimerHandle] = self._scheduled  # type: ignore[attr-defined]
-        target = scheduled[0].when() if scheduled else self._virtual_now + timeout
+        scheduled = self._scheduled
+        target = scheduled[0].handle.when() if scheduled else self._virtual_now + timeout
         self._virtual_now = max(self._virtual_now, target)
 
 
