@@ -1,0 +1,215 @@
+"""VirtualTimeLoop's own scheduling (float-key timer heap, lean handles, lean _run_once) against asyncio's.
+
+The reference loop below is a VirtualTimeLoop running asyncio's stock call_at/call_later/call_soon/_run_once on a
+heap of TimerHandles: the same scenario must give the same trace on both, including the order of timers that share
+a deadline and the pruning of cancelled timers.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import os
+import random
+import signal
+import socket
+from typing import Any
+
+import pytest
+
+from aet_rt.runtime import VirtualClock, VirtualTimeLoop, run_virtual
+
+
+class _StockLoop(VirtualTimeLoop):
+    """Virtual time, but asyncio's own scheduling code and TimerHandle heap."""
+
+    call_at = asyncio.BaseEventLoop.call_at  # type: ignore[assignment]
+    call_later = asyncio.BaseEventLoop.call_later  # type: ignore[assignment]
+    call_soon = asyncio.BaseEventLoop.call_soon  # type: ignore[assignment]
+    _run_once = asyncio.BaseEventLoop._run_once  # type: ignore[attr-defined]
+
+    def _pacing_wait(self, timeout: float) -> float:
+        return 0.0
+
+    def _jump_to_next_timer(self, timeout: float) -> None:
+        scheduled: Any = self._scheduled
+        self._virtual_now = max(self._virtual_now, scheduled[0].when() if scheduled else self._virtual_now + timeout)
+
+
+def _trace_on(loop: asyncio.AbstractEventLoop, seed: int) -> list[Any]:
+    """Many timers on few distinct deadlines, cancellations (enough to trigger the heap rebuild), call_soon."""
+    rng = random.Random(seed)
+    trace: list[Any] = []
+
+    def fire(tag: int) -> None:
+        trace.append((tag, loop.time()))
+        if tag % 5 == 0:
+            loop.call_soon(trace.append, ("soon", tag))
+        if tag % 7 == 0:
+            loop.call_later(rng.choice((0.0, 0.001, 0.002)), fire, tag + 1000)
+
+    handles = [loop.call_at(rng.choice((0.001, 0.002, 0.003, 0.004)) * rng.randint(1, 3), fire, i) for i in range(400)]
+    for h in rng.sample(handles, 300):  # > half of > 100 timers cancelled: asyncio rebuilds its heap
+        h.cancel()
+
+    async def main() -> None:
+        await asyncio.sleep(0.05)
+
+    loop.run_until_complete(main())
+    return trace
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_same_trace_as_asyncios_own_scheduling(seed: int) -> None:
+    ours, stock = VirtualTimeLoop(), _StockLoop()
+    try:
+        expected = _trace_on(stock, seed)
+        got = _trace_on(ours, seed)
+    finally:
+        ours.close()
+        stock.close()
+    assert len(expected) > 100
+    assert got == expected  # same callbacks, same instants, same order within each instant
+
+
+def test_equal_deadlines_keep_asyncios_heap_order() -> None:
+    order: list[int] = []
+    loop = VirtualTimeLoop()
+    try:
+        for i in range(20):
+            loop.call_at(1.0, order.append, i)
+        loop.run_until_complete(asyncio.sleep(2.0))
+    finally:
+        loop.close()
+    # What asyncio's heap of TimerHandles pops for 20 equal deadlines pushed in order (not FIFO).
+    stock = _StockLoop()
+    try:
+        ref: list[int] = []
+        for i in range(20):
+            stock.call_at(1.0, ref.append, i)
+        stock.run_until_complete(asyncio.sleep(2.0))
+    finally:
+        stock.close()
+    assert order == ref
+    assert sorted(order) == list(range(20))
+
+
+def test_cancelled_timers_are_pruned_and_never_fire() -> None:
+    loop = VirtualTimeLoop()
+    fired: list[int] = []
+    try:
+        handles = [loop.call_at(1.0 + i * 1e-3, fired.append, i) for i in range(200)]
+        for h in handles[:150]:
+            h.cancel()
+        assert loop._timer_cancelled_count == 150  # type: ignore[attr-defined]
+        loop.run_until_complete(asyncio.sleep(0))
+        # > 100 timers, > 50 % cancelled: the heap was rebuilt without them, like asyncio does.
+        assert loop._timer_cancelled_count == 0  # type: ignore[attr-defined]
+        assert len(loop._scheduled) == 50
+        assert not any(h._scheduled for h in handles[:150])  # type: ignore[attr-defined]
+        loop.run_until_complete(asyncio.sleep(2.0))
+    finally:
+        loop.close()
+    assert fired == list(range(150, 200))
+
+
+def test_cancelled_head_timer_is_dropped_and_time_does_not_jump_to_it() -> None:
+    async def main() -> float:
+        loop = asyncio.get_running_loop()
+        loop.call_at(1.0, lambda: None).cancel()
+        await asyncio.sleep(2.0)
+        return loop.time()
+
+    assert run_virtual(main()) == 2.0
+
+
+def test_handles_behave_like_asyncios() -> None:
+    loop = VirtualTimeLoop(start=5.0)
+    try:
+        timer = loop.call_later(0.5, print, "x")
+        soon = loop.call_soon(print, "y")
+        assert isinstance(timer, asyncio.TimerHandle) and isinstance(soon, asyncio.Handle)
+        assert timer.when() == 5.5 and not timer.cancelled()
+        assert "when=5.5" in repr(timer) and "print" in repr(soon)
+        soon.cancel()
+        timer.cancel()
+        assert soon.cancelled() and timer.cancelled()
+        with pytest.raises(TypeError):
+            loop.call_at(None, print)  # type: ignore[arg-type]
+        with pytest.raises(TypeError):
+            loop.call_at("1.5", print)  # type: ignore[arg-type]
+        with pytest.raises(TypeError):
+            loop.call_later(None, print)  # type: ignore[arg-type]
+        assert loop.call_at(6, print).when() == 6  # ints are fine, as on asyncio
+    finally:
+        loop.close()
+    with pytest.raises(RuntimeError, match="closed"):
+        loop.call_at(1.0, print)
+    with pytest.raises(RuntimeError, match="closed"):
+        loop.call_soon(print)
+
+
+def test_debug_mode_flags_a_callback_that_used_too_much_virtual_time(caplog: pytest.LogCaptureFixture) -> None:
+    async def main() -> float:
+        loop = asyncio.get_running_loop()
+        clock = VirtualClock.current()
+        loop.slow_callback_duration = 0.05
+        loop.call_later(0.01, clock.advance, 0.2)
+        await clock.sleep(1.0)
+        return clock.now()
+
+    with caplog.at_level(logging.WARNING, logger="asyncio"):
+        assert run_virtual(main(), debug=True) == 1.0
+    assert any("took 0.200 seconds" in r.getMessage() for r in caplog.records)
+
+
+def test_real_fd_is_polled_while_time_keeps_jumping() -> None:
+    """Data already waiting on a socket is seen at the first jump, not only when the loop runs out of timers."""
+
+    async def main() -> tuple[bytes, float]:
+        loop = asyncio.get_running_loop()
+        a, b = socket.socketpair()
+        got: asyncio.Future[bytes] = loop.create_future()
+        try:
+            loop.add_reader(a.fileno(), lambda: got.done() or got.set_result(a.recv(16)))
+            b.send(b"ping")
+
+            async def ticker() -> None:
+                while True:
+                    await asyncio.sleep(0.001)
+
+            task = asyncio.ensure_future(ticker())
+            data = await asyncio.wait_for(got, 1.0)
+            at = loop.time()
+            task.cancel()
+            loop.remove_reader(a.fileno())
+            return data, at
+        finally:
+            a.close()
+            b.close()
+
+    data, at = run_virtual(main())
+    assert data == b"ping"
+    assert at < 0.01  # within the first jumps, long before the 1 s timeout
+
+
+def test_signal_handler_runs_while_time_keeps_jumping() -> None:
+    async def main() -> float:
+        loop = asyncio.get_running_loop()
+        seen: asyncio.Future[float] = loop.create_future()
+        loop.add_signal_handler(signal.SIGUSR1, lambda: seen.done() or seen.set_result(loop.time()))
+        try:
+            loop.call_later(0.002, os.kill, os.getpid(), signal.SIGUSR1)
+
+            async def ticker() -> None:
+                while True:
+                    await asyncio.sleep(0.001)
+
+            task = asyncio.ensure_future(ticker())
+            at = await asyncio.wait_for(seen, 1.0)
+            task.cancel()
+            return at
+        finally:
+            loop.remove_signal_handler(signal.SIGUSR1)
+
+    assert 0.002 <= run_virtual(main()) < 0.01
