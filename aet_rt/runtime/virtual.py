@@ -147,6 +147,8 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
         selector = _AutojumpSelector(idle_timeout, autojump_threshold)
         super().__init__(selector)
         selector.loop = self
+        # Unpaced and no real-time grace: a jump needs no wall clock (see _run_once).
+        self._jumps_at_once = pace is None and not autojump_threshold > 0
         # Fixed, not the host's monotonic resolution: same inputs → same callback grouping on every machine.
         self._clock_resolution = 1e-9
 
@@ -245,12 +247,21 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
 
         ready = self._ready
         if not ready and not self._stopping:
-            timeout = min(max(0.0, scheduled[0] - self._virtual_now), _MAX_SELECT_TIMEOUT) if scheduled else None
-            if timeout != 0:  # 0: a timer is due now, nothing to wait or jump for
-                event_list = self._selector.select(timeout)
-                if event_list:
-                    self._process_events(event_list)
-                del event_list  # breaks cycles when an exception occurs, as asyncio does
+            # Nothing to run at this instant (otherwise asyncio's select(0) returns at once: no call at all).
+            event_list = None
+            if not scheduled:
+                event_list = self._selector.select(None)  # real wait for a thread, or the deadlock error
+            elif scheduled[0] > self._virtual_now:  # else a timer is due now: nothing to wait or jump for
+                if self._jumps_at_once:
+                    # _AutojumpSelector.select's unpaced path, inlined: it runs ~6,000 times per simulated second.
+                    event_list = self._selector.poll_now()
+                    if not event_list:
+                        self._virtual_now = max(self._virtual_now, scheduled[0].handle._when)
+                else:
+                    event_list = self._selector.select(min(scheduled[0] - self._virtual_now, _MAX_SELECT_TIMEOUT))
+            if event_list:
+                self._process_events(event_list)
+            event_list = None  # breaks cycles when an exception occurs, as asyncio does
 
         end_time = self._virtual_now + self._clock_resolution
         while scheduled and scheduled[0] < end_time:
