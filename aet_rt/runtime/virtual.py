@@ -19,6 +19,7 @@ import collections
 import contextvars
 import numbers
 import selectors
+import signal
 import time
 from asyncio import base_events, events
 from asyncio.log import logger as asyncio_logger
@@ -54,6 +55,9 @@ _LEAN_HANDLES = tuple(events.Handle.__slots__) == (
     "_callback", "_args", "_cancelled", "_loop", "_source_traceback", "_repr", "__weakref__", "_context",
 ) and tuple(events.TimerHandle.__slots__) == ("_scheduled", "_when")
 _new_handle = object.__new__
+# Jumps between two polls of the self-pipe when nothing was seen writing to it: a bound on how long (in jumps, ~10 ms
+# of the sim's virtual time) a wake-up byte written behind our back may wait.
+_POLL_EVERY = 64
 
 
 class _AutojumpSelector(selectors.DefaultSelector):
@@ -136,6 +140,7 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
         pace: float | None = None,
     ) -> None:
         self._virtual_now = float(start)
+        self._self_pipe_written = True  # set by _write_to_self (any thread) and by our signal handler
         # pace: virtual seconds per wall second at most (1.0 = "real time"); None = as fast as the CPU allows.
         # A paced loop still runs on virtual time, so it stays deterministic and never misses a tick: when the
         # CPU cannot keep up, the simulation simply runs slower than the wall clock.
@@ -149,6 +154,7 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
         selector.loop = self
         # Unpaced and no real-time grace: a jump needs no wall clock (see _run_once).
         self._jumps_at_once = pace is None and not autojump_threshold > 0
+        self._unpolled_jumps = 0
         # Fixed, not the host's monotonic resolution: same inputs → same callback grouping on every machine.
         self._clock_resolution = 1e-9
 
@@ -224,6 +230,21 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
         self._ready.append(handle)
         return handle  # type: ignore[no-any-return]
 
+    # --- the self-pipe: written by other threads (call_soon_threadsafe) and, as signal wake-up fd, by signals ---
+    def _write_to_self(self) -> None:
+        self._self_pipe_written = True
+        super()._write_to_self()  # type: ignore[misc]
+
+    def add_signal_handler(self, sig: int, callback: Callable[[*_Ts], object], *args: *_Ts) -> None:
+        super().add_signal_handler(sig, callback, *args)
+        # asyncio's Python-level handler is a no-op (the C-level handler writes the signal number to the self-pipe);
+        # ours also notes the write, so that the next jump polls the pipe. Same SA_RESTART as asyncio sets.
+        signal.signal(sig, self._note_signal)
+        signal.siginterrupt(sig, False)
+
+    def _note_signal(self, signum: int, frame: object) -> None:
+        self._self_pipe_written = True
+
     def _run_once(self) -> None:
         """asyncio's ``_run_once`` (same steps, same order) on the ``_Due`` heap, with no selector call when
         callbacks are ready (the selector would return at once without polling anyway)."""
@@ -254,7 +275,18 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
             elif scheduled[0] > self._virtual_now:  # else a timer is due now: nothing to wait or jump for
                 if self._jumps_at_once:
                     # _AutojumpSelector.select's unpaced path, inlined: it runs ~6,000 times per simulated second.
-                    event_list = self._selector.poll_now()
+                    # Real fds are polled before each jump, the self-pipe only once something was written to it
+                    # (an epoll_wait is ~3 µs here, ~1 % of the sim) and, in case of a writer we do not see,
+                    # every _POLL_EVERY jumps.
+                    self._unpolled_jumps += 1
+                    if (
+                        self._self_pipe_written
+                        or len(self._selector._fd_to_key) > 1  # type: ignore[attr-defined]
+                        or self._unpolled_jumps >= _POLL_EVERY
+                    ):
+                        self._self_pipe_written = False
+                        self._unpolled_jumps = 0
+                        event_list = self._selector.poll_now()
                     if not event_list:
                         self._virtual_now = max(self._virtual_now, scheduled[0].handle._when)
                 else:

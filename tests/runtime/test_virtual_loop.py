@@ -213,3 +213,45 @@ def test_signal_handler_runs_while_time_keeps_jumping() -> None:
             loop.remove_signal_handler(signal.SIGUSR1)
 
     assert 0.002 <= run_virtual(main()) < 0.01
+
+
+def test_signal_seen_even_if_its_python_handler_was_replaced() -> None:
+    """The loop skips polling its self-pipe while nothing was seen writing to it, but not for ever."""
+
+    async def main() -> float:
+        loop = asyncio.get_running_loop()
+        seen: asyncio.Future[float] = loop.create_future()
+        loop.add_signal_handler(signal.SIGUSR2, lambda: seen.done() or seen.set_result(loop.time()))
+        signal.signal(signal.SIGUSR2, lambda signum, frame: None)  # someone else's no-op: the loop is not told
+        try:
+            loop.call_later(0.002, os.kill, os.getpid(), signal.SIGUSR2)
+
+            async def ticker() -> None:
+                while True:
+                    await asyncio.sleep(0.001)
+
+            task = asyncio.ensure_future(ticker())
+            at = await asyncio.wait_for(seen, 1.0)
+            task.cancel()
+            return at
+        finally:
+            loop.remove_signal_handler(signal.SIGUSR2)
+
+    assert 0.002 <= run_virtual(main()) < 0.2  # within _POLL_EVERY jumps of 1 ms
+
+
+def test_thread_wakeups_are_drained_while_time_keeps_jumping() -> None:
+    async def main() -> int:
+        loop = asyncio.get_running_loop()
+        done = 0
+        for _ in range(50):
+            done += await loop.run_in_executor(None, int, "1")
+            await asyncio.sleep(0.001)
+        return done
+
+    loop = VirtualTimeLoop()
+    try:
+        assert loop.run_until_complete(main()) == 50
+        assert not loop._self_pipe_written or loop._unpolled_jumps == 0  # type: ignore[attr-defined]
+    finally:
+        loop.close()
