@@ -7,9 +7,12 @@ deterministically (the loop's own FIFO/heap order decides callback order) and as
 
 Real file descriptors (pty, UDP) are still polled, but only between jumps (not on iterations that run ready
 callbacks without moving time): data arriving from outside lands at an arbitrary virtual instant, so such tests are
-not deterministic. Use in-memory links on virtual time. When no timer
-is pending and nothing is ready, only a thread or process (executor, ``call_soon_threadsafe``) could still wake the
-loop; it then waits for real, up to ``idle_timeout`` seconds, and raises ``VirtualTimeError`` (a deadlock).
+not deterministic. Use in-memory links on virtual time. The loop's self-pipe (signals' wake-up fd, thread wake-ups)
+is polled at the next jump after something wrote to it. The loop schedules like asyncio's own code, step for step
+(same heap moves, so the same order for timers sharing a deadline), with leaner data structures: see ``_Due``
+and ``VirtualTimeLoop._run_once``. When no timer is pending and nothing is ready, only a thread or process
+(executor, ``call_soon_threadsafe``) could still wake the loop; it then waits for real, up to ``idle_timeout``
+seconds, and raises ``VirtualTimeError`` (a deadlock).
 """
 
 from __future__ import annotations
