@@ -255,3 +255,17 @@ def test_thread_wakeups_are_drained_while_time_keeps_jumping() -> None:
         assert not loop._self_pipe_written or loop._unpolled_jumps == 0  # type: ignore[attr-defined]
     finally:
         loop.close()
+
+
+def test_autojump_threshold_path_still_lands_on_deadlines() -> None:
+    """With a real-time grace before each jump the loop goes through the selector, not the inlined jump."""
+    loop = VirtualTimeLoop(autojump_threshold=0.0005)
+    fired: list[float] = []
+    try:
+        for when in (0.003, 0.001, 0.002):
+            loop.call_at(when, lambda: fired.append(loop.time()))
+        loop.run_until_complete(asyncio.sleep(0.004))
+        assert loop.time() == 0.004
+    finally:
+        loop.close()
+    assert fired == [0.001, 0.002, 0.003]
