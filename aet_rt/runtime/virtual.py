@@ -57,7 +57,23 @@ _format_handle: Callable[[asyncio.Handle], str] = getattr(base_events, "_format_
 _LEAN_HANDLES = tuple(events.Handle.__slots__) == (
     "_callback", "_args", "_cancelled", "_loop", "_source_traceback", "_repr", "__weakref__", "_context",
 ) and tuple(events.TimerHandle.__slots__) == ("_scheduled", "_when")
-_new_handle = object.__new__
+
+
+def _lean_handle(
+    cls: type[asyncio.Handle], callback: object, args: tuple[Any, ...], loop: object, ctx: contextvars.Context | None
+) -> Any:
+    """A ``cls`` as ``Handle.__init__`` leaves it outside debug mode (no source traceback)."""
+    handle: Any = object.__new__(cls)
+    handle._context = contextvars.copy_context() if ctx is None else ctx
+    handle._loop = loop
+    handle._callback = callback
+    handle._args = args
+    handle._cancelled = False
+    handle._repr = None
+    handle._source_traceback = None
+    return handle
+
+
 # Jumps between two polls of the self-pipe when nothing was seen writing to it: a bound on how long (in jumps, ~10 ms
 # of the sim's virtual time) a wake-up byte written behind our back may wait.
 _POLL_EVERY = 64
@@ -183,14 +199,7 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
             raise RuntimeError("Event loop is closed")
         timer: Any
         if _LEAN_HANDLES and not self._debug:
-            timer = _new_handle(asyncio.TimerHandle)
-            timer._context = contextvars.copy_context() if context is None else context
-            timer._loop = self
-            timer._callback = callback
-            timer._args = args
-            timer._cancelled = False
-            timer._repr = None
-            timer._source_traceback = None
+            timer = _lean_handle(asyncio.TimerHandle, callback, args, self, context)
             timer._when = when
         else:
             if self._debug:
@@ -222,14 +231,7 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
             return super().call_soon(callback, *args, context=context)
         if self._closed:
             raise RuntimeError("Event loop is closed")
-        handle: Any = _new_handle(asyncio.Handle)
-        handle._context = contextvars.copy_context() if context is None else context
-        handle._loop = self
-        handle._callback = callback
-        handle._args = args
-        handle._cancelled = False
-        handle._repr = None
-        handle._source_traceback = None
+        handle = _lean_handle(asyncio.Handle, callback, args, self, context)
         self._ready.append(handle)
         return handle  # type: ignore[no-any-return]
 

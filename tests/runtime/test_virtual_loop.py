@@ -193,13 +193,15 @@ def test_real_fd_is_polled_while_time_keeps_jumping() -> None:
     assert at < 0.01  # within the first jumps, long before the 1 s timeout
 
 
-def test_signal_handler_runs_while_time_keeps_jumping() -> None:
+def _signal_seen_at(sig: signal.Signals, *, replace_python_handler: bool) -> float:
     async def main() -> float:
         loop = asyncio.get_running_loop()
         seen: asyncio.Future[float] = loop.create_future()
-        loop.add_signal_handler(signal.SIGUSR1, lambda: seen.done() or seen.set_result(loop.time()))
+        loop.add_signal_handler(sig, lambda: seen.done() or seen.set_result(loop.time()))
+        if replace_python_handler:
+            signal.signal(sig, lambda signum, frame: None)  # someone else's no-op: the loop is not told
         try:
-            loop.call_later(0.002, os.kill, os.getpid(), signal.SIGUSR1)
+            loop.call_later(0.002, os.kill, os.getpid(), sig)
 
             async def ticker() -> None:
                 while True:
@@ -210,34 +212,18 @@ def test_signal_handler_runs_while_time_keeps_jumping() -> None:
             task.cancel()
             return at
         finally:
-            loop.remove_signal_handler(signal.SIGUSR1)
+            loop.remove_signal_handler(sig)
 
-    assert 0.002 <= run_virtual(main()) < 0.01
+    return run_virtual(main())
+
+
+def test_signal_handler_runs_while_time_keeps_jumping() -> None:
+    assert 0.002 <= _signal_seen_at(signal.SIGUSR1, replace_python_handler=False) < 0.01
 
 
 def test_signal_seen_even_if_its_python_handler_was_replaced() -> None:
     """The loop skips polling its self-pipe while nothing was seen writing to it, but not for ever."""
-
-    async def main() -> float:
-        loop = asyncio.get_running_loop()
-        seen: asyncio.Future[float] = loop.create_future()
-        loop.add_signal_handler(signal.SIGUSR2, lambda: seen.done() or seen.set_result(loop.time()))
-        signal.signal(signal.SIGUSR2, lambda signum, frame: None)  # someone else's no-op: the loop is not told
-        try:
-            loop.call_later(0.002, os.kill, os.getpid(), signal.SIGUSR2)
-
-            async def ticker() -> None:
-                while True:
-                    await asyncio.sleep(0.001)
-
-            task = asyncio.ensure_future(ticker())
-            at = await asyncio.wait_for(seen, 1.0)
-            task.cancel()
-            return at
-        finally:
-            loop.remove_signal_handler(signal.SIGUSR2)
-
-    assert 0.002 <= run_virtual(main()) < 0.2  # within _POLL_EVERY jumps of 1 ms
+    assert 0.002 <= _signal_seen_at(signal.SIGUSR2, replace_python_handler=True) < 0.2  # within _POLL_EVERY jumps
 
 
 def test_thread_wakeups_are_drained_while_time_keeps_jumping() -> None:
