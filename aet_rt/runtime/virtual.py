@@ -7,22 +7,76 @@ deterministically (the loop's own FIFO/heap order decides callback order) and as
 
 Real file descriptors (pty, UDP) are still polled, but only between jumps (not on iterations that run ready
 callbacks without moving time): data arriving from outside lands at an arbitrary virtual instant, so such tests are
-not deterministic. Use in-memory links on virtual time. When no timer
-is pending and nothing is ready, only a thread or process (executor, ``call_soon_threadsafe``) could still wake the
-loop; it then waits for real, up to ``idle_timeout`` seconds, and raises ``VirtualTimeError`` (a deadlock).
+not deterministic. Use in-memory links on virtual time. The loop's self-pipe (signals' wake-up fd, thread wake-ups)
+is polled at the next jump after something wrote to it. The loop schedules like asyncio's own code, step for step
+(same heap moves, so the same order for timers sharing a deadline), with leaner data structures: see ``_Due``
+and ``VirtualTimeLoop._run_once``. When no timer is pending and nothing is ready, only a thread or process
+(executor, ``call_soon_threadsafe``) could still wake the loop; it then waits for real, up to ``idle_timeout``
+seconds, and raises ``VirtualTimeError`` (a deadlock).
 """
 
 from __future__ import annotations
 
 import asyncio
+import collections
+import contextvars
+import numbers
 import selectors
+import signal
 import time
-from collections.abc import Coroutine
-from typing import Any, TypeVar
+from asyncio import base_events, events
+from asyncio.log import logger as asyncio_logger
+from collections.abc import Callable, Coroutine
+from heapq import heapify, heappop, heappush
+from typing import Any, TypeVar, TypeVarTuple, cast
 
 from aet_rt.runtime.errors import VirtualTimeError
 
 T = TypeVar("T")
+_Ts = TypeVarTuple("_Ts")
+
+# --- timers: a heap of float keys instead of TimerHandles ---------------------------------------------------------
+# asyncio keeps TimerHandles themselves in its heap, so each heap step calls TimerHandle.__lt__ (Python): ~84,000
+# calls per simulated second in the sim. _Due is the deadline as a float with the handle attached, so heapq
+# compares in C. It orders by the deadline alone and with `<` only, exactly like TimerHandle.__lt__, so the heap
+# makes the same moves as asyncio's: timers sharing a deadline still run in the stock loop's (deterministic) order.
+class _Due(float):
+    __slots__ = ("handle",)
+    handle: Any  # the asyncio.TimerHandle; Any because its _scheduled/_cancelled slots are untyped
+
+
+# Same thresholds as asyncio's own cleanup of cancelled timers, so the heap is pruned at the same moments.
+_MIN_SCHEDULED = int(getattr(base_events, "_MIN_SCHEDULED_TIMER_HANDLES", 100))
+_MIN_CANCELLED_FRACTION = float(getattr(base_events, "_MIN_CANCELLED_TIMER_HANDLES_FRACTION", 0.5))
+_MAX_SELECT_TIMEOUT = float(getattr(base_events, "MAXIMUM_SELECT_TIMEOUT", 24 * 3600))
+_format_handle: Callable[[asyncio.Handle], str] = getattr(base_events, "_format_handle", repr)
+
+# Handles are built by filling their slots (what Handle.__init__ does outside debug mode) instead of through two
+# Python __init__ calls and a get_debug() each. Only done while the slots are exactly the ones this Python's
+# asyncio defines; a version that adds one falls back to the constructors.
+_LEAN_HANDLES = tuple(events.Handle.__slots__) == (
+    "_callback", "_args", "_cancelled", "_loop", "_source_traceback", "_repr", "__weakref__", "_context",
+) and tuple(events.TimerHandle.__slots__) == ("_scheduled", "_when")
+
+
+def _lean_handle(
+    cls: type[asyncio.Handle], callback: object, args: tuple[Any, ...], loop: object, ctx: contextvars.Context | None
+) -> Any:
+    """A ``cls`` as ``Handle.__init__`` leaves it outside debug mode (no source traceback)."""
+    handle: Any = object.__new__(cls)
+    handle._context = contextvars.copy_context() if ctx is None else ctx
+    handle._loop = loop
+    handle._callback = callback
+    handle._args = args
+    handle._cancelled = False
+    handle._repr = None
+    handle._source_traceback = None
+    return handle
+
+
+# Jumps between two polls of the self-pipe when nothing was seen writing to it: a bound on how long (in jumps, ~10 ms
+# of the sim's virtual time) a wake-up byte written behind our back may wait.
+_POLL_EVERY = 64
 
 
 class _AutojumpSelector(selectors.DefaultSelector):
@@ -33,13 +87,28 @@ class _AutojumpSelector(selectors.DefaultSelector):
         self.loop: VirtualTimeLoop | None = None
         self._idle_timeout = idle_timeout
         self._threshold = autojump_threshold
+        # The raw epoll poll, when the default selector is epoll: asked "anything ready?" before every jump, it
+        # almost always answers no, and then the Python wrapper of selectors.select is pure overhead.
+        raw = getattr(self, "_selector", None)
+        self._raw_poll: Callable[[float, int], list[tuple[int, int]]] | None = (
+            raw.poll if isinstance(self, selectors.EpollSelector) and raw is not None else None
+        )
+
+    def poll_now(self) -> list[tuple[selectors.SelectorKey, int]]:
+        """Real fds ready right now, without waiting."""
+        raw = self._raw_poll
+        # epoll is level-triggered here (selectors never asks for EPOLLET): whatever the raw poll saw, the full
+        # select(0) sees again and maps to keys.
+        if raw is not None and not raw(0, len(self._fd_to_key) or 1):  # type: ignore[attr-defined]
+            return []
+        return super().select(0)
 
     def select(self, timeout: float | None = None) -> list[tuple[selectors.SelectorKey, int]]:
         if timeout == 0:
             # Callbacks are ready at this instant: real fds wait for the next jump (they land at an arbitrary
             # virtual instant anyway), which saves a poll on every loop iteration that does not move time.
             return []
-        ready = super().select(0)
+        ready = self.poll_now()
         if ready:
             return ready
         if timeout is None:
@@ -68,6 +137,19 @@ class _AutojumpSelector(selectors.DefaultSelector):
 class VirtualTimeLoop(asyncio.SelectorEventLoop):
     """SelectorEventLoop on virtual time: see the module docstring."""
 
+    # asyncio internals this loop reads and writes (untyped in the stubs).
+    _scheduled: list[_Due]
+    _ready: collections.deque[Any]
+    _timer_cancelled_count: int
+    _stopping: bool
+    _closed: bool
+    _debug: bool
+    _selector: _AutojumpSelector
+    _current_handle: Any
+    _check_thread: Callable[[], None]
+    _check_callback: Callable[[object, str], None]
+    _process_events: Callable[[list[tuple[selectors.SelectorKey, int]]], None]
+
     def __init__(
         self,
         start: float = 0.0,
@@ -77,6 +159,7 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
         pace: float | None = None,
     ) -> None:
         self._virtual_now = float(start)
+        self._self_pipe_written = True  # set by _write_to_self (any thread) and by our signal handler
         # pace: virtual seconds per wall second at most (1.0 = "real time"); None = as fast as the CPU allows.
         # A paced loop still runs on virtual time, so it stays deterministic and never misses a tick: when the
         # CPU cannot keep up, the simulation simply runs slower than the wall clock.
@@ -88,6 +171,9 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
         selector = _AutojumpSelector(idle_timeout, autojump_threshold)
         super().__init__(selector)
         selector.loop = self
+        # Unpaced and no real-time grace: a jump needs no wall clock (see _run_once).
+        self._jumps_at_once = pace is None and not autojump_threshold > 0
+        self._unpolled_jumps = 0
         # Fixed, not the host's monotonic resolution: same inputs → same callback grouping on every machine.
         self._clock_resolution = 1e-9
 
@@ -107,20 +193,168 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
         """
         return None if self._pace is None else time.monotonic() - self._wall_origin
 
+    # --- scheduling: asyncio's own methods, re-done for the _Due heap and lean handles ----------------------------
+    def call_at(
+        self, when: float, callback: Callable[[*_Ts], object], *args: *_Ts, context: contextvars.Context | None = None
+    ) -> asyncio.TimerHandle:
+        if when is None:
+            raise TypeError("when cannot be None")
+        if type(when) is not float and not isinstance(cast(object, when), numbers.Real):
+            # float() would take "1.5"; asyncio would only fail later, comparing it with another deadline.
+            raise TypeError(f"when must be a real number, not {type(when).__name__}")
+        if self._closed:
+            raise RuntimeError("Event loop is closed")
+        timer: Any
+        if _LEAN_HANDLES and not self._debug:
+            timer = _lean_handle(asyncio.TimerHandle, callback, args, self, context)
+            timer._when = when
+        else:
+            if self._debug:
+                self._check_thread()
+                self._check_callback(callback, "call_at")
+            timer = asyncio.TimerHandle(when, callback, args, self, context)
+            if timer._source_traceback:
+                del timer._source_traceback[-1]
+        due = _Due(when)
+        due.handle = timer
+        heappush(self._scheduled, due)
+        timer._scheduled = True
+        return timer  # type: ignore[no-any-return]
+
+    def call_later(
+        self, delay: float, callback: Callable[[*_Ts], object], *args: *_Ts, context: contextvars.Context | None = None
+    ) -> asyncio.TimerHandle:
+        if delay is None:
+            raise TypeError("delay must not be None")
+        timer: Any = self.call_at(self._virtual_now + delay, callback, *args, context=context)
+        if timer._source_traceback:
+            del timer._source_traceback[-1]
+        return timer  # type: ignore[no-any-return]
+
+    def call_soon(
+        self, callback: Callable[[*_Ts], object], *args: *_Ts, context: contextvars.Context | None = None
+    ) -> asyncio.Handle:
+        if not _LEAN_HANDLES or self._debug:
+            return super().call_soon(callback, *args, context=context)
+        if self._closed:
+            raise RuntimeError("Event loop is closed")
+        handle = _lean_handle(asyncio.Handle, callback, args, self, context)
+        self._ready.append(handle)
+        return handle  # type: ignore[no-any-return]
+
+    # --- the self-pipe: written by other threads (call_soon_threadsafe) and, as signal wake-up fd, by signals ---
+    def _write_to_self(self) -> None:
+        self._self_pipe_written = True
+        super()._write_to_self()  # type: ignore[misc]
+
+    def add_signal_handler(self, sig: int, callback: Callable[[*_Ts], object], *args: *_Ts) -> None:
+        super().add_signal_handler(sig, callback, *args)
+        # asyncio's Python-level handler is a no-op (the C-level handler writes the signal number to the self-pipe);
+        # ours also notes the write, so that the next jump polls the pipe. Same SA_RESTART as asyncio sets.
+        signal.signal(sig, self._note_signal)
+        signal.siginterrupt(sig, False)
+
+    def _note_signal(self, signum: int, frame: object) -> None:
+        self._self_pipe_written = True
+
+    def _run_once(self) -> None:
+        """asyncio's ``_run_once`` (same steps, same order) on the ``_Due`` heap, with no selector call when
+        callbacks are ready (the selector would return at once without polling anyway)."""
+        scheduled = self._scheduled
+        count = len(scheduled)
+        if count > _MIN_SCHEDULED and self._timer_cancelled_count / count > _MIN_CANCELLED_FRACTION:
+            # Many cancelled timers: rebuild the heap without them (asyncio's rule and its heapify).
+            kept: list[_Due] = []
+            for due in scheduled:
+                if due.handle._cancelled:
+                    due.handle._scheduled = False
+                else:
+                    kept.append(due)
+            heapify(kept)
+            self._scheduled = scheduled = kept
+            self._timer_cancelled_count = 0
+        else:
+            while scheduled and scheduled[0].handle._cancelled:
+                self._timer_cancelled_count -= 1
+                heappop(scheduled).handle._scheduled = False
+
+        ready = self._ready
+        if not ready and not self._stopping:
+            # Nothing to run at this instant (otherwise asyncio's select(0) returns at once: no call at all).
+            event_list = None
+            if not scheduled:
+                event_list = self._selector.select(None)  # real wait for a thread, or the deadlock error
+            elif scheduled[0] > self._virtual_now:  # else a timer is due now: nothing to wait or jump for
+                if self._jumps_at_once:
+                    # _AutojumpSelector.select's unpaced path, inlined: it runs ~6,000 times per simulated second.
+                    # Real fds are polled before each jump, the self-pipe only once something was written to it
+                    # (an epoll_wait is ~3 µs here, ~1 % of the sim) and, in case of a writer we do not see,
+                    # every _POLL_EVERY jumps.
+                    self._unpolled_jumps += 1
+                    if (
+                        self._self_pipe_written
+                        or len(self._selector._fd_to_key) > 1  # type: ignore[attr-defined]
+                        or self._unpolled_jumps >= _POLL_EVERY
+                    ):
+                        self._self_pipe_written = False
+                        self._unpolled_jumps = 0
+                        event_list = self._selector.poll_now()
+                    if not event_list:
+                        self._virtual_now = max(self._virtual_now, scheduled[0].handle._when)
+                else:
+                    event_list = self._selector.select(min(scheduled[0] - self._virtual_now, _MAX_SELECT_TIMEOUT))
+            if event_list:
+                self._process_events(event_list)
+            event_list = None  # breaks cycles when an exception occurs, as asyncio does
+
+        end_time = self._virtual_now + self._clock_resolution
+        while scheduled and scheduled[0] < end_time:
+            handle = heappop(scheduled).handle
+            handle._scheduled = False
+            ready.append(handle)
+
+        ntodo = len(ready)
+        if self._debug:
+            self._run_ready_debug(ntodo)
+            return
+        for _ in range(ntodo):
+            handle = ready.popleft()
+            if not handle._cancelled:
+                handle._run()
+        handle = None  # breaks cycles when an exception occurs, as asyncio does
+
+    def _run_ready_debug(self, ntodo: int) -> None:
+        # asyncio's debug branch: flags callbacks that took too long (here: too much virtual time).
+        ready = self._ready
+        for _ in range(ntodo):
+            handle = ready.popleft()
+            if handle._cancelled:
+                continue
+            try:
+                self._current_handle = handle
+                t0 = self.time()
+                handle._run()
+                dt = self.time() - t0
+                if dt >= self.slow_callback_duration:
+                    asyncio_logger.warning("Executing %s took %.3f seconds", _format_handle(handle), dt)
+            finally:
+                self._current_handle = None
+        handle = None
+
     def _pacing_wait(self, timeout: float) -> float:
         """Wall seconds to wait before jumping to the next timer (0 when unpaced or behind the wall clock)."""
         if self._pace is None:
             return 0.0
-        scheduled: list[asyncio.TimerHandle] = self._scheduled  # type: ignore[attr-defined]
-        target = scheduled[0].when() if scheduled else self._virtual_now + timeout
+        scheduled = self._scheduled
+        target = scheduled[0].handle.when() if scheduled else self._virtual_now + timeout
         due = self._wall_origin + (target - self._virtual_origin) / self._pace
         return max(0.0, due - time.monotonic())
 
     def _jump_to_next_timer(self, timeout: float) -> None:
         # Land exactly on the earliest timer's deadline (the loop has already dropped cancelled heads) rather
         # than on now + (when - now), which can miss it by an ulp.
-        scheduled: list[asyncio.TimerHandle] = self._scheduled  # type: ignore[attr-defined]
-        target = scheduled[0].when() if scheduled else self._virtual_now + timeout
+        scheduled = self._scheduled
+        target = scheduled[0].handle.when() if scheduled else self._virtual_now + timeout
         self._virtual_now = max(self._virtual_now, target)
 
 
