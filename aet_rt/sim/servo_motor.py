@@ -33,6 +33,7 @@ class ServoFault(IntFlag):
 
 
 _OVERLOAD, _VOLTAGE, _OVERHEAT = int(ServoFault.OVERLOAD), int(ServoFault.VOLTAGE), int(ServoFault.OVERHEAT)
+_SPEED, _POSITION = MotorMode.SPEED, MotorMode.POSITION  # an Enum member lookup costs ~10 float operations
 
 
 @dataclass(frozen=True, slots=True)
@@ -95,15 +96,33 @@ class ServoMotor:
         return (self.state.position_steps - 2048.0) * 2.0 * math.pi / STEPS_PER_REV
 
     def step(self, dt: float, external_torque_nm: float) -> None:
-        """One fused pass (speed demand, drive, electrical, protection): six motors step at the arm rate."""
+        """One fused pass (speed demand, drive, electrical, protection): six motors step at the arm rate.
+
+        Inlined, with min/max written as the comparisons they make and the enum members held as module
+        constants: builtin calls and Enum attribute lookups cost more than the arithmetic (results unchanged)."""
         p, r, s = self.params, self.regs, self.state
-        torque_on = r.torque_enable == 1 and not (int(s.faults) & r.unloading_mask)  # int: IntFlag ops are slow
-        demand = self._speed_demand() if torque_on else 0.0
-        limit = p.max_speed_steps_s * min(1.0, s.voltage_v / p.supply_v)
-        demand = max(-limit, min(limit, demand))
+        bits = int(s.faults)  # int: IntFlag operators are Python-level and slow
+        torque_on = r.torque_enable == 1 and not (bits & r.unloading_mask)
+        max_speed = p.max_speed_steps_s
+        demand = 0.0
+        if torque_on:  # the speed demand of the mode
+            mode = r.mode
+            if mode == _SPEED:
+                demand = float(r.goal_speed)
+            elif mode == _POSITION:
+                demand = (r.goal_position - s.position_steps) * p.position_gain_per_s
+                cap = abs(r.goal_speed) if r.goal_speed else max_speed
+                demand = demand if demand < cap else cap  # max(-cap, min(cap, demand))
+                demand = demand if demand > -cap else -cap
+        sag = s.voltage_v / p.supply_v
+        limit = max_speed * (sag if sag < 1.0 else 1.0)
+        demand = demand if demand < limit else limit
+        demand = demand if demand > -limit else -limit
         accel = r.acceleration * 100.0 if r.acceleration > 0 else 1e6
         speed = s.speed_steps_s
-        delta = max(-accel * dt, min(accel * dt, demand - speed))
+        step_max, delta = accel * dt, demand - speed
+        delta = delta if delta < step_max else step_max
+        delta = delta if delta > -step_max else -step_max
         commanded = speed + delta
         # The drive must hold the reel against the tendon load; beyond its torque limit the load back-drives it.
         stall = p.stall_torque_nm
@@ -111,49 +130,35 @@ class ServoMotor:
         load = abs(external_torque_nm)
         back_drive = 0.0
         if load > torque_cap:
-            back_drive = math.copysign((load - torque_cap) / stall * p.max_speed_steps_s, external_torque_nm)
+            back_drive = math.copysign((load - torque_cap) / stall * max_speed, external_torque_nm)
         speed = commanded + back_drive if torque_on else back_drive
         s.speed_steps_s = speed
         s.position_steps += speed * dt
-        drive = min(load, torque_cap)
-        s.load_permille = math.copysign(1000.0 * drive / stall, -external_torque_nm) if drive else 0.0
-        s.moving = moving = abs(speed) > 1.0
+        drive = torque_cap if torque_cap < load else load  # min(load, torque_cap)
+        s.load_permille = load_permille = math.copysign(1000.0 * drive / stall, -external_torque_nm) if drive else 0.0
+        s.moving = moving = speed > 1.0 or speed < -1.0
         # electrical: current from the drive torque, supply sag, first-order winding temperature
-        current = p.current_at_stall_a * drive / stall + 0.05 * moving
+        current = p.current_at_stall_a * drive / stall + (0.05 if moving else 0.0)
         s.current_a = current
-        s.voltage_v = p.supply_v - p.supply_resistance_ohm * current
+        s.voltage_v = voltage = p.supply_v - p.supply_resistance_ohm * current
         target = p.ambient_c + p.temperature_rise_at_stall_c * (current / p.current_at_stall_a) ** 2
         tau = p.thermal_time_constant_s
         if dt != self._thermal_dt or tau != self._thermal_tau:
             self._thermal_dt, self._thermal_tau, self._thermal_blend = dt, tau, 1.0 - math.exp(-dt / tau)
-        s.temperature_c += (target - s.temperature_c) * self._thermal_blend
-        self._protect(dt)
-
-    def _speed_demand(self) -> float:
-        r, s = self.regs, self.state
-        if r.mode == MotorMode.SPEED:
-            return float(r.goal_speed)
-        if r.mode == MotorMode.POSITION:
-            demand = (r.goal_position - s.position_steps) * self.params.position_gain_per_s
-            cap = abs(r.goal_speed) if r.goal_speed else self.params.max_speed_steps_s
-            return max(-cap, min(cap, demand))
-        return 0.0
-
-    def _protect(self, dt: float) -> None:
-        r, s = self.regs, self.state
-        # plain int bits: IntFlag arithmetic costs more than the rest of the motor step
-        faults = int(s.faults) & _OVERLOAD  # overload latches until torque is re-enabled
-        if not (r.min_voltage_dv / 10.0 <= s.voltage_v <= r.max_voltage_dv / 10.0):
+        s.temperature_c = temperature = s.temperature_c + (target - s.temperature_c) * self._thermal_blend
+        # protection (plain int bits); the overload latches until torque is re-enabled
+        faults = bits & _OVERLOAD
+        if not (r.min_voltage_dv / 10.0 <= voltage <= r.max_voltage_dv / 10.0):
             faults |= _VOLTAGE
-        if s.temperature_c > r.max_temperature_c:
+        if temperature > r.max_temperature_c:
             faults |= _OVERHEAT
-        if abs(s.load_permille) >= 10.0 * r.overload_torque_pct:
+        if abs(load_permille) >= 10.0 * r.overload_torque_pct:
             s.overload_timer_s += dt
             if s.overload_timer_s >= r.protection_time_10ms * 0.01:
                 faults |= _OVERLOAD
         else:
             s.overload_timer_s = 0.0
-        if faults != s.faults:
+        if faults != bits:
             s.faults = ServoFault(faults)
 
     def set_torque_enable(self, value: int) -> None:

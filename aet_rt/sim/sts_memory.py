@@ -83,17 +83,20 @@ def encode_register(reg: Register, value: int) -> bytes:
 _LAYOUT: dict[str, tuple[int, int, int, int | None, int, int]] = {
     r.name: (r.address, r.end, r.size, r.sign_bit, r.raw_min, r.raw_max) for r in REGISTERS
 }
-_SPANS: dict[tuple[int, int], tuple[list[Register], frozenset[int]]] = {}  # (address, length) → touched, writable
+# (address, length) → (writable registers touched, writable addresses, True if every byte is writable RAM)
+_SPANS: dict[tuple[int, int], tuple[tuple[Register, ...], frozenset[int], bool]] = {}
 
 
-def _span(address: int, length: int) -> tuple[list[Register], frozenset[int]]:
-    """The registers a write of ``length`` bytes at ``address`` touches, and its writable addresses (cached)."""
+def _span(address: int, length: int) -> tuple[tuple[Register, ...], frozenset[int], bool]:
+    """The writable registers a write of ``length`` bytes at ``address`` touches, its writable addresses, and
+    whether every byte of it lands in writable RAM (the 500 Hz goal-speed write: one slice, nothing to save)."""
     key = (address, length)
     found = _SPANS.get(key)
     if found is None:
         touched = [r for r in REGISTERS if r.address < address + length and r.end > address]
         writable = frozenset(a for r in touched if r.writable for a in range(r.address, r.end))
-        found = _SPANS[key] = (touched, writable)
+        plain = all(a < MEMORY_SIZE and a in writable and not is_eeprom(a) for a in range(address, address + length))
+        found = _SPANS[key] = (tuple(r for r in touched if r.writable), writable, plain)
     return found
 
 
@@ -178,12 +181,15 @@ class ServoMemory:
     def read(self, address: int, length: int) -> bytes:
         return bytes(self.live[address : address + length]).ljust(length, b"\x00")
 
-    def write(self, address: int, data: bytes) -> list[Register]:
+    def write(self, address: int, data: bytes) -> tuple[Register, ...]:
         """A host write: bytes land in live memory (RO registers excepted); EEPROM bytes are saved when unlocked.
 
-        Returns the registers touched, for the firmware to act on."""
+        Returns the writable registers touched, for the firmware to act on."""
+        touched, writable, plain = _span(address, len(data))
+        if plain:
+            self.live[address : address + len(data)] = data
+            return touched
         unlocked = self.live[LOCK_ADDRESS] == 0
-        touched, writable = _span(address, len(data))
         persisted = False
         for k, byte in enumerate(data):
             a = address + k
@@ -195,7 +201,7 @@ class ServoMemory:
                 persisted = True
         if persisted:
             self.save()
-        return [r for r in touched if r.writable]
+        return touched
 
     def persist_eeprom(self) -> None:
         """Copy the live EEPROM into the saved image (BACKUP, OFFSET_CAL) and write the file."""

@@ -8,8 +8,6 @@ time they are read. Replies are whole status frames; *when* they go out is the b
 
 from __future__ import annotations
 
-import operator
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,32 +36,39 @@ def _byte_register(name: str) -> int:
 
 
 _ERRORS = [ServoError(bits) for bits in range(0x80)]
+# (id, error bits, data length) → (status frame without data and checksum, sum of its checksummed bytes)
+_STATUS_HEADS: dict[tuple[int, int, int], tuple[bytes, int]] = {}
 _ID, _BAUD, _RETURN_DELAY, _PHASE = (_byte_register(n) for n in ("id", "baud_rate", "return_delay", "phase"))
 _PRESENT = ("present_position", "present_speed", "present_load", "present_voltage", "present_temperature",
             "servo_status", "moving", "current_goal_position", "present_current")  # fmt: skip
 STEPS_PER_TURN = 4096
-_Layout = tuple[int, int, int, int | None, int, int]  # address, end, size, sign bit, raw min, raw max
-_Span = tuple[tuple[_Layout, ...], Callable[[tuple[int, ...]], tuple[int, ...]]]
-_PRESENT_SPANS: dict[tuple[int, int], _Span | None] = {}
+# (value index in _PRESENT, address, size, sign bit, raw min, raw max) per register a read covers
+_Layout = tuple[int, int, int, int | None, int, int]
+_PRESENT_SPANS: dict[tuple[int, int], tuple[_Layout, ...]] = {}
 
 
-def _picker(indices: list[int]) -> Callable[[tuple[int, ...]], tuple[int, ...]]:
-    if len(indices) > 1:
-        return operator.itemgetter(*indices)
-    k = indices[0]
-    return lambda values: (values[k],)
+def _signed_word_register(name: str) -> tuple[int, int]:
+    reg = BY_NAME[name]
+    if reg.size != 2 or reg.sign_bit is None:
+        raise ValueError(f"{name} is not a sign-magnitude word")  # _pull_present decodes it as one
+    return reg.address, reg.sign_bit
 
 
-def _present_span(address: int, length: int) -> _Span | None:
-    """The present-value registers a read of ``length`` bytes at ``address`` covers: their layouts and a picker of
-    their values from the full _PRESENT tuple (cached per span; None if it covers none)."""
+_OFFSET_ADDRESS, _OFFSET_SIGN = _signed_word_register("offset")
+# baud register code → bit/s (0 off the table): one index per bus packet instead of a length check
+_BAUD_BY_CODE = tuple(BAUD_RATES[c] if c < len(BAUD_RATES) else 0 for c in range(256))
+
+
+def _present_span(address: int, length: int) -> tuple[_Layout, ...]:
+    """The present-value registers a read of ``length`` bytes at ``address`` covers, with the index of each one's
+    value in _PRESENT (cached per span; empty if it covers none)."""
     key = (address, length)
-    if key not in _PRESENT_SPANS:
+    found = _PRESENT_SPANS.get(key)
+    if found is None:
         hit = [k for k, n in enumerate(_PRESENT) if BY_NAME[n].address < address + length and BY_NAME[n].end > address]
-        layouts = tuple((r.address, r.end, r.size, r.sign_bit, r.raw_min, r.raw_max) for r in
-                        (BY_NAME[_PRESENT[k]] for k in hit))  # fmt: skip
-        _PRESENT_SPANS[key] = (layouts, _picker(hit)) if hit else None
-    return _PRESENT_SPANS[key]
+        found = _PRESENT_SPANS[key] = tuple((k, r.address, r.size, r.sign_bit, r.raw_min, r.raw_max) for k, r in
+                                            ((k, BY_NAME[_PRESENT[k]]) for k in hit))  # fmt: skip
+    return found
 
 
 @dataclass(slots=True)
@@ -105,8 +110,7 @@ class ServoEmulator:
 
     @property
     def baud(self) -> int:
-        code = self.memory.live[_BAUD]
-        return BAUD_RATES[code] if code < len(BAUD_RATES) else 0
+        return _BAUD_BY_CODE[self.memory.live[_BAUD]]
 
     @property
     def return_delay_s(self) -> float:
@@ -165,10 +169,11 @@ class ServoEmulator:
 
     def sync_read(self, address: int, length: int, now: float) -> bytes | None:
         """This servo's reply to a SYNC_READ (always answered, whatever the status return level)."""
-        if not self.online(now):
+        if self.faults.unplugged or now < self.offline_until:  # online(), inlined: six servos at 500 Hz
             return None
         self.counters["instructions"] += 1
-        return self._status(self.read(address, length))
+        self._pull_present(address, length)
+        return self._status(self.memory.read(address, length))
 
     def read(self, address: int, length: int) -> bytes:
         self._pull_present(address, length)
@@ -199,9 +204,15 @@ class ServoEmulator:
         return self._status(data)
 
     def _status(self, data: bytes) -> bytes:
-        error = _ERRORS[int(self.motor.state.faults) & 0x7F]  # a table: constructing the IntFlag per reply is slow
+        bits = int(self.motor.state.faults) & 0x7F
         self.counters["replies"] += 1
-        return encode_status(StatusPacket(self.servo_id, error, data))
+        key = (self.memory.live[_ID], bits, len(data))
+        head = _STATUS_HEADS.get(key)
+        if head is None:  # encode_status checks the id, error and length once per combination
+            frame = encode_status(StatusPacket(key[0], _ERRORS[bits], bytes(len(data))))
+            head = _STATUS_HEADS[key] = (frame[:5], sum(frame[2:5]))  # FF FF, id, length, error
+        # the frame encode_status makes, its checksum (protocols.sts.packets.checksum) over the cached sum
+        return head[0] + data + bytes(((~(head[1] + sum(data))) & 0xFF,))
 
     # -- memory ↔ motor ----------------------------------------------------------------------------------------
     def _write(self, address: int, data: bytes) -> bytes:
@@ -216,7 +227,9 @@ class ServoEmulator:
 
     def _apply(self, reg: Register) -> None:
         name, m = reg.name, self.motor
-        if name == "torque_enable":
+        if name == "goal_speed":  # the 500 Hz cycle's own write: only this register moves (memory ≡ motor regs)
+            m.regs.goal_speed = round(self.memory.get(name) * self.speed_unit)
+        elif name == "torque_enable":
             value = self.memory.get(name)
             if value == 128:
                 self._recentre(2048)
@@ -225,8 +238,6 @@ class ServoEmulator:
                 m.set_torque_enable(value)
         elif name in ("goal_position", "min_angle_limit", "max_angle_limit", "offset"):
             self._push_goal()
-        elif name == "goal_speed":  # the 500 Hz cycle's own write: only this register moves (memory ≡ motor regs)
-            m.regs.goal_speed = round(self.memory.get(name) * self.speed_unit)
         else:
             self._push_all()
 
@@ -267,30 +278,45 @@ class ServoEmulator:
 
     def _pull_present(self, address: int = 0, length: int = 256) -> None:
         """Present values from the motor into the registers a read of ``length`` bytes at ``address`` covers (the
-        others are refreshed by the read that covers them)."""
-        span = _present_span(address, length)
+        others are refreshed by the read that covers them). Only the covered values are computed and their bytes
+        set one by one: six servos at 500 Hz, where to_bytes and slice assignment cost more than the values."""
+        span = _PRESENT_SPANS.get((address, length))
+        if span is None:
+            span = _present_span(address, length)
         if not span:
             return
-        s, offset = self.motor.state, self._frame_offset
-        speed_unit = SPEED_UNIT_FINE if self.memory.live[_PHASE] & 0x04 else SPEED_UNIT_COARSE
-        values = (
-            round(s.position_steps) - offset,
-            round(s.speed_steps_s / speed_unit),
-            round(s.load_permille),
-            round(s.voltage_v * 10.0),
-            round(s.temperature_c),
-            int(s.faults) & 0xFF,
-            int(s.moving),
-            self.motor.regs.goal_position - offset,
-            round(s.current_a / 6.5e-3),
-        )
-        layouts, pick = span
-        live = self.memory.live
-        for (address, end, size, bit, lo, hi), value in zip(layouts, pick(values), strict=True):
+        s, live = self.motor.state, self.memory.live
+        word = live[_OFFSET_ADDRESS] | live[_OFFSET_ADDRESS + 1] << 8  # memory.get("offset"), inlined
+        if word >> _OFFSET_SIGN & 1:
+            word = -(word & ~(1 << _OFFSET_SIGN))
+        offset = word + self._turn_offset  # _frame_offset
+        for k, address, size, bit, lo, hi in span:
+            if k == 0:
+                value = round(s.position_steps) - offset
+            elif k == 1:
+                value = round(s.speed_steps_s / (SPEED_UNIT_FINE if live[_PHASE] & 0x04 else SPEED_UNIT_COARSE))
+            elif k == 2:
+                value = round(s.load_permille)
+            elif k == 3:
+                value = round(s.voltage_v * 10.0)
+            elif k == 4:
+                value = round(s.temperature_c)
+            elif k == 5:
+                value = int(s.faults) & 0xFF
+            elif k == 6:
+                value = int(s.moving)
+            elif k == 7:
+                value = self.motor.regs.goal_position - offset
+            else:
+                value = round(s.current_a / 6.5e-3)
             value = lo if value < lo else hi if value > hi else value  # ServoMemory.set, inlined per register
             if value < 0 and bit is not None:
                 value = (1 << bit) | -value
-            live[address:end] = value.to_bytes(size, "little")
+            if size == 1:
+                live[address] = value
+            else:
+                live[address] = value & 0xFF
+                live[address + 1] = value >> 8
 
     def _recentre(self, position: int) -> None:
         """Make the present position read ``position`` by moving the offset (EEPROM) and the whole-turn count."""
