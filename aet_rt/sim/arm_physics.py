@@ -110,25 +110,45 @@ class ArmPhysics:
 
     def advance(self, dt: float, d: Sequence[float], g: Sequence[float] | None = None) -> list[float]:
         """:meth:`step` on plain floats, returning only the reel torques (6,) N·m; :meth:`last_output` has the rest
-        (the World's hot path: building the output's arrays at every step cost as much as the physics)."""
+        (the World's hot path: building the output's arrays at every step cost as much as the physics).
+
+        One pass over the six (section, axis) entries, row-major, with min/max written as the comparisons they
+        make (builtin calls and per-list comprehensions cost more than the arithmetic)."""
+        if len(d) != 6:
+            raise ValueError(f"need 6 reel displacements, got {len(d)}")
         p, s = self.params, self._state
-        played = [min(max(x, dj - q), dj + q) for x, dj, q in zip(s.played_d, d, self._play, strict=True)]
-        s.played_d = played
-        rho = self._rho6
-        # w_cmd,i = −(D_i − D_{i−1}) / ρ_i (cumulative map), row-major (section, axis)
-        w_cmd = [-(played[j] - (played[j - 2] if j >= 2 else 0.0)) / rho[j] for j in range(6)]
+        rho, play, k_e = self._rho6, self._play, self._k_e6
+        sag_x = sag_y = 0.0
         if g is not None:
             # In the base frame B (z_B down the unbent arm), a lateral g component droops the sections towards it.
             sag_x, sag_y = p.gravity_sag_rad_per_g * -g[1], p.gravity_sag_rad_per_g * g[0]
-            w_cmd = [c + (sag_x if j % 2 == 0 else sag_y) for j, c in enumerate(w_cmd)]
         omega = self._omega
         k_p, k_d = omega**2, 2.0 * p.damping_ratio * omega
-        w_dot = [v + (k_p * (c - x) - k_d * v) * dt for x, v, c in zip(s.w, s.w_dot, w_cmd, strict=True)]
-        s.w_dot = w_dot
-        s.w = w = [x + v * dt for x, v in zip(s.w, w_dot, strict=True)]
-        d_rate = [(a - b) / dt for a, b in zip(d, s.last_d, strict=True)] if dt > 0.0 else [0.0] * 6
-        s.last_d = list(d)
-        torque = self._torques(w_cmd, d_rate)
+        # each reel carries its own section's elastic moment (its tendons end on that section's disk) plus the
+        # reflected inertia/damping of the section catching up with the tendons, and Coulomb friction
+        dyn, friction = p.dynamic_load_factor * (omega / (2.0 * math.pi)), p.friction_nm
+        old_played, old_w, old_w_dot, last_d = s.played_d, s.w, s.w_dot, s.last_d
+        played, w, w_dot, torque, w_cmd = [0.0] * 6, [0.0] * 6, [0.0] * 6, [0.0] * 6, [0.0] * 6
+        for j in range(6):
+            dj, q = d[j], play[j]
+            lo, hi = dj - q, dj + q
+            x = old_played[j]
+            x = lo if lo > x else x  # min(max(x, lo), hi): the backlash
+            played[j] = x = hi if hi < x else x
+            # w_cmd,i = −(D_i − D_{i−1}) / ρ_i (cumulative map)
+            c = -(x - (played[j - 2] if j >= 2 else 0.0)) / rho[j]
+            if g is not None:
+                c = c + (sag_x if j % 2 == 0 else sag_y)
+            w_cmd[j] = c
+            wj, v = old_w[j], old_w_dot[j]
+            w_dot[j] = v = v + (k_p * (c - wj) - k_d * v) * dt
+            w[j] = wj = wj + v * dt
+            rate = (dj - last_d[j]) / dt if dt > 0.0 else 0.0
+            own_actual = -rho[j] * wj
+            lag = own_actual + rho[j] * c  # how far the shape trails what the tendons impose (m)
+            elastic = -k_e[j] * own_actual
+            torque[j] = elastic + k_e[j] * lag * dyn - friction * math.tanh(rate / 1e-3)
+        s.played_d, s.w_dot, s.w, s.last_d = played, w_dot, w, list(d)
         self._last = (torque, w, w_dot)
         self._output = None
         return torque
@@ -137,20 +157,6 @@ class ArmPhysics:
     def w(self) -> list[float]:
         """The present configuration, row-major (section, axis) floats (a copy)."""
         return list(self._state.w)
-
-    def _torques(self, w_cmd: list[float], d_rate: list[float]) -> list[float]:
-        p, w = self.params, self._state.w
-        rho, k_e = self._rho6, self._k_e6
-        # Each reel carries its own section's elastic moment (its tendons end on that section's disk) plus the
-        # reflected inertia/damping of the section catching up with the tendons, and Coulomb friction.
-        dyn = p.dynamic_load_factor * (self._omega / (2.0 * math.pi))
-        torque = []
-        for j in range(6):
-            own_actual = -rho[j] * w[j]
-            lag = own_actual + rho[j] * w_cmd[j]  # how far the shape trails what the tendons impose (m)
-            elastic = -k_e[j] * own_actual
-            torque.append(elastic + k_e[j] * lag * dyn - p.friction_nm * math.tanh(d_rate[j] / 1e-3))
-        return torque
 
     def last_output(self) -> ArmPhysicsOutput:
         """Shape, rates, reel torques and tendon tensions of the last step (built once, on demand)."""

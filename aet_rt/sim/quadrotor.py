@@ -103,7 +103,8 @@ class Quadrotor:
             self._blend_dt, self._blend = dt, 1.0 - math.exp(-dt / p.motor_time_constant_s)
         blend, t_max = self._blend, p.max_thrust_per_motor_n
         thrust = [
-            t + ((0.0 if c != c else min(1.0, max(0.0, c))) * t_max - t) * blend  # NaN → 0, then clip to [0, 1]
+            # NaN → 0, then clip to [0, 1] (min/max written as the comparisons they make: calls cost more)
+            t + (((c if c < 1.0 else 1.0) if c > 0.0 else 0.0) * t_max - t) * blend
             for t, c in zip(
                 s.motor_thrust_n.tolist(), np.asarray(motor_commands, dtype=np.float64).ravel().tolist(), strict=True
             )
@@ -142,9 +143,6 @@ class Quadrotor:
         # specific force: R^T (accel + g) = R^T f / m
         sx, sy, sz = fx / mass, fy / mass, fz / mass
         accel_z = sz - GRAVITY
-        s.specific_force_m_s2 = np.array(
-            [r0 * sx + r3 * sy + r6 * sz, r1 * sx + r4 * sy + r7 * sz, r2 * sx + r5 * sy + r8 * sz]
-        )
         ix, iy, iz = p.inertia_kg_m2
         # Euler: ω̇ = (τ − ω × Iω) / I
         wx, wy, wz = (
@@ -152,33 +150,53 @@ class Quadrotor:
             wy + (ty - (wz * ix * wx - wx * iz * wz)) / iy * dt,
             wz + (tz - (wx * iy * wy - wy * ix * wx)) / iz * dt,
         )
-        s.rates_rad_s = np.array([wx, wy, wz])
-        s.attitude = np.array(_mul(r0, r1, r2, r3, r4, r5, r6, r7, r8, _exp(wx * dt, wy * dt, wz * dt))).reshape(3, 3)
+        R = _mul(r0, r1, r2, r3, r4, r5, r6, r7, r8, _exp(wx * dt, wy * dt, wz * dt))
         vx, vy, vz = vx + sx * dt, vy + sy * dt, vz + accel_z * dt
-        s.velocity_m_s = np.array([vx, vy, vz])
         px, py, pz = s.position_m.tolist()
-        s.position_m = np.array([px + vx * dt, py + vy * dt, pz + vz * dt])
+        px, py, pz = px + vx * dt, py + vy * dt, pz + vz * dt
         s.motor_thrust_n = np.array(thrust)
-        self._ground_contact()
+        # The state's arrays are built once, after the ground contact (scalar too): each array costs more than
+        # the arithmetic of its three numbers.
+        if pz > self.ground_z_m:
+            s.on_ground = False
+            s.specific_force_m_s2 = np.array(
+                [r0 * sx + r3 * sy + r6 * sz, r1 * sx + r4 * sy + r7 * sz, r2 * sx + r5 * sy + r8 * sz]
+            )
+            s.rates_rad_s = np.array([wx, wy, wz])
+            s.attitude = np.array(R).reshape(3, 3)
+            s.velocity_m_s = np.array([vx, vy, vz])
+            s.position_m = np.array([px, py, pz])
+            return
+        # Resting on the ground: no penetration, no sliding, the ground reaction levels the airframe.
+        s.position_m = np.array([px, py, self.ground_z_m])
+        s.velocity_m_s = np.array([0.0, 0.0, 0.0 if vz < 0.0 else vz])
+        s.rates_rad_s = np.zeros(3)
+        s.attitude = _level(R[0], R[3])
+        s.on_ground = True
+        s.specific_force_m_s2 = np.array([0.0, 0.0, GRAVITY])
 
     def _ground_contact(self) -> None:
+        """The ground's reaction on the present state (what :meth:`step` applies, scalar, to its result)."""
         s = self.state
         if s.position_m[2] > self.ground_z_m:
             s.on_ground = False
             return
-        # Resting on the ground: no penetration, no sliding, the ground reaction levels the airframe.
         s.position_m[2] = self.ground_z_m
         if s.velocity_m_s[2] < 0.0:
             s.velocity_m_s = np.zeros(3)
         s.velocity_m_s[:2] = 0.0
         s.rates_rad_s = np.zeros(3)
         r = s.attitude.ravel().tolist()
-        # exp([(0, 0, yaw)]×) = Rz(yaw) in closed form: keep the heading, level the rest
-        norm = math.hypot(r[0], r[3])
-        c, sn = (r[0] / norm, r[3] / norm) if norm > 0.0 else (1.0, 0.0)
-        s.attitude = np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]])
+        s.attitude = _level(r[0], r[3])
         s.on_ground = True
         s.specific_force_m_s2 = np.array([0.0, 0.0, GRAVITY])
+
+
+def _level(r00: float, r10: float) -> FloatArray:
+    """The attitude with its heading kept and the rest levelled: exp([(0, 0, yaw)]×) = Rz(yaw) in closed form."""
+    norm = math.hypot(r00, r10)
+    c, sn = (r00 / norm, r10 / norm) if norm > 0.0 else (1.0, 0.0)
+    return np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 _Mat3 = tuple[float, float, float, float, float, float, float, float, float]

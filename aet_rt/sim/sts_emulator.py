@@ -41,11 +41,9 @@ class BusCounters:
     late_replies: int = 0
 
 
-@dataclass(slots=True)
-class _Pending:
-    servo: ServoEmulator
-    frame: bytes | None  # None: no reply due
-    baud: int  # the rate the servo heard the request at (a reply to a baud change still goes out at the old one)
+# A reply due from one servo: (servo, frame or None when no reply is due, the rate the servo heard the request at —
+# a reply to a baud change still goes out at the old one). A plain tuple: six are made per 500 Hz SYNC_READ.
+_Pending = tuple[ServoEmulator, bytes | None, int]
 
 
 @dataclass(slots=True)
@@ -129,7 +127,8 @@ class StsBusEmulator:
         if self.pace:  # a pty delivers at once: the bytes would still be on the wire for their wire time
             end = max(now, self._time.rx_end) + len(data) * self.byte_time
         self._time.rx_end = end
-        for baud in sorted({s.baud for s in self.servos}):
+        bauds = {s.baud for s in self.servos}
+        for baud in sorted(bauds) if len(bauds) > 1 else bauds:
             if baud <= 0:  # a baud code outside the table: that servo's UART hears nothing we can model
                 continue
             parser = self._parsers.get(baud)
@@ -151,23 +150,23 @@ class StsBusEmulator:
         elif packet.servo_id == BROADCAST_ID and inst is Instruction.SYNC_READ:
             self._sync_read(packet.params, servos, end, baud)
         elif packet.servo_id == BROADCAST_ID:
-            replies = [_Pending(s, s.handle(packet, end), baud) for s in servos]
-            self._schedule([r for r in replies if r.frame is not None], end)
+            replies = [(s, s.handle(packet, end), baud) for s in servos]
+            self._schedule([r for r in replies if r[1] is not None], end)
         else:
             target = [s for s in servos if s.servo_id == packet.servo_id]
-            replies = [_Pending(s, s.handle(packet, end), baud) for s in target]
-            self._schedule([r for r in replies if r.frame is not None], end)
+            replies = [(s, s.handle(packet, end), baud) for s in target]
+            self._schedule([r for r in replies if r[1] is not None], end)
 
     def _sync_write(self, params: bytes, servos: list[ServoEmulator]) -> None:
         if len(params) < 2 or params[1] == 0:
             return
         address, length = params[0], params[1]
         by_id = {s.servo_id: s for s in servos}
-        body = params[2:]
+        body = bytes(params[2:])  # bytes: its slices below are the servos' data
         for k in range(0, len(body) - length, length + 1):
             servo = by_id.get(body[k])
             if servo is not None:
-                servo.sync_write(address, bytes(body[k + 1 : k + 1 + length]))
+                servo.sync_write(address, body[k + 1 : k + 1 + length])
 
     def _sync_read(self, params: bytes, servos: list[ServoEmulator], end: float, baud: int) -> None:
         if len(params) < 3:
@@ -178,32 +177,35 @@ class StsBusEmulator:
         for servo_id in params[2:]:
             servo = by_id.get(servo_id)
             if servo is not None:
-                replies.append(_Pending(servo, servo.sync_read(address, length, end), baud))
+                replies.append((servo, servo.sync_read(address, length, end), baud))
         self._schedule(replies, end)
 
     # -- timing and faults -------------------------------------------------------------------------------------
     def _schedule(self, replies: list[_Pending], end: float) -> None:
         loop = asyncio.get_running_loop()
         t = max(end, self._time.tx_free)
-        wire_link, baud = self._wire, self.baud
-        for reply in replies:
-            servo, frame = reply.servo, reply.frame
+        wire_link, baud, byte_time = self._wire, self.baud, self.byte_time
+        for servo, frame, heard_baud in replies:
             if frame is None:
                 continue
             f = servo.faults
             start = t + servo.return_delay_s + (self._lateness(servo) if f.late_reply_probability > 0.0 else 0.0)
-            wire = len(frame) * self.byte_time * baud / reply.baud  # sent at the servo's own rate
+            wire = len(frame) * byte_time * baud / heard_baud  # sent at the servo's own rate
             t = start + wire
             if f.drop_reply_probability > 0.0 or f.corrupt_reply_probability > 0.0:
-                frame = self._impair(servo, frame)
-                if frame is None:
+                impaired = self._impair(servo, frame)
+                if impaired is None:
                     continue
-            if reply.baud != baud:
-                frame = resample(frame, reply.baud, baud)
+                frame = impaired
+            if heard_baud != baud:
+                frame = resample(frame, heard_baud, baud)
             self.counters.replies += 1
             if wire_link is not None:
-                with contextlib.suppress(LinkClosed):
+                # not contextlib.suppress: a context manager per reply cost more than the write
+                try:  # noqa: SIM105
                     wire_link.write_at(start, frame)  # the link reserves the wire: no timer per reply
+                except LinkClosed:
+                    pass
                 continue
             at = start + wire if self.pace else start
             self._time.handles.append(loop.call_at(at, self._send, frame))

@@ -39,7 +39,7 @@ from aet_rt.sim.arm_frames import ArmConstants, arm_frames_scalar, mat3
 from aet_rt.sim.arm_frames import arm_frames as arm_frames  # re-exported: the tests and tools use it from here
 from aet_rt.sim.arm_physics import ArmPhysics, ArmPhysicsOutput, ArmPhysicsParams
 from aet_rt.sim.quadrotor import GRAVITY, ArmLoad, Quadrotor, QuadrotorParams
-from aet_rt.sim.servo_motor import ServoMotor
+from aet_rt.sim.servo_motor import STEPS_PER_REV, ServoMotor
 
 FloatArray = NDArray[np.float64]
 MM = 1e-3
@@ -238,7 +238,12 @@ class World:
         dt = self.arm_dt
         R_IB = _mul(mat3(self.quad.state.attitude), self._R_VB)
         g_base = (-R_IB[6], -R_IB[7], -R_IB[8])  # R_IB^T (0, 0, −1): g's direction in B
-        torque = self.arm.advance(dt, self._ideal_d(self.reel_displacements_m()).tolist(), g_base)
+        # reel_displacements_m on plain floats (the same products), then the calibrated map as before
+        d = [0.0] * 6
+        r_reel, pi = self.reel_radius_m, math.pi
+        for _, motor, direction, index in self._motor_loop:
+            d[index] = direction * r_reel * ((motor.state.position_steps - 2048.0) * 2.0 * pi / STEPS_PER_REV)
+        torque = self.arm.advance(dt, self._ideal_d(np.array(d)).tolist(), g_base)
         self._stepped_arm = True
         torque_d = (self._map_a_T @ torque).tolist()
         reel = self.reel_torque_nm
@@ -284,7 +289,8 @@ class World:
     def _arm_load(self, c: Vec3) -> ArmLoad:
         prev, prev2 = self._com_hist
         k = 1.0 / (self.arm_dt * self.arm_dt)
-        accel = [(c[j] - 2.0 * prev[j] + prev2[j]) * k for j in range(3)]
+        accel = [(c[0] - 2.0 * prev[0] + prev2[0]) * k, (c[1] - 2.0 * prev[1] + prev2[1]) * k,
+                 (c[2] - 2.0 * prev[2] + prev2[2]) * k]  # fmt: skip
         self._com_hist = [c, prev]
         return ArmLoad(self.model.mass_kg, np.array(c), np.array(accel))
 
