@@ -227,11 +227,12 @@ class Telemetry:
         )
 
     def _scaled_imu(self, now: float) -> Any:
-        accel, gyro, mag = self._imu_scalar()
+        (ax, ay, az), (gx, gy, gz), (mx, my, mz) = self._imu_scalar()
         k = 1000.0 / GRAVITY
         return D.MAVLink_scaled_imu_message(  # round(): half to even, as numpy's round was
-            _ms(now), *(round(a * k) for a in accel), *(round(g * 1000.0) for g in gyro),
-            *(round(m * 1000.0) for m in mag), 3500,
+            (round(now * 1e6) // 1000) & 0xFFFFFFFF,  # _ms, inlined (1 kHz)
+            round(ax * k), round(ay * k), round(az * k), round(gx * 1000.0), round(gy * 1000.0), round(gz * 1000.0),
+            round(mx * 1000.0), round(my * 1000.0), round(mz * 1000.0), 3500,
         )  # fmt: skip
 
     def _raw_imu(self, now: float) -> Any:

@@ -81,21 +81,29 @@ def quaternion_ned_rows(R: Mat3) -> list[float]:
 
 
 def quaternion_xyzw(R: Mat3) -> tuple[float, float, float, float]:
-    """Unit quaternion (x, y, z, w) of a rotation matrix: the largest-pivot method scipy's from_matrix uses."""
-    m = (R[0:3], R[3:6], R[6:9])
-    trace = R[0] + R[4] + R[8]
-    decision = (R[0], R[4], R[8], trace)
-    i = max(range(4), key=decision.__getitem__)  # the first of equal maxima, as numpy's argmax
+    """Unit quaternion (x, y, z, w) of a rotation matrix: the largest-pivot method scipy's from_matrix uses.
+
+    The pivot cases written out (the IMUs and the board call this thousands of times per simulated second)."""
+    r0, r1, r2, r3, r4, r5, r6, r7, r8 = R
+    trace = r0 + r4 + r8
+    # the first of equal maxima of (r0, r4, r8, trace), as numpy's argmax
+    i, best = 0, r0
+    if r4 > best:
+        i, best = 1, r4
+    if r8 > best:
+        i, best = 2, r8
+    if trace > best:
+        i = 3
     if i == 3:
-        q = [m[2][1] - m[1][2], m[0][2] - m[2][0], m[1][0] - m[0][1], 1.0 + trace]
+        q0, q1, q2, q3 = r7 - r5, r2 - r6, r3 - r1, 1.0 + trace
+    elif i == 0:
+        q0, q1, q2, q3 = 1.0 - trace + 2.0 * r0, r3 + r1, r6 + r2, r7 - r5
+    elif i == 1:
+        q0, q1, q2, q3 = r1 + r3, 1.0 - trace + 2.0 * r4, r7 + r5, r2 - r6
     else:
-        j, k = (i + 1) % 3, (i + 2) % 3
-        q = [0.0, 0.0, 0.0, m[k][j] - m[j][k]]
-        q[i] = 1.0 - trace + 2.0 * m[i][i]
-        q[j] = m[j][i] + m[i][j]
-        q[k] = m[k][i] + m[i][k]
-    norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    return (q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm)
+        q0, q1, q2, q3 = r2 + r6, r5 + r7, 1.0 - trace + 2.0 * r8, r3 - r1
+    norm = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+    return (q0 / norm, q1 / norm, q2 / norm, q3 / norm)
 
 
 def attitude_from_quaternion_ned(q_wxyz: FloatArray) -> FloatArray:

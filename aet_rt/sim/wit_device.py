@@ -90,17 +90,11 @@ _EARTH_FIELD: tuple[float, float, float] = (200.0, 0.0, -400.0)
 _DATA_REGISTERS = tuple(int(r) for r in (Register.AX, Register.GX, Register.ROLL, Register.HX, Register.Q0,
                                           Register.TEMP))  # fmt: skip
 _FRAME_TYPES: dict[int, tuple[FrameType, ...]] = {}
-
-
-def _word16(value: float) -> int:
-    """A value in LSB, rounded, saturated to int16 and stored as a register word."""
-    v = round(value)
-    return (-32768 if v < -32768 else 32767 if v > 32767 else v) & 0xFFFF
-
-
-def _word(w: int) -> int:
-    """A register word as int16."""
-    return w - 0x10000 if w & 0x8000 else w
+# the registers _store fills from rounded values: AX..AZ, GX..GZ, ROLL..YAW, Q0..Q3, TEMP
+_STORE_REGISTERS = (
+    *(_DATA_REGISTERS[0] + k for k in range(3)), *(_DATA_REGISTERS[1] + k for k in range(3)),
+    *(_DATA_REGISTERS[2] + k for k in range(3)), *(_DATA_REGISTERS[4] + k for k in range(4)), _DATA_REGISTERS[5],
+)  # fmt: skip
 
 
 def _euler_zyx_deg(R: _Mat3) -> tuple[float, float, float]:
@@ -140,10 +134,6 @@ def _mul(P: _Mat3, Q: _Mat3) -> _Mat3:
         p3 * q0 + p4 * q3 + p5 * q6, p3 * q1 + p4 * q4 + p5 * q7, p3 * q2 + p4 * q5 + p5 * q8,
         p6 * q0 + p7 * q3 + p8 * q6, p6 * q1 + p7 * q4 + p8 * q7, p6 * q2 + p7 * q5 + p8 * q8,
     )  # fmt: skip
-
-
-def _clip(v: float, limit: float) -> float:
-    return max(-limit, min(limit, v))
 
 
 def _default_registers() -> list[int]:
@@ -282,16 +272,21 @@ class WitDevice:
         regs = self.registers
         # one draw for the three noise vectors: the same stream as three draws of 3 (a Generator fills in order)
         draw = rng.standard_normal(9 if n.angle_noise_deg > 0.0 else 6).tolist()
-        force, bias = truth.specific_force_m_s2[i].tolist(), self.accel_bias_g.tolist()
-        acc = [
-            f / STANDARD_GRAVITY + b - _word(regs[r]) * _ACC_LSB_G + e * n.accel_noise_g
-            for f, b, r, e in zip(force, bias, _ACC_OFFSETS, draw[0:3], strict=True)
-        ]
-        rate, bias = truth.rate_rad_s[i].tolist(), self.gyro_bias_dps.tolist()
-        gyro = [
-            math.degrees(w) + b - _word(regs[r]) * _GYRO_LSB_DPS + e * n.gyro_noise_dps
-            for w, b, r, e in zip(rate, bias, _GYRO_OFFSETS, draw[3:6], strict=True)
-        ]
+        # the offsets are register words as int16; min/max written as the comparisons they make (calls cost more)
+        fx, fy, fz = truth.specific_force_m_s2[i].tolist()
+        bx, by, bz = self.accel_bias_g.tolist()
+        wx, wy, wz = (regs[r] for r in _ACC_OFFSETS)
+        k = n.accel_noise_g
+        ax = fx / STANDARD_GRAVITY + bx - (wx - 0x10000 if wx & 0x8000 else wx) * _ACC_LSB_G + draw[0] * k
+        ay = fy / STANDARD_GRAVITY + by - (wy - 0x10000 if wy & 0x8000 else wy) * _ACC_LSB_G + draw[1] * k
+        az = fz / STANDARD_GRAVITY + bz - (wz - 0x10000 if wz & 0x8000 else wz) * _ACC_LSB_G + draw[2] * k
+        fx, fy, fz = truth.rate_rad_s[i].tolist()
+        bx, by, bz = self.gyro_bias_dps.tolist()
+        wx, wy, wz = (regs[r] for r in _GYRO_OFFSETS)
+        k = n.gyro_noise_dps
+        gx = math.degrees(fx) + bx - (wx - 0x10000 if wx & 0x8000 else wx) * _GYRO_LSB_DPS + draw[3] * k
+        gy = math.degrees(fy) + by - (wy - 0x10000 if wy & 0x8000 else wy) * _GYRO_LSB_DPS + draw[4] * k
+        gz = math.degrees(fz) + bz - (wz - 0x10000 if wz & 0x8000 else wz) * _GYRO_LSB_DPS + draw[5] * k
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = truth.rotation[i].ravel().tolist()
         R: _Mat3 = (r0, r1, r2, r3, r4, r5, r6, r7, r8)
         if n.angle_noise_deg > 0.0:
@@ -303,10 +298,15 @@ class WitDevice:
         q = (qw, qx, qy, qz) if qw >= 0.0 else (-qw, -qx, -qy, -qz)
         ex, ey, ez = _EARTH_FIELD
         mag = (R[0] * ex + R[3] * ey + R[6] * ez, R[1] * ex + R[4] * ey + R[7] * ez, R[2] * ex + R[5] * ey + R[8] * ez)
+        ax, ay, az = (ax if ax < 15.99 else 15.99), (ay if ay < 15.99 else 15.99), (az if az < 15.99 else 15.99)
+        ax, ay, az = (ax if ax > -15.99 else -15.99), (ay if ay > -15.99 else -15.99), (az if az > -15.99 else -15.99)
+        gx, gy, gz = (gx if gx < 1999.0 else 1999.0), (gy if gy < 1999.0 else 1999.0), (gz if gz < 1999.0 else 1999.0)
+        gx, gy = (gx if gx > -1999.0 else -1999.0), (gy if gy > -1999.0 else -1999.0)
+        gz = gz if gz > -1999.0 else -1999.0
         sample = ImuSample(
             time_s=now,
-            acc_g=(_clip(acc[0], 15.99), _clip(acc[1], 15.99), _clip(acc[2], 15.99)),
-            gyro_dps=(_clip(gyro[0], 1999.0), _clip(gyro[1], 1999.0), _clip(gyro[2], 1999.0)),
+            acc_g=(ax, ay, az),
+            gyro_dps=(gx, gy, gz),
             angles_deg=_euler_zyx_deg(R),
             quaternion_wxyz=q,
             mag_lsb=(round(mag[0]), round(mag[1]), round(mag[2])),
@@ -318,17 +318,24 @@ class WitDevice:
         return sample
 
     def _store(self, s: ImuSample) -> None:
-        """Mirror the outputs into the data registers (READADDR and Modbus reads return these)."""
+        """Mirror the outputs into the data registers (READADDR and Modbus reads return these): each value in LSB,
+        rounded, saturated to int16, stored as a word (_word16 once, inlined: one loop over 14 words)."""
         regs = self.registers
-        ax, gx, roll, hx, q0, temp = _DATA_REGISTERS  # plain ints: IntEnum arithmetic per register was slow
-        for k in range(3):
-            regs[ax + k] = _word16(s.acc_g[k] / _ACC_LSB_G)
-            regs[gx + k] = _word16(s.gyro_dps[k] / _GYRO_LSB_DPS)
-            regs[roll + k] = _word16(((s.angles_deg[k] + 180.0) % 360.0 - 180.0) / _ANGLE_LSB_DEG)
-            regs[hx + k] = s.mag_lsb[k] & 0xFFFF
-        for k in range(4):
-            regs[q0 + k] = _word16(min(s.quaternion_wxyz[k], 32767 / 32768) / (1.0 / 32768.0))
-        regs[temp] = _word16(s.temperature_c / 0.01)
+        a, g, q = s.acc_g, s.gyro_dps, s.quaternion_wxyz
+        r, p, y = (((v + 180.0) % 360.0 - 180.0) / _ANGLE_LSB_DEG for v in s.angles_deg)
+        top = 32767 / 32768
+        values = (
+            a[0] / _ACC_LSB_G, a[1] / _ACC_LSB_G, a[2] / _ACC_LSB_G,
+            g[0] / _GYRO_LSB_DPS, g[1] / _GYRO_LSB_DPS, g[2] / _GYRO_LSB_DPS, r, p, y,
+            (top if top < q[0] else q[0]) / (1.0 / 32768.0), (top if top < q[1] else q[1]) / (1.0 / 32768.0),
+            (top if top < q[2] else q[2]) / (1.0 / 32768.0), (top if top < q[3] else q[3]) / (1.0 / 32768.0),
+            s.temperature_c / 0.01,
+        )  # fmt: skip
+        for register, value in zip(_STORE_REGISTERS, values, strict=True):
+            v = round(value)
+            regs[register] = (-32768 if v < -32768 else 32767 if v > 32767 else v) & 0xFFFF
+        hx = _DATA_REGISTERS[3]
+        regs[hx], regs[hx + 1], regs[hx + 2] = (m & 0xFFFF for m in s.mag_lsb)
 
     def register_block(self, start: int, count: int) -> list[int]:
         return [self.registers[start + k] for k in range(count)]

@@ -14,6 +14,7 @@ import asyncio
 import contextlib
 import datetime as _dt
 import math
+from collections.abc import Callable
 
 from aet_rt.sim.uart import resample
 from aet_rt.sim.wit_device import FIRMWARE_VERSION, ImuSample, StreamCounters, WitDevice
@@ -57,29 +58,32 @@ SEA_LEVEL_PA = 101325.0
 
 
 def frame_for(kind: FrameType, s: ImuSample) -> WitFrame:
-    """One stream frame of type ``kind`` from a sample."""
-    if kind is FrameType.ACCELERATION:
-        return acceleration_frame(s.acc_g, s.temperature_c)
-    if kind is FrameType.ANGULAR_RATE:
-        return angular_rate_frame(s.gyro_dps, s.temperature_c)
-    if kind is FrameType.ANGLE:
-        return angle_frame(s.angles_deg, FIRMWARE_VERSION)
-    if kind is FrameType.QUATERNION:
-        return quaternion_frame(s.quaternion_wxyz)
-    if kind is FrameType.MAGNETIC:
-        return magnetic_frame(s.mag_lsb, s.temperature_c)
-    if kind is FrameType.TIME:
-        t = EPOCH + _dt.timedelta(seconds=s.time_s)
-        return TimeFrame((t.year - 2000, t.month, t.day, t.hour, t.minute, t.second, t.microsecond // 1000))
-    if kind is FrameType.PRESSURE:
-        return PressureFrame((round(SEA_LEVEL_PA - 12.0 * s.height_m), round(100.0 * s.height_m)))
-    if kind is FrameType.PORT:
-        return PortFrame((0, 0, 0, 0))
-    if kind is FrameType.GPS_POSITION:
-        return GpsPositionFrame((0, 0))
-    if kind is FrameType.GPS_VELOCITY:
-        return GpsVelocityFrame((0, 0, 0))
+    """One stream frame of type ``kind`` from a sample (a table: a chain of Enum member lookups cost more than
+    building the frame)."""
+    return _BUILDERS.get(kind, _gps_accuracy)(s)
+
+
+def _time_frame(s: ImuSample) -> WitFrame:
+    t = EPOCH + _dt.timedelta(seconds=s.time_s)
+    return TimeFrame((t.year - 2000, t.month, t.day, t.hour, t.minute, t.second, t.microsecond // 1000))
+
+
+def _gps_accuracy(s: ImuSample) -> WitFrame:
     return GpsAccuracyFrame((0, 0, 0, 0))
+
+
+_BUILDERS: dict[FrameType, Callable[[ImuSample], WitFrame]] = {
+    FrameType.ACCELERATION: lambda s: acceleration_frame(s.acc_g, s.temperature_c),
+    FrameType.ANGULAR_RATE: lambda s: angular_rate_frame(s.gyro_dps, s.temperature_c),
+    FrameType.ANGLE: lambda s: angle_frame(s.angles_deg, FIRMWARE_VERSION),
+    FrameType.QUATERNION: lambda s: quaternion_frame(s.quaternion_wxyz),
+    FrameType.MAGNETIC: lambda s: magnetic_frame(s.mag_lsb, s.temperature_c),
+    FrameType.TIME: _time_frame,
+    FrameType.PRESSURE: lambda s: PressureFrame((round(SEA_LEVEL_PA - 12.0 * s.height_m), round(100.0 * s.height_m))),
+    FrameType.PORT: lambda s: PortFrame((0, 0, 0, 0)),
+    FrameType.GPS_POSITION: lambda s: GpsPositionFrame((0, 0)),
+    FrameType.GPS_VELOCITY: lambda s: GpsVelocityFrame((0, 0, 0)),
+}
 
 
 class _Port:
