@@ -44,6 +44,7 @@ class BusCounters:
 # A reply due from one servo: (servo, frame or None when no reply is due, the rate the servo heard the request at —
 # a reply to a baud change still goes out at the old one). A plain tuple: six are made per 500 Hz SYNC_READ.
 _Pending = tuple[ServoEmulator, bytes | None, int]
+_SYNC_WRITE, _SYNC_READ = Instruction.SYNC_WRITE, Instruction.SYNC_READ  # an Enum member lookup is slow (1 kHz)
 
 
 @dataclass(slots=True)
@@ -145,9 +146,9 @@ class StsBusEmulator:
     def _dispatch(self, packet: InstructionPacket, baud: int, end: float) -> None:
         servos = self._group(baud, end)
         inst = packet.instruction
-        if packet.servo_id == BROADCAST_ID and inst is Instruction.SYNC_WRITE:
+        if packet.servo_id == BROADCAST_ID and inst is _SYNC_WRITE:
             self._sync_write(packet.params, servos)
-        elif packet.servo_id == BROADCAST_ID and inst is Instruction.SYNC_READ:
+        elif packet.servo_id == BROADCAST_ID and inst is _SYNC_READ:
             self._sync_read(packet.params, servos, end, baud)
         elif packet.servo_id == BROADCAST_ID:
             replies = [(s, s.handle(packet, end), baud) for s in servos]

@@ -81,7 +81,7 @@ _Mat3 = tuple[float, float, float, float, float, float, float, float, float]
 # plain ints, not IntEnum members: list indexing by an IntEnum goes through __index__ (these run per sample)
 _ACC_OFFSETS = tuple(int(r) for r in (Register.AXOFFSET, Register.AYOFFSET, Register.AZOFFSET))
 _GYRO_OFFSETS = tuple(int(r) for r in (Register.GXOFFSET, Register.GYOFFSET, Register.GZOFFSET))
-_RRATE, _BAUD = int(Register.RRATE), int(Register.BAUD)
+_RRATE, _BAUD, _RSW = int(Register.RRATE), int(Register.BAUD), int(Register.RSW)
 _RATE_BY_CODE: dict[int, float] = {int(v): hz for hz, v in OUTPUT_RATE_HZ.items()}
 _BPS_BY_CODE: dict[int, int] = {int(b): b.bits_per_second for b in BaudRate}
 _EARTH_FIELD: tuple[float, float, float] = (200.0, 0.0, -400.0)
@@ -176,7 +176,7 @@ class WitDevice:
 
     @property
     def content_mask(self) -> int:
-        return self.registers[Register.RSW]
+        return self.registers[_RSW]
 
     @property
     def rate_hz(self) -> float | None:

@@ -11,7 +11,6 @@ If the link's baud differs from the unit's, bytes are resampled both ways (:func
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import datetime as _dt
 import math
 from collections.abc import Callable
@@ -125,8 +124,11 @@ class _Port:
 
     def _write(self, data: bytes) -> None:
         if data:
-            with contextlib.suppress(LinkClosed):
+            # not contextlib.suppress: a context manager per write cost more than the write (600/s)
+            try:  # noqa: SIM105
                 self.link.write(data)
+            except LinkClosed:
+                pass
 
     def cancel(self) -> None:
         for h in self.handles:
@@ -225,7 +227,7 @@ class WitStreamEmulator:
         self.counters.frames_sent += fit
         self.counters.frames_dropped += len(kinds) - fit
         if fit:
-            data = b"".join(encode_frame(frame_for(k, sample)) for k in kinds[:fit])
+            data = b"".join([encode_frame(frame_for(k, sample)) for k in kinds[:fit]])
             self.port.send_at(now, data)
 
 
