@@ -50,11 +50,12 @@ _PRESENT_SPANS: dict[tuple[int, int], tuple[_Layout, ...]] = {}
 def _signed_word_register(name: str) -> tuple[int, int]:
     reg = BY_NAME[name]
     if reg.size != 2 or reg.sign_bit is None:
-        raise ValueError(f"{name} is not a sign-magnitude word")  # _pull_present decodes it as one
+        raise ValueError(f"{name} is not a sign-magnitude word")  # _pull_present and _apply decode it as one
     return reg.address, reg.sign_bit
 
 
 _OFFSET_ADDRESS, _OFFSET_SIGN = _signed_word_register("offset")
+_GOAL_SPEED_ADDRESS, _GOAL_SPEED_SIGN = _signed_word_register("goal_speed")
 # baud register code → bit/s (0 off the table): one index per bus packet instead of a length check
 _BAUD_BY_CODE = tuple(BAUD_RATES[c] if c < len(BAUD_RATES) else 0 for c in range(256))
 
@@ -228,7 +229,11 @@ class ServoEmulator:
     def _apply(self, reg: Register) -> None:
         name, m = reg.name, self.motor
         if name == "goal_speed":  # the 500 Hz cycle's own write: only this register moves (memory ≡ motor regs)
-            m.regs.goal_speed = round(self.memory.get(name) * self.speed_unit)
+            live = self.memory.live
+            word = live[_GOAL_SPEED_ADDRESS] | live[_GOAL_SPEED_ADDRESS + 1] << 8  # memory.get, inlined
+            if word >> _GOAL_SPEED_SIGN & 1:
+                word = -(word & ~(1 << _GOAL_SPEED_SIGN))
+            m.regs.goal_speed = round(word * (SPEED_UNIT_FINE if live[_PHASE] & 0x04 else SPEED_UNIT_COARSE))
         elif name == "torque_enable":
             value = self.memory.get(name)
             if value == 128:
