@@ -57,6 +57,29 @@ class Reply:
 Outcome = Reply | Miss
 
 
+class _Collection:
+    """One collect's progress: outcomes so far, the next unresolved position and its deadline's anchor."""
+
+    __slots__ = ("anchor", "anchor_k", "corrupt_seen", "done", "earliest", "expect", "n", "nxt", "outcomes",
+                 "position", "slots", "timer")
+
+    def __init__(
+        self,
+        expect: Sequence[Expect],
+        position: dict[int, int],
+        slots: list[float],
+        earliest: list[float],
+        anchor: float,
+    ) -> None:
+        self.expect, self.position, self.slots, self.earliest = expect, position, slots, earliest
+        self.n = len(expect)
+        self.outcomes: list[Outcome | None] = [None] * self.n
+        self.corrupt_seen: set[int] = set()
+        self.anchor, self.anchor_k, self.nxt = anchor, -1, 0
+        self.timer: asyncio.TimerHandle | None = None
+        self.done: asyncio.Future[None] | None = None  # set once the coroutine waits
+
+
 @dataclass(frozen=True, slots=True)
 class _Rx:
     arrival: float
@@ -87,7 +110,7 @@ class StsIo:
         self.latency_s = latency_s
         self.margin_s = margin_s
         self._rx: deque[_Rx] = deque()
-        self._waiter: asyncio.Future[bool] | None = None  # _next's wait: True when woken, False on its deadline
+        self._active: _Collection | None = None  # the collect under way, driven by the reader's callbacks
         self._reader: asyncio.Task[None] | None = None
         self._users = 0
         self._listening = False
@@ -164,9 +187,24 @@ class StsIo:
         self._wake()
 
     def _wake(self) -> None:
-        waiter = self._waiter
-        if waiter is not None and not waiter.done():
-            waiter.set_result(True)
+        """Something arrived (or the link went): let the collect under way take it, as its wait would."""
+        c = self._active
+        if c is None or c.done is None or c.done.done():
+            return
+        if c.timer is not None:  # a waiting reader cancels its deadline timer when woken, and sets a new one
+            c.timer.cancel()
+            c.timer = None
+        self._resume(c)
+
+    def _resume(self, c: _Collection) -> None:
+        assert c.done is not None
+        try:
+            finished = self._advance(c)
+        except LinkClosed as exc:
+            c.done.set_exception(exc)
+            return
+        if finished:
+            c.done.set_result(None)
 
     # --- requests ----------------------------------------------------------------------------------------------
 
@@ -207,30 +245,73 @@ class StsIo:
         return self.link.info.wire_time(status_size(length))
 
     async def collect(self, expect: Sequence[Expect], request_end: float) -> list[Outcome]:
-        """Await one reply per ``expect`` entry, in order; see the module docstring for the deadlines."""
-        n = len(expect)
-        outcomes: list[Outcome | None] = [None] * n
+        """Await one reply per ``expect`` entry, in order; see the module docstring for the deadlines.
+
+        The matching runs in the reader's callback (:meth:`_advance`), not in this coroutine: the task wakes once
+        when every reply is resolved instead of once per reply (3000 wake-ups a second at 500 Hz × 6 servos).
+        The deadlines and their timers are exactly those a per-reply wait would use."""
         position, slots, ahead = self._plan(expect)
-        earliest = [request_end + a - _EPS for a in ahead]
-        corrupt_seen: set[int] = set()
-        anchor, anchor_k, nxt = request_end + self.latency_s, -1, 0
-        while nxt < n:
-            deadline = anchor + sum(slots[anchor_k + 1 : nxt + 1]) + self.margin_s
-            item = await self._next(deadline)
-            if item is None:
-                outcomes[nxt] = Miss.CORRUPT if expect[nxt].servo_id in corrupt_seen else Miss.MISSING
-                anchor, anchor_k = deadline - self.margin_s, nxt
-            else:
-                k = self._match(item, expect, position, earliest, outcomes, corrupt_seen)
+        c = _Collection(expect, position, slots, [request_end + a - _EPS for a in ahead], request_end + self.latency_s)
+        self._active = c
+        try:
+            if not self._advance(c):
+                c.done = asyncio.get_running_loop().create_future()
+                await c.done
+        finally:
+            self._active = None
+            if c.timer is not None:
+                c.timer.cancel()
+        return [o if o is not None else Miss.MISSING for o in c.outcomes]
+
+    def _advance(self, c: _Collection) -> bool:
+        """Resolve what the received items and the clock allow; True when every reply is resolved, False when
+        waiting (a timer is armed at the current deadline). Raises LinkClosed as a waiting reader would."""
+        rx, outcomes, expect, n = self._rx, c.outcomes, c.expect, c.n
+        while c.nxt < n:
+            nxt = c.nxt
+            if rx:
+                item = rx.popleft()
+                k = self._match(item, expect, c.position, c.earliest, outcomes, c.corrupt_seen)
                 if k is None:
                     continue
                 for j in range(nxt, k):  # replies come in request order: the ones before k are not coming
                     if outcomes[j] is None:
-                        outcomes[j] = Miss.CORRUPT if expect[j].servo_id in corrupt_seen else Miss.MISSING
-                anchor, anchor_k = item.arrival, k
-            while nxt < n and outcomes[nxt] is not None:
-                nxt += 1
-        return [o if o is not None else Miss.MISSING for o in outcomes]
+                        outcomes[j] = Miss.CORRUPT if expect[j].servo_id in c.corrupt_seen else Miss.MISSING
+                c.anchor, c.anchor_k = item.arrival, k
+            else:
+                self.check()
+                deadline = c.anchor + sum(c.slots[c.anchor_k + 1 : nxt + 1]) + self.margin_s
+                remaining = deadline - self.clock.now()
+                if remaining > 0:
+                    # The timer is set as asyncio.timeout(remaining) would: loop time + remaining.
+                    loop = asyncio.get_running_loop()
+                    c.timer = loop.call_at(loop.time() + remaining, self._expire, c)
+                    return False
+                self._miss_next(c, deadline)
+            while c.nxt < n and outcomes[c.nxt] is not None:
+                c.nxt += 1
+        return True
+
+    def _miss_next(self, c: _Collection, deadline: float) -> None:
+        nxt = c.nxt
+        c.outcomes[nxt] = Miss.CORRUPT if c.expect[nxt].servo_id in c.corrupt_seen else Miss.MISSING
+        c.anchor, c.anchor_k = deadline - self.margin_s, nxt
+
+    def _expire(self, c: _Collection) -> None:
+        """The current deadline passed with nothing received: that reply is missing."""
+        c.timer = None
+        if self._active is not c or c.done is None or c.done.done():
+            return
+        if not self._rx:
+            try:
+                self.check()
+            except LinkClosed as exc:
+                c.done.set_exception(exc)
+                return
+            self._miss_next(c, c.anchor + sum(c.slots[c.anchor_k + 1 : c.nxt + 1]) + self.margin_s)
+            while c.nxt < c.n and c.outcomes[c.nxt] is not None:
+                c.nxt += 1
+        self._resume(c)
 
     def _plan(self, expect: Sequence[Expect]) -> tuple[dict[int, int], list[float], list[float]]:
         """Per request layout: position of each ID, each reply's slot, and the wire time up to the end of each
@@ -273,30 +354,3 @@ class StsIo:
         else:
             outcomes[k] = Reply(item.packet, item.arrival)
         return k
-
-    async def _next(self, deadline: float) -> _Rx | None:
-        """The next received item, or None once ``deadline`` passes."""
-        while not self._rx:
-            self.check()
-            remaining = deadline - self.clock.now()
-            if remaining <= 0:
-                return None
-            # A bare future and one timer per wait (not an Event under asyncio.timeout): this runs per reply, 3000
-            # times a second. The timer is set as asyncio.timeout(remaining) would: loop time + remaining.
-            loop = asyncio.get_running_loop()
-            waiter = self._waiter = loop.create_future()
-            timer = loop.call_at(loop.time() + remaining, _expire, waiter)
-            try:
-                woken = await waiter
-            finally:
-                timer.cancel()
-                self._waiter = None
-            if not woken and not self._rx:
-                self.check()
-                return None
-        return self._rx.popleft()
-
-
-def _expire(waiter: asyncio.Future[bool]) -> None:
-    if not waiter.done():
-        waiter.set_result(False)
