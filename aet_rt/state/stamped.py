@@ -14,6 +14,7 @@ from aet_rt.state.errors import FieldValueError
 T = TypeVar("T")
 FloatArray = npt.NDArray[np.float64]
 
+_F64 = np.dtype(np.float64)
 NEVER = -math.inf  # the stamp of a field that was never written: infinitely old
 
 
@@ -34,8 +35,28 @@ class Stamped(Generic[T]):
         return self.valid and self.age(now) <= max_age
 
 
+_new = object.__new__
+_set_value = Stamped.__dict__["value"].__set__
+_set_stamp = Stamped.__dict__["stamp"].__set__
+_set_valid = Stamped.__dict__["valid"].__set__
+
+
+def stamped(value: T, stamp: float, valid: bool) -> Stamped[T]:
+    """``Stamped(value, stamp, valid)`` for the store's write path: the slots set directly, without the frozen
+    dataclass's ``__init__`` (three ``object.__setattr__`` by name); the same frozen object."""
+    s: Stamped[T] = _new(Stamped)
+    _set_value(s, value)
+    _set_stamp(s, stamp)
+    _set_valid(s, valid)
+    return s
+
+
 def frozen_array(values: Any, shape: tuple[int, ...], name: str) -> FloatArray:
     """A read-only float64 copy of ``values`` with exactly ``shape`` (the writer keeps its own buffer)."""
+    if type(values) is np.ndarray and values.dtype is _F64 and values.shape == shape:
+        array = values.copy("K")  # the usual case: a float64 array of the right shape, as np.array would copy it
+        array.setflags(write=False)
+        return array
     try:
         array = np.array(values, dtype=np.float64, copy=True)
     except (TypeError, ValueError) as exc:

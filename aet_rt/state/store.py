@@ -34,9 +34,10 @@ from aet_rt.state.records import (
     UavEstimate,
     UavSetpoint,
 )
-from aet_rt.state.stamped import Stamped
+from aet_rt.state.stamped import Stamped, stamped
 
 T = TypeVar("T")
+_isfinite = math.isfinite
 
 
 class VehicleState(NamedTuple):
@@ -82,22 +83,29 @@ class VehicleState(NamedTuple):
 
 
 class StateStore:
-    """Holds the current value of every field and who may write it."""
+    """Holds the current value of every field and who may write it.
+
+    Values live in one list of cells, laid out in :class:`VehicleState` order (scalar fields, servos, end disks,
+    then health records as they are claimed): a snapshot is slices of it, with no key hashing per field."""
 
     def __init__(self, n_servos: int = 6, n_end_disks: int = 3) -> None:
         self._n_servos = n_servos
         self._n_end_disks = n_end_disks
-        self._servo_keys = tuple(Fields.servo(i) for i in range(n_servos))
-        self._disk_keys = tuple(Fields.end_disk(i) for i in range(n_end_disks))
-        keys: list[FieldKey[Any]] = [*SCALAR_FIELDS, *self._servo_keys, *self._disk_keys]
-        self._values: dict[FieldKey[Any], Stamped[Any]] = {k: Stamped(k.initial) for k in keys}
+        by_attr = {k.attr: k for k in SCALAR_FIELDS}
+        scalars = [by_attr[name] for name in VehicleState._fields[4:]]
+        servo_keys = [Fields.servo(i) for i in range(n_servos)]
+        disk_keys = [Fields.end_disk(i) for i in range(n_end_disks)]
+        keys: list[FieldKey[Any]] = [*scalars, *servo_keys, *disk_keys]
+        self._slot: dict[FieldKey[Any], int] = {k: i for i, k in enumerate(keys)}
+        self._cells: list[Stamped[Any]] = [Stamped(k.initial) for k in keys]
+        self._servo_end = len(scalars) + n_servos
+        self._health_start = len(keys)  # cells from here on are health records
+        self._n_scalars = len(scalars)
         self._owners: dict[FieldKey[Any], str] = {}
-        self._health: list[FieldKey[DeviceHealth]] = []
+        self._health: list[tuple[str, int]] = []  # device name, cell
         self._version = 0
         self._snapshot: VehicleState | None = None
         self._health_view: Mapping[str, Stamped[DeviceHealth]] | None = None
-        by_attr = {k.attr: k for k in SCALAR_FIELDS}
-        self._scalar_order = [by_attr[name] for name in VehicleState._fields[4:]]
 
     def claim(self, writer: str, keys: Iterable[FieldKey[Any]]) -> Publisher:
         """Register ``writer`` as the one writer of ``keys``; any field already owned by another raises."""
@@ -108,9 +116,10 @@ class StateStore:
             if owner is not None and owner != writer:
                 raise WriterConflict(str(key), owner, writer)
         for key in claimed:
-            if key.attr == "health" and key not in self._values:
-                self._values[key] = Stamped(key.initial)
-                self._health.append(key)
+            if key.attr == "health" and key not in self._slot:
+                self._slot[key] = len(self._cells)
+                self._health.append((cast(str, key.index), len(self._cells)))
+                self._cells.append(Stamped(key.initial))
                 self._snapshot = self._health_view = None
             self._owners[key] = writer
         return Publisher(self, writer, claimed)
@@ -128,19 +137,25 @@ class StateStore:
         if owner != writer:
             self._check_known(key, creating=False)
             raise NotOwner(str(key), writer, owner)
+        self._write(self._slot[key], key, value, stamp, valid)
+
+    def _write(self, slot: int, key: FieldKey[T], value: T, stamp: float, valid: bool) -> None:
+        """Check and store one owned field's new value (the one write path, for the store and its publishers)."""
         if not isinstance(value, key.kind):
             raise FieldValueError(str(key), f"expected {key.kind.__name__}, got {type(value).__name__}")
-        if not math.isfinite(stamp):
+        if not _isfinite(stamp):
             raise FieldValueError(str(key), f"stamp must be a finite clock time, got {stamp}")
-        self._values[key] = Stamped(value, float(stamp), bool(valid))
+        self._cells[slot] = stamped(value, float(stamp), bool(valid))
         self._version += 1
         self._snapshot = None
-        if key.attr == "health":
+        if slot >= self._health_start:
             self._health_view = None
 
     def get(self, key: FieldKey[T]) -> Stamped[T]:
-        self._check_known(key, creating=False)
-        return cast(Stamped[T], self._values[key])
+        slot = self._slot.get(key)
+        if slot is None:
+            raise UnknownField(str(key))
+        return cast(Stamped[T], self._cells[slot])
 
     def snapshot(self) -> VehicleState:
         if self._snapshot is None:
@@ -148,20 +163,17 @@ class StateStore:
         return self._snapshot
 
     def _build(self) -> VehicleState:
-        values = self._values
+        cells = self._cells
         health = self._health_view
         if health is None:  # health records change a few times a second; the 1 kHz IMU field changes every tick
-            health = self._health_view = MappingProxyType({cast(str, k.index): values[k] for k in self._health})
-        return VehicleState(
-            self._version,
-            tuple([values[k] for k in self._servo_keys]),
-            tuple([values[k] for k in self._disk_keys]),
-            health,
-            *[values[k] for k in self._scalar_order],
+            health = self._health_view = MappingProxyType({name: cells[slot] for name, slot in self._health})
+        a, b = self._n_scalars, self._servo_end
+        return VehicleState._make(
+            (self._version, tuple(cells[a:b]), tuple(cells[b : self._health_start]), health, *cells[:a])
         )
 
     def _check_known(self, key: FieldKey[Any], *, creating: bool) -> None:
-        if key in self._values or (creating and key.attr == "health" and isinstance(key.index, str)):
+        if key in self._slot or (creating and key.attr == "health" and isinstance(key.index, str)):
             return
         raise UnknownField(str(key))
 
@@ -173,9 +185,15 @@ class Publisher:
         self._store = store
         self.writer = writer
         self.keys = frozenset(keys)
+        # Ownership never moves once claimed, so the claimed keys' cells are resolved once, here.
+        self._slots = {k: store._slot[k] for k in self.keys}
 
     def publish(self, key: FieldKey[T], value: T, stamp: float, valid: bool = True) -> None:
-        self._store.publish(self.writer, key, value, stamp, valid)
+        slot = self._slots.get(key)
+        if slot is None:  # not this writer's field: the store says why
+            self._store.publish(self.writer, key, value, stamp, valid)
+        else:
+            self._store._write(slot, key, value, stamp, valid)
 
     def invalidate(self, key: FieldKey[T]) -> None:
         """Mark ``key`` not trusted, keeping its last value and the stamp that value refers to."""

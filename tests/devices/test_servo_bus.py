@@ -560,14 +560,14 @@ def test_noisy_bus_soak_never_raises_and_never_accepts_a_wrong_value() -> None:
             rx = rig.link.to_host
             rx.bit_error_rate, rx.drop_probability, rx.chunk_bytes = 3e-4, 0.01, 5
             seen: list[tuple[int, float]] = []
-            publish = rig.store.publish
+            publish = rig.bus._publisher.publish
 
-            def spy(writer: str, key: Any, value: Any, stamp: float, valid: bool = True) -> None:
+            def spy(key: Any, value: Any, stamp: float, valid: bool = True) -> None:
                 if key.attr == "servos":
                     seen.append((key.index, value.position_rad))
-                publish(writer, key, value, stamp, valid)
+                publish(key, value, stamp, valid)
 
-            rig.store.publish = spy  # type: ignore[method-assign]
+            rig.bus._publisher.publish = spy  # type: ignore[method-assign]
             task = rig.start()
             await rig.cycles(1000)
             assert not task.done()
