@@ -6,6 +6,7 @@ Pure bookkeeping for :mod:`aet_rt.devices.servo_bus` (no I/O).
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -14,6 +15,7 @@ import numpy as np
 from aet_rt.config.devices import MotorAxis, ServoSpec
 from aet_rt.devices.health import HealthTracker
 from aet_rt.state import N_MOTORS, NEVER, DeviceState, MotorDisplacement, ServoFeedback
+from aet_rt.state.records import servo_feedback
 from protocols.sts import RAD_PER_STEP, STEPS_PER_REV, Register, register
 from protocols.sts.table import DEFAULT_SPEED_UNIT
 
@@ -74,7 +76,7 @@ class ServoSlot:
         """This cycle's reply was unusable: keep the last values, flagged stale."""
         if self.stamp != NEVER and not self.feedback.stale:
             fb = self.feedback
-            self.feedback = ServoFeedback(
+            self.feedback = servo_feedback(
                 fb.position_rad, fb.speed_rad_s, fb.load_fraction, fb.voltage_v, fb.temperature_c, fb.error_flags, True
             )
 
@@ -126,6 +128,7 @@ def unwrap_position(previous: int | None, stamp: float, raw: int, speed_rad_s: f
     return raw + STEPS_PER_REV * round((predicted - raw) / STEPS_PER_REV)
 
 
+_BLOCK = struct.Struct("<HHHBB")
 _FEEDBACK = ("present_position", "present_speed", "present_load", "present_voltage", "present_temperature")
 
 
@@ -142,9 +145,29 @@ class FeedbackDecoder:
         self._layout = [
             None if slot is None else (slot[1], slot[1] + slot[0].size, _sign_mask(slot[0])) for slot in self.slots
         ]
+        # The five registers are contiguous (56..63: u16 position, speed, load, u8 voltage, temperature): a window
+        # holding them all is read with one struct unpack at their offset.
+        self._length = length
+        offsets = [None if slot is None else slot[1] for slot in self.slots]
+        o = offsets[0]
+        self._block = o if o is not None and offsets == [o, o + 2, o + 4, o + 6, o + 7] else None
+        signs = [_sign_mask(slot[0]) if slot else 0 for slot in self.slots]
+        self._p_sign, self._v_sign, self._l_sign = signs[0], signs[1], signs[2]
 
     def decode(self, data: bytes, speed_unit: float, error: int) -> tuple[ServoFeedback, int | None]:
         """The feedback and the raw position in steps (None if outside the window)."""
+        if self._block is not None and len(data) == self._length:
+            p, v, load, volt, temp = _BLOCK.unpack_from(data, self._block)
+            if p & self._p_sign:  # sign-magnitude, as decode_raw
+                p = -(p & ~self._p_sign)
+            if v & self._v_sign:
+                v = -(v & ~self._v_sign)
+            if load & self._l_sign:
+                load = -(load & ~self._l_sign)
+            fb = servo_feedback(
+                p * RAD_PER_STEP, v * (speed_unit * RAD_PER_STEP), load * 1e-3, volt * 0.1, temp * 1.0, error, False
+            )
+            return fb, p
         raw: list[int | None] = []
         for field_ in self._layout:
             if field_ is None:
@@ -155,7 +178,7 @@ class FeedbackDecoder:
             raw.append(-(word & ~sign) if word & sign else word)  # sign-magnitude, as decode_raw
         scales = (RAD_PER_STEP, speed_unit * RAD_PER_STEP, 1e-3, 0.1, 1.0)
         si = [math.nan if r is None else r * k for r, k in zip(raw, scales, strict=True)]
-        return ServoFeedback(si[0], si[1], si[2], si[3], si[4], error), raw[0]
+        return servo_feedback(si[0], si[1], si[2], si[3], si[4], error, False), raw[0]
 
 
 def _sign_mask(reg: Register) -> int:
