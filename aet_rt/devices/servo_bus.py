@@ -119,6 +119,7 @@ class ServoBus:
             for i, s in enumerate(config.servos)
         ]
         self.motor_names = tuple(config.servos[i].name for i in order)
+        self._servo_keys = [Fields.servo(s.index) for s in self.slots]
         self._echo = echo
         self._decoder = FeedbackDecoder(config.sync_read_address, config.sync_read_len)
         self._wake = asyncio.Event()
@@ -136,7 +137,7 @@ class ServoBus:
         self.reprobe_period_s = reprobe_period_s
         self._next_probe = -math.inf
         self._probe_turn = 0
-        self._expects: dict[tuple[int, ...], tuple[Expect, ...]] = {}
+        self._plans: dict[tuple[int, ...], tuple[tuple[Expect, ...], bytes]] = {}
 
     # --- the 500 Hz task's side --------------------------------------------------------------------------------
 
@@ -310,21 +311,22 @@ class ServoBus:
     async def _exchange(
         self, active: list[ServoSlot], goals: np.ndarray[Any, np.dtype[np.float64]], start: float
     ) -> None:
-        io, cfg = self.io, self.config
+        io = self.io
         io.discard_pending()
         reel = goals.tolist()
         speed = {s.servo_id: self._speed_bytes(s, reel[s.motor]) for s in active if s.spec.mode is ServoMode.SPEED}
-        request = sync_read(cfg.sync_read_address, cfg.sync_read_len, [s.servo_id for s in active])
+        expects, request = self._cycle_plan(active)
         if speed:
             end = io.send_all((sync_write(_GOAL_SPEED.address, _GOAL_SPEED.size, speed), request))
         else:
             end = io.send(request)
-        outcomes = await io.collect(self._cycle_expects(active), end)
-        await self._retry_missing(active, outcomes, start)
+        outcomes = await io.collect(expects, end)
+        if not all(type(o) is Reply for o in outcomes):  # nothing to re-read in a full cycle
+            await self._retry_missing(active, outcomes, start)
         self.cycles += 1
         for s, out in zip(active, outcomes, strict=True):
             self._apply(s, out)
-        if any(isinstance(o, Reply) for o in outcomes):
+        if any(type(o) is Reply for o in outcomes):
             self.health_tracker.good(self.clock.now())
         else:
             self.health_tracker.bad("no servo answered the sync read", "empty_cycles")
@@ -366,13 +368,16 @@ class ServoBus:
                 self._count_miss(s, out)  # the first try still failed; the retry saved the cycle
                 outcomes[k] = again
 
-    def _cycle_expects(self, active: list[ServoSlot]) -> tuple[Expect, ...]:
-        """The sync read's expectations; the same tuple while the active set is unchanged (StsIo caches its
-        layout by identity)."""
+    def _cycle_plan(self, active: list[ServoSlot]) -> tuple[tuple[Expect, ...], bytes]:
+        """The sync read's expectations and request frame; the same objects while the active set is unchanged
+        (StsIo caches its layout by the expectations' identity)."""
         key = tuple(s.index for s in active)
-        cached = self._expects.get(key)
+        cached = self._plans.get(key)
         if cached is None:
-            cached = self._expects[key] = tuple(self._expect(s, self.config.sync_read_len) for s in active)
+            cfg = self.config
+            expects = tuple(self._expect(s, cfg.sync_read_len) for s in active)
+            request = sync_read(cfg.sync_read_address, cfg.sync_read_len, [s.servo_id for s in active])
+            cached = self._plans[key] = (expects, request)
         return cached
 
     def _expect(self, s: ServoSlot, length: int) -> Expect:
@@ -422,10 +427,10 @@ class ServoBus:
     # --- publishing --------------------------------------------------------------------------------------------
 
     def _publish_cycle(self) -> None:
-        pub = self._publisher
-        for s in self.slots:
+        publish = self._publisher.publish
+        for s, key in zip(self.slots, self._servo_keys, strict=True):
             if s.stamp != NEVER:
-                pub.publish(Fields.servo(s.index), s.feedback, s.stamp)
+                publish(key, s.feedback, s.stamp)
         if len(self.slots) == N_MOTORS:
             self._publish_displacement()
         self._publish_health(force=self.cycles % self._health_period == 0)
