@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import functools
 import math
+import struct
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
@@ -15,6 +18,8 @@ T = TypeVar("T")
 FloatArray = npt.NDArray[np.float64]
 
 _F64 = np.dtype(np.float64)
+_SEQUENCES = (list, tuple)
+_frombuffer = np.frombuffer
 NEVER = -math.inf  # the stamp of a field that was never written: infinitely old
 
 
@@ -52,11 +57,23 @@ def stamped(value: T, stamp: float, valid: bool) -> Stamped[T]:
 
 
 def frozen_array(values: Any, shape: tuple[int, ...], name: str) -> FloatArray:
-    """A read-only float64 copy of ``values`` with exactly ``shape`` (the writer keeps its own buffer)."""
-    if type(values) is np.ndarray and values.dtype is _F64 and values.shape == shape:
-        array = values.copy("K")  # the usual case: a float64 array of the right shape, as np.array would copy it
-        array.setflags(write=False)
-        return array
+    """A read-only float64 copy of ``values`` with exactly ``shape`` (the writer keeps its own buffer).
+
+    The records of the 1 kHz and 500 Hz paths hand over float64 arrays or short lists of floats: a vector is copied
+    into an immutable ``bytes`` and viewed, read-only from birth (no ``setflags``), which costs half of
+    ``np.array`` + ``setflags``; anything else takes the general path, which names the field when it refuses."""
+    if type(values) is np.ndarray:
+        if values.dtype is _F64 and values.shape == shape:
+            if len(shape) == 1:
+                return _frombuffer(values.tobytes())
+            array = values.copy("K")
+            array.setflags(write=False)
+            return array
+    elif len(shape) == 1 and type(values) in _SEQUENCES and len(values) == shape[0]:
+        try:
+            return _frombuffer(_packer(shape[0])(*values))
+        except (struct.error, TypeError, ValueError, OverflowError):
+            pass  # not plain numbers: np.array decides (it converts more than struct does, e.g. None → NaN)
     try:
         array = np.array(values, dtype=np.float64, copy=True)
     except (TypeError, ValueError) as exc:
@@ -65,6 +82,11 @@ def frozen_array(values: Any, shape: tuple[int, ...], name: str) -> FloatArray:
         raise FieldValueError(name, f"shape {array.shape}, expected {shape}")
     array.setflags(write=False)
     return array
+
+
+@functools.cache
+def _packer(n: int) -> Callable[..., bytes]:
+    return struct.Struct(f"={n}d").pack
 
 
 def nan_array(shape: tuple[int, ...]) -> FloatArray:
