@@ -34,11 +34,15 @@ from aet_rt.state import (
     StateStore,
     TendonSetpoint,
     UavEstimate,
+    frozen_floats,
 )
 from aet_rt.state import AttitudeTarget as AttitudeTargetRecord
 
 STALL_TORQUE_NM = 4.5 * 0.0980665  # STS3032: load is reported as a fraction of this
-_ZERO_RATES = np.zeros((3, 2))  # the shape record's rates: the motor map gives none (records copy their arrays)
+# Immutable constants: records share them instead of copying (see frozen_array)
+_ZERO_RATES = frozen_floats([0.0] * 6, (3, 2))  # the shape record's rates: the motor map gives none
+_ZERO_6 = frozen_floats([0.0] * 6, (6,))
+_ZERO_3 = frozen_floats([0.0] * 3, (3,))
 
 
 def cascade_gains(cfg: AetConfig) -> CascadeGains:
@@ -78,7 +82,7 @@ class AttitudeSink(Protocol):
 
 
 def _bits(mask: np.ndarray[Any, np.dtype[np.bool_]]) -> int:
-    return int(sum(1 << i for i, v in enumerate(mask) if v))
+    return sum(1 << i for i, v in enumerate(mask.tolist()) if v)  # Python bools iterate faster than numpy's
 
 
 @dataclass
@@ -172,7 +176,7 @@ class VehicleLoops:
         d_m = disp.value.d_m.tolist()
         if disp.valid and all(map(math.isfinite, d_m)):
             w = self._shape_tracker.update_m(d_m, ctx.dt)
-            self._publisher.publish(Fields.ARM_SHAPE, ArmShape(np.array(w).reshape(3, 2), _ZERO_RATES), ctx.now)
+            self._publisher.publish(Fields.ARM_SHAPE, ArmShape(frozen_floats(w, (3, 2)), _ZERO_RATES), ctx.now)
         if self.servos is None:
             return
         torque_sp = snap.reel_torque_setpoint
@@ -208,7 +212,7 @@ class VehicleLoops:
         if self.modes.arm in (ArmMode.OFF, ArmMode.RELAX):
             if disp.valid:  # relaxed: hold where the reels are, tension loop keeps the floor
                 self._publisher.publish(Fields.TENDON_SETPOINT,
-                                        TendonSetpoint(disp.value.d_m, np.zeros(6)), ctx.now)
+                                        TendonSetpoint(disp.value.d_m, _ZERO_6), ctx.now)
             self.configuration.reset()  # the reels were not following its commands: no speed limit from them
             return
         desired = self.desired_shape
@@ -218,7 +222,7 @@ class VehicleLoops:
             normal = disk_normal_target(pitch, roll, math.atan2(R_IV[1, 0], R_IV[0, 0]))
             desired, _clipped = hold_disk(self.arm, desired, disk, normal, R_IV)
         d_desired, _limited = self.configuration.update(desired, ctx.dt)
-        self._publisher.publish(Fields.TENDON_SETPOINT, TendonSetpoint(d_desired, np.zeros(6)), ctx.now)
+        self._publisher.publish(Fields.TENDON_SETPOINT, TendonSetpoint(d_desired, _ZERO_6), ctx.now)
 
     def position_task(self, ctx: TaskContext) -> None:
         q = self.ekf.quaternion
@@ -241,7 +245,7 @@ class VehicleLoops:
                                            self.uav_reference, ctx.dt, ff, self.cfg.vehicle.uav.mass_kg)
         target = self.arm_ff.apply(target, ff, ctx.dt, max_tilt_rad=self.position_ctrl.gains.max_tilt_rad)
         self._publisher.publish(Fields.ATTITUDE_TARGET,
-                                AttitudeTargetRecord(target.quaternion_wxyz, np.zeros(3), target.thrust), ctx.now)
+                                AttitudeTargetRecord(target.quaternion_wxyz, _ZERO_3, target.thrust), ctx.now)
         if self.flight.send_attitude_target(target.quaternion_wxyz.tolist(), None, target.thrust):
             self.counters.setpoints_sent += 1
         self._last_thrust = target.thrust

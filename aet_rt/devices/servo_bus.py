@@ -60,6 +60,7 @@ from protocols.sts.wire import instruction_size
 
 Opener = Callable[[], Awaitable[ByteStream]]
 _GOAL_SPEED = register("goal_speed")
+_F64 = np.dtype(np.float64)
 
 
 class Submit(enum.Enum):
@@ -143,16 +144,20 @@ class ServoBus:
 
     def submit_cycle(self, goal_speeds: Sequence[float] | np.ndarray[Any, Any]) -> Submit:
         """Ask for one cycle with these reel speeds (rad/s, motor order, motor frame). Never blocks."""
-        try:
-            goals = np.asarray(goal_speeds, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise CommandError("goal_speeds", goal_speeds, f"not numbers: {exc}") from None
+        if type(goal_speeds) is np.ndarray and goal_speeds.dtype is _F64:
+            goals = goal_speeds  # what asarray would return: the speed task's own fresh array
+        else:
+            try:
+                goals = np.asarray(goal_speeds, dtype=np.float64)
+            except (TypeError, ValueError) as exc:
+                raise CommandError("goal_speeds", goal_speeds, f"not numbers: {exc}") from None
         if goals.shape != (len(self.slots),):
             raise CommandError("goal_speeds", goals.shape, f"need {len(self.slots)} speeds in motor order")
         h = self.health_tracker
-        if not np.all(np.isfinite(goals)):
+        values = goals.tolist()
+        if not all(map(math.isfinite, values)):  # six Python floats: cheaper than np.all(np.isfinite(...))
             h.count("rejected")
-            h.last_error = f"non-finite goal speeds rejected: {goals.tolist()}"
+            h.last_error = f"non-finite goal speeds rejected: {values}"
             return Submit.REJECTED
         if self._halted:
             return Submit.HALTED

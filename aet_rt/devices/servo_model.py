@@ -10,11 +10,9 @@ import struct
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from aet_rt.config.devices import MotorAxis, ServoSpec
 from aet_rt.devices.health import HealthTracker
-from aet_rt.state import N_MOTORS, NEVER, DeviceState, MotorDisplacement, ServoFeedback
+from aet_rt.state import N_MOTORS, NEVER, DeviceState, MotorDisplacement, ServoFeedback, frozen_floats
 from aet_rt.state.records import servo_feedback
 from protocols.sts import RAD_PER_STEP, STEPS_PER_REV, Register, register
 from protocols.sts.table import DEFAULT_SPEED_UNIT
@@ -187,12 +185,13 @@ def _sign_mask(reg: Register) -> int:
 
 def displacement(slots: Sequence[ServoSlot], radius_m: float) -> tuple[MotorDisplacement, float]:
     """D (m) and its rate in motor order, and the stamp of the oldest reading in it (NEVER if one is missing)."""
-    d = np.full(N_MOTORS, np.nan)
-    rate = np.full(N_MOTORS, np.nan)
+    d = [math.nan] * N_MOTORS  # Python floats (item sets cheaper than numpy's), frozen once and shared by the record
+    rate = [math.nan] * N_MOTORS
     for s in slots:
         if s.position_steps is None or s.zero_steps is None:
             continue
         k = s.spec.direction * radius_m
         d[s.motor] = k * (s.position_steps - s.zero_steps) * RAD_PER_STEP
         rate[s.motor] = k * s.feedback.speed_rad_s
-    return MotorDisplacement(d, rate), min(s.stamp for s in slots)
+    record = MotorDisplacement(frozen_floats(d, (N_MOTORS,)), frozen_floats(rate, (N_MOTORS,)))
+    return record, min(s.stamp for s in slots)

@@ -80,11 +80,13 @@ class _Collection:
         self.done: asyncio.Future[None] | None = None  # set once the coroutine waits
 
 
-@dataclass(frozen=True, slots=True)
 class _Rx:
-    arrival: float
-    packet: StatusPacket | None
-    corrupt_id: int | None = None
+    """One received frame (or the ID of a corrupt one) and its arrival; private, made 3500 times a second."""
+
+    __slots__ = ("arrival", "corrupt_id", "packet")
+
+    def __init__(self, arrival: float, packet: StatusPacket | None, corrupt_id: int | None = None) -> None:
+        self.arrival, self.packet, self.corrupt_id = arrival, packet, corrupt_id
 
 
 class StsIo:
@@ -280,7 +282,7 @@ class StsIo:
                 c.anchor, c.anchor_k = item.arrival, k
             else:
                 self.check()
-                deadline = c.anchor + sum(c.slots[c.anchor_k + 1 : nxt + 1]) + self.margin_s
+                deadline = c.anchor + self._slots_s(c) + self.margin_s
                 remaining = deadline - self.clock.now()
                 if remaining > 0:
                     # The timer is set as asyncio.timeout(remaining) would: loop time + remaining.
@@ -291,6 +293,14 @@ class StsIo:
             while c.nxt < n and outcomes[c.nxt] is not None:
                 c.nxt += 1
         return True
+
+    @staticmethod
+    def _slots_s(c: _Collection) -> float:
+        """Reply slots from the anchor to the next unresolved reply; usually one (the previous reply arrived),
+        and ``sum`` of one float is that float."""
+        if c.nxt == c.anchor_k + 1:
+            return c.slots[c.nxt]
+        return sum(c.slots[c.anchor_k + 1 : c.nxt + 1])
 
     def _miss_next(self, c: _Collection, deadline: float) -> None:
         nxt = c.nxt
@@ -308,7 +318,7 @@ class StsIo:
             except LinkClosed as exc:
                 c.done.set_exception(exc)
                 return
-            self._miss_next(c, c.anchor + sum(c.slots[c.anchor_k + 1 : c.nxt + 1]) + self.margin_s)
+            self._miss_next(c, c.anchor + self._slots_s(c) + self.margin_s)
             while c.nxt < c.n and c.outcomes[c.nxt] is not None:
                 c.nxt += 1
         self._resume(c)

@@ -32,7 +32,7 @@ from aet_rt.state.records import (
     UavEstimate,
     UavSetpoint,
 )
-from aet_rt.state.stamped import NEVER, Stamped, frozen_array
+from aet_rt.state.stamped import NEVER, Stamped, frozen_array, frozen_floats
 from aet_rt.state.store import Publisher, StateStore, VehicleState
 
 __all__ = [
@@ -70,4 +70,5 @@ __all__ = [
     "VehicleState",
     "WriterConflict",
     "frozen_array",
+    "frozen_floats",
 ]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import functools
 import math
 import struct
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
@@ -59,16 +59,17 @@ def stamped(value: T, stamp: float, valid: bool) -> Stamped[T]:
 def frozen_array(values: Any, shape: tuple[int, ...], name: str) -> FloatArray:
     """A read-only float64 copy of ``values`` with exactly ``shape`` (the writer keeps its own buffer).
 
-    The records of the 1 kHz and 500 Hz paths hand over float64 arrays or short lists of floats: a vector is copied
+    The records of the 1 kHz and 500 Hz paths hand over float64 arrays or short lists of floats: they are copied
     into an immutable ``bytes`` and viewed, read-only from birth (no ``setflags``), which costs half of
-    ``np.array`` + ``setflags``; anything else takes the general path, which names the field when it refuses."""
+    ``np.array`` + ``setflags``; an array already viewing ``bytes`` cannot change, so it is shared, not copied.
+    Anything else takes the general path, which names the field when it refuses."""
     if type(values) is np.ndarray:
         if values.dtype is _F64 and values.shape == shape:
+            if _immutable(values):  # another record's array (or a frozen constant): nobody can write it, share it
+                return values
             if len(shape) == 1:
                 return _frombuffer(values.tobytes())
-            array = values.copy("K")
-            array.setflags(write=False)
-            return array
+            return _frombuffer(values.tobytes()).reshape(shape)
     elif len(shape) == 1 and type(values) in _SEQUENCES and len(values) == shape[0]:
         try:
             return _frombuffer(_packer(shape[0])(*values))
@@ -82,6 +83,20 @@ def frozen_array(values: Any, shape: tuple[int, ...], name: str) -> FloatArray:
         raise FieldValueError(name, f"shape {array.shape}, expected {shape}")
     array.setflags(write=False)
     return array
+
+
+def frozen_floats(values: Sequence[float], shape: tuple[int, ...]) -> FloatArray:
+    """An immutable float64 array of ``shape`` from a flat sequence of floats in C order (a record shares it)."""
+    array = _frombuffer(_packer(len(values))(*values))
+    return array if len(shape) == 1 and array.shape == shape else array.reshape(shape)
+
+
+def _immutable(array: FloatArray) -> bool:
+    """True if ``array`` views an immutable ``bytes`` (directly, or through the array it is a view of)."""
+    base: object = array.base
+    if isinstance(base, np.ndarray):
+        base = base.base
+    return type(base) is bytes
 
 
 @functools.cache
