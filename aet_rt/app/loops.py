@@ -106,6 +106,9 @@ class VehicleLoops:
         self.arm = ArmModel.from_config(cfg)
         self._shape_tracker = self.arm.shape_tracker()  # map + calibrated hysteresis/backlash/lag, at 500 Hz
         self.counters = LoopCounters()
+        self._read_imu = store.reader(Fields.UAV_IMU)  # read every 1 kHz tick
+        self._read_odometry = store.reader(Fields.ODOMETRY)
+        self._read_displacement = store.reader(Fields.MOTOR_DISPLACEMENT)
         self._publisher = store.claim(self.WRITER, [
             Fields.ARM_SHAPE, Fields.TENDON_SETPOINT, Fields.REEL_TORQUE_SETPOINT, Fields.SERVO_COMMAND,
             Fields.ATTITUDE_TARGET, Fields.UAV_ESTIMATE,
@@ -150,7 +153,7 @@ class VehicleLoops:
 
     # --- 1 kHz ------------------------------------------------------------------------------------------------
     def ekf_task(self, ctx: TaskContext) -> None:
-        imu = self.store.get(Fields.UAV_IMU)
+        imu = self._read_imu()
         gyro = imu.value.gyro_rad_s.tolist()  # three Python floats: cheaper to test and to hand on than the array
         if not imu.valid or not all(map(math.isfinite, gyro)):
             return
@@ -163,7 +166,7 @@ class VehicleLoops:
             else:
                 self.counters.ekf_rejected += 1
             self.velocity.predict(ctx.now, world_acceleration_q(self.ekf.x[:4].tolist(), accel))
-        odo = self.store.get(Fields.ODOMETRY)
+        odo = self._read_odometry()
         if odo.valid and odo.stamp > self._last_odo_stamp and odo.stamp <= ctx.now:
             self._last_odo_stamp = odo.stamp
             if self.velocity.update_odometry(odo.stamp, odo.value.position_m, odo.value.velocity_m_s):
@@ -208,7 +211,7 @@ class VehicleLoops:
 
     # --- 100 Hz -----------------------------------------------------------------------------------------------
     def geometric_task(self, ctx: TaskContext) -> None:
-        disp = self.store.get(Fields.MOTOR_DISPLACEMENT)
+        disp = self._read_displacement()
         if self.modes.arm in (ArmMode.OFF, ArmMode.RELAX):
             if disp.valid:  # relaxed: hold where the reels are, tension loop keeps the floor
                 self._publisher.publish(Fields.TENDON_SETPOINT,
@@ -233,12 +236,12 @@ class VehicleLoops:
         if self.flight is None or not flying or self.uav_reference is None:
             return
         R = self.ekf.rotation
-        imu = self.store.get(Fields.UAV_IMU)
+        imu = self._read_imu()
         airborne = self.modes.vehicle in (VehicleMode.HOLD, VehicleMode.TRACK)  # on the ground thrust ≠ accel
         if airborne and imu.valid and np.all(np.isfinite(imu.value.accel_m_s2)):
             a_world = world_acceleration(R, imu.value.accel_m_s2)
             self.hover.update(self._last_thrust, float(a_world[2]), float(R[2, 2]))
-        disp = self.store.get(Fields.MOTOR_DISPLACEMENT)
+        disp = self._read_displacement()
         ff = (self.arm_ff.update(disp.value.d_m if disp.valid else None, R, ctx.now)
               if self.cfg.control.uav.arm_moment_feedforward else None)
         target = self.position_ctrl.update(self.velocity.position, self.velocity.velocity, R,

@@ -7,8 +7,10 @@ sees one consistent state that no later write can alter. Single-threaded by desi
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Iterable, Mapping
+import operator
+from collections.abc import Callable, Iterable, Mapping
 from types import MappingProxyType
 from typing import Any, NamedTuple, TypeVar, cast
 
@@ -156,6 +158,14 @@ class StateStore:
         if slot is None:
             raise UnknownField(str(key))
         return cast(Stamped[T], self._cells[slot])
+
+    def reader(self, key: FieldKey[T]) -> Callable[[], Stamped[T]]:
+        """A getter of one field's current value, bound once: ``get(key)`` without hashing the key on every call,
+        for the tasks that read a field every tick."""
+        slot = self._slot.get(key)
+        if slot is None:
+            raise UnknownField(str(key))
+        return cast(Callable[[], Stamped[T]], functools.partial(operator.getitem, self._cells, slot))
 
     def snapshot(self) -> VehicleState:
         if self._snapshot is None:

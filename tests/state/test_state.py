@@ -217,3 +217,24 @@ def test_snapshot_health_mapping_is_reused_until_a_health_record_is_written() ->
     assert third.health["bus"] == second.health["bus"]
     store.claim("imu", [Fields.health("imu1")])  # a new health field appears in the next snapshot
     assert set(store.snapshot().health) == {"bus", "bus/s1", "imu1"}
+
+
+def test_reader_follows_its_field_and_records_share_only_immutable_arrays() -> None:
+    from aet_rt.state import ImuSample, TendonSetpoint, frozen_floats
+
+    store = StateStore()
+    read = store.reader(Fields.UAV_IMU)
+    assert read() is store.get(Fields.UAV_IMU)
+    board = store.claim("board", [Fields.UAV_IMU])
+    board.publish(Fields.UAV_IMU, ImuSample([0.0, 0.0, 9.8], (1, 2, 3)), 1.5)
+    assert read().stamp == 1.5 and read().value.gyro_rad_s.tolist() == [1.0, 2.0, 3.0]
+    with pytest.raises(UnknownField):
+        store.reader(Fields.servo(6))
+    frozen = frozen_floats([1.0, 2.0, 3.0, 4.0, 5.0, 6.0], (6,))
+    buffer = np.arange(6.0)
+    record = TendonSetpoint(frozen, buffer)
+    assert record.d_m is frozen  # immutable: nothing to protect it from
+    assert record.rate_m_s is not buffer and not record.rate_m_s.flags.writeable
+    with pytest.raises(ValueError):
+        record.rate_m_s.setflags(write=True)  # the copy views immutable bytes
+    assert ImuSample([None, 1, 2], np.zeros(3)).accel_m_s2.tolist()[1:] == [1.0, 2.0]  # numpy's rules otherwise
