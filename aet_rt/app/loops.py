@@ -34,11 +34,15 @@ from aet_rt.state import (
     StateStore,
     TendonSetpoint,
     UavEstimate,
+    frozen_floats,
 )
 from aet_rt.state import AttitudeTarget as AttitudeTargetRecord
 
 STALL_TORQUE_NM = 4.5 * 0.0980665  # STS3032: load is reported as a fraction of this
-_ZERO_RATES = np.zeros((3, 2))  # the shape record's rates: the motor map gives none (records copy their arrays)
+# Immutable constants: records share them instead of copying (see frozen_array)
+_ZERO_RATES = frozen_floats([0.0] * 6, (3, 2))  # the shape record's rates: the motor map gives none
+_ZERO_6 = frozen_floats([0.0] * 6, (6,))
+_ZERO_3 = frozen_floats([0.0] * 3, (3,))
 
 
 def cascade_gains(cfg: AetConfig) -> CascadeGains:
@@ -78,7 +82,7 @@ class AttitudeSink(Protocol):
 
 
 def _bits(mask: np.ndarray[Any, np.dtype[np.bool_]]) -> int:
-    return int(sum(1 << i for i, v in enumerate(mask) if v))
+    return sum(1 << i for i, v in enumerate(mask.tolist()) if v)  # Python bools iterate faster than numpy's
 
 
 @dataclass
@@ -102,6 +106,9 @@ class VehicleLoops:
         self.arm = ArmModel.from_config(cfg)
         self._shape_tracker = self.arm.shape_tracker()  # map + calibrated hysteresis/backlash/lag, at 500 Hz
         self.counters = LoopCounters()
+        self._read_imu = store.reader(Fields.UAV_IMU)  # read every 1 kHz tick
+        self._read_odometry = store.reader(Fields.ODOMETRY)
+        self._read_displacement = store.reader(Fields.MOTOR_DISPLACEMENT)
         self._publisher = store.claim(self.WRITER, [
             Fields.ARM_SHAPE, Fields.TENDON_SETPOINT, Fields.REEL_TORQUE_SETPOINT, Fields.SERVO_COMMAND,
             Fields.ATTITUDE_TARGET, Fields.UAV_ESTIMATE,
@@ -146,7 +153,7 @@ class VehicleLoops:
 
     # --- 1 kHz ------------------------------------------------------------------------------------------------
     def ekf_task(self, ctx: TaskContext) -> None:
-        imu = self.store.get(Fields.UAV_IMU)
+        imu = self._read_imu()
         gyro = imu.value.gyro_rad_s.tolist()  # three Python floats: cheaper to test and to hand on than the array
         if not imu.valid or not all(map(math.isfinite, gyro)):
             return
@@ -159,7 +166,7 @@ class VehicleLoops:
             else:
                 self.counters.ekf_rejected += 1
             self.velocity.predict(ctx.now, world_acceleration_q(self.ekf.x[:4].tolist(), accel))
-        odo = self.store.get(Fields.ODOMETRY)
+        odo = self._read_odometry()
         if odo.valid and odo.stamp > self._last_odo_stamp and odo.stamp <= ctx.now:
             self._last_odo_stamp = odo.stamp
             if self.velocity.update_odometry(odo.stamp, odo.value.position_m, odo.value.velocity_m_s):
@@ -172,7 +179,7 @@ class VehicleLoops:
         d_m = disp.value.d_m.tolist()
         if disp.valid and all(map(math.isfinite, d_m)):
             w = self._shape_tracker.update_m(d_m, ctx.dt)
-            self._publisher.publish(Fields.ARM_SHAPE, ArmShape(np.array(w).reshape(3, 2), _ZERO_RATES), ctx.now)
+            self._publisher.publish(Fields.ARM_SHAPE, ArmShape(frozen_floats(w, (3, 2)), _ZERO_RATES), ctx.now)
         if self.servos is None:
             return
         torque_sp = snap.reel_torque_setpoint
@@ -204,11 +211,11 @@ class VehicleLoops:
 
     # --- 100 Hz -----------------------------------------------------------------------------------------------
     def geometric_task(self, ctx: TaskContext) -> None:
-        disp = self.store.get(Fields.MOTOR_DISPLACEMENT)
+        disp = self._read_displacement()
         if self.modes.arm in (ArmMode.OFF, ArmMode.RELAX):
             if disp.valid:  # relaxed: hold where the reels are, tension loop keeps the floor
                 self._publisher.publish(Fields.TENDON_SETPOINT,
-                                        TendonSetpoint(disp.value.d_m, np.zeros(6)), ctx.now)
+                                        TendonSetpoint(disp.value.d_m, _ZERO_6), ctx.now)
             self.configuration.reset()  # the reels were not following its commands: no speed limit from them
             return
         desired = self.desired_shape
@@ -218,7 +225,7 @@ class VehicleLoops:
             normal = disk_normal_target(pitch, roll, math.atan2(R_IV[1, 0], R_IV[0, 0]))
             desired, _clipped = hold_disk(self.arm, desired, disk, normal, R_IV)
         d_desired, _limited = self.configuration.update(desired, ctx.dt)
-        self._publisher.publish(Fields.TENDON_SETPOINT, TendonSetpoint(d_desired, np.zeros(6)), ctx.now)
+        self._publisher.publish(Fields.TENDON_SETPOINT, TendonSetpoint(d_desired, _ZERO_6), ctx.now)
 
     def position_task(self, ctx: TaskContext) -> None:
         q = self.ekf.quaternion
@@ -229,19 +236,19 @@ class VehicleLoops:
         if self.flight is None or not flying or self.uav_reference is None:
             return
         R = self.ekf.rotation
-        imu = self.store.get(Fields.UAV_IMU)
+        imu = self._read_imu()
         airborne = self.modes.vehicle in (VehicleMode.HOLD, VehicleMode.TRACK)  # on the ground thrust ≠ accel
         if airborne and imu.valid and np.all(np.isfinite(imu.value.accel_m_s2)):
             a_world = world_acceleration(R, imu.value.accel_m_s2)
             self.hover.update(self._last_thrust, float(a_world[2]), float(R[2, 2]))
-        disp = self.store.get(Fields.MOTOR_DISPLACEMENT)
+        disp = self._read_displacement()
         ff = (self.arm_ff.update(disp.value.d_m if disp.valid else None, R, ctx.now)
               if self.cfg.control.uav.arm_moment_feedforward else None)
         target = self.position_ctrl.update(self.velocity.position, self.velocity.velocity, R,
                                            self.uav_reference, ctx.dt, ff, self.cfg.vehicle.uav.mass_kg)
         target = self.arm_ff.apply(target, ff, ctx.dt, max_tilt_rad=self.position_ctrl.gains.max_tilt_rad)
         self._publisher.publish(Fields.ATTITUDE_TARGET,
-                                AttitudeTargetRecord(target.quaternion_wxyz, np.zeros(3), target.thrust), ctx.now)
+                                AttitudeTargetRecord(target.quaternion_wxyz, _ZERO_3, target.thrust), ctx.now)
         if self.flight.send_attitude_target(target.quaternion_wxyz.tolist(), None, target.thrust):
             self.counters.setpoints_sent += 1
         self._last_thrust = target.thrust
