@@ -16,6 +16,7 @@ filterpy and the tests check the two agree.
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -39,6 +40,13 @@ from aet_rt.kinematics.so3 import FloatArray
 # Mahalanobis gates: 99.9 % chi-square quantiles (= scipy.stats.chi2.ppf(0.999, k); scipy.stats costs ~1 s to import)
 CHI2_999 = {k: float(chdtri(k, 0.001)) for k in (1, 2, 3, 6)}
 _EYE7 = np.eye(7)
+# The 1 kHz matrices are refilled in place through struct (one C call for all the numbers) instead of an item
+# assignment from a tuple, which converts each Python float through numpy's slower sequence path (~3x the cost).
+# The values stored are the same doubles, so the filter's arithmetic is unchanged.
+_F_ROWS = struct.Struct("<28d")  # rows 0-3 of F; rows 4-6 stay the identity
+_Q_FILL = struct.Struct("<" + "4d24x" * 4 + "32xd56xd56xd")  # the 4×4 attitude block and the bias diagonal
+_H_ACCEL = struct.Struct("<12d")
+_S_INV = struct.Struct("<9d")
 
 
 @dataclass(frozen=True, slots=True)
@@ -113,6 +121,11 @@ class AttitudeEkf:
         self._gate1 = cfg.gate_chi2_1
         self._qg = 0.25 * cfg.gyro_noise**2
         self._qb = cfg.gyro_bias_walk**2
+        # Scratch matrices of the hot path (with a byte view for struct), refilled on every call, never handed out.
+        self._F, self._F_bytes = _scratch(_EYE7)
+        self._Q, self._Q_bytes = _scratch(np.zeros((7, 7)))
+        self._Hq, self._Hq_bytes = _scratch(np.zeros((3, 4)))
+        self._S_inv = _scratch(np.zeros((3, 3)))
 
     # ---------------------------------------------------------------- prediction
     def predict(self, t: float, gyro: ArrayLike) -> None:
@@ -136,25 +149,27 @@ class AttitudeEkf:
         s = 0.5 if angle < 1e-9 else math.sin(0.5 * angle) / angle
         sx, sy, sz = s * ax, s * ay, s * az
         h = -0.5 * dt
-        # F = [[Φ, −½dt Ξ(q)], [0, I]] (attitude_model.transition): the attitude rows into a copy of I
-        F = _EYE7.copy()
-        F.flat[:28] = (
+        # F = [[Φ, −½dt Ξ(q)], [0, I]] (attitude_model.transition): the attitude rows (rows 4-6 are I)
+        F = self._F
+        _F_ROWS.pack_into(
+            self._F_bytes, 0,
             c, -sx, -sy, -sz, -h * qx, -h * qy, -h * qz,
             sx, c, sz, -sy, h * w, -h * qz, h * qy,
             sy, -sz, c, sx, h * qz, h * w, -h * qx,
             sz, sy, -sx, c, -h * qy, h * qx, h * w,
         )  # fmt: skip
-        # Q: Ξ Ξᵀ = I − q qᵀ for a unit quaternion; the bias block b·I
+        # Q: Ξ Ξᵀ = I − q qᵀ for a unit quaternion; the bias block b·I; zero elsewhere
         k = self._qg * dt
         b = self._qb * dt
-        Q = np.zeros((7, 7))
-        Q[:4, :4] = (
-            (k * (1 - w * w), -k * w * qx, -k * w * qy, -k * w * qz),
-            (-k * qx * w, k * (1 - qx * qx), -k * qx * qy, -k * qx * qz),
-            (-k * qy * w, -k * qy * qx, k * (1 - qy * qy), -k * qy * qz),
-            (-k * qz * w, -k * qz * qx, -k * qz * qy, k * (1 - qz * qz)),
+        Q = self._Q
+        _Q_FILL.pack_into(
+            self._Q_bytes, 0,
+            k * (1 - w * w), -k * w * qx, -k * w * qy, -k * w * qz,
+            -k * qx * w, k * (1 - qx * qx), -k * qx * qy, -k * qx * qz,
+            -k * qy * w, -k * qy * qx, k * (1 - qy * qy), -k * qy * qz,
+            -k * qz * w, -k * qz * qx, -k * qz * qy, k * (1 - qz * qz),
+            b, b, b,
         )  # fmt: skip
-        Q[4, 4] = Q[5, 5] = Q[6, 6] = b
         nw = c * w - sx * qx - sy * qy - sz * qz
         nx = sx * w + c * qx + sz * qy - sy * qz
         ny = sy * w - sz * qx + c * qy + sx * qz
@@ -190,15 +205,13 @@ class AttitudeEkf:
         hx = 2.0 * (qx * qz - w * qy)
         hy = 2.0 * (qy * qz + w * qx)
         hz = w * w - qx * qx - qy * qy + qz * qz
-        Hq = np.fromiter(
-            (
-                -2.0 * qy, 2.0 * qz, -2.0 * w, 2.0 * qx,
-                2.0 * qx, 2.0 * w, 2.0 * qz, 2.0 * qy,
-                2.0 * w, -2.0 * qx, -2.0 * qy, 2.0 * qz,
-            ),
-            np.float64,
-            12,
-        ).reshape(3, 4)  # fmt: skip
+        Hq = self._Hq
+        _H_ACCEL.pack_into(
+            self._Hq_bytes, 0,
+            -2.0 * qy, 2.0 * qz, -2.0 * w, 2.0 * qx,
+            2.0 * qx, 2.0 * w, 2.0 * qz, 2.0 * qy,
+            2.0 * w, -2.0 * qx, -2.0 * qy, 2.0 * qz,
+        )  # fmt: skip
         y = (ax / norm - hx, ay / norm - hy, az / norm - hz)
         if self._update("accel", Hq, y, self._r_accel, self._gate3):
             return True
@@ -245,7 +258,7 @@ class AttitudeEkf:
         P = self.P
         PHt = np.dot(P[:, :4], Hq.T)
         S = np.dot(Hq, PHt[:4]) + R
-        d2, S_inv = _mahalanobis(S, y)
+        d2, S_inv = _mahalanobis(S, y, self._S_inv)
         st = self.stats
         if not d2 <= gate:  # NaN fails too
             st.rejected[kind] += 1
@@ -345,8 +358,17 @@ class AttitudeEkf:
         return EkfHealth(not reasons, tuple(reasons))
 
 
-def _mahalanobis(S: FloatArray, y: tuple[float, ...]) -> tuple[float, FloatArray]:
-    """(yᵀS⁻¹y, S⁻¹) for a 1×1 or symmetric 3×3 S, in closed form (np.linalg.inv costs ~8 µs at this size)."""
+def _scratch(initial: FloatArray) -> tuple[FloatArray, memoryview]:
+    """A private copy of ``initial`` and a writable byte view of it (what struct.pack_into fills)."""
+    arr = np.array(initial, dtype=np.float64, order="C")
+    return arr, arr.data.cast("B")
+
+
+def _mahalanobis(
+    S: FloatArray, y: tuple[float, ...], out: tuple[FloatArray, memoryview] | None = None
+) -> tuple[float, FloatArray]:
+    """(yᵀS⁻¹y, S⁻¹) for a 1×1 or symmetric 3×3 S, in closed form (np.linalg.inv costs ~8 µs at this size).
+    A 3×3 S⁻¹ is written into ``out`` when given (the caller's scratch matrix, see :func:`_scratch`)."""
     if len(y) == 1:
         s = float(S[0, 0])
         return (y[0] * y[0] / s if s > 0.0 else math.nan), np.array([[1.0 / s if s > 0.0 else math.nan]])
@@ -360,4 +382,6 @@ def _mahalanobis(S: FloatArray, y: tuple[float, ...]) -> tuple[float, FloatArray
     E, F, I = (a * i - c * c) * r, (b * c - a * f) * r, (a * e - b * b) * r
     y0, y1, y2 = y
     d2 = y0 * (A * y0 + B * y1 + C * y2) + y1 * (B * y0 + E * y1 + F * y2) + y2 * (C * y0 + F * y1 + I * y2)
-    return d2, np.fromiter((A, B, C, B, E, F, C, F, I), np.float64, 9).reshape(3, 3)
+    S_inv, view = _scratch(np.empty((3, 3))) if out is None else out
+    _S_INV.pack_into(view, 0, A, B, C, B, E, F, C, F, I)
+    return d2, S_inv
