@@ -10,16 +10,8 @@
 
 from aet_rt.transport.base import ByteStream, LinkCounters, LinkInfo, LinkKind, ListenableStream, receive
 from aet_rt.transport.errors import ConcurrentRead, LinkClosed, OpenFailed, SpecError, TransportError
-from aet_rt.transport.memory import (
-    Direction,
-    Manipulator,
-    MemoryEndpoint,
-    MemoryLink,
-    drop_all,
-    flip_bit,
-    split_at,
-    split_every,
-)
+from aet_rt.transport.manipulators import Manipulator, drop_all, flip_bit, split_at, split_every
+from aet_rt.transport.memory import Direction, MemoryEndpoint, MemoryLink
 from aet_rt.transport.net import TcpLink, TcpListener, UdpLink
 from aet_rt.transport.pty import PtyLink, PtyMaster, PtyPair
 from aet_rt.transport.registry import abort_all, open_links

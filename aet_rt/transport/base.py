@@ -171,6 +171,7 @@ class RxBuffer:
         self._waiter: asyncio.Future[None] | None = None
         self._closed: str | None = None
         self._listener: tuple[Callable[[bytes], None], Callable[[str], None]] | None = None
+        self._on_data: Callable[[bytes], None] | None = None  # the listener's data callback (read per chunk)
 
     def set_flow_control(self, pause: Callable[[], None], resume: Callable[[], None]) -> None:
         """Use back-pressure (a transport's pause_reading/resume_reading) instead of dropping on overrun."""
@@ -190,6 +191,7 @@ class RxBuffer:
         if self._waiter is not None:
             raise ConcurrentRead(self._name)
         self._listener = (on_data, on_closed)
+        self._on_data = on_data
         if self._chunks:
             data = b"".join(self._chunks)
             self.clear()
@@ -198,15 +200,17 @@ class RxBuffer:
             on_closed(self._closed)
 
     def unlisten(self) -> None:
-        self._listener = None
+        self._listener = self._on_data = None
 
     def feed(self, data: bytes) -> None:
         if not data or self._closed is not None:
             return
-        if self._listener is not None:
-            self._counters.bytes_rx += len(data)
-            self._counters.chunks_rx += 1
-            self._listener[0](bytes(data))
+        on_data = self._on_data
+        if on_data is not None:
+            counters = self._counters
+            counters.bytes_rx += len(data)
+            counters.chunks_rx += 1
+            on_data(data if type(data) is bytes else bytes(data))
             return
         if self._pause is None and self._size + len(data) > self._limit:
             self._counters.rx_overrun_bytes += len(data)

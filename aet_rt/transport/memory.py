@@ -11,9 +11,9 @@ ties. :meth:`MemoryEndpoint.write_at` puts bytes on the wire at a later instant 
 own (an emulator's reply after its return delay), and :meth:`MemoryEndpoint.deliver_to` hands arriving chunks to
 a callback at their arrival instant instead of waking a reader task (the emulators' side).
 
-Impairments belong to the *receiving* side (:class:`Direction`): a manipulator (split / drop / corrupt), chunking,
-latency, a bit-error rate and a chunk-drop probability from a seeded RNG. ``unplug()`` makes bytes vanish,
-including those already on the wire.
+Impairments belong to the *receiving* side (:class:`Direction`): a manipulator (split / drop / corrupt, see
+:mod:`aet_rt.transport.manipulators`), chunking, latency, a bit-error rate and a chunk-drop probability from a
+seeded RNG. ``unplug()`` makes bytes vanish, including those already on the wire.
 
 Topology: the host hears every device; every device hears the host; devices do not hear each other (a bus
 emulator serving several servos can share the one ``device`` endpoint, or each emulator can ``attach()`` its own).
@@ -36,12 +36,14 @@ from dataclasses import dataclass, field
 
 from aet_rt.transport.base import LinkInfo, LinkKind
 from aet_rt.transport.errors import OpenFailed, SpecError
-from aet_rt.transport.link import LinkBase
+from aet_rt.transport.link import LinkBase, _Phase
+from aet_rt.transport.manipulators import Manipulator
 from aet_rt.transport.spec import LinkSpec
 
-Manipulator = Callable[[bytes], list[bytes]]
-
 _EPS = 1e-9  # timers may fire this much before their deadline (asyncio clock resolution)
+_OPEN = _Phase.OPEN
+_heappush = heapq.heappush
+_heappop = heapq.heappop
 _NAMED: weakref.WeakValueDictionary[str, MemoryLink] = weakref.WeakValueDictionary()
 Receiver = Callable[[bytes], None]
 
@@ -103,7 +105,7 @@ class _Deliveries:
         self.seq = itertools.count()
 
     def push(self, due: float, receiver: MemoryEndpoint, chunk: bytes) -> None:
-        heapq.heappush(self.heap, (due, next(self.seq), receiver, chunk))
+        _heappush(self.heap, (due, next(self.seq), receiver, chunk))
         receiver._pending_bytes += len(chunk)
         if due not in self.armed:
             self.armed.add(due)
@@ -123,8 +125,11 @@ class _Deliveries:
         # Chunks written by the receivers called here (an instant reply on a baud-less link) wait for their own
         # timer: delivery is never re-entrant, as with a reader task woken on the next loop iteration.
         stop = next(self.seq)
-        while heap and heap[0][0] <= limit and heap[0][1] < stop:
-            _, _, receiver, chunk = heapq.heappop(heap)
+        while heap:
+            due_at, seq, receiver, chunk = heap[0]
+            if due_at > limit or seq >= stop:
+                break
+            _heappop(heap)
             receiver._deliver(chunk)
         if heap and heap[0][0] not in self.armed:  # a real loop's timer fired a hair early: come back for it
             self.armed.add(heap[0][0])
@@ -176,6 +181,18 @@ class MemoryEndpoint(LinkBase):
     async def _open_impl(self) -> None:
         return None
 
+    def write(self, data: bytes) -> None:
+        """:meth:`LinkBase.write` with its checks inlined for an open endpoint and ``bytes`` (the per-frame path of
+        every emulator and driver on a memory link); anything else takes the general path."""
+        if type(data) is not bytes or self._phase is not _OPEN or self._lost_reason is not None:
+            super().write(data)
+            return
+        if data:
+            counters = self._counters
+            counters.bytes_tx += len(data)
+            counters.chunks_tx += 1
+            self._link._transmit(self, data, None)
+
     def _send(self, data: bytes) -> None:
         self._link._transmit(self, data, None)
 
@@ -215,17 +232,27 @@ class MemoryEndpoint(LinkBase):
             self._receiver_done.set_result(None)
 
     def _receive(self, data: bytes, start: float, byte_time: float, deliveries: _Deliveries) -> None:
-        if not self.is_open:
+        if self._phase is not _OPEN or self._lost_reason is not None:  # not is_open
             self.rx.lost_bytes += len(data)
             return
         rx = self.rx
-        plain = rx.manipulator is None and rx.chunk_bytes is None
-        if plain and rx.drop_probability <= 0.0 and rx.bit_error_rate <= 0.0:
+        if (
+            rx.manipulator is None
+            and rx.chunk_bytes is None
+            and rx.drop_probability <= 0.0
+            and rx.bit_error_rate <= 0.0
+        ):
             due = start + len(data) * byte_time + rx.latency_s  # the unimpaired wire: one chunk, no draws
             if due < self._last_due:
                 due = self._last_due
             self._last_due = due
-            deliveries.push(due, self, data)
+            # deliveries.push(due, self, data), inlined: this runs for every chunk of every memory link
+            _heappush(deliveries.heap, (due, next(deliveries.seq), self, data))
+            self._pending_bytes += len(data)
+            armed = deliveries.armed
+            if due not in armed:
+                armed.add(due)
+                deliveries.loop.call_at(due, deliveries._fire, due)
             return
         sent = 0
         for chunk in rx.shape(data):
@@ -238,7 +265,7 @@ class MemoryEndpoint(LinkBase):
             deliveries.push(due, self, rx.corrupt(chunk))
 
     def _deliver(self, chunk: bytes) -> None:
-        if not self.is_open:
+        if self._phase is not _OPEN or self._lost_reason is not None:  # not is_open
             return  # closed: counted as lost when it closed
         self._pending_bytes -= len(chunk)
         if not (self.plugged and self._link.plugged):
@@ -341,7 +368,8 @@ class MemoryLink:
             return
         loop = asyncio.get_running_loop()
         wire = self._shared_wire if self.half_duplex else sender._wire
-        byte_time = self.byte_time
+        baud = self.baud
+        byte_time = 0.0 if baud is None else self.bits_per_byte / baud  # self.byte_time, inlined
         now = loop.time()
         start = now if at is None or at < now else at
         if wire.busy_until > start:
@@ -357,44 +385,6 @@ class MemoryLink:
             self.host._receive(data, start, byte_time, deliveries)
         if sender.echo:
             sender._receive(data, start, byte_time, deliveries)
-
-
-# --- ready-made manipulators ------------------------------------------------------------------------------------
-
-
-def split_every(n: int) -> Manipulator:
-    """Deliver each write in pieces of ``n`` bytes (``split_every(1)``: byte by byte)."""
-    if n < 1:
-        raise ValueError(f"split size must be >= 1, got {n}")
-    return lambda data: [data[i : i + n] for i in range(0, len(data), n)]
-
-
-def split_at(*offsets: int) -> Manipulator:
-    """Cut each write at the given offsets (out-of-range offsets are ignored)."""
-
-    def manipulate(data: bytes) -> list[bytes]:
-        cuts = [0, *sorted(o for o in offsets if 0 < o < len(data)), len(data)]
-        return [data[a:b] for a, b in itertools.pairwise(cuts)]
-
-    return manipulate
-
-
-def flip_bit(offset: int, bit: int = 0) -> Manipulator:
-    """Corrupt one bit of byte ``offset`` of every write long enough to have it."""
-
-    def manipulate(data: bytes) -> list[bytes]:
-        if offset >= len(data):
-            return [data]
-        out = bytearray(data)
-        out[offset] ^= 1 << bit
-        return [bytes(out)]
-
-    return manipulate
-
-
-def drop_all(data: bytes) -> list[bytes]:
-    """Everything vanishes (a receiver that hears nothing)."""
-    return []
 
 
 def memory_from_spec(spec: LinkSpec) -> MemoryEndpoint:
