@@ -22,7 +22,7 @@ from protocols.mavlink.dialect import (
     message_class_by_id,
     x25crc,
 )
-from protocols.mavlink.encoding import check_text_fields, encode_error
+from protocols.mavlink.encoding import check_text_fields, encode_error, has_text_fields
 from protocols.mavlink.events import (
     MavlinkCounters,
     MavlinkEvent,
@@ -39,6 +39,12 @@ CHUNK = 4096
 _BAD_DATA = "BAD_DATA"
 _COMPACT_AT = 512
 """Consumed bytes left at the front of pymavlink's buffer before they are dropped (amortises the copy)."""
+
+
+_MESSAGE_API = ("pack", "crc_extra", "msgname", "get_type")
+_PLAIN_CLASSES: set[type] = set()
+"""Message classes already seen to be encodable and without ``char[]`` fields: their per-frame checks would pass
+again (they test class attributes), so :meth:`MavlinkCodec.encode` skips them."""
 
 
 def _check_id(argument: str, value: int) -> None:
@@ -148,9 +154,13 @@ class MavlinkCodec:
     def encode(self, msg: Any) -> bytes:
         """Pack a message as a MAVLink 2 frame (signed if configured) with this link's next sequence number."""
         # Duck-typed: a message generated into any pymavlink dialect module packs the same way.
-        if not all(hasattr(msg, a) for a in ("pack", "crc_extra", "msgname", "get_type")) or msg.id < 0:
-            raise EncodeError("msg", msg, "not an encodable MAVLink message")
-        check_text_fields(msg)
+        cls = type(msg)
+        if cls not in _PLAIN_CLASSES:
+            if not all(hasattr(msg, a) for a in _MESSAGE_API) or msg.id < 0:
+                raise EncodeError("msg", msg, "not an encodable MAVLink message")
+            check_text_fields(msg)
+            if all(hasattr(cls, a) for a in _MESSAGE_API) and getattr(cls, "id", -1) >= 0 and not has_text_fields(cls):
+                _PLAIN_CLASSES.add(cls)
         link = self._link
         link.seq = self._seq
         if self._signing is not None:
@@ -204,6 +214,8 @@ class MavlinkCodec:
                     event = self._refuse(self._offset_of(m), m)
                     if events is not None:
                         events.append(event)
+                if len(link.buf) == link.buf_index:
+                    break  # all consumed: a step would only find nothing (a frame a chunk is the common case)
                 try:
                     m = step()
                 except Exception:

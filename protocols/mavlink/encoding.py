@@ -44,6 +44,11 @@ def _text_fields(cls: type) -> tuple[tuple[str, int], ...]:
     return cached
 
 
+def has_text_fields(cls: type) -> bool:
+    """Whether messages of ``cls`` have a ``char[N]`` field (what :func:`check_text_fields` looks at)."""
+    return bool(_text_fields(cls))
+
+
 def check_text_fields(msg: Any) -> None:
     """Refuse text longer than its ``char[N]`` field: pymavlink (struct) would cut it silently."""
     for name, size in _text_fields(type(msg)):

@@ -77,11 +77,11 @@ class _Scanner(Generic[F]):
 
     def feed(self, data: bytes | bytearray | memoryview) -> list[F]:
         """Complete frames found so far, in stream order. Never raises."""
-        return cast(list[F], self._feed(bytes(data), False))
+        return cast("list[F]", self._feed(bytes(data), False))  # a string: no generic alias built per call
 
     def feed_events(self, data: bytes | bytearray | memoryview) -> list[StreamEvent[F]]:
         """Every event with its absolute stream offset. Never raises."""
-        return cast(list[StreamEvent[F]], self._feed(bytes(data), True))
+        return cast("list[StreamEvent[F]]", self._feed(bytes(data), True))
 
     def flush(self) -> list[StreamEvent[F]]:
         """End of stream: frames still hidden in the tail, and the partial frame as ``Truncated``."""
