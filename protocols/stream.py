@@ -81,4 +81,19 @@ class Truncated:
     raw: bytes
 
 
+_set_offset = vars(Located)["offset"].__set__
+_set_frame = vars(Located)["frame"].__set__
+_set_raw = vars(Located)["raw"].__set__
+
+
+def located(offset: int, frame: F, raw: bytes) -> Located[F]:
+    """``Located(offset, frame, raw)`` for a parser's hot path: a frozen dataclass's ``__init__`` sets each field
+    through ``object.__setattr__``; filling the slots through their descriptors builds the same object ~2x faster."""
+    event: Located[F] = object.__new__(Located)
+    _set_offset(event, offset)
+    _set_frame(event, frame)
+    _set_raw(event, raw)
+    return event
+
+
 StreamEvent = Located[F] | Skipped | ChecksumMismatch | Oversize | Truncated

@@ -20,7 +20,7 @@ from collections import deque
 from collections.abc import Callable
 from typing import Any, ClassVar, Generic, TypeVar, cast
 
-from protocols.stream import ChecksumMismatch, Located, Oversize, ParserCounters, Skipped, StreamEvent, Truncated
+from protocols.stream import ChecksumMismatch, Oversize, ParserCounters, Skipped, StreamEvent, Truncated, located
 from protocols.sts.packets import (
     BROADCAST_ID,
     HEADER,
@@ -92,8 +92,36 @@ class _Scanner(Generic[F]):
 
     def _feed(self, data: bytes, events: bool) -> list[Any]:
         out: list[Any] = []
-        self._scan(self._buf + data if self._buf else data, out, events, False)
+        if self._buf:
+            self._scan(self._buf + data, out, events, False)
+        elif not self._whole_frame(data, out, events):
+            self._scan(data, out, events, False)
         return out
+
+    def _whole_frame(self, data: bytes, out: list[Any], events: bool) -> bool:
+        """The usual chunk, one reply a write: ``data`` is exactly one good frame (nothing retained). Takes it with
+        the outcome :meth:`_scan` would have, without its hunt; False (nothing done) for anything else."""
+        n = len(data)
+        length = n - 4
+        if (
+            length < 2
+            or data[0] != 0xFF
+            or data[1] != 0xFF
+            or data[3] != length
+            or data[2] > self._max_id
+            or length > self._max_len
+            or length > self._long_len
+            or not self._code_ok[data[4]]
+            or sum(data) & 0xFF != 0xFD  # ID..CHK sum to 0xFF mod 256; the header FF FF adds 0x1FE
+        ):
+            return False
+        frame = self._make(data, 0, n)
+        if frame is None:
+            return False
+        self.counters.frames += 1
+        out.append(located(self._base, frame, data) if events else frame)
+        self._base += n
+        return True
 
     def _scan(self, buf: bytes, out: list[Any], events: bool, final: bool) -> None:
         """Hunt frames in ``buf`` (retained tail + new bytes, starting at stream offset ``self._base``)."""
@@ -175,7 +203,7 @@ class _Scanner(Generic[F]):
                 if events:
                     out.append(Skipped(base + acc, buf[acc:h]))
             found += 1
-            out.append(Located(base + h, frame, buf[h:end]) if events else frame)
+            out.append(located(base + h, frame, buf[h:end]) if events else frame)
             acc = scan = end
         if keep > acc:
             counters.bytes_skipped += keep - acc
