@@ -199,14 +199,17 @@ class MemoryEndpoint(LinkBase):
     def write_at(self, when: float, data: bytes) -> None:
         """:meth:`write`, but the bytes start on the wire at loop time ``when`` (or once the transmitter is free;
         a past ``when`` means now). The wire is reserved now: a later write queues behind these bytes."""
-        if not isinstance(data, bytes | bytearray | memoryview):
-            raise TypeError(f"{self.name}: write_at() takes bytes, not {type(data).__name__}")
-        self._check_writable()
+        if type(data) is not bytes or self._phase is not _OPEN or self._lost_reason is not None:  # else: checked
+            if not isinstance(data, bytes | bytearray | memoryview):
+                raise TypeError(f"{self.name}: write_at() takes bytes, not {type(data).__name__}")
+            self._check_writable()
+            data = bytes(data)
         if not data:
             return
-        self.counters.bytes_tx += len(data)
-        self.counters.chunks_tx += 1
-        self._link._transmit(self, bytes(data), when)
+        counters = self._counters
+        counters.bytes_tx += len(data)
+        counters.chunks_tx += 1
+        self._link._transmit(self, data, when)
 
     async def deliver_to(self, receiver: Receiver) -> None:
         """Hand every chunk this endpoint receives to ``receiver(chunk)`` at its arrival instant (no reader task)
