@@ -61,8 +61,9 @@ class _LoopWaits:
 class RealClock(_LoopWaits):
     """CLOCK_MONOTONIC (``time.monotonic``), the domain of asyncio's own loop time and of timerfd ticks."""
 
-    def now(self) -> float:
-        return time.monotonic()
+    # ``now`` IS time.monotonic (a C function, no Python frame): it is read several thousand times a second, and
+    # a wrapper method doubled the cost of each read.
+    now = staticmethod(time.monotonic)
 
     async def sleep_until(self, t: float) -> None:
         await asyncio.sleep(max(0.0, t - time.monotonic()))

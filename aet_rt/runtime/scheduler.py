@@ -73,15 +73,28 @@ class IdleWork(Protocol):
 
 
 class _Task:
-    __slots__ = ("budget_s", "divider", "enabled", "last_start", "period", "phase", "spec", "stats")
+    __slots__ = ("budget_s", "divider", "enabled", "fn", "last_start", "period", "phase", "spec", "stats")
 
     def __init__(self, spec: TaskSpec, divider: int, now: float) -> None:
-        self.spec, self.divider, self.phase = spec, divider, spec.phase
+        self.spec, self.divider, self.phase, self.fn = spec, divider, spec.phase, spec.fn
         self.period = 1.0 / spec.rate_hz
         self.budget_s = spec.budget_us * 1e-6
         self.enabled = True
         self.last_start: float | None = None
         self.stats = TaskStats(now)
+
+
+_MAX_CYCLE = 10_000  # master ticks; a table whose dividers have a longer common period is still exact, just slower
+
+
+def _due_table(tasks: list[_Task]) -> tuple[list[list[_Task]], int]:
+    """Which tasks are due on each master tick of one whole cycle (the dividers' least common multiple), in run
+    order: a tick then looks its list up instead of testing every task's divider and phase. ``([], 0)`` when the
+    cycle is too long to tabulate (the tick then tests each task)."""
+    cycle = math.lcm(*(t.divider for t in tasks))
+    if cycle > _MAX_CYCLE:
+        return [], 0
+    return [[t for t in tasks if (i - t.phase) % t.divider == 0] for i in range(cycle)], cycle
 
 
 def _divider(spec: TaskSpec, master_hz: float) -> int:
@@ -161,6 +174,7 @@ class Scheduler:
         made = [_Task(s, d, now) for s, d in zip(tasks, dividers, strict=True)]
         order = sorted(range(len(made)), key=lambda i: (-made[i].spec.rate_hz, made[i].spec.priority, i))
         self._tasks = [made[i] for i in order]
+        self._due, self._cycle = _due_table(self._tasks)
         self._by_name = {t.spec.name: t for t in self._tasks}
         self._stats = MappingProxyType({t.spec.name: t.stats for t in self._tasks})
         self.tick_stats = SchedulerStats(now)
@@ -249,19 +263,26 @@ class Scheduler:
             self._skip(index - expirations + 1, end, now)
             self.stop()
             return
-        lateness = now - self.deadline(index)
-        self._skip(index - expirations + 1, index, now)
+        if expirations > 1:
+            self._skip(index - expirations + 1, index, now)
+        first, period = self._first, self.period
+        lateness = now - (first + index * period)
         if lateness > self.skip_threshold_s:
             self._skip(index, index + 1, now)
             return
         self.tick_stats.record_tick(lateness)
-        next_deadline = self.deadline(index + 1)
-        for task in self._tasks:
-            if (index - task.phase) % task.divider == 0 and task.enabled:
-                self._run_task(task, index, next_deadline)
+        next_deadline = first + (index + 1) * period
+        # One clock read per task: each task's end is the next one's start (and the last one's, the tick's end).
+        t = now
+        cycle = self._cycle
+        due = self._due[index % cycle] if cycle else [t for t in self._tasks if (index - t.phase) % t.divider == 0]
+        for task in due:
+            if task.enabled:
+                t = self._run_task(task, index, next_deadline, t)
         if self._idle is not None:
             self._idle.run_slice(self._clock, next_deadline - self._idle_guard)
-        self.tick_stats.record_busy(self._clock.now() - now)
+            t = self._clock.now()
+        self.tick_stats.busy_s += t - now
 
     def _skip(self, first: int, stop: int, now: float) -> None:
         """Count master ticks first..stop-1 as skipped, and each task's slots among them."""
@@ -275,30 +296,34 @@ class Scheduler:
                 task.stats.record_skips(slots)
         self._emit(TicksSkipped(first, stop - first, now - self.deadline(first)))
 
-    def _run_task(self, task: _Task, index: int, next_deadline: float) -> None:
-        clock, stats, spec = self._clock, task.stats, task.spec
-        start = clock.now()
+    def _run_task(self, task: _Task, index: int, next_deadline: float, start: float) -> float:
+        """Run one task that started at clock time ``start``; returns the clock time it ended."""
+        clock, stats = self._clock, task.stats
         if self.shed_late_tasks and start >= next_deadline:
             stats.record_skips(1)
-            self._emit(TaskShed(spec.name, index))
-            return
-        dt = task.period if task.last_start is None else start - task.last_start
+            self._emit(TaskShed(task.spec.name, index))
+            return start
+        last, period = task.last_start, task.period
+        dt = period if last is None else start - last
         task.last_start = start
-        deadline = self.deadline(index)
+        deadline = self._first + index * self.period
         error: Exception | None = None
         try:
-            spec.fn(TaskContext(index, deadline, start, dt, task.period, clock))
+            task.fn(TaskContext(index, deadline, start, dt, period, clock))
         except Exception as exc:  # isolation: one task's bug must not stop the others
             error = exc
-        exec_s = clock.now() - start
+        end = clock.now()
+        exec_s = end - start
         overrun = exec_s > task.budget_s
         stats.record_run(start - deadline, exec_s, overrun)
         if overrun:
-            self._emit(TaskOverrun(spec.name, index, exec_s, task.budget_s, stats.consecutive_overruns))
+            self._emit(TaskOverrun(task.spec.name, index, exec_s, task.budget_s, stats.consecutive_overruns))
         if error is None:
             stats.consecutive_exceptions = 0
         else:
             self._failed(task, index, error)
+            end = clock.now()  # the failure's events took time: the next task starts now
+        return end
 
     def _failed(self, task: _Task, index: int, error: Exception) -> None:
         stats, name = task.stats, task.spec.name

@@ -46,6 +46,7 @@ class SchedulerStats:
     """Live master-tick statistics."""
 
     __slots__ = (
+        "_late_pending",
         "busy_s",
         "hook_errors",
         "lateness",
@@ -59,6 +60,7 @@ class SchedulerStats:
     def __init__(self, now: float) -> None:
         self.ticks = self.skipped_ticks = self.hook_errors = 0
         self.lateness = LogHistogram()
+        self._late_pending = self.lateness.pending  # kept by reset(): the tick appends to it directly
         self.reset_window(now)
 
     def reset_window(self, now: float) -> None:
@@ -70,7 +72,10 @@ class SchedulerStats:
     def record_tick(self, lateness: float) -> None:
         self.ticks += 1
         self.window_ticks += 1
-        self.lateness.add(lateness)
+        late = self._late_pending
+        late.append(lateness)
+        if len(late) >= LogHistogram.FOLD_AT:
+            self.lateness.fold()
 
     def record_skips(self, n: int) -> None:
         self.skipped_ticks += n

@@ -24,9 +24,30 @@ class Percentiles:
 
 
 class LogHistogram:
-    """Fixed-size log-scale histogram of non-negative durations in seconds."""
+    """Fixed-size log-scale histogram of non-negative durations in seconds.
 
-    __slots__ = ("_counts", "_hi", "_lo", "_log_lo", "_n", "_per_decade", "_scale", "count", "max", "min", "total")
+    Samples are first appended to ``pending`` and binned in batches (on any read, or once ``FOLD_AT`` are
+    waiting): the scheduler records ~5 samples a tick, and a list append there costs a fraction of binning each one
+    in cold code between wake-ups. Batching uses the very arithmetic of one-by-one binning, in the same order, so
+    every figure is bit-identical to it.
+    """
+
+    FOLD_AT = 1024  # keeps ``pending`` bounded when nobody reads (and a fold short)
+
+    __slots__ = (
+        "_count",
+        "_counts",
+        "_hi",
+        "_lo",
+        "_log_lo",
+        "_max",
+        "_min",
+        "_n",
+        "_per_decade",
+        "_scale",
+        "_total",
+        "pending",
+    )
 
     def __init__(self, lo: float = 1e-6, hi: float = 1.0, per_decade: int = 40) -> None:
         if not (0 < lo < hi) or per_decade < 1:
@@ -35,30 +56,67 @@ class LogHistogram:
         self._n = math.ceil(math.log10(hi / lo) * per_decade - 1e-9)
         self._scale = per_decade / math.log(10.0)
         self._log_lo = math.log(lo)
+        self.pending: list[float] = []
         self.reset()
 
     def reset(self) -> None:
         self._counts = [0] * (self._n + 3)
-        self.count = 0
-        self.total = 0.0
-        self.max = 0.0
-        self.min = math.inf
+        self.pending.clear()  # the same list object: callers may hold its bound ``append``
+        self._count = 0
+        self._total = 0.0
+        self._max = 0.0
+        self._min = math.inf
 
     def add(self, x: float) -> None:
         """Record one sample; negatives count as 0."""
-        if x <= 0.0:
-            x, i = 0.0, 0
-        elif x < self._lo:
-            i = 1
-        else:
-            i = min(int((math.log(x) - self._log_lo) * self._scale) + 2, self._n + 2)
-        self._counts[i] += 1
-        self.count += 1
-        self.total += x
-        if x > self.max:
-            self.max = x
-        if x < self.min:
-            self.min = x
+        pending = self.pending
+        pending.append(x)
+        if len(pending) >= self.FOLD_AT:
+            self.fold()
+
+    def fold(self) -> None:
+        """Bin the pending samples (exactly as if each had been binned on arrival)."""
+        pending = self.pending
+        if not pending:
+            return
+        counts, lo, log_lo, scale, top = self._counts, self._lo, self._log_lo, self._scale, self._n + 2
+        total, hi_seen, lo_seen = self._total, self._max, self._min
+        log = math.log
+        for x in pending:
+            if x <= 0.0:
+                x, i = 0.0, 0
+            elif x < lo:
+                i = 1
+            else:
+                i = min(int((log(x) - log_lo) * scale) + 2, top)
+            counts[i] += 1
+            total += x
+            if x > hi_seen:
+                hi_seen = x
+            if x < lo_seen:
+                lo_seen = x
+        self._count += len(pending)
+        self._total, self._max, self._min = total, hi_seen, lo_seen
+        pending.clear()
+
+    @property
+    def count(self) -> int:
+        return self._count + len(self.pending)
+
+    @property
+    def total(self) -> float:
+        self.fold()
+        return self._total
+
+    @property
+    def max(self) -> float:
+        self.fold()
+        return self._max
+
+    @property
+    def min(self) -> float:
+        self.fold()
+        return self._min
 
     def _edges(self, i: int) -> tuple[float, float]:
         if i == 0:
@@ -66,28 +124,32 @@ class LogHistogram:
         if i == 1:
             return 0.0, self._lo
         if i == self._n + 2:
-            return self._hi, max(self.max, self._hi)
+            return self._hi, max(self._max, self._hi)
         lower = self._lo * 10.0 ** ((i - 2) / self._per_decade)
         return lower, self._lo * 10.0 ** ((i - 1) / self._per_decade)
 
     def quantile(self, q: float) -> float:
         """Estimated ``q``-quantile (0 ≤ q ≤ 1); 0.0 when empty."""
-        if self.count == 0:
+        self.fold()
+        count = self._count
+        if count == 0:
             return 0.0
-        rank = min(max(q, 0.0), 1.0) * self.count
+        rank = min(max(q, 0.0), 1.0) * count
         seen = 0
         for i, c in enumerate(self._counts):
             if c and seen + c >= rank:
                 lower, upper = self._edges(i)
                 frac = (rank - seen) / c
                 value = upper * frac if lower == 0.0 else lower * (upper / lower) ** frac
-                return min(max(value, self.min), self.max)
+                return min(max(value, self._min), self._max)
             seen += c
-        return self.max
+        return self._max
 
     def summary(self) -> Percentiles:
-        mean = self.total / self.count if self.count else 0.0
-        return Percentiles(self.count, self.quantile(0.5), self.quantile(0.99), self.max if self.count else 0.0, mean)
+        self.fold()
+        count = self._count
+        mean = self._total / count if count else 0.0
+        return Percentiles(count, self.quantile(0.5), self.quantile(0.99), self._max if count else 0.0, mean)
 
 
 @dataclass(frozen=True, slots=True)
@@ -118,7 +180,8 @@ class TaskStats:
     """Live, mutable statistics of one task (the scheduler writes, anyone may read)."""
 
     __slots__ = (
-        "busy_s",
+        "_exec_pending",
+        "_late_pending",
         "consecutive_exceptions",
         "consecutive_overruns",
         "exceptions",
@@ -141,21 +204,31 @@ class TaskStats:
         self.last_error: str | None = None
         self.lateness = LogHistogram()
         self.exec_time = LogHistogram()
+        # the histograms' pending lists (reset() keeps them), appended to straight from the tick's hot path
+        self._late_pending = self.lateness.pending
+        self._exec_pending = self.exec_time.pending
         self.reset_window(window_start)
+
+    @property
+    def busy_s(self) -> float:
+        """Execution time summed over the current window (s)."""
+        return self.exec_time.total
 
     def reset_window(self, now: float) -> None:
         self.window_start = now
         self.window_runs = self.window_skips = self.window_overruns = 0
-        self.busy_s = 0.0
         self.lateness.reset()
         self.exec_time.reset()
 
     def record_run(self, lateness: float, exec_s: float, overrun: bool) -> None:
         self.runs += 1
         self.window_runs += 1
-        self.busy_s += exec_s
-        self.lateness.add(lateness)
-        self.exec_time.add(exec_s)
+        late = self._late_pending
+        late.append(lateness)
+        self._exec_pending.append(exec_s)
+        if len(late) >= LogHistogram.FOLD_AT:
+            self.lateness.fold()
+            self.exec_time.fold()
         if overrun:
             self.overruns += 1
             self.window_overruns += 1
