@@ -12,6 +12,7 @@ import asyncio
 import contextlib
 import math
 import os
+import sys
 from collections.abc import Callable
 from typing import Protocol
 
@@ -20,6 +21,7 @@ from aet_rt.runtime.clock import RealClock
 from aet_rt.runtime.errors import TickSourceError
 
 OnTick = Callable[[int, int], None]
+_BYTEORDER = sys.byteorder
 
 
 class TickSource(Protocol):
@@ -64,6 +66,7 @@ class TimerfdTick:
         self._clock = clock if clock is not None else RealClock()
         self._first = 0.0
         self._period_ns = max(1, round(period * 1e9))
+        self._period_s = self._period_ns / 1e9
         self._fd: int | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._index = -1
@@ -72,7 +75,7 @@ class TimerfdTick:
 
     @property
     def period(self) -> float:
-        return self._period_ns / 1e9
+        return self._period_s
 
     def start(self, loop: asyncio.AbstractEventLoop, first: float, on_tick: OnTick) -> None:
         if self._fd is not None:
@@ -88,18 +91,22 @@ class TimerfdTick:
         self._fd, self._loop, self._index = fd, loop, -1
 
     def _on_readable(self, fd: int, on_tick: OnTick) -> None:
-        n = _timerfd.read_expirations(fd)
+        # _timerfd.read_expirations inlined: this runs 1000 times a second, in cold caches
+        try:
+            n = int.from_bytes(os.read(fd, 8), _BYTEORDER)
+        except BlockingIOError:
+            n = 0
         if n <= 0:
             self.spurious += 1
             return
         self.wakeups += 1
-        self._index += n
+        index = self._index = self._index + n
         if self._lead > 0.0:
-            deadline = self._first + self._index * self.period
+            deadline = self._first + index * self._period_s
             now = self._clock.now
             while now() < deadline:
                 pass
-        on_tick(self._index, n)
+        on_tick(index, n)
 
     def stop(self) -> None:
         fd, loop = self._fd, self._loop
@@ -145,10 +152,13 @@ class VirtualTick:
         loop, on_tick = self._loop, self._on_tick
         if loop is None or on_tick is None:
             return
-        index = max(self._grid_index(loop.time()), self._index + 1)
-        expirations = index - self._index
+        last = self._index
+        # _grid_index inlined (once a virtual tick); the same arithmetic
+        index = math.floor((loop.time() - self._first) / self._period + 1e-6)
+        if index <= last:
+            index = last + 1
         self._index = index
-        on_tick(index, expirations)
+        on_tick(index, index - last)
         if self._loop is loop:  # on_tick may have stopped us
             # Rearm after the callback, from the time it left us at: time it consumed shows up as expirations.
             self._handle = loop.call_at(self._first + (self._index + 1) * self._period, self._fire)
