@@ -54,6 +54,10 @@ class TaskContext(NamedTuple):
     clock: Clock
 
 
+# A NamedTuple's own __new__ is a Python function; tuple.__new__ builds the same object without that frame.
+_new_context = tuple.__new__
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class TaskSpec:
     """One row of the task table. ``phase`` is in master ticks (0 ≤ phase < divider); lower priority runs first."""
@@ -309,7 +313,7 @@ class Scheduler:
         deadline = self._first + index * self.period
         error: Exception | None = None
         try:
-            task.fn(TaskContext(index, deadline, start, dt, period, clock))
+            task.fn(_new_context(TaskContext, (index, deadline, start, dt, period, clock)))
         except Exception as exc:  # isolation: one task's bug must not stop the others
             error = exc
         end = clock.now()

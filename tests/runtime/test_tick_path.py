@@ -45,8 +45,20 @@ def test_batched_histogram_is_bit_identical_to_binning_each_sample() -> None:
     h.fold()
     assert h._counts == counts
     assert (h.total, h.max, h.min, h.count) == (total, hi, lo, len(samples))
+    assert max(samples) == 7.0 and h._counts[-1] == 1  # the overflow bucket
     summary = h.summary()
     assert not h.pending and summary.count == len(samples) and summary.mean == total / len(samples)
+
+
+@pytest.mark.parametrize("n", [5, 127, 128, 1000])
+def test_loop_and_vector_folds_agree_with_one_by_one(n: int) -> None:
+    rng = np.random.default_rng(n)
+    samples = [float(x) for x in rng.lognormal(np.log(50e-6), 2.0, n)]
+    samples[::7] = [-1e-6 if k % 2 else 0.0 for k in range(len(samples[::7]))]
+    h = LogHistogram()
+    h.pending.extend(samples)
+    h.fold()
+    assert (h._counts, h.total, h.max, h.min, h.count) == (*_bin_one_by_one(samples), len(samples))
 
 
 def test_reset_keeps_the_pending_list_object() -> None:
