@@ -75,8 +75,9 @@ class VirtualClock(_LoopWaits):
     def __init__(self, loop: VirtualTimeLoop) -> None:
         self._loop = loop
         # The loop's own bound time() shadows the method below: one Python frame per read instead of two, and the
-        # in-process sim reads the clock some 10^5 times a simulated second.
-        self.now = loop.time  # type: ignore[method-assign]
+        # in-process sim reads the clock some 10^5 times a simulated second. (Not over a subclass's own now().)
+        if type(self).now is VirtualClock.now:
+            self.now = loop.time  # type: ignore[method-assign]
 
     @classmethod
     def current(cls) -> VirtualClock:

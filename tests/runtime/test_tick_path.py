@@ -119,3 +119,18 @@ async def test_chained_clock_reads_keep_start_and_exec_times(clock: VirtualClock
     b = snap.task("b")
     assert b.exec_time.max == pytest.approx(200e-6) and b.lateness.max == pytest.approx(100e-6)
     assert snap.load == pytest.approx((10 * 100e-6 + 5 * 200e-6) / snap.window_s)
+
+
+def test_virtual_clock_reads_the_loop_time_and_keeps_a_subclass_now() -> None:
+    class Offset(VirtualClock):
+        def now(self) -> float:
+            return self.loop.time() + 5.0
+
+    @virtual_test
+    async def main(clock: VirtualClock) -> None:
+        t0 = clock.now()
+        await clock.sleep(0.25)
+        assert clock.now() == clock.loop.time() == pytest.approx(t0 + 0.25)
+        assert Offset(clock.loop).now() == clock.loop.time() + 5.0
+
+    main()
