@@ -61,8 +61,9 @@ class _LoopWaits:
 class RealClock(_LoopWaits):
     """CLOCK_MONOTONIC (``time.monotonic``), the domain of asyncio's own loop time and of timerfd ticks."""
 
-    def now(self) -> float:
-        return time.monotonic()
+    # ``now`` IS time.monotonic (a C function, no Python frame): it is read several thousand times a second, and
+    # a wrapper method doubled the cost of each read.
+    now = staticmethod(time.monotonic)
 
     async def sleep_until(self, t: float) -> None:
         await asyncio.sleep(max(0.0, t - time.monotonic()))
@@ -73,6 +74,10 @@ class VirtualClock(_LoopWaits):
 
     def __init__(self, loop: VirtualTimeLoop) -> None:
         self._loop = loop
+        # The loop's own bound time() shadows the method below: one Python frame per read instead of two, and the
+        # in-process sim reads the clock some 10^5 times a simulated second. (Not over a subclass's own now().)
+        if type(self).now is VirtualClock.now:
+            self.now = loop.time  # type: ignore[method-assign]
 
     @classmethod
     def current(cls) -> VirtualClock:
