@@ -35,11 +35,29 @@ from aet_rt.compiled import (  # noqa: E402  (needs ROOT on the path)
 #  - protocols/mavlink/events.py: MavlinkCounters subclasses stream.ParserCounters, which (pure) has __slots__.
 #  - dataclasses with ClassVar defaults get the ClassVar as a field, "non-default argument 'raw' follows default
 #    argument" at import: protocols/witmotion/frames.py.
+#  - protocols/sts/packets.py: the parsers build its frozen packets with object.__new__ (skipping the dataclass
+#    __init__), which a native class refuses: "object.__new__(StatusPacket) is not safe".
+#  - protocols/sts/registers.py, protocols/sts/table.py, protocols/witmotion/commands.py: they answer an
+#    ill-typed argument (a str value, an int for an enum) with EncodeError, and callers and tests rely on it;
+#    compiled, mypyc's own argument check raises TypeError first.
+#  - aet_rt/transport/memory.py: MemoryEndpoint subclasses link.LinkBase (pure), and MemoryLink lives in a
+#    WeakValueDictionary: a native class supports weak references only under @mypyc_attr(weakrefs=True), which
+#    would make mypy_extensions a runtime dependency.
+#  - aet_rt/state/records.py: dataclasses with ClassVar defaults (_ARRAYS), as frames.py.
+#  - aet_rt/state/errors.py: NotOwner(StateError, PermissionError) and UnknownField(StateError, KeyError):
+#    "Inheriting from most builtin types is unimplemented".
 EXCLUDED = {
     "protocols/mavlink/signing.py",
     "protocols/stream.py",
     "protocols/mavlink/events.py",
     "protocols/witmotion/frames.py",
+    "protocols/sts/packets.py",
+    "protocols/sts/registers.py",
+    "protocols/sts/table.py",
+    "protocols/witmotion/commands.py",
+    "aet_rt/transport/memory.py",
+    "aet_rt/state/records.py",
+    "aet_rt/state/errors.py",
     "aet_rt/state/fields.py",
     "aet_rt/state/stamped.py",
 }
@@ -63,6 +81,7 @@ AET_RT = [
     "aet_rt/state/errors.py",
     "aet_rt/state/fields.py",
     "aet_rt/state/records.py",
+    "aet_rt/state/errors.py",
     "aet_rt/state/stamped.py",
     "aet_rt/state/store.py",
 ]
