@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: run test lint typecheck pytest fuzz bench clean decode-samples fast clean-compiled check-compiled
+.PHONY: run test lint typecheck pytest fuzz bench clean decode-samples
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -40,20 +40,5 @@ fuzz: $(STAMP)
 bench: $(STAMP)
 	@for b in tools/bench/*.py; do echo "== $$b"; $(BIN)/python $$b; done
 
-# Opt-in compiled build: the pure, strictly typed hot modules (protocols/, the sim's device emulators and physics,
-# the in-memory transport, the servo bus, the state store) compiled in place with mypyc; ~6 min on a 2-core box.
-# `make run` / `make test` then use them too (the .so files shadow the .py); aet-run refuses a stale build.
-# `make clean-compiled` (or `make clean`) returns to pure Python.
-fast: $(STAMP)
-	$(BIN)/python -m pip install -q --disable-pip-version-check setuptools  # mypyc comes with mypy ([test])
-	$(BIN)/python tools/mypyc_build.py build
-
-clean-compiled:
-	$(PYTHON) tools/mypyc_build.py clean
-	rm -rf build/mypyc
-
-check-compiled: $(STAMP)
-	$(BIN)/python tools/mypyc_build.py check
-
-clean: clean-compiled
+clean:
 	rm -rf $(VENV) .mypy_cache .ruff_cache .hypothesis build *.egg-info

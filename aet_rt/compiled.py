@@ -1,4 +1,4 @@
-"""Detect a stale opt-in compiled tree (``make fast``, tools/mypyc_build.py) before anything imports it.
+"""Detect a stale compiled tree (tools/mypyc_build.py, experimental) before anything runs from it.
 
 Python imports ``x.cpython-311-*.so`` in preference to ``x.py`` in the same directory, so after editing a
 compiled module's source the old machine code keeps running, silently — in every process using this checkout,
@@ -81,4 +81,4 @@ def refuse_stale(root: Path = ROOT) -> str | None:
         return None
     shown = "\n  ".join(reasons[:10]) + ("\n  ..." if len(reasons) > 10 else "")
     return (f"stale compiled modules (mypyc) in {root}:\n  {shown}\n"
-            "rebuild with `make fast` or return to pure Python with `make clean-compiled`")
+            "rebuild with `python tools/mypyc_build.py build` or return to pure Python with `... clean`")

@@ -64,7 +64,7 @@ class _LoopWatch:
 
 
 def pytest_sessionstart(session: pytest.Session) -> None:
-    # A stale opt-in compiled module (make fast) would be tested in place of its edited source, silently.
+    # A stale compiled module (tools/mypyc_build.py) would be tested in place of its edited source, silently.
     if (refusal := refuse_stale()) is not None:
         pytest.exit(refusal, returncode=2)
 

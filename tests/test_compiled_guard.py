@@ -45,7 +45,7 @@ def test_source_newer_than_its_extension_is_stale(tmp_path: Path) -> None:
     os.utime(src, (3_000, 3_000))
     assert stale_reasons(tmp_path) == ["protocols/codec.py was modified after it was compiled"]
     refusal = refuse_stale(tmp_path)
-    assert refusal is not None and "make clean-compiled" in refusal
+    assert refusal is not None and "mypyc_build.py build" in refusal
 
 
 def test_edit_that_kept_an_old_mtime_is_caught_by_the_hash(tmp_path: Path) -> None:

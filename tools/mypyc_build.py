@@ -1,13 +1,16 @@
-"""Opt-in compiled build: compile the pure, strictly typed hot modules with mypyc, in place.
+"""Experimental compiled build: compile the pure, strictly typed hot modules with mypyc, in place.
+
+Measured (session 3, 2-core VM): no gain worth its cost on the in-process virtual sim (simcpu 2.08 vs 2.15
+CPU-s per sim-s with protocols/ compiled, 2.54 vs 2.58 with the aet_rt modules below too; log sha unchanged)
+for a 5-28 min build; the protocol parsers alone gain 1.2-2.7x (tools/bench/protocols.py). Kept as the
+reproducible record of what compiles and what does not, not wired into make.
 
 ``python tools/mypyc_build.py build`` writes one ``<module>.cpython-*.so`` next to each listed ``.py`` (Python's
 import system prefers the extension module over the source in the same directory) plus the group's shared
 library at the repository root, and a manifest of the sources' sha256 taken *before* compiling.
 ``python tools/mypyc_build.py clean`` removes every one of them; ``check`` reports stale ones
-(:mod:`aet_rt.compiled` runs the same check at ``aet-run`` start-up and refuses to run a stale tree).
-
-Default ``make run`` / ``make test`` never build anything: the compiled tree is opt-in (``make fast``).
-Build products (.so, .c, build/) are never committed (see .gitignore).
+(:mod:`aet_rt.compiled` runs the same check at ``aet-run`` and pytest start-up and refuses a stale tree).
+Build products (.so, build/) are never committed (see .gitignore).
 """
 
 from __future__ import annotations

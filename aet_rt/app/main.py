@@ -109,7 +109,7 @@ def _main(argv: list[str] | None) -> int:
     from aet_rt.transport import OpenFailed
 
     args = _parser().parse_args(argv)
-    # A stale opt-in compiled module (make fast) would run old code in place of its edited source, silently.
+    # A stale compiled module (tools/mypyc_build.py) would run old code in place of its edited source, silently.
     if (refusal := refuse_stale()) is not None:
         print(f"aet-run: {refusal}", file=sys.stderr)
         return 2
