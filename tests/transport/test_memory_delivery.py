@@ -14,7 +14,9 @@ BYTE_230K = 10 / 230400
 
 
 def _timers(loop: asyncio.AbstractEventLoop) -> int:
-    return sum(1 for h in loop._scheduled if not h.cancelled())  # type: ignore[attr-defined]
+    # VirtualTimeLoop's heap holds float deadlines (_Due) with the TimerHandle attached as .handle
+    scheduled = loop._scheduled  # type: ignore[attr-defined]
+    return sum(1 for due in scheduled if not getattr(due, "handle", due).cancelled())
 
 
 async def _arrivals(endpoint: MemoryEndpoint, n_bytes: int) -> list[tuple[float, bytes]]:
