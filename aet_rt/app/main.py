@@ -80,6 +80,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--demo", action="store_true", help="fly the demo: take off, hover, swing the arm, land")
     p.add_argument("--command-port", type=_port, default=None, metavar="PORT",
                    help="operator commands as JSON lines on tcp://127.0.0.1:PORT (see aet_rt/control/commands.py)")
+    p.add_argument("--event-loop", choices=["auto", "uvloop", "asyncio"], default="auto",
+                   help="event loop of a real-clock run: uvloop (compiled, a fraction of asyncio's CPU per wake-up), "
+                        "asyncio's own, or auto = uvloop when installed (default). The simulated vehicle always runs "
+                        "on asyncio's loop on virtual time")
     p.add_argument("--log", type=Path, default=None, metavar="FILE",
                    help="write the event/status log to FILE (replaced) instead of stdout")
     return p
@@ -106,6 +110,7 @@ def _main(argv: list[str] | None) -> int:
     from aet_rt.compiled import refuse_stale
     from aet_rt.config import ConfigError, load_config
     from aet_rt.runtime import run_virtual
+    from aet_rt.runtime.event_loop import EventLoopUnavailable
     from aet_rt.transport import OpenFailed
 
     args = _parser().parse_args(argv)
@@ -140,9 +145,14 @@ def _main(argv: list[str] | None) -> int:
     try:
         if cfg.sim is not None:
             return run_virtual(_run(cfg, args, out, virtual=True, paced=paced), pace=1.0 if paced else None)
-        import asyncio
+        from aet_rt.runtime.event_loop import choose_real_loop, run_real
 
-        return asyncio.run(_run(cfg, args, out, virtual=False, paced=False))
+        choice = choose_real_loop(args.event_loop)
+        args.loop_description = choice.description
+        return run_real(_run(cfg, args, out, virtual=False, paced=False), choice)
+    except EventLoopUnavailable as exc:
+        print(f"aet-run: {exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         return 0
     except OpenFailed as exc:
@@ -177,7 +187,7 @@ async def _run(cfg: AetConfig, args: argparse.Namespace, out: TextIO, *, virtual
         for line in report.lines():
             daemon.log.write(f"realtime: {line}")
         daemon.log.write(f"realtime: master tick lead {lead * 1e6:.0f} µs")
-    mode = "vehicle, real clock"
+    mode = f"vehicle, real clock, {getattr(args, 'loop_description', 'asyncio')}"
     if virtual:
         mode = "simulated vehicle, virtual clock paced by the wall clock" if paced else (
             "simulated vehicle, virtual clock, as fast as the CPU allows")

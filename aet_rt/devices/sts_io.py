@@ -57,6 +57,11 @@ class Reply:
 Outcome = Reply | Miss
 
 
+# a reply timer firing less than this before its deadline is on time: float error of loop time + remaining
+_EARLY_S = 1e-6
+_REARM_S = 1e-3
+
+
 class _Collection:
     """One collect's progress: outcomes so far, the next unresolved position and its deadline's anchor."""
 
@@ -318,7 +323,15 @@ class StsIo:
             except LinkClosed as exc:
                 c.done.set_exception(exc)
                 return
-            self._miss_next(c, c.anchor + self._slots_s(c) + self.margin_s)
+            deadline = c.anchor + self._slots_s(c) + self.margin_s
+            remaining = deadline - self.clock.now()
+            # early (by more than float error): uvloop rounds a timer to the nearest ms of its cached loop time, and
+            # runs one due in under 0.5 ms at once; so wait at least a whole ms more (late, as asyncio's loop is)
+            if remaining > _EARLY_S:
+                loop = asyncio.get_running_loop()
+                c.timer = loop.call_at(loop.time() + max(remaining, _REARM_S), self._expire, c)
+                return
+            self._miss_next(c, deadline)
             while c.nxt < c.n and c.outcomes[c.nxt] is not None:
                 c.nxt += 1
         self._resume(c)

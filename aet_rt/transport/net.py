@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
-from typing import Any
+from typing import Any, cast
 
 from aet_rt.transport import registry
 from aet_rt.transport.base import LinkInfo, LinkKind
@@ -44,10 +44,11 @@ class TcpLink(LinkBase):
         self._bind(transport)
 
     def _bind(self, transport: asyncio.BaseTransport) -> None:
-        assert isinstance(transport, asyncio.Transport)
-        self._transport = transport
-        transport.set_write_buffer_limits(high=0)  # pause_writing whenever bytes wait: drain() = all accepted
-        self._rx.set_flow_control(transport.pause_reading, transport.resume_reading)
+        # a stream transport, though not always an asyncio.Transport subclass (uvloop's TCPTransport is not)
+        stream = cast(asyncio.Transport, transport)
+        self._transport = stream
+        stream.set_write_buffer_limits(high=0)  # pause_writing whenever bytes wait: drain() = all accepted
+        self._rx.set_flow_control(stream.pause_reading, stream.resume_reading)
 
     def _send(self, data: bytes) -> None:
         assert self._transport is not None

@@ -739,3 +739,35 @@ def test_listening_and_reader_task_paths_give_the_same_cycles_stamps_and_counter
     listened, read = scenario(True), scenario(False)
     assert listened == read
     assert any(stale for row in listened[:-2] for _, stale, _ in row)  # the faults did bite
+
+
+def test_a_reply_timer_that_fires_early_waits_out_the_deadline() -> None:
+    """uvloop rounds timers to the nearest ms of its cached loop time, so a reply time-out can fire up to ~1.5 ms
+    before the deadline it was set for (modelled here by rounding the reply timers' delays the same way). A reply
+    arriving inside its margin must still be taken, not counted missing because the timer came early."""
+
+    async def main() -> None:
+        loop = asyncio.get_running_loop()
+        call_at = loop.call_at
+
+        def early_call_at(when: float, callback: Any, *args: Any, **kwargs: Any) -> asyncio.TimerHandle:
+            if getattr(callback, "__name__", "") == "_expire":  # as uvloop: whole ms from a loop time 0.7 ms stale
+                now = loop.time() - 0.0007
+                when = now + round((when - now) * 1000.0) / 1000.0
+            return call_at(when, callback, *args, **kwargs)
+
+        async with ServoRig() as rig:
+            _present(rig)
+            rig.start()
+            await rig.cycles(1)
+            loop.call_at = early_call_at  # type: ignore[method-assign]
+            rig.servos[6].set_present(position=610)
+            # the last reply (no later reply overtakes it), 0.2 ms late: inside the 0.3 ms margin
+            rig.fake.faults[6] = Fault(delay_s=0.0002, times=1, only=Instruction.SYNC_READ)
+            await rig.cycles(1)
+            fb = rig.store.snapshot().servos[5].value
+            assert not fb.stale and fb.position_rad == pytest.approx(610 * STEP)
+            counters = rig.bus.health().counters
+            assert counters.get("late", 0) == 0 and counters.get("missing", 0) == 0, counters
+
+    run_virtual(main())

@@ -183,6 +183,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--config", type=Path, default=ROOT / "configs" / "hil.yaml")
     ap.add_argument("--fallback", action="store_true", help="in-process sim (configs/sim.yaml --real-time)")
+    ap.add_argument("--event-loop", choices=["auto", "uvloop", "asyncio"], default="auto",
+                    help="aet-run's event loop (default: auto = uvloop when installed); aet-hil keeps asyncio's")
     args = ap.parse_args(argv)
     result: dict[str, Any] = {"bench": "runtime", "seconds": args.seconds, "load_average_1min_before":
                               os.getloadavg()[0]}
@@ -196,7 +198,8 @@ def main(argv: list[str] | None = None) -> int:
     else:
         config = args.config.resolve()
         result["mode"] = f"aet-run --config {config.relative_to(ROOT)} against aet-hil in another process"
-        extra = []
+        extra = ["--event-loop", args.event_loop]
+        result["event_loop"] = args.event_loop
         try:
             hil = start_hil(config, args.seconds)
         except RuntimeError as exc:
