@@ -148,8 +148,7 @@ def _main(argv: list[str] | None) -> int:
         from aet_rt.runtime.event_loop import choose_real_loop, run_real
 
         choice = choose_real_loop(args.event_loop)
-        args.loop_description = choice.description
-        return run_real(_run(cfg, args, out, virtual=False, paced=False), choice)
+        return run_real(_run(cfg, args, out, virtual=False, paced=False, loop_name=choice.description), choice)
     except EventLoopUnavailable as exc:
         print(f"aet-run: {exc}", file=sys.stderr)
         return 2
@@ -164,7 +163,9 @@ def _main(argv: list[str] | None) -> int:
             out.close()
 
 
-async def _run(cfg: AetConfig, args: argparse.Namespace, out: TextIO, *, virtual: bool, paced: bool) -> int:
+async def _run(
+    cfg: AetConfig, args: argparse.Namespace, out: TextIO, *, virtual: bool, paced: bool, loop_name: str = ""
+) -> int:
     from aet_rt.app.daemon import Daemon
     from aet_rt.runtime import Clock, RealClock, VirtualClock, request_realtime
 
@@ -187,7 +188,7 @@ async def _run(cfg: AetConfig, args: argparse.Namespace, out: TextIO, *, virtual
         for line in report.lines():
             daemon.log.write(f"realtime: {line}")
         daemon.log.write(f"realtime: master tick lead {lead * 1e6:.0f} µs")
-    mode = f"vehicle, real clock, {getattr(args, 'loop_description', 'asyncio')}"
+    mode = f"vehicle, real clock, {loop_name}"
     if virtual:
         mode = "simulated vehicle, virtual clock paced by the wall clock" if paced else (
             "simulated vehicle, virtual clock, as fast as the CPU allows")
