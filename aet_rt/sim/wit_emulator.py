@@ -13,6 +13,7 @@ from __future__ import annotations
 import asyncio
 import datetime as _dt
 import math
+import struct
 from collections.abc import Callable
 
 from aet_rt.sim.uart import resample
@@ -30,7 +31,11 @@ from protocols.witmotion import (
 )
 from protocols.witmotion.commands import CommandParser
 from protocols.witmotion.frames import (
+    ACC_G_PER_LSB,
+    ANGLE_DEG_PER_LSB,
     FRAME_SIZE,
+    HEADER,
+    RATE_DPS_PER_LSB,
     FrameType,
     GpsAccuracyFrame,
     GpsPositionFrame,
@@ -83,6 +88,48 @@ _BUILDERS: dict[FrameType, Callable[[ImuSample], WitFrame]] = {
     FrameType.GPS_POSITION: lambda s: GpsPositionFrame((0, 0)),
     FrameType.GPS_VELOCITY: lambda s: GpsVelocityFrame((0, 0, 0)),
 }
+
+
+def frame_bytes(kind: FrameType, s: ImuSample) -> bytes:
+    """``encode_frame(frame_for(kind, s))``: the four-word frames straight from the sample (3 IMUs × 4 frames at
+    200 Hz; the frame object and its builder's checks cost more than the bytes). Anything the fast path cannot
+    take (a non-finite or out-of-range value) goes the builder's way, which raises as before."""
+    words = _FAST_WORDS.get(kind)
+    if words is not None:
+        try:
+            head = _HEAD.pack(HEADER, kind, *words(s))
+        except (ValueError, OverflowError, struct.error):
+            pass
+        else:
+            return head + bytes((sum(head) & 0xFF,))
+    return encode_frame(frame_for(kind, s))
+
+
+_HEAD = struct.Struct("<BB4h")  # header, type, the frame's four int16 words (encode_frame adds the checksum)
+_Q_LSB = 1.0 / 32768.0
+_VERSION_WORD = FIRMWARE_VERSION - 0x10000 if FIRMWARE_VERSION > 0x7FFF else FIRMWARE_VERSION
+
+
+def _quaternion_word(v: float) -> int:
+    raw = round(v / _Q_LSB)
+    return 32767 if raw == 32768 else raw  # exactly +1 saturates, as quaternion_frame does
+
+
+# The raw words protocols.witmotion.build computes (round(value / LSB), the same divisions), without its checks:
+# round() raises for NaN/inf and the int16 pack for a value out of range, and then frame_bytes falls back.
+_FAST_WORDS: dict[FrameType, Callable[[ImuSample], tuple[int, int, int, int]]] = {
+    FrameType.ACCELERATION: lambda s: (round(s.acc_g[0] / ACC_G_PER_LSB), round(s.acc_g[1] / ACC_G_PER_LSB),
+                                       round(s.acc_g[2] / ACC_G_PER_LSB), round(s.temperature_c / 0.01)),
+    FrameType.ANGULAR_RATE: lambda s: (round(s.gyro_dps[0] / RATE_DPS_PER_LSB), round(s.gyro_dps[1] / RATE_DPS_PER_LSB),
+                                       round(s.gyro_dps[2] / RATE_DPS_PER_LSB), round(s.temperature_c / 0.01)),
+    FrameType.ANGLE: lambda s: (round(((s.angles_deg[0] + 180.0) % 360.0 - 180.0) / ANGLE_DEG_PER_LSB),
+                                round(((s.angles_deg[1] + 180.0) % 360.0 - 180.0) / ANGLE_DEG_PER_LSB),
+                                round(((s.angles_deg[2] + 180.0) % 360.0 - 180.0) / ANGLE_DEG_PER_LSB), _VERSION_WORD),
+    FrameType.QUATERNION: lambda s: (_quaternion_word(s.quaternion_wxyz[0]), _quaternion_word(s.quaternion_wxyz[1]),
+                                     _quaternion_word(s.quaternion_wxyz[2]), _quaternion_word(s.quaternion_wxyz[3])),
+    FrameType.MAGNETIC: lambda s: (round(s.mag_lsb[0] / 1.0), round(s.mag_lsb[1] / 1.0), round(s.mag_lsb[2] / 1.0),
+                                   round(s.temperature_c / 0.01)),
+}  # fmt: skip
 
 
 class _Port:
@@ -227,7 +274,7 @@ class WitStreamEmulator:
         self.counters.frames_sent += fit
         self.counters.frames_dropped += len(kinds) - fit
         if fit:
-            data = b"".join([encode_frame(frame_for(k, sample)) for k in kinds[:fit]])
+            data = b"".join([frame_bytes(k, sample) for k in kinds[:fit]])
             self.port.send_at(now, data)
 
 
