@@ -155,14 +155,30 @@ class WitDevice:
         n = self.noise
         self.accel_bias_g = rng.normal(0.0, 1.0, 3) * n.accel_bias_g
         self.gyro_bias_dps = rng.normal(0.0, 1.0, 3) * n.gyro_bias_dps
-        self.registers = _default_registers()
-        self.saved = list(self.registers)
+        self._registers = _default_registers()
+        self._unstored: ImuSample | None = None  # the last sample while its data registers are not yet filled in
+        self.saved = list(self._registers)
         self.unlocked_until = -math.inf
         self.faults = ImuFaults()
         self.read_requests: list[int] = []  # READADDR starts waiting for a 0x5F reply
         self.last: ImuSample | None = None
         self.yaw_offset_deg = 0.0
         self.on_save_baud: int | None = None
+
+    @property
+    def registers(self) -> list[int]:
+        """The register file (a list, written in place). The last sample's outputs are mirrored into the data
+        registers here, on the first access after it, not at every sample: 3 IMUs stream at 200 Hz and nothing
+        reads them on the way (the stream's own reads, below, are of configuration registers only)."""
+        if self._unstored is not None:
+            sample, self._unstored = self._unstored, None
+            self._store(sample)
+        return self._registers
+
+    @registers.setter
+    def registers(self, value: list[int]) -> None:
+        self._unstored = None  # a whole new file (factory reset, restart) replaces the pending outputs too
+        self._registers = value
 
     # -- configuration -----------------------------------------------------------------------------------------
     def configure(self, rsw: int, rrate: int, baud_code: int, address: int) -> None:
@@ -176,12 +192,12 @@ class WitDevice:
 
     @property
     def content_mask(self) -> int:
-        return self.registers[_RSW]
+        return self._registers[_RSW]  # a configuration register: the pending outputs do not touch it
 
     @property
     def rate_hz(self) -> float | None:
         """Output rate, None when off (RRATE OFF, SINGLE after its one set)."""
-        return _RATE_BY_CODE.get(self.registers[_RRATE])
+        return _RATE_BY_CODE.get(self._registers[_RRATE])
 
     @property
     def baud(self) -> int:
@@ -269,7 +285,7 @@ class WitDevice:
         # Scalar arithmetic: numpy/scipy per-call overhead on 3-vectors cost ~10× the arithmetic here.
         n, rng = self.noise, self.rng
         i = disk - 1
-        regs = self.registers
+        regs = self._registers  # only the offset registers are read: the pending outputs do not touch them
         # one draw for the three noise vectors: the same stream as three draws of 3 (a Generator fills in order)
         draw = rng.standard_normal(9 if n.angle_noise_deg > 0.0 else 6).tolist()
         # the offsets are register words as int16; min/max written as the comparisons they make (calls cost more)
@@ -313,14 +329,13 @@ class WitDevice:
             temperature_c=25.0,
             height_m=height_m,
         )
-        self.last = sample
-        self._store(sample)
+        self.last = self._unstored = sample
         return sample
 
     def _store(self, s: ImuSample) -> None:
         """Mirror the outputs into the data registers (READADDR and Modbus reads return these): each value in LSB,
         rounded, saturated to int16, stored as a word (_word16 once, inlined: one loop over 14 words)."""
-        regs = self.registers
+        regs = self._registers
         a, g, q = s.acc_g, s.gyro_dps, s.quaternion_wxyz
         r, p, y = (((v + 180.0) % 360.0 - 180.0) / _ANGLE_LSB_DEG for v in s.angles_deg)
         top = 32767 / 32768
