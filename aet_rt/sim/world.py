@@ -236,7 +236,8 @@ class World:
 
     def _arm_step(self) -> None:
         dt = self.arm_dt
-        R_IB = _mul(mat3(self.quad.state.attitude), self._R_VB)
+        att = mat3(self.quad.state.attitude)  # the airframe does not move during the arm step: one read for both
+        R_IB = _mul(att, self._R_VB)
         g_base = (-R_IB[6], -R_IB[7], -R_IB[8])  # R_IB^T (0, 0, −1): g's direction in B
         # reel_displacements_m on plain floats (the same products), then the calibrated map as before
         d = [0.0] * 6
@@ -253,7 +254,7 @@ class World:
             motor.step(dt, shaft)
         self._disk_R_b, self._disk_p_b, com_b = arm_frames_scalar(self.arm.w, self._arm_constants)
         self.arm_load = self._arm_load(self._to_v_scalar(*com_b))
-        self._record_disks()
+        self._record_disks(att, R_IB)
 
     def advance(self, seconds: float) -> None:
         """Step ``round(seconds / dt)`` times (tests and offline runs)."""
@@ -294,17 +295,21 @@ class World:
         self._com_hist = [c, prev]
         return ArmLoad(self.model.mass_kg, np.array(c), np.array(accel))
 
-    def _record_disks(self) -> None:
+    def _record_disks(self, att: Mat3 | None = None, R_IB: Mat3 | None = None) -> None:
         """End-disk rotations and world positions now (scalar: numpy's per-call overhead on 3×3 algebra dominated
-        it); their differences become rates and specific forces only when :attr:`end_disks` is read."""
+        it); their differences become rates and specific forces only when :attr:`end_disks` is read. ``att``,
+        ``R_IB``: the airframe's attitude and R_I^B if the caller has them (the arm step)."""
         s = self.quad.state
-        att = mat3(s.attitude)
-        R_IB = _mul(att, self._R_VB)
+        if att is None or R_IB is None:
+            att = mat3(s.attitude)
+            R_IB = _mul(att, self._R_VB)
         ox, oy, oz = s.position_m.tolist()
         R = [_mul(_mul(R_IB, Rb), mount) for Rb, mount in zip(self._disk_R_b, self._mounts_scalar, strict=True)]
+        R_VB, (tx, ty, tz) = self._R_VB, self._t_VB
         p: list[Vec3] = []
-        for pb in self._disk_p_b:
-            dx, dy, dz = _mv(att, *self._to_v_scalar(*pb))
+        for px, py, pz in self._disk_p_b:
+            vx, vy, vz = _mv(R_VB, px, py, pz)  # _to_v_scalar, inlined
+            dx, dy, dz = _mv(att, vx + tx, vy + ty, vz + tz)
             p.append((ox + dx, oy + dy, oz + dz))
         hist = self._disk_hist  # newest first; the first record stands in for the two before it (at rest)
         hist[:] = [(R, p)] * 3 if not hist else [(R, p), hist[0], hist[1]]
