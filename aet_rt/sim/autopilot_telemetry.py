@@ -26,6 +26,9 @@ IMU_NOISE = {"accel": 0.02, "gyro": 0.002, "mag": 0.002}  # 1σ, SI units / gaus
 _NOISE_ACCEL, _NOISE_GYRO, _NOISE_MAG = IMU_NOISE["accel"], IMU_NOISE["gyro"], IMU_NOISE["mag"]
 _MAG_ENU = (float(MAG_NED_GAUSS[1]), float(MAG_NED_GAUSS[0]), -float(MAG_NED_GAUSS[2]))
 Vec3 = tuple[float, float, float]
+# IMU noise is drawn this many values at a time: the same stream as nine per message (a Generator fills in
+# order), without a numpy call per SCALED_IMU (1 kHz). The generator serves nothing else.
+_NOISE_BLOCK = 9 * 128
 
 # Default stream intervals (s) a PX4 "onboard" link starts with; None = off until requested.
 DEFAULT_INTERVALS: dict[str, float | None] = {
@@ -105,6 +108,8 @@ class Telemetry:
         self.modes = modes
         self.info = info
         self._rng = rng
+        self._noise: list[float] = []
+        self._noise_at = 0
         self.origin = core.quad.state.position_m.copy()  # the local NED frame's origin: where the board booted
         self._builders: dict[str, Any] = {}
 
@@ -130,7 +135,11 @@ class Telemetry:
     def _imu_scalar(self) -> tuple[Vec3, Vec3, Vec3]:
         """Accel (m/s², FRD), gyro (rad/s, FRD), mag (gauss, FRD) with noise; scalar (SCALED_IMU runs at 1 kHz)."""
         s = self.core.quad.state
-        n = self._rng.standard_normal(9).tolist()
+        k = self._noise_at
+        if k + 9 > len(self._noise):
+            self._noise, k = self._rng.standard_normal(_NOISE_BLOCK).tolist(), 0
+        self._noise_at = k + 9
+        n = self._noise[k : k + 9]
         ka, kg, km = _NOISE_ACCEL, _NOISE_GYRO, _NOISE_MAG
         fx, fy, fz = s.specific_force_m_s2.tolist()
         wx, wy, wz = s.rates_rad_s.tolist()
