@@ -15,6 +15,14 @@ import numpy as np
 
 from aet_rt.sim.servo_motor import MotorMode, ServoFault, ServoMotor
 from aet_rt.sim.sts_memory import ServoMemory
+from aet_rt.sim.sts_present import (
+    PRESENT_SPANS,
+    STATUS_ADDRESS,
+    STATUS_LENGTH,
+    STATUS_LIMITS,
+    STATUS_PACK,
+    present_span,
+)
 from protocols.sts.packets import (
     BROADCAST_ID,
     Instruction,
@@ -39,12 +47,7 @@ _ERRORS = [ServoError(bits) for bits in range(0x80)]
 # (id, error bits, data length) → (status frame without data and checksum, sum of its checksummed bytes)
 _STATUS_HEADS: dict[tuple[int, int, int], tuple[bytes, int]] = {}
 _ID, _BAUD, _RETURN_DELAY, _PHASE = (_byte_register(n) for n in ("id", "baud_rate", "return_delay", "phase"))
-_PRESENT = ("present_position", "present_speed", "present_load", "present_voltage", "present_temperature",
-            "servo_status", "moving", "current_goal_position", "present_current")  # fmt: skip
 STEPS_PER_TURN = 4096
-# (value index in _PRESENT, address, size, sign bit, raw min, raw max) per register a read covers
-_Layout = tuple[int, int, int, int | None, int, int]
-_PRESENT_SPANS: dict[tuple[int, int], tuple[_Layout, ...]] = {}
 
 
 def _signed_word_register(name: str) -> tuple[int, int]:
@@ -58,18 +61,9 @@ _OFFSET_ADDRESS, _OFFSET_SIGN = _signed_word_register("offset")
 _GOAL_SPEED_ADDRESS, _GOAL_SPEED_SIGN = _signed_word_register("goal_speed")
 # baud register code → bit/s (0 off the table): one index per bus packet instead of a length check
 _BAUD_BY_CODE = tuple(BAUD_RATES[c] if c < len(BAUD_RATES) else 0 for c in range(256))
-
-
-def _present_span(address: int, length: int) -> tuple[_Layout, ...]:
-    """The present-value registers a read of ``length`` bytes at ``address`` covers, with the index of each one's
-    value in _PRESENT (cached per span; empty if it covers none)."""
-    key = (address, length)
-    found = _PRESENT_SPANS.get(key)
-    if found is None:
-        hit = [k for k, n in enumerate(_PRESENT) if BY_NAME[n].address < address + length and BY_NAME[n].end > address]
-        found = _PRESENT_SPANS[key] = tuple((k, r.address, r.size, r.sign_bit, r.raw_min, r.raw_max) for k, r in
-                                            ((k, BY_NAME[_PRESENT[k]]) for k in hit))  # fmt: skip
-    return found
+# module constants for _pull_status_block: (raw min, raw max, sign bit) of position, speed, load, voltage, temperature
+(_POS_LO, _POS_HI, _POS_BIT), (_SPD_LO, _SPD_HI, _SPD_BIT), (_LOAD_LO, _LOAD_HI, _LOAD_BIT), (_VOLT_LO, _VOLT_HI, _), \
+    (_TEMP_LO, _TEMP_HI, _) = STATUS_LIMITS  # fmt: skip
 
 
 @dataclass(slots=True)
@@ -285,9 +279,12 @@ class ServoEmulator:
         """Present values from the motor into the registers a read of ``length`` bytes at ``address`` covers (the
         others are refreshed by the read that covers them). Only the covered values are computed and their bytes
         set one by one: six servos at 500 Hz, where to_bytes and slice assignment cost more than the values."""
-        span = _PRESENT_SPANS.get((address, length))
+        if address == STATUS_ADDRESS and length == STATUS_LENGTH:
+            self._pull_status_block()
+            return
+        span = PRESENT_SPANS.get((address, length))
         if span is None:
-            span = _present_span(address, length)
+            span = present_span(address, length)
         if not span:
             return
         s, live = self.motor.state, self.memory.live
@@ -322,6 +319,30 @@ class ServoEmulator:
             else:
                 live[address] = value & 0xFF
                 live[address + 1] = value >> 8
+
+    def _pull_status_block(self) -> None:
+        """:meth:`_pull_present` of the driver's 500 Hz read (its five values), without the per-register loop: the
+        same values, clamps and sign-magnitude words, packed at once (0.88 → 0.56 µs)."""
+        s, live = self.motor.state, self.memory.live
+        word = live[_OFFSET_ADDRESS] | live[_OFFSET_ADDRESS + 1] << 8  # memory.get("offset"), inlined
+        if word >> _OFFSET_SIGN & 1:
+            word = -(word & ~(1 << _OFFSET_SIGN))
+        pos = round(s.position_steps) - (word + self._turn_offset)
+        pos = _POS_LO if pos < _POS_LO else _POS_HI if pos > _POS_HI else pos
+        speed = round(s.speed_steps_s / (SPEED_UNIT_FINE if live[_PHASE] & 0x04 else SPEED_UNIT_COARSE))
+        speed = _SPD_LO if speed < _SPD_LO else _SPD_HI if speed > _SPD_HI else speed
+        load = round(s.load_permille)
+        load = _LOAD_LO if load < _LOAD_LO else _LOAD_HI if load > _LOAD_HI else load
+        volt = round(s.voltage_v * 10.0)
+        temp = round(s.temperature_c)
+        STATUS_PACK.pack_into(
+            live, STATUS_ADDRESS,
+            (1 << _POS_BIT) | -pos if pos < 0 else pos,
+            (1 << _SPD_BIT) | -speed if speed < 0 else speed,
+            (1 << _LOAD_BIT) | -load if load < 0 else load,
+            _VOLT_LO if volt < _VOLT_LO else _VOLT_HI if volt > _VOLT_HI else volt,
+            _TEMP_LO if temp < _TEMP_LO else _TEMP_HI if temp > _TEMP_HI else temp,
+        )  # fmt: skip
 
     def _recentre(self, position: int) -> None:
         """Make the present position read ``position`` by moving the offset (EEPROM) and the whole-turn count."""
