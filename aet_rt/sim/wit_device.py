@@ -79,8 +79,8 @@ def euler_zyx_deg(R: FloatArray) -> tuple[float, float, float]:
 
 _Mat3 = tuple[float, float, float, float, float, float, float, float, float]
 # plain ints, not IntEnum members: list indexing by an IntEnum goes through __index__ (these run per sample)
-_ACC_OFFSETS = tuple(int(r) for r in (Register.AXOFFSET, Register.AYOFFSET, Register.AZOFFSET))
-_GYRO_OFFSETS = tuple(int(r) for r in (Register.GXOFFSET, Register.GYOFFSET, Register.GZOFFSET))
+_AXO, _AYO, _AZO = tuple(int(r) for r in (Register.AXOFFSET, Register.AYOFFSET, Register.AZOFFSET))
+_GXO, _GYO, _GZO = tuple(int(r) for r in (Register.GXOFFSET, Register.GYOFFSET, Register.GZOFFSET))
 _RRATE, _BAUD, _RSW = int(Register.RRATE), int(Register.BAUD), int(Register.RSW)
 _RATE_BY_CODE: dict[int, float] = {int(v): hz for hz, v in OUTPUT_RATE_HZ.items()}
 _BPS_BY_CODE: dict[int, int] = {int(b): b.bits_per_second for b in BaudRate}
@@ -291,14 +291,14 @@ class WitDevice:
         # the offsets are register words as int16; min/max written as the comparisons they make (calls cost more)
         fx, fy, fz = truth.specific_force_m_s2[i].tolist()
         bx, by, bz = self.accel_bias_g.tolist()
-        wx, wy, wz = (regs[r] for r in _ACC_OFFSETS)
+        wx, wy, wz = regs[_AXO], regs[_AYO], regs[_AZO]  # indexed, not a generator: it cost more than the reads
         k = n.accel_noise_g
         ax = fx / STANDARD_GRAVITY + bx - (wx - 0x10000 if wx & 0x8000 else wx) * _ACC_LSB_G + draw[0] * k
         ay = fy / STANDARD_GRAVITY + by - (wy - 0x10000 if wy & 0x8000 else wy) * _ACC_LSB_G + draw[1] * k
         az = fz / STANDARD_GRAVITY + bz - (wz - 0x10000 if wz & 0x8000 else wz) * _ACC_LSB_G + draw[2] * k
         fx, fy, fz = truth.rate_rad_s[i].tolist()
         bx, by, bz = self.gyro_bias_dps.tolist()
-        wx, wy, wz = (regs[r] for r in _GYRO_OFFSETS)
+        wx, wy, wz = regs[_GXO], regs[_GYO], regs[_GZO]
         k = n.gyro_noise_dps
         gx = math.degrees(fx) + bx - (wx - 0x10000 if wx & 0x8000 else wx) * _GYRO_LSB_DPS + draw[3] * k
         gy = math.degrees(fy) + by - (wy - 0x10000 if wy & 0x8000 else wy) * _GYRO_LSB_DPS + draw[4] * k
