@@ -79,8 +79,8 @@ def euler_zyx_deg(R: FloatArray) -> tuple[float, float, float]:
 
 _Mat3 = tuple[float, float, float, float, float, float, float, float, float]
 # plain ints, not IntEnum members: list indexing by an IntEnum goes through __index__ (these run per sample)
-_ACC_OFFSETS = tuple(int(r) for r in (Register.AXOFFSET, Register.AYOFFSET, Register.AZOFFSET))
-_GYRO_OFFSETS = tuple(int(r) for r in (Register.GXOFFSET, Register.GYOFFSET, Register.GZOFFSET))
+_AXO, _AYO, _AZO = tuple(int(r) for r in (Register.AXOFFSET, Register.AYOFFSET, Register.AZOFFSET))
+_GXO, _GYO, _GZO = tuple(int(r) for r in (Register.GXOFFSET, Register.GYOFFSET, Register.GZOFFSET))
 _RRATE, _BAUD, _RSW = int(Register.RRATE), int(Register.BAUD), int(Register.RSW)
 _RATE_BY_CODE: dict[int, float] = {int(v): hz for hz, v in OUTPUT_RATE_HZ.items()}
 _BPS_BY_CODE: dict[int, int] = {int(b): b.bits_per_second for b in BaudRate}
@@ -155,14 +155,30 @@ class WitDevice:
         n = self.noise
         self.accel_bias_g = rng.normal(0.0, 1.0, 3) * n.accel_bias_g
         self.gyro_bias_dps = rng.normal(0.0, 1.0, 3) * n.gyro_bias_dps
-        self.registers = _default_registers()
-        self.saved = list(self.registers)
+        self._registers = _default_registers()
+        self._unstored: ImuSample | None = None  # the last sample while its data registers are not yet filled in
+        self.saved = list(self._registers)
         self.unlocked_until = -math.inf
         self.faults = ImuFaults()
         self.read_requests: list[int] = []  # READADDR starts waiting for a 0x5F reply
         self.last: ImuSample | None = None
         self.yaw_offset_deg = 0.0
         self.on_save_baud: int | None = None
+
+    @property
+    def registers(self) -> list[int]:
+        """The register file (a list, written in place). The last sample's outputs are mirrored into the data
+        registers here, on the first access after it, not at every sample: 3 IMUs stream at 200 Hz and nothing
+        reads them on the way (the stream's own reads, below, are of configuration registers only)."""
+        if self._unstored is not None:
+            sample, self._unstored = self._unstored, None
+            self._store(sample)
+        return self._registers
+
+    @registers.setter
+    def registers(self, value: list[int]) -> None:
+        self._unstored = None  # a whole new file (factory reset, restart) replaces the pending outputs too
+        self._registers = value
 
     # -- configuration -----------------------------------------------------------------------------------------
     def configure(self, rsw: int, rrate: int, baud_code: int, address: int) -> None:
@@ -176,12 +192,12 @@ class WitDevice:
 
     @property
     def content_mask(self) -> int:
-        return self.registers[_RSW]
+        return self._registers[_RSW]  # a configuration register: the pending outputs do not touch it
 
     @property
     def rate_hz(self) -> float | None:
         """Output rate, None when off (RRATE OFF, SINGLE after its one set)."""
-        return _RATE_BY_CODE.get(self.registers[_RRATE])
+        return _RATE_BY_CODE.get(self._registers[_RRATE])
 
     @property
     def baud(self) -> int:
@@ -269,20 +285,20 @@ class WitDevice:
         # Scalar arithmetic: numpy/scipy per-call overhead on 3-vectors cost ~10× the arithmetic here.
         n, rng = self.noise, self.rng
         i = disk - 1
-        regs = self.registers
+        regs = self._registers  # only the offset registers are read: the pending outputs do not touch them
         # one draw for the three noise vectors: the same stream as three draws of 3 (a Generator fills in order)
         draw = rng.standard_normal(9 if n.angle_noise_deg > 0.0 else 6).tolist()
         # the offsets are register words as int16; min/max written as the comparisons they make (calls cost more)
         fx, fy, fz = truth.specific_force_m_s2[i].tolist()
         bx, by, bz = self.accel_bias_g.tolist()
-        wx, wy, wz = (regs[r] for r in _ACC_OFFSETS)
+        wx, wy, wz = regs[_AXO], regs[_AYO], regs[_AZO]  # indexed, not a generator: it cost more than the reads
         k = n.accel_noise_g
         ax = fx / STANDARD_GRAVITY + bx - (wx - 0x10000 if wx & 0x8000 else wx) * _ACC_LSB_G + draw[0] * k
         ay = fy / STANDARD_GRAVITY + by - (wy - 0x10000 if wy & 0x8000 else wy) * _ACC_LSB_G + draw[1] * k
         az = fz / STANDARD_GRAVITY + bz - (wz - 0x10000 if wz & 0x8000 else wz) * _ACC_LSB_G + draw[2] * k
         fx, fy, fz = truth.rate_rad_s[i].tolist()
         bx, by, bz = self.gyro_bias_dps.tolist()
-        wx, wy, wz = (regs[r] for r in _GYRO_OFFSETS)
+        wx, wy, wz = regs[_GXO], regs[_GYO], regs[_GZO]
         k = n.gyro_noise_dps
         gx = math.degrees(fx) + bx - (wx - 0x10000 if wx & 0x8000 else wx) * _GYRO_LSB_DPS + draw[3] * k
         gy = math.degrees(fy) + by - (wy - 0x10000 if wy & 0x8000 else wy) * _GYRO_LSB_DPS + draw[4] * k
@@ -313,14 +329,13 @@ class WitDevice:
             temperature_c=25.0,
             height_m=height_m,
         )
-        self.last = sample
-        self._store(sample)
+        self.last = self._unstored = sample
         return sample
 
     def _store(self, s: ImuSample) -> None:
         """Mirror the outputs into the data registers (READADDR and Modbus reads return these): each value in LSB,
         rounded, saturated to int16, stored as a word (_word16 once, inlined: one loop over 14 words)."""
-        regs = self.registers
+        regs = self._registers
         a, g, q = s.acc_g, s.gyro_dps, s.quaternion_wxyz
         r, p, y = (((v + 180.0) % 360.0 - 180.0) / _ANGLE_LSB_DEG for v in s.angles_deg)
         top = 32767 / 32768
