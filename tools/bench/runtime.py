@@ -220,6 +220,10 @@ def main(argv: list[str] | None = None) -> int:
     rc, wall, cpu = child["exit_code"], child["wall_s"], child["cpu_s"]
     steal = guest_steal_s() - steal0
     summary = summarise(child["lines"], nominal_rates(config))
+    # the loop aet-run actually ran on (auto may fall back), from its start-up line
+    used = next((ln.split("real clock, ", 1)[1].rstrip(")") for ln in child["lines"] if "real clock, " in ln), None)
+    if used is not None:
+        result["event_loop_used"] = used
     life_pct = 100.0 * cpu / wall if wall > 0 else float("nan")
     steady_pct = child["steady_cpu_percent"]
     cpu_pct = steady_pct if steady_pct is not None else life_pct
