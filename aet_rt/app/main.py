@@ -144,6 +144,9 @@ def _main(argv: list[str] | None) -> int:
         return 2
     try:
         if cfg.sim is not None:
+            if args.event_loop != "auto":
+                print(f"aet-run: note: --event-loop {args.event_loop} applies to real-clock runs; the simulated "
+                      "vehicle runs on asyncio's loop on virtual time", file=sys.stderr)
             return run_virtual(_run(cfg, args, out, virtual=True, paced=paced), pace=1.0 if paced else None)
         from aet_rt.runtime.event_loop import choose_real_loop, run_real
 

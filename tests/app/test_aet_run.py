@@ -93,3 +93,12 @@ def test_demo_flight_through_the_byte_level_stack(tmp_path: Path) -> None:
                      "→ land/active on land", "on landed", "demo: disarm accepted", "speeds zeroed (confirmed)"):
         assert fragment in text, text
     assert "refused" not in text.split("demo complete")[0]
+
+
+def test_an_event_loop_asked_for_a_simulated_run_is_noted_not_silently_ignored(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    log = tmp_path / "sim.log"
+    assert main(["--config", SIM, "--virtual", "--duration", "0.2", "--event-loop", "uvloop", "--log", str(log)]) == 0
+    assert "--event-loop uvloop applies to real-clock runs" in capsys.readouterr().err
+    assert "virtual clock" in log.read_text(encoding="utf-8")
