@@ -256,9 +256,9 @@ class Daemon:
             line = self.status().split("] ", 1)[1]
             wall = self._paced_wall_elapsed()
             if pace is not None and wall is not None:
-                factor = pace.window(self.clock.now(), wall)
-                line += pace.suffix(factor)
-                if pace.suffix(factor) and not pace.warned:
+                suffix = pace.suffix(pace.window(self.clock.now(), wall))
+                line += suffix
+                if suffix and not pace.warned:
                     pace.warned = True
                     self.log.write(SLOW_SIM_NOTE)
             self.log.write(line)

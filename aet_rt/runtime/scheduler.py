@@ -279,7 +279,7 @@ class Scheduler:
         # One clock read per task: each task's end is the next one's start (and the last one's, the tick's end).
         t = now
         cycle = self._cycle
-        due = self._due[index % cycle] if cycle else [t for t in self._tasks if (index - t.phase) % t.divider == 0]
+        due = self._due[index % cycle] if cycle else [k for k in self._tasks if (index - k.phase) % k.divider == 0]
         for task in due:
             if task.enabled:
                 t = self._run_task(task, index, next_deadline, t)
