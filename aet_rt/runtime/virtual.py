@@ -3,14 +3,15 @@
 ``VirtualTimeLoop.time()`` returns virtual seconds. Its selector first polls real file descriptors without
 blocking; if none is ready and a timer is pending, virtual time jumps to that timer's deadline instead of waiting.
 So ``asyncio.sleep``, ``wait_for``, ``timeout``, ``call_at`` and all code built on them run on virtual time,
-deterministically (the loop's own FIFO/heap order decides callback order) and as fast as the CPU allows.
+deterministically (callbacks due at the same instant run in the order they were scheduled) and as fast as the
+CPU allows.
 
 Real file descriptors (pty, UDP) are still polled, but only between jumps (not on iterations that run ready
 callbacks without moving time): data arriving from outside lands at an arbitrary virtual instant, so such tests are
 not deterministic. Use in-memory links on virtual time. The loop's self-pipe (signals' wake-up fd, thread wake-ups)
-is polled at the next jump after something wrote to it. The loop schedules like asyncio's own code, step for step
-(same heap moves, so the same order for timers sharing a deadline), with leaner data structures: see ``_Due``
-and ``VirtualTimeLoop._run_once``. When no timer is pending and nothing is ready, only a thread or process
+is polled at the next jump after something wrote to it. The loop schedules like asyncio's own code, step for step,
+with leaner data structures and one difference: timers sharing a deadline run first-set, first-run (see ``_Due``
+and ``VirtualTimeLoop._run_once``). When no timer is pending and nothing is ready, only a thread or process
 (executor, ``call_soon_threadsafe``) could still wake the loop; it then waits for real, up to ``idle_timeout``
 seconds, and raises ``VirtualTimeError`` (a deadlock).
 """
@@ -20,6 +21,7 @@ from __future__ import annotations
 import asyncio
 import collections
 import contextvars
+import itertools
 import numbers
 import selectors
 import signal
@@ -35,14 +37,14 @@ from aet_rt.runtime.errors import VirtualTimeError
 T = TypeVar("T")
 _Ts = TypeVarTuple("_Ts")
 
-# --- timers: a heap of float keys instead of TimerHandles ---------------------------------------------------------
+# --- timers: a heap of (deadline, sequence, handle) instead of TimerHandles -----------------------------------------
 # asyncio keeps TimerHandles themselves in its heap, so each heap step calls TimerHandle.__lt__ (Python): ~84,000
-# calls per simulated second in the sim. _Due is the deadline as a float with the handle attached, so heapq
-# compares in C. It orders by the deadline alone and with `<` only, exactly like TimerHandle.__lt__, so the heap
-# makes the same moves as asyncio's: timers sharing a deadline still run in the stock loop's (deterministic) order.
-class _Due(float):
-    __slots__ = ("handle",)
-    handle: Any  # the asyncio.TimerHandle; Any because its _scheduled/_cancelled slots are untyped
+# calls per simulated second in the sim. Tuples compare in C. The sequence number makes timers that share a deadline
+# run in the order they were set (FIFO), which asyncio leaves undefined ("it is undefined which will be called
+# first") and its heap of TimerHandles decides by the heap's shape: there, adding or removing one unrelated timer
+# can swap two others that share an instant (a world step and an IMU sample on the same ms), and so change the
+# simulation's bytes. FIFO keeps every other timer's order when one is added or removed.
+_Due = tuple[float, int, Any]  # (deadline, sequence, asyncio.TimerHandle); Any: its slots are untyped
 
 
 # Same thresholds as asyncio's own cleanup of cancelled timers, so the heap is pruned at the same moments.
@@ -176,6 +178,7 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
         self._unpolled_jumps = 0
         # Fixed, not the host's monotonic resolution: same inputs → same callback grouping on every machine.
         self._clock_resolution = 1e-9
+        self._timer_seq = itertools.count()
 
     def time(self) -> float:
         return self._virtual_now
@@ -215,9 +218,7 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
             timer = asyncio.TimerHandle(when, callback, args, self, context)
             if timer._source_traceback:
                 del timer._source_traceback[-1]
-        due = _Due(when)
-        due.handle = timer
-        heappush(self._scheduled, due)
+        heappush(self._scheduled, (when if type(when) is float else float(when), next(self._timer_seq), timer))
         timer._scheduled = True
         return timer  # type: ignore[no-any-return]
 
@@ -258,7 +259,7 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
         self._self_pipe_written = True
 
     def _run_once(self) -> None:
-        """asyncio's ``_run_once`` (same steps, same order) on the ``_Due`` heap, with no selector call when
+        """asyncio's ``_run_once`` (same steps) on the FIFO ``_Due`` heap, with no selector call when
         callbacks are ready (the selector would return at once without polling anyway)."""
         scheduled = self._scheduled
         count = len(scheduled)
@@ -266,17 +267,17 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
             # Many cancelled timers: rebuild the heap without them (asyncio's rule and its heapify).
             kept: list[_Due] = []
             for due in scheduled:
-                if due.handle._cancelled:
-                    due.handle._scheduled = False
+                if due[2]._cancelled:
+                    due[2]._scheduled = False
                 else:
                     kept.append(due)
             heapify(kept)
             self._scheduled = scheduled = kept
             self._timer_cancelled_count = 0
         else:
-            while scheduled and scheduled[0].handle._cancelled:
+            while scheduled and scheduled[0][2]._cancelled:
                 self._timer_cancelled_count -= 1
-                heappop(scheduled).handle._scheduled = False
+                heappop(scheduled)[2]._scheduled = False
 
         ready = self._ready
         if not ready and not self._stopping:
@@ -284,7 +285,7 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
             event_list = None
             if not scheduled:
                 event_list = self._selector.select(None)  # real wait for a thread, or the deadlock error
-            elif scheduled[0] > self._virtual_now:  # else a timer is due now: nothing to wait or jump for
+            elif scheduled[0][0] > self._virtual_now:  # else a timer is due now: nothing to wait or jump for
                 if self._jumps_at_once:
                     # _AutojumpSelector.select's unpaced path, inlined: it runs ~6,000 times per simulated second.
                     # Real fds are polled before each jump, the self-pipe only once something was written to it
@@ -300,16 +301,16 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
                         self._unpolled_jumps = 0
                         event_list = self._selector.poll_now()
                     if not event_list:
-                        self._virtual_now = max(self._virtual_now, scheduled[0].handle._when)
+                        self._virtual_now = max(self._virtual_now, scheduled[0][0])
                 else:
-                    event_list = self._selector.select(min(scheduled[0] - self._virtual_now, _MAX_SELECT_TIMEOUT))
+                    event_list = self._selector.select(min(scheduled[0][0] - self._virtual_now, _MAX_SELECT_TIMEOUT))
             if event_list:
                 self._process_events(event_list)
             event_list = None  # breaks cycles when an exception occurs, as asyncio does
 
         end_time = self._virtual_now + self._clock_resolution
-        while scheduled and scheduled[0] < end_time:
-            handle = heappop(scheduled).handle
+        while scheduled and scheduled[0][0] < end_time:
+            handle = heappop(scheduled)[2]
             handle._scheduled = False
             ready.append(handle)
 
@@ -346,7 +347,7 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
         if self._pace is None:
             return 0.0
         scheduled = self._scheduled
-        target = scheduled[0].handle.when() if scheduled else self._virtual_now + timeout
+        target = scheduled[0][0] if scheduled else self._virtual_now + timeout
         due = self._wall_origin + (target - self._virtual_origin) / self._pace
         return max(0.0, due - time.monotonic())
 
@@ -354,7 +355,7 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
         # Land exactly on the earliest timer's deadline (the loop has already dropped cancelled heads) rather
         # than on now + (when - now), which can miss it by an ulp.
         scheduled = self._scheduled
-        target = scheduled[0].handle.when() if scheduled else self._virtual_now + timeout
+        target = scheduled[0][0] if scheduled else self._virtual_now + timeout
         self._virtual_now = max(self._virtual_now, target)
 
 

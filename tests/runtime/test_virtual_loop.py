@@ -1,13 +1,15 @@
 """VirtualTimeLoop's own scheduling (float-key timer heap, lean handles, lean _run_once) against asyncio's.
 
 The reference loop below is a VirtualTimeLoop running asyncio's stock call_at/call_later/call_soon/_run_once on a
-heap of TimerHandles: the same scenario must give the same trace on both, including the order of timers that share
-a deadline and the pruning of cancelled timers.
+heap of TimerHandles that order by (deadline, order set): the same scenario must give the same trace on both,
+including the order of timers that share a deadline (first set, first run) and the pruning of cancelled timers.
 """
 
 from __future__ import annotations
 
 import asyncio
+import heapq
+import itertools
 import logging
 import os
 import random
@@ -19,11 +21,36 @@ import pytest
 
 from aet_rt.runtime import VirtualClock, VirtualTimeLoop, run_virtual
 
+_SEQ = itertools.count()
+
+
+class _FifoTimerHandle(asyncio.TimerHandle):
+    """asyncio's TimerHandle, ordered by (deadline, creation order): the tie-break VirtualTimeLoop documents."""
+
+    __slots__ = ("_seq",)
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._seq = next(_SEQ)
+
+    def __lt__(self, other: object) -> bool:
+        assert isinstance(other, _FifoTimerHandle)
+        return (self._when, self._seq) < (other._when, other._seq)
+
 
 class _StockLoop(VirtualTimeLoop):
-    """Virtual time, but asyncio's own scheduling code and TimerHandle heap."""
+    """Virtual time, but asyncio's own scheduling code and TimerHandle heap (FIFO among equal deadlines)."""
 
-    call_at = asyncio.BaseEventLoop.call_at  # type: ignore[assignment]
+    def call_at(self, when: Any, callback: Any, *args: Any, context: Any = None) -> asyncio.TimerHandle:
+        # BaseEventLoop.call_at, step for step, with the FIFO handle
+        if when is None:
+            raise TypeError("when cannot be None")
+        self._check_closed()  # type: ignore[attr-defined]
+        timer = _FifoTimerHandle(when, callback, args, self, context)
+        heapq.heappush(self._scheduled, timer)  # type: ignore[misc]
+        timer._scheduled = True  # type: ignore[attr-defined]
+        return timer
+
     call_later = asyncio.BaseEventLoop.call_later  # type: ignore[assignment]
     call_soon = asyncio.BaseEventLoop.call_soon  # type: ignore[assignment]
     _run_once = asyncio.BaseEventLoop._run_once  # type: ignore[attr-defined]
@@ -72,26 +99,38 @@ def test_same_trace_as_asyncios_own_scheduling(seed: int) -> None:
     assert got == expected  # same callbacks, same instants, same order within each instant
 
 
-def test_equal_deadlines_keep_asyncios_heap_order() -> None:
+def test_equal_deadlines_run_in_the_order_they_were_set() -> None:
     order: list[int] = []
     loop = VirtualTimeLoop()
     try:
         for i in range(20):
             loop.call_at(1.0, order.append, i)
+        loop.call_at(0.5, order.append, -1)
+        for i in range(20, 30):
+            loop.call_later(1.0, order.append, i)  # 1.0 as well: time is 0
         loop.run_until_complete(asyncio.sleep(2.0))
     finally:
         loop.close()
-    # What asyncio's heap of TimerHandles pops for 20 equal deadlines pushed in order (not FIFO).
-    stock = _StockLoop()
-    try:
-        ref: list[int] = []
-        for i in range(20):
-            stock.call_at(1.0, ref.append, i)
-        stock.run_until_complete(asyncio.sleep(2.0))
-    finally:
-        stock.close()
-    assert order == ref
-    assert sorted(order) == list(range(20))
+    # asyncio's own heap of TimerHandles pops these 30 in an order set by the heap's shape, not 0..29
+    assert order == [-1, *range(30)]
+
+
+def test_an_unrelated_timer_does_not_reorder_timers_sharing_a_deadline() -> None:
+    def run(extra: bool) -> list[str]:
+        order: list[str] = []
+        loop = VirtualTimeLoop()
+        try:
+            for i in range(12):
+                loop.call_at(0.001 * (1 + i % 3), order.append, f"t{i}")
+                if extra and i == 5:
+                    loop.call_at(0.0015, lambda: None).cancel()
+                    loop.call_at(0.0025, lambda: None)
+            loop.run_until_complete(asyncio.sleep(0.01))
+        finally:
+            loop.close()
+        return order
+
+    assert run(extra=True) == run(extra=False)
 
 
 def test_cancelled_timers_are_pruned_and_never_fire() -> None:

@@ -14,9 +14,9 @@ BYTE_230K = 10 / 230400
 
 
 def _timers(loop: asyncio.AbstractEventLoop) -> int:
-    # VirtualTimeLoop's heap holds float deadlines (_Due) with the TimerHandle attached as .handle
+    # VirtualTimeLoop's heap holds (deadline, sequence, TimerHandle) tuples; asyncio's own holds TimerHandles
     scheduled = loop._scheduled  # type: ignore[attr-defined]
-    return sum(1 for due in scheduled if not getattr(due, "handle", due).cancelled())
+    return sum(1 for due in scheduled if not (due[2] if isinstance(due, tuple) else due).cancelled())
 
 
 async def _arrivals(endpoint: MemoryEndpoint, n_bytes: int) -> list[tuple[float, bytes]]:
