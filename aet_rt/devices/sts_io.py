@@ -9,6 +9,13 @@ accepted as they come, and a reply from servo *k* proves the ones before it are 
 A reply that arrives before it could physically have been sent for *this* request (request end + the wire time
 of the replies ahead of it) is a leftover of an earlier request: counted ``late`` and dropped, never mistaken
 for this cycle's. Echoes of our own frames are stripped by :meth:`BusParser.expect_echo` when the link echoes.
+
+On an in-memory link (:class:`~aet_rt.transport.BurstStream`) the emulated servos' replies to one request come
+in one callback, each with its arrival instant, instead of one callback each (3000 fewer callbacks and reply
+timers a second at 500 Hz × 6 servos). The matching is then done by those instants, as if each had come on its
+own: a deadline that passed before a reply's arrival counts as it would have, and no deadline timer is set while
+bytes already on the wire will arrive before it. Outcomes, arrival times and the instant a collect completes are
+the same as with one callback per reply.
 """
 
 from __future__ import annotations
@@ -23,7 +30,7 @@ from typing import cast
 from aet_rt.devices.health import HealthTracker
 from aet_rt.runtime import Clock
 from aet_rt.transport import ByteStream, LinkClosed
-from aet_rt.transport.base import ListenableStream
+from aet_rt.transport.base import Arrivals, BurstStream, ListenableStream
 from protocols.stream import ChecksumMismatch, Located
 from protocols.sts import BusParser, StatusPacket
 from protocols.sts.wire import status_size
@@ -86,12 +93,15 @@ class _Collection:
 
 
 class _Rx:
-    """One received frame (or the ID of a corrupt one) and its arrival; private, made 3500 times a second."""
+    """One received frame (or the ID of a corrupt one) and its arrival; private, made 3500 times a second.
+    ``exact``: the arrival is the wire's (from a burst), not the clock when a callback ran."""
 
-    __slots__ = ("arrival", "corrupt_id", "packet")
+    __slots__ = ("arrival", "corrupt_id", "exact", "packet")
 
-    def __init__(self, arrival: float, packet: StatusPacket | None, corrupt_id: int | None = None) -> None:
-        self.arrival, self.packet, self.corrupt_id = arrival, packet, corrupt_id
+    def __init__(
+        self, arrival: float, packet: StatusPacket | None, corrupt_id: int | None = None, exact: bool = False
+    ) -> None:
+        self.arrival, self.packet, self.corrupt_id, self.exact = arrival, packet, corrupt_id, exact
 
 
 class StsIo:
@@ -121,6 +131,7 @@ class StsIo:
         self._reader: asyncio.Task[None] | None = None
         self._users = 0
         self._listening = False
+        self._bursts: BurstStream | None = None  # the link, while it hands us bursts
         self.lost: str | None = None
         self._on_lost = on_lost
         self._echo_misses_in_row = 0
@@ -141,6 +152,9 @@ class StsIo:
         if isinstance(self.link, ListenableStream) and self.lost is None:
             self._listening = True
             self.link.listen(self._on_data, self._on_closed)
+            if isinstance(self.link, BurstStream):
+                self._bursts = self.link
+                self._bursts.listen_bursts(self._on_burst)
         elif self._reader is None or self._reader.done():
             self._reader = asyncio.get_running_loop().create_task(self._read_loop(), name=f"{self.link.info.name}:rx")
 
@@ -148,6 +162,7 @@ class StsIo:
         self._users = max(0, self._users - 1)
         if self._users == 0 and self._listening:
             self._listening = False
+            self._bursts = None
             cast(ListenableStream, self.link).unlisten()
         if self._users == 0 and self._reader is not None:
             reader, self._reader = self._reader, None
@@ -156,6 +171,11 @@ class StsIo:
 
     def _on_data(self, chunk: bytes) -> None:
         self._feed(chunk, self.clock.now())
+
+    def _on_burst(self, arrivals: Arrivals) -> None:
+        for arrival, chunk in arrivals:
+            self._parse(chunk, arrival, True)
+        self._wake()
 
     def _on_closed(self, reason: str) -> None:
         self._lose(reason)
@@ -175,13 +195,17 @@ class StsIo:
             self._lose(exc.reason)
 
     def _feed(self, chunk: bytes, now: float) -> None:
+        self._parse(chunk, now, False)
+        self._wake()
+
+    def _parse(self, chunk: bytes, arrival: float, exact: bool) -> None:
         parser = self.parser
         echoes0, pending0 = parser.counters.echoes, parser.pending_echoes
         for event in parser.feed_events(chunk):
             if isinstance(event, Located):
-                self._rx.append(_Rx(now, event.frame))
+                self._rx.append(_Rx(arrival, event.frame, None, exact))
             elif isinstance(event, ChecksumMismatch) and len(event.raw) > 2:
-                self._rx.append(_Rx(now, None, event.raw[2]))
+                self._rx.append(_Rx(arrival, None, event.raw[2], exact))
         stripped = parser.counters.echoes - echoes0
         dropped = pending0 - parser.pending_echoes - stripped
         if stripped:
@@ -191,7 +215,6 @@ class StsIo:
             self._echo_misses_in_row += dropped
             if self._echo_auto and self._echo_misses_in_row >= 4 and parser.counters.echoes == 0:
                 self.echo = False  # half-duplex adapter that does not echo: stop expecting it
-        self._wake()
 
     def _wake(self) -> None:
         """Something arrived (or the link went): let the collect under way take it, as its wait would."""
@@ -277,7 +300,13 @@ class StsIo:
         while c.nxt < n:
             nxt = c.nxt
             if rx:
-                item = rx.popleft()
+                item = rx[0]
+                if item.exact and item.arrival > (deadline := c.anchor + self._slots_s(c) + self.margin_s):
+                    self._miss_next(c, deadline)  # its timer would have fired before this item arrived
+                    while c.nxt < n and outcomes[c.nxt] is not None:
+                        c.nxt += 1
+                    continue
+                rx.popleft()
                 k = self._match(item, expect, c.position, c.earliest, outcomes, c.corrupt_seen)
                 if k is None:
                     continue
@@ -290,6 +319,9 @@ class StsIo:
                 deadline = c.anchor + self._slots_s(c) + self.margin_s
                 remaining = deadline - self.clock.now()
                 if remaining > 0:
+                    coming = self._bursts.next_arrival() if self._bursts is not None else None
+                    if coming is not None and coming <= deadline:
+                        return False  # bytes on the wire arrive first and wake us: their timer would be cancelled
                     # The timer is set as asyncio.timeout(remaining) would: loop time + remaining.
                     loop = asyncio.get_running_loop()
                     c.timer = loop.call_at(loop.time() + remaining, self._expire, c)
@@ -324,6 +356,9 @@ class StsIo:
                 c.done.set_exception(exc)
                 return
             deadline = c.anchor + self._slots_s(c) + self.margin_s
+            coming = self._bursts.next_arrival() if self._bursts is not None else None
+            if coming is not None and coming <= deadline:
+                return  # it arrived in time, in a burst still on the wire: the burst's delivery wakes us
             remaining = deadline - self.clock.now()
             # early (by more than float error): uvloop rounds a timer to the nearest ms of its cached loop time, and
             # runs one due in under 0.5 ms at once; so wait at least a whole ms more (late, as asyncio's loop is)

@@ -179,40 +179,64 @@ class StsBusEmulator:
             servo = by_id.get(servo_id)
             if servo is not None:
                 replies.append((servo, servo.sync_read(address, length, end), baud))
-        self._schedule(replies, end)
+        self._schedule(replies, end, burst=True)
 
     # -- timing and faults -------------------------------------------------------------------------------------
-    def _schedule(self, replies: list[_Pending], end: float) -> None:
+    def _schedule(self, replies: list[_Pending], end: float, *, burst: bool = False) -> None:
+        """Put the replies on the wire. ``burst`` (a sync read's replies, in request order): on a memory link, the
+        leading run of intact, on-time replies at the bus's baud goes in one write_burst, which the host's driver
+        takes in one callback; from the first reply a fault touched on, each goes on its own. So a burst only
+        holds replies the host waits for, each arriving before its deadline: taking them together is exact."""
         loop = asyncio.get_running_loop()
         t = max(end, self._time.tx_free)
         wire_link, baud, byte_time = self._wire, self.baud, self.byte_time
+        run: list[tuple[float, bytes]] = []
         for servo, frame, heard_baud in replies:
             if frame is None:
                 continue
             f = servo.faults
-            start = t + servo.return_delay_s + (self._lateness(servo) if f.late_reply_probability > 0.0 else 0.0)
+            late = self._lateness(servo) if f.late_reply_probability > 0.0 else 0.0
+            start = t + servo.return_delay_s + late
             wire = len(frame) * byte_time * baud / heard_baud  # sent at the servo's own rate
             t = start + wire
+            sent = frame
             if f.drop_reply_probability > 0.0 or f.corrupt_reply_probability > 0.0:
                 impaired = self._impair(servo, frame)
                 if impaired is None:
+                    burst = False
                     continue
-                frame = impaired
+                sent = impaired
             if heard_baud != baud:
-                frame = resample(frame, heard_baud, baud)
+                sent = resample(sent, heard_baud, baud)
             self.counters.replies += 1
             if wire_link is not None:
-                # not contextlib.suppress: a context manager per reply cost more than the write
-                try:  # noqa: SIM105
-                    wire_link.write_at(start, frame)  # the link reserves the wire: no timer per reply
-                except LinkClosed:
-                    pass
+                burst = burst and late == 0.0 and sent is frame
+                if burst:
+                    run.append((start, sent))
+                else:
+                    self._write_run(run)
+                    self._write_at(start, sent)  # the link reserves the wire: no timer per reply
                 continue
             at = start + wire if self.pace else start
-            self._time.handles.append(loop.call_at(at, self._send, frame))
+            self._time.handles.append(loop.call_at(at, self._send, sent))
+        self._write_run(run)
         self._time.tx_free = t
         if self._time.handles:
             self._time.handles = [h for h in self._time.handles if not h.cancelled() and h.when() >= loop.time()]
+
+    def _write_run(self, run: list[tuple[float, bytes]]) -> None:
+        if run and self._wire is not None:
+            with contextlib.suppress(LinkClosed):
+                self._wire.write_burst(run)  # one delivery to a host that listens for bursts
+            run.clear()
+
+    def _write_at(self, start: float, frame: bytes) -> None:
+        assert self._wire is not None
+        # not contextlib.suppress: a context manager per reply cost more than the write
+        try:  # noqa: SIM105
+            self._wire.write_at(start, frame)
+        except LinkClosed:
+            pass
 
     def _send(self, frame: bytes) -> None:
         if frame:

@@ -8,10 +8,20 @@
 * Every open link is in :func:`open_links` until closed; the test suite fails a test that leaks one.
 """
 
-from aet_rt.transport.base import ByteStream, LinkCounters, LinkInfo, LinkKind, ListenableStream, receive
+from aet_rt.transport.base import (
+    Arrivals,
+    BurstStream,
+    ByteStream,
+    LinkCounters,
+    LinkInfo,
+    LinkKind,
+    ListenableStream,
+    receive,
+)
 from aet_rt.transport.errors import ConcurrentRead, LinkClosed, OpenFailed, SpecError, TransportError
 from aet_rt.transport.manipulators import Manipulator, drop_all, flip_bit, split_at, split_every
-from aet_rt.transport.memory import Direction, MemoryEndpoint, MemoryLink
+from aet_rt.transport.memory import MemoryEndpoint, MemoryLink
+from aet_rt.transport.memory_wire import Direction
 from aet_rt.transport.net import TcpLink, TcpListener, UdpLink
 from aet_rt.transport.pty import PtyLink, PtyMaster, PtyPair
 from aet_rt.transport.registry import abort_all, open_links
@@ -20,6 +30,8 @@ from aet_rt.transport.spec import BACKENDS, LinkSpec, make_link, open_link, pars
 
 __all__ = [
     "BACKENDS",
+    "Arrivals",
+    "BurstStream",
     "ByteStream",
     "ConcurrentRead",
     "Direction",

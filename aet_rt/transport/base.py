@@ -17,7 +17,7 @@ from __future__ import annotations
 import asyncio
 import enum
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
 from typing import Protocol, runtime_checkable
 
@@ -106,6 +106,27 @@ class ListenableStream(ByteStream, Protocol):
     def listen(self, on_data: Callable[[bytes], None], on_closed: Callable[[str], None]) -> None: ...
 
     def unlisten(self) -> None: ...
+
+
+Arrivals = Sequence[tuple[float, bytes]]
+"""Chunks with the loop time their last byte arrived, oldest first (a burst: see :class:`BurstStream`)."""
+
+
+@runtime_checkable
+class BurstStream(ListenableStream, Protocol):
+    """A listenable stream that knows the future of its wire (an in-memory link on the loop's own time).
+
+    A sender can put several frames on the wire in one call (a servo bus emulator's six replies to one sync read);
+    a listener that asked for bursts then gets them in **one** call at the last one's arrival, each chunk with its
+    exact arrival instant, instead of one callback per frame. That is only exact for a listener that decides by
+    those instants and asks :meth:`next_arrival` before setting a time-out: bytes already on the wire arrive
+    before a deadline at or after their arrival, whatever the callback's timing. A chunk that will not arrive after
+    all (link unplugged or closed) is reported as an empty burst, so that the listener looks at its deadline again.
+    """
+
+    def listen_bursts(self, on_burst: Callable[[Arrivals], None] | None) -> None: ...
+
+    def next_arrival(self) -> float | None: ...
 
 
 async def receive(link: ByteStream, on_chunk: Callable[[bytes], None], max_bytes: int = 4096) -> str:

@@ -1,5 +1,5 @@
 """Ready-made manipulators of a memory link's receiving side (:attr:`Direction.manipulator
-<aet_rt.transport.memory.Direction>`): each turns one write into the chunks the receiver gets."""
+<aet_rt.transport.memory_wire.Direction>`): each turns one write into the chunks the receiver gets."""
 
 from __future__ import annotations
 

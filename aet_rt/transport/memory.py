@@ -10,6 +10,8 @@ the device's copy, three IMUs streaming in step) cost one callback, and order is
 ties. :meth:`MemoryEndpoint.write_at` puts bytes on the wire at a later instant without a timer of the writer's
 own (an emulator's reply after its return delay), and :meth:`MemoryEndpoint.deliver_to` hands arriving chunks to
 a callback at their arrival instant instead of waking a reader task (the emulators' side).
+:meth:`MemoryEndpoint.write_burst` puts several frames on the wire in one call; a host listening for bursts
+(:class:`~aet_rt.transport.base.BurstStream`) gets them in one callback with each frame's arrival instant.
 
 Impairments belong to the *receiving* side (:class:`Direction`): a manipulator (split / drop / corrupt, see
 :mod:`aet_rt.transport.manipulators`), chunking, latency, a bit-error rate and a chunk-drop probability from a
@@ -27,132 +29,22 @@ from __future__ import annotations
 
 import asyncio
 import heapq
-import itertools
 import math
 import random
 import weakref
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from collections import deque
+from collections.abc import Callable, Sequence
 
-from aet_rt.transport.base import LinkInfo, LinkKind
+from aet_rt.transport.base import Arrivals, LinkInfo, LinkKind
 from aet_rt.transport.errors import OpenFailed, SpecError
 from aet_rt.transport.link import LinkBase, _Phase
-from aet_rt.transport.manipulators import Manipulator
+from aet_rt.transport.memory_wire import Direction, _Deliveries, _deliveries, _Payload, _Wire
 from aet_rt.transport.spec import LinkSpec
 
-_EPS = 1e-9  # timers may fire this much before their deadline (asyncio clock resolution)
 _OPEN = _Phase.OPEN
 _heappush = heapq.heappush
-_heappop = heapq.heappop
 _NAMED: weakref.WeakValueDictionary[str, MemoryLink] = weakref.WeakValueDictionary()
 Receiver = Callable[[bytes], None]
-
-
-@dataclass(slots=True)
-class Direction:
-    """Impairments and statistics of one receiving side. Mutable: tests change it while the link runs."""
-
-    latency_s: float = 0.0
-    bit_error_rate: float = 0.0
-    drop_probability: float = 0.0
-    chunk_bytes: int | None = None  # deliver in pieces of at most this size (FIFO threshold, USB packet)
-    manipulator: Manipulator | None = None
-    rng: random.Random = field(default_factory=lambda: random.Random(0))
-    dropped_chunks: int = 0
-    corrupted_bits: int = 0
-    lost_bytes: int = 0  # vanished: unplugged, or the receiver was not open
-
-    def set_manipulator(self, manipulator: Manipulator | None) -> None:
-        self.manipulator = manipulator
-
-    def shape(self, data: bytes) -> list[bytes]:
-        """What the receiver gets from one write, chunk by chunk (before timing)."""
-        chunks = self.manipulator(data) if self.manipulator is not None else [data]
-        if self.chunk_bytes is not None:
-            n = self.chunk_bytes
-            chunks = [c[i : i + n] for c in chunks for i in range(0, len(c), n)]
-        return [bytes(c) for c in chunks if c]
-
-    def corrupt(self, chunk: bytes) -> bytes:
-        """Flip each data bit with probability ``bit_error_rate`` (geometric skips: cheap at low rates)."""
-        p = self.bit_error_rate
-        if p <= 0.0:
-            return chunk
-        n_bits = 8 * len(chunk)
-        out = bytearray(chunk)
-        pos = self._skip(p)
-        while pos < n_bits:
-            out[pos >> 3] ^= 1 << (pos & 7)
-            self.corrupted_bits += 1
-            pos += 1 + self._skip(p)
-        return bytes(out)
-
-    def _skip(self, p: float) -> int:
-        if p >= 1.0:
-            return 0
-        return int(math.log(1.0 - self.rng.random()) / math.log(1.0 - p))
-
-
-class _Deliveries:
-    """Every pending memory-link delivery of one loop: a heap by (instant, write order), one timer per instant."""
-
-    __slots__ = ("__weakref__", "_loop", "armed", "heap", "seq")
-
-    def __init__(self, loop: asyncio.AbstractEventLoop) -> None:
-        self._loop = weakref.ref(loop)  # weak: this is the value of a WeakKeyDictionary keyed by the loop
-        self.heap: list[tuple[float, int, MemoryEndpoint, bytes]] = []
-        self.armed: set[float] = set()
-        self.seq = itertools.count()
-
-    def push(self, due: float, receiver: MemoryEndpoint, chunk: bytes) -> None:
-        _heappush(self.heap, (due, next(self.seq), receiver, chunk))
-        receiver._pending_bytes += len(chunk)
-        if due not in self.armed:
-            self.armed.add(due)
-            self.loop.call_at(due, self._fire, due)
-
-    @property
-    def loop(self) -> asyncio.AbstractEventLoop:
-        loop = self._loop()
-        if loop is None:
-            raise RuntimeError("memory-link deliveries outlived their event loop")
-        return loop
-
-    def _fire(self, due: float) -> None:
-        self.armed.discard(due)
-        heap, loop = self.heap, self.loop
-        limit = loop.time() + _EPS
-        # Chunks written by the receivers called here (an instant reply on a baud-less link) wait for their own
-        # timer: delivery is never re-entrant, as with a reader task woken on the next loop iteration.
-        stop = next(self.seq)
-        while heap:
-            due_at, seq, receiver, chunk = heap[0]
-            if due_at > limit or seq >= stop:
-                break
-            _heappop(heap)
-            receiver._deliver(chunk)
-        if heap and heap[0][0] not in self.armed:  # a real loop's timer fired a hair early: come back for it
-            self.armed.add(heap[0][0])
-            loop.call_at(heap[0][0], self._fire, heap[0][0])
-
-
-_SCHEDULERS: weakref.WeakKeyDictionary[asyncio.AbstractEventLoop, _Deliveries] = weakref.WeakKeyDictionary()
-
-
-def _deliveries(loop: asyncio.AbstractEventLoop) -> _Deliveries:
-    found = _SCHEDULERS.get(loop)
-    if found is None:
-        found = _SCHEDULERS[loop] = _Deliveries(loop)
-    return found
-
-
-class _Wire:
-    """One transmitter's (or the shared half-duplex medium's) occupancy."""
-
-    __slots__ = ("busy_until",)
-
-    def __init__(self) -> None:
-        self.busy_until = -math.inf
 
 
 class MemoryEndpoint(LinkBase):
@@ -177,6 +69,8 @@ class MemoryEndpoint(LinkBase):
         self._pending_bytes = 0  # queued for this receiver in the loop's delivery heap
         self._receiver: Receiver | None = None
         self._receiver_done: asyncio.Future[None] | None = None
+        self._on_burst: Callable[[Arrivals], None] | None = None
+        self._arrivals: deque[float] = deque()  # first arrival of each pending delivery, while bursts are listened
 
     async def _open_impl(self) -> None:
         return None
@@ -195,6 +89,42 @@ class MemoryEndpoint(LinkBase):
 
     def _send(self, data: bytes) -> None:
         self._link._transmit(self, data, None)
+
+    def write_burst(self, frames: Sequence[tuple[float, bytes]]) -> None:
+        """:meth:`write_at` for each ``(when, frame)`` in order, in one call: a receiver listening for bursts gets
+        them all in one callback at the last one's arrival, each with its own arrival instant (see
+        :class:`~aet_rt.transport.base.BurstStream`); any other receiver gets each at its arrival, as from
+        separate :meth:`write_at` calls."""
+        checked: list[tuple[float, bytes]] = []
+        for when, data in frames:
+            if type(data) is not bytes or self._phase is not _OPEN or self._lost_reason is not None:
+                if not isinstance(data, bytes | bytearray | memoryview):
+                    raise TypeError(f"{self.name}: write_burst() takes bytes, not {type(data).__name__}")
+                self._check_writable()
+                data = bytes(data)
+            if data:
+                checked.append((when, data))
+        if not checked:
+            return
+        counters = self._counters
+        counters.bytes_tx += sum(len(d) for _, d in checked)
+        counters.chunks_tx += len(checked)
+        self._link._transmit_burst(self, checked)
+
+    # --- bursts (BurstStream) -------------------------------------------------------------------------------------
+    def listen_bursts(self, on_burst: Callable[[Arrivals], None] | None) -> None:
+        """With :meth:`listen` on: frames written by one :meth:`write_burst` reach ``on_burst`` together (None:
+        each reaches the listener on its own again). Deliveries already pending are not bursts."""
+        self._on_burst = on_burst
+        self._arrivals.clear()
+
+    def next_arrival(self) -> float | None:
+        """While bursts are listened: the arrival instant of the next chunk already on its way here (None: none)."""
+        return self._arrivals[0] if self._arrivals else None
+
+    def unlisten(self) -> None:
+        self.listen_bursts(None)
+        super().unlisten()
 
     def write_at(self, when: float, data: bytes) -> None:
         """:meth:`write`, but the bytes start on the wire at loop time ``when`` (or once the transmitter is free;
@@ -249,9 +179,11 @@ class MemoryEndpoint(LinkBase):
             if due < self._last_due:
                 due = self._last_due
             self._last_due = due
-            # deliveries.push(due, self, data), inlined: this runs for every chunk of every memory link
+            # deliveries.push(due, self, data, len(data)), inlined: this runs for every chunk of every memory link
             _heappush(deliveries.heap, (due, next(deliveries.seq), self, data))
             self._pending_bytes += len(data)
+            if self._on_burst is not None:
+                self._arrivals.append(due)
             armed = deliveries.armed
             if due not in armed:
                 armed.add(due)
@@ -265,15 +197,53 @@ class MemoryEndpoint(LinkBase):
                 rx.dropped_chunks += 1
                 continue
             self._last_due = due
-            deliveries.push(due, self, rx.corrupt(chunk))
+            deliveries.push(due, self, rx.corrupt(chunk), len(chunk))
+            if self._on_burst is not None:
+                self._arrivals.append(due)
 
-    def _deliver(self, chunk: bytes) -> None:
+    def _receive_burst(self, frames: list[tuple[float, bytes]], byte_time: float, deliveries: _Deliveries) -> None:
+        """``frames`` (wire start, bytes) from one write_burst: one delivery when bursts are listened on an
+        unimpaired wire, else each frame as from its own write."""
+        rx = self.rx
+        if (
+            self._on_burst is None
+            or self._phase is not _OPEN
+            or self._lost_reason is not None
+            or rx.manipulator is not None
+            or rx.chunk_bytes is not None
+            or rx.drop_probability > 0.0
+            or rx.bit_error_rate > 0.0
+        ):
+            for start, data in frames:
+                self._receive(data, start, byte_time, deliveries)
+            return
+        arrivals: list[tuple[float, bytes]] = []
+        due = self._last_due
+        for start, data in frames:
+            due = max(start + len(data) * byte_time + rx.latency_s, due)
+            arrivals.append((due, data))
+        self._last_due = due
+        deliveries.push(due, self, arrivals, sum(len(d) for _, d in arrivals))
+        self._arrivals.append(arrivals[0][0])
+
+    def _deliver(self, chunk: _Payload) -> None:
+        if self._arrivals:
+            self._arrivals.popleft()
+        if not isinstance(chunk, bytes):
+            self._deliver_burst(chunk)
+            return
         if self._phase is not _OPEN or self._lost_reason is not None:  # not is_open
             return  # closed: counted as lost when it closed
         self._pending_bytes -= len(chunk)
         if not (self.plugged and self._link.plugged):
             self.rx.lost_bytes += len(chunk)
-        elif self._receiver is not None:
+            if self._on_burst is not None:
+                self._on_burst(())  # what it was waiting for will not come
+        else:
+            self._hand(chunk)
+
+    def _hand(self, chunk: bytes) -> None:
+        if self._receiver is not None:
             counters = self.counters
             counters.bytes_rx += len(chunk)
             counters.chunks_rx += 1
@@ -285,6 +255,25 @@ class MemoryEndpoint(LinkBase):
                     done.set_exception(exc)
         else:
             self._rx.feed(chunk)
+
+    def _deliver_burst(self, arrivals: list[tuple[float, bytes]]) -> None:
+        if self._phase is not _OPEN or self._lost_reason is not None:
+            return
+        size = sum(len(d) for _, d in arrivals)
+        self._pending_bytes -= size
+        on_burst = self._on_burst
+        if not (self.plugged and self._link.plugged):
+            self.rx.lost_bytes += size
+            if on_burst is not None:
+                on_burst(())
+        elif on_burst is not None:
+            counters = self.counters
+            counters.bytes_rx += size
+            counters.chunks_rx += len(arrivals)
+            on_burst(arrivals)
+        else:  # bursts were turned off after these left: every byte is here by now
+            for _, data in arrivals:
+                self._hand(data)
 
 
 class MemoryLink:
@@ -388,6 +377,29 @@ class MemoryLink:
             self.host._receive(data, start, byte_time, deliveries)
         if sender.echo:
             sender._receive(data, start, byte_time, deliveries)
+
+    def _transmit_burst(self, sender: MemoryEndpoint, frames: list[tuple[float, bytes]]) -> None:
+        if not (self.plugged and sender.plugged):
+            sender.counters.tx_dropped_bytes += sum(len(d) for _, d in frames)
+            return
+        loop = asyncio.get_running_loop()
+        wire = self._shared_wire if self.half_duplex else sender._wire
+        byte_time = self.byte_time
+        now = loop.time()
+        placed: list[tuple[float, bytes]] = []
+        for at, data in frames:  # each frame exactly as _transmit would place it
+            start = now if at < now else at
+            if wire.busy_until > start:
+                start = wire.busy_until
+            wire.busy_until = start + len(data) * byte_time
+            placed.append((start, data))
+        deliveries = self._deliveries
+        if deliveries is None or deliveries._loop() is not loop:
+            deliveries = self._deliveries = _deliveries(loop)
+        for receiver in self.devices if sender is self.host else (self.host,):
+            receiver._receive_burst(placed, byte_time, deliveries)
+        if sender.echo:
+            sender._receive_burst(placed, byte_time, deliveries)
 
 
 def memory_from_spec(spec: LinkSpec) -> MemoryEndpoint:

@@ -13,6 +13,7 @@ import math
 import struct
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 from aet_rt.config.devices import ServoBusConfig
 from aet_rt.devices.servo_bus import ServoBus
@@ -96,6 +97,8 @@ class ScriptedServoBus:
     faults: dict[int, Fault] = field(default_factory=dict)
     requests: list[InstructionPacket] = field(default_factory=list)
     on_request: Callable[[InstructionPacket], None] | None = None
+    burst: bool = False  # put each request's replies on the wire in one write_burst (as the sim's emulator does)
+    bursts: int = 0
 
     async def run(self) -> None:
         parser = HostParser()
@@ -148,13 +151,22 @@ class ScriptedServoBus:
         byte_time = 10 / (self.endpoint.info.baud or 1_000_000)
         t = loop.time()
         out = []
+        run: list[tuple[float, bytes]] = []
+        burst = self.burst and instruction is Instruction.SYNC_READ
         for sid, data in replies:
             servo = self.servos[sid]
             t += self.turnaround_s + servo.mem[7] * 2e-6
             frame, extra = self._faulty(sid, data, instruction)
-            if frame is not None:
+            # as the sim's emulator: the leading run of intact, on-time replies in one burst, the rest on their own
+            burst = burst and frame == status_frame(sid, 0, data) and extra == 0.0
+            if burst and frame is not None:
+                run.append((t, frame))
+            elif frame is not None:
                 out.append(loop.call_at(t + extra, self._send, frame))
             t += len(status_frame(sid, 0, data)) * byte_time
+        if run and self.endpoint.is_open:
+            self.bursts += 1
+            self.endpoint.write_burst(run)
         return out
 
     def _faulty(self, sid: int, data: bytes, instruction: Instruction) -> tuple[bytes | None, float]:
@@ -310,6 +322,35 @@ class ScriptedModbusImus:
             self.endpoint.write(frame)
 
 
+# --- a link with part of its interface hidden ----------------------------------------------------------------------
+
+
+class LinkWithout:
+    """A link seen without some of its methods (``hidden``): forces a driver down the path for links that lack
+    them, on the very same wire."""
+
+    def __init__(self, link: Any, *hidden: str) -> None:
+        self._link = link
+        self._hidden = hidden
+
+    def __getattr__(self, name: str) -> Any:
+        if name in self._hidden:
+            raise AttributeError(name)
+        return getattr(self._link, name)
+
+    @property
+    def info(self) -> Any:
+        return self._link.info
+
+    @property
+    def counters(self) -> Any:
+        return self._link.counters
+
+    @property
+    def is_open(self) -> bool:
+        return bool(self._link.is_open)
+
+
 # --- a ready rig: memory bus + fake servos + driver ---------------------------------------------------------------
 
 
@@ -334,12 +375,13 @@ class ServoRig:
         name: str = "servo_bus",
         configure: bool = True,
         driver_echo: bool | None = None,
+        burst: bool = False,
         **bus_kwargs: object,
     ) -> None:
         self.config = config or servo_bus_config()
         self.link = MemoryLink(name, self.config.baud, half_duplex=half_duplex, echo=echo)
         self.servos = {s.id: ScriptedServo(s.id) for s in self.config.servos if s.id not in dead}
-        self.fake = ScriptedServoBus(self.link.device, self.servos)
+        self.fake = ScriptedServoBus(self.link.device, self.servos, burst=burst)
         self.store = StateStore(n_servos=len(self.config.servos))
         self.bus_kwargs = {"echo": driver_echo, **bus_kwargs}
         self.do_configure = configure

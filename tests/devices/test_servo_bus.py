@@ -16,7 +16,7 @@ from aet_rt.runtime import run_virtual
 from aet_rt.state import DeviceState, Fields
 from protocols.sts import Instruction
 
-from .scripted import Fault, ServoRig, servo_bus_config
+from .scripted import Fault, LinkWithout, ServoRig, servo_bus_config
 
 STEP = 2 * math.pi / 4096
 
@@ -686,30 +686,6 @@ def test_feedback_decoder_fast_path_equals_decode_raw_on_random_windows() -> Non
     assert negatives > 100  # sign-magnitude registers with the sign bit set were exercised
 
 
-class _ReaderOnly:
-    """The host link without listen(): forces StsIo's reader-task path."""
-
-    def __init__(self, link: Any) -> None:
-        self._link = link
-
-    def __getattr__(self, name: str) -> Any:
-        if name in ("listen", "unlisten"):
-            raise AttributeError(name)
-        return getattr(self._link, name)
-
-    @property
-    def info(self) -> Any:
-        return self._link.info
-
-    @property
-    def counters(self) -> Any:
-        return self._link.counters
-
-    @property
-    def is_open(self) -> bool:
-        return bool(self._link.is_open)
-
-
 def test_listening_and_reader_task_paths_give_the_same_cycles_stamps_and_counters() -> None:
     from aet_rt.transport.base import ListenableStream
 
@@ -718,7 +694,7 @@ def test_listening_and_reader_task_paths_give_the_same_cycles_stamps_and_counter
             async with ServoRig() as rig:
                 if not listen:
                     await rig.bus.io.release()  # configure held it; swap in a reader-only view of the same link
-                    rig.bus.io = rig.bus._make_io(_ReaderOnly(rig.bus.io.link))  # type: ignore[arg-type]
+                    rig.bus.io = rig.bus._make_io(LinkWithout(rig.bus.io.link, "listen", "unlisten"))  # type: ignore[arg-type]
                 assert isinstance(rig.bus.io.link, ListenableStream) is listen
                 _present(rig)
                 rig.start()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+from typing import Any
 
 import pytest
 
@@ -188,3 +189,66 @@ def test_bytes_queued_for_an_endpoint_that_closes_count_as_lost_at_once() -> Non
         return lost_at_close, link.to_device.lost_bytes
 
     assert run_virtual(main()) == (5, 5)
+
+
+# --- bursts -------------------------------------------------------------------------------------------------------
+
+_FRAMES = [bytes([0xFF, 0xFF, k, 4, 0, 1, 2, 3]) for k in range(1, 7)]
+
+
+def _burst_run(mode: str) -> tuple[list[Any], list[float | None], MemoryLink]:
+    """Six frames from the device, 150 µs apart on a 1 Mbaud half-duplex bus; the host records what it gets."""
+
+    async def main() -> tuple[list[Any], list[float | None], MemoryLink]:
+        loop = asyncio.get_running_loop()
+        link = await MemoryLink(f"burst_{mode}", 1_000_000, half_duplex=True).open()
+        got: list[Any] = []
+        seen: list[float | None] = []
+        link.host.listen(lambda chunk: got.append(("chunk", loop.time(), chunk)), lambda reason: None)
+        if mode != "plain":
+            link.host.listen_bursts(lambda arrivals: got.append(("burst", loop.time(), list(arrivals))))
+        if mode == "ber":
+            link.to_host.bit_error_rate = 1e-12  # an impaired wire: no bursts
+        t0 = loop.time() + 0.001
+        timed = [(t0 + 150e-6 * k, f) for k, f in enumerate(_FRAMES)]
+        if mode == "write_at":
+            for when, frame in timed:
+                link.device.write_at(when, frame)
+        else:
+            link.device.write_burst(timed)
+        seen.append(link.host.next_arrival())
+        if mode == "unplug":
+            await asyncio.sleep(0.0011)
+            link.unplug()
+        await asyncio.sleep(0.01)
+        seen.append(link.host.next_arrival())
+        await link.close()
+        return got, seen, link
+
+    return run_virtual(main())
+
+
+def test_a_burst_reaches_a_burst_listener_in_one_callback_with_each_frames_arrival() -> None:
+    one_by_one, _, _ = _burst_run("write_at")
+    assert [kind for kind, _, _ in one_by_one] == ["chunk"] * 6
+    expected = [(t, chunk) for _, t, chunk in one_by_one]
+    got, seen, _ = _burst_run("burst")
+    assert len(got) == 1
+    kind, delivered_at, arrivals = got[0]
+    assert kind == "burst" and arrivals == expected  # same bytes, same arrival instants as six writes
+    assert delivered_at == expected[-1][0]  # delivered when the last frame has arrived
+    assert seen == [expected[0][0], None]  # what is on its way, then nothing
+
+
+@pytest.mark.parametrize("mode", ["plain", "ber"])
+def test_without_a_burst_listener_or_on_an_impaired_wire_each_frame_comes_on_its_own(mode: str) -> None:
+    expected, _, _ = _burst_run("write_at")
+    got, _, _ = _burst_run(mode)
+    assert got == expected
+
+
+def test_a_burst_lost_on_the_wire_is_reported_empty_and_counted() -> None:
+    got, seen, link = _burst_run("unplug")
+    assert [(kind, arrivals) for kind, _, arrivals in got] == [("burst", [])]
+    assert seen[1] is None
+    assert link.to_host.lost_bytes == sum(len(f) for f in _FRAMES)
