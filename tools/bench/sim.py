@@ -1,9 +1,11 @@
 """Benchmark: the whole simulated stack on the virtual clock, and aet-hil's CPU in real time. Prints ONE JSON object.
 
 1. ``aet-run --config configs/sim.yaml --virtual --duration N`` in this process (imports done first): all loops,
-   all byte-level emulators and the physics. Reports simulated seconds per wall second (goal ≥ 5×) and CPU
-   seconds per simulated second, plus the last status line's task rates. ``--components`` adds a second,
-   instrumented run: CPU ms per simulated second of each simulation entry point (physics, emulators, memory links).
+   all byte-level emulators and the physics, the vehicle idle; then the same with ``--demo`` (the demo flight: arm,
+   take off, swing the arm, land; ``--no-flight`` skips it). Reports simulated seconds per wall second (goal ≥ 5×,
+   on both runs) and CPU seconds per simulated second, plus the last status line's task rates. ``--components``
+   adds another, instrumented run: CPU ms per simulated second of each simulation entry point (physics,
+   emulators, memory links).
 2. ``aet-hil --config configs/hil.yaml --duration M`` as a child process in real time: its CPU use (% of one
    core, from the child's rusage), or a note when aet_rt.sim.hil is absent.
 
@@ -90,7 +92,7 @@ def _instrument() -> tuple[dict[str, list[float]], list[tuple[type, str, Any]]]:
     return sums, undo
 
 
-def bench_virtual(config: Path, duration: float, components: bool = False) -> dict[str, Any]:
+def bench_virtual(config: Path, duration: float, components: bool = False, demo: bool = False) -> dict[str, Any]:
     from aet_rt.app.main import main as aet_run
 
     sums, undo = _instrument() if components else ({}, [])
@@ -99,7 +101,8 @@ def bench_virtual(config: Path, duration: float, components: bool = False) -> di
         r0 = resource.getrusage(resource.RUSAGE_SELF)
         w0 = time.perf_counter()
         with contextlib.redirect_stdout(io.StringIO()):
-            rc = aet_run(["--config", str(config), "--virtual", "--duration", str(duration), "--log", str(log)])
+            args = ["--config", str(config), "--virtual", "--duration", str(duration), "--log", str(log)]
+            rc = aet_run([*args, "--demo"] if demo else args)
         wall = time.perf_counter() - w0
         r1 = resource.getrusage(resource.RUSAGE_SELF)
         lines = log.read_text(encoding="utf-8").splitlines()
@@ -108,7 +111,8 @@ def bench_virtual(config: Path, duration: float, components: bool = False) -> di
     cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
     status = [ln for ln in lines if STATUS.match(ln)]
     out: dict[str, Any] = {
-        "command": f"aet-run --config {config.relative_to(ROOT)} --virtual --duration {duration:g} (in-process)",
+        "command": f"aet-run --config {config.relative_to(ROOT)} --virtual --duration {duration:g}"
+        + (" --demo" if demo else "") + " (in-process)",
         "exit_code": rc,
         "simulated_s": duration,
         "wall_s": round(wall, 3),
@@ -161,15 +165,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--hil-config", type=Path, default=ROOT / "configs" / "hil.yaml")
     ap.add_argument("--hil-seconds", type=float, default=10.0, help="real seconds of aet-hil (0: skip)")
     ap.add_argument("--components", action="store_true", help="also time the simulation's entry points (a second run)")
+    ap.add_argument("--no-flight", action="store_true",
+                    help="skip the second run, the demo flight (arm, take off, swing the arm, land) for --duration")
     args = ap.parse_args(argv)
     result: dict[str, Any] = {"bench": "sim", "load_average_1min_before": os.getloadavg()[0]}
     result["virtual"] = bench_virtual(args.config.resolve(), args.duration)
+    if not args.no_flight:  # an idle vehicle is the cheap case: the physics and the arm's loops work harder in flight
+        result["virtual_flight"] = bench_virtual(args.config.resolve(), args.duration, demo=True)
     if args.components:
         timed = bench_virtual(args.config.resolve(), args.duration, components=True)
         result["sim_components"] = {k: timed[k] for k in ("cpu_s_per_simulated_s", "components_ms_per_simulated_s",
                                                           "components_note")}
     result["goal_real_time_factor"] = GOAL_RTF
-    result["goal_met"] = result["virtual"]["real_time_factor"] >= GOAL_RTF
+    runs = [k for k in ("virtual", "virtual_flight") if k in result]
+    result["goal_met"] = all(result[k]["real_time_factor"] >= GOAL_RTF for k in runs)
     if args.hil_seconds > 0:
         result["hil"] = bench_hil(args.hil_config.resolve(), args.hil_seconds)
     result["load_average_1min_after"] = os.getloadavg()[0]
