@@ -63,6 +63,12 @@ class ArmLoad:
     com_accel_m_s2: FloatArray
 
 
+_AT_REST = np.array([0.0, 0.0, GRAVITY])  # the specific force of an airframe at rest (only ever copied)
+
+# An ArmLoad's numbers as plain floats: (mass_kg, com_m, com_accel_m_s2).
+ArmLoadScalars = tuple[float, tuple[float, float, float], tuple[float, float, float]]
+
+
 @dataclass(slots=True)
 class QuadrotorState:
     position_m: FloatArray = field(default_factory=lambda: np.zeros(3))
@@ -98,6 +104,16 @@ class Quadrotor:
 
     def step(self, dt: float, motor_commands: FloatArray, arm: ArmLoad | None = None) -> None:
         """Advance by ``dt`` seconds with motor commands (4,) in [0, 1] (thrust fraction of the maximum)."""
+        load: ArmLoadScalars | None = None
+        if arm is not None:
+            cx, cy, cz = np.asarray(arm.com_m, dtype=np.float64).tolist()
+            ax, ay, az = np.asarray(arm.com_accel_m_s2, dtype=np.float64).tolist()
+            load = (arm.mass_kg, (cx, cy, cz), (ax, ay, az))
+        self.step_loaded(dt, motor_commands, load)
+
+    def step_loaded(self, dt: float, motor_commands: FloatArray, load: ArmLoadScalars | None) -> None:
+        """:meth:`step` with the arm's load as plain floats (mass, COM, COM acceleration): the World's 1 kHz path,
+        where an ArmLoad's arrays cost more to make and read back than the load's arithmetic."""
         p, s = self.params, self.state
         if dt != self._blend_dt:
             self._blend_dt, self._blend = dt, 1.0 - math.exp(-dt / p.motor_time_constant_s)
@@ -125,11 +141,9 @@ class Quadrotor:
         fy = r5 * collective - kv * (vy - uy)
         fz = r8 * collective - kv * (vz - uz)
         mass = p.mass_kg
-        if arm is not None:
-            m = arm.mass_kg
+        if load is not None:
+            m, (cx, cy, cz), (ax, ay, az) = load
             mass += m
-            cx, cy, cz = np.asarray(arm.com_m, dtype=np.float64).tolist()
-            ax, ay, az = np.asarray(arm.com_accel_m_s2, dtype=np.float64).tolist()
             mg = m * GRAVITY
             # arm gravity R^T (0, 0, −mg) plus the reaction −m·a of the arm's COM, both in the body frame
             qx, qy, qz = -m * ax, -m * ay, -m * az
@@ -173,7 +187,7 @@ class Quadrotor:
         s.rates_rad_s = np.zeros(3)
         s.attitude = _level(R[0], R[3])
         s.on_ground = True
-        s.specific_force_m_s2 = np.array([0.0, 0.0, GRAVITY])
+        s.specific_force_m_s2 = _AT_REST.copy()  # a fresh array, as before (copying one costs less than making it)
 
     def _ground_contact(self) -> None:
         """The ground's reaction on the present state (what :meth:`step` applies, scalar, to its result)."""
@@ -196,7 +210,7 @@ def _level(r00: float, r10: float) -> FloatArray:
     """The attitude with its heading kept and the rest levelled: exp([(0, 0, yaw)]×) = Rz(yaw) in closed form."""
     norm = math.hypot(r00, r10)
     c, sn = (r00 / norm, r10 / norm) if norm > 0.0 else (1.0, 0.0)
-    return np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]])
+    return np.array((c, -sn, 0.0, sn, c, 0.0, 0.0, 0.0, 1.0)).reshape(3, 3)  # flat, then shaped: cheaper
 
 
 _Mat3 = tuple[float, float, float, float, float, float, float, float, float]

@@ -38,7 +38,7 @@ from aet_rt.kinematics.shape import ArmShape
 from aet_rt.sim.arm_frames import ArmConstants, arm_frames_scalar, mat3
 from aet_rt.sim.arm_frames import arm_frames as arm_frames  # re-exported: the tests and tools use it from here
 from aet_rt.sim.arm_physics import ArmPhysics, ArmPhysicsOutput, ArmPhysicsParams
-from aet_rt.sim.quadrotor import GRAVITY, ArmLoad, Quadrotor, QuadrotorParams
+from aet_rt.sim.quadrotor import GRAVITY, ArmLoad, ArmLoadScalars, Quadrotor, QuadrotorParams
 from aet_rt.sim.servo_motor import STEPS_PER_REV, ServoMotor
 
 FloatArray = NDArray[np.float64]
@@ -163,7 +163,11 @@ class World:
                             enumerate(self._ids)]  # fmt: skip
         self._disk_R_b, self._disk_p_b, com_b = arm_frames_scalar(self.arm.shape.w, self._arm_constants)
         com_v = self._to_v_scalar(*com_b)
-        self.arm_load = ArmLoad(self.model.mass_kg, np.array(com_v), np.zeros(3))
+        # The geometry is read once (as _arm_constants is): the mass is a sum of arrays, asked for at every arm step.
+        self._arm_mass = self.model.mass_kg
+        # The airframe takes the load as floats; the ArmLoad of its arrays is made only when read (arm_load).
+        self._load: ArmLoadScalars = (self._arm_mass, com_v, (0.0, 0.0, 0.0))
+        self._arm_load: ArmLoad | None = None
         self._com_hist: list[Vec3] = [com_v, com_v]
         self._disk_hist: list[tuple[list[Mat3], list[Vec3]]] = []
         self._truth: EndDiskTruth | None = None
@@ -208,6 +212,14 @@ class World:
         return self.arm.last_output() if self._stepped_arm else None
 
     @property
+    def arm_load(self) -> ArmLoad:
+        """What the arm does to the airframe since the last arm step (a snapshot: the airframe uses its own copy)."""
+        if self._arm_load is None:
+            mass, com, accel = self._load
+            self._arm_load = ArmLoad(mass, np.array(com), np.array(accel))
+        return self._arm_load
+
+    @property
     def shape(self) -> ArmShape:
         return self.arm.shape
 
@@ -228,7 +240,7 @@ class World:
         dt = self.dt
         self.quad.wind_m_s = self.wind.step(dt, self._wind_rng)
         if not self.bench:
-            self.quad.step(dt, self.rotor_commands, self.arm_load)
+            self.quad.step_loaded(dt, self.rotor_commands, self._load)
         self.time_s += dt
         self.steps += 1
         if self.steps % self.arm_divider == 0:
@@ -253,7 +265,7 @@ class World:
             reel[servo_id] = shaft
             motor.step(dt, shaft)
         self._disk_R_b, self._disk_p_b, com_b = arm_frames_scalar(self.arm.w, self._arm_constants)
-        self.arm_load = self._arm_load(self._to_v_scalar(*com_b))
+        self._set_arm_load(self._to_v_scalar(*com_b))
         self._record_disks(att, R_IB)
 
     def advance(self, seconds: float) -> None:
@@ -287,13 +299,13 @@ class World:
         tx, ty, tz = self._t_VB
         return (rx + tx, ry + ty, rz + tz)
 
-    def _arm_load(self, c: Vec3) -> ArmLoad:
+    def _set_arm_load(self, c: Vec3) -> None:
         prev, prev2 = self._com_hist
         k = 1.0 / (self.arm_dt * self.arm_dt)
-        accel = [(c[0] - 2.0 * prev[0] + prev2[0]) * k, (c[1] - 2.0 * prev[1] + prev2[1]) * k,
-                 (c[2] - 2.0 * prev[2] + prev2[2]) * k]  # fmt: skip
+        accel = ((c[0] - 2.0 * prev[0] + prev2[0]) * k, (c[1] - 2.0 * prev[1] + prev2[1]) * k,
+                 (c[2] - 2.0 * prev[2] + prev2[2]) * k)  # fmt: skip
         self._com_hist = [c, prev]
-        return ArmLoad(self.model.mass_kg, np.array(c), np.array(accel))
+        self._load, self._arm_load = (self._arm_mass, c, accel), None
 
     def _record_disks(self, att: Mat3 | None = None, R_IB: Mat3 | None = None) -> None:
         """End-disk rotations and world positions now (scalar: numpy's per-call overhead on 3×3 algebra dominated
@@ -305,12 +317,17 @@ class World:
             R_IB = _mul(att, self._R_VB)
         ox, oy, oz = s.position_m.tolist()
         R = [_mul(_mul(R_IB, Rb), mount) for Rb, mount in zip(self._disk_R_b, self._mounts_scalar, strict=True)]
-        R_VB, (tx, ty, tz) = self._R_VB, self._t_VB
+        v0, v1, v2, v3, v4, v5, v6, v7, v8 = self._R_VB
+        a0, a1, a2, a3, a4, a5, a6, a7, a8 = att
+        tx, ty, tz = self._t_VB
         p: list[Vec3] = []
         for px, py, pz in self._disk_p_b:
-            vx, vy, vz = _mv(R_VB, px, py, pz)  # _to_v_scalar, inlined
-            dx, dy, dz = _mv(att, vx + tx, vy + ty, vz + tz)
-            p.append((ox + dx, oy + dy, oz + dz))
+            # att · (R_VB · p + t_VB) + o: _to_v_scalar and the two _mv, inlined (the same products and sums)
+            vx = v0 * px + v1 * py + v2 * pz + tx
+            vy = v3 * px + v4 * py + v5 * pz + ty
+            vz = v6 * px + v7 * py + v8 * pz + tz
+            p.append((ox + (a0 * vx + a1 * vy + a2 * vz), oy + (a3 * vx + a4 * vy + a5 * vz),
+                      oz + (a6 * vx + a7 * vy + a8 * vz)))  # fmt: skip
         hist = self._disk_hist  # newest first; the first record stands in for the two before it (at rest)
         hist[:] = [(R, p)] * 3 if not hist else [(R, p), hist[0], hist[1]]
         self._truth, self._truth_time = None, self.time_s

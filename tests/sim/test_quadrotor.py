@@ -132,3 +132,21 @@ def test_scalar_step_matches_the_rigid_body_equations() -> None:
     for x, y in ((a.position_m, b.position_m), (a.velocity_m_s, b.velocity_m_s), (a.attitude, b.attitude),
                  (a.rates_rad_s, b.rates_rad_s), (a.specific_force_m_s2, b.specific_force_m_s2)):  # fmt: skip
         np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-9)
+
+
+def test_step_loaded_is_step_with_the_arm_load_as_floats() -> None:
+    """The World's 1 kHz path (the load as floats) steps the airframe exactly as step() with an ArmLoad."""
+    rng = np.random.default_rng(7)
+    a, b = Quadrotor(), Quadrotor()
+    for q in (a, b):
+        q.state.position_m = np.array([0.0, 0.0, 20.0])
+        q.state.attitude = rot_x(0.3)
+    for _ in range(500):
+        cmd = rng.uniform(-0.1, 1.1, 4)
+        com, accel = rng.normal(0.0, 0.2, 3), rng.normal(0.0, 2.0, 3)
+        a.step(0.001, cmd, ArmLoad(0.155, com, accel))
+        cx, cy, cz = com.tolist()
+        ax, ay, az = accel.tolist()
+        b.step_loaded(0.001, cmd, (0.155, (cx, cy, cz), (ax, ay, az)))
+    for name in ("position_m", "velocity_m_s", "attitude", "rates_rad_s", "motor_thrust_n", "specific_force_m_s2"):
+        assert np.array_equal(getattr(a.state, name), getattr(b.state, name)), name
