@@ -37,12 +37,14 @@ from aet_rt.state import (
     frozen_floats,
 )
 from aet_rt.state import AttitudeTarget as AttitudeTargetRecord
+from aet_rt.state.prechecked import prechecked
 
 STALL_TORQUE_NM = 4.5 * 0.0980665  # STS3032: load is reported as a fraction of this
 # Immutable constants: records share them instead of copying (see frozen_array)
 _ZERO_RATES = frozen_floats([0.0] * 6, (3, 2))  # the shape record's rates: the motor map gives none
 _ZERO_6 = frozen_floats([0.0] * 6, (6,))
 _ZERO_3 = frozen_floats([0.0] * 3, (3,))
+_arm_shape = prechecked(ArmShape)  # the 500 Hz shape record, from frozen_floats and a frozen constant
 
 
 def cascade_gains(cfg: AetConfig) -> CascadeGains:
@@ -179,7 +181,7 @@ class VehicleLoops:
         d_m = disp.value.d_m.tolist()
         if disp.valid and all(map(math.isfinite, d_m)):
             w = self._shape_tracker.update_m(d_m, ctx.dt)
-            self._publisher.publish(Fields.ARM_SHAPE, ArmShape(frozen_floats(w, (3, 2)), _ZERO_RATES), ctx.now)
+            self._publisher.publish(Fields.ARM_SHAPE, _arm_shape(frozen_floats(w, (3, 2)), _ZERO_RATES), ctx.now)
         if self.servos is None:
             return
         torque_sp = snap.reel_torque_setpoint

@@ -10,8 +10,6 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
 from aet_rt.devices.flight_modes import MAV_MODE_FLAG_SAFETY_ARMED, mode_name
 from aet_rt.devices.frames import (
     FloatArray,
@@ -20,12 +18,14 @@ from aet_rt.devices.frames import (
     ned_to_enu,
     quaternion_ned_frd_to_enu_flu,
 )
-from aet_rt.state import ImuSample, UavAttitude
+from aet_rt.state import ImuSample, UavAttitude, frozen_floats
+from aet_rt.state.prechecked import prechecked
 
 STANDARD_GRAVITY = 9.80665
 MG_TO_M_S2 = STANDARD_GRAVITY * 1e-3
 MRAD_TO_RAD = 1e-3
 UINT16_UNKNOWN = 0xFFFF
+_imu_sample = prechecked(ImuSample)
 
 
 class LandedState(enum.IntEnum):
@@ -108,10 +108,12 @@ def attitude_from_euler(msg: Any) -> UavAttitude | None:
 def imu_from_scaled(msg: Any) -> ImuSample:
     """SCALED_IMU(2/3) or RAW_IMU (ArduPilot fills RAW_IMU in the same mG / mrad/s units) → FLU, SI."""
     # 1 kHz: scalar arithmetic, FRD → FLU by negating y and z (the same IEEE products as the array form)
+    # pymavlink decodes the six fields as ints: the products are finite floats, packed straight into the frozen
+    # arrays the record keeps (the class would copy arrays built here once more)
     mg, mrad = MG_TO_M_S2, MRAD_TO_RAD
-    accel = np.array((msg.xacc * mg, -(msg.yacc * mg), -(msg.zacc * mg)))
-    gyro = np.array((msg.xgyro * mrad, -(msg.ygyro * mrad), -(msg.zgyro * mrad)))
-    return ImuSample(accel, gyro)
+    accel = frozen_floats((msg.xacc * mg, -(msg.yacc * mg), -(msg.zacc * mg)), (3,))
+    gyro = frozen_floats((msg.xgyro * mrad, -(msg.ygyro * mrad), -(msg.zgyro * mrad)), (3,))
+    return _imu_sample(accel, gyro)
 
 
 def imu_from_highres(msg: Any) -> ImuSample:

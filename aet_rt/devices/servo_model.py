@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from aet_rt.config.devices import MotorAxis, ServoSpec
 from aet_rt.devices.health import HealthTracker
 from aet_rt.state import N_MOTORS, NEVER, DeviceState, MotorDisplacement, ServoFeedback, frozen_floats
+from aet_rt.state.prechecked import prechecked
 from aet_rt.state.records import servo_feedback
 from protocols.sts import RAD_PER_STEP, STEPS_PER_REV, Register, register
 from protocols.sts.table import DEFAULT_SPEED_UNIT
@@ -22,6 +23,7 @@ MAX_SHAFT_SPEED_STEPS_S = 4000.0
 POSITION_SLACK_STEPS = 64
 """Position error allowed beyond what the speed bound explains (speed register filtering, quantisation)."""
 RESEED_AFTER = 3
+_motor_displacement = prechecked(MotorDisplacement)  # from frozen_floats: nothing for the class to check
 
 
 @dataclass(frozen=True, slots=True)
@@ -193,5 +195,5 @@ def displacement(slots: Sequence[ServoSlot], radius_m: float) -> tuple[MotorDisp
         k = s.spec.direction * radius_m
         d[s.motor] = k * (s.position_steps - s.zero_steps) * RAD_PER_STEP
         rate[s.motor] = k * s.feedback.speed_rad_s
-    record = MotorDisplacement(frozen_floats(d, (N_MOTORS,)), frozen_floats(rate, (N_MOTORS,)))
+    record = _motor_displacement(frozen_floats(d, (N_MOTORS,)), frozen_floats(rate, (N_MOTORS,)))
     return record, min(s.stamp for s in slots)
