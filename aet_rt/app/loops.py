@@ -1,7 +1,8 @@
 """The task table's bodies: thin wrappers binding the pure estimators and controllers to the vehicle state.
 
-Each method is one scheduler task (``fn(ctx)``, synchronous): it reads one consistent snapshot, runs its pure
-class, publishes its outputs (one writer per field) and hands commands to the drivers without awaiting.
+Each method is one scheduler task (``fn(ctx)``, synchronous): it reads the fields it needs (through readers bound
+once: a consistent view, as nothing else runs or writes while a task does), runs its pure class, publishes its
+outputs (one writer per field) and hands commands to the drivers without awaiting.
 """
 
 from __future__ import annotations
@@ -129,7 +130,10 @@ class VehicleLoops:
         # motor frame (positive drive pulls the r/p tendon), so reorder and apply each servo's direction.
         self._bus_of_motor = np.array(motor_order(servos_cfg), dtype=np.int64)
         self._direction = np.array([servos_cfg[i].direction for i in self._bus_of_motor], dtype=np.float64)
-        self._bus_list: list[int] = self._bus_of_motor.tolist()  # Python ints index the snapshot's tuple faster
+        # the servo fields in motor order, and the set-points the 500/200 Hz tasks read, each bound once
+        self._read_servos = [store.reader(Fields.servo(i)) for i in self._bus_of_motor.tolist()]
+        self._read_torque_sp = store.reader(Fields.REEL_TORQUE_SETPOINT)
+        self._read_tendon_sp = store.reader(Fields.TENDON_SETPOINT)
         self._load_to_torque = self._direction * STALL_TORQUE_NM  # direction is ±1: the same products as before
         uav = cfg.control.uav
         self.hover = HoverThrustEstimator(initial=uav.hover_thrust)
@@ -159,7 +163,8 @@ class VehicleLoops:
         gyro = imu.value.gyro_rad_s.tolist()  # three Python floats: cheaper to test and to hand on than the array
         if not imu.valid or not all(map(math.isfinite, gyro)):
             return
-        self.ekf.predict(ctx.now, gyro)
+        gx, gy, gz = gyro
+        self.ekf.predict_checked(ctx.now, gx, gy, gz)  # the scheduler's time and the rates just tested
         if imu.stamp > self._last_imu_stamp:
             self._last_imu_stamp = imu.stamp
             accel = imu.value.accel_m_s2.tolist()
@@ -176,24 +181,22 @@ class VehicleLoops:
 
     # --- 500 Hz -----------------------------------------------------------------------------------------------
     def speed_task(self, ctx: TaskContext) -> None:
-        snap = self.store.snapshot()
-        disp = snap.motor_displacement
+        disp = self._read_displacement()
         d_m = disp.value.d_m.tolist()
         if disp.valid and all(map(math.isfinite, d_m)):
             w = self._shape_tracker.update_m(d_m, ctx.dt)
             self._publisher.publish(Fields.ARM_SHAPE, _arm_shape(frozen_floats(w, (3, 2)), _ZERO_RATES), ctx.now)
         if self.servos is None:
             return
-        torque_sp = snap.reel_torque_setpoint
-        servos = snap.servos
-        feedback = [servos[i] for i in self._bus_list]
-        stale = np.array([f.value.stale or not f.valid for f in feedback], dtype=bool)
-        measured = np.array([f.value.load_fraction for f in feedback]) * self._load_to_torque
+        torque_sp = self._read_torque_sp()
         if self.modes.arm in (ArmMode.OFF, ArmMode.RELAX) or not torque_sp.valid:
             speeds = np.zeros(6)
             self.speed_loop.reset()
             self.tension.reset()
-        else:
+        else:  # the loop's inputs are gathered only when it runs
+            feedback = [read() for read in self._read_servos]
+            stale = np.array([f.value.stale or not f.valid for f in feedback], dtype=bool)
+            measured = np.array([f.value.load_fraction for f in feedback]) * self._load_to_torque
             speeds = self.speed_loop.update(torque_sp.value.torque_nm, measured, stale, ctx.dt)
         reel = speeds / self.reel_radius_m
         self.servos.submit_cycle(reel)
@@ -202,8 +205,7 @@ class VehicleLoops:
 
     # --- 200 Hz -----------------------------------------------------------------------------------------------
     def tension_task(self, ctx: TaskContext) -> None:
-        snap = self.store.snapshot()
-        setpoint, disp = snap.tendon_setpoint, snap.motor_displacement
+        setpoint, disp = self._read_tendon_sp(), self._read_displacement()
         if not (setpoint.valid and disp.valid):
             return
         cmd = self.tension.update(setpoint.value.d_m, disp.value.d_m, ctx.dt)

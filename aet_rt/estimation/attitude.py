@@ -131,7 +131,11 @@ class AttitudeEkf:
     def predict(self, t: float, gyro: ArrayLike) -> None:
         """Propagate to time ``t`` (s) with the body rate ``gyro`` (rad/s). The first call only sets the time."""
         gx, gy, gz = _checks.vec3("gyro", gyro)
-        t = _checks.scalar("t", t)
+        self.predict_checked(_checks.scalar("t", t), gx, gy, gz)
+
+    def predict_checked(self, t: float, gx: float, gy: float, gz: float) -> None:
+        """:meth:`predict` for a caller that has checked its inputs itself: ``t`` and the three rates are finite
+        Python floats (the 1 kHz task tests the rates before it calls; checking them twice cost ~0.5 µs a tick)."""
         if self.t is None:
             self.t = t
             return

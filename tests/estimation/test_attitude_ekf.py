@@ -341,3 +341,20 @@ def test_predict_covariance_equals_the_flat_fromiter_form_bit_for_bit() -> None:
             want = 0.5 * (want + want.T)
         assert np.array_equal(ekf.P, want)
         ekf.update_accel(9.80665 * np.array([0.0, 0.0, 1.0]) + rng.normal(0.0, 0.3, 3))
+
+
+def test_predict_checked_equals_predict_bit_for_bit() -> None:
+    rng = np.random.default_rng(12)
+    checked, general = AttitudeEkf(), AttitudeEkf()
+    t = 0.0
+    for k in range(2000):
+        t += DT * (3.0 if k % 97 == 0 else 1.0)  # now and then a late tick
+        gx, gy, gz = rng.normal(0.0, 0.5, size=3).tolist()
+        accel = (rng.normal(0.0, 0.3, size=3) + np.array((0.0, 0.0, G))).tolist()
+        checked.predict_checked(t, gx, gy, gz)
+        general.predict(t, np.array((gx, gy, gz)))
+        assert checked.update_accel(accel) == general.update_accel(accel)
+        assert checked.x.tobytes() == general.x.tobytes() and checked.P.tobytes() == general.P.tobytes()
+    assert checked.t == general.t and checked.stats == general.stats
+    with pytest.raises(EstimatorInputError):
+        general.predict(t + DT, (math.nan, 0.0, 0.0))  # the general entry point still checks what it is given
