@@ -89,7 +89,7 @@ class ConfigurationController:
             lo, hi = np.maximum(lo, last_d - speed * dt), np.minimum(hi, last_d + speed * dt)
         w, held = self._project(w, anchor, lo, hi)
         d = self._motors(ArmShape(w))
-        clipped = np.clip(d, lo, hi)  # only where a proximal share alone already overruns
+        clipped = d.clip(lo, hi)  # only where a proximal share alone already overruns
         self._last = (w, clipped)
         return clipped, limited or held or bool((clipped != d).any())
 
@@ -174,11 +174,11 @@ class TensionLoop:
             inside = (np.abs(trial) <= g.tension_limit_nm) & ~below_floor(trial) & (np.abs(error) < g.integral_zone_m)
             unwinding = np.sign(error) != np.sign(self._integral)
             self._integral = np.where(inside | unwinding, candidate, self._integral)
-            self._integral = np.clip(self._integral, -g.tension_limit_nm, g.tension_limit_nm)
+            self._integral = self._integral.clip(-g.tension_limit_nm, g.tension_limit_nm)
         raw = proportional + self._integral
         below = below_floor(raw)
         raw = np.where(below, floor, raw)
-        torque = np.clip(raw, -g.tension_limit_nm, g.tension_limit_nm)
+        torque = raw.clip(-g.tension_limit_nm, g.tension_limit_nm)
         return TensionCommand(torque, np.abs(raw) > g.tension_limit_nm, below)
 
 
@@ -206,20 +206,20 @@ class SpeedLoop:
         g = self.gains
         stale = np.asarray(stale, dtype=bool)
         self._stale_cycles = np.where(stale, self._stale_cycles + 1, 0)
-        error = np.asarray(torque_sp_nm) - np.nan_to_num(np.asarray(torque_meas_nm))
+        measured = np.asarray(torque_meas_nm)
+        # nan_to_num (~4 µs) only when something is not finite: it returns finite values unchanged
+        error = np.asarray(torque_sp_nm) - (measured if np.isfinite(measured).all() else np.nan_to_num(measured))
         candidate_integral = self._integral + error * dt
         unsat = g.torque_p_m_s_per_nm * error + g.torque_i_m_s2_per_nm * candidate_integral
         # Integrate only where the output is not saturated in the direction the error pushes (anti-windup).
         winding = (np.abs(unsat) > g.speed_limit_m_s) & (np.sign(unsat) == np.sign(error))
         self._integral = np.where(stale | winding, self._integral, candidate_integral)
-        command = np.clip(
-            g.torque_p_m_s_per_nm * error + g.torque_i_m_s2_per_nm * self._integral,
-            -g.speed_limit_m_s,
-            g.speed_limit_m_s,
+        command = (g.torque_p_m_s_per_nm * error + g.torque_i_m_s2_per_nm * self._integral).clip(
+            -g.speed_limit_m_s, g.speed_limit_m_s
         )
         hold = np.where(self._stale_cycles > g.stale_hold_cycles, 0.0, self._last_command)
         command = np.where(stale, hold, command)
         step = g.accel_limit_m_s2 * dt
-        command = np.clip(command, self._last_command - step, self._last_command + step)
+        command = command.clip(self._last_command - step, self._last_command + step)
         self._last_command = command
         return command.copy()

@@ -87,7 +87,7 @@ class MomentOffset:
         tau = np.asarray(torque_body_nm, dtype=np.float64)[:2]
         if self._held is None:  # start settled: the board's integrator holds what there is
             self._held = tau.copy()
-        offset = np.clip((tau - self._held) / self._k, -self.board.max_offset_rad, self.board.max_offset_rad)
+        offset = ((tau - self._held) / self._k).clip(-self.board.max_offset_rad, self.board.max_offset_rad)
         # The board integrates what the offset actually asks for (clipped), over its time constant.
         self._held = self._held + (1.0 - np.exp(-dt / self._tau)) * self._k * offset
         return np.array([offset[0], offset[1], 0.0])

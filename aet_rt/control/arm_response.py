@@ -83,7 +83,7 @@ class ArmResponseModel:
             raise ValueError("update needs finite D and dt >= 0")
         half = 0.5 * self.response.backlash_m
         first = self._played is None
-        self._played = d.copy() if self._played is None else np.clip(self._played, d - half, d + half)
+        self._played = d.copy() if self._played is None else self._played.clip(d - half, d + half)
         u = np.asarray(self._shape_from_motors(self._played).w, dtype=np.float64).reshape(6)
         if gravity_base is not None:
             g = np.asarray(gravity_base, dtype=np.float64).reshape(3)

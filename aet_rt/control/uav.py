@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from aet_rt.kinematics.scalar import clip_float, cross3
+
 FloatArray = NDArray[np.float64]
 GRAVITY = 9.80665
 
@@ -93,7 +95,7 @@ class HoverThrustEstimator:
         h = -GRAVITY * thrust_applied * tilt_cos / self.hover**2
         s = h * self._p * h + self._r
         k = self._p * h / s
-        self.hover = float(np.clip(self.hover + k * (vertical_accel_m_s2 - predicted), 0.1, 0.9))
+        self.hover = clip_float(float(self.hover + k * (vertical_accel_m_s2 - predicted)), 0.1, 0.9)
         self._p = (1.0 - k * h) * self._p
         return self.hover
 
@@ -115,8 +117,8 @@ class UavPositionController:
         if speed > g.max_speed_m_s:
             v_sp = v_sp * (g.max_speed_m_s / speed)
         v_err = v_sp - velocity
-        self._integral = np.clip(self._integral + np.asarray(g.velocity_i) * v_err * dt,
-                                 -g.integrator_limit_m_s2, g.integrator_limit_m_s2)
+        self._integral = (self._integral + np.asarray(g.velocity_i) * v_err * dt).clip(
+            -g.integrator_limit_m_s2, g.integrator_limit_m_s2)
         accel = np.asarray(sp.acceleration_m_s2) + np.asarray(g.velocity_p) * v_err + self._integral
         if arm is not None:
             # The arm's predicted motion pushes back on the airframe: pre-compensate its reaction.
@@ -130,7 +132,7 @@ class UavPositionController:
             thrust_vec[:2] *= limit / horizontal
         R_sp = attitude_from_thrust_axis(thrust_vec, sp.yaw_rad)
         thrust = float(np.dot(thrust_vec, R[:, 2])) / GRAVITY * self.hover.hover
-        clipped = float(np.clip(thrust, g.thrust_min, g.thrust_max))
+        clipped = clip_float(thrust, g.thrust_min, g.thrust_max)
         torque_ff = np.zeros(3) if arm is None else -np.asarray(arm.com_moment_body_nm, dtype=np.float64)
         return AttitudeTarget(quaternion_from_matrix(R_sp), clipped, torque_ff, tilt_limited, clipped != thrust)
 
@@ -139,6 +141,6 @@ def attitude_from_thrust_axis(z_axis: FloatArray, yaw: float) -> FloatArray:
     """R_I^V with body z along ``z_axis`` and yaw ``yaw``: body y ⊥ (cos yaw, sin yaw, 0)."""
     z = z_axis / np.linalg.norm(z_axis)
     x_c = np.array([np.cos(yaw), np.sin(yaw), 0.0])
-    y = np.cross(z, x_c)
+    y = cross3(z, x_c)
     y /= np.linalg.norm(y)
-    return np.column_stack([np.cross(y, z), y, z])
+    return np.column_stack([cross3(y, z), y, z])

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from aet_rt.kinematics.scalar import clip_float
 from aet_rt.sim.ned import FloatArray, attitude_from_quaternion_ned, frd_to_body, ned_to_world, yaw_ned_to_world
 
 MAV_FRAME_LOCAL_NED = 1
@@ -76,7 +77,7 @@ def attitude_target(msg: Any) -> AttitudeTarget:
         rates = frd_to_body(np.array(frd))
     thrust = None
     if not mask & ATT_IGNORE_THRUST:
-        thrust = float(np.clip(_finite((msg.thrust,), "thrust")[0], 0.0, 1.0))
+        thrust = clip_float(float(_finite((msg.thrust,), "thrust")[0]), 0.0, 1.0)
     if attitude is None and rates is None and thrust is None:
         raise SetpointError("type_mask ignores everything")
     return AttitudeTarget(attitude, rates, thrust)

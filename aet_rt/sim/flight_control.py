@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from aet_rt.kinematics.scalar import clip_float, cross3
 from aet_rt.sim.quadrotor import GRAVITY, QuadrotorParams
 
 FloatArray = NDArray[np.float64]
@@ -46,7 +47,7 @@ class AttitudeController:
         e_R = 0.5 * vee(R_sp.T @ R - R.T @ R_sp)
         rates = -self._kp * e_R
         rates[2] += yaw_rate_ff
-        out: FloatArray = np.clip(rates, -self._limit, self._limit)
+        out: FloatArray = rates.clip(-self._limit, self._limit)  # np.clip's ufunc, without its wrapper
         return out
 
 
@@ -68,7 +69,7 @@ class RateController:
         error = np.asarray(rates_sp) - np.asarray(rates)
         if integrate and dt > 0.0:
             step = self._inertia * self._ki * error * dt
-            self._integral = np.clip(self._integral + step, -self._limit, self._limit)
+            self._integral = (self._integral + step).clip(-self._limit, self._limit)
         derivative = (error - self._last_error) / dt if dt > 0.0 else np.zeros(3)
         self._last_error = error
         out: FloatArray = self._inertia * (self._kp * error + self._kd * derivative) + self._integral
@@ -89,8 +90,8 @@ class Mixer:
         span = torque_only.max() - torque_only.min()
         if span > 1.0:
             torque_only = torque_only / span
-        base = float(np.clip(base, -torque_only.min(), 1.0 - torque_only.max()))
-        out: FloatArray = np.clip(base + torque_only, 0.0, 1.0)
+        base = clip_float(base, float(-torque_only.min()), float(1.0 - torque_only.max()))
+        out: FloatArray = (base + torque_only).clip(0.0, 1.0)
         return out
 
 
@@ -98,10 +99,10 @@ def attitude_from_thrust_axis(z_axis: FloatArray, yaw: float) -> FloatArray:
     """R_I^V with body z along ``z_axis`` and heading ``yaw`` (rad about world z)."""
     z = z_axis / np.linalg.norm(z_axis)
     x_c = np.array([np.cos(yaw), np.sin(yaw), 0.0])
-    y = np.cross(z, x_c)
+    y = cross3(z, x_c)
     norm = np.linalg.norm(y)
     y = y / norm if norm > 1e-6 else np.array([-np.sin(yaw), np.cos(yaw), 0.0])
-    x = np.cross(y, z)
+    x = cross3(y, z)
     return np.column_stack([x, y, z])
 
 
@@ -142,7 +143,7 @@ class PositionController:
         if speed > g.max_speed_m_s:
             v_sp *= g.max_speed_m_s / speed
         v_err = v_sp - velocity
-        self._vel_integral = np.clip(self._vel_integral + v_err * dt, -2.0, 2.0)
+        self._vel_integral = (self._vel_integral + v_err * dt).clip(-2.0, 2.0)
         accel = g.velocity_p * v_err + g.velocity_i * self._vel_integral + np.array([0.0, 0.0, GRAVITY])
         accel[2] = max(accel[2], 0.2 * GRAVITY)
         horizontal = np.linalg.norm(accel[:2])
@@ -151,4 +152,4 @@ class PositionController:
             accel[:2] *= max_horizontal / horizontal
         R_sp = attitude_from_thrust_axis(accel, yaw_sp)
         collective = self._mass * float(accel @ R[:, 2])
-        return AttitudeSetpoint(R_sp, float(np.clip(collective / self._max_total, 0.0, 1.0)))
+        return AttitudeSetpoint(R_sp, clip_float(collective / self._max_total, 0.0, 1.0))
