@@ -15,7 +15,9 @@ in one callback, each with its arrival instant, instead of one callback each (30
 timers a second at 500 Hz × 6 servos). The matching is then done by those instants, as if each had come on its
 own: a deadline that passed before a reply's arrival counts as it would have, and no deadline timer is set while
 bytes already on the wire will arrive before it. Outcomes, arrival times and the instant a collect completes are
-the same as with one callback per reply.
+the same as with one callback per reply, as long as a burst holds only replies the collect waits for, each before
+its deadline (what the sim's emulator puts in one: a sync read's intact, on-time replies; see
+``StsBusEmulator._schedule``).
 """
 
 from __future__ import annotations
