@@ -119,8 +119,10 @@ class BurstStream(ListenableStream, Protocol):
     A sender can put several frames on the wire in one call (a servo bus emulator's six replies to one sync read);
     a listener that asked for bursts then gets them in **one** call at the last one's arrival, each chunk with its
     exact arrival instant, instead of one callback per frame. That is only exact for a listener that decides by
-    those instants and asks :meth:`next_arrival` before setting a time-out: bytes already on the wire arrive
-    before a deadline at or after their arrival, whatever the callback's timing. A chunk that will not arrive after
+    those instants and asks :meth:`next_arrival` before setting a time-out (bytes already on the wire arrive
+    before a deadline at or after their arrival, whatever the callback's timing), and for a sender that bursts only
+    frames the listener will wait for: nothing in a burst may come after the listener would have stopped listening
+    (the servo emulator bursts a sync read's intact, on-time replies only). A chunk that will not arrive after
     all (link unplugged or closed) is reported as an empty burst, so that the listener looks at its deadline again.
     """
 
