@@ -321,8 +321,7 @@ class StsIo:
                 deadline = c.anchor + self._slots_s(c) + self.margin_s
                 remaining = deadline - self.clock.now()
                 if remaining > 0:
-                    coming = self._bursts.next_arrival() if self._bursts is not None else None
-                    if coming is not None and coming <= deadline:
+                    if self._burst_arrives_by(deadline):
                         return False  # bytes on the wire arrive first and wake us: their timer would be cancelled
                     # The timer is set as asyncio.timeout(remaining) would: loop time + remaining.
                     loop = asyncio.get_running_loop()
@@ -358,8 +357,7 @@ class StsIo:
                 c.done.set_exception(exc)
                 return
             deadline = c.anchor + self._slots_s(c) + self.margin_s
-            coming = self._bursts.next_arrival() if self._bursts is not None else None
-            if coming is not None and coming <= deadline:
+            if self._burst_arrives_by(deadline):
                 return  # it arrived in time, in a burst still on the wire: the burst's delivery wakes us
             remaining = deadline - self.clock.now()
             # early (by more than float error): uvloop rounds a timer to the nearest ms of its cached loop time, and
@@ -372,6 +370,11 @@ class StsIo:
             while c.nxt < c.n and c.outcomes[c.nxt] is not None:
                 c.nxt += 1
         self._resume(c)
+
+    def _burst_arrives_by(self, deadline: float) -> bool:
+        """Bytes already on a burst link's wire arrive at or before ``deadline``."""
+        coming = self._bursts.next_arrival() if self._bursts is not None else None
+        return coming is not None and coming <= deadline
 
     def _plan(self, expect: Sequence[Expect]) -> tuple[dict[int, int], list[float], list[float]]:
         """Per request layout: position of each ID, each reply's slot, and the wire time up to the end of each

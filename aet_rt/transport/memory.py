@@ -98,10 +98,7 @@ class MemoryEndpoint(LinkBase):
         checked: list[tuple[float, bytes]] = []
         for when, data in frames:
             if type(data) is not bytes or self._phase is not _OPEN or self._lost_reason is not None:
-                if not isinstance(data, bytes | bytearray | memoryview):
-                    raise TypeError(f"{self.name}: write_burst() takes bytes, not {type(data).__name__}")
-                self._check_writable()
-                data = bytes(data)
+                data = self._checked_bytes(data, "write_burst")
             if data:
                 checked.append((when, data))
         if not checked:
@@ -130,16 +127,20 @@ class MemoryEndpoint(LinkBase):
         """:meth:`write`, but the bytes start on the wire at loop time ``when`` (or once the transmitter is free;
         a past ``when`` means now). The wire is reserved now: a later write queues behind these bytes."""
         if type(data) is not bytes or self._phase is not _OPEN or self._lost_reason is not None:  # else: checked
-            if not isinstance(data, bytes | bytearray | memoryview):
-                raise TypeError(f"{self.name}: write_at() takes bytes, not {type(data).__name__}")
-            self._check_writable()
-            data = bytes(data)
+            data = self._checked_bytes(data, "write_at")
         if not data:
             return
         counters = self._counters
         counters.bytes_tx += len(data)
         counters.chunks_tx += 1
         self._link._transmit(self, data, when)
+
+    def _checked_bytes(self, data: object, method: str) -> bytes:
+        """The timed writes' slow path: anything but ``bytes`` on an open endpoint (a TypeError or LinkClosed)."""
+        if not isinstance(data, bytes | bytearray | memoryview):
+            raise TypeError(f"{self.name}: {method}() takes bytes, not {type(data).__name__}")
+        self._check_writable()
+        return bytes(data)
 
     async def deliver_to(self, receiver: Receiver) -> None:
         """Hand every chunk this endpoint receives to ``receiver(chunk)`` at its arrival instant (no reader task)
@@ -169,12 +170,7 @@ class MemoryEndpoint(LinkBase):
             self.rx.lost_bytes += len(data)
             return
         rx = self.rx
-        if (
-            rx.manipulator is None
-            and rx.chunk_bytes is None
-            and rx.drop_probability <= 0.0
-            and rx.bit_error_rate <= 0.0
-        ):
+        if rx.unimpaired:
             due = start + len(data) * byte_time + rx.latency_s  # the unimpaired wire: one chunk, no draws
             if due < self._last_due:
                 due = self._last_due
@@ -209,10 +205,7 @@ class MemoryEndpoint(LinkBase):
             self._on_burst is None
             or self._phase is not _OPEN
             or self._lost_reason is not None
-            or rx.manipulator is not None
-            or rx.chunk_bytes is not None
-            or rx.drop_probability > 0.0
-            or rx.bit_error_rate > 0.0
+            or not rx.unimpaired
         ):
             for start, data in frames:
                 self._receive(data, start, byte_time, deliveries)

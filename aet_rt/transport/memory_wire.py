@@ -37,6 +37,16 @@ class Direction:
     corrupted_bits: int = 0
     lost_bytes: int = 0  # vanished: unplugged, or the receiver was not open
 
+    @property
+    def unimpaired(self) -> bool:
+        """Nothing to draw, split or change: the bytes arrive as written, in one chunk."""
+        return (
+            self.manipulator is None
+            and self.chunk_bytes is None
+            and self.drop_probability <= 0.0
+            and self.bit_error_rate <= 0.0
+        )
+
     def set_manipulator(self, manipulator: Manipulator | None) -> None:
         self.manipulator = manipulator
 
