@@ -252,3 +252,23 @@ def test_a_burst_lost_on_the_wire_is_reported_empty_and_counted() -> None:
     assert [(kind, arrivals) for kind, _, arrivals in got] == [("burst", [])]
     assert seen[1] is None
     assert link.to_host.lost_bytes == sum(len(f) for f in _FRAMES)
+
+
+def test_write_burst_refuses_what_write_at_refuses_and_sends_nothing() -> None:
+    async def main() -> None:
+        link = await MemoryLink("burst_bad", 1_000_000).open()
+        got: list[bytes] = []
+        link.host.listen(got.append, lambda reason: None)
+        with pytest.raises(TypeError, match="write_burst"):
+            link.device.write_burst([(0.0, b"\x01"), (0.0, "text")])  # type: ignore[list-item]
+        await asyncio.sleep(0.01)
+        assert got == [] and link.device.counters.bytes_tx == 0
+        link.device.write_burst([(0.0, bytearray(b"ok"))])  # any bytes-like is taken, as by write_at
+        await asyncio.sleep(0.01)
+        assert got == [b"ok"]
+        await link.device.close()
+        with pytest.raises(LinkClosed):
+            link.device.write_burst([(0.0, b"late")])
+        await link.close()
+
+    run_virtual(main())
