@@ -12,12 +12,14 @@ opposing the reel (negative while holding a pull, as in the authors' logs), so t
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
+from aet_rt.kinematics.scalar import clip_float
 from aet_rt.kinematics.shape import ArmShape
 
 FloatArray = NDArray[np.float64]
@@ -144,82 +146,121 @@ class TensionCommand:
 
 
 class TensionLoop:
-    """Length error → reel-torque set-point with feed-forward of the expected holding load."""
+    """Length error → reel-torque set-point with feed-forward of the expected holding load.
+
+    Per motor on Python floats, numpy's element-wise arithmetic in the same order (bit for bit the array form,
+    ~20 µs a call at 200 Hz against a few here).
+    """
 
     def __init__(self, gains: CascadeGains, holding_load: Callable[[FloatArray], FloatArray] | None = None) -> None:
         self.gains = gains
         self._holding_load = holding_load
-        self._integral = np.zeros(N_MOTORS)  # N·m: the integral term's torque
+        self._integral = [0.0] * N_MOTORS  # N·m: the integral term's torque
 
     def reset(self) -> None:
-        self._integral[:] = 0.0
+        self._integral = [0.0] * N_MOTORS
 
-    def update(self, d_desired_m: FloatArray, d_measured_m: FloatArray, dt: float = 0.0) -> TensionCommand:
+    def update(self, d_desired_m: ArrayLike, d_measured_m: ArrayLike, dt: float = 0.0) -> TensionCommand:
         g = self.gains
-        error = np.asarray(d_desired_m) - np.asarray(d_measured_m)
-        ff = self._holding_load(np.asarray(d_desired_m)) if self._holding_load else np.zeros(N_MOTORS)
-        proportional = g.length_gain_nm_per_m * error + ff
-        # Keep a loaded pair taut: while the holding load is above the floor, the drive never drops below it.
-        loaded = np.abs(ff) > g.tension_floor_nm
-        floor = np.sign(ff) * g.tension_floor_nm
+        desired, measured = _floats6(d_desired_m), _floats6(d_measured_m)
+        ff = _floats6(self._holding_load(np.array(desired))) if self._holding_load else [0.0] * N_MOTORS
+        integrate = dt > 0.0 and g.length_integral_per_s > 0.0
+        gain, limit, floor_nm = g.length_gain_nm_per_m, g.tension_limit_nm, g.tension_floor_nm
+        i_gain = gain * g.length_integral_per_s
+        torque, saturated, floor_active = [], [], []
+        for k in range(N_MOTORS):
+            error, ff_k, integral = desired[k] - measured[k], ff[k], self._integral[k]
+            proportional = gain * error + ff_k
+            # Keep a loaded pair taut: while the holding load is above the floor, the drive never drops below it.
+            loaded, ff_sign = abs(ff_k) > floor_nm, _sign(ff_k)
+            if integrate:
+                # Integrate only while the output is inside the tension limit and above the floor (or unwinding).
+                candidate = integral + i_gain * error * dt
+                trial = proportional + candidate
+                inside = (abs(trial) <= limit and not _below_floor(trial, loaded, ff_sign, floor_nm)
+                          and abs(error) < g.integral_zone_m)
+                if inside or _sign(error) != _sign(integral):
+                    integral = candidate
+                integral = self._integral[k] = clip_float(integral, -limit, limit)
+            raw = proportional + integral
+            below = _below_floor(raw, loaded, ff_sign, floor_nm)
+            if below:
+                raw = ff_sign * floor_nm
+            torque.append(clip_float(raw, -limit, limit))
+            saturated.append(abs(raw) > limit)
+            floor_active.append(below)
+        return TensionCommand(np.array(torque), np.array(saturated), np.array(floor_active))
 
-        def below_floor(raw: FloatArray) -> BoolArray:
-            out: BoolArray = loaded & (np.sign(raw) * np.sign(ff) * np.abs(raw) < g.tension_floor_nm)
-            return out
 
-        if dt > 0.0 and g.length_integral_per_s > 0.0:
-            # Integrate only while the output is inside the tension limit and above the floor (or unwinding).
-            candidate = self._integral + g.length_gain_nm_per_m * g.length_integral_per_s * error * dt
-            trial = proportional + candidate
-            inside = (np.abs(trial) <= g.tension_limit_nm) & ~below_floor(trial) & (np.abs(error) < g.integral_zone_m)
-            unwinding = np.sign(error) != np.sign(self._integral)
-            self._integral = np.where(inside | unwinding, candidate, self._integral)
-            self._integral = self._integral.clip(-g.tension_limit_nm, g.tension_limit_nm)
-        raw = proportional + self._integral
-        below = below_floor(raw)
-        raw = np.where(below, floor, raw)
-        torque = raw.clip(-g.tension_limit_nm, g.tension_limit_nm)
-        return TensionCommand(torque, np.abs(raw) > g.tension_limit_nm, below)
+def _sign(x: float) -> float:
+    """``np.sign`` of one float: ±1.0, 0.0 for either zero, NaN for NaN."""
+    if x > 0.0:
+        return 1.0
+    if x < 0.0:
+        return -1.0
+    return 0.0 if x == 0.0 else x
+
+
+def _below_floor(raw: float, loaded: bool, ff_sign: float, floor_nm: float) -> bool:
+    return loaded and _sign(raw) * ff_sign * abs(raw) < floor_nm
 
 
 class SpeedLoop:
-    """Torque error → motor speed (m/s of tendon), PI with conditional-integration anti-windup."""
+    """Torque error → motor speed (m/s of tendon), PI with conditional-integration anti-windup.
+
+    Six motors, each on its own: the arithmetic is numpy's element-wise form of it, done on Python floats in the
+    same order (bit for bit the array version's result, which cost ~16 µs a call at 500 Hz against ~5 here).
+    """
 
     def __init__(self, gains: CascadeGains) -> None:
         self.gains = gains
-        self._integral = np.zeros(N_MOTORS)
-        self._last_command = np.zeros(N_MOTORS)
-        self._stale_cycles = np.zeros(N_MOTORS, dtype=np.int64)
+        self._integral = [0.0] * N_MOTORS
+        self._last_command = [0.0] * N_MOTORS
+        self._stale_cycles = [0] * N_MOTORS
 
     @property
     def last_command(self) -> FloatArray:
-        return self._last_command.copy()
+        return np.array(self._last_command)
 
     def reset(self) -> None:
-        self._integral[:] = 0.0
-        self._last_command[:] = 0.0
-        self._stale_cycles[:] = 0
+        self._integral = [0.0] * N_MOTORS
+        self._last_command = [0.0] * N_MOTORS
+        self._stale_cycles = [0] * N_MOTORS
 
     def update(
-        self, torque_sp_nm: FloatArray, torque_meas_nm: FloatArray, stale: BoolArray, dt: float
+        self, torque_sp_nm: ArrayLike, torque_meas_nm: ArrayLike, stale: ArrayLike, dt: float
     ) -> FloatArray:
         g = self.gains
-        stale = np.asarray(stale, dtype=bool)
-        self._stale_cycles = np.where(stale, self._stale_cycles + 1, 0)
-        measured = np.asarray(torque_meas_nm)
-        # nan_to_num (~4 µs) only when something is not finite: it returns finite values unchanged
-        error = np.asarray(torque_sp_nm) - (measured if np.isfinite(measured).all() else np.nan_to_num(measured))
-        candidate_integral = self._integral + error * dt
-        unsat = g.torque_p_m_s_per_nm * error + g.torque_i_m_s2_per_nm * candidate_integral
-        # Integrate only where the output is not saturated in the direction the error pushes (anti-windup).
-        winding = (np.abs(unsat) > g.speed_limit_m_s) & (np.sign(unsat) == np.sign(error))
-        self._integral = np.where(stale | winding, self._integral, candidate_integral)
-        command = (g.torque_p_m_s_per_nm * error + g.torque_i_m_s2_per_nm * self._integral).clip(
-            -g.speed_limit_m_s, g.speed_limit_m_s
-        )
-        hold = np.where(self._stale_cycles > g.stale_hold_cycles, 0.0, self._last_command)
-        command = np.where(stale, hold, command)
+        setpoints = _floats6(torque_sp_nm)
+        measured = _floats6(torque_meas_nm)
+        if not all(map(math.isfinite, measured)):
+            measured = np.nan_to_num(np.array(measured)).tolist()
+        stale_flags = np.asarray(stale, dtype=bool).tolist()
+        p_gain, i_gain, limit = g.torque_p_m_s_per_nm, g.torque_i_m_s2_per_nm, g.speed_limit_m_s
         step = g.accel_limit_m_s2 * dt
-        command = command.clip(self._last_command - step, self._last_command + step)
-        self._last_command = command
-        return command.copy()
+        commands = []
+        for k in range(N_MOTORS):
+            stale_k, last = stale_flags[k], self._last_command[k]
+            cycles = self._stale_cycles[k] = self._stale_cycles[k] + 1 if stale_k else 0
+            error = setpoints[k] - measured[k]
+            integral = self._integral[k]
+            candidate = integral + error * dt
+            unsat = p_gain * error + i_gain * candidate
+            # Integrate only where the output is not saturated in the direction the error pushes (anti-windup).
+            winding = abs(unsat) > limit and ((unsat > 0.0 and error > 0.0) or (unsat < 0.0 and error < 0.0))
+            if not (stale_k or winding):
+                integral = self._integral[k] = candidate
+            if stale_k:
+                command = 0.0 if cycles > g.stale_hold_cycles else last
+            else:
+                command = clip_float(p_gain * error + i_gain * integral, -limit, limit)
+            commands.append(clip_float(command, last - step, last + step))
+        self._last_command = commands
+        return np.array(commands)
+
+
+def _floats6(values: ArrayLike) -> list[float]:
+    out: list[float] = np.asarray(values, dtype=np.float64).tolist()
+    if len(out) != N_MOTORS:
+        raise ValueError(f"expected {N_MOTORS} values per motor, got {len(out)}")
+    return out
