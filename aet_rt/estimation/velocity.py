@@ -10,7 +10,6 @@ longer than ``odometry_timeout`` is flagged as a loss (the filter keeps predicti
 
 from __future__ import annotations
 
-import bisect
 import math
 from collections import deque
 from collections.abc import Sequence
@@ -229,20 +228,25 @@ class VelocityKf:
         return True
 
     def _update_in_past(self, t_meas: float, now: float, z: _Vec) -> bool:
-        times = list(self._times)
-        k = bisect.bisect_right(times, t_meas) - 1
-        ends = [*times[1:], now]
+        times, ring = self._times, self._ring
+        # the entry the measurement falls in, searched from the newest end: a frame is a few ms old and the ring
+        # holds 300 (copying it to bisect cost more than the re-propagation)
+        k = len(times) - 1
+        while times[k] > t_meas:
+            k -= 1
         q = self._q
-        x, C, a = self._ring[k]
+        x, C, a = ring[k]
         x, C = _propagate(x, C, a, t_meas - times[k], q)
         out = self._innovate(x, C, z)
         if out is None:
             return False
-        x, C = _propagate(*out, a, ends[k] - t_meas, q)
+        end = times[k + 1] if k + 1 < len(times) else now
+        x, C = _propagate(*out, a, end - t_meas, q)
         for j in range(k + 1, len(times)):
-            a_j = self._ring[j][2]
-            self._ring[j] = (x, C, a_j)
-            x, C = _propagate(x, C, a_j, ends[j] - times[j], q)
+            a_j = ring[j][2]
+            ring[j] = (x, C, a_j)
+            end = times[j + 1] if j + 1 < len(times) else now
+            x, C = _propagate(x, C, a_j, end - times[j], q)
         self._x, self._C = x, C
         return True
 
