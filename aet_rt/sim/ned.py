@@ -111,12 +111,82 @@ def attitude_from_quaternion_ned(q_wxyz: FloatArray) -> FloatArray:
 
     Raises ValueError for a quaternion without direction (zero, NaN).
     """
-    w, x, y, z = quaternion_ned_frd_to_enu_flu(q_wxyz)
-    out: FloatArray = Rotation.from_quat([x, y, z, w]).as_matrix()
-    return out
+    w, x, y, z = quaternion_ned_frd_to_enu_flu(q_wxyz).tolist()
+    return np.array(matrix_of_xyzw(x, y, z, w))
 
 
 def euler_ned(R: FloatArray) -> tuple[float, float, float]:
-    """(roll, pitch, yaw) in rad, ZYX intrinsic, of the NED/FRD attitude — MAVLink ATTITUDE's angles."""
-    yaw, pitch, roll = Rotation.from_matrix(attitude_to_ned(R)).as_euler("ZYX")
-    return float(roll), float(pitch), float(yaw)
+    """(roll, pitch, yaw) in rad, ZYX intrinsic, of the NED/FRD attitude — MAVLink ATTITUDE's angles.
+
+    ``Rotation.from_matrix(M).as_euler("ZYX")``, written out where scipy takes its plain path (M orthonormal well
+    within its 1e-12 check, no gimbal lock); anything else goes to scipy itself."""
+    M = attitude_to_ned(R)  # numpy's product: its signed zeros are what scipy sees
+    r = M.ravel().tolist()
+    angles = _euler_zyx(r) if _clearly_orthonormal(r) else None
+    if angles is None:
+        yaw, pitch, roll = Rotation.from_matrix(M).as_euler("ZYX").tolist()
+        return roll, pitch, yaw
+    return angles
+
+
+# -- scipy's Rotation (1.17, Cython backend) on one rotation, for the board's per-message paths ------------------
+# Each helper repeats scipy's floating-point operations in its order (tests compare them bit for bit); scipy's
+# per-call overhead (~100-250 µs for from_matrix with its checks) dwarfs the arithmetic.
+
+
+def matrix_of_xyzw(x: float, y: float, z: float, w: float) -> list[list[float]]:
+    """``Rotation.from_quat([x, y, z, w]).as_matrix()`` as nested lists (normalised as scipy does)."""
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    if norm == 0.0 or norm != norm:
+        raise ValueError("Found zero norm quaternions in `quat`.")
+    x, y, z, w = x / norm, y / norm, z / norm, w / norm
+    x2, y2, z2, w2 = x * x, y * y, z * z, w * w
+    xy, zw, xz, yw, yz, xw = x * y, z * w, x * z, y * w, y * z, x * w
+    return [
+        [x2 - y2 - z2 + w2, 2.0 * (xy - zw), 2.0 * (xz + yw)],
+        [2.0 * (xy + zw), -x2 + y2 - z2 + w2, 2.0 * (yz - xw)],
+        [2.0 * (xz - yw), 2.0 * (yz + xw), -x2 - y2 + z2 + w2],
+    ]
+
+
+# from_matrix orthogonalises by SVD unless M·Mᵀ is np.isclose to I (atol 1e-12, rtol 1e-5): half these bounds
+# leave room for its product's rounding (a few ulp), so a matrix passing them passes scipy's test too.
+_OFF_DIAGONAL_TOL = 0.5e-12
+_DIAGONAL_TOL = 0.5 * (1e-12 + 1e-5)
+
+
+def _clearly_orthonormal(r: list[float]) -> bool:
+    """Whether scipy's from_matrix takes neither its SVD nor its determinant error on the row-major ``r``."""
+    r0, r1, r2, r3, r4, r5, r6, r7, r8 = r
+    off = (r0 * r3 + r1 * r4 + r2 * r5, r0 * r6 + r1 * r7 + r2 * r8, r3 * r6 + r4 * r7 + r5 * r8)
+    diagonal = (r0 * r0 + r1 * r1 + r2 * r2, r3 * r3 + r4 * r4 + r5 * r5, r6 * r6 + r7 * r7 + r8 * r8)
+    det = r0 * (r4 * r8 - r5 * r7) - r1 * (r3 * r8 - r5 * r6) + r2 * (r3 * r7 - r4 * r6)
+    return (
+        det > 0.5
+        and all(abs(g) <= _OFF_DIAGONAL_TOL for g in off)
+        and all(abs(g - 1.0) <= _DIAGONAL_TOL for g in diagonal)
+    )
+
+
+def _euler_zyx(r: list[float]) -> tuple[float, float, float] | None:
+    """(roll, pitch, yaw) of an orthonormal row-major matrix as scipy's from_matrix + as_euler("ZYX") give them
+    (Bernardes & Viollet's method on the largest-pivot quaternion); None near gimbal lock (scipy warns there)."""
+    x, y, z, w = quaternion_xyzw((r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]))
+    # intrinsic ZYX is extrinsic xyz: axes i, j, k = x, y, z, an even permutation
+    a, b, c, d = w - y, x + z, y + w, z - x
+    pitch = 2.0 * math.atan2(_hypot(c, d), _hypot(a, b))
+    if abs(pitch) <= 1e-7 or abs(pitch - math.pi) <= 1e-7:
+        return None
+    half_sum, half_diff = math.atan2(b, a), math.atan2(d, c)
+    return _wrap_pi(half_sum - half_diff), _wrap_pi(pitch - math.pi / 2), _wrap_pi(half_sum + half_diff)
+
+
+def _wrap_pi(angle: float) -> float:
+    if angle < -math.pi:
+        return angle + 2.0 * math.pi
+    return angle - 2.0 * math.pi if angle > math.pi else angle
+
+
+def _hypot(a: float, b: float) -> float:
+    """C's hypot, as scipy calls it (numpy's is libm's; math.hypot has its own algorithm)."""
+    return float(np.hypot(a, b))
