@@ -26,6 +26,7 @@ from aet_rt.sim.flight_control import (
     Mixer,
     PositionController,
     RateController,
+    as_vec3,
     attitude_from_thrust_axis,
 )
 from aet_rt.sim.ned import FloatArray
@@ -390,7 +391,8 @@ class FlightCore:
             self._rate.reset()
         else:
             in_air = not self.on_ground or self._collective > self._hover_fraction() * 0.8
-            torque = self._rate.update(self.quad.state.rates_rad_s, self._rates_sp, dt, integrate=in_air)
+            rates, rates_sp = as_vec3(self.quad.state.rates_rad_s), as_vec3(self._rates_sp)
+            torque = self._rate.update_scalar(rates, rates_sp, dt, integrate=in_air)
             self.motors = self._mixer.mix(self._collective * self._max_total, torque)
         self.airframe.set_rotor_commands(self.motors)
 

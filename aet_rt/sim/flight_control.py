@@ -17,6 +17,15 @@ from aet_rt.sim.quadrotor import GRAVITY, QuadrotorParams
 FloatArray = NDArray[np.float64]
 
 
+Vec3 = tuple[float, float, float]
+
+
+def as_vec3(v: FloatArray | Vec3) -> Vec3:
+    """A 3-vector as a float triple (the scalar loops take these)."""
+    a, b, c = v.tolist() if isinstance(v, np.ndarray) else (float(x) for x in v)
+    return a, b, c
+
+
 def vee(M: FloatArray) -> FloatArray:
     return np.array([M[2, 1], M[0, 2], M[1, 0]])
 
@@ -40,40 +49,54 @@ class AttitudeController:
     """Geometric attitude P loop: desired rotation → body-rate set-point (rad/s)."""
 
     def __init__(self, gains: FlightGains) -> None:
-        self._kp = np.array(gains.attitude_p)
-        self._limit = np.array(gains.max_rate_rad_s)
+        self._kp = tuple(float(k) for k in gains.attitude_p)
+        self._limit = tuple(float(v) for v in gains.max_rate_rad_s)
 
     def update(self, R: FloatArray, R_sp: FloatArray, yaw_rate_ff: float = 0.0) -> FloatArray:
-        e_R = 0.5 * vee(R_sp.T @ R - R.T @ R_sp)
-        rates = -self._kp * e_R
-        rates[2] += yaw_rate_ff
-        out: FloatArray = rates.clip(-self._limit, self._limit)  # np.clip's ufunc, without its wrapper
-        return out
+        # The products stay numpy's (their sums); the rest is element-wise, so scalar gives the same bits.
+        m = (R_sp.T @ R - R.T @ R_sp).ravel().tolist()
+        (k0, k1, k2), (l0, l1, l2) = self._kp, self._limit
+        rates = (-k0 * (0.5 * m[7]), -k1 * (0.5 * m[2]), -k2 * (0.5 * m[3]) + yaw_rate_ff)  # −kp·½·vee(·)
+        return np.array((clip_float(rates[0], -l0, l0), clip_float(rates[1], -l1, l1), clip_float(rates[2], -l2, l2)))
 
 
 class RateController:
-    """Body-rate PID with integrator clamp, output as body torque (N·m) through the airframe inertia."""
+    """Body-rate PID with integrator clamp, output as body torque (N·m) through the airframe inertia.
+
+    Scalar per axis (it runs at 500 Hz): numpy's element-wise operations in the same order, so the same bits."""
 
     def __init__(self, gains: FlightGains, params: QuadrotorParams) -> None:
-        self._kp, self._ki, self._kd = (np.array(g) for g in (gains.rate_p, gains.rate_i, gains.rate_d))
-        self._limit = gains.rate_integrator_limit_nm
-        self._inertia = np.array(params.inertia_kg_m2)
-        self._integral = np.zeros(3)  # the integrator's torque contribution, N·m
-        self._last_error = np.zeros(3)
+        self._kp, self._ki, self._kd = (tuple(float(v) for v in g) for g in (gains.rate_p, gains.rate_i, gains.rate_d))
+        self._limit = float(gains.rate_integrator_limit_nm)
+        self._inertia = tuple(float(v) for v in np.asarray(params.inertia_kg_m2, dtype=np.float64).reshape(3))
+        self._integral = (0.0, 0.0, 0.0)  # the integrator's torque contribution, N·m
+        self._last_error = (0.0, 0.0, 0.0)
 
     def reset(self) -> None:
-        self._integral[:] = 0.0
-        self._last_error[:] = 0.0
+        self._integral = (0.0, 0.0, 0.0)
+        self._last_error = (0.0, 0.0, 0.0)
 
     def update(self, rates: FloatArray, rates_sp: FloatArray, dt: float, *, integrate: bool = True) -> FloatArray:
-        error = np.asarray(rates_sp) - np.asarray(rates)
+        return np.array(self.update_scalar(as_vec3(rates), as_vec3(rates_sp), dt, integrate=integrate))
+
+    def update_scalar(self, rates: Vec3, rates_sp: Vec3, dt: float, *, integrate: bool = True) -> Vec3:
+        """:meth:`update` on float triples."""
+        (i0, i1, i2), (p0, p1, p2), (k0, k1, k2), (d0, d1, d2) = self._inertia, self._kp, self._ki, self._kd
+        e0, e1, e2 = rates_sp[0] - rates[0], rates_sp[1] - rates[1], rates_sp[2] - rates[2]
+        n0, n1, n2 = self._integral
         if integrate and dt > 0.0:
-            step = self._inertia * self._ki * error * dt
-            self._integral = (self._integral + step).clip(-self._limit, self._limit)
-        derivative = (error - self._last_error) / dt if dt > 0.0 else np.zeros(3)
-        self._last_error = error
-        out: FloatArray = self._inertia * (self._kp * error + self._kd * derivative) + self._integral
-        return out
+            lim = self._limit
+            n0 = clip_float(n0 + i0 * k0 * e0 * dt, -lim, lim)
+            n1 = clip_float(n1 + i1 * k1 * e1 * dt, -lim, lim)
+            n2 = clip_float(n2 + i2 * k2 * e2 * dt, -lim, lim)
+            self._integral = (n0, n1, n2)
+        l0, l1, l2 = self._last_error
+        if dt > 0.0:
+            r0, r1, r2 = (e0 - l0) / dt, (e1 - l1) / dt, (e2 - l2) / dt
+        else:
+            r0 = r1 = r2 = 0.0
+        self._last_error = (e0, e1, e2)
+        return (i0 * (p0 * e0 + d0 * r0) + n0, i1 * (p1 * e1 + d1 * r1) + n1, i2 * (p2 * e2 + d2 * r2) + n2)
 
 
 class Mixer:
@@ -83,10 +106,29 @@ class Mixer:
         self._inverse = np.linalg.inv(params.allocation())
         self._max = params.max_thrust_per_motor_n
 
-    def mix(self, collective_n: float, torque_nm: FloatArray) -> FloatArray:
-        torque_only = self._inverse @ np.array([0.0, *torque_nm]) / self._max
+    def mix(self, collective_n: float, torque_nm: FloatArray | Vec3) -> FloatArray:
+        t0, t1, t2 = as_vec3(torque_nm)
+        torque_only = self._inverse @ np.array((0.0, t0, t1, t2)) / self._max  # numpy's sums, kept
         base = collective_n / (4.0 * self._max)
         # Shift the collective so the torque differential fits in [0, 1]; torque is scaled only if it cannot.
+        # Scalar max/min give numpy's values except on NaN and on a zero extreme (whose sign numpy's reduction
+        # picks by its own rules): those take numpy's path.
+        t = torque_only.tolist()
+        hi, lo = max(t), min(t)
+        if hi - lo > 1.0:
+            span = hi - lo
+            t = [v / span for v in t]
+            hi, lo = max(t), min(t)
+        total = t[0] + t[1] + t[2] + t[3]  # NaN if any is (or inf − inf: numpy's path is right for that too)
+        if not (total == total and hi != 0.0 and lo != 0.0):
+            return self._mix_numpy(base, torque_only)
+        shifted = clip_float(base, -lo, 1.0 - hi)
+        out = [shifted + v for v in t]  # clipped to [0, 1] as numpy's clip does (−0.0 stays −0.0 there too)
+        return np.array([0.0 if v < 0.0 else (1.0 if v > 1.0 else v) for v in out])
+
+    @staticmethod
+    def _mix_numpy(base: float, torque_only: FloatArray) -> FloatArray:
+        """The general path (numpy's max, min and clip) for inputs with NaN or signed zeros."""
         span = torque_only.max() - torque_only.min()
         if span > 1.0:
             torque_only = torque_only / span
