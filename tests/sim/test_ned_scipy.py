@@ -6,6 +6,7 @@ import warnings
 
 import numpy as np
 import pytest
+import scipy
 from scipy.spatial.transform import Rotation
 
 from aet_rt.devices.frames import quaternion_ned_frd_to_enu_flu
@@ -23,8 +24,17 @@ def _scipy_matrix(q: np.ndarray) -> np.ndarray:
     return out
 
 
-def _bits(values: object) -> bytes:
-    return np.asarray(values, dtype=np.float64).tobytes()  # tells -0.0 from 0.0
+# ned.py repeats scipy 1.17's operations: bit for bit there; another scipy may round (or wrap ±π) its own way,
+# and then the results need only be the same rotation's to ~1e-12.
+MIRRORED = scipy.__version__.split(".")[:2] == ["1", "17"]
+
+
+def _same(got: object, want: object, angles: bool = False) -> bool:
+    a, b = np.asarray(got, dtype=np.float64), np.asarray(want, dtype=np.float64)
+    if MIRRORED:
+        return a.tobytes() == b.tobytes()  # tells -0.0 from 0.0
+    d = np.angle(np.exp(1j * (a - b))) if angles else a - b
+    return bool(np.all(np.abs(d) <= 1e-12))
 
 
 def _attitudes() -> list[np.ndarray]:
@@ -47,7 +57,7 @@ def test_euler_ned_is_scipys_bit_for_bit() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # gimbal lock
         for R in _attitudes():
-            assert _bits(ned.euler_ned(R)) == _bits(_scipy_euler(R)), R
+            assert _same(ned.euler_ned(R), _scipy_euler(R), angles=True), R
 
 
 def test_euler_ned_takes_the_scalar_path_in_flight() -> None:
@@ -61,7 +71,7 @@ def test_attitude_from_quaternion_ned_is_scipys_bit_for_bit() -> None:
     quaternions = [rng.normal(size=4) * 10 ** rng.uniform(-3, 3) for _ in range(3000)]
     quaternions += [np.array(q, dtype=float) for q in ([1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 0, -1], [1, -0.0, 0, -0.0])]
     for q in quaternions:
-        assert _bits(ned.attitude_from_quaternion_ned(q)) == _bits(_scipy_matrix(q)), q
+        assert _same(ned.attitude_from_quaternion_ned(q), _scipy_matrix(q)), q
 
 
 @pytest.mark.parametrize("q", [[0.0, 0.0, 0.0, 0.0], [float("nan"), 0.0, 0.0, 1.0]])
