@@ -50,16 +50,18 @@ from aet_rt.state import (
 from aet_rt.transport import ByteStream, LinkClosed
 from protocols.sts import (
     RAD_PER_STEP,
-    encode_raw,
+    SyncWordWriter,
     read,
     register,
     sync_read,
-    sync_write,
 )
 from protocols.sts.wire import instruction_size
 
 Opener = Callable[[], Awaitable[ByteStream]]
+_Plan = tuple[tuple[Expect, ...], bytes, tuple[ServoSlot, ...], SyncWordWriter | None]
 _GOAL_SPEED = register("goal_speed")
+assert _GOAL_SPEED.size == 2 and _GOAL_SPEED.sign_bit is not None
+_SPEED_RAW_MIN, _SPEED_RAW_MAX, _SPEED_SIGN = _GOAL_SPEED.raw_min, _GOAL_SPEED.raw_max, 1 << _GOAL_SPEED.sign_bit
 _F64 = np.dtype(np.float64)
 
 
@@ -138,7 +140,7 @@ class ServoBus:
         self.reprobe_period_s = reprobe_period_s
         self._next_probe = -math.inf
         self._probe_turn = 0
-        self._plans: dict[tuple[int, ...], tuple[tuple[Expect, ...], bytes]] = {}
+        self._plans: dict[tuple[int, ...], _Plan] = {}
 
     # --- the 500 Hz task's side --------------------------------------------------------------------------------
 
@@ -318,11 +320,11 @@ class ServoBus:
     ) -> None:
         io = self.io
         io.discard_pending()
-        reel = goals.tolist()
-        speed = {s.servo_id: self._speed_bytes(s, reel[s.motor]) for s in active if s.spec.mode is ServoMode.SPEED}
-        expects, request = self._cycle_plan(active)
-        if speed:
-            end = io.send_all((sync_write(_GOAL_SPEED.address, _GOAL_SPEED.size, speed), request))
+        expects, request, speeders, writer = self._cycle_plan(active)
+        if writer is not None:
+            reel = goals.tolist()
+            words = [self._speed_word(s, reel[s.motor]) for s in speeders]
+            end = io.send_all((writer.frame(words), request))
         else:
             end = io.send(request)
         outcomes = await io.collect(expects, end)
@@ -373,16 +375,19 @@ class ServoBus:
                 self._count_miss(s, out)  # the first try still failed; the retry saved the cycle
                 outcomes[k] = again
 
-    def _cycle_plan(self, active: list[ServoSlot]) -> tuple[tuple[Expect, ...], bytes]:
-        """The sync read's expectations and request frame; the same objects while the active set is unchanged
-        (StsIo caches its layout by the expectations' identity)."""
+    def _cycle_plan(self, active: list[ServoSlot]) -> _Plan:
+        """The sync read's expectations and request frame, and the speed-mode servos with the writer of their goal
+        speeds (None if there are none); the same objects while the active set is unchanged (StsIo caches its
+        layout by the expectations' identity)."""
         key = tuple(s.index for s in active)
         cached = self._plans.get(key)
         if cached is None:
             cfg = self.config
             expects = tuple(self._expect(s, cfg.sync_read_len) for s in active)
             request = sync_read(cfg.sync_read_address, cfg.sync_read_len, [s.servo_id for s in active])
-            cached = self._plans[key] = (expects, request)
+            speeders = tuple(s for s in active if s.spec.mode is ServoMode.SPEED)
+            writer = SyncWordWriter(_GOAL_SPEED.address, [s.servo_id for s in speeders]) if speeders else None
+            cached = self._plans[key] = (expects, request, speeders, writer)
         return cached
 
     def _expect(self, s: ServoSlot, length: int) -> Expect:
@@ -391,9 +396,13 @@ class ServoBus:
     def _delay_s(self, s: ServoSlot) -> float:
         return s.spec.return_delay_s + self.config.turnaround_us * 1e-6
 
-    def _speed_bytes(self, s: ServoSlot, reel_rad_s: float) -> bytes:
-        limits = s.spec.limits
-        steps_s = s.spec.direction * reel_rad_s / RAD_PER_STEP
+    @staticmethod
+    def _speed_word(s: ServoSlot, reel_rad_s: float) -> int:
+        """The goal speed register's word for this reel speed (what encode_raw encodes: the clamp keeps the raw
+        value in the register's range, so its check cannot fail)."""
+        spec = s.spec
+        limits = spec.limits
+        steps_s = spec.direction * reel_rad_s / RAD_PER_STEP
         if abs(steps_s) > limits.speed_max_steps_s:
             s.health.count("speed_clamped")
             steps_s = math.copysign(limits.speed_max_steps_s, steps_s)
@@ -403,8 +412,9 @@ class ServoBus:
         ):
             s.health.count("limit_stops")  # never drive further past a position limit
             steps_s = 0.0
-        raw = max(_GOAL_SPEED.raw_min, min(_GOAL_SPEED.raw_max, round(steps_s / s.speed_unit)))
-        return encode_raw(_GOAL_SPEED, raw)
+        raw = round(steps_s / s.speed_unit)
+        raw = _SPEED_RAW_MIN if raw < _SPEED_RAW_MIN else _SPEED_RAW_MAX if raw > _SPEED_RAW_MAX else raw
+        return _SPEED_SIGN | -raw if raw < 0 else raw  # sign-magnitude
 
     def _apply(self, s: ServoSlot, out: Outcome) -> None:
         if isinstance(out, Miss):

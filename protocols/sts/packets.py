@@ -7,7 +7,8 @@ naming it; they never build a frame the bus could not carry.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+import struct
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from enum import IntEnum, IntFlag
 
@@ -216,6 +217,29 @@ def sync_write(address: int, length: int, data: Mapping[int, bytes]) -> bytes:
         payload.append(servo_id)
         payload += chunk
     return _frame(BROADCAST_ID, Instruction.SYNC_WRITE, _check_payload("data", bytes(payload)))
+
+
+class SyncWordWriter:
+    """``sync_write(address, 2, {id: word.to_bytes(2, "little")})`` for a fixed list of IDs: the 500 Hz goal-speed
+    write. The address and IDs are checked once, here; :meth:`frame` packs the words (each 0..0xFFFF, else
+    ``struct.error``) and the checksum, without the per-call dict, ID checks and bytearray of :func:`sync_write`."""
+
+    __slots__ = ("_args", "_head", "_head_sum", "_pack")
+
+    def __init__(self, address: int, ids: Iterable[int]) -> None:
+        id_list = _check_ids(ids)  # a dict would hide a duplicate
+        template = sync_write(address, 2, dict.fromkeys(id_list, b"\x00\x00"))  # every check sync_write makes
+        self._head = template[:7]  # FF FF FE LEN 83 address 2
+        self._head_sum = sum(template[2:7])
+        self._args: list[int] = [v for servo_id in id_list for v in (servo_id, 0)]  # id, word, id, word, ...
+        self._pack = struct.Struct("<" + "BH" * len(id_list)).pack
+
+    def frame(self, words: Sequence[int]) -> bytes:
+        """The SYNC_WRITE frame with ``words[k]`` for the k-th ID (little-endian, as the register holds it)."""
+        args = self._args
+        args[1::2] = words
+        body = self._pack(*args)
+        return self._head + body + bytes(((~(self._head_sum + sum(body))) & 0xFF,))
 
 
 def _split_frame(frame: bytes) -> tuple[int, int, bytes]:

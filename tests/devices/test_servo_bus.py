@@ -686,6 +686,33 @@ def test_feedback_decoder_fast_path_equals_decode_raw_on_random_windows() -> Non
     assert negatives > 100  # sign-magnitude registers with the sign bit set were exercised
 
 
+def test_goal_speed_word_is_what_encode_raw_gives_for_the_clamped_speed() -> None:
+    import random
+
+    from aet_rt.devices.health import HealthTracker
+    from aet_rt.devices.servo_model import ServoSlot
+    from protocols.sts import RAD_PER_STEP, encode_raw, register
+
+    reg = register("goal_speed")
+    rng = random.Random(7)
+    spec = servo_bus_config().servos[0]
+    for unit in (1.0, 50.0 / 0.732, 0.01):  # 0.01: raw values beyond the register's range are clamped too
+        slot = ServoSlot(spec, 0, 0, None, HealthTracker())
+        slot.speed_unit = unit
+        for _ in range(500):
+            reel = rng.choice([0.0, -0.0, rng.uniform(-3, 3), rng.uniform(-1e4, 1e4)])
+            slot.position_steps = rng.choice([None, 0, spec.limits.position_max_steps, spec.limits.position_min_steps])
+            steps_s = spec.direction * reel / RAD_PER_STEP  # the cycle's encoding before the word fast path
+            if abs(steps_s) > spec.limits.speed_max_steps_s:
+                steps_s = math.copysign(spec.limits.speed_max_steps_s, steps_s)
+            pos, lim = slot.position_steps, spec.limits
+            if pos is not None and ((steps_s > 0 and pos >= lim.position_max_steps) or
+                                    (steps_s < 0 and pos <= lim.position_min_steps)):
+                steps_s = 0.0
+            want = encode_raw(reg, max(reg.raw_min, min(reg.raw_max, round(steps_s / unit))))
+            assert ServoBus._speed_word(slot, reel).to_bytes(2, "little") == want
+
+
 def test_listening_and_reader_task_paths_give_the_same_cycles_stamps_and_counters() -> None:
     from aet_rt.transport.base import ListenableStream
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import struct
+
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -15,6 +17,7 @@ from protocols.sts import (
     InstructionPacket,
     ServoError,
     StatusPacket,
+    SyncWordWriter,
     action,
     backup,
     checksum,
@@ -245,3 +248,29 @@ def test_status_round_trips(servo_id: int, error: int, data: bytes) -> None:
     assert parser.feed(encoded) == [packet]
     assert decode_status(encoded) == packet
     assert parser.counters.frames == 1
+
+
+@FIXED
+@given(
+    st.integers(0, 0xFF),
+    st.lists(st.tuples(st.integers(0, 253), st.integers(0, 0xFFFF)), min_size=1, max_size=20, unique_by=lambda p: p[0]),
+)
+def test_sync_word_writer_builds_what_sync_write_builds(address: int, pairs: list[tuple[int, int]]) -> None:
+    writer = SyncWordWriter(address, [i for i, _ in pairs])
+    words = [w for _, w in pairs]
+    assert writer.frame(words) == sync_write(address, 2, {i: w.to_bytes(2, "little") for i, w in pairs})
+    assert writer.frame(words) == writer.frame(words)  # no state carried between frames
+
+
+def test_sync_word_writer_checks_ids_once_and_words_every_time() -> None:
+    with pytest.raises(EncodeError, match="duplicate"):
+        SyncWordWriter(46, [1, 1])
+    with pytest.raises(EncodeError, match="ids"):
+        SyncWordWriter(46, [254])
+    with pytest.raises(EncodeError, match="address"):
+        SyncWordWriter(256, [1])
+    writer = SyncWordWriter(46, [1, 2])
+    with pytest.raises(struct.error):
+        writer.frame([0x10000, 0])
+    with pytest.raises(ValueError):
+        writer.frame([0])  # one word per ID
