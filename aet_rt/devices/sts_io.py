@@ -202,6 +202,10 @@ class StsIo:
 
     def _parse(self, chunk: bytes, arrival: float, exact: bool) -> None:
         parser = self.parser
+        packet = parser.feed_whole(chunk)
+        if packet is not None:  # one whole reply, no echo pending: what the events loop below would append
+            self._rx.append(_Rx(arrival, packet, None, exact))
+            return
         echoes0, pending0 = parser.counters.echoes, parser.pending_echoes
         for event in parser.feed_events(chunk):
             if isinstance(event, Located):

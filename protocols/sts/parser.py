@@ -101,6 +101,14 @@ class _Scanner(Generic[F]):
     def _whole_frame(self, data: bytes, out: list[Any], events: bool) -> bool:
         """The usual chunk, one reply a write: ``data`` is exactly one good frame (nothing retained). Takes it with
         the outcome :meth:`_scan` would have, without its hunt; False (nothing done) for anything else."""
+        frame = self._take_whole(data)
+        if frame is None:
+            return False
+        out.append(located(self._base - len(data), frame, data) if events else frame)
+        return True
+
+    def _take_whole(self, data: bytes) -> F | None:
+        """:meth:`_whole_frame`'s check and bookkeeping: the frame (counted, its bytes consumed) or None."""
         n = len(data)
         length = n - 4
         if (
@@ -114,14 +122,13 @@ class _Scanner(Generic[F]):
             or not self._code_ok[data[4]]
             or sum(data) & 0xFF != 0xFD  # ID..CHK sum to 0xFF mod 256; the header FF FF adds 0x1FE
         ):
-            return False
+            return None
         frame = self._make(data, 0, n)
         if frame is None:
-            return False
+            return None
         self.counters.frames += 1
-        out.append(located(self._base, frame, data) if events else frame)
         self._base += n
-        return True
+        return frame
 
     def _scan(self, buf: bytes, out: list[Any], events: bool, final: bool) -> None:
         """Hunt frames in ``buf`` (retained tail + new bytes, starting at stream offset ``self._base``)."""
@@ -282,6 +289,14 @@ class BusParser(_Scanner[StatusPacket]):
     @property
     def pending_echoes(self) -> int:
         return len(self._echoes)
+
+    def feed_whole(self, data: bytes) -> StatusPacket | None:
+        """:meth:`feed_events` of the usual chunk, one reply exactly, with nothing retained or expected as echo: its
+        packet, with the counters and offsets ``feed_events`` leaves (its one event would be ``Located`` at the
+        chunk's offset). None, and nothing done, for any other chunk: feed that one to :meth:`feed_events`."""
+        if self._buf or self._echoes or type(data) is not bytes:
+            return None
+        return self._take_whole(data)
 
     def _make(self, buf: bytes, start: int, end: int) -> StatusPacket | None:
         error = buf[start + 4]

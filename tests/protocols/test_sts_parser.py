@@ -374,3 +374,44 @@ def test_echoes_and_replies_in_any_chunking(
         found += _feed_all(parser, chunks)
     assert found == [r for _, replies in cycles for r in replies]
     assert parser.counters.echoes == len(cycles) and parser.counters.bytes_skipped == 0
+
+
+@FIXED
+@given(
+    st.lists(
+        st.one_of(statuses.map(encode_status), st.binary(max_size=16), st.sampled_from(HOST_FRAMES)),
+        min_size=1,
+        max_size=8,
+    ),
+    st.lists(st.booleans(), min_size=8, max_size=8),
+)
+def test_feed_whole_takes_exactly_what_feed_events_would(chunks: list[bytes], echo: list[bool]) -> None:
+    """Either one packet with the state feed_events leaves (its only event Located at the chunk's offset), or None
+    and nothing done; so a driver may try it first on every chunk."""
+    fast, slow = BusParser(), BusParser()
+    taken = 0
+    for chunk, expect in zip(chunks, echo, strict=False):
+        if expect:  # an echo pending makes every chunk go the full way
+            fast.expect_echo(HOST_FRAMES[0])
+            slow.expect_echo(HOST_FRAMES[0])
+        before = (fast.counters.frames, fast._base, fast._buf, fast.pending_echoes)
+        packet = fast.feed_whole(chunk)
+        events = slow.feed_events(chunk)
+        if packet is None:
+            assert (fast.counters.frames, fast._base, fast._buf, fast.pending_echoes) == before
+            assert fast.feed_events(chunk) == events
+        else:
+            taken += 1
+            assert [type(e) for e in events] == [Located] and events[0].frame == packet
+            assert events[0].offset == fast._base - len(chunk) and events[0].raw == chunk
+        assert fast.counters == slow.counters and fast._base == slow._base and fast._buf == slow._buf
+    assert fast.flush() == slow.flush()
+
+
+def test_feed_whole_takes_a_lone_reply_and_nothing_else() -> None:
+    parser = BusParser()
+    assert parser.feed_whole(REPLY_1) == decode_status(REPLY_1)
+    assert parser.feed_whole(REPLY_1 + REPLY_2) is None  # two frames: the hunt's business
+    assert parser.feed_whole(REPLY_1[:5]) is None and parser.counters.frames == 1
+    parser.expect_echo(read(1, 56, 8))
+    assert parser.feed_whole(REPLY_2) is None  # an echo is expected first
