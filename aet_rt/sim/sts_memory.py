@@ -100,6 +100,13 @@ def _span(address: int, length: int) -> tuple[tuple[Register, ...], frozenset[in
     return found
 
 
+def plain_write(address: int, length: int) -> tuple[Register, ...] | None:
+    """The registers a host write of ``length`` bytes at ``address`` touches if every byte of it lands in writable
+    RAM (what :meth:`ServoMemory.write` then does is one slice assignment); None if it does not."""
+    touched, _, plain = _span(address, length)
+    return touched if plain else None
+
+
 def factory_image() -> bytearray:
     image = bytearray(MEMORY_SIZE)
     for name, value in FACTORY.items():

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from aet_rt.sim.servo_motor import MotorMode, ServoFault, ServoMotor
-from aet_rt.sim.sts_memory import ServoMemory
+from aet_rt.sim.sts_memory import ServoMemory, plain_write
 from aet_rt.sim.sts_present import (
     PRESENT_SPANS,
     STATUS_ADDRESS,
@@ -59,6 +59,9 @@ def _signed_word_register(name: str) -> tuple[int, int]:
 
 _OFFSET_ADDRESS, _OFFSET_SIGN = _signed_word_register("offset")
 _GOAL_SPEED_ADDRESS, _GOAL_SPEED_SIGN = _signed_word_register("goal_speed")
+if plain_write(_GOAL_SPEED_ADDRESS, 2) != (BY_NAME["goal_speed"],):  # what sync_write's fast path relies on
+    raise ValueError("a goal speed write is not one plain RAM register")
+_STATUS_END = STATUS_ADDRESS + STATUS_LENGTH
 # baud register code → bit/s (0 off the table): one index per bus packet instead of a length check
 _BAUD_BY_CODE = tuple(BAUD_RATES[c] if c < len(BAUD_RATES) else 0 for c in range(256))
 # module constants for _pull_status_block: (raw min, raw max, sign bit) of position, speed, load, voltage, temperature
@@ -160,6 +163,10 @@ class ServoEmulator:
 
     def sync_write(self, address: int, data: bytes) -> None:
         """This servo's slice of a SYNC_WRITE."""
+        if address == _GOAL_SPEED_ADDRESS and len(data) == 2:  # the 500 Hz goal speed: what _write does, directly
+            self.memory.live[address : address + 2] = data  # memory.write of a plain RAM register
+            self._apply_goal_speed()
+            return
         self._write(address, data)
 
     def sync_read(self, address: int, length: int, now: float) -> bytes | None:
@@ -167,6 +174,8 @@ class ServoEmulator:
         if self.faults.unplugged or now < self.offline_until:  # online(), inlined: six servos at 500 Hz
             return None
         self.counters["instructions"] += 1
+        if address == STATUS_ADDRESS and length == STATUS_LENGTH:  # the driver's 500 Hz read
+            return self._status(self._pull_status_block())  # the bytes memory.read would return
         self._pull_present(address, length)
         return self._status(self.memory.read(address, length))
 
@@ -222,12 +231,8 @@ class ServoEmulator:
 
     def _apply(self, reg: Register) -> None:
         name, m = reg.name, self.motor
-        if name == "goal_speed":  # the 500 Hz cycle's own write: only this register moves (memory ≡ motor regs)
-            live = self.memory.live
-            word = live[_GOAL_SPEED_ADDRESS] | live[_GOAL_SPEED_ADDRESS + 1] << 8  # memory.get, inlined
-            if word >> _GOAL_SPEED_SIGN & 1:
-                word = -(word & ~(1 << _GOAL_SPEED_SIGN))
-            m.regs.goal_speed = round(word * (SPEED_UNIT_FINE if live[_PHASE] & 0x04 else SPEED_UNIT_COARSE))
+        if name == "goal_speed":
+            self._apply_goal_speed()
         elif name == "torque_enable":
             value = self.memory.get(name)
             if value == 128:
@@ -239,6 +244,14 @@ class ServoEmulator:
             self._push_goal()
         else:
             self._push_all()
+
+    def _apply_goal_speed(self) -> None:
+        """The 500 Hz cycle's own write: only this register moves (memory ≡ motor regs)."""
+        live = self.memory.live
+        word = live[_GOAL_SPEED_ADDRESS] | live[_GOAL_SPEED_ADDRESS + 1] << 8  # memory.get, inlined
+        if word >> _GOAL_SPEED_SIGN & 1:
+            word = -(word & ~(1 << _GOAL_SPEED_SIGN))
+        self.motor.regs.goal_speed = round(word * (SPEED_UNIT_FINE if live[_PHASE] & 0x04 else SPEED_UNIT_COARSE))
 
     def _hold_position(self) -> None:
         """Power-on: the goal is where the shaft is, so enabling torque does not make it jump."""
@@ -320,9 +333,10 @@ class ServoEmulator:
                 live[address] = value & 0xFF
                 live[address + 1] = value >> 8
 
-    def _pull_status_block(self) -> None:
+    def _pull_status_block(self) -> bytes:
         """:meth:`_pull_present` of the driver's 500 Hz read (its five values), without the per-register loop: the
-        same values, clamps and sign-magnitude words, packed at once (0.88 → 0.56 µs)."""
+        same values, clamps and sign-magnitude words, packed at once (0.88 → 0.56 µs). Returns the block's bytes
+        (packed, then copied into live memory: cheaper than packing into it and reading it back)."""
         s, live = self.motor.state, self.memory.live
         word = live[_OFFSET_ADDRESS] | live[_OFFSET_ADDRESS + 1] << 8  # memory.get("offset"), inlined
         if word >> _OFFSET_SIGN & 1:
@@ -335,14 +349,14 @@ class ServoEmulator:
         load = _LOAD_LO if load < _LOAD_LO else _LOAD_HI if load > _LOAD_HI else load
         volt = round(s.voltage_v * 10.0)
         temp = round(s.temperature_c)
-        STATUS_PACK.pack_into(
-            live, STATUS_ADDRESS,
+        live[STATUS_ADDRESS:_STATUS_END] = block = STATUS_PACK.pack(
             (1 << _POS_BIT) | -pos if pos < 0 else pos,
             (1 << _SPD_BIT) | -speed if speed < 0 else speed,
             (1 << _LOAD_BIT) | -load if load < 0 else load,
             _VOLT_LO if volt < _VOLT_LO else _VOLT_HI if volt > _VOLT_HI else volt,
             _TEMP_LO if temp < _TEMP_LO else _TEMP_HI if temp > _TEMP_HI else temp,
         )  # fmt: skip
+        return block
 
     def _recentre(self, position: int) -> None:
         """Make the present position read ``position`` by moving the offset (EEPROM) and the whole-turn count."""
