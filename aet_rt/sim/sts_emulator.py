@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from aet_rt.sim.sts_memory import save_image
-from aet_rt.sim.sts_servo import ServoEmulator
+from aet_rt.sim.sts_servo import ServoEmulator, bauds, listening, servos_by_id
 from aet_rt.sim.uart import resample
 from aet_rt.transport.base import ByteStream
 from aet_rt.transport.errors import LinkClosed
@@ -128,8 +128,8 @@ class StsBusEmulator:
         if self.pace:  # a pty delivers at once: the bytes would still be on the wire for their wire time
             end = max(now, self._time.rx_end) + len(data) * self.byte_time
         self._time.rx_end = end
-        bauds = {s.baud for s in self.servos}
-        for baud in sorted(bauds) if len(bauds) > 1 else bauds:
+        rates = bauds(self.servos)
+        for baud in sorted(rates) if len(rates) > 1 else rates:
             if baud <= 0:  # a baud code outside the table: that servo's UART hears nothing we can model
                 continue
             parser = self._parsers.get(baud)
@@ -141,7 +141,7 @@ class StsBusEmulator:
 
     # -- dispatch ----------------------------------------------------------------------------------------------
     def _group(self, baud: int, now: float) -> list[ServoEmulator]:
-        return [s for s in self.servos if s.baud == baud and s.online(now)]
+        return listening(self.servos, baud, now)
 
     def _dispatch(self, packet: InstructionPacket, baud: int, end: float) -> None:
         servos = self._group(baud, end)
@@ -162,7 +162,7 @@ class StsBusEmulator:
         if len(params) < 2 or params[1] == 0:
             return
         address, length = params[0], params[1]
-        by_id = {s.servo_id: s for s in servos}
+        by_id = servos_by_id(servos)
         body = bytes(params[2:])  # bytes: its slices below are the servos' data
         for k in range(0, len(body) - length, length + 1):
             servo = by_id.get(body[k])
@@ -173,7 +173,7 @@ class StsBusEmulator:
         if len(params) < 3:
             return
         address, length = params[0], params[1]
-        by_id = {s.servo_id: s for s in servos}
+        by_id = servos_by_id(servos)
         replies = []
         for servo_id in params[2:]:
             servo = by_id.get(servo_id)

@@ -8,6 +8,7 @@ time they are read. Replies are whole status frames; *when* they go out is the b
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -376,6 +377,25 @@ class ServoEmulator:
         present = round(self.motor.state.position_steps) - self._frame_offset
         self._turn_offset += (present // STEPS_PER_TURN) * STEPS_PER_TURN
         self._push_goal()
+
+
+def listening(servos: Iterable[ServoEmulator], baud: int, now: float) -> list[ServoEmulator]:
+    """The servos that hear the bus at ``baud`` and are online at ``now``: ``s.baud == baud and s.online(now)``,
+    with the property and the method inlined (the bus asks for every packet, a few thousand servos a second)."""
+    return [
+        s for s in servos
+        if _BAUD_BY_CODE[s.memory.live[_BAUD]] == baud and not s.faults.unplugged and now >= s.offline_until
+    ]  # fmt: skip
+
+
+def bauds(servos: Iterable[ServoEmulator]) -> set[int]:
+    """``{s.baud for s in servos}`` with the property inlined."""
+    return {_BAUD_BY_CODE[s.memory.live[_BAUD]] for s in servos}
+
+
+def servos_by_id(servos: Iterable[ServoEmulator]) -> dict[int, ServoEmulator]:
+    """``{s.servo_id: s for s in servos}`` with the property inlined."""
+    return {s.memory.live[_ID]: s for s in servos}
 
 
 def power_on_overrides(servo_id: int, return_delay_register: int, mode: int, torque_enable: bool) -> dict[str, int]:
