@@ -23,6 +23,7 @@ MAX_SHAFT_SPEED_STEPS_S = 4000.0
 POSITION_SLACK_STEPS = 64
 """Position error allowed beyond what the speed bound explains (speed register filtering, quantisation)."""
 RESEED_AFTER = 3
+_SPEED_BOUND = 1.5 * MAX_SHAFT_SPEED_STEPS_S  # a reported speed beyond this is impossible
 _motor_displacement = prechecked(MotorDisplacement)  # from frozen_floats: nothing for the class to check
 
 
@@ -86,10 +87,19 @@ class ServoSlot:
         The 8-bit checksum passes one damaged frame in 256 (e.g. a frame that lost bytes and took its successor's):
         a position further from the prediction than the shaft can move, or a speed beyond any the servo reaches,
         is refused. Three refusals in a row that agree with each other are taken as the truth (re-seeded)."""
-        unwrapped = None
-        if position is not None:
-            unwrapped = unwrap_position(self.position_steps, self.stamp, position, feedback.speed_rad_s, arrival)
-        if not self._plausible(feedback, unwrapped, arrival):
+        # unwrap_position and _plausible, inlined (3000 replies a second): the same arithmetic in the same order
+        previous, stamp, speed_rad_s = self.position_steps, self.stamp, feedback.speed_rad_s
+        speed = speed_rad_s / RAD_PER_STEP
+        plausible = not abs(speed) > _SPEED_BOUND
+        unwrapped = position
+        if position is not None and previous is not None and stamp != NEVER:
+            dt = arrival - stamp
+            predicted = previous + (0.0 if math.isnan(speed_rad_s) else speed) * dt
+            unwrapped = position + STEPS_PER_REV * round((predicted - position) / STEPS_PER_REV)
+            if plausible:
+                bound = POSITION_SLACK_STEPS + 2 * MAX_SHAFT_SPEED_STEPS_S * dt
+                plausible = abs(unwrapped - (previous + speed * dt)) <= bound
+        if not plausible:
             self.implausible_in_row += 1
             if self.implausible_in_row < RESEED_AFTER:
                 return False
@@ -104,15 +114,6 @@ class ServoSlot:
         self.health.good(arrival)
         return True
 
-    def _plausible(self, feedback: ServoFeedback, unwrapped: int | None, arrival: float) -> bool:
-        speed = feedback.speed_rad_s / RAD_PER_STEP
-        if abs(speed) > 1.5 * MAX_SHAFT_SPEED_STEPS_S:
-            return False
-        if unwrapped is None or self.position_steps is None or self.stamp == NEVER:
-            return True
-        predicted = self.position_steps + speed * (arrival - self.stamp)
-        return abs(unwrapped - predicted) <= POSITION_SLACK_STEPS + 2 * MAX_SHAFT_SPEED_STEPS_S * (arrival - self.stamp)
-
 
 def motor_order(servos: Sequence[ServoSpec]) -> list[int]:
     """Bus positions sorted into motor order: by section, r before p."""
@@ -120,7 +121,8 @@ def motor_order(servos: Sequence[ServoSpec]) -> list[int]:
 
 
 def unwrap_position(previous: int | None, stamp: float, raw: int, speed_rad_s: float, now: float) -> int:
-    """The multi-turn position nearest to where the previous one and the present speed predict."""
+    """The multi-turn position nearest to where the previous one and the present speed predict (what
+    :meth:`ServoSlot.update` computes, inlined)."""
     if previous is None or stamp == NEVER:
         return raw
     speed = 0.0 if math.isnan(speed_rad_s) else speed_rad_s / RAD_PER_STEP

@@ -64,6 +64,17 @@ class Reply:
 
 
 Outcome = Reply | Miss
+_set_reply_packet = vars(Reply)["packet"].__set__
+_set_reply_arrival = vars(Reply)["arrival"].__set__
+
+
+def _reply(packet: StatusPacket, arrival: float) -> Reply:
+    """``Reply(packet, arrival)`` with the slots filled through their descriptors: a frozen dataclass's ``__init__``
+    sets each through ``object.__setattr__`` by name (3000 replies a second). The same frozen record."""
+    reply: Reply = object.__new__(Reply)
+    _set_reply_packet(reply, packet)
+    _set_reply_arrival(reply, arrival)
+    return reply
 
 
 # a reply timer firing less than this before its deadline is on time: float error of loop time + remaining
@@ -419,5 +430,5 @@ class StsIo:
         elif len(item.packet.data) != expect[k].length:
             outcomes[k] = Miss.WRONG_LENGTH
         else:
-            outcomes[k] = Reply(item.packet, item.arrival)
+            outcomes[k] = _reply(item.packet, item.arrival)
         return k

@@ -774,3 +774,14 @@ def test_a_reply_timer_that_fires_early_waits_out_the_deadline() -> None:
             assert counters.get("late", 0) == 0 and counters.get("missing", 0) == 0, counters
 
     run_virtual(main())
+
+
+def test_fast_reply_record_equals_the_dataclass() -> None:
+    from aet_rt.devices.sts_io import Reply, _reply
+    from protocols.sts import ServoError, StatusPacket
+
+    packet = StatusPacket(3, ServoError.OVERLOAD, b"\x01\x02")
+    fast, slow = _reply(packet, 1.25), Reply(packet, 1.25)
+    assert fast == slow and hash(fast) == hash(slow) and type(fast) is Reply
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        fast.arrival = 2.0  # type: ignore[misc]
