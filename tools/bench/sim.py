@@ -177,8 +177,13 @@ def main(argv: list[str] | None = None) -> int:
         result["sim_components"] = {k: timed[k] for k in ("cpu_s_per_simulated_s", "components_ms_per_simulated_s",
                                                           "components_note")}
     result["goal_real_time_factor"] = GOAL_RTF
+    result["config"] = str(args.config)
     runs = [k for k in ("virtual", "virtual_flight") if k in result]
-    result["goal_met"] = all(result[k]["real_time_factor"] >= GOAL_RTF for k in runs)
+    if args.config.resolve() == (ROOT / "configs" / "sim.yaml").resolve():
+        result["goal_met"] = all(result[k]["real_time_factor"] >= GOAL_RTF for k in runs)
+    else:  # e.g. configs/sim_fast.yaml: its own speed, but not at the vehicle's rates
+        result["goal_met"] = None
+        result["goal_note"] = "the goal is measured on configs/sim.yaml, the vehicle's own rates"
     if args.hil_seconds > 0:
         result["hil"] = bench_hil(args.hil_config.resolve(), args.hil_seconds)
     result["load_average_1min_after"] = os.getloadavg()[0]
