@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import asyncio
 import threading
+from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
@@ -62,7 +63,12 @@ def _session(path: str, baud: int) -> dict[str, Any]:
     return seen
 
 
-def test_witmotion_package_reads_and_configures_the_emulated_imu() -> None:
+def test_witmotion_package_reads_and_configures_the_emulated_imu(monkeypatch: pytest.MonkeyPatch) -> None:
+    # witmotion.IMU.__init__ starts its reader thread before it sets self.subscribers: a frame read in between
+    # (the emulator streams at once, so the pty holds frames when the port opens) kills that thread with an
+    # AttributeError, and the client then hears nothing. A class-level empty table covers the gap (frames before
+    # subscribe() go to no one, as they would anyway).
+    monkeypatch.setattr(witmotion.IMU, "subscribers", defaultdict(list), raising=False)
     cfg = load_config(CONFIG)
     world = World(cfg)
     imu_cfg = cfg.devices.imus[0]  # type: ignore[union-attr]
