@@ -18,8 +18,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from aet_rt.sim.end_disks import EndDiskTruth
 from aet_rt.sim.ned import quaternion_xyzw as _quat_xyzw
-from aet_rt.sim.world import EndDiskTruth
+from aet_rt.sim.wit_noise import NormalBlocks
 from protocols.witmotion.commands import OUTPUT_RATE_HZ, UNLOCK_KEY, BaudRate, Calibration, OutputRate
 from protocols.witmotion.frames import STANDARD_GRAVITY, FrameType
 from protocols.witmotion.registers import REGISTER_COUNT, Register
@@ -150,7 +151,7 @@ class WitDevice:
     """Register file + sensor model of one IMU; ``sample`` reads the truth, ``command`` applies a write."""
 
     def __init__(self, rng: np.random.Generator, noise: ImuNoise | None = None) -> None:
-        self.rng = rng
+        self._normals = NormalBlocks(rng)  # the per-sample noise (the biases are drawn first, here)
         self.noise = noise or ImuNoise()
         n = self.noise
         self.accel_bias_g = rng.normal(0.0, 1.0, 3) * n.accel_bias_g
@@ -164,6 +165,12 @@ class WitDevice:
         self.last: ImuSample | None = None
         self.yaw_offset_deg = 0.0
         self.on_save_baud: int | None = None
+
+    @property
+    def rng(self) -> np.random.Generator:
+        """The unit's generator, where the per-sample draws so far have left it (sample's run ahead)."""
+        self._normals.sync()
+        return self._normals.rng
 
     @property
     def registers(self) -> list[int]:
@@ -283,28 +290,24 @@ class WitDevice:
         if self.faults.stuck and self.last is not None:
             return self.last
         # Scalar arithmetic: numpy/scipy per-call overhead on 3-vectors cost ~10× the arithmetic here.
-        n, rng = self.noise, self.rng
-        i = disk - 1
+        n = self.noise
+        R, (tx, ty, tz), (fx, fy, fz), _ = truth.disks[disk - 1]
         regs = self._registers  # only the offset registers are read: the pending outputs do not touch them
-        # one draw for the three noise vectors: the same stream as three draws of 3 (a Generator fills in order)
-        draw = rng.standard_normal(9 if n.angle_noise_deg > 0.0 else 6).tolist()
+        # the three noise vectors in one take: the same stream as three draws of 3 (a Generator fills in order)
+        draw = self._normals.take(9 if n.angle_noise_deg > 0.0 else 6)
         # the offsets are register words as int16; min/max written as the comparisons they make (calls cost more)
-        fx, fy, fz = truth.specific_force_m_s2[i].tolist()
         bx, by, bz = self.accel_bias_g.tolist()
         wx, wy, wz = regs[_AXO], regs[_AYO], regs[_AZO]  # indexed, not a generator: it cost more than the reads
         k = n.accel_noise_g
         ax = fx / STANDARD_GRAVITY + bx - (wx - 0x10000 if wx & 0x8000 else wx) * _ACC_LSB_G + draw[0] * k
         ay = fy / STANDARD_GRAVITY + by - (wy - 0x10000 if wy & 0x8000 else wy) * _ACC_LSB_G + draw[1] * k
         az = fz / STANDARD_GRAVITY + bz - (wz - 0x10000 if wz & 0x8000 else wz) * _ACC_LSB_G + draw[2] * k
-        fx, fy, fz = truth.rate_rad_s[i].tolist()
         bx, by, bz = self.gyro_bias_dps.tolist()
         wx, wy, wz = regs[_GXO], regs[_GYO], regs[_GZO]
         k = n.gyro_noise_dps
-        gx = math.degrees(fx) + bx - (wx - 0x10000 if wx & 0x8000 else wx) * _GYRO_LSB_DPS + draw[3] * k
-        gy = math.degrees(fy) + by - (wy - 0x10000 if wy & 0x8000 else wy) * _GYRO_LSB_DPS + draw[4] * k
-        gz = math.degrees(fz) + bz - (wz - 0x10000 if wz & 0x8000 else wz) * _GYRO_LSB_DPS + draw[5] * k
-        r0, r1, r2, r3, r4, r5, r6, r7, r8 = truth.rotation[i].ravel().tolist()
-        R: _Mat3 = (r0, r1, r2, r3, r4, r5, r6, r7, r8)
+        gx = math.degrees(tx) + bx - (wx - 0x10000 if wx & 0x8000 else wx) * _GYRO_LSB_DPS + draw[3] * k
+        gy = math.degrees(ty) + by - (wy - 0x10000 if wy & 0x8000 else wy) * _GYRO_LSB_DPS + draw[4] * k
+        gz = math.degrees(tz) + bz - (wz - 0x10000 if wz & 0x8000 else wz) * _GYRO_LSB_DPS + draw[5] * k
         if n.angle_noise_deg > 0.0:
             k = math.radians(n.angle_noise_deg)
             R = _mul(R, _exp(k * draw[6], k * draw[7], k * draw[8]))

@@ -38,6 +38,7 @@ from aet_rt.kinematics.shape import ArmShape
 from aet_rt.sim.arm_frames import ArmConstants, arm_frames_scalar, mat3
 from aet_rt.sim.arm_frames import arm_frames as arm_frames  # re-exported: the tests and tools use it from here
 from aet_rt.sim.arm_physics import ArmPhysics, ArmPhysicsOutput, ArmPhysicsParams
+from aet_rt.sim.end_disks import DiskRecord, EndDiskTruth, end_disk_truth
 from aet_rt.sim.quadrotor import GRAVITY, ArmLoad, ArmLoadScalars, Quadrotor, QuadrotorParams
 from aet_rt.sim.servo_motor import STEPS_PER_REV, ServoMotor
 
@@ -59,17 +60,6 @@ def _vee_skew(M: FloatArray) -> FloatArray:
         [M[..., 2, 1] - M[..., 1, 2], M[..., 0, 2] - M[..., 2, 0], M[..., 1, 0] - M[..., 0, 1]], axis=-1
     )
     return out
-
-
-@dataclass(frozen=True, slots=True)
-class EndDiskTruth:
-    """What the three end-disk IMUs would sense at one instant, in each IMU's own frame (index = disk − 1)."""
-
-    time_s: float
-    rotation: FloatArray  # (3, 3, 3) R_I^{IMU_i}
-    rate_rad_s: FloatArray  # (3, 3)
-    specific_force_m_s2: FloatArray  # (3, 3)
-    position_m: FloatArray  # (3, 3) in the world
 
 
 @dataclass(slots=True)
@@ -169,7 +159,7 @@ class World:
         self._load: ArmLoadScalars = (self._arm_mass, com_v, (0.0, 0.0, 0.0))
         self._arm_load: ArmLoad | None = None
         self._com_hist: list[Vec3] = [com_v, com_v]
-        self._disk_hist: list[tuple[list[Mat3], list[Vec3]]] = []
+        self._disk_hist: list[DiskRecord] = []
         self._truth: EndDiskTruth | None = None
         self._truth_time = 0.0
         mounts = [mount_rotation(sec.imu_mount) for sec in self.model.calibration.sections]
@@ -340,32 +330,7 @@ class World:
         return self._truth
 
     def _end_disk_truth(self) -> EndDiskTruth:
-        (R, p), (R1, p1), (_, p2) = self._disk_hist
-        dt = self.arm_dt
-        k_rate, k_acc = 0.5 / dt, 1.0 / (dt * dt)
-        rates: list[float] = []
-        forces: list[float] = []
-        for i in range(3):
-            a, b = R1[i], R[i]
-            # vee of the antisymmetric part of R1ᵀR (the small-angle log), / dt
-            m21 = a[2] * b[1] + a[5] * b[4] + a[8] * b[7]
-            m12 = a[1] * b[2] + a[4] * b[5] + a[7] * b[8]
-            m02 = a[0] * b[2] + a[3] * b[5] + a[6] * b[8]
-            m20 = a[2] * b[0] + a[5] * b[3] + a[8] * b[6]
-            m10 = a[1] * b[0] + a[4] * b[3] + a[7] * b[6]
-            m01 = a[0] * b[1] + a[3] * b[4] + a[6] * b[7]
-            rates += [(m21 - m12) * k_rate, (m02 - m20) * k_rate, (m10 - m01) * k_rate]
-            fx, fy, fz = ((p[i][j] - 2.0 * p1[i][j] + p2[i][j]) * k_acc for j in range(3))
-            fz += GRAVITY
-            forces += [b[0] * fx + b[3] * fy + b[6] * fz, b[1] * fx + b[4] * fy + b[7] * fz,
-                       b[2] * fx + b[5] * fy + b[8] * fz]  # fmt: skip
-        return EndDiskTruth(
-            self._truth_time,
-            np.array(R).reshape(3, 3, 3),
-            np.array(rates).reshape(3, 3),
-            np.array(forces).reshape(3, 3),
-            np.array(p),
-        )
+        return end_disk_truth(self._disk_hist, self.arm_dt, self._truth_time)
 
 
 async def run_world(world: World, rate_hz: float | None = None) -> None:

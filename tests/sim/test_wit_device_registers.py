@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from aet_rt.sim.end_disks import EndDiskTruth
 from aet_rt.sim.wit_device import WitDevice
-from aet_rt.sim.world import EndDiskTruth
 from protocols.witmotion.commands import UNLOCK_KEY
 from protocols.witmotion.registers import Register
 
@@ -14,7 +14,7 @@ from protocols.witmotion.registers import Register
 def _truth(tilt: float) -> EndDiskTruth:
     c, s = np.cos(tilt), np.sin(tilt)
     rx = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-    return EndDiskTruth(
+    return EndDiskTruth.from_arrays(
         0.0, np.stack([rx] * 3), np.full((3, 3), 0.1), np.tile([0.0, 0.0, 9.8], (3, 1)), np.zeros((3, 3))
     )
 
