@@ -79,6 +79,8 @@ def euler_zyx_deg(R: FloatArray) -> tuple[float, float, float]:
 
 
 _Mat3 = tuple[float, float, float, float, float, float, float, float, float]
+_Vec3 = tuple[float, float, float]
+_Quat = tuple[float, float, float, float]
 # plain ints, not IntEnum members: list indexing by an IntEnum goes through __index__ (these run per sample)
 _AXO, _AYO, _AZO = tuple(int(r) for r in (Register.AXOFFSET, Register.AYOFFSET, Register.AZOFFSET))
 _GXO, _GYO, _GZO = tuple(int(r) for r in (Register.GXOFFSET, Register.GYOFFSET, Register.GZOFFSET))
@@ -106,22 +108,6 @@ def _euler_zyx_deg(R: _Mat3) -> tuple[float, float, float]:
     return (math.degrees(roll), math.degrees(pitch), math.degrees(yaw))
 
 
-def _exp(x: float, y: float, z: float) -> _Mat3:
-    """exp([v]×) (Rodrigues), row-major."""
-    a2 = x * x + y * y + z * z
-    if a2 < 1e-12:
-        A, B = 1.0 - a2 / 6.0, 0.5 - a2 / 24.0
-    else:
-        a = math.sqrt(a2)
-        A, B = math.sin(a) / a, (1.0 - math.cos(a)) / a2
-    bxy, bxz, byz = B * x * y, B * x * z, B * y * z
-    return (
-        1.0 - B * (y * y + z * z), bxy - A * z, bxz + A * y,
-        bxy + A * z, 1.0 - B * (x * x + z * z), byz - A * x,
-        bxz - A * y, byz + A * x, 1.0 - B * (x * x + y * y),
-    )  # fmt: skip
-
-
 def _rot_z(angle: float) -> _Mat3:
     c, s = math.cos(angle), math.sin(angle)
     return (c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
@@ -135,6 +121,47 @@ def _mul(P: _Mat3, Q: _Mat3) -> _Mat3:
         p3 * q0 + p4 * q3 + p5 * q6, p3 * q1 + p4 * q4 + p5 * q7, p3 * q2 + p4 * q5 + p5 * q8,
         p6 * q0 + p7 * q3 + p8 * q6, p6 * q1 + p7 * q4 + p8 * q7, p6 * q2 + p7 * q5 + p8 * q8,
     )  # fmt: skip
+
+
+def _mul_exp(R: _Mat3, x: float, y: float, z: float) -> _Mat3:
+    """R · exp([v]×) (Rodrigues, row-major) in one call: the angle noise of every sample."""
+    a2 = x * x + y * y + z * z
+    if a2 < 1e-12:
+        A, B = 1.0 - a2 / 6.0, 0.5 - a2 / 24.0
+    else:
+        a = math.sqrt(a2)
+        A, B = math.sin(a) / a, (1.0 - math.cos(a)) / a2
+    bxy, bxz, byz = B * x * y, B * x * z, B * y * z
+    q0, q1, q2 = 1.0 - B * (y * y + z * z), bxy - A * z, bxz + A * y
+    q3, q4, q5 = bxy + A * z, 1.0 - B * (x * x + z * z), byz - A * x
+    q6, q7, q8 = bxz - A * y, byz + A * x, 1.0 - B * (x * x + y * y)
+    p0, p1, p2, p3, p4, p5, p6, p7, p8 = R
+    return (
+        p0 * q0 + p1 * q3 + p2 * q6, p0 * q1 + p1 * q4 + p2 * q7, p0 * q2 + p1 * q5 + p2 * q8,
+        p3 * q0 + p4 * q3 + p5 * q6, p3 * q1 + p4 * q4 + p5 * q7, p3 * q2 + p4 * q5 + p5 * q8,
+        p6 * q0 + p7 * q3 + p8 * q6, p6 * q1 + p7 * q4 + p8 * q7, p6 * q2 + p7 * q5 + p8 * q8,
+    )  # fmt: skip
+
+
+def _floats3(v: FloatArray) -> _Vec3:
+    x, y, z = v.tolist()
+    return (x, y, z)
+
+
+_new = object.__new__
+_SAMPLE_SETTERS = tuple(ImuSample.__dict__[name].__set__ for name in ImuSample.__slots__)
+
+
+def _new_sample(
+    time_s: float, acc: _Vec3, gyro: _Vec3, angles: _Vec3, q: _Quat, mag: tuple[int, int, int], temp: float,
+    height_m: float,
+) -> ImuSample:
+    """``ImuSample(...)`` with its slots set directly, as :func:`aet_rt.state.stamped.stamped` does: the frozen
+    dataclass's ``__init__`` (eight ``object.__setattr__`` by name) cost more than the sample's arithmetic."""
+    s: ImuSample = _new(ImuSample)
+    t, a, g, e, qq, m, c, h = _SAMPLE_SETTERS
+    t(s, time_s), a(s, acc), g(s, gyro), e(s, angles), qq(s, q), m(s, mag), c(s, temp), h(s, height_m)
+    return s
 
 
 def _default_registers() -> list[int]:
@@ -154,8 +181,9 @@ class WitDevice:
         self._normals = NormalBlocks(rng)  # the per-sample noise (the biases are drawn first, here)
         self.noise = noise or ImuNoise()
         n = self.noise
-        self.accel_bias_g = rng.normal(0.0, 1.0, 3) * n.accel_bias_g
-        self.gyro_bias_dps = rng.normal(0.0, 1.0, 3) * n.gyro_bias_dps
+        # floats, not arrays: sample reads them 3 × 200 times a second (the same products as the arrays')
+        self.accel_bias_g: _Vec3 = _floats3(rng.normal(0.0, 1.0, 3) * n.accel_bias_g)
+        self.gyro_bias_dps: _Vec3 = _floats3(rng.normal(0.0, 1.0, 3) * n.gyro_bias_dps)
         self._registers = _default_registers()
         self._unstored: ImuSample | None = None  # the last sample while its data registers are not yet filled in
         self.saved = list(self._registers)
@@ -296,13 +324,13 @@ class WitDevice:
         # the three noise vectors in one take: the same stream as three draws of 3 (a Generator fills in order)
         draw = self._normals.take(9 if n.angle_noise_deg > 0.0 else 6)
         # the offsets are register words as int16; min/max written as the comparisons they make (calls cost more)
-        bx, by, bz = self.accel_bias_g.tolist()
+        bx, by, bz = self.accel_bias_g
         wx, wy, wz = regs[_AXO], regs[_AYO], regs[_AZO]  # indexed, not a generator: it cost more than the reads
         k = n.accel_noise_g
         ax = fx / STANDARD_GRAVITY + bx - (wx - 0x10000 if wx & 0x8000 else wx) * _ACC_LSB_G + draw[0] * k
         ay = fy / STANDARD_GRAVITY + by - (wy - 0x10000 if wy & 0x8000 else wy) * _ACC_LSB_G + draw[1] * k
         az = fz / STANDARD_GRAVITY + bz - (wz - 0x10000 if wz & 0x8000 else wz) * _ACC_LSB_G + draw[2] * k
-        bx, by, bz = self.gyro_bias_dps.tolist()
+        bx, by, bz = self.gyro_bias_dps
         wx, wy, wz = regs[_GXO], regs[_GYO], regs[_GZO]
         k = n.gyro_noise_dps
         gx = math.degrees(tx) + bx - (wx - 0x10000 if wx & 0x8000 else wx) * _GYRO_LSB_DPS + draw[3] * k
@@ -310,7 +338,7 @@ class WitDevice:
         gz = math.degrees(tz) + bz - (wz - 0x10000 if wz & 0x8000 else wz) * _GYRO_LSB_DPS + draw[5] * k
         if n.angle_noise_deg > 0.0:
             k = math.radians(n.angle_noise_deg)
-            R = _mul(R, _exp(k * draw[6], k * draw[7], k * draw[8]))
+            R = _mul_exp(R, k * draw[6], k * draw[7], k * draw[8])
         if self.yaw_offset_deg:
             R = _mul(_rot_z(math.radians(-self.yaw_offset_deg)), R)
         qx, qy, qz, qw = _quat_xyzw(R)
@@ -322,16 +350,8 @@ class WitDevice:
         gx, gy, gz = (gx if gx < 1999.0 else 1999.0), (gy if gy < 1999.0 else 1999.0), (gz if gz < 1999.0 else 1999.0)
         gx, gy = (gx if gx > -1999.0 else -1999.0), (gy if gy > -1999.0 else -1999.0)
         gz = gz if gz > -1999.0 else -1999.0
-        sample = ImuSample(
-            time_s=now,
-            acc_g=(ax, ay, az),
-            gyro_dps=(gx, gy, gz),
-            angles_deg=_euler_zyx_deg(R),
-            quaternion_wxyz=q,
-            mag_lsb=(round(mag[0]), round(mag[1]), round(mag[2])),
-            temperature_c=25.0,
-            height_m=height_m,
-        )
+        mag_lsb = (round(mag[0]), round(mag[1]), round(mag[2]))
+        sample = _new_sample(now, (ax, ay, az), (gx, gy, gz), _euler_zyx_deg(R), q, mag_lsb, 25.0, height_m)
         self.last = self._unstored = sample
         return sample
 
