@@ -87,7 +87,8 @@ class ServoSlot:
         The 8-bit checksum passes one damaged frame in 256 (e.g. a frame that lost bytes and took its successor's):
         a position further from the prediction than the shaft can move, or a speed beyond any the servo reaches,
         is refused. Three refusals in a row that agree with each other are taken as the truth (re-seeded)."""
-        # unwrap_position and _plausible, inlined (3000 replies a second): the same arithmetic in the same order
+        # the multi-turn position nearest to where the previous one and the present speed predict, and its
+        # plausibility, in one pass (3000 replies a second)
         previous, stamp, speed_rad_s = self.position_steps, self.stamp, feedback.speed_rad_s
         speed = speed_rad_s / RAD_PER_STEP
         plausible = not abs(speed) > _SPEED_BOUND
@@ -118,16 +119,6 @@ class ServoSlot:
 def motor_order(servos: Sequence[ServoSpec]) -> list[int]:
     """Bus positions sorted into motor order: by section, r before p."""
     return sorted(range(len(servos)), key=lambda i: (servos[i].section, servos[i].axis is not MotorAxis.R, i))
-
-
-def unwrap_position(previous: int | None, stamp: float, raw: int, speed_rad_s: float, now: float) -> int:
-    """The multi-turn position nearest to where the previous one and the present speed predict (what
-    :meth:`ServoSlot.update` computes, inlined)."""
-    if previous is None or stamp == NEVER:
-        return raw
-    speed = 0.0 if math.isnan(speed_rad_s) else speed_rad_s / RAD_PER_STEP
-    predicted = previous + speed * (now - stamp)
-    return raw + STEPS_PER_REV * round((predicted - raw) / STEPS_PER_REV)
 
 
 _BLOCK = struct.Struct("<HHHBB")

@@ -123,8 +123,8 @@ def _mul(P: _Mat3, Q: _Mat3) -> _Mat3:
     )  # fmt: skip
 
 
-def _mul_exp(R: _Mat3, x: float, y: float, z: float) -> _Mat3:
-    """R · exp([v]×) (Rodrigues, row-major) in one call: the angle noise of every sample."""
+def _exp(x: float, y: float, z: float) -> _Mat3:
+    """exp([v]×) (Rodrigues), row-major."""
     a2 = x * x + y * y + z * z
     if a2 < 1e-12:
         A, B = 1.0 - a2 / 6.0, 0.5 - a2 / 24.0
@@ -132,14 +132,10 @@ def _mul_exp(R: _Mat3, x: float, y: float, z: float) -> _Mat3:
         a = math.sqrt(a2)
         A, B = math.sin(a) / a, (1.0 - math.cos(a)) / a2
     bxy, bxz, byz = B * x * y, B * x * z, B * y * z
-    q0, q1, q2 = 1.0 - B * (y * y + z * z), bxy - A * z, bxz + A * y
-    q3, q4, q5 = bxy + A * z, 1.0 - B * (x * x + z * z), byz - A * x
-    q6, q7, q8 = bxz - A * y, byz + A * x, 1.0 - B * (x * x + y * y)
-    p0, p1, p2, p3, p4, p5, p6, p7, p8 = R
     return (
-        p0 * q0 + p1 * q3 + p2 * q6, p0 * q1 + p1 * q4 + p2 * q7, p0 * q2 + p1 * q5 + p2 * q8,
-        p3 * q0 + p4 * q3 + p5 * q6, p3 * q1 + p4 * q4 + p5 * q7, p3 * q2 + p4 * q5 + p5 * q8,
-        p6 * q0 + p7 * q3 + p8 * q6, p6 * q1 + p7 * q4 + p8 * q7, p6 * q2 + p7 * q5 + p8 * q8,
+        1.0 - B * (y * y + z * z), bxy - A * z, bxz + A * y,
+        bxy + A * z, 1.0 - B * (x * x + z * z), byz - A * x,
+        bxz - A * y, byz + A * x, 1.0 - B * (x * x + y * y),
     )  # fmt: skip
 
 
@@ -338,7 +334,7 @@ class WitDevice:
         gz = math.degrees(tz) + bz - (wz - 0x10000 if wz & 0x8000 else wz) * _GYRO_LSB_DPS + draw[5] * k
         if n.angle_noise_deg > 0.0:
             k = math.radians(n.angle_noise_deg)
-            R = _mul_exp(R, k * draw[6], k * draw[7], k * draw[8])
+            R = _mul(R, _exp(k * draw[6], k * draw[7], k * draw[8]))
         if self.yaw_offset_deg:
             R = _mul(_rot_z(math.radians(-self.yaw_offset_deg)), R)
         qx, qy, qz, qw = _quat_xyzw(R)

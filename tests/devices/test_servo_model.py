@@ -11,13 +11,21 @@ from aet_rt.devices.servo_model import (
     POSITION_SLACK_STEPS,
     RESEED_AFTER,
     ServoSlot,
-    unwrap_position,
 )
 from aet_rt.state import NEVER
 from aet_rt.state.records import servo_feedback
-from protocols.sts import RAD_PER_STEP
+from protocols.sts import RAD_PER_STEP, STEPS_PER_REV
 
 from .scripted import servo_bus_config
+
+
+def unwrap_position(previous: int | None, stamp: float, raw: int, speed_rad_s: float, now: float) -> int:
+    """The multi-turn position nearest to where the previous one and the present speed predict (the old helper)."""
+    if previous is None or stamp == NEVER:
+        return raw
+    speed = 0.0 if math.isnan(speed_rad_s) else speed_rad_s / RAD_PER_STEP
+    predicted = previous + speed * (now - stamp)
+    return raw + STEPS_PER_REV * round((predicted - raw) / STEPS_PER_REV)
 
 
 class _Reference:
