@@ -221,8 +221,9 @@ def sync_write(address: int, length: int, data: Mapping[int, bytes]) -> bytes:
 
 class SyncWordWriter:
     """``sync_write(address, 2, {id: word.to_bytes(2, "little")})`` for a fixed list of IDs: the 500 Hz goal-speed
-    write. The address and IDs are checked once, here; :meth:`frame` packs the words (each 0..0xFFFF, else
-    ``struct.error``) and the checksum, without the per-call dict, ID checks and bytearray of :func:`sync_write`."""
+    write. The address and IDs are checked once, here; :meth:`frame` packs the words (one per ID, each
+    0..0xFFFF, else :class:`EncodeError`) and the checksum, without the per-call dict, ID checks and bytearray of
+    :func:`sync_write`."""
 
     __slots__ = ("_args", "_head", "_head_sum", "_pack")
 
@@ -237,8 +238,13 @@ class SyncWordWriter:
     def frame(self, words: Sequence[int]) -> bytes:
         """The SYNC_WRITE frame with ``words[k]`` for the k-th ID (little-endian, as the register holds it)."""
         args = self._args
+        if len(words) != len(args) // 2:
+            raise EncodeError("words", list(words), f"{len(words)} words for {len(args) // 2} servo ids")
         args[1::2] = words
-        body = self._pack(*args)
+        try:
+            body = self._pack(*args)
+        except struct.error:  # a word outside 0..0xFFFF, or not an int
+            raise EncodeError("words", list(words), "each word must be an int in 0..0xFFFF") from None
         return self._head + body + bytes(((~(self._head_sum + sum(body))) & 0xFF,))
 
 

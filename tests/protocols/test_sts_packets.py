@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import struct
-
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -270,7 +268,10 @@ def test_sync_word_writer_checks_ids_once_and_words_every_time() -> None:
     with pytest.raises(EncodeError, match="address"):
         SyncWordWriter(256, [1])
     writer = SyncWordWriter(46, [1, 2])
-    with pytest.raises(struct.error):
+    with pytest.raises(EncodeError, match=r"0\.\.0xFFFF"):
         writer.frame([0x10000, 0])
-    with pytest.raises(ValueError):
+    with pytest.raises(EncodeError, match=r"0\.\.0xFFFF"):
+        writer.frame([-1, 0])
+    with pytest.raises(EncodeError, match="1 words for 2"):
         writer.frame([0])  # one word per ID
+    assert writer.frame([1, 2]) == sync_write(46, 2, {1: b"\x01\x00", 2: b"\x02\x00"})  # nothing left behind
