@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: run test lint typecheck pytest fuzz bench clean decode-samples
+.PHONY: run test lint typecheck pytest fuzz bench clean decode-samples fingerprints
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -33,6 +33,10 @@ typecheck: $(STAMP)
 
 pytest: $(STAMP)
 	$(BIN)/python -m pytest
+
+# Regenerate the demo flight's stored fingerprints (tests/golden): only in a commit that says why they changed.
+fingerprints: $(STAMP)
+	$(BIN)/python -m tests.golden.fingerprint --write
 
 fuzz: $(STAMP)
 	$(BIN)/python tools/fuzz/run.py --inputs 1000000 --jobs 2

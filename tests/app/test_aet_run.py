@@ -1,4 +1,5 @@
-"""``aet-run`` end to end: --check, a virtual-clock run of the simulated vehicle, determinism, SIGTERM."""
+"""``aet-run`` end to end: --check, a virtual-clock run of the simulated vehicle, SIGTERM (the demo flight and its
+determinism: tests/golden)."""
 
 from __future__ import annotations
 
@@ -58,10 +59,6 @@ def test_virtual_run_holds_every_rate_and_stops_safely(tmp_path: Path) -> None:
     assert "servos: speeds zeroed (confirmed)" in text
 
 
-def test_same_seed_gives_a_byte_identical_log(tmp_path: Path) -> None:
-    assert _virtual_run(tmp_path, "a.log", 1.0) == _virtual_run(tmp_path, "b.log", 1.0)
-
-
 def test_sigterm_stops_a_real_time_run_cleanly() -> None:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen([sys.executable, "-m", "aet_rt.app.main", "--config", SIM, "--real-time"],
@@ -82,17 +79,6 @@ def test_sigterm_stops_a_real_time_run_cleanly() -> None:
     text = "".join(seen) + rest
     assert proc.returncode == 0, text
     assert "stop requested: SIGTERM" in text and "servos: speeds zeroed" in text
-
-
-def test_demo_flight_through_the_byte_level_stack(tmp_path: Path) -> None:
-    """Take off, hover, swing the arm, land — every command and reading crossing the emulators' real bytes."""
-    log = tmp_path / "demo.log"
-    assert main(["--config", SIM, "--virtual", "--duration", "21", "--demo", "--log", str(log)]) == 0
-    text = log.read_text(encoding="utf-8")
-    for fragment in ("demo: OFFBOARD accepted", "→ hold/off on airborne", "→ hold/active on arm_active",
-                     "→ land/active on land", "on landed", "demo: disarm accepted", "speeds zeroed (confirmed)"):
-        assert fragment in text, text
-    assert "refused" not in text.split("demo complete")[0]
 
 
 def test_an_event_loop_asked_for_a_simulated_run_is_noted_not_silently_ignored(
