@@ -21,6 +21,10 @@ class FailsafeThresholds:
     heartbeat_loss_s: float = 1.5
     consecutive_overruns: int = 10
     recover_s: float = 1.0
+    odometry_jump_m: float = 0.5  # odometry this far from the fused estimate: a relocalisation jump
+    battery_low: float = 0.25  # remaining fraction
+    battery_critical: float = 0.12
+    operator_lost_s: float | None = None  # None: the operator's silence is not a fault
 
 
 @dataclass(frozen=True, slots=True)
@@ -32,6 +36,17 @@ class HealthInputs:
     odometry_age_s: float
     heartbeat_age_s: float
     consecutive_overruns: int
+    servo_bus_up: bool = True  # the bus link is open and its driver running
+    disabled_tasks: tuple[str, ...] = ()
+    attitude_healthy: bool = True
+    odometry_offset_m: float = 0.0  # |odometry position − fused estimate|
+    battery_remaining: float | None = None
+    geofence_breach: str = ""  # why the vehicle is outside the fence, or empty
+    operator_silent_s: float = 0.0
+    tracking: bool = False
+
+# Tasks whose loss leaves the vehicle unflyable by us (the board must land it) vs. the arm uncontrolled.
+FLIGHT_TASKS = frozenset({"ekf", "position"})
 
 
 @dataclass(slots=True)
@@ -66,7 +81,32 @@ class FailsafeMonitor:
                    f"no flight-board heartbeat for {h.heartbeat_age_s:.3f} s (limit {t.heartbeat_loss_s} s)")
         self._edge(events, "overruns", h.consecutive_overruns >= t.consecutive_overruns, h.time_s,
                    EventKind.OVERRUNS, None, f"{h.consecutive_overruns} consecutive task overruns")
+        self._faults(events, h)
         return events
+
+    def _faults(self, events: list[Event], h: HealthInputs) -> None:
+        t, now = self.thresholds, h.time_s
+        all_missing = bool(h.servo_missing_in_window) and min(h.servo_missing_in_window) >= t.servo_missing_replies
+        bus_reason = "servo bus link lost" if not h.servo_bus_up else "no servo on the bus answers"
+        self._edge(events, "servo_bus", not h.servo_bus_up or all_missing, now, EventKind.SERVO_BUS_LOST, None,
+                   bus_reason)
+        flight = sorted(set(h.disabled_tasks) & FLIGHT_TASKS)
+        arm = sorted(set(h.disabled_tasks) - FLIGHT_TASKS)
+        self._edge(events, "arm_tasks", bool(arm), now, EventKind.TASK_FAILED, None, f"task(s) {arm} disabled")
+        why_blind = ([f"task(s) {flight} disabled"] if flight else []) + \
+                    ([] if h.attitude_healthy else ["attitude estimate unhealthy"])
+        self._edge(events, "control", bool(why_blind), now, EventKind.CONTROL_LOST, None, "; ".join(why_blind))
+        self._edge(events, "odometry_jump", h.odometry_offset_m > t.odometry_jump_m, now, EventKind.ODOMETRY_LOST,
+                   None, f"odometry jumped {h.odometry_offset_m:.2f} m from the estimate (limit {t.odometry_jump_m} m)")
+        battery = h.battery_remaining
+        self._edge(events, "battery_low", battery is not None and battery < t.battery_low, now,
+                   EventKind.BATTERY_LOW, None, f"battery at {100 * (battery or 0.0):.0f} %")
+        self._edge(events, "battery_critical", battery is not None and battery < t.battery_critical, now,
+                   EventKind.BATTERY_CRITICAL, None, f"battery critical at {100 * (battery or 0.0):.0f} %")
+        self._edge(events, "geofence", bool(h.geofence_breach), now, EventKind.GEOFENCE, None, h.geofence_breach)
+        silent = t.operator_lost_s is not None and h.tracking and h.operator_silent_s > t.operator_lost_s
+        self._edge(events, "operator", silent, now, EventKind.OPERATOR_LOST, None,
+                   f"no operator contact for {h.operator_silent_s:.1f} s during TRACK")
 
     def _edge(
         self,

@@ -22,6 +22,8 @@ Phases:
   (descent finished, vertical speed below ``touchdown_speed_m_s``) and the board (landed state ON_GROUND, when the
   board reports one); then LANDED and a disarm request. If the board never says ON_GROUND, the estimate alone
   decides ``touchdown_timeout_s`` after the descent ends (a board without EXTENDED_SYS_STATE still lands).
+  When the cause is that we can no longer fly (odometry lost, attitude estimate unhealthy, a flight task gone),
+  the board's own landing mode is requested instead and only its landed state decides touchdown.
 - LINK_LOST: the flight board is quiet. Like a PX4 companion, we cannot fly the vehicle through a dead link: the
   board's own offboard-loss failsafe flies it. We keep streaming a hold at the estimate (so a link that returns
   finds fresh setpoints, as PX4 requires before it accepts OFFBOARD again) and drop any path.
@@ -41,6 +43,8 @@ from aet_rt.control.uav import FloatArray, UavSetpoint
 from aet_rt.devices.flight_telemetry import LandedState
 
 _ZERO3 = np.zeros(3)
+# Landings for which our own estimate or control is gone: the board's landing mode flies them.
+_BLIND = frozenset({EventKind.CONTROL_LOST, EventKind.ODOMETRY_LOST})
 _E_Z = np.array([0.0, 0.0, 1.0])
 
 
@@ -49,6 +53,7 @@ class BoardRequest(enum.Enum):
 
     OFFBOARD = "offboard"
     DISARM = "disarm"
+    LAND = "land"  # the board's own landing mode: for when we can no longer fly the vehicle ourselves
 
 
 @dataclass(frozen=True, slots=True)
@@ -126,6 +131,7 @@ class _Phase:
     move: _Move | None = None
     path: list[PathPoint] = field(default_factory=list)
     offboard_requested: bool = False
+    board_lands: bool = False  # LAND flown by the board's own landing mode, not by our descent
     reported: bool = False  # AIRBORNE / LANDED / a take-off timeout raised once
 
 
@@ -151,6 +157,8 @@ class VehicleSupervisor:
         """A mode change decided by the mode machine: start that mode's behaviour."""
         mode, now = transition.vehicle_to, transition.time_s
         if mode is self._phase.mode and mode is not VehicleMode.TRACK:
+            if mode is VehicleMode.LAND and transition.event in _BLIND and not self._phase.board_lands:
+                self._board_land()
             return
         previous = self._phase
         self._phase = _Phase(mode, now)
@@ -168,8 +176,11 @@ class VehicleSupervisor:
             self._loaded = []
             self._next_leg(self.reference.position_m if self.reference is not None else here, now)
         elif mode is VehicleMode.LAND:
-            self._phase.move = self._descent(here, now)
             self._straighten = self.settings.straighten_arm
+            if transition.event in _BLIND:
+                self._board_land()
+            else:
+                self._phase.move = self._descent(here, now)
         elif mode is VehicleMode.LINK_LOST:
             self._hold(here, now)
         elif mode in (VehicleMode.IDLE, VehicleMode.INIT):
@@ -189,6 +200,9 @@ class VehicleSupervisor:
             if not self._next_leg(phase.move.start + phase.move.delta, now):
                 events.append(Event(EventKind.HOLD, "path complete", now, "supervisor"))
         elif phase.mode is VehicleMode.LAND:
+            if phase.board_lands and not phase.offboard_requested:
+                phase.offboard_requested = True  # (the flag serves once per phase: here, the LAND request)
+                requests.append(BoardRequest.LAND)
             self._touchdown(view, events, requests)
         straighten, self._straighten = self._straighten, False
         return SupervisorStep(self.reference, tuple(events), tuple(requests), straighten)
@@ -223,6 +237,10 @@ class VehicleSupervisor:
 
     def _touchdown(self, view: VehicleView, events: list[Event], requests: list[BoardRequest]) -> None:
         phase, s, now = self._phase, self.settings, view.time_s
+        if phase.board_lands and not phase.reported and view.landed is LandedState.ON_GROUND:
+            phase.reported = True  # our estimate is what was lost: the board alone says when it is down
+            events.append(Event(EventKind.LANDED, "the board's own landing touched down", now, "supervisor"))
+            requests.append(BoardRequest.DISARM)
         if phase.reported or phase.move is None or not phase.move.done(now):
             return
         settled = abs(view.velocity_m_s[2]) < s.touchdown_speed_m_s
@@ -252,6 +270,11 @@ class VehicleSupervisor:
         if previous.mode is VehicleMode.LINK_LOST or self.reference is None:
             return self._here()  # the board flew on its own meanwhile: hold where the vehicle is now
         return self.reference.position_m.copy()  # where it was told to be: no step back to a lagging estimate
+
+    def _board_land(self) -> None:
+        self._phase.board_lands = True
+        self._phase.move = None
+        self.reference = None  # nothing of ours is worth flying: the board's landing ignores setpoints anyway
 
     def _hold(self, point: FloatArray, now: float) -> None:
         self._phase.move = None

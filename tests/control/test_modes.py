@@ -103,3 +103,53 @@ def test_repeated_overruns_stop_tracking_then_land() -> None:
     for ev in mon.evaluate(_healthy(1.5, consecutive_overruns=10)):
         m.handle(ev)
     assert m.vehicle is VehicleMode.LAND
+
+
+def test_a_landing_interrupted_by_the_link_goes_on_landing() -> None:
+    m = _flying()
+    m.handle(Event(E.LAND, "operator", 1.0))
+    m.handle(Event(E.LINK_LOST, "failsafe", 2.0, "failsafe"))
+    assert m.vehicle is VehicleMode.LINK_LOST
+    m.handle(Event(E.LINK_RESTORED, "failsafe", 3.0, "failsafe"))
+    assert m.vehicle is VehicleMode.LAND  # never the milder HOLD after a landing
+
+
+def test_a_link_lost_on_the_ground_recovers_to_the_ground() -> None:
+    m = ModeMachine()
+    for kind in (E.DEVICES_READY, E.ARM):
+        m.handle(Event(kind, "test", 0.0))
+    m.handle(Event(E.LINK_LOST, "failsafe", 1.0, "failsafe"))
+    m.handle(Event(E.LINK_RESTORED, "failsafe", 2.0, "failsafe"))
+    assert m.vehicle is VehicleMode.ARMED
+
+
+def test_forced_landing_cannot_be_taken_over_but_an_operator_landing_can() -> None:
+    m = _flying()
+    m.handle(Event(E.LAND, "operator", 1.0))
+    assert m.allows(E.HOLD) is None
+    assert isinstance(m.handle(Event(E.HOLD, "operator", 1.5)), Transition) and m.vehicle is VehicleMode.HOLD
+    m.handle(Event(E.ODOMETRY_LOST, "no odometry", 2.0, "failsafe"))
+    assert m.vehicle is VehicleMode.LAND
+    reason = m.allows(E.HOLD)
+    assert reason is not None and "no odometry" in reason
+    out = m.handle(Event(E.HOLD, "operator", 2.5))
+    assert isinstance(out, Refusal) and m.vehicle is VehicleMode.LAND
+
+
+def test_allows_changes_nothing_and_battery_low_refuses_takeoff() -> None:
+    m = ModeMachine()
+    assert m.allows(E.ARM) is not None and m.vehicle is VehicleMode.INIT and not m.refusals
+    m.handle(Event(E.DEVICES_READY, "test", 0.0))
+    m.handle(Event(E.ARM, "test", 0.0))
+    m.handle(Event(E.BATTERY_LOW, "18 %", 0.5, "failsafe"))
+    assert "battery low" in (m.allows(E.TAKEOFF) or "")
+    assert isinstance(m.handle(Event(E.TAKEOFF, "operator", 1.0)), Refusal) and m.vehicle is VehicleMode.ARMED
+
+
+def test_every_fault_has_a_response_in_every_flying_mode() -> None:
+    from aet_rt.control.modes import VEHICLE_TRANSITIONS
+    faults = (E.ODOMETRY_LOST, E.SERVO_BUS_LOST, E.TASK_FAILED, E.CONTROL_LOST, E.BATTERY_CRITICAL, E.GEOFENCE,
+              E.OVERRUNS, E.OPERATOR_LOST, E.LINK_LOST)
+    for mode in (VehicleMode.TAKEOFF, VehicleMode.HOLD, VehicleMode.TRACK):
+        for fault in faults:
+            assert (mode, fault) in VEHICLE_TRANSITIONS, (mode, fault)

@@ -183,3 +183,27 @@ def test_offboard_refused_during_takeoff_lands() -> None:
     rig.run(1.5)
     events = rig.sup.request_done(BoardRequest.OFFBOARD, False, "denied", rig.now)
     assert [e.kind for e in events] == [EventKind.LAND]
+
+
+def test_a_blind_landing_is_the_boards_and_its_touchdown_decides() -> None:
+    rig = Rig()
+    rig.airborne()
+    rig.handle(EventKind.CONTROL_LOST)
+    assert rig.modes.vehicle is VehicleMode.LAND
+    rig.follow = False
+    step = rig.sup.step(VehicleView(rig.now + DT, tuple(rig.position), (0.0, 0.0, -0.5), 0.0, LandedState.LANDING))
+    assert step.reference is None and step.requests == (BoardRequest.LAND,)
+    step = rig.sup.step(VehicleView(rig.now + 2 * DT, (0.3, -0.2, 0.0), (0.0, 0.0, 0.0), 0.0, LandedState.LANDING))
+    assert step.events == () and step.requests == ()
+    step = rig.sup.step(VehicleView(rig.now + 3 * DT, (0.3, -0.2, 0.0), (0.0, 0.0, 0.0), 0.0, LandedState.ON_GROUND))
+    assert [e.kind for e in step.events] == [EventKind.LANDED] and step.requests == (BoardRequest.DISARM,)
+
+
+def test_odometry_lost_during_our_descent_hands_the_landing_to_the_board() -> None:
+    rig = Rig()
+    rig.airborne()
+    rig.handle(EventKind.LAND)
+    rig.run(0.5)
+    rig.handle(EventKind.ODOMETRY_LOST)
+    step = rig.sup.step(VehicleView(rig.now + DT, tuple(rig.position), (0.0, 0.0, 0.0), 0.0, LandedState.IN_AIR))
+    assert step.reference is None and step.requests == (BoardRequest.LAND,)
