@@ -149,6 +149,10 @@ class VehicleSupervisor:
     def mode(self) -> VehicleMode:
         return self._phase.mode
 
+    @property
+    def path_loaded(self) -> bool:
+        return bool(self._loaded)
+
     def load_path(self, points: Sequence[PathPoint]) -> None:
         """The path the next TRACK entry follows (also a TRACK → TRACK re-entry)."""
         self._loaded = list(points)
