@@ -13,8 +13,10 @@ import pytest
 from pymavlink.dialects.v20 import common
 
 from aet_rt.cli import decode
+from tests.external import require_tool
 
 CAPTURES = Path(__file__).resolve().parents[1] / "tools" / "captures"
+DUMPS = Path(__file__).resolve().parent / "golden"
 _PREFIXES = [("wit_modbus", "wit-modbus"), ("wit_", "wit"), ("sts_", "sts"), ("mavlink_", "mavlink")]
 
 
@@ -205,20 +207,33 @@ def test_hex_text_input_decodes_like_binary(capsys: pytest.CaptureFixture[str], 
     assert from_text == from_binary and len(from_text) > 10
 
 
-def test_hex_renderers_match_the_real_tools(tmp_path: Path) -> None:
-    import shutil
+# What `hexdump -C sample` and `xxd sample` print, stored so that the renderers are checked where neither tool is
+# installed; the second test checks the stored files against the tools themselves.
+_SAMPLE = bytes(range(256)) + b"\x55\x51" * 9
+_TOOL_DUMPS: dict[str, tuple[list[str], Any, str]] = {
+    "hexdump": (["-C"], _as_hexdump_c, "hexdump_C.txt"),
+    "xxd": ([], _as_xxd, "xxd.txt"),
+}
+
+
+@pytest.mark.parametrize("tool", list(_TOOL_DUMPS))
+def test_hex_renderers_write_what_the_real_tools_print(tool: str) -> None:
+    _, render, name = _TOOL_DUMPS[tool]
+    stored = (DUMPS / name).read_text(encoding="utf-8")
+    assert render(_SAMPLE) == stored
+    assert next(decode.hex_chunks(stored.splitlines())) == _SAMPLE
+
+
+@pytest.mark.parametrize("tool", list(_TOOL_DUMPS))
+def test_stored_dumps_are_what_the_tools_print(tool: str, tmp_path: Path) -> None:
     import subprocess
 
-    data = bytes(range(256)) + b"\x55\x51" * 9
+    exe = require_tool(tool)
+    args, _, name = _TOOL_DUMPS[tool]
     sample = tmp_path / "sample.bin"
-    sample.write_bytes(data)
-    for tool, render in (("hexdump", _as_hexdump_c), ("xxd", _as_xxd)):
-        if shutil.which(tool) is None:
-            continue
-        args = [tool, "-C", str(sample)] if tool == "hexdump" else [tool, str(sample)]
-        real = subprocess.run(args, capture_output=True, text=True, check=True).stdout
-        assert decode.hex_chunks(real.splitlines()).__next__() == data
-        assert next(decode.hex_chunks(render(data).splitlines())) == data
+    sample.write_bytes(_SAMPLE)
+    real = subprocess.run([exe, *args, str(sample)], capture_output=True, text=True, check=True).stdout
+    assert real == (DUMPS / name).read_text(encoding="utf-8")
 
 
 def test_squeezed_hexdump_is_refused_not_misread(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:

@@ -10,6 +10,7 @@ from typing import Any
 
 import pytest
 
+from tests.external import require_authors
 from tools.experiments import com_moment, config_tracking, hover_arm_swing, tip_tracking, uav_trajectories
 
 CASES: dict[str, tuple[Callable[[list[str]], int], list[str]]] = {
@@ -20,6 +21,7 @@ CASES: dict[str, tuple[Callable[[list[str]], int], list[str]]] = {
     "config_tracking": (config_tracking.main, ["--seconds", "1.0"]),
     "com_moment": (com_moment.main, ["--seconds", "1.0"]),
 }
+NEEDS_AUTHORS_LOG = {"config_tracking": config_tracking.LOG.name, "com_moment": com_moment.LOG.name}
 
 
 def numbers(x: Any) -> list[float]:
@@ -34,6 +36,8 @@ def numbers(x: Any) -> list[float]:
 
 @pytest.mark.parametrize("name", list(CASES))
 def test_experiment_writes_finite_metrics_and_plot(name: str, tmp_path: Path) -> None:
+    if name in NEEDS_AUTHORS_LOG:
+        require_authors(NEEDS_AUTHORS_LOG[name])
     main, argv = CASES[name]
     rc = main([*argv, "--out", str(tmp_path)])
     assert rc in (0, 1)

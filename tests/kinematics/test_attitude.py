@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from calib_data import authors_file
 
 from aet_rt.config.calibration import ArmCalibration, ImuMount, SectionCalibration
 from aet_rt.kinematics.attitude import (
@@ -17,6 +16,7 @@ from aet_rt.kinematics.attitude import (
 from aet_rt.kinematics.calibration_errors import KinematicsInputError
 from aet_rt.kinematics.logs import load_log
 from aet_rt.kinematics.shape import ArmShape
+from tests.external import authors_file
 
 
 def test_straight_arm_reads_level() -> None:

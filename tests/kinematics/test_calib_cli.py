@@ -6,10 +6,10 @@ from pathlib import Path
 
 import pytest
 import yaml
-from calib_data import authors_file
 
 from aet_rt.config.calibration import ArmCalibration
 from aet_rt.kinematics.calibrate_cli import main
+from tests.external import authors_file
 
 
 def test_holdout_report_and_write(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -7,7 +7,6 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from calib_data import authors_file
 
 from aet_rt.config.calibration import ArmCalibration, SectionCalibration
 from aet_rt.kinematics.calibration_audit import audit_imu_turns, audit_log
@@ -15,6 +14,7 @@ from aet_rt.kinematics.calibration_errors import KinematicsInputError
 from aet_rt.kinematics.calibration_run import authors_solver
 from aet_rt.kinematics.logs import load_log
 from aet_rt.kinematics.motor_map import MotorMap, MotorMapFilter, bend_play, shape_from_log
+from tests.external import authors_file
 
 RADIUS = (25.0, 25.0, 25.0)
 

@@ -7,7 +7,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from calib_data import authors_file
 
 from aet_rt.config.calibration import LOG_CONVENTIONS, ArmCalibration
 from aet_rt.kinematics.calibration import FitData, Summary, fit_calibration, tilt_errors_deg
@@ -17,6 +16,7 @@ from aet_rt.kinematics.calibration_run import authors_solver, block_mask
 from aet_rt.kinematics.calibration_yaml import replace_calibration
 from aet_rt.kinematics.logs import load_log
 from aet_rt.kinematics.motor_map import gain_matrix
+from tests.external import authors_file
 
 RADIUS = (25.0, 25.0, 25.0)
 

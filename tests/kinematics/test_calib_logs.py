@@ -6,10 +6,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from calib_data import authors_file
 
 from aet_rt.kinematics.calibration_errors import LogFormatError
 from aet_rt.kinematics.logs import load_log
+from tests.external import authors_file
 
 HEADER_4A = (
     ["Time (s)"]

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,6 +10,7 @@ from scipy.spatial.transform import Rotation
 
 from aet_rt.kinematics import fast, fk
 from aet_rt.kinematics.so3 import angle_between, gravity_in_disk, rot_y, rot_z
+from tests.external import require_authors
 
 L = np.array([0.21, 0.21, 0.21])
 AMAX = np.radians([105.0, 120.0, 132.0])
@@ -123,15 +123,6 @@ def test_log_rotation_matches_scipy_including_near_pi() -> None:
         assert np.allclose(Rotation.from_rotvec(got).as_matrix(), R, atol=1e-9)
 
 
-def _authors_file(name: str) -> Path | None:
-    root = Path(__file__).resolve().parents[2]
-    for base in (root / ".." / "shared", root / ".." / ".." / "shared"):
-        path = base / "data" / "authors" / name
-        if path.is_file():
-            return path
-    return None
-
-
 def test_fk_reproduces_the_authors_logged_disk_attitudes() -> None:
     """File 7 logs the authors' (α, β) and their modelled end-disk attitudes: our chain must give the same tilt.
 
@@ -139,9 +130,7 @@ def test_fk_reproduces_the_authors_logged_disk_attitudes() -> None:
     est_pitch − 180° the roll; compared by the gravity direction in the IMU frame, R_I^IMU = R_y(π) R_B^S R_y(π).
     Their β is ours + 180° (a pure relabelling of the base rotation, KINEMATICS.md §1).
     """
-    path = _authors_file("7-Figure5a-arm_single_config_evaluation.csv")
-    if path is None:
-        pytest.skip("authors' logs not available")
+    path = require_authors("7-Figure5a-arm_single_config_evaluation.csv")
     with path.open(newline="", encoding="utf-8") as fh:
         rows = list(csv.DictReader(fh))
 

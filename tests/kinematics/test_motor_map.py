@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from calib_data import authors_file
 from scipy.optimize import least_squares
 
 from aet_rt.config.calibration import LOG_CONVENTIONS, ArmCalibration, MotorCalibration, SectionCalibration
@@ -12,6 +11,7 @@ from aet_rt.kinematics.calibration_errors import KinematicsInputError
 from aet_rt.kinematics.logs import load_log
 from aet_rt.kinematics.motor_map import MotorMap, MotorMapFilter, compensate_motors, gain_matrix
 from aet_rt.kinematics.shape import ArmShape
+from tests.external import authors_file
 
 R = 0.025
 

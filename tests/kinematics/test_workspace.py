@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from aet_rt.kinematics import workspace as ws
-from aet_rt.kinematics.workspace_cli import find_authors_map, main
+from aet_rt.kinematics.workspace_cli import AUTHORS_FILE, main
+from tests.external import require_authors
 
 L = np.full(3, 0.21)
 AMAX = np.radians([105.0, 120.0, 132.0])
@@ -29,9 +30,7 @@ def test_bounds_match_the_note(xoz: ws.WorkspaceMap) -> None:
 
 
 def test_iou_with_authors_map(xoz: ws.WorkspaceMap) -> None:
-    path = find_authors_map(None)
-    if path is None:
-        pytest.skip("authors' map not available")
+    path = require_authors(AUTHORS_FILE)
     authors = ws.load_authors_map(path)
     assert len(authors) > 7000
     assert 0.75 < ws.iou(xoz.cells(), set(authors)) < 0.95

@@ -101,7 +101,7 @@ def test_failed_encode_names_the_field_and_keeps_the_sequence() -> None:
     assert common.MAVLink(None, 0, 0).parse_buffer(frame)[0].param_id == "MPC_XY_VEL_MAX"
 
 
-PROTOCOLS_MD_SIZES = {  # /work/shared/PROTOCOLS.md §3, unsigned MAVLink 2 frame sizes
+PROTOCOLS_MD_SIZES = {  # the design notes' PROTOCOLS.md §3: unsigned MAVLink 2 frame sizes
     "HEARTBEAT": 21, "SET_ATTITUDE_TARGET": 51, "SET_POSITION_TARGET_LOCAL_NED": 65, "HIGHRES_IMU": 75,
     "SCALED_IMU": 36, "RAW_IMU": 41, "ATTITUDE_QUATERNION": 60, "LOCAL_POSITION_NED": 40, "ODOMETRY": 245,
     "COMMAND_LONG": 45, "TIMESYNC": 28,

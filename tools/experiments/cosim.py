@@ -34,12 +34,13 @@ from aet_rt.sim.flight_control import AttitudeController, FlightGains, Mixer, Ra
 from aet_rt.sim.quadrotor import GRAVITY
 from aet_rt.sim.servo_motor import STALL_TORQUE_NM, STEPS_PER_REV, MotorMode
 from aet_rt.sim.world import World, motor_index
+from tests.external import authors_dir
 
 FloatArray = NDArray[np.float64]
 ARCHITECTURE = "co-simulation, no byte layer"
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_CONFIG = ROOT / "configs" / "sim.yaml"
-AUTHORS = Path("/work/shared/data/authors")
+AUTHORS = authors_dir()  # the authors' logs: AET_AUTHORS_DATA, else ../shared/data/authors (tests/external.py)
 RAD_PER_STEP = 2.0 * math.pi / STEPS_PER_REV
 PHYSICS_HZ = 1000.0  # the airframe step dominates the cost; 1 kHz keeps the 500 Hz rate loop on whole steps
 
