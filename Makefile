@@ -34,9 +34,11 @@ typecheck: $(STAMP)
 pytest: $(STAMP)
 	$(BIN)/python -m pytest
 
-# Regenerate the demo flight's stored fingerprints (tests/golden): only in a commit that says why they changed.
+# Regenerate the stored fingerprints (tests/golden: the demo flight and the determinism tests' seeded runs): only in
+# a commit that says why they changed.
 fingerprints: $(STAMP)
 	$(BIN)/python -m tests.golden.fingerprint --write
+	$(BIN)/python -m tests.golden.seeded --write
 
 fuzz: $(STAMP)
 	$(BIN)/python tools/fuzz/run.py --inputs 1000000 --jobs 2

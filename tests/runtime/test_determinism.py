@@ -1,10 +1,12 @@
-"""Two virtual runs of the same scenario produce identical traces (callbacks, times, events, stats)."""
+"""Two virtual runs of the same scenario produce identical traces (callbacks, times, events, stats), and the
+trace is the stored one (tests/golden/seeded.py)."""
 
 from __future__ import annotations
 
 from typing import Any
 
 from aet_rt.runtime import Scheduler, SchedulerEvent, TaskContext, TaskSpec, VirtualClock, run_virtual
+from tests.golden.seeded import assert_stored
 
 
 async def scenario() -> list[Any]:
@@ -46,6 +48,7 @@ def test_two_runs_give_identical_traces() -> None:
     first = run_virtual(scenario(), start=12.5)
     second = run_virtual(scenario(), start=12.5)
     assert first == second
+    assert_stored("runtime.scheduler_trace", first)
     kinds = {type(x).__name__ for x in first}
     # The scenario must actually exercise skips, overruns, sheds and failures, or the comparison proves little.
     assert {"TicksSkipped", "TaskOverrun", "TaskShed", "TaskFailed", "SchedulerSnapshot"} <= kinds

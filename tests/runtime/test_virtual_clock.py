@@ -8,6 +8,7 @@ import pytest
 
 from aet_rt.runtime import Clock, RealClock, VirtualClock, VirtualTimeError, run_virtual
 from aet_rt.runtime.testing import virtual_test
+from tests.golden.seeded import assert_stored
 
 
 def test_both_clocks_satisfy_the_protocol() -> None:
@@ -87,6 +88,7 @@ def test_same_deadline_order_is_reproducible() -> None:
     assert sorted(first) == list(range(50))
     assert [i % 3 for i in first] == sorted(i % 3 for i in first)  # grouped by deadline
     assert run_virtual(main()) == first
+    assert_stored("runtime.virtual_clock.same_deadline_order", first)
 
 
 def test_virtual_clock_refuses_a_real_loop() -> None:

@@ -16,6 +16,7 @@ from aet_rt.sim.autopilot_testing import BareAirframe, GroundStation
 from aet_rt.sim.odometry_emulator import OdometryEmulator, OdometryNoise
 from aet_rt.transport import MemoryLink
 from protocols.mavlink import dialect
+from tests.golden.seeded import assert_stored
 
 D: Any = dialect
 Body = Callable[[OdometryEmulator, GroundStation, VirtualClock], Awaitable[None]]
@@ -98,6 +99,7 @@ def test_seeded_noise_is_deterministic() -> None:
     first = odometry_run(body, seed=7)
     assert first == odometry_run(body, seed=7)
     assert first != odometry_run(body, seed=8)
+    assert_stored("sim.odometry.frames.seed7", first)
 
 
 def test_latency_delays_frames_not_stamps() -> None:

@@ -14,6 +14,7 @@ from aet_rt.sim.servo_motor import STALL_TORQUE_NM, ServoFault
 from aet_rt.sim.sts_servo import RESTART_OFFLINE_S
 from aet_rt.sim.uart import resample
 from protocols.sts import BusParser, ServoError, backup, ping, read, recovery, restart, write, write_register
+from tests.golden.seeded import assert_stored
 
 
 def test_eeprom_write_with_lock_set_is_live_but_lost_on_restart() -> None:
@@ -152,6 +153,7 @@ def test_drop_probability_is_seeded() -> None:
 
     a, b = run_virtual(run()), run_virtual(run())
     assert a == b and 5 < sum(a) < 35
+    assert_stored("sim.sts.dropped_replies", a)
 
 
 def test_backup_keeps_locked_writes_and_recovery_restores_factory() -> None:

@@ -13,6 +13,7 @@ from aet_rt.kinematics.model import ArmModel
 from aet_rt.runtime import run_virtual
 from aet_rt.sim.servo_motor import MotorMode
 from aet_rt.sim.world import World, arm_frames, run_world
+from tests.golden.seeded import assert_stored
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "sim.yaml"
 
@@ -110,6 +111,7 @@ def test_same_seed_same_trajectory_other_seed_differs(cfg: AetConfig) -> None:
     a, b, c = trajectory(3), trajectory(3), trajectory(4)
     assert np.array_equal(a, b)
     assert not np.allclose(a, c)
+    assert_stored("sim.world.trajectory.seed3", a)
 
 
 def test_run_world_keeps_world_time_with_the_loop(cfg: AetConfig) -> None:

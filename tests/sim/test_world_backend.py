@@ -15,6 +15,7 @@ from aet_rt.sim.world import World
 from aet_rt.transport import MemoryLink, open_link
 from protocols.sts import BusParser, ServoError, ping, sync_read
 from protocols.witmotion import WitParser
+from tests.golden.seeded import assert_stored
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "sim.yaml"
 
@@ -125,3 +126,5 @@ def test_whole_sim_is_deterministic_per_seed(cfg: AetConfig) -> None:
     a, b, c = (run_virtual(capture(s)) for s in (11, 11, 12))
     assert a == b
     assert a[1] != c[1] and a[0] != c[0]
+    assert_stored("sim.backend.servo_and_imu_bytes.seed11", a)
+    assert_stored("sim.backend.servo_and_imu_bytes.seed12", c)

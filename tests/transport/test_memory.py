@@ -18,6 +18,7 @@ from aet_rt.transport import (
     split_every,
 )
 from aet_rt.transport.errors import ConcurrentRead
+from tests.golden.seeded import assert_stored
 from tests.transport.vloop import run_virtual
 
 BYTE_1M = 10e-6  # 10 bit times per byte at 1 Mbps
@@ -178,6 +179,7 @@ def test_bit_error_rate_flips_about_the_expected_number_of_bits_reproducibly() -
     assert sum(bin(b).count("1") for b in got) == flips
     assert 100 < flips < 230  # 160 expected; ±5 sigma
     assert run_virtual(main(7)) == (got, flips)
+    assert_stored("transport.memory.bit_errors.seed7", (got, flips))
     assert run_virtual(main(8))[0] != got
 
 
