@@ -25,6 +25,7 @@ import dataclasses
 import enum
 import hashlib
 import json
+import os
 import struct
 import sys
 from collections.abc import Callable, Iterator, Mapping
@@ -171,7 +172,9 @@ def observe_demo(log_path: Path) -> Observation:
                      "--log", str(log_path)])
     if code != 0:
         raise RuntimeError(f"aet-run exited {code}")
-    return Observation(links, state, log_path.read_text(encoding="utf-8"))
+    # The log names the config by the path it was given; where the checkout lies is not the vehicle's behaviour.
+    log = log_path.read_text(encoding="utf-8").replace(f"{ROOT}{os.sep}", "")
+    return Observation(links, state, log)
 
 
 def library_versions() -> dict[str, str]:
