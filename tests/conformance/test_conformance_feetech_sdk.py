@@ -19,10 +19,11 @@ from aet_rt.sim.backend import serve_on_pty, sts_on_pty
 from aet_rt.sim.servo_motor import ServoMotor
 from aet_rt.sim.sts_memory import ServoMemory
 from aet_rt.sim.sts_servo import ServoEmulator, power_on_overrides
+from tests.external import require_module
 
-scs = pytest.importorskip("scservo_sdk")
-scs_def = pytest.importorskip("scservo_sdk.scservo_def")
-scs_port = pytest.importorskip("scservo_sdk.port_handler")
+scs = require_module("scservo_sdk")
+scs_def = require_module("scservo_sdk.scservo_def")
+scs_port = require_module("scservo_sdk.port_handler")
 
 IDS = (1, 2, 3)
 GOAL_POSITION, GOAL_SPEED, ACCELERATION, MIN_ANGLE, PRESENT_POSITION, MODEL = 42, 46, 41, 9, 56, 3

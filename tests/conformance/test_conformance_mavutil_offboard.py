@@ -16,8 +16,9 @@ from typing import Any
 import pytest
 
 from aet_rt.sim.autopilot_testing import ServedBoard
+from tests.external import require_module
 
-mavutil = pytest.importorskip("pymavlink.mavutil")
+mavutil = require_module("pymavlink.mavutil")
 pytestmark = pytest.mark.slow
 PHASE_S = 25.0
 # POSITION_TARGET_TYPEMASK bits: ignore x,y,z / vx,vy,vz / ax,ay,az / yaw / yaw rate

@@ -12,8 +12,6 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
-import pytest
-
 from protocols.sts import (
     BusParser,
     HostParser,
@@ -34,9 +32,10 @@ from protocols.sts import (
     sync_write,
     write,
 )
+from tests.external import require_module
 
-scs = pytest.importorskip("scservo_sdk")
-scs_def = pytest.importorskip("scservo_sdk.scservo_def")
+scs = require_module("scservo_sdk")
+scs_def = require_module("scservo_sdk.scservo_def")
 
 
 class FakePort:

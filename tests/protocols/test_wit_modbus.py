@@ -24,6 +24,7 @@ from protocols.witmotion import (
     decode_response,
 )
 from protocols.witmotion.modbus import encode_save, encode_unlock
+from tests.external import require_module
 
 READ = bytes.fromhex("50 03 00 34 00 0C 09 80")
 UNLOCK = bytes.fromhex("50 06 00 69 B5 88 22 A1")
@@ -233,7 +234,7 @@ def test_config_registers_decode_as_codes() -> None:
 
 def test_cross_check_with_umodbus() -> None:
     """An independent Modbus-RTU implementation (PyPI ``umodbus``) builds and parses the same frames."""
-    umodbus = pytest.importorskip("umodbus.client.serial.rtu")
+    umodbus = require_module("umodbus.client.serial.rtu")
     rng = random.Random(9)
     for _ in range(200):
         address, start, count = rng.randrange(1, 248), rng.randrange(0, 0x80), rng.randrange(1, 17)

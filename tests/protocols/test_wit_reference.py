@@ -31,8 +31,9 @@ from protocols.witmotion import (
     magnetic_frame,
     quaternion_frame,
 )
+from tests.external import require_module
 
-witmotion = pytest.importorskip("witmotion")
+witmotion = require_module("witmotion")
 from witmotion import protocol as ref  # noqa: E402
 
 VECTORS = [

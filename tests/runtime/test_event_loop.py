@@ -11,8 +11,9 @@ import pytest
 
 from aet_rt.runtime import RealClock, Scheduler, TaskSpec, TimerfdTick
 from aet_rt.runtime.event_loop import EventLoopKind, EventLoopUnavailable, choose_real_loop, run_real
+from tests.external import require_module
 
-uvloop = pytest.importorskip("uvloop")
+uvloop = require_module("uvloop")
 
 
 def _without_uvloop(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -13,8 +13,9 @@ import pytest
 
 from aet_rt.sim.autopilot_params import PX4_PARAMS
 from aet_rt.sim.autopilot_testing import ServedBoard
+from tests.external import require_module
 
-mavutil = pytest.importorskip("pymavlink.mavutil")
+mavutil = require_module("pymavlink.mavutil")
 WAIT_S = 10.0
 
 

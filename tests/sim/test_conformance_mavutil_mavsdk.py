@@ -15,8 +15,9 @@ import pytest
 
 from aet_rt.sim.autopilot import AutopilotConfig
 from aet_rt.sim.autopilot_testing import ServedBoard
+from tests.external import missing, require_module
 
-mavsdk = pytest.importorskip("mavsdk")
+mavsdk = require_module("mavsdk")
 pytestmark = pytest.mark.slow
 PHASE_S = 20.0
 
@@ -29,7 +30,7 @@ def drone() -> Iterator[dict[str, Any]]:
         from mavsdk.plugins.param import Param
         from mavsdk.plugins.telemetry import Telemetry
     except (ImportError, OSError) as exc:  # the wheel's native library did not load on this machine
-        pytest.skip(f"mavsdk unusable here: {exc}")
+        missing(f"a mavsdk whose native library loads ({exc})", "pip install -e '.[test]' where mavsdk has a wheel")
     # PX4's own OFFBOARD check (one set-point within COM_OF_LOSS_T), which MAVSDK's offboard.start() relies on
     with ServedBoard(physics=True, config=AutopilotConfig(offboard_warmup_s=0.0)) as served:
         config = mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION)

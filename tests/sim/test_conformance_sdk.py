@@ -20,10 +20,11 @@ from aet_rt.sim.servo_motor import ServoMotor
 from aet_rt.sim.sts_memory import ServoMemory
 from aet_rt.sim.sts_servo import ServoEmulator, power_on_overrides
 from protocols.sts import decode_sign_magnitude
+from tests.external import require_module
 
-scs = pytest.importorskip("scservo_sdk")
-scs_def = pytest.importorskip("scservo_sdk.scservo_def")
-scs_port = pytest.importorskip("scservo_sdk.port_handler")
+scs = require_module("scservo_sdk")
+scs_def = require_module("scservo_sdk.scservo_def")
+scs_port = require_module("scservo_sdk.port_handler")
 
 IDS = (1, 2, 3, 4, 5, 6)
 

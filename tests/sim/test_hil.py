@@ -33,15 +33,16 @@ from aet_rt.state import DeviceState, StateStore
 from aet_rt.transport import open_link
 from protocols.witmotion.frames import AccelerationFrame
 from protocols.witmotion.parser import WitParser
+from tests.external import require_module
 
 ROOT = Path(__file__).resolve().parents[2]
 IDS = (1, 2, 3, 4, 5, 6)
 WAIT_S = 30.0
 
-scs = pytest.importorskip("scservo_sdk")
-scs_def = pytest.importorskip("scservo_sdk.scservo_def")
-scs_port = pytest.importorskip("scservo_sdk.port_handler")
-mavutil = pytest.importorskip("pymavlink.mavutil")
+scs = require_module("scservo_sdk")
+scs_def = require_module("scservo_sdk.scservo_def")
+scs_port = require_module("scservo_sdk.port_handler")
+mavutil = require_module("pymavlink.mavutil")
 
 
 def hil_config(

@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from aet_rt.sim.hil_testing import HilProcess, free_port
+from tests.external import require_module
 from tests.sim.test_hil import ROOT, WAIT_S, hil_config
 
 TASKS = ("ekf", "speed", "tension", "geometric", "position")
@@ -23,7 +24,7 @@ STATUS = re.compile(r"^\[\s*[0-9.]+s\] .*\|\|")
 
 @pytest.mark.parametrize(("loop", "named"), [("uvloop", "uvloop "), ("asyncio", "asyncio SelectorEventLoop")])
 def test_aet_run_runs_every_loop_against_aet_hil(tmp_path: Path, loop: str, named: str) -> None:
-    pytest.importorskip(loop)
+    require_module(loop)
     config = hil_config(tmp_path, free_port(), free_port())
     log = tmp_path / "run.log"
     with HilProcess(config, "--duration", "120", "--status-interval", "0", wait_s=WAIT_S, cwd=ROOT) as hil:

@@ -45,6 +45,7 @@ from protocols.witmotion import (
     encode_save,
     encode_unlock,
 )
+from tests.external import require_module
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "sim.yaml"
 STANDARD = (FrameType.ACCELERATION, FrameType.ANGULAR_RATE, FrameType.ANGLE, FrameType.QUATERNION)
@@ -150,7 +151,7 @@ def test_stream_values_follow_the_world_truth(cfg: AetConfig) -> None:
 
 
 def test_stream_rate_timestamps_and_independent_reader(cfg: AetConfig) -> None:
-    witmotion = pytest.importorskip("witmotion")
+    witmotion = require_module("witmotion")
 
     async def main() -> list[tuple[float, bytes]]:
         async with imu_rig(cfg) as rig:

@@ -18,8 +18,9 @@ from aet_rt.config import load_config
 from aet_rt.sim.backend import make_imu, serve_on_pty, wit_on_pty
 from aet_rt.sim.wit_device import ImuNoise
 from aet_rt.sim.world import World
+from tests.external import require_module
 
-witmotion = pytest.importorskip("witmotion")
+witmotion = require_module("witmotion")
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "sim.yaml"
 
