@@ -14,8 +14,12 @@ plus the daemon's event log. The hashes are stored in ``demo_flight.json`` besid
 
 in a commit of its own that says why. ``--diff`` runs once and prints which links and fields differ.
 
-Floats are hashed by their IEEE-754 bits, so the fingerprints hold for one set of numerical libraries; the file
-records the numpy, scipy and pymavlink versions it was made with, and a mismatch names them.
+Link bytes are hashed exactly. State values are hashed with every float rounded to single precision: the last
+bits of a double computed by BLAS or libm differ between CPUs running the same libraries (two x86-64 machines
+with numpy 2.4.6 gave different ``attitude_target`` doubles from identical inputs, and identical bytes on every
+link), and a change of behaviour moves far more than the last bits of a double. Within that, floats are hashed by
+their IEEE-754 bits, so the fingerprints hold for one set of numerical libraries; the file records the numpy,
+scipy and pymavlink versions it was made with, and a mismatch names them.
 """
 
 from __future__ import annotations
@@ -64,21 +68,22 @@ class _Hashes:
                 for name in sorted(self.digests)}
 
 
-def canonical(value: Any) -> bytes:
+def canonical(value: Any, single: bool = False) -> bytes:
     """A byte string that is equal for two values exactly when they are equal bit for bit (floats by their bits,
-    arrays by dtype, shape and contents, records by class and members)."""
+    arrays by dtype, shape and contents, records by class and members); with ``single``, floats are compared
+    after rounding to single precision (see the module's docstring)."""
     out = bytearray()
-    _canon(value, out)
+    _canon(value, out, single)
     return bytes(out)
 
 
-def _canon(value: Any, out: bytearray) -> None:
+def _canon(value: Any, out: bytearray, single: bool = False) -> None:
     if isinstance(value, bool) or value is None:
         out += repr(value).encode()
     elif isinstance(value, enum.Enum):
         out += f"{type(value).__name__}.{value.name}".encode()
     elif isinstance(value, float):
-        out += b"f" + _pack_double(value)
+        out += b"f" + (np.float32(value).tobytes() if single else _pack_double(value))
     elif isinstance(value, int):
         out += b"i" + str(value).encode()
     elif isinstance(value, str):
@@ -86,27 +91,29 @@ def _canon(value: Any, out: bytearray) -> None:
     elif isinstance(value, bytes):
         out += b"b" + str(len(value)).encode() + b":" + value
     elif isinstance(value, np.ndarray):
-        out += f"a{value.dtype.str}{value.shape}".encode() + np.ascontiguousarray(value).tobytes()
+        out += f"a{value.dtype.str}{value.shape}".encode()
+        rounded = value.astype(np.float32) if single and value.dtype.kind == "f" else value
+        out += np.ascontiguousarray(rounded).tobytes()
     elif isinstance(value, np.generic):
-        _canon(value.item(), out)
+        _canon(value.item(), out, single)
     elif dataclasses.is_dataclass(value) and not isinstance(value, type):
         out += type(value).__name__.encode() + b"("
         for f in dataclasses.fields(value):
-            _canon(getattr(value, f.name), out)
+            _canon(getattr(value, f.name), out, single)
             out += b","
         out += b")"
     elif isinstance(value, tuple | list):
         out += b"("
         for item in value:
-            _canon(item, out)
+            _canon(item, out, single)
             out += b","
         out += b")"
     elif isinstance(value, Mapping):
         out += b"{"
         for key in sorted(value, key=repr):
-            _canon(key, out)
+            _canon(key, out, single)
             out += b":"
-            _canon(value[key], out)
+            _canon(value[key], out, single)
             out += b","
         out += b"}"
     else:
@@ -151,7 +158,7 @@ def observing(links: _Hashes, state: _Hashes) -> Iterator[None]:
 
     def tapped_write(store: StateStore, slot: int, key: Any, value: Any, stamp: float, valid: bool) -> None:
         write(store, slot, key, value, stamp, valid)
-        state.add(str(key), _pack_double(float(stamp)) + repr(bool(valid)).encode() + canonical(value))
+        state.add(str(key), _pack_double(float(stamp)) + repr(bool(valid)).encode() + canonical(value, single=True))
 
     MemoryEndpoint._deliver = tapped_deliver  # type: ignore[method-assign]
     StateStore._write = tapped_write  # type: ignore[method-assign]
