@@ -1,11 +1,7 @@
 # The built-in simulated vehicle at half its sensor, airframe-physics and tendon-speed-loop rates: for batch runs
 # (sweeps, long missions) where turnaround matters more than fidelity. NOT the vehicle's rates: fly sim.yaml to
 # test the runtime as it runs on the vehicle (the 5x goal of tools/bench/sim.py is measured there).
-#
-# Measured 2026-12-24 on the 2-core VM (marginal CPU-s per simulated second of the demo flight, paired runs):
-# sim.yaml 0.25, this file 0.17 (-34 %). The demo's hover with the arm swing comes out the same to within a few %
-# (tools/experiments/runtime_hover_swing.py: max tilt 0.214 vs 0.209 deg, max position deviation 0.097 vs
-# 0.103 m, peak bending 32.75 deg in both).
+# Its cost and fidelity against sim.yaml: tools/bench/README.md.
 extends: sim.yaml
 
 devices:
