@@ -1,6 +1,6 @@
 """The arm calibration block (``vehicle.calibration`` in configs/vehicle.yaml): the calibrated map D → w.
 
-The map (KINEMATICS.md §3, general case), per section i with motor readings D_i (mm, logs' order):
+The map (docs/arm-model.md#motor-map), per section i with motor readings D_i (mm, logs' order):
 
     d_i = D_i − D0_i                                      # encoder offsets
     w_i = −Q(θ_i + ψ) · S_i · K_i · (d_i − c_i ⊙ P_i d_{i−1})

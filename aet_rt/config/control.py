@@ -1,4 +1,4 @@
-"""Controller gains and limits (KINEMATICS.md §8 cascade; DESIGN.md §1 limits).
+"""Controller gains and limits (docs/control-and-planning.md#arm-control-cascade; docs/architecture.md#the-vehicle).
 
 YAML uses the paper's edge units (kg·cm, mm, degrees) named in the key; the ``*_si`` properties convert once.
 """

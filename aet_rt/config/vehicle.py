@@ -18,7 +18,7 @@ MM_PER_M = 1000.0
 
 
 class SectionConfig(ConfigModel):
-    """One constant-curvature section (KINEMATICS.md §2–§5)."""
+    """One constant-curvature section (docs/arm-model.md)."""
 
     length_mm: float = Field(default=211.0, gt=50.0, le=500.0)
     tendon_radius_mm: float = Field(default=25.0, gt=1.0, le=60.0)

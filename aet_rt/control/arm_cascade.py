@@ -1,4 +1,4 @@
-"""The arm's control cascade of KINEMATICS.md §8, per motor, in motor coordinates (SI: m, N·m, m/s).
+"""The arm's control cascade of docs/control-and-planning.md, per motor, in motor coordinates (SI: m, N·m, m/s).
 
 100 Hz configuration loop: desired shape → desired cumulative motor displacements D_d (with limits).
 200 Hz tension loop: length error e = D_d − D → reel-torque set-point τ_d = sat(K_l·e + τ_ff), with a

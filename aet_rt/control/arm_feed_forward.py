@@ -3,7 +3,7 @@
 :class:`ArmFeedForwardEstimator` follows the physical arm with :class:`ArmResponseModel` (the sections lag the
 reels) and from the modelled w gives the arm's COM, its acceleration relative to the airframe (the second
 difference of the modelled COM, one tick late: one COM evaluation per tick, and the modelled motion is smooth) and
-the moment the arm exerts about the UAV centre (gravity and reaction, KINEMATICS.md §5) as an
+the moment the arm exerts about the UAV centre (gravity and reaction, docs/arm-model.md#centre-of-mass) as an
 :class:`ArmFeedForward` for :class:`UavPositionController`.
 
 SET_ATTITUDE_TARGET carries no torque, and PX4 ignores its roll/pitch rates when an attitude is given, so the

@@ -3,8 +3,9 @@
 A section bends about an in-plane axis only, so its end disk's normal n = R e_z can be set exactly from its base
 disk: n = (sin a·k_y, −sin a·k_x, cos a) for bend a about k. The held section is solved in closed form from the
 world target, the UAV attitude (from the EKF) and the proximal sections' current shape; the distal sections keep
-their own targets and ride along. Per KINEMATICS.md §8 this replaces the length target of that section, and the
-tension/speed cascade below is unchanged. Twist about the normal is not controllable (no torsion in the model).
+their own targets and ride along. Per docs/control-and-planning.md#arm-control-cascade, this replaces the length target
+of that section, and the tension/speed cascade below is unchanged. Twist about the normal is not controllable (no
+torsion in the model).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """UAV position/velocity loop at 100 Hz: attitude + collective-thrust set-points for the flight board.
 
-Frames: world I z up, body V x forward / y left / z up (KINEMATICS.md §1). Feed-forward of the arm: the reaction
+Frames: world I z up, body V x forward / y left / z up (docs/arm-model.md#frames). Feed-forward of the arm: the reaction
 of its predicted motion (−m_arm·ä_com) enters the thrust vector; its centre-of-mass moment is returned as a body
 torque feed-forward for boards that accept one. Thrust is normalised by the hover-thrust estimate, so the loop
 needs no mass or motor constants.

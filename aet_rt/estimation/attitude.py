@@ -5,7 +5,7 @@ corrects roll/pitch through the gravity direction; a magnetometer or the odometr
 update is gated by its Mahalanobis distance (chi-square), rejections are counted, and ``health`` says whether
 the estimate can be trusted (finite, covariance bounded, not rejecting everything).
 
-Frames (KINEMATICS.md §1): body V = x forward, y left, z up; world I = z up. The flight board's FRD readings are
+Frames (docs/arm-model.md#frames): body V = x forward, y left, z up; world I = z up. The flight board's FRD readings are
 turned into V by the driver before they reach this filter.
 
 The hot path is hand-written numpy: filterpy's ``ExtendedKalmanFilter`` was measured slower than the 80 µs step

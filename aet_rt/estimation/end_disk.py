@@ -2,7 +2,7 @@
 
 What a disk IMU's (pitch, roll) really fixes is the direction of gravity in the disk frame,
 u = Rᵀe_z = (−sin p, sin r·cos p, cos r·cos p): yaw-free and the same on both Euler branches
-(data/authors/README.md), so the filter's state is that unit vector. A complementary filter on the sphere:
+(docs/arm-model.md#frames), so the filter's state is that unit vector. A complementary filter on the sphere:
 
 * ``predict`` follows the model — with the disk's angular rate if known (u̇ = u × ω), else by the rotation that
   carries the previous model direction to the new one — and pulls gently towards the model direction;

@@ -1,8 +1,8 @@
 """UAV velocity/position Kalman filter: world-frame acceleration predicts, LiDAR-inertial odometry corrects.
 
-The input is the world-frame acceleration ^I a = R a_meas − g e_z (KINEMATICS.md §10: the specific force
-rotated to the world, gravity removed), held constant over each prediction interval. Odometry (200 Hz, position
-and velocity) arrives late: its timestamp is older than the filter's time. The filter keeps a short ring of
+The input is the world-frame acceleration ^I a = R a_meas − g e_z (docs/control-and-planning.md#velocity-estimation: the
+specific force rotated to the world, gravity removed), held constant over each prediction interval. Odometry (200 Hz,
+position and velocity) arrives late: its timestamp is older than the filter's time. The filter keeps a short ring of
 (time, state, covariance, input) per prediction, rewinds to the measurement time, applies the update there and
 re-propagates the stored inputs, which gives exactly the result of processing it on time. No odometry for
 longer than ``odometry_timeout`` is flagged as a loss (the filter keeps predicting, with growing covariance).

@@ -1,6 +1,6 @@
 """End-disk attitudes of the modelled arm, in the convention of the end-disk IMUs (WitMotion ZYX pitch/roll).
 
-Frames (KINEMATICS.md §1, checked against data/authors/7-Figure5a): the base disk hangs with R_I^B = R_y(π)
+Frames (docs/arm-model.md#frames; checked against data/authors/7-Figure5a): the base disk hangs with R_I^B = R_y(π)
 (z_B down) and each IMU sits on its end disk turned by R_y(π) (its z up when the arm hangs straight), times a
 small calibrated mounting rotation. So R_I^{IMU_i} = R_I^B · R_B^{S_i} · Exp(μ_i) · R_y(π), and the IMU's
 pitch/roll are the ZYX Euler angles of that rotation (pitch within ±90°). Compare attitudes by the branch-free

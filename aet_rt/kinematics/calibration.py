@@ -1,7 +1,7 @@
 """Fit the arm calibration block to logs: minimise the tilt error of the modelled end disks against their IMUs.
 
 The error of one disk at one sample is the angle between the modelled and measured gravity directions in the IMU
-frame (branch- and yaw-free, data/authors/README.md). The fit is ``scipy.optimize.least_squares`` on the chord
+frame (branch- and yaw-free, docs/arm-model.md#frames). The fit is ``scipy.optimize.least_squares`` on the chord
 u_model − u_imu (≈ the angle for small errors) with a soft-L1 loss, each file weighted equally, and a weak prior
 pulling every parameter to its nominal value (so an unexcited parameter stays put instead of wandering).
 Parameter groups are named (:data:`GROUPS`) and combined into models (:data:`MODELS`) compared by held-out error.

@@ -29,8 +29,8 @@ from aet_rt.kinematics.logs import ArmLog
 
 FloatArray = NDArray[np.float64]
 
-# The authors' logged solver (KINEMATICS.md §3, reproduced from their (α, β) columns): own gains 42.0 / 41.6 /
-# 48.0 mrad/mm, coupling 0.875 / 0.625 to the previous section's reading, in the logs' column conventions.
+# The authors' logged solver (docs/arm-model.md#motor-map; reproduced from their (α, β) columns): own gains
+# 42.0 / 41.6 / 48.0 mrad/mm, coupling 0.875 / 0.625 to the previous section's reading, in the logs' column conventions.
 AUTHORS_GAIN_MRAD_PER_MM = (42.0, 41.6, 48.0)
 AUTHORS_COUPLING = (1.0, 0.875, 0.625)
 

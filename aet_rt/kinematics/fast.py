@@ -1,7 +1,7 @@
 """Scalar, fused FK + Jacobian of exactly three sections, for the IK inner loop.
 
 numpy's per-call overhead dominates 3×3 algebra (one vectorised FK + Jacobian ≈ 0.2 ms); plain float arithmetic on
-locals is ~10× faster. Same model and formulas as :mod:`aet_rt.kinematics.fk` (KINEMATICS.md §2, §6), which the
+locals is ~10× faster. Same model and formulas as :mod:`aet_rt.kinematics.fk` (docs/arm-model.md), which the
 tests use as the reference. Rotation matrices are row-major 9-tuples; the Jacobian is a list of six 6-columns.
 """
 

@@ -1,4 +1,4 @@
-"""Vectorised forward kinematics of the three-section PCC arm in the base frame B (KINEMATICS.md §2, §5, §6).
+"""Vectorised forward kinematics of the three-section PCC arm in the base frame B (docs/arm-model.md).
 
 Everything takes the configuration ``w`` of shape (..., 3, 2) and section lengths ``L`` of shape (3,), and works on
 any batch shape. The scalar, allocation-free twin used inside the IK loop is :mod:`aet_rt.kinematics.fast`.
@@ -100,7 +100,10 @@ def jacobian(w: FloatArray, L: FloatArray, tool: FloatArray) -> FloatArray:
 
 
 def arc_centroids(w: FloatArray, L: FloatArray) -> FloatArray:
-    """Centroid of each section's arc in its base disk frame S_{i−1}, shape (..., 3, 3) (KINEMATICS.md §5)."""
+    """Centroid of each section's arc in its base disk frame S_{i−1}, shape (..., 3, 3).
+
+    The arc centroid, not the paper's chord midpoint: docs/arm-model.md#centre-of-mass.
+    """
     wx, wy = w[..., 0], w[..., 1]
     a = np.hypot(wx, wy)
     _, B, _ = abc_coefficients(a)

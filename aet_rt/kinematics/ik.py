@@ -1,4 +1,4 @@
-"""Inverse kinematics of the three-section arm (KINEMATICS.md §7): damped least squares with an active set.
+"""Inverse kinematics of the three-section arm (docs/arm-model.md#inverse-kinematics): damped least squares, active set.
 
 Error e = [p_d − p; ρ·Log(R_d Rᵀ)] ("6d") or [p_d − p; ρ·(z_d − z)] ("5d": position + tool axis, twist free).
 Levenberg–Marquardt with λ = μ(½|e|² + λ₀); a section sitting on its bending limit whose step points outwards is
@@ -119,7 +119,8 @@ class IkSolver:
         p = self.params
         rng = np.random.default_rng(p.seed_table_rng)
         n = p.seed_table_size
-        # Bent away from straight (the all-straight arm is singular, KINEMATICS.md §6), covering each disk.
+        # Bent away from straight (the all-straight arm is singular: docs/arm-model.md#forward-kinematics-and-jacobian),
+        # covering each disk.
         alpha = rng.uniform(0.08, 1.0, size=(n, 3)) * np.asarray(self._amax)
         beta = rng.uniform(-np.pi, np.pi, size=(n, 3))
         w = np.stack([-alpha * np.cos(beta), alpha * np.sin(beta)], axis=-1)

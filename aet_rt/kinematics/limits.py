@@ -1,4 +1,4 @@
-"""Limit checks: per-section bending disks |w_i| ≤ α_max,i, motor travel |D| and motor speed |Ḋ| (KINEMATICS.md §3)."""
+"""Limit checks: bending disks |w_i| ≤ α_max,i, motor travel |D| and motor speed |Ḋ| (docs/arm-model.md#limits)."""
 
 from __future__ import annotations
 

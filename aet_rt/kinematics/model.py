@@ -69,7 +69,7 @@ class ArmGeometry:
 
 
 class ArmModel:
-    """Kinematics of the configured arm (KINEMATICS.md §1–§7)."""
+    """Kinematics of the configured arm (docs/arm-model.md)."""
 
     def __init__(self, geometry: ArmGeometry, calibration: ArmCalibration, ik: IkParams | None = None) -> None:
         self.geometry = geometry

@@ -1,4 +1,4 @@
-"""The calibrated linear map between the six motor readings D and the arm configuration w (KINEMATICS.md §3).
+"""The calibrated linear map between the six motor readings D and the arm configuration w (docs/arm-model.md#motor-map).
 
 w = −M·(D − D0): G 6×6 block-lower-bidiagonal plus the distal drag (see :mod:`aet_rt.config.calibration`). D is
 in mm at the edge (the logs' and the servos' unit) and in metres inside; w in rad. :class:`MotorMapFilter` adds the

@@ -1,4 +1,4 @@
-"""The arm's shape: per-section configuration w_i = α_i(−cos β_i, sin β_i) (KINEMATICS.md §2), batch-friendly."""
+"""The arm's shape: per-section configuration w_i = α_i(−cos β_i, sin β_i) (docs/arm-model.md#one-section)."""
 
 from __future__ import annotations
 

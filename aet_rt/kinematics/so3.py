@@ -1,7 +1,7 @@
 """Rotation helpers shared by the kinematics, calibration and estimation code (numpy, batch-friendly).
 
-A section's configuration is its in-plane rotation vector w = (w_x, w_y) = α(−cos β, sin β) (KINEMATICS.md §2);
-its end-disk rotation is exp([w]×) with the series branch near a = |w| → 0.
+A section's configuration is its in-plane rotation vector w = (w_x, w_y) = α(−cos β, sin β)
+(docs/arm-model.md#one-section); its end-disk rotation is exp([w]×) with the series branch near a = |w| → 0.
 """
 
 from __future__ import annotations
@@ -81,7 +81,7 @@ def zyx_pitch_roll(R: FloatArray) -> tuple[FloatArray, FloatArray]:
 
 
 def gravity_in_disk(pitch: FloatArray, roll: FloatArray) -> FloatArray:
-    """u = Rᵀe_z for ZYX pitch/roll (rad): yaw-free and branch-free (data/authors/README.md)."""
+    """u = Rᵀe_z for ZYX pitch/roll (rad): yaw-free and branch-free (docs/arm-model.md#frames)."""
     pitch = np.asarray(pitch, dtype=np.float64)
     roll = np.asarray(roll, dtype=np.float64)
     cp = np.cos(pitch)

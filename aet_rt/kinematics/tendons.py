@@ -1,4 +1,4 @@
-"""Tendon lengths of a section and their inverse (KINEMATICS.md §3, §4: eq. 4 and the corrected eq. 5).
+"""Tendon lengths of a section and their inverse (docs/arm-model.md#tendon-lengths: eq. 4 and the corrected eq. 5).
 
 Tendon h sits at angle θ_h = h·π/2 from x_{S_{i−1}}: t1 +y, t2 −x, t3 −y, t4 +x. For routing parallel to the
 backbone l1 = L + r w_x, l2 = L + r w_y, l3 = L − r w_x, l4 = L − r w_y (exact under PCC).

@@ -1,4 +1,4 @@
-"""Workspace and dexterity of the arm in the XOZ plane (KINEMATICS.md §11, paper Fig. 4f).
+"""Workspace and dexterity of the arm in the XOZ plane (docs/arm-model.md#workspace-and-dexterity; paper Fig. 4f).
 
 Frame of the map: base disk at the origin, Z up, the arm hanging along −Z (X = −x_B, Y = y_B, Z = −z_B, i.e. the
 UAV frame V shifted by the base offset). Shapes are sampled within the bending disks (β uniform, α uniform in

@@ -1,5 +1,5 @@
 """``aet-workspace``: sample the arm's workspace, write the XOZ map and dexterity (CSV, PNG, JSON) and compare it
-with the authors' Fig. 4f map (KINEMATICS.md §11)."""
+with the authors' Fig. 4f map (docs/arm-model.md#workspace-and-dexterity)."""
 
 from __future__ import annotations
 
@@ -68,7 +68,7 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
-# Cells of the planar table in KINEMATICS.md §11 (X, Z in cm).
+# Cells of the reference dexterity table in docs/arm-model.md#workspace-and-dexterity (X, Z in cm).
 PROBE_CELLS = ((0, -60), (0, -50), (0, -40), (20, -40), (30, -30), (40, -20), (45, 0), (20, 10), (50, -30))
 
 

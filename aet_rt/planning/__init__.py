@@ -1,4 +1,4 @@
-"""Trajectory planning for the 100 Hz configuration and UAV position loops (KINEMATICS.md §9–§10).
+"""Trajectory planning for the 100 Hz configuration and UAV position loops (docs/control-and-planning.md).
 
 Pure numpy/scipy; no event loop and no clock (times are arguments).
 

@@ -1,4 +1,4 @@
-"""Single-piece minimum-jerk quintic (KINEMATICS.md §9) with vectorised evaluation.
+"""Single-piece minimum-jerk quintic, vectorised (docs/control-and-planning.md#minimum-jerk-trajectories).
 
 For boundary position/velocity/acceleration at t = 0 and t = T the unique quintic is the minimiser of ∫|p'''|²
 (Euler–Lagrange: p⁽⁶⁾ = 0). Coefficients and cost exactly as written in §9; every axis is independent.

@@ -1,4 +1,4 @@
-"""Multi-piece minimum-jerk trajectories (MINCO, s = 3; Wang et al., T-RO 2022) — KINEMATICS.md §9.
+"""Multi-piece minimum-jerk trajectories (MINCO, s = 3; Wang et al., T-RO 2022) — docs/control-and-planning.md#minco.
 
 M quintic pieces with fixed start/end position-velocity-acceleration, fixed interior waypoints and free interior
 velocity/acceleration. The optimum is C⁴ at the interior points, so the 6M coefficients per axis solve one banded

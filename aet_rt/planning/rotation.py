@@ -1,4 +1,4 @@
-"""Orientation and SE(3) trajectories (KINEMATICS.md §9, "Orientation").
+"""Orientation and SE(3) trajectories (docs/control-and-planning.md#orientation).
 
 Euler angles are never splined (wrap at ±π, gimbal lock). The rotation vector relative to a reference attitude is:
 R(t) = R_ref·Exp(φ(t)), φ a MINCO curve through the waypoint rotation vectors, unwrapped so that consecutive ones

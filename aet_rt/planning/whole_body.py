@@ -1,4 +1,6 @@
-"""Whole-body IK (KINEMATICS.md §10) and the arm's predicted COM motion for the UAV controller's feed-forward.
+"""Whole-body IK and the arm's predicted COM motion for the UAV controller's feed-forward.
+
+Equations: docs/control-and-planning.md#whole-body-ik.
 
 The tool pose fixes 6 of the 9 unknowns (UAV position, arm configuration), so a secondary cost picks one member of
 the 3-D solution family: stay near the planned UAV position, stay near the previous arm solution, keep away from the

@@ -1,7 +1,7 @@
 """Physics of the tendon-driven arm: reel displacements → section shapes, tendon tensions, slack, reel loads.
 
-Model (KINEMATICS.md §3, §5; reel loads sized from the authors' max-bending log, file 2, where ~47 mm of
-section-1 travel (α ≈ 112°) needed ≈ 0.97 kg·cm of reel torque):
+Model (docs/arm-model.md#tendon-lengths, #centre-of-mass; reel loads sized from the authors' max-bending log,
+file 2, where ~47 mm of section-1 travel (α ≈ 112°) needed ≈ 0.97 kg·cm of reel torque):
 
 * Each motor's cumulative displacement D passes through a backlash (play) element, then the ideal cumulative map
   gives the shape the tendons impose, w_cmd,i = −(D_i − D_{i−1}) / ρ_i.

@@ -1,6 +1,6 @@
 """Rigid-body quadrotor with first-order motors, drag, wind, ground contact and the arm's load on the body.
 
-Frames (KINEMATICS.md §1): world I with z up, body V with x forward, y left, z up (thrust along +z_V). The
+Frames (docs/arm-model.md#frames): world I with z up, body V with x forward, y left, z up (thrust along +z_V). The
 flight-board emulator converts to MAVLink's NED/FRD at its edge. Seeded and deterministic: the only randomness
 is the wind gust generator, drawn from the ``numpy.random.Generator`` passed in.
 """

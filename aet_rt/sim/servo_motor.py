@@ -3,7 +3,7 @@ the tendon tension the physics gives, supply voltage and winding temperature, an
 ERR bits (overload with torque shut-off, overheat, voltage).
 
 Units are the servo's own (steps, steps/s, 0.1 % load) so the emulator's memory table maps onto it directly.
-STS3032: 4096 steps/rev, 4.5 kg·cm stall torque at 6 V (PROTOCOLS.md §1).
+STS3032: 4096 steps/rev, 4.5 kg·cm stall torque at 6 V (docs/protocols.md#sts-bus).
 """
 
 from __future__ import annotations

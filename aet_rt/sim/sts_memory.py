@@ -17,7 +17,7 @@ from protocols.sts.table import BY_NAME, REGISTERS, Area, Register, decode_raw, 
 MEMORY_SIZE = 256
 EEPROM_END = 40
 LOCK_ADDRESS = BY_NAME["lock"].address
-MODEL_STS3032 = 521  # as reported by third-party tools (PROTOCOLS.md §1)
+MODEL_STS3032 = 521  # as reported by third-party tools (docs/protocols.md#sts-bus)
 
 FACTORY: dict[str, int] = {
     "firmware_major": 3,

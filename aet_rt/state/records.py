@@ -363,7 +363,7 @@ class AttitudeTarget(_ArrayRecord):
 
 
 class ControlMode(enum.Enum):
-    """The mode state machine's current decision (DESIGN §5: hold, relax, hover, land)."""
+    """The mode state machine's current decision (docs/architecture.md#failure-is-data)."""
 
     IDLE = "idle"
     ACTIVE = "active"

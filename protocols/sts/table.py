@@ -1,6 +1,6 @@
 """The STS (STS3032) memory table as data, sign-magnitude coding and unit conversion.
 
-Sources: PROTOCOLS.md §1 and the Feetech memory table (ftservo-wiki ``parameter/memory-sts.md``). Two-byte
+Sources: docs/protocols.md#sts-bus and the Feetech memory table (ftservo-wiki ``parameter/memory-sts.md``). Two-byte
 registers are little-endian. Values in SI (rad, rad/s, V, A, s, ratio 1.0 = 100 %); temperatures stay in °C.
 """
 

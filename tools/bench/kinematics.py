@@ -1,7 +1,7 @@
 """Kinematics benchmark: IK (cold multi-start and warm 100 Hz tracking), shape estimation, fused FK + Jacobian.
 
 Prints ONE JSON object. Targets are FK of random in-limit configurations (α uniform in [0, α_max], β uniform),
-as in KINEMATICS.md §7. Usage: PYTHONPATH=. python tools/bench/kinematics.py [--cold N] [--warm N]
+as in docs/arm-model.md#inverse-kinematics. Usage: PYTHONPATH=. python tools/bench/kinematics.py [--cold N] [--warm N]
 """
 
 from __future__ import annotations
@@ -63,8 +63,9 @@ def bench_cold(model: ArmModel, n: int, mode: str) -> dict[str, float | int]:
 def bench_warm(model: ArmModel, n: int, mode: str, rounds: int = 3) -> dict[str, object]:
     """100 Hz tracking of a smooth trajectory with joint rates ≈ 1 rad/s (0.6 rad amplitude at 1.6 rad/s).
 
-    The shared 2-core VM stalls now and then (DESIGN.md §3); the trajectory is run ``rounds`` times and the round
-    with the lowest p99 is reported, with every round's p99 beside it. Iterations/starts are load-independent.
+    The shared 2-core VM stalls now and then (docs/timing.md#what-the-controllers-must-tolerate); the trajectory is run
+    ``rounds`` times and the round with the lowest p99 is reported, with every round's p99 beside it. Iterations/starts
+    are load-independent.
     """
     rng = np.random.default_rng(11)
     t = np.arange(n) / 100.0
