@@ -9,6 +9,8 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "aet_rt"
 # Builds the simulated vehicle for aet-run's sim backend (aet_rt/app/main.py reaches it through a lazy import).
 ALLOWED = {"aet_rt/app/simulated.py"}
+# aet-hil serves the simulated vehicle on real device paths: it is an application of the simulator.
+ALLOWED_PACKAGES = ("aet_rt/sim/", "aet_rt/hil/")
 
 
 def _module_of(path: Path) -> str:
@@ -44,7 +46,7 @@ def test_only_the_simulated_vehicle_imports_the_simulator() -> None:
     offenders = []
     for path in sorted(PACKAGE.rglob("*.py")):
         rel = path.relative_to(ROOT).as_posix()
-        if rel.startswith("aet_rt/sim/") or rel in ALLOWED:
+        if rel.startswith(ALLOWED_PACKAGES) or rel in ALLOWED:
             continue
         if _imports_sim(path):
             offenders.append(rel)

@@ -66,12 +66,12 @@ EXCLUDED = {
 }
 
 AET_RT = [
-    "aet_rt/sim/sts_servo.py",
-    "aet_rt/sim/servo_motor.py",
-    "aet_rt/sim/sts_emulator.py",
-    "aet_rt/sim/sts_memory.py",
-    "aet_rt/sim/wit_device.py",
-    "aet_rt/sim/wit_emulator.py",
+    "aet_rt/sim/servo_bus/servo.py",
+    "aet_rt/sim/servo_bus/motor.py",
+    "aet_rt/sim/servo_bus/emulator.py",
+    "aet_rt/sim/servo_bus/memory.py",
+    "aet_rt/sim/imu/device.py",
+    "aet_rt/sim/imu/emulator.py",
     "aet_rt/sim/quadrotor.py",
     "aet_rt/sim/world.py",
     "aet_rt/sim/uart.py",

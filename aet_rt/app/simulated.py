@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 from aet_rt.config import AetConfig
 from aet_rt.sim.backend import SimHandle, build_sim
-from aet_rt.sim.flight_board_sim import FlightBoardSim, start_flight_board
+from aet_rt.sim.flight_board.in_process import FlightBoardSim, start_flight_board
 from aet_rt.sim.world import World
 
 

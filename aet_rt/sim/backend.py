@@ -21,11 +21,11 @@ from aet_rt.config.devices import DevicesConfig, ImuConfig, ImuProtocol, ServoMo
 from aet_rt.config.links import LinkKind, parse_link
 from aet_rt.config.model import AetConfig
 from aet_rt.config.sim import FaultInjection
-from aet_rt.sim.sts_emulator import StsBusEmulator
-from aet_rt.sim.sts_memory import ServoMemory
-from aet_rt.sim.sts_servo import ServoEmulator, eeprom_path, power_on_overrides
-from aet_rt.sim.wit_device import ImuNoise, WitDevice
-from aet_rt.sim.wit_emulator import WitModbusEmulator, WitStreamEmulator
+from aet_rt.sim.imu.device import ImuNoise, WitDevice
+from aet_rt.sim.imu.emulator import WitModbusEmulator, WitStreamEmulator
+from aet_rt.sim.servo_bus.emulator import StsBusEmulator
+from aet_rt.sim.servo_bus.memory import ServoMemory
+from aet_rt.sim.servo_bus.servo import ServoEmulator, eeprom_path, power_on_overrides
 from aet_rt.sim.world import World, run_world
 from aet_rt.transport.base import ByteStream
 from aet_rt.transport.memory import MemoryLink

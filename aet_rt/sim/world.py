@@ -40,7 +40,7 @@ from aet_rt.sim.arm_frames import arm_frames as arm_frames  # re-exported: the t
 from aet_rt.sim.arm_physics import ArmPhysics, ArmPhysicsOutput, ArmPhysicsParams
 from aet_rt.sim.end_disks import DiskRecord, EndDiskTruth, end_disk_truth
 from aet_rt.sim.quadrotor import GRAVITY, ArmLoad, ArmLoadScalars, Quadrotor, QuadrotorParams
-from aet_rt.sim.servo_motor import STEPS_PER_REV, ServoMotor
+from aet_rt.sim.servo_bus.motor import STEPS_PER_REV, ServoMotor
 
 FloatArray = NDArray[np.float64]
 MM = 1e-3

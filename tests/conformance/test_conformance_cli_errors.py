@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 
 from aet_rt.app.main import main as aet_run
+from aet_rt.hil.main import main as aet_hil
 from aet_rt.kinematics.calibrate_cli import main as aet_calibrate
 from aet_rt.kinematics.workspace_cli import main as aet_workspace
-from aet_rt.sim.hil import main as aet_hil
 
 ROOT = Path(__file__).resolve().parents[2]
 SIM = str(ROOT / "configs" / "sim.yaml")

@@ -15,7 +15,7 @@ from typing import Any
 
 import pytest
 
-from aet_rt.sim.autopilot_testing import ServedBoard
+from tests.sim.flight_board_rig import ServedBoard
 
 mavutil = pytest.importorskip("pymavlink.mavutil")
 pytestmark = pytest.mark.slow

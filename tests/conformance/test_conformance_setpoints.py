@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
-from aet_rt.sim.autopilot_setpoints import SetpointError, position_target
+from aet_rt.sim.flight_board.setpoints import SetpointError, position_target
 
 NAN = math.nan
 Z, VX, VY, AX, AY, AZ, YAW, YAW_RATE = 4, 8, 16, 64, 128, 256, 1024, 2048

@@ -22,7 +22,7 @@ from aet_rt.control.arm_response import SIM_ARM_RESPONSE
 from aet_rt.control.uav import AttitudeTarget
 from aet_rt.kinematics.model import ArmModel
 from aet_rt.kinematics.shape import ArmShape
-from aet_rt.sim.flight_control import AttitudeController, FlightGains, RateController
+from aet_rt.sim.flight_board.control import AttitudeController, FlightGains, RateController
 from aet_rt.sim.quadrotor import GRAVITY, QuadrotorParams
 
 SIM = Path(__file__).resolve().parents[2] / "configs" / "sim.yaml"

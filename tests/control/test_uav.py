@@ -12,7 +12,7 @@ from aet_rt.control.uav import (
     quaternion_from_matrix,
 )
 from aet_rt.kinematics.so3 import exp_so3, rot_x, rot_z
-from aet_rt.sim.flight_control import AttitudeController, FlightGains, Mixer, RateController
+from aet_rt.sim.flight_board.control import AttitudeController, FlightGains, Mixer, RateController
 from aet_rt.sim.quadrotor import GRAVITY, ArmLoad, Quadrotor, QuadrotorParams
 
 

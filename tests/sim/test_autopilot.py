@@ -11,11 +11,11 @@ from typing import Any
 import pytest
 
 from aet_rt.runtime import VirtualClock, run_virtual
-from aet_rt.sim.autopilot import AutopilotConfig, Flavour
-from aet_rt.sim.autopilot_modes import FlightMode, ModeTable, Px4AutoSub, Px4Main
-from aet_rt.sim.autopilot_params import PX4_PARAMS
-from aet_rt.sim.autopilot_testing import BoardBench
+from aet_rt.sim.flight_board.autopilot import AutopilotConfig, Flavour
+from aet_rt.sim.flight_board.modes import FlightMode, ModeTable, Px4AutoSub, Px4Main
+from aet_rt.sim.flight_board.params import PX4_PARAMS
 from protocols.mavlink import SigningConfig, dialect
+from tests.sim.flight_board_rig import BoardBench
 
 D: Any = dialect
 

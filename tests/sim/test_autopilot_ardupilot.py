@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from aet_rt.runtime import VirtualClock, run_virtual
-from aet_rt.sim.autopilot import AutopilotConfig, Flavour
-from aet_rt.sim.autopilot_ardupilot import ARDUPILOT_PARAMS, climb_rate
-from aet_rt.sim.autopilot_modes import FlightMode
-from aet_rt.sim.autopilot_testing import BoardBench
+from aet_rt.sim.flight_board.ardupilot import ARDUPILOT_PARAMS, climb_rate
+from aet_rt.sim.flight_board.autopilot import AutopilotConfig, Flavour
+from aet_rt.sim.flight_board.modes import FlightMode
 from protocols.mavlink import dialect
+from tests.sim.flight_board_rig import BoardBench
 
 D: Any = dialect
 GUIDED, LOITER = 4, 5

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from aet_rt.runtime import VirtualClock, run_virtual
-from aet_rt.sim.autopilot_modes import FlightMode, Px4AutoSub, Px4Main
-from aet_rt.sim.autopilot_testing import BoardBench
+from aet_rt.sim.flight_board.modes import FlightMode, Px4AutoSub, Px4Main
 from protocols.mavlink import dialect
+from tests.sim.flight_board_rig import BoardBench
 
 D: Any = dialect
 IGNORE_RATES = 1 | 2 | 4

@@ -14,11 +14,11 @@ from scipy.spatial.transform import Rotation
 from aet_rt.kinematics.so3 import rot_x, rot_y, rot_z
 from aet_rt.runtime import VirtualClock, run_virtual
 from aet_rt.sim import ned
-from aet_rt.sim.autopilot_modes import Flavour, FlightMode
-from aet_rt.sim.autopilot_params import ParamError, ParamStore, ParamType
-from aet_rt.sim.autopilot_setpoints import SetpointError, attitude_target, position_target
-from aet_rt.sim.autopilot_testing import BoardBench
+from aet_rt.sim.flight_board.modes import Flavour, FlightMode
+from aet_rt.sim.flight_board.params import ParamError, ParamStore, ParamType
+from aet_rt.sim.flight_board.setpoints import SetpointError, attitude_target, position_target
 from protocols.mavlink import dialect
+from tests.sim.flight_board_rig import BoardBench
 
 D: Any = dialect
 

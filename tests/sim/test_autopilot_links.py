@@ -8,10 +8,10 @@ from collections.abc import Awaitable, Callable
 from typing import Any
 
 from aet_rt.runtime import VirtualClock, run_virtual
-from aet_rt.sim.autopilot_modes import Px4Main
-from aet_rt.sim.autopilot_testing import BoardBench, GroundStation
+from aet_rt.sim.flight_board.modes import Px4Main
 from aet_rt.transport import MemoryLink
 from protocols.mavlink import dialect
+from tests.sim.flight_board_rig import BoardBench, GroundStation
 
 D: Any = dialect
 COMPANION = (1, D.MAV_COMP_ID_ONBOARD_COMPUTER)

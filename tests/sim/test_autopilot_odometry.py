@@ -12,10 +12,10 @@ import pytest
 
 from aet_rt.kinematics.so3 import rot_z
 from aet_rt.runtime import VirtualClock, run_virtual
-from aet_rt.sim.autopilot_testing import BareAirframe, GroundStation
-from aet_rt.sim.odometry_emulator import OdometryEmulator, OdometryNoise
+from aet_rt.sim.flight_board.odometry import OdometryEmulator, OdometryNoise
 from aet_rt.transport import MemoryLink
 from protocols.mavlink import dialect
+from tests.sim.flight_board_rig import BareAirframe, GroundStation
 
 D: Any = dialect
 Body = Callable[[OdometryEmulator, GroundStation, VirtualClock], Awaitable[None]]

@@ -11,8 +11,8 @@ from typing import Any
 
 import pytest
 
-from aet_rt.sim.autopilot_params import PX4_PARAMS
-from aet_rt.sim.autopilot_testing import ServedBoard
+from aet_rt.sim.flight_board.params import PX4_PARAMS
+from tests.sim.flight_board_rig import ServedBoard
 
 mavutil = pytest.importorskip("pymavlink.mavutil")
 WAIT_S = 10.0

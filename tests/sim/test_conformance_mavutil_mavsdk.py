@@ -13,8 +13,8 @@ from typing import Any
 
 import pytest
 
-from aet_rt.sim.autopilot import AutopilotConfig
-from aet_rt.sim.autopilot_testing import ServedBoard
+from aet_rt.sim.flight_board.autopilot import AutopilotConfig
+from tests.sim.flight_board_rig import ServedBoard
 
 mavsdk = pytest.importorskip("mavsdk")
 pytestmark = pytest.mark.slow

@@ -16,9 +16,9 @@ from typing import Any
 import pytest
 
 from aet_rt.sim.backend import serve_on_pty, sts_on_pty
-from aet_rt.sim.servo_motor import ServoMotor
-from aet_rt.sim.sts_memory import ServoMemory
-from aet_rt.sim.sts_servo import ServoEmulator, power_on_overrides
+from aet_rt.sim.servo_bus.memory import ServoMemory
+from aet_rt.sim.servo_bus.motor import ServoMotor
+from aet_rt.sim.servo_bus.servo import ServoEmulator, power_on_overrides
 from protocols.sts import decode_sign_magnitude
 
 scs = pytest.importorskip("scservo_sdk")

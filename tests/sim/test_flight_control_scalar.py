@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from aet_rt.sim.flight_control import AttitudeController, FlightGains, Mixer, RateController, vee
+from aet_rt.sim.flight_board.control import AttitudeController, FlightGains, Mixer, RateController, vee
 from aet_rt.sim.quadrotor import QuadrotorParams
 
 EDGES = (0.0, -0.0, 1e-300, -1e-300, 0.5, -0.5, 3.0, -3.0, 1e6, float("inf"), float("-inf"), float("nan"))

@@ -6,7 +6,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from aet_rt.kinematics.so3 import rot_x
-from aet_rt.sim.flight_control import (
+from aet_rt.sim.flight_board.control import (
     AttitudeController,
     FlightGains,
     Mixer,

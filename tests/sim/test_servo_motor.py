@@ -1,6 +1,6 @@
 from __future__ import annotations
 
-from aet_rt.sim.servo_motor import STALL_TORQUE_NM, MotorMode, ServoFault, ServoMotor
+from aet_rt.sim.servo_bus.motor import STALL_TORQUE_NM, MotorMode, ServoFault, ServoMotor
 
 
 def _run(m: ServoMotor, seconds: float, torque: float = 0.0) -> None:

@@ -11,10 +11,10 @@ from pathlib import Path
 import pytest
 
 from aet_rt.runtime import run_virtual
-from aet_rt.sim.servo_motor import ServoMotor
-from aet_rt.sim.sts_emulator import StsBusEmulator
-from aet_rt.sim.sts_memory import ServoMemory
-from aet_rt.sim.sts_servo import ServoEmulator, eeprom_path, power_on_overrides
+from aet_rt.sim.servo_bus.emulator import StsBusEmulator
+from aet_rt.sim.servo_bus.memory import ServoMemory
+from aet_rt.sim.servo_bus.motor import ServoMotor
+from aet_rt.sim.servo_bus.servo import ServoEmulator, eeprom_path, power_on_overrides
 from aet_rt.transport import MemoryLink
 from protocols.sts import (
     BROADCAST_ID,

@@ -10,8 +10,8 @@ import pytest
 from test_sts_emulator import BAUD, servo_bus
 
 from aet_rt.runtime import run_virtual
-from aet_rt.sim.servo_motor import STALL_TORQUE_NM, ServoFault
-from aet_rt.sim.sts_servo import RESTART_OFFLINE_S
+from aet_rt.sim.servo_bus.motor import STALL_TORQUE_NM, ServoFault
+from aet_rt.sim.servo_bus.servo import RESTART_OFFLINE_S
 from aet_rt.sim.uart import resample
 from protocols.sts import BusParser, ServoError, backup, ping, read, recovery, restart, write, write_register
 

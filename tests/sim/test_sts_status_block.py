@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import random
 
-from aet_rt.sim.servo_motor import ServoMotor
-from aet_rt.sim.sts_servo import ServoEmulator
+from aet_rt.sim.servo_bus.motor import ServoMotor
+from aet_rt.sim.servo_bus.servo import ServoEmulator
 from protocols.sts.table import BY_NAME
 
 START = BY_NAME["present_position"].address

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from aet_rt.sim.wit_device import ImuSample, _new_sample
+from aet_rt.sim.imu.device import ImuSample, _new_sample
 
 
 def test_new_sample_is_the_dataclass() -> None:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from aet_rt.sim.end_disks import EndDiskTruth
-from aet_rt.sim.wit_device import WitDevice
+from aet_rt.sim.imu.device import WitDevice
 from protocols.witmotion.commands import UNLOCK_KEY
 from protocols.witmotion.registers import Register
 

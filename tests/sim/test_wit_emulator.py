@@ -17,9 +17,9 @@ from scipy.spatial.transform import Rotation
 
 from aet_rt.config import AetConfig, load_config
 from aet_rt.runtime import run_virtual
-from aet_rt.sim.servo_motor import MotorMode
-from aet_rt.sim.wit_device import ImuNoise, WitDevice
-from aet_rt.sim.wit_emulator import WitStreamEmulator
+from aet_rt.sim.imu.device import ImuNoise, WitDevice
+from aet_rt.sim.imu.emulator import WitStreamEmulator
+from aet_rt.sim.servo_bus.motor import MotorMode
 from aet_rt.sim.world import World, run_world
 from aet_rt.transport import MemoryLink
 from protocols.witmotion import (

@@ -16,7 +16,7 @@ import pytest
 
 from aet_rt.config import load_config
 from aet_rt.sim.backend import make_imu, serve_on_pty, wit_on_pty
-from aet_rt.sim.wit_device import ImuNoise
+from aet_rt.sim.imu.device import ImuNoise
 from aet_rt.sim.world import World
 
 witmotion = pytest.importorskip("witmotion")

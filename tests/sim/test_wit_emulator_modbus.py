@@ -12,8 +12,8 @@ import pytest
 
 from aet_rt.config import load_config
 from aet_rt.runtime import run_virtual
-from aet_rt.sim.wit_device import ImuNoise, WitDevice
-from aet_rt.sim.wit_emulator import WitModbusEmulator
+from aet_rt.sim.imu.device import ImuNoise, WitDevice
+from aet_rt.sim.imu.emulator import WitModbusEmulator
 from aet_rt.sim.world import World
 from aet_rt.transport import MemoryLink
 from protocols.witmotion import (

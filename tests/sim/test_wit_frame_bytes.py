@@ -7,8 +7,8 @@ import random
 
 import pytest
 
-from aet_rt.sim.wit_device import ImuSample
-from aet_rt.sim.wit_emulator import frame_bytes, frame_for
+from aet_rt.sim.imu.device import ImuSample
+from aet_rt.sim.imu.emulator import frame_bytes, frame_for
 from protocols.errors import EncodeError
 from protocols.witmotion import FrameType, encode_frame
 

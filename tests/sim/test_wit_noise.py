@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from aet_rt.sim.wit_noise import BLOCK, NormalBlocks
+from aet_rt.sim.imu.noise import BLOCK, NormalBlocks
 
 
 def test_takes_are_the_per_sample_draws_and_sync_rewinds_to_them() -> None:

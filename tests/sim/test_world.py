@@ -11,7 +11,7 @@ import pytest
 from aet_rt.config import AetConfig, load_config
 from aet_rt.kinematics.model import ArmModel
 from aet_rt.runtime import run_virtual
-from aet_rt.sim.servo_motor import MotorMode
+from aet_rt.sim.servo_bus.motor import MotorMode
 from aet_rt.sim.world import World, arm_frames, run_world
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "sim.yaml"

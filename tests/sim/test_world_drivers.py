@@ -14,7 +14,7 @@ from aet_rt.devices.imu_array import ImuArray
 from aet_rt.devices.servo_bus import ServoBus
 from aet_rt.runtime import VirtualClock, run_virtual
 from aet_rt.sim.backend import build_sim
-from aet_rt.sim.servo_motor import MotorMode
+from aet_rt.sim.servo_bus.motor import MotorMode
 from aet_rt.sim.world import World
 from aet_rt.state import DeviceState, StateStore
 from aet_rt.transport import open_link

@@ -37,7 +37,7 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np
 
-from aet_rt.sim.hil_testing import HilProcess, free_port
+from tests.hil.process import HilProcess, free_port
 
 SERVO_PERIOD_S = 0.002
 IMU_PERIOD_S = 0.005

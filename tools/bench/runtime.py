@@ -7,7 +7,7 @@ status lines, aet_rt/app/status.py) the achieved rate, the worst lateness p99 an
 ticks. Goal: runtime CPU ≤ 35 % of one core with every rate held (≥ 98 % of nominal in every status window after
 the first). This shared VM freezes the whole guest for ~100 ms at times (the C timerfd floor of
 tools/bench/scheduler.py sees the same gaps): the ticks lost in such stalls (TicksSkipped ≥ 20 ms late in the log)
-are also reported, with each task's rate excluding them and the guest's steal time. Without aet_rt.sim.hil (or
+are also reported, with each task's rate excluding them and the guest's steal time. Without aet_rt.hil.main (or
 with ``--fallback``) it runs ``aet-run --config configs/sim.yaml --real-time`` instead — the emulators then
 share the runtime's process and CPU — and says so.
 """
@@ -42,7 +42,7 @@ READY_TIMEOUT_S = 20.0
 def hil_available() -> bool:
     import importlib.util
 
-    return importlib.util.find_spec("aet_rt.sim.hil") is not None
+    return importlib.util.find_spec("aet_rt.hil.main") is not None
 
 
 def nominal_rates(config: Path) -> dict[str, float]:
@@ -65,7 +65,7 @@ def _env() -> dict[str, str]:
 
 
 def start_hil(config: Path, seconds: float) -> subprocess.Popen[str]:
-    cmd = [sys.executable, "-m", "aet_rt.sim.hil", "--config", str(config), "--duration", str(seconds + 30.0)]
+    cmd = [sys.executable, "-m", "aet_rt.hil.main", "--config", str(config), "--duration", str(seconds + 30.0)]
     proc = subprocess.Popen(cmd, cwd=ROOT, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             text=True)
     endpoints = hil_endpoints(config)
@@ -193,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
         config = ROOT / "configs" / "sim.yaml"
         result["mode"] = ("FALLBACK: aet-run --config configs/sim.yaml --real-time (emulators and physics in the "
                           "runtime's own process, so its CPU includes them)"
-                          + ("" if args.fallback else "; aet_rt.sim.hil is absent on this tree"))
+                          + ("" if args.fallback else "; aet_rt.hil.main is absent on this tree"))
         extra = ["--real-time"]
     else:
         config = args.config.resolve()

@@ -7,7 +7,7 @@
    adds another, instrumented run: CPU ms per simulated second of each simulation entry point (physics,
    emulators, memory links).
 2. ``aet-hil --config configs/hil.yaml --duration M`` as a child process in real time: its CPU use (% of one
-   core, from the child's rusage), or a note when aet_rt.sim.hil is absent.
+   core, from the child's rusage), or a note when aet_rt.hil.main is absent.
 
 Wall-clock figures depend on the machine's load (2 shared cores); the load average is reported beside them.
 """
@@ -54,14 +54,14 @@ COMPONENTS = [
     ("world.step", "aet_rt.sim.world", "World", "step"),
     ("  quadrotor.step", "aet_rt.sim.quadrotor", "Quadrotor", "step"),
     ("  world._arm_step", "aet_rt.sim.world", "World", "_arm_step"),
-    ("autopilot._tick", "aet_rt.sim.autopilot", "Autopilot", "_tick"),
-    ("  telemetry.build", "aet_rt.sim.autopilot_telemetry", "Telemetry", "build"),
-    ("  autopilot.send", "aet_rt.sim.autopilot", "Autopilot", "send"),
-    ("odometry.measure", "aet_rt.sim.odometry_emulator", "OdometryEmulator", "measure"),
-    ("odometry._emit", "aet_rt.sim.odometry_emulator", "OdometryEmulator", "_emit"),
-    ("sts_bus.receive", "aet_rt.sim.sts_emulator", "StsBusEmulator", "receive"),
-    ("wit_stream._tick", "aet_rt.sim.wit_emulator", "WitStreamEmulator", "_tick"),
-    ("  wit_device.sample", "aet_rt.sim.wit_device", "WitDevice", "sample"),
+    ("autopilot._tick", "aet_rt.sim.flight_board.autopilot", "Autopilot", "_tick"),
+    ("  telemetry.build", "aet_rt.sim.flight_board.telemetry", "Telemetry", "build"),
+    ("  autopilot.send", "aet_rt.sim.flight_board.autopilot", "Autopilot", "send"),
+    ("odometry.measure", "aet_rt.sim.flight_board.odometry", "OdometryEmulator", "measure"),
+    ("odometry._emit", "aet_rt.sim.flight_board.odometry", "OdometryEmulator", "_emit"),
+    ("sts_bus.receive", "aet_rt.sim.servo_bus.emulator", "StsBusEmulator", "receive"),
+    ("wit_stream._tick", "aet_rt.sim.imu.emulator", "WitStreamEmulator", "_tick"),
+    ("  wit_device.sample", "aet_rt.sim.imu.device", "WitDevice", "sample"),
     ("memory._transmit", "aet_rt.transport.memory", "MemoryLink", "_transmit"),
     ("memory._deliver", "aet_rt.transport.memory", "MemoryEndpoint", "_deliver"),
     ("memory._pump", "aet_rt.transport.memory", "MemoryEndpoint", "_pump"),  # before the shared delivery heap
@@ -135,9 +135,9 @@ def bench_virtual(config: Path, duration: float, components: bool = False, demo:
 
 
 def bench_hil(config: Path, seconds: float) -> dict[str, Any]:
-    if importlib.util.find_spec("aet_rt.sim.hil") is None:
-        return {"skipped": "aet_rt.sim.hil is absent on this tree (branch `hil` not merged)"}
-    cmd = [sys.executable, "-m", "aet_rt.sim.hil", "--config", str(config), "--duration", str(seconds)]
+    if importlib.util.find_spec("aet_rt.hil.main") is None:
+        return {"skipped": "aet_rt.hil.main is absent on this tree (branch `hil` not merged)"}
+    cmd = [sys.executable, "-m", "aet_rt.hil.main", "--config", str(config), "--duration", str(seconds)]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     w0 = time.perf_counter()
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -3,7 +3,7 @@
 The World (airframe + arm physics + reel servos) is stepped in-process with its fixed physics step. Around it
 run the real controllers at their rates, called directly instead of through the emulated devices' bytes:
 
-* the emulated flight board's own loops (aet_rt.sim.flight_control): attitude 200 Hz, rate 500 Hz, mixer;
+* the emulated flight board's own loops (aet_rt.sim.flight_board.control): attitude 200 Hz, rate 500 Hz, mixer;
 * our UavPositionController (+ HoverThrustEstimator) at 100 Hz, optionally with the arm feed-forward;
 * the arm cascade (aet_rt.control.arm_cascade): configuration 100 Hz, tension 200 Hz, speed 500 Hz, writing the
   World's servo motors' goal speeds (speed mode) and reading their quantised encoders and load readings.
@@ -30,9 +30,9 @@ from aet_rt.config import AetConfig, load_config
 from aet_rt.control.arm_cascade import ConfigurationController, MotorLimits, SpeedLoop, TensionLoop
 from aet_rt.control.uav import ArmFeedForward, AttitudeTarget, HoverThrustEstimator, UavPositionController, UavSetpoint
 from aet_rt.kinematics.shape import ArmShape
-from aet_rt.sim.flight_control import AttitudeController, FlightGains, Mixer, RateController
+from aet_rt.sim.flight_board.control import AttitudeController, FlightGains, Mixer, RateController
 from aet_rt.sim.quadrotor import GRAVITY
-from aet_rt.sim.servo_motor import STALL_TORQUE_NM, STEPS_PER_REV, MotorMode
+from aet_rt.sim.servo_bus.motor import STALL_TORQUE_NM, STEPS_PER_REV, MotorMode
 from aet_rt.sim.world import World, motor_index
 
 FloatArray = NDArray[np.float64]

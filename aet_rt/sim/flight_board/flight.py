@@ -15,11 +15,8 @@ from typing import Protocol
 
 import numpy as np
 
-from aet_rt.sim.autopilot_ardupilot import GUID_OPTION_THRUST, PX4_TO_ARDUPILOT, ardupilot_value, climb_rate
-from aet_rt.sim.autopilot_modes import Flavour, FlightMode
-from aet_rt.sim.autopilot_params import ParamStore
-from aet_rt.sim.autopilot_setpoints import AttitudeTarget, PositionTarget, Setpoint
-from aet_rt.sim.flight_control import (
+from aet_rt.sim.flight_board.ardupilot import GUID_OPTION_THRUST, PX4_TO_ARDUPILOT, ardupilot_value, climb_rate
+from aet_rt.sim.flight_board.control import (
     AttitudeController,
     AttitudeSetpoint,
     FlightGains,
@@ -29,6 +26,9 @@ from aet_rt.sim.flight_control import (
     as_vec3,
     attitude_from_thrust_axis,
 )
+from aet_rt.sim.flight_board.modes import Flavour, FlightMode
+from aet_rt.sim.flight_board.params import ParamStore
+from aet_rt.sim.flight_board.setpoints import AttitudeTarget, PositionTarget, Setpoint
 from aet_rt.sim.ned import FloatArray
 from aet_rt.sim.quadrotor import GRAVITY, Quadrotor
 

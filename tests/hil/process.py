@@ -42,7 +42,7 @@ class HilProcess:
     def __init__(
         self, config: Path, *args: str, wait_s: float = 30.0, cwd: Path | None = None, stdin: int | None = None
     ) -> None:
-        self.argv = [sys.executable, "-m", "aet_rt.sim.hil", "--config", str(config), *args]
+        self.argv = [sys.executable, "-m", "aet_rt.hil.main", "--config", str(config), *args]
         self.wait_s = wait_s
         self.cwd = cwd
         self.stdin = subprocess.DEVNULL if stdin is None else stdin  # never the test runner's terminal

@@ -119,12 +119,12 @@ class GroundStation:
 class BoardBench:
     """An autopilot on a MemoryLink with a bare airframe and a GCS, all running: ``async with BoardBench() as b``.
 
-    Extra keyword arguments go to :class:`~aet_rt.sim.autopilot.Autopilot`.
+    Extra keyword arguments go to :class:`~aet_rt.sim.flight_board.autopilot.Autopilot`.
     """
 
     def __init__(self, clock: Clock, *, physics_hz: float = 500.0, gcs_signing: SigningConfig | None = None,
                  name: str = "flight-board", tick: Any = None, **autopilot: Any) -> None:  # fmt: skip
-        from aet_rt.sim.autopilot import Autopilot
+        from aet_rt.sim.flight_board.autopilot import Autopilot
         from aet_rt.transport import MemoryLink
 
         self.clock = clock
@@ -170,7 +170,7 @@ class ServedBoard:
 
     async def _serve(self) -> None:
         from aet_rt.runtime.clock import RealClock
-        from aet_rt.sim.autopilot import Autopilot
+        from aet_rt.sim.flight_board.autopilot import Autopilot
         from aet_rt.transport import UdpLink
 
         link = UdpLink(local=("127.0.0.1", 0))

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from aet_rt.sim.hil_testing import HilProcess, free_port
-from tests.sim.test_hil import ROOT, WAIT_S, hil_config
+from tests.hil.process import HilProcess, free_port
+from tests.hil.test_hil import ROOT, WAIT_S, hil_config
 
 TASKS = ("ekf", "speed", "tension", "geometric", "position")
 STATUS = re.compile(r"^\[\s*[0-9.]+s\] .*\|\|")

@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from aet_rt.sim.autopilot_flight import FlightCore
-from aet_rt.sim.autopilot_modes import FlightMode, ModeTable
+from aet_rt.sim.flight_board.flight import FlightCore
+from aet_rt.sim.flight_board.modes import FlightMode, ModeTable
 from aet_rt.sim.ned import body_to_frd, euler_ned, quaternion_ned, world_to_ned
 from aet_rt.sim.quadrotor import GRAVITY
 from protocols.mavlink import dialect

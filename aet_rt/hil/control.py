@@ -1,7 +1,7 @@
 """``aet-hil``'s control port: JSON-line fault commands over TCP on 127.0.0.1 (``nc 127.0.0.1 PORT`` works),
 and the same commands typed on its terminal (:class:`TerminalControl`, only when stdin is a TTY).
 
-Each line is one command (see :mod:`aet_rt.sim.hil_faults`); each gets one JSON reply line. A line longer than
+Each line is one command (see :mod:`aet_rt.hil.faults`); each gets one JSON reply line. A line longer than
 :data:`MAX_LINE` is refused and the connection closed (a client that never sends a newline cannot grow us).
 """
 
@@ -13,7 +13,7 @@ import json
 import os
 from collections.abc import Callable
 
-from aet_rt.sim.hil_faults import FaultController
+from aet_rt.hil.faults import FaultController
 from aet_rt.transport import ByteStream, LinkClosed, TcpListener
 
 MAX_LINE = 4096

@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from aet_rt.sim.autopilot_streams import Streams
+from aet_rt.sim.flight_board.streams import Streams
 from aet_rt.transport import ByteStream
 from protocols.mavlink import MavlinkCodec, SigningConfig
 

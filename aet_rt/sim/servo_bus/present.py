@@ -1,7 +1,7 @@
 """Where the STS servo emulator's present values live in the control table, for its reads.
 
-:meth:`ServoEmulator._pull_present <aet_rt.sim.sts_servo.ServoEmulator._pull_present>` computes only the values a read
-covers (:func:`present_span`); the driver's 500 Hz read of the first five is packed at once (``STATUS_*``).
+:meth:`ServoEmulator._pull_present <aet_rt.sim.servo_bus.servo.ServoEmulator._pull_present>` computes only the values
+a read covers (:func:`present_span`); the driver's 500 Hz read of the first five is packed at once (``STATUS_*``).
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 Streaming: every 1/RRATE s the enabled frames (RSW, in type order) are sent, stamped with the loop clock; what
 does not fit the baud within the period is not sent (the real unit falls behind and drops). Commands
-``FF AA REG DL DH`` are decoded from the host's bytes and applied (:class:`~aet_rt.sim.wit_device.WitDevice`).
+``FF AA REG DL DH`` are decoded from the host's bytes and applied (:class:`~aet_rt.sim.imu.device.WitDevice`).
 Modbus: requests for the unit's address are answered after the configured response latency; bad register ranges
 get exception 02. On a pty (``pace=True``) bytes are written when their last byte would have crossed the wire.
 If the link's baud differs from the unit's, bytes are resampled both ways (:func:`aet_rt.sim.uart.resample`).
@@ -16,8 +16,8 @@ import math
 import struct
 from collections.abc import Callable
 
+from aet_rt.sim.imu.device import FIRMWARE_VERSION, ImuSample, StreamCounters, WitDevice
 from aet_rt.sim.uart import resample
-from aet_rt.sim.wit_device import FIRMWARE_VERSION, ImuSample, StreamCounters, WitDevice
 from aet_rt.sim.world import World
 from aet_rt.transport.base import ByteStream
 from aet_rt.transport.errors import LinkClosed

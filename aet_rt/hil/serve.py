@@ -3,11 +3,11 @@
 * The servo bus and each IMU on a pty (:func:`~aet_rt.sim.backend.serve_on_pty`); the configured path becomes a
   symlink to the /dev/pts slave. The bus echoes the host's bytes only if its ``hil.serve`` link says
   ``?half_duplex=1`` (a one-wire adapter that loops back); the runtime's link option must then say the same.
-* The flight board (:class:`~aet_rt.sim.autopilot.Autopilot`) and the odometry on UDP (``udpout:`` sends to the
-  runtime's port; ``udp:`` binds and learns the peer).
+* The flight board (:class:`~aet_rt.sim.flight_board.autopilot.Autopilot`) and the odometry on UDP (``udpout:``
+  sends to the runtime's port; ``udp:`` binds and learns the peer).
 * The :class:`World` stepped on the real loop by :func:`run_world`.
 
-Every emulator's end of a link is wrapped in :class:`~aet_rt.sim.hil_link.WireFaults` (bit errors, link loss).
+Every emulator's end of a link is wrapped in :class:`~aet_rt.hil.link.WireFaults` (bit errors, link loss).
 """
 
 from __future__ import annotations
@@ -23,10 +23,11 @@ from aet_rt.config.devices import DevicesConfig, ImuConfig, ImuProtocol
 from aet_rt.config.links import LinkKind, parse_link
 from aet_rt.config.model import AetConfig
 from aet_rt.devices.flight_health import signing_from_config
+from aet_rt.hil.link import WireFaults
+from aet_rt.hil.lock import PathLock, lock_path
 from aet_rt.runtime.clock import Clock
 from aet_rt.runtime.errors import TickSourceError
 from aet_rt.runtime.ticks import TickSource, TimerfdTick
-from aet_rt.sim.autopilot import Autopilot, AutopilotConfig
 from aet_rt.sim.backend import (
     Emulator,
     PtyService,
@@ -39,11 +40,10 @@ from aet_rt.sim.backend import (
     wit_modbus_on_pty,
     wit_on_pty,
 )
-from aet_rt.sim.hil_link import WireFaults
-from aet_rt.sim.hil_lock import PathLock, lock_path
-from aet_rt.sim.odometry_emulator import OdometryEmulator
-from aet_rt.sim.sts_servo import ServoEmulator
-from aet_rt.sim.wit_device import WitDevice
+from aet_rt.sim.flight_board.autopilot import Autopilot, AutopilotConfig
+from aet_rt.sim.flight_board.odometry import OdometryEmulator
+from aet_rt.sim.imu.device import WitDevice
+from aet_rt.sim.servo_bus.servo import ServoEmulator
 from aet_rt.sim.world import World
 from aet_rt.transport import ByteStream, make_link, parse_spec
 

@@ -10,7 +10,7 @@ afterwards a ``status`` line about once a second and, at exit, ``exit {json}`` w
 serving CPU / wall time, from ``ready`` to the stop). SIGINT/SIGTERM or the end of ``--duration`` stop it
 cleanly (exit 0, symlinks removed). Fault commands: JSON lines on the control port, or typed on its terminal.
 Exit 2: the config is invalid; exit 1: an endpoint could not be served (another aet-hil holds its path: see
-:mod:`~aet_rt.sim.hil_lock`) or an emulator failed. The flight board serves ``hil.serve.flight_board`` (the
+:mod:`~aet_rt.hil.lock`) or an emulator failed. The flight board serves ``hil.serve.flight_board`` (the
 companion) and, if set, ``hil.serve.gcs`` (a ground station), routed as an autopilot routes its links.
 """
 
@@ -30,11 +30,11 @@ from typing import Any
 from aet_rt.config import load_config
 from aet_rt.config.errors import ConfigError
 from aet_rt.config.model import AetConfig
+from aet_rt.hil.control import ControlServer, TerminalControl
+from aet_rt.hil.faults import FaultController
+from aet_rt.hil.serve import HilRig, serve_echo, start_rig
 from aet_rt.runtime import request_realtime
 from aet_rt.runtime.clock import RealClock
-from aet_rt.sim.hil_control import ControlServer, TerminalControl
-from aet_rt.sim.hil_faults import FaultController
-from aet_rt.sim.hil_serve import HilRig, serve_echo, start_rig
 from aet_rt.sim.world import World
 from aet_rt.transport import TransportError, parse_spec
 

@@ -12,16 +12,16 @@ import numpy as np
 import pytest
 
 from aet_rt.config import load_config
+from aet_rt.hil.faults import FaultController, FaultError, parse_command
+from aet_rt.hil.link import WireFaults
+from aet_rt.hil.serve import start_rig
 from aet_rt.runtime import run_virtual
 from aet_rt.runtime.clock import RealClock
-from aet_rt.sim.hil_faults import FaultController, FaultError, parse_command
-from aet_rt.sim.hil_link import WireFaults
-from aet_rt.sim.hil_serve import start_rig
-from aet_rt.sim.hil_testing import free_port
 from aet_rt.sim.world import World
 from aet_rt.transport import MemoryLink, PtyPair, open_link
 from protocols.witmotion.modbus import ReadRequest, ReadResponse, decode_response
 from protocols.witmotion.registers import Register
+from tests.hil.process import free_port
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -11,13 +11,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from aet_rt.sim.autopilot_flight import FORCE_MAGIC, Refusal
-from aet_rt.sim.autopilot_modes import Flavour, FlightMode
-from aet_rt.sim.autopilot_telemetry import HOME_ALT_M
+from aet_rt.sim.flight_board.flight import FORCE_MAGIC, Refusal
+from aet_rt.sim.flight_board.modes import Flavour, FlightMode
+from aet_rt.sim.flight_board.telemetry import HOME_ALT_M
 from protocols.mavlink import dialect
 
 if TYPE_CHECKING:
-    from aet_rt.sim.autopilot import Autopilot
+    from aet_rt.sim.flight_board.autopilot import Autopilot
 
 D: Any = dialect
 ACCEPTED: int = D.MAV_RESULT_ACCEPTED

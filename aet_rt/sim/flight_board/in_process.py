@@ -14,10 +14,10 @@ from dataclasses import dataclass
 from aet_rt.config import AetConfig
 from aet_rt.runtime import Clock, RealClock, VirtualClock, VirtualTimeLoop
 from aet_rt.runtime.ticks import VirtualTick
-from aet_rt.sim.autopilot import Autopilot, AutopilotConfig
-from aet_rt.sim.autopilot_flight import TICK_HZ
 from aet_rt.sim.backend import memory_link_name
-from aet_rt.sim.odometry_emulator import OdometryEmulator
+from aet_rt.sim.flight_board.autopilot import Autopilot, AutopilotConfig
+from aet_rt.sim.flight_board.flight import TICK_HZ
+from aet_rt.sim.flight_board.odometry import OdometryEmulator
 from aet_rt.sim.world import World
 from aet_rt.transport.memory import MemoryLink
 

@@ -3,7 +3,7 @@
 The firmware view: host writes land in the memory table and the registers the motor obeys are pushed to the
 :class:`ServoMotor` (which the World steps with the tendon load); present values are pulled from the motor each
 time they are read. Replies are whole status frames; *when* they go out is the bus's business
-(:mod:`aet_rt.sim.sts_emulator`).
+(:mod:`aet_rt.sim.servo_bus.emulator`).
 """
 
 from __future__ import annotations
@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from aet_rt.sim.servo_motor import MotorMode, ServoFault, ServoMotor
-from aet_rt.sim.sts_memory import ServoMemory, plain_write
-from aet_rt.sim.sts_present import (
+from aet_rt.sim.servo_bus.memory import ServoMemory, plain_write
+from aet_rt.sim.servo_bus.motor import MotorMode, ServoFault, ServoMotor
+from aet_rt.sim.servo_bus.present import (
     PRESENT_SPANS,
     STATUS_ADDRESS,
     STATUS_LENGTH,

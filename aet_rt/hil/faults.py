@@ -29,8 +29,8 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
 from aet_rt.config.sim import FaultInjection
-from aet_rt.sim.hil_serve import HilRig
-from aet_rt.sim.servo_motor import ServoFault
+from aet_rt.hil.serve import HilRig
+from aet_rt.sim.servo_bus.motor import ServoFault
 
 Probability = Annotated[float, Field(ge=0.0, le=1.0)]
 MAVLINK_LINKS = ("flight_board", "odometry")

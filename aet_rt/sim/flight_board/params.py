@@ -12,7 +12,7 @@ import math
 import struct
 from dataclasses import dataclass
 
-from aet_rt.sim.autopilot_modes import Flavour
+from aet_rt.sim.flight_board.modes import Flavour
 
 
 class ParamType(enum.IntEnum):

@@ -17,7 +17,7 @@ import numpy as np
 
 from aet_rt.runtime.clock import Clock
 from aet_rt.runtime.ticks import TickSource
-from aet_rt.sim.autopilot_flight import Airframe
+from aet_rt.sim.flight_board.flight import Airframe
 from aet_rt.sim.ned import FloatArray, quaternion_ned_rows
 from aet_rt.sim.quadrotor import _exp, _mul
 from aet_rt.transport import ByteStream

@@ -19,8 +19,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from aet_rt.sim.end_disks import EndDiskTruth
+from aet_rt.sim.imu.noise import NormalBlocks
 from aet_rt.sim.ned import quaternion_xyzw as _quat_xyzw
-from aet_rt.sim.wit_noise import NormalBlocks
 from protocols.witmotion.commands import OUTPUT_RATE_HZ, UNLOCK_KEY, BaudRate, Calibration, OutputRate
 from protocols.witmotion.frames import STANDARD_GRAVITY, FrameType
 from protocols.witmotion.registers import REGISTER_COUNT, Register

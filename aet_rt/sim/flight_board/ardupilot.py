@@ -9,7 +9,7 @@ unless GUID_OPTIONS bit 3 is set (ArduCopter ``mode_guided.cpp``).
 
 from __future__ import annotations
 
-from aet_rt.sim.autopilot_params import ParamSpec, ParamType
+from aet_rt.sim.flight_board.params import ParamSpec, ParamType
 
 GUID_OPTION_THRUST = 8  # GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust, not a climb rate
 

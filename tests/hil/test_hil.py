@@ -28,11 +28,11 @@ from aet_rt.config import load_config
 from aet_rt.devices.imu_array import ImuArray
 from aet_rt.devices.servo_bus import ServoBus
 from aet_rt.runtime.clock import RealClock
-from aet_rt.sim.hil_testing import HilProcess, free_port
 from aet_rt.state import DeviceState, StateStore
 from aet_rt.transport import open_link
 from protocols.witmotion.frames import AccelerationFrame
 from protocols.witmotion.parser import WitParser
+from tests.hil.process import HilProcess, free_port
 
 ROOT = Path(__file__).resolve().parents[2]
 IDS = (1, 2, 3, 4, 5, 6)
@@ -240,7 +240,7 @@ def test_companion_and_gcs_at_once_each_acked_alone(hil: HilProcess, gcs: Any) -
 def test_a_second_aet_hil_on_the_same_paths_refuses_naming_the_first(hil: HilProcess) -> None:
     links = {n: os.readlink(hil.endpoints[n]["link"]) for n in ("servo_bus", "imu1")}
     proc = subprocess.run(
-        [sys.executable, "-m", "aet_rt.sim.hil", "--config", str(hil.config), "--duration", "5"],  # type: ignore[attr-defined]
+        [sys.executable, "-m", "aet_rt.hil.main", "--config", str(hil.config), "--duration", "5"],  # type: ignore[attr-defined]
         cwd=ROOT, capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL,
     )  # fmt: skip
     assert proc.returncode == 1, proc.stderr

@@ -2,7 +2,7 @@
 
 It speaks real bytes over any :class:`~aet_rt.transport.ByteStream`: HEARTBEAT and telemetry streams at
 requested intervals, the parameter, command, mission-count and TIMESYNC protocols, signing, and offboard
-set-points that fly its own cascade (:mod:`aet_rt.sim.autopilot_flight`) on an :class:`Airframe`'s motors.
+set-points that fly its own cascade (:mod:`aet_rt.sim.flight_board.flight`) on an :class:`Airframe`'s motors.
 Time is the injected clock's, counted from :meth:`Autopilot.run`'s start (``time_boot_ms``).
 
     board = Autopilot(world, link.device, clock=VirtualClock.current())   # world: .quad, .set_rotor_commands
@@ -26,15 +26,15 @@ import numpy as np
 
 from aet_rt.runtime.clock import Clock
 from aet_rt.runtime.ticks import TickSource
-from aet_rt.sim.autopilot_ardupilot import ARDUPILOT_PARAMS
-from aet_rt.sim.autopilot_commands import handle_command
-from aet_rt.sim.autopilot_flight import OFFBOARD_WARMUP_S, TICK_HZ, Airframe, FlightCore, Refusal
-from aet_rt.sim.autopilot_links import BoardLink, forward_to, raw_frame
-from aet_rt.sim.autopilot_modes import Flavour, FlightMode, ModeTable
-from aet_rt.sim.autopilot_params import PX4_PARAMS, ParamError, ParamStore
-from aet_rt.sim.autopilot_setpoints import SetpointError, attitude_target, position_target
-from aet_rt.sim.autopilot_streams import Streams, message_name
-from aet_rt.sim.autopilot_telemetry import DEFAULT_INTERVALS, BoardInfo, Telemetry
+from aet_rt.sim.flight_board.ardupilot import ARDUPILOT_PARAMS
+from aet_rt.sim.flight_board.commands import handle_command
+from aet_rt.sim.flight_board.flight import OFFBOARD_WARMUP_S, TICK_HZ, Airframe, FlightCore, Refusal
+from aet_rt.sim.flight_board.links import BoardLink, forward_to, raw_frame
+from aet_rt.sim.flight_board.modes import Flavour, FlightMode, ModeTable
+from aet_rt.sim.flight_board.params import PX4_PARAMS, ParamError, ParamStore
+from aet_rt.sim.flight_board.setpoints import SetpointError, attitude_target, position_target
+from aet_rt.sim.flight_board.streams import Streams, message_name
+from aet_rt.sim.flight_board.telemetry import DEFAULT_INTERVALS, BoardInfo, Telemetry
 from aet_rt.transport import ByteStream, LinkClosed
 from aet_rt.transport.memory import MemoryEndpoint
 from protocols.mavlink import MavlinkCodec, SigningConfig, dialect
@@ -81,7 +81,7 @@ class BoardCounters:
 
 class Autopilot:
     """The emulated flight board on its MAVLink links (see the module docstring and
-    :mod:`~aet_rt.sim.autopilot_links`): ``link`` is the first (TELEM1, the companion); :meth:`add_link` adds
+    :mod:`~aet_rt.sim.flight_board.links`): ``link`` is the first (TELEM1, the companion); :meth:`add_link` adds
     more (a ground station's), each with its own streams, routed as a real autopilot routes."""
 
     def __init__(

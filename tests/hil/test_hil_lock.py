@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from aet_rt.sim.hil_lock import PathBusy, lock_file_of, lock_path
+from aet_rt.hil.lock import PathBusy, lock_file_of, lock_path
 
 
 def test_a_held_path_is_refused_naming_the_owner_then_free_after_release(tmp_path: Path) -> None:

@@ -21,8 +21,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from aet_rt.sim.sts_memory import save_image
-from aet_rt.sim.sts_servo import ServoEmulator, bauds, listening, servos_by_id
+from aet_rt.sim.servo_bus.memory import save_image
+from aet_rt.sim.servo_bus.servo import ServoEmulator, bauds, listening, servos_by_id
 from aet_rt.sim.uart import resample
 from aet_rt.transport.base import ByteStream
 from aet_rt.transport.errors import LinkClosed
