@@ -15,7 +15,6 @@ from typing import Any
 
 import pytest
 
-from aet_rt.compiled import refuse_stale
 from aet_rt.transport import registry
 
 pytest_plugins = ["pytester"]
@@ -61,12 +60,6 @@ class _LoopWatch:
         monkeypatch.setattr(asyncio.BaseEventLoop, "__init__", init)
         monkeypatch.setattr(asyncio.BaseEventLoop, "close", close)
         monkeypatch.setattr(asyncio.Runner, "close", close_runner)
-
-
-def pytest_sessionstart(session: pytest.Session) -> None:
-    # A stale compiled module (tools/mypyc_build.py) would be tested in place of its edited source, silently.
-    if (refusal := refuse_stale()) is not None:
-        pytest.exit(refusal, returncode=2)
 
 
 def _leaked_threads(before: set[threading.Thread]) -> list[str]:

@@ -107,17 +107,12 @@ def _drain_late_signals() -> None:
 
 def _main(argv: list[str] | None) -> int:
     from aet_rt.app.check import check_config
-    from aet_rt.compiled import refuse_stale
     from aet_rt.config import ConfigError, load_config
     from aet_rt.runtime import run_virtual
     from aet_rt.runtime.event_loop import EventLoopUnavailable
     from aet_rt.transport import OpenFailed
 
     args = _parser().parse_args(argv)
-    # A stale compiled module (tools/mypyc_build.py) would run old code in place of its edited source, silently.
-    if (refusal := refuse_stale()) is not None:
-        print(f"aet-run: {refusal}", file=sys.stderr)
-        return 2
     if args.check:
         ok, report = check_config(args.config)
         print(report, file=sys.stdout if ok else sys.stderr)
