@@ -19,9 +19,8 @@ from aet_rt.transport.base import (
     receive,
 )
 from aet_rt.transport.errors import ConcurrentRead, LinkClosed, OpenFailed, SpecError, TransportError
-from aet_rt.transport.manipulators import Manipulator, drop_all, flip_bit, split_at, split_every
 from aet_rt.transport.memory import MemoryEndpoint, MemoryLink
-from aet_rt.transport.memory_wire import Direction
+from aet_rt.transport.memory_wire import Direction, Manipulator, drop_all, flip_bit, split_at, split_every
 from aet_rt.transport.net import TcpLink, TcpListener, UdpLink
 from aet_rt.transport.pty import PtyLink, PtyMaster, PtyPair
 from aet_rt.transport.registry import abort_all, open_links

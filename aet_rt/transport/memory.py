@@ -14,7 +14,7 @@ a callback at their arrival instant instead of waking a reader task (the emulato
 (:class:`~aet_rt.transport.base.BurstStream`) gets them in one callback with each frame's arrival instant.
 
 Impairments belong to the *receiving* side (:class:`Direction`): a manipulator (split / drop / corrupt, see
-:mod:`aet_rt.transport.manipulators`), chunking, latency, a bit-error rate and a chunk-drop probability from a
+:mod:`aet_rt.transport.memory_wire`), chunking, latency, a bit-error rate and a chunk-drop probability from a
 seeded RNG. ``unplug()`` makes bytes vanish, including those already on the wire.
 
 Topology: the host hears every device; every device hears the host; devices do not hear each other (a bus

@@ -1,5 +1,5 @@
-"""The parts of an in-memory link's wire (see :mod:`aet_rt.transport.memory`): receive impairments, one
-transmitter's occupancy, and the loop-wide heap of pending deliveries."""
+"""The parts of an in-memory link's wire (see :mod:`aet_rt.transport.memory`): receive impairments with the
+ready-made manipulators, one transmitter's occupancy, and the loop-wide heap of pending deliveries."""
 
 from __future__ import annotations
 
@@ -9,14 +9,15 @@ import itertools
 import math
 import random
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
-
-from aet_rt.transport.manipulators import Manipulator
 
 if TYPE_CHECKING:
     from aet_rt.transport.memory import MemoryEndpoint
 
+# Turns one write into the chunks the receiver gets (Direction.manipulator); ready-made ones follow Direction.
+Manipulator = Callable[[bytes], list[bytes]]
 _EPS = 1e-9  # timers may fire this much before their deadline (asyncio clock resolution)
 _heappush = heapq.heappush
 _heappop = heapq.heappop
@@ -76,6 +77,41 @@ class Direction:
         if p >= 1.0:
             return 0
         return int(math.log(1.0 - self.rng.random()) / math.log(1.0 - p))
+
+
+def split_every(n: int) -> Manipulator:
+    """Deliver each write in pieces of ``n`` bytes (``split_every(1)``: byte by byte)."""
+    if n < 1:
+        raise ValueError(f"split size must be >= 1, got {n}")
+    return lambda data: [data[i : i + n] for i in range(0, len(data), n)]
+
+
+def split_at(*offsets: int) -> Manipulator:
+    """Cut each write at the given offsets (out-of-range offsets are ignored)."""
+
+    def manipulate(data: bytes) -> list[bytes]:
+        cuts = [0, *sorted(o for o in offsets if 0 < o < len(data)), len(data)]
+        return [data[a:b] for a, b in itertools.pairwise(cuts)]
+
+    return manipulate
+
+
+def flip_bit(offset: int, bit: int = 0) -> Manipulator:
+    """Corrupt one bit of byte ``offset`` of every write long enough to have it."""
+
+    def manipulate(data: bytes) -> list[bytes]:
+        if offset >= len(data):
+            return [data]
+        out = bytearray(data)
+        out[offset] ^= 1 << bit
+        return [bytes(out)]
+
+    return manipulate
+
+
+def drop_all(data: bytes) -> list[bytes]:
+    """Everything vanishes (a receiver that hears nothing)."""
+    return []
 
 
 class _Deliveries:

@@ -8,22 +8,16 @@ time they are read. Replies are whole status frames; *when* they go out is the b
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Iterable
 from dataclasses import dataclass
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
 
 from aet_rt.sim.servo_bus.memory import ServoMemory, plain_write
 from aet_rt.sim.servo_bus.motor import MotorMode, ServoFault, ServoMotor
-from aet_rt.sim.servo_bus.present import (
-    PRESENT_SPANS,
-    STATUS_ADDRESS,
-    STATUS_LENGTH,
-    STATUS_LIMITS,
-    STATUS_PACK,
-    present_span,
-)
 from protocols.sts.packets import (
     BROADCAST_ID,
     Instruction,
@@ -33,6 +27,48 @@ from protocols.sts.packets import (
     encode_status,
 )
 from protocols.sts.table import BAUD_RATES, BY_NAME, SPEED_UNIT_COARSE, SPEED_UNIT_FINE, Register
+
+# Where the present values live in the control table: a read computes only the values it covers
+# (present_span); the driver's 500 Hz read of the first five is packed at once (STATUS_*).
+PRESENT = ("present_position", "present_speed", "present_load", "present_voltage", "present_temperature",
+           "servo_status", "moving", "current_goal_position", "present_current")  # fmt: skip
+# (value index in PRESENT, address, size, sign bit, raw min, raw max) per register a read covers
+Layout = tuple[int, int, int, int | None, int, int]
+PRESENT_SPANS: dict[tuple[int, int], tuple[Layout, ...]] = {}
+
+
+def _status_block() -> tuple[int, int, struct.Struct]:
+    """The read the driver makes at 500 Hz — present position, speed, load, voltage, temperature, back to back — as
+    address, length and the struct that packs their words (what :meth:`ServoEmulator._pull_status_block` does)."""
+    regs = [BY_NAME[n] for n in PRESENT[:5]]
+    if any(a.end != b.address for a, b in pairwise(regs)) or any(r.size > 2 for r in regs):
+        raise ValueError("the present-value block is not five contiguous registers")
+    if [r.sign_bit is not None for r in regs] != [True, True, True, False, False]:
+        raise ValueError("the present-value block's signs are not where _pull_status_block puts them")
+    pack = struct.Struct("<" + "".join("H" if r.size == 2 else "B" for r in regs))
+    return regs[0].address, regs[-1].end - regs[0].address, pack
+
+
+def _limits(name: str) -> tuple[int, int, int]:
+    """Raw min, raw max and sign bit (0 if unsigned) of a register."""
+    reg = BY_NAME[name]
+    return reg.raw_min, reg.raw_max, reg.sign_bit or 0
+
+
+def present_span(address: int, length: int) -> tuple[Layout, ...]:
+    """The present-value registers a read of ``length`` bytes at ``address`` covers, with the index of each one's
+    value in PRESENT (cached per span; empty if it covers none)."""
+    key = (address, length)
+    found = PRESENT_SPANS.get(key)
+    if found is None:
+        hit = [k for k, n in enumerate(PRESENT) if BY_NAME[n].address < address + length and BY_NAME[n].end > address]
+        found = PRESENT_SPANS[key] = tuple((k, r.address, r.size, r.sign_bit, r.raw_min, r.raw_max) for k, r in
+                                            ((k, BY_NAME[PRESENT[k]]) for k in hit))  # fmt: skip
+    return found
+
+
+STATUS_ADDRESS, STATUS_LENGTH, STATUS_PACK = _status_block()
+STATUS_LIMITS = tuple(_limits(n) for n in PRESENT[:5])  # (raw min, raw max, sign bit) of each, in order
 
 RESTART_OFFLINE_S = 1.8
 
