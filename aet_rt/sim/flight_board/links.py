@@ -19,7 +19,7 @@ from protocols.mavlink import MavlinkCodec, SigningConfig
 
 
 @dataclass(slots=True)
-class LinkCounters:
+class BoardLinkCounters:
     sent: int = 0
     received: int = 0
     forwarded_out: int = 0  # frames of other links' peers written here
@@ -35,7 +35,7 @@ class BoardLink:
     streams: Streams
     param_queue: list[int] = field(default_factory=list)
     seen: set[tuple[int, int]] = field(default_factory=set)  # (system, component) of the peers heard here
-    counters: LinkCounters = field(default_factory=LinkCounters)
+    counters: BoardLinkCounters = field(default_factory=BoardLinkCounters)
 
     @classmethod
     def make(
