@@ -15,8 +15,8 @@ from typing import Any
 
 import pytest
 
-from aet_rt.sim.autopilot_testing import ServedBoard
 from tests.external import require_module
+from tests.sim.flight_board_rig import ServedBoard
 
 mavutil = require_module("pymavlink.mavutil")
 pytestmark = pytest.mark.slow

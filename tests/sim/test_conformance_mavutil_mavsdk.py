@@ -13,9 +13,9 @@ from typing import Any
 
 import pytest
 
-from aet_rt.sim.autopilot import AutopilotConfig
-from aet_rt.sim.autopilot_testing import ServedBoard
+from aet_rt.sim.flight_board.autopilot import AutopilotConfig
 from tests.external import missing, require_module
+from tests.sim.flight_board_rig import ServedBoard
 
 mavsdk = require_module("mavsdk")
 pytestmark = pytest.mark.slow
