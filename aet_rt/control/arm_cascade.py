@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from aet_rt.kinematics.scalar import clip_float
+from aet_rt.kinematics.numpy_twins import clip_float
 from aet_rt.kinematics.shape import ArmShape
 
 FloatArray = NDArray[np.float64]

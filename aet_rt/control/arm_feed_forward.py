@@ -32,7 +32,8 @@ from aet_rt.control.uav import (
     attitude_from_thrust_axis,
     quaternion_from_matrix,
 )
-from aet_rt.kinematics.frames_scalar import ArmConstants, arm_frames_scalar
+from aet_rt.kinematics.disk_frames import ArmConstants, arm_frames_scalar
+from aet_rt.kinematics.mat3 import Mat3, Vec3, as_mat3, mat_vec
 from aet_rt.kinematics.model import ArmModel
 
 FloatArray = NDArray[np.float64]
@@ -136,8 +137,9 @@ class ArmFeedForwardEstimator:
         self.response = ArmResponseModel(lambda d: model.shape_from_motors(d * 1e3), response)
         self._constants = ArmConstants.of(model.geometry)
         self._R_VB_m = model.T_VB[:3, :3].copy()
-        self._R_VB = tuple(self._R_VB_m.ravel().tolist())
-        self._t_VB = tuple(model.T_VB[:3, 3].tolist())
+        self._R_VB: Mat3 = as_mat3(self._R_VB_m.ravel().tolist())
+        tx, ty, tz = model.T_VB[:3, 3].tolist()
+        self._t_VB: Vec3 = (tx, ty, tz)
         self._mass = float(model.mass_kg)
         self._last: float | None = None
         self._history: list[tuple[tuple[float, float, float], float]] = []  # (COM in V, dt before it), newest last
@@ -186,12 +188,9 @@ class ArmFeedForwardEstimator:
     def _com_v(self, w: FloatArray) -> tuple[float, float, float]:
         """The arm's COM in V (scalar: three of these per tick)."""
         bx, by, bz = arm_frames_scalar(w.tolist(), self._constants)[2]
-        return _mv(self._R_VB, bx, by, bz, self._t_VB)
-
-
-def _mv(R: tuple[float, ...], x: float, y: float, z: float, t: tuple[float, ...]) -> tuple[float, float, float]:
-    return (R[0] * x + R[1] * y + R[2] * z + t[0], R[3] * x + R[4] * y + R[5] * z + t[1],
-            R[6] * x + R[7] * y + R[8] * z + t[2])
+        vx, vy, vz = mat_vec(self._R_VB, bx, by, bz)
+        tx, ty, tz = self._t_VB
+        return (vx + tx, vy + ty, vz + tz)
 
 
 class ArmFeedForwardLoop:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from aet_rt.kinematics.scalar import clip_float, cross3
+from aet_rt.kinematics.numpy_twins import clip_float, cross3
 
 FloatArray = NDArray[np.float64]
 GRAVITY = 9.80665

@@ -15,9 +15,10 @@ from enum import StrEnum
 
 import numpy as np
 
-from aet_rt.kinematics import fast
+from aet_rt.kinematics import tip_kinematics
 from aet_rt.kinematics.errors import KinematicsInputError
 from aet_rt.kinematics.fk import tip_pose
+from aet_rt.kinematics.mat3 import Mat3, Vec3, log_rotation, mat_mul, transpose
 from aet_rt.kinematics.shape import ArmShape
 from aet_rt.kinematics.so3 import FloatArray
 
@@ -143,22 +144,22 @@ class IkSolver:
 
     # -- errors ------------------------------------------------------------------------------------------------
     def _errors(
-        self, q: list[float], p_d: fast.Vec3, R_d: fast.Mat3, mode: IkMode
-    ) -> tuple[list[float], float, float, fast.Vec3, fast.Mat3]:
+        self, q: list[float], p_d: Vec3, R_d: Mat3, mode: IkMode
+    ) -> tuple[list[float], float, float, Vec3, Mat3]:
         """Residual e (6), position error (m), rotation / axis error (rad) at q, plus p and R."""
-        p, R = fast.fk(q, self._L, self._tool)
+        p, R = tip_kinematics.fk(q, self._L, self._tool)
         return (*self._residual(p, R, p_d, R_d, mode), p, R)
 
     def _residual(
-        self, p: fast.Vec3, R: fast.Mat3, p_d: fast.Vec3, R_d: fast.Mat3, mode: IkMode
+        self, p: Vec3, R: Mat3, p_d: Vec3, R_d: Mat3, mode: IkMode
     ) -> tuple[list[float], float, float]:
         rho = self.params.rho_m_per_rad
         ex, ey, ez = p_d[0] - p[0], p_d[1] - p[1], p_d[2] - p[2]
         perr = math.sqrt(ex * ex + ey * ey + ez * ez)
         if mode is IkMode.POSE:
             # R_d Rᵀ, row-major.
-            M = fast._mul(R_d, (R[0], R[3], R[6], R[1], R[4], R[7], R[2], R[5], R[8]))
-            rx, ry, rz = fast.log_rotation(M)
+            M = mat_mul(R_d, transpose(R))
+            rx, ry, rz = log_rotation(M)
             rerr = math.sqrt(rx * rx + ry * ry + rz * rz)
         else:
             zx, zy, zz = R[2], R[5], R[8]
@@ -168,7 +169,7 @@ class IkSolver:
             rerr = math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), zx * dx + zy * dy + zz * dz)
         return [ex, ey, ez, rho * rx, rho * ry, rho * rz], perr, rerr
 
-    def _residual_columns(self, cols: list[list[float]], R: fast.Mat3, mode: IkMode) -> list[list[float]]:
+    def _residual_columns(self, cols: list[list[float]], R: Mat3, mode: IkMode) -> list[list[float]]:
         rho = self.params.rho_m_per_rad
         if mode is IkMode.POSE:
             return [[c[0], c[1], c[2], rho * c[3], rho * c[4], rho * c[5]] for c in cols]
@@ -233,10 +234,10 @@ class IkSolver:
     def _converged(self, perr: float, rerr: float) -> bool:
         return perr < self.params.position_tolerance_m and rerr < self.params.rotation_tolerance_rad
 
-    def _lm(self, q0: list[float], p_d: fast.Vec3, R_d: fast.Mat3, mode: IkMode, max_iter: int) -> _Attempt:
+    def _lm(self, q0: list[float], p_d: Vec3, R_d: Mat3, mode: IkMode, max_iter: int) -> _Attempt:
         prm = self.params
         q = self._clip(q0)
-        p, R, jcols = fast.fk_jacobian(q, self._L, self._tool)
+        p, R, jcols = tip_kinematics.fk_jacobian(q, self._L, self._tool)
         e, perr, rerr = self._residual(p, R, p_d, R_d, mode)
         cost = 0.5 * _dot6(e, e)
         mu = prm.mu_initial
@@ -254,7 +255,7 @@ class IkSolver:
                 q, e, perr, rerr, cost = q_new, e_new, perr_new, rerr_new, cost_new
                 mu = max(mu / 3.0, 1e-9)
                 if not self._converged(perr, rerr):
-                    _, _, jcols = fast.fk_jacobian(q, self._L, self._tool)
+                    _, _, jcols = tip_kinematics.fk_jacobian(q, self._L, self._tool)
                     cols = self._residual_columns(jcols, R, mode)
             else:
                 mu *= 4.0
@@ -288,8 +289,8 @@ class IkSolver:
         """
         m = IkMode(mode)
         p_d, R_d = _validate_target(target, m)
-        pv: fast.Vec3 = (float(p_d[0]), float(p_d[1]), float(p_d[2]))
-        Rv: fast.Mat3 = tuple(map(float, R_d.reshape(9)))  # type: ignore[assignment]
+        pv: Vec3 = (float(p_d[0]), float(p_d[1]), float(p_d[2]))
+        Rv: Mat3 = tuple(map(float, R_d.reshape(9)))  # type: ignore[assignment]
         if math.hypot(*pv) > self.reach_m:
             q = [0.0] * 6
             e, perr, rerr = self._errors(q, pv, Rv, m)[:3]

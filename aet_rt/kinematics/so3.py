@@ -9,13 +9,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-FloatArray = NDArray[np.float64]
+from aet_rt.kinematics.mat3 import SERIES_BELOW as SERIES_BELOW  # one small-angle rule for arrays and floats
 
-SERIES_BELOW = 1e-3
+FloatArray = NDArray[np.float64]
 
 
 def abc_coefficients(a: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """A = sin a / a, B = (1 − cos a)/a², C = (a − sin a)/a³, with their series below 1e-3 rad."""
+    """A = sin a / a, B = (1 − cos a)/a², C = (a − sin a)/a³, with their series below SERIES_BELOW."""
     a = np.asarray(a, dtype=np.float64)
     small = a < SERIES_BELOW
     safe = np.where(small, 1.0, a)

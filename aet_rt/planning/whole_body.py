@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike
 from scipy.optimize import least_squares
 
 from aet_rt.control.uav import ArmFeedForward, UavSetpoint
-from aet_rt.kinematics import fast
+from aet_rt.kinematics import tip_kinematics
 from aet_rt.kinematics.ik import IkReason, IkResult
 from aet_rt.kinematics.model import ArmModel
 from aet_rt.kinematics.shape import ArmShape
@@ -184,7 +184,7 @@ class WholeBodyIk:
 
         def evaluate(x: FloatArray) -> tuple[FloatArray, FloatArray]:
             delta, q = x[:3], x[3:]
-            p_B, R_B, cols = fast.fk_jacobian(q.tolist(), L, tool)
+            p_B, R_B, cols = tip_kinematics.fk_jacobian(q.tolist(), L, tool)
             R = R_IB @ np.reshape(R_B, (3, 3))
             p = R_IB @ np.asarray(p_B) + T_IB0[:3, 3] + delta
             Jb = np.asarray(cols).T

@@ -1,6 +1,6 @@
 """The arm's end-disk frames and centre of mass as arrays, for the World and the tests.
 
-The scalar model lives in :mod:`aet_rt.kinematics.frames_scalar` (the runtime's feed-forward uses it too).
+The scalar model lives in :mod:`aet_rt.kinematics.disk_frames` (the runtime's feed-forward uses it too).
 """
 
 from __future__ import annotations
@@ -8,9 +8,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from aet_rt.kinematics.fast import Mat3
-from aet_rt.kinematics.frames_scalar import ArmConstants as ArmConstants  # re-exported: the sim's public names
-from aet_rt.kinematics.frames_scalar import arm_frames_scalar as arm_frames_scalar
+from aet_rt.kinematics.disk_frames import ArmConstants as ArmConstants  # re-exported: the sim's public names
+from aet_rt.kinematics.disk_frames import arm_frames_scalar as arm_frames_scalar
+from aet_rt.kinematics.mat3 import Mat3, as_mat3
 from aet_rt.kinematics.model import ArmGeometry
 
 FloatArray = NDArray[np.float64]
@@ -18,8 +18,7 @@ FloatArray = NDArray[np.float64]
 
 def mat3(M: FloatArray) -> Mat3:
     """A 3×3 array as a row-major 9-tuple."""
-    m0, m1, m2, m3, m4, m5, m6, m7, m8 = M.ravel().tolist()
-    return (m0, m1, m2, m3, m4, m5, m6, m7, m8)
+    return as_mat3(M.ravel().tolist())
 
 
 def arm_frames(w: FloatArray, g: ArmGeometry) -> tuple[FloatArray, FloatArray, FloatArray]:

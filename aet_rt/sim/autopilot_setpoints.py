@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from aet_rt.kinematics.scalar import clip_float
+from aet_rt.kinematics.numpy_twins import clip_float
 from aet_rt.sim.ned import FloatArray, attitude_from_quaternion_ned, frd_to_body, ned_to_world, yaw_ned_to_world
 
 MAV_FRAME_LOCAL_NED = 1

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from aet_rt.kinematics.mat3 import Vec3
 from aet_rt.sim.autopilot_flight import FlightCore
 from aet_rt.sim.autopilot_modes import FlightMode, ModeTable
 from aet_rt.sim.ned import body_to_frd, euler_ned, quaternion_ned, world_to_ned
@@ -25,7 +26,6 @@ MAG_NED_GAUSS = np.array([0.21, 0.015, 0.43])  # roughly the field at the home l
 IMU_NOISE = {"accel": 0.02, "gyro": 0.002, "mag": 0.002}  # 1σ, SI units / gauss
 _NOISE_ACCEL, _NOISE_GYRO, _NOISE_MAG = IMU_NOISE["accel"], IMU_NOISE["gyro"], IMU_NOISE["mag"]
 _MAG_ENU = (float(MAG_NED_GAUSS[1]), float(MAG_NED_GAUSS[0]), -float(MAG_NED_GAUSS[2]))
-Vec3 = tuple[float, float, float]
 # IMU noise is drawn this many values at a time: the same stream as nine per message (a Generator fills in
 # order), without a numpy call per SCALED_IMU (1 kHz). The generator serves nothing else.
 _NOISE_BLOCK = 9 * 128

@@ -15,7 +15,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from aet_rt.kinematics.fast import Mat3, Vec3
+from aet_rt.kinematics.mat3 import Mat3, Vec3
 from aet_rt.sim.quadrotor import GRAVITY
 
 FloatArray = NDArray[np.float64]

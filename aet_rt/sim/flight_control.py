@@ -11,13 +11,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from aet_rt.kinematics.scalar import clip_float, cross3
+from aet_rt.kinematics.mat3 import Vec3
+from aet_rt.kinematics.numpy_twins import clip_float, cross3
 from aet_rt.sim.quadrotor import GRAVITY, QuadrotorParams
 
 FloatArray = NDArray[np.float64]
-
-
-Vec3 = tuple[float, float, float]
 
 
 def as_vec3(v: FloatArray | Vec3) -> Vec3:

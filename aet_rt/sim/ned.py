@@ -22,8 +22,8 @@ from aet_rt.devices.frames import (
     quaternion_ned_frd_to_enu_flu,
     yaw_enu_to_ned,
 )
+from aet_rt.kinematics.mat3 import Mat3
 
-Mat3 = tuple[float, float, float, float, float, float, float, float, float]  # row-major 3×3
 _HALF_SQRT2 = math.sqrt(0.5)
 
 world_to_ned = enu_to_ned

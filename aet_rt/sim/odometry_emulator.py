@@ -15,11 +15,11 @@ from typing import Any
 
 import numpy as np
 
+from aet_rt.kinematics.mat3 import as_mat3, exp_rotation, mat_mul
 from aet_rt.runtime.clock import Clock
 from aet_rt.runtime.ticks import TickSource
 from aet_rt.sim.autopilot_flight import Airframe
 from aet_rt.sim.ned import FloatArray, quaternion_ned_rows
-from aet_rt.sim.quadrotor import _exp, _mul
 from aet_rt.transport import ByteStream
 from protocols.mavlink import MavlinkCodec, SigningConfig, dialect
 
@@ -130,7 +130,7 @@ class OdometryEmulator:
         lin, ang = sig.position_m, sig.attitude_rad
         position = (py + lin * nz[0], px + lin * nz[1], -pz + lin * nz[2])  # ENU → NED, then noise
         r = s.attitude.ravel().tolist()
-        R = _mul(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], _exp(ang * nz[3], ang * nz[4], ang * nz[5]))
+        R = mat_mul(as_mat3(r), exp_rotation(ang * nz[3], ang * nz[4], ang * nz[5]))
         vx, vy, vz = s.velocity_m_s.tolist()
         bx, by, bz = (r[0] * vx + r[3] * vy + r[6] * vz, r[1] * vx + r[4] * vy + r[7] * vz,
                       r[2] * vx + r[5] * vy + r[8] * vz)  # fmt: skip

@@ -13,7 +13,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from aet_rt.kinematics.so3 import SERIES_BELOW, skew
+from aet_rt.kinematics.mat3 import exp_rotation, mat_mul
+from aet_rt.kinematics.so3 import skew
 
 FloatArray = NDArray[np.float64]
 GRAVITY = 9.80665
@@ -164,7 +165,7 @@ class Quadrotor:
             wy + (ty - (wz * ix * wx - wx * iz * wz)) / iy * dt,
             wz + (tz - (wx * iy * wy - wy * ix * wx)) / iz * dt,
         )
-        R = _mul(r0, r1, r2, r3, r4, r5, r6, r7, r8, _exp(wx * dt, wy * dt, wz * dt))
+        R = mat_mul((r0, r1, r2, r3, r4, r5, r6, r7, r8), exp_rotation(wx * dt, wy * dt, wz * dt))
         vx, vy, vz = vx + sx * dt, vy + sy * dt, vz + accel_z * dt
         px, py, pz = s.position_m.tolist()
         px, py, pz = px + vx * dt, py + vy * dt, pz + vz * dt
@@ -211,35 +212,6 @@ def _level(r00: float, r10: float) -> FloatArray:
     norm = math.hypot(r00, r10)
     c, sn = (r00 / norm, r10 / norm) if norm > 0.0 else (1.0, 0.0)
     return np.array((c, -sn, 0.0, sn, c, 0.0, 0.0, 0.0, 1.0)).reshape(3, 3)  # flat, then shaped: cheaper
-
-
-_Mat3 = tuple[float, float, float, float, float, float, float, float, float]
-
-
-def _exp(x: float, y: float, z: float) -> _Mat3:
-    """exp([v]×) row-major: I + A[v]× + B[v]×² (the series of :func:`aet_rt.kinematics.so3.abc_coefficients`)."""
-    a2 = x * x + y * y + z * z
-    if a2 < SERIES_BELOW * SERIES_BELOW:
-        A, B = 1.0 - a2 / 6.0, 0.5 - a2 / 24.0
-    else:
-        a = math.sqrt(a2)
-        A, B = math.sin(a) / a, (1.0 - math.cos(a)) / a2
-    bxy, bxz, byz = B * x * y, B * x * z, B * y * z
-    return (
-        1.0 - B * (y * y + z * z), bxy - A * z, bxz + A * y,
-        bxy + A * z, 1.0 - B * (x * x + z * z), byz - A * x,
-        bxz - A * y, byz + A * x, 1.0 - B * (x * x + y * y),
-    )  # fmt: skip
-
-
-def _mul(p0: float, p1: float, p2: float, p3: float, p4: float, p5: float, p6: float, p7: float, p8: float,
-         q: _Mat3) -> _Mat3:  # fmt: skip
-    q0, q1, q2, q3, q4, q5, q6, q7, q8 = q
-    return (
-        p0 * q0 + p1 * q3 + p2 * q6, p0 * q1 + p1 * q4 + p2 * q7, p0 * q2 + p1 * q5 + p2 * q8,
-        p3 * q0 + p4 * q3 + p5 * q6, p3 * q1 + p4 * q4 + p5 * q7, p3 * q2 + p4 * q5 + p5 * q8,
-        p6 * q0 + p7 * q3 + p8 * q6, p6 * q1 + p7 * q4 + p8 * q7, p6 * q2 + p7 * q5 + p8 * q8,
-    )  # fmt: skip
 
 
 def body_rate_matrix(w: FloatArray) -> FloatArray:

@@ -18,8 +18,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from aet_rt.kinematics.mat3 import Mat3, Vec3, exp_rotation, mat_mul, rotation_z
 from aet_rt.sim.end_disks import EndDiskTruth
-from aet_rt.sim.ned import quaternion_xyzw as _quat_xyzw
+from aet_rt.sim.ned import quaternion_xyzw
 from aet_rt.sim.wit_noise import NormalBlocks
 from protocols.witmotion.commands import OUTPUT_RATE_HZ, UNLOCK_KEY, BaudRate, Calibration, OutputRate
 from protocols.witmotion.frames import STANDARD_GRAVITY, FrameType
@@ -78,8 +79,6 @@ def euler_zyx_deg(R: FloatArray) -> tuple[float, float, float]:
     return (math.degrees(roll), math.degrees(pitch), math.degrees(yaw))
 
 
-_Mat3 = tuple[float, float, float, float, float, float, float, float, float]
-_Vec3 = tuple[float, float, float]
 _Quat = tuple[float, float, float, float]
 # plain ints, not IntEnum members: list indexing by an IntEnum goes through __index__ (these run per sample)
 _AXO, _AYO, _AZO = tuple(int(r) for r in (Register.AXOFFSET, Register.AYOFFSET, Register.AZOFFSET))
@@ -100,7 +99,7 @@ _STORE_REGISTERS = (
 )  # fmt: skip
 
 
-def _euler_zyx_deg(R: _Mat3) -> tuple[float, float, float]:
+def _euler_zyx_deg(R: Mat3) -> tuple[float, float, float]:
     """:func:`euler_zyx_deg` of a row-major 9-tuple."""
     roll = math.atan2(R[7], R[8])
     pitch = math.asin(max(-1.0, min(1.0, -R[6])))
@@ -108,38 +107,7 @@ def _euler_zyx_deg(R: _Mat3) -> tuple[float, float, float]:
     return (math.degrees(roll), math.degrees(pitch), math.degrees(yaw))
 
 
-def _rot_z(angle: float) -> _Mat3:
-    c, s = math.cos(angle), math.sin(angle)
-    return (c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
-
-
-def _mul(P: _Mat3, Q: _Mat3) -> _Mat3:
-    p0, p1, p2, p3, p4, p5, p6, p7, p8 = P
-    q0, q1, q2, q3, q4, q5, q6, q7, q8 = Q
-    return (
-        p0 * q0 + p1 * q3 + p2 * q6, p0 * q1 + p1 * q4 + p2 * q7, p0 * q2 + p1 * q5 + p2 * q8,
-        p3 * q0 + p4 * q3 + p5 * q6, p3 * q1 + p4 * q4 + p5 * q7, p3 * q2 + p4 * q5 + p5 * q8,
-        p6 * q0 + p7 * q3 + p8 * q6, p6 * q1 + p7 * q4 + p8 * q7, p6 * q2 + p7 * q5 + p8 * q8,
-    )  # fmt: skip
-
-
-def _exp(x: float, y: float, z: float) -> _Mat3:
-    """exp([v]×) (Rodrigues), row-major."""
-    a2 = x * x + y * y + z * z
-    if a2 < 1e-12:
-        A, B = 1.0 - a2 / 6.0, 0.5 - a2 / 24.0
-    else:
-        a = math.sqrt(a2)
-        A, B = math.sin(a) / a, (1.0 - math.cos(a)) / a2
-    bxy, bxz, byz = B * x * y, B * x * z, B * y * z
-    return (
-        1.0 - B * (y * y + z * z), bxy - A * z, bxz + A * y,
-        bxy + A * z, 1.0 - B * (x * x + z * z), byz - A * x,
-        bxz - A * y, byz + A * x, 1.0 - B * (x * x + y * y),
-    )  # fmt: skip
-
-
-def _floats3(v: FloatArray) -> _Vec3:
+def _floats3(v: FloatArray) -> Vec3:
     x, y, z = v.tolist()
     return (x, y, z)
 
@@ -149,7 +117,7 @@ _SAMPLE_SETTERS = tuple(ImuSample.__dict__[name].__set__ for name in ImuSample._
 
 
 def _new_sample(
-    time_s: float, acc: _Vec3, gyro: _Vec3, angles: _Vec3, q: _Quat, mag: tuple[int, int, int], temp: float,
+    time_s: float, acc: Vec3, gyro: Vec3, angles: Vec3, q: _Quat, mag: tuple[int, int, int], temp: float,
     height_m: float,
 ) -> ImuSample:
     """``ImuSample(...)`` with its slots set directly, as :func:`aet_rt.state.stamped.stamped` does: the frozen
@@ -178,8 +146,8 @@ class WitDevice:
         self.noise = noise or ImuNoise()
         n = self.noise
         # floats, not arrays: sample reads them 3 × 200 times a second (the same products as the arrays')
-        self.accel_bias_g: _Vec3 = _floats3(rng.normal(0.0, 1.0, 3) * n.accel_bias_g)
-        self.gyro_bias_dps: _Vec3 = _floats3(rng.normal(0.0, 1.0, 3) * n.gyro_bias_dps)
+        self.accel_bias_g: Vec3 = _floats3(rng.normal(0.0, 1.0, 3) * n.accel_bias_g)
+        self.gyro_bias_dps: Vec3 = _floats3(rng.normal(0.0, 1.0, 3) * n.gyro_bias_dps)
         self._registers = _default_registers()
         self._unstored: ImuSample | None = None  # the last sample while its data registers are not yet filled in
         self.saved = list(self._registers)
@@ -334,10 +302,10 @@ class WitDevice:
         gz = math.degrees(tz) + bz - (wz - 0x10000 if wz & 0x8000 else wz) * _GYRO_LSB_DPS + draw[5] * k
         if n.angle_noise_deg > 0.0:
             k = math.radians(n.angle_noise_deg)
-            R = _mul(R, _exp(k * draw[6], k * draw[7], k * draw[8]))
+            R = mat_mul(R, exp_rotation(k * draw[6], k * draw[7], k * draw[8]))
         if self.yaw_offset_deg:
-            R = _mul(_rot_z(math.radians(-self.yaw_offset_deg)), R)
-        qx, qy, qz, qw = _quat_xyzw(R)
+            R = mat_mul(rotation_z(math.radians(-self.yaw_offset_deg)), R)
+        qx, qy, qz, qw = quaternion_xyzw(R)
         q = (qw, qx, qy, qz) if qw >= 0.0 else (-qw, -qx, -qy, -qz)
         ex, ey, ez = _EARTH_FIELD
         mag = (R[0] * ex + R[3] * ey + R[6] * ez, R[1] * ex + R[4] * ey + R[7] * ez, R[2] * ex + R[5] * ey + R[8] * ez)

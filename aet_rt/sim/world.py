@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from aet_rt.config.devices import MotorAxis, ServoSpec
 from aet_rt.config.model import AetConfig
 from aet_rt.kinematics.attitude import mount_rotation
-from aet_rt.kinematics.fast import Mat3, Vec3, _mul, _mv
+from aet_rt.kinematics.mat3 import Mat3, Vec3, mat_mul, mat_vec
 from aet_rt.kinematics.model import ArmModel
 from aet_rt.kinematics.shape import ArmShape
 from aet_rt.sim.arm_frames import ArmConstants, arm_frames_scalar, mat3
@@ -145,7 +145,7 @@ class World:
         self._stepped_arm = False
         self._map_a_T = np.ascontiguousarray(self._map_a.T)
         T = self.model.T_VB
-        self._R_VB: Mat3 = tuple(T[:3, :3].ravel().tolist())  # type: ignore[assignment]
+        self._R_VB = mat3(T[:3, :3])
         tx, ty, tz = T[:3, 3].tolist()
         self._t_VB: Vec3 = (tx, ty, tz)
         self._arm_constants = ArmConstants.of(self.model.geometry)
@@ -239,7 +239,7 @@ class World:
     def _arm_step(self) -> None:
         dt = self.arm_dt
         att = mat3(self.quad.state.attitude)  # the airframe does not move during the arm step: one read for both
-        R_IB = _mul(att, self._R_VB)
+        R_IB = mat_mul(att, self._R_VB)
         g_base = (-R_IB[6], -R_IB[7], -R_IB[8])  # R_IB^T (0, 0, −1): g's direction in B
         # reel_displacements_m on plain floats (the same products), then the calibrated map as before
         d = [0.0] * 6
@@ -285,7 +285,7 @@ class World:
         return out
 
     def _to_v_scalar(self, x: float, y: float, z: float) -> Vec3:
-        rx, ry, rz = _mv(self._R_VB, x, y, z)
+        rx, ry, rz = mat_vec(self._R_VB, x, y, z)
         tx, ty, tz = self._t_VB
         return (rx + tx, ry + ty, rz + tz)
 
@@ -304,15 +304,15 @@ class World:
         s = self.quad.state
         if att is None or R_IB is None:
             att = mat3(s.attitude)
-            R_IB = _mul(att, self._R_VB)
+            R_IB = mat_mul(att, self._R_VB)
         ox, oy, oz = s.position_m.tolist()
-        R = [_mul(_mul(R_IB, Rb), mount) for Rb, mount in zip(self._disk_R_b, self._mounts_scalar, strict=True)]
+        R = [mat_mul(mat_mul(R_IB, Rb), mount) for Rb, mount in zip(self._disk_R_b, self._mounts_scalar, strict=True)]
         v0, v1, v2, v3, v4, v5, v6, v7, v8 = self._R_VB
         a0, a1, a2, a3, a4, a5, a6, a7, a8 = att
         tx, ty, tz = self._t_VB
         p: list[Vec3] = []
         for px, py, pz in self._disk_p_b:
-            # att · (R_VB · p + t_VB) + o: _to_v_scalar and the two _mv, inlined (the same products and sums)
+            # att · (R_VB · p + t_VB) + o: _to_v_scalar and the two mat_vec, inlined (the same products and sums)
             vx = v0 * px + v1 * py + v2 * pz + tx
             vy = v3 * px + v4 * py + v5 * pz + ty
             vz = v6 * px + v7 * py + v8 * pz + tz

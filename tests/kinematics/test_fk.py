@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from aet_rt.kinematics import fast, fk
+from aet_rt.kinematics import fk, tip_kinematics
+from aet_rt.kinematics.mat3 import log_rotation
 from aet_rt.kinematics.so3 import angle_between, gravity_in_disk, rot_y, rot_z
 
 L = np.array([0.21, 0.21, 0.21])
@@ -92,7 +93,7 @@ def test_jacobian_matches_central_differences(tool: np.ndarray) -> None:
     for w in shapes:
         J_num = _numeric_jacobian(w, tool)
         assert np.abs(fk.jacobian(w, L, tool) - J_num).max() < 1e-7
-        _, _, cols = fast.fk_jacobian(list(w.reshape(6)), (0.21, 0.21, 0.21), tuple(tool))
+        _, _, cols = tip_kinematics.fk_jacobian(list(w.reshape(6)), (0.21, 0.21, 0.21), tuple(tool))
         assert np.abs(np.array(cols).T - J_num).max() < 1e-7
     batch = _random_w(rng, 7)
     assert np.allclose(fk.jacobian(batch, L, tool)[3], fk.jacobian(batch[3], L, tool), atol=1e-15)
@@ -108,7 +109,7 @@ def test_fast_fk_equals_vectorised() -> None:
     tool = np.array([0.0, 0.01, 0.03])
     for w in _random_w(rng, 50):
         T = fk.tip_pose(w, L, tool)
-        p, R = fast.fk(list(w.reshape(6)), (0.21, 0.21, 0.21), (0.0, 0.01, 0.03))
+        p, R = tip_kinematics.fk(list(w.reshape(6)), (0.21, 0.21, 0.21), (0.0, 0.01, 0.03))
         assert np.allclose(p, T[:3, 3], atol=1e-15) and np.allclose(np.reshape(R, (3, 3)), T[:3, :3], atol=1e-15)
 
 
@@ -119,7 +120,7 @@ def test_log_rotation_matches_scipy_including_near_pi() -> None:
     angles = np.concatenate([rng.uniform(0, np.pi, 200), np.pi - rng.uniform(0, 1e-3, 50), rng.uniform(0, 1e-6, 50)])
     for v in axes * angles[:, None]:
         R = Rotation.from_rotvec(v).as_matrix()
-        got = np.array(fast.log_rotation(tuple(R.reshape(9))))  # type: ignore[arg-type]
+        got = np.array(log_rotation(tuple(R.reshape(9))))  # type: ignore[arg-type]
         assert np.allclose(Rotation.from_rotvec(got).as_matrix(), R, atol=1e-9)
 
 

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from aet_rt.config import load_config
-from aet_rt.kinematics import fast
+from aet_rt.kinematics import tip_kinematics
 from aet_rt.kinematics.model import ArmModel
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -144,7 +144,7 @@ def bench_fk_jacobian(model: ArmModel, n: int = 20000) -> tuple[float, float]:
     q = [0.3, -0.2, 0.5, 0.1, -0.4, 0.7]
     t0 = time.perf_counter()
     for _ in range(n):
-        fast.fk_jacobian(q, L, tool)
+        tip_kinematics.fk_jacobian(q, L, tool)
     fused = (time.perf_counter() - t0) / n * 1e6
     w = np.asarray(q).reshape(3, 2)
     m = n // 10

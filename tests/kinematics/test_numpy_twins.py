@@ -8,7 +8,7 @@ import random
 
 import numpy as np
 
-from aet_rt.kinematics.scalar import clip_float, cross3
+from aet_rt.kinematics.numpy_twins import clip_float, cross3
 
 EDGES = [-0.0, 0.0, math.nan, math.inf, -math.inf, 1.0, -1.0, 0.5, 2.0, 5e-324, -5e-324, 1e308, -1e308]
 
