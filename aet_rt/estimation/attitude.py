@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.special import chdtri
 
-from aet_rt.estimation import _checks
+from aet_rt.estimation import checks
 from aet_rt.estimation.attitude_model import (
     E_Z,
     attitude_covariance,
@@ -105,11 +105,11 @@ class AttitudeEkf:
         bias0: ArrayLike = (0.0, 0.0, 0.0),
     ) -> None:
         self.config = cfg = config or AttitudeEkfConfig()
-        q = _checks.vector("q0", q0, 4)
+        q = checks.vector("q0", q0, 4)
         norm = float(np.linalg.norm(q))
         if norm < 0.5:
             raise EstimatorInputError("q0", q0, "must be a unit quaternion (w, x, y, z)")
-        self.x = np.concatenate([q / norm, _checks.vector("bias0", bias0, 3)])
+        self.x = np.concatenate([q / norm, checks.vector("bias0", bias0, 3)])
         self.P = np.zeros((7, 7))
         self.P[:4, :4] = (0.25 * cfg.initial_attitude_sigma**2) * (np.eye(4) - np.outer(self.x[:4], self.x[:4]))
         self.P[4:, 4:] = cfg.initial_bias_sigma**2 * np.eye(3)
@@ -130,8 +130,8 @@ class AttitudeEkf:
     # ---------------------------------------------------------------- prediction
     def predict(self, t: float, gyro: ArrayLike) -> None:
         """Propagate to time ``t`` (s) with the body rate ``gyro`` (rad/s). The first call only sets the time."""
-        gx, gy, gz = _checks.vec3("gyro", gyro)
-        self.predict_checked(_checks.scalar("t", t), gx, gy, gz)
+        gx, gy, gz = checks.vec3("gyro", gyro)
+        self.predict_checked(checks.scalar("t", t), gx, gy, gz)
 
     def predict_checked(self, t: float, gx: float, gy: float, gz: float) -> None:
         """:meth:`predict` for a caller that has checked its inputs itself: ``t`` and the three rates are finite
@@ -199,7 +199,7 @@ class AttitudeEkf:
     # ---------------------------------------------------------------- updates
     def update_accel(self, accel: ArrayLike) -> bool:
         """Correct roll/pitch from the specific force (m/s², body frame). Returns whether it was accepted."""
-        ax, ay, az = _checks.vec3("accel", accel)
+        ax, ay, az = checks.vec3("accel", accel)
         norm = math.sqrt(ax * ax + ay * ay + az * az)
         if abs(norm / self.config.gravity - 1.0) > self.config.accel_dynamic_tolerance:
             self.stats.rejected["dynamic"] += 1
@@ -225,8 +225,8 @@ class AttitudeEkf:
 
     def update_magnetometer(self, mag: ArrayLike, reference: ArrayLike) -> bool:
         """Correct (mostly) yaw from the body-frame field ``mag`` and the world-frame ``reference`` field."""
-        m = _checks.vector("mag", mag, 3)
-        ref = _checks.vector("reference", reference, 3)
+        m = checks.vector("mag", mag, 3)
+        ref = checks.vector("reference", reference, 3)
         mn, rn = float(np.linalg.norm(m)), float(np.linalg.norm(ref))
         if mn == 0.0 or rn == 0.0:
             raise EstimatorInputError("mag" if mn == 0.0 else "reference", mag, "must be non-zero")
@@ -245,7 +245,7 @@ class AttitudeEkf:
 
     def update_yaw(self, yaw: float) -> bool:
         """Correct yaw (rad, ZYX, world) e.g. from the LiDAR-inertial odometry."""
-        yaw = _checks.scalar("yaw", yaw)
+        yaw = checks.scalar("yaw", yaw)
         y = (wrap_angle(yaw - yaw_of(self.x[:4])),)
         st = self.stats
         if st.accepted["yaw"] == 0 and st.realignments["yaw"] == 0:

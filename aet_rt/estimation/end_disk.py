@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from aet_rt.estimation import _checks
+from aet_rt.estimation import checks
 from aet_rt.estimation.errors import EstimatorInputError, EstimatorTimeError
 from aet_rt.kinematics.so3 import FloatArray, angle_between, gravity_in_disk
 
@@ -59,7 +59,7 @@ def _rotate_towards(u: FloatArray, target: FloatArray, fraction: float) -> Float
 
 
 def _unit(argument: str, value: ArrayLike) -> FloatArray:
-    v = _checks.vector(argument, value, 3)
+    v = checks.vector(argument, value, 3)
     n = float(np.linalg.norm(v))
     if not 0.5 < n < 1.5:
         raise EstimatorInputError(argument, value, "must be a unit vector")
@@ -81,9 +81,9 @@ class EndDiskFilter:
 
     def predict(self, t: float, u_model: ArrayLike, rate: ArrayLike | None = None) -> None:
         """Advance to ``t`` with the model's gravity direction and, if known, the disk rate (rad/s, disk frame)."""
-        t = _checks.scalar("t", t)
+        t = checks.scalar("t", t)
         target = _unit("u_model", u_model)
-        omega = None if rate is None else _checks.vector("rate", rate, 3)
+        omega = None if rate is None else checks.vector("rate", rate, 3)
         if self.t is None:
             self.t, self._u_model_prev = t, target
             if self.t_imu is None:
@@ -107,12 +107,12 @@ class EndDiskFilter:
 
     def update_imu(self, t_meas: float, pitch: float, roll: float) -> bool:
         """Fuse a WitMotion (pitch, roll) sample (rad, ZYX). Returns whether it was accepted."""
-        p = _checks.scalar("pitch", pitch)
-        r = _checks.scalar("roll", roll)
+        p = checks.scalar("pitch", pitch)
+        r = checks.scalar("roll", roll)
         return self.update_imu_direction(t_meas, gravity_in_disk(np.asarray(p), np.asarray(r)))
 
     def update_imu_direction(self, t_meas: float, u_imu: ArrayLike) -> bool:
-        t_meas = _checks.scalar("t_meas", t_meas)
+        t_meas = checks.scalar("t_meas", t_meas)
         u = _unit("u_imu", u_imu)
         cfg = self.config
         st = self.stats

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from aet_rt.estimation import _checks
+from aet_rt.estimation import checks
 from aet_rt.estimation.attitude import CHI2_999
 from aet_rt.estimation.errors import EstimatorInputError, EstimatorTimeError
 from aet_rt.kinematics.so3 import FloatArray
@@ -29,9 +29,9 @@ E_Z = np.array([0.0, 0.0, 1.0])
 def world_acceleration(rotation: ArrayLike, accel_body: ArrayLike, gravity: float = 9.80665) -> FloatArray:
     """^I a = R a_meas − g e_z, with R the body → world rotation and a_meas the accelerometer's specific force."""
     R = np.asarray(rotation, dtype=np.float64)
-    if R.shape != (3, 3) or not math.isfinite(float(R.sum())):  # one reduction, as _checks.vector
+    if R.shape != (3, 3) or not math.isfinite(float(R.sum())):  # one reduction, as checks.vector
         raise EstimatorInputError("rotation", rotation, "must be a finite 3×3 matrix")
-    a = _checks.vector("accel_body", accel_body, 3)
+    a = checks.vector("accel_body", accel_body, 3)
     out: FloatArray = R @ a
     out[2] -= gravity  # = R a − g e_z exactly (x − 0·g is x), without two more temporaries
     return out
@@ -95,7 +95,7 @@ def _floats3(argument: str, value: ArrayLike) -> tuple[float, float, float]:
         if not math.isfinite(a + b + c):
             raise EstimatorInputError(argument, value, "must be finite")
         return (float(a), float(b), float(c))
-    return _checks.vec3(argument, value)
+    return checks.vec3(argument, value)
 
 
 def _propagate(x: _Vec, P: _Cov, a: tuple[float, float, float], dt: float, q: float) -> tuple[_Vec, _Cov]:
@@ -120,7 +120,7 @@ class VelocityKf:
 
     def __init__(self, config: VelocityKfConfig | None = None, position0: ArrayLike = (0.0, 0.0, 0.0)) -> None:
         self.config = cfg = config or VelocityKfConfig()
-        p0 = _checks.vec3("position0", position0)
+        p0 = checks.vec3("position0", position0)
         self._x: _Vec = (*p0, 0.0, 0.0, 0.0)
         self._C: _Cov = (cfg.initial_position_sigma**2, 0.0, cfg.initial_velocity_sigma**2)
         self._q = cfg.accel_noise**2
@@ -140,7 +140,7 @@ class VelocityKf:
 
     @x.setter
     def x(self, value: ArrayLike) -> None:
-        arr = _checks.vector("x", value, 6)
+        arr = checks.vector("x", value, 6)
         self._x = tuple(arr.tolist())
 
     @property
@@ -153,7 +153,7 @@ class VelocityKf:
     def predict(self, t: float, accel_world: ArrayLike) -> None:
         """Propagate to ``t`` with the world-frame acceleration (gravity removed) held since the last call."""
         a = _floats3("accel_world", accel_world)
-        t = _checks.scalar("t", t)
+        t = checks.scalar("t", t)
         if self.t is None:
             self.t = t
             return
@@ -177,7 +177,7 @@ class VelocityKf:
         """Fuse an odometry frame stamped ``t_meas`` (may be older than the filter time). Returns acceptance."""
         p = _floats3("position", position)
         v = _floats3("velocity", velocity)
-        t_meas = _checks.scalar("t_meas", t_meas)
+        t_meas = checks.scalar("t_meas", t_meas)
         z: _Vec = (*p, *v)
         if self.t is None:
             self.t = t_meas

@@ -16,7 +16,7 @@ import sys
 from collections.abc import Callable
 from typing import Protocol
 
-from aet_rt.runtime import _timerfd
+from aet_rt.runtime import timerfd
 from aet_rt.runtime.clock import RealClock
 from aet_rt.runtime.errors import TickSourceError
 
@@ -80,10 +80,10 @@ class TimerfdTick:
     def start(self, loop: asyncio.AbstractEventLoop, first: float, on_tick: OnTick) -> None:
         if self._fd is not None:
             raise TickSourceError("TimerfdTick already started")
-        fd = _timerfd.create_monotonic()
+        fd = timerfd.create_monotonic()
         self._first = first
         try:
-            _timerfd.arm_absolute(fd, round((first - self._lead) * 1e9), self._period_ns)
+            timerfd.arm_absolute(fd, round((first - self._lead) * 1e9), self._period_ns)
             loop.add_reader(fd, self._on_readable, fd, on_tick)
         except BaseException:
             _close_quietly(fd)
@@ -91,7 +91,7 @@ class TimerfdTick:
         self._fd, self._loop, self._index = fd, loop, -1
 
     def _on_readable(self, fd: int, on_tick: OnTick) -> None:
-        # _timerfd.read_expirations inlined: this runs 1000 times a second, in cold caches
+        # timerfd.read_expirations inlined: this runs 1000 times a second, in cold caches
         try:
             n = int.from_bytes(os.read(fd, 8), _BYTEORDER)
         except BlockingIOError:

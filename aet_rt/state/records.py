@@ -25,7 +25,7 @@ N_SECTIONS = 3
 N_MOTORS = 6
 
 
-class _ArrayRecord:
+class ArrayRecord:
     """Mixin: freezes and shape-checks the array members named in ``_ARRAYS`` after ``__init__``."""
 
     __slots__ = ()
@@ -98,7 +98,7 @@ def servo_feedback(
 
 
 @dataclass(frozen=True, slots=True)
-class MotorDisplacement(_ArrayRecord):
+class MotorDisplacement(ArrayRecord):
     """Tendon displacement D of each of the six motors (m) and its rate (m/s), from the reel encoders."""
 
     _ARRAYS: ClassVar[dict[str, tuple[int, ...]]] = {"d_m": (N_MOTORS,), "rate_m_s": (N_MOTORS,)}
@@ -111,7 +111,7 @@ class MotorDisplacement(_ArrayRecord):
 
 
 @dataclass(frozen=True, slots=True)
-class ArmShape(_ArrayRecord):
+class ArmShape(ArrayRecord):
     """Configuration w of each section (rows base→tip; w = α·(−cos β, sin β)) and its rate."""
 
     _ARRAYS: ClassVar[dict[str, tuple[int, ...]]] = {"w": (N_SECTIONS, 2), "w_rate": (N_SECTIONS, 2)}
@@ -156,7 +156,7 @@ def _check_unit_quaternion(q: FloatArray, name: str) -> None:
 
 
 @dataclass(frozen=True, slots=True)
-class UavAttitude(_ArrayRecord):
+class UavAttitude(ArrayRecord):
     """Body attitude as a unit quaternion (w, x, y, z), body to world, and body angular rates (rad/s)."""
 
     _ARRAYS: ClassVar[dict[str, tuple[int, ...]]] = {"quaternion": (4,), "body_rates_rad_s": (3,)}
@@ -164,7 +164,7 @@ class UavAttitude(_ArrayRecord):
     body_rates_rad_s: FloatArray
 
     def __post_init__(self) -> None:
-        _ArrayRecord.__post_init__(self)
+        ArrayRecord.__post_init__(self)
         _check_unit_quaternion(self.quaternion, "UavAttitude.quaternion")
 
     @classmethod
@@ -173,7 +173,7 @@ class UavAttitude(_ArrayRecord):
 
 
 @dataclass(frozen=True, slots=True)
-class ImuSample(_ArrayRecord):
+class ImuSample(ArrayRecord):
     """One IMU sample in the body frame: specific force (m/s²) and angular rate (rad/s)."""
 
     _ARRAYS: ClassVar[dict[str, tuple[int, ...]]] = {"accel_m_s2": (3,), "gyro_rad_s": (3,)}
@@ -186,7 +186,7 @@ class ImuSample(_ArrayRecord):
 
 
 @dataclass(frozen=True, slots=True)
-class Odometry(_ArrayRecord):
+class Odometry(ArrayRecord):
     """Position (m) and velocity (m/s) in the odometry world frame (LiDAR-inertial, via MAVLink ODOMETRY)."""
 
     _ARRAYS: ClassVar[dict[str, tuple[int, ...]]] = {"position_m": (3,), "velocity_m_s": (3,)}
@@ -242,7 +242,7 @@ class DeviceHealth:
 
 
 @dataclass(frozen=True, slots=True)
-class ArmSetpoint(_ArrayRecord):
+class ArmSetpoint(ArrayRecord):
     """Reference configuration w and its rate for each section (from the planner)."""
 
     _ARRAYS: ClassVar[dict[str, tuple[int, ...]]] = {"w": (N_SECTIONS, 2), "w_rate": (N_SECTIONS, 2)}
@@ -255,7 +255,7 @@ class ArmSetpoint(_ArrayRecord):
 
 
 @dataclass(frozen=True, slots=True)
-class TendonSetpoint(_ArrayRecord):
+class TendonSetpoint(ArrayRecord):
     """Reference motor displacements D (m) and rates (m/s) from the configuration loop."""
 
     _ARRAYS: ClassVar[dict[str, tuple[int, ...]]] = {"d_m": (N_MOTORS,), "rate_m_s": (N_MOTORS,)}
@@ -268,7 +268,7 @@ class TendonSetpoint(_ArrayRecord):
 
 
 @dataclass(frozen=True, slots=True)
-class TensionCorrection(_ArrayRecord):
+class TensionCorrection(ArrayRecord):
     """Displacement offsets ΔD (m) from the tension loop that keep every tendon taut."""
 
     _ARRAYS: ClassVar[dict[str, tuple[int, ...]]] = {"delta_d_m": (N_MOTORS,)}
@@ -280,7 +280,7 @@ class TensionCorrection(_ArrayRecord):
 
 
 @dataclass(frozen=True, slots=True)
-class ReelTorqueSetpoint(_ArrayRecord):
+class ReelTorqueSetpoint(ArrayRecord):
     """The tension loop's reel drive-torque set-points (N·m, positive pulls the pair's r/p tendon)."""
 
     _ARRAYS: ClassVar[dict[str, tuple[int, ...]]] = {"torque_nm": (N_MOTORS,)}
@@ -294,7 +294,7 @@ class ReelTorqueSetpoint(_ArrayRecord):
 
 
 @dataclass(frozen=True, slots=True)
-class UavEstimate(_ArrayRecord):
+class UavEstimate(ArrayRecord):
     """Our own UAV estimate: attitude from the 1 kHz EKF, position/velocity from the odometry Kalman filter."""
 
     _ARRAYS: ClassVar[dict[str, tuple[int, ...]]] = {
@@ -314,7 +314,7 @@ class UavEstimate(_ArrayRecord):
 
 
 @dataclass(frozen=True, slots=True)
-class ServoCommand(_ArrayRecord):
+class ServoCommand(ArrayRecord):
     """Goal reel speeds (rad/s) for the six servos, from the tendon speed loop."""
 
     _ARRAYS: ClassVar[dict[str, tuple[int, ...]]] = {"speed_rad_s": (N_MOTORS,)}
@@ -326,7 +326,7 @@ class ServoCommand(_ArrayRecord):
 
 
 @dataclass(frozen=True, slots=True)
-class UavSetpoint(_ArrayRecord):
+class UavSetpoint(ArrayRecord):
     """Reference position (m), velocity (m/s), acceleration (m/s²) and yaw (rad) from the planner."""
 
     _ARRAYS: ClassVar[dict[str, tuple[int, ...]]] = {
@@ -345,7 +345,7 @@ class UavSetpoint(_ArrayRecord):
 
 
 @dataclass(frozen=True, slots=True)
-class AttitudeTarget(_ArrayRecord):
+class AttitudeTarget(ArrayRecord):
     """What the UAV position loop asks of the flight board: attitude, body rates, collective thrust 0..1."""
 
     _ARRAYS: ClassVar[dict[str, tuple[int, ...]]] = {"quaternion": (4,), "body_rates_rad_s": (3,)}
@@ -354,7 +354,7 @@ class AttitudeTarget(_ArrayRecord):
     thrust: float = math.nan
 
     def __post_init__(self) -> None:
-        _ArrayRecord.__post_init__(self)
+        ArrayRecord.__post_init__(self)
         _check_unit_quaternion(self.quaternion, "AttitudeTarget.quaternion")
 
     @classmethod

@@ -15,7 +15,7 @@ from aet_rt.transport.errors import LinkClosed
 log = logging.getLogger(__name__)
 
 
-class _Phase(enum.Enum):
+class LinkPhase(enum.Enum):
     NEW = "new"
     OPEN = "open"
     CLOSED = "closed"
@@ -28,7 +28,7 @@ class LinkBase:
         self._info = info
         self._counters = LinkCounters()
         self._rx = RxBuffer(info.name, self._counters, packetised=info.packetised, limit=rx_limit)
-        self._phase = _Phase.NEW
+        self._phase = LinkPhase.NEW
         self._lost_reason: str | None = None
         self._can_write: asyncio.Event | None = None
         self._gone: asyncio.Future[None] | None = None
@@ -50,24 +50,24 @@ class LinkBase:
 
     @property
     def is_open(self) -> bool:
-        return self._phase is _Phase.OPEN and self._lost_reason is None
+        return self._phase is LinkPhase.OPEN and self._lost_reason is None
 
     async def open(self) -> None:
-        if self._phase is _Phase.OPEN:
+        if self._phase is LinkPhase.OPEN:
             return
-        if self._phase is _Phase.CLOSED:
+        if self._phase is LinkPhase.CLOSED:
             raise LinkClosed(self.name, "closed links are not reopened; make a new link")
         await self._open_impl()
         self._mark_open()
 
     async def read(self, max_bytes: int = 4096) -> bytes:
-        if self._phase is _Phase.NEW:
+        if self._phase is LinkPhase.NEW:
             raise LinkClosed(self.name, "not open")
         return await self._rx.read(max_bytes)
 
     def listen(self, on_data: Callable[[bytes], None], on_closed: Callable[[str], None]) -> None:
         """See :meth:`RxBuffer.listen`: chunks go to ``on_data`` as they arrive; loss or close to ``on_closed``."""
-        if self._phase is _Phase.NEW:
+        if self._phase is LinkPhase.NEW:
             raise LinkClosed(self.name, "not open")
         self._rx.listen(on_data, on_closed)
 
@@ -91,15 +91,15 @@ class LinkBase:
         self._check_writable()
 
     async def close(self) -> None:
-        if self._phase is not _Phase.OPEN:
-            self._phase = _Phase.CLOSED
+        if self._phase is not LinkPhase.OPEN:
+            self._phase = LinkPhase.CLOSED
             return
         self._mark_closed()
         await self._close_impl()
 
     def abort(self) -> None:
-        if self._phase is not _Phase.OPEN:
-            self._phase = _Phase.CLOSED
+        if self._phase is not LinkPhase.OPEN:
+            self._phase = LinkPhase.CLOSED
             return
         self._mark_closed()
         self._abort_impl()
@@ -110,7 +110,7 @@ class LinkBase:
         self._gone = asyncio.get_running_loop().create_future()
         self._can_write = asyncio.Event()
         self._can_write.set()
-        self._phase = _Phase.OPEN
+        self._phase = LinkPhase.OPEN
         registry.register(self)
 
     def _rename(self, name: str) -> None:
@@ -119,7 +119,7 @@ class LinkBase:
         self._rx.rename(name)
 
     def _mark_closed(self) -> None:
-        self._phase = _Phase.CLOSED
+        self._phase = LinkPhase.CLOSED
         registry.unregister(self)
         self._rx.close("closed locally")
         if self._can_write is not None:
@@ -127,7 +127,7 @@ class LinkBase:
 
     def _lost(self, reason: str) -> None:
         """The far end went away or the device failed: reads drain the buffer then raise, writes raise."""
-        if self._lost_reason is None and self._phase is _Phase.OPEN:
+        if self._lost_reason is None and self._phase is LinkPhase.OPEN:
             self._lost_reason = reason
             log.info("%s: link lost: %s", self.name, reason)
         self._rx.close(reason)
@@ -152,9 +152,9 @@ class LinkBase:
             self._can_write.set()
 
     def _check_writable(self) -> None:
-        if self._phase is _Phase.NEW:
+        if self._phase is LinkPhase.NEW:
             raise LinkClosed(self.name, "not open")
-        if self._phase is _Phase.CLOSED:
+        if self._phase is LinkPhase.CLOSED:
             raise LinkClosed(self.name, "closed locally")
         if self._lost_reason is not None:
             raise LinkClosed(self.name, self._lost_reason)

@@ -37,11 +37,11 @@ from collections.abc import Callable, Sequence
 
 from aet_rt.transport.base import Arrivals, LinkInfo, LinkKind
 from aet_rt.transport.errors import OpenFailed, SpecError
-from aet_rt.transport.link import LinkBase, _Phase
-from aet_rt.transport.memory_wire import Direction, _Deliveries, _deliveries, _Payload, _Wire
+from aet_rt.transport.link import LinkBase, LinkPhase
+from aet_rt.transport.memory_wire import Deliveries, Direction, Payload, Wire, deliveries_on
 from aet_rt.transport.spec import LinkSpec
 
-_OPEN = _Phase.OPEN
+_OPEN = LinkPhase.OPEN
 _heappush = heapq.heappush
 _NAMED: weakref.WeakValueDictionary[str, MemoryLink] = weakref.WeakValueDictionary()
 Receiver = Callable[[bytes], None]
@@ -64,7 +64,7 @@ class MemoryEndpoint(LinkBase):
         self.echo = echo
         self.plugged = True
         self._link = link
-        self._wire = _Wire()
+        self._wire = Wire()
         self._last_due = -math.inf
         self._pending_bytes = 0  # queued for this receiver in the loop's delivery heap
         self._receiver: Receiver | None = None
@@ -165,7 +165,7 @@ class MemoryEndpoint(LinkBase):
         if self._receiver_done is not None and not self._receiver_done.done():
             self._receiver_done.set_result(None)
 
-    def _receive(self, data: bytes, start: float, byte_time: float, deliveries: _Deliveries) -> None:
+    def _receive(self, data: bytes, start: float, byte_time: float, deliveries: Deliveries) -> None:
         if self._phase is not _OPEN or self._lost_reason is not None:  # not is_open
             self.rx.lost_bytes += len(data)
             return
@@ -197,7 +197,7 @@ class MemoryEndpoint(LinkBase):
             if self._on_burst is not None:
                 self._arrivals.append(due)
 
-    def _receive_burst(self, frames: list[tuple[float, bytes]], byte_time: float, deliveries: _Deliveries) -> None:
+    def _receive_burst(self, frames: list[tuple[float, bytes]], byte_time: float, deliveries: Deliveries) -> None:
         """``frames`` (wire start, bytes) from one write_burst: one delivery when bursts are listened on an
         unimpaired wire, else each frame as from its own write."""
         rx = self.rx
@@ -219,7 +219,7 @@ class MemoryEndpoint(LinkBase):
         deliveries.push(due, self, arrivals, sum(len(d) for _, d in arrivals))
         self._arrivals.append(arrivals[0][0])
 
-    def _deliver(self, chunk: _Payload) -> None:
+    def _deliver(self, chunk: Payload) -> None:
         if self._arrivals:
             self._arrivals.popleft()
         if not isinstance(chunk, bytes):
@@ -294,8 +294,8 @@ class MemoryLink:
         self.seed = seed
         self.rx_limit = rx_limit
         self.plugged = True
-        self._shared_wire = _Wire()
-        self._deliveries: _Deliveries | None = None
+        self._shared_wire = Wire()
+        self._deliveries: Deliveries | None = None
         self.host = MemoryEndpoint(self, "host", echo=echo)
         self.devices: list[MemoryEndpoint] = [MemoryEndpoint(self, "device")]
         previous = _NAMED.get(name)
@@ -362,7 +362,7 @@ class MemoryLink:
         wire.busy_until = start + len(data) * byte_time
         deliveries = self._deliveries
         if deliveries is None or deliveries._loop() is not loop:
-            deliveries = self._deliveries = _deliveries(loop)
+            deliveries = self._deliveries = deliveries_on(loop)
         if sender is self.host:
             for receiver in self.devices:
                 receiver._receive(data, start, byte_time, deliveries)
@@ -388,7 +388,7 @@ class MemoryLink:
             placed.append((start, data))
         deliveries = self._deliveries
         if deliveries is None or deliveries._loop() is not loop:
-            deliveries = self._deliveries = _deliveries(loop)
+            deliveries = self._deliveries = deliveries_on(loop)
         for receiver in self.devices if sender is self.host else (self.host,):
             receiver._receive_burst(placed, byte_time, deliveries)
         if sender.echo:

@@ -20,7 +20,7 @@ if TYPE_CHECKING:
 _EPS = 1e-9  # timers may fire this much before their deadline (asyncio clock resolution)
 _heappush = heapq.heappush
 _heappop = heapq.heappop
-_Payload = bytes | list[tuple[float, bytes]]  # a chunk, or a burst's chunks with their arrival instants
+Payload = bytes | list[tuple[float, bytes]]  # a chunk, or a burst's chunks with their arrival instants
 
 
 @dataclass(slots=True)
@@ -78,18 +78,18 @@ class Direction:
         return int(math.log(1.0 - self.rng.random()) / math.log(1.0 - p))
 
 
-class _Deliveries:
+class Deliveries:
     """Every pending memory-link delivery of one loop: a heap by (instant, write order), one timer per instant."""
 
     __slots__ = ("__weakref__", "_loop", "armed", "heap", "seq")
 
     def __init__(self, loop: asyncio.AbstractEventLoop) -> None:
         self._loop = weakref.ref(loop)  # weak: this is the value of a WeakKeyDictionary keyed by the loop
-        self.heap: list[tuple[float, int, MemoryEndpoint, _Payload]] = []
+        self.heap: list[tuple[float, int, MemoryEndpoint, Payload]] = []
         self.armed: set[float] = set()
         self.seq = itertools.count()
 
-    def push(self, due: float, receiver: MemoryEndpoint, chunk: _Payload, size: int) -> None:
+    def push(self, due: float, receiver: MemoryEndpoint, chunk: Payload, size: int) -> None:
         _heappush(self.heap, (due, next(self.seq), receiver, chunk))
         receiver._pending_bytes += size
         if due not in self.armed:
@@ -121,17 +121,17 @@ class _Deliveries:
             loop.call_at(heap[0][0], self._fire, heap[0][0])
 
 
-_SCHEDULERS: weakref.WeakKeyDictionary[asyncio.AbstractEventLoop, _Deliveries] = weakref.WeakKeyDictionary()
+_SCHEDULERS: weakref.WeakKeyDictionary[asyncio.AbstractEventLoop, Deliveries] = weakref.WeakKeyDictionary()
 
 
-def _deliveries(loop: asyncio.AbstractEventLoop) -> _Deliveries:
+def deliveries_on(loop: asyncio.AbstractEventLoop) -> Deliveries:
     found = _SCHEDULERS.get(loop)
     if found is None:
-        found = _SCHEDULERS[loop] = _Deliveries(loop)
+        found = _SCHEDULERS[loop] = Deliveries(loop)
     return found
 
 
-class _Wire:
+class Wire:
     """One transmitter's (or the shared half-duplex medium's) occupancy."""
 
     __slots__ = ("busy_until",)
