@@ -15,9 +15,13 @@ Mat3 = tuple[float, float, float, float, float, float, float, float, float]
 
 IDENTITY: Mat3 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 
-# Below this angle a (rad) the coefficients A = sin a / a, B = (1 − cos a)/a² (and the section coefficients of
-# aet_rt.kinematics.tip_kinematics) take their Taylor series instead of the closed form, whose differences of
-# nearly equal numbers lose digits as a → 0.
+# Below this angle a (rad) the coefficients A = sin a / a, B = (1 − cos a)/a², C = (a − sin a)/a³ (and the
+# section's B₁, S₁ in aet_rt.kinematics.tip_kinematics) take their Taylor series through a⁴ instead of the closed
+# form, whose differences of nearly equal numbers lose digits as a → 0 (1 − cos a of a = 1e-3 keeps ~10 of 16).
+# The series alternate with decreasing terms, so the error is below the first term left out, a⁶/5040 for A,
+# a⁶/40320 for B, a⁶/362880 for C, a⁶/453600 for B₁, a⁶/45360 for S₁: at most 2e-22 at a = 1e-3, far below the
+# 1.1e-16 of rounding A (≈ 1) or B (≈ 1/2) to a double. Through a² only, the first term left out, a⁴/120 in A, is
+# 8e-15 at the cut-off: 75 roundings.
 SERIES_BELOW = 1e-3
 
 
@@ -63,7 +67,8 @@ def exp_rotation(x: float, y: float, z: float) -> Mat3:
     """exp([v]×) = I + A[v]× + B[v]×² (Rodrigues), with the series of A and B below :data:`SERIES_BELOW`."""
     a2 = x * x + y * y + z * z
     if a2 < SERIES_BELOW * SERIES_BELOW:
-        A, B = 1.0 - a2 / 6.0, 0.5 - a2 / 24.0
+        a4 = a2 * a2
+        A, B = 1.0 - a2 / 6.0 + a4 / 120.0, 0.5 - a2 / 24.0 + a4 / 720.0
     else:
         a = math.sqrt(a2)
         A, B = math.sin(a) / a, (1.0 - math.cos(a)) / a2

@@ -20,9 +20,10 @@ def abc_coefficients(a: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]
     small = a < SERIES_BELOW
     safe = np.where(small, 1.0, a)
     a2 = a * a
-    A = np.where(small, 1.0 - a2 / 6.0, np.sin(safe) / safe)
-    B = np.where(small, 0.5 - a2 / 24.0, (1.0 - np.cos(safe)) / (safe * safe))
-    C = np.where(small, 1.0 / 6.0 - a2 / 120.0, (safe - np.sin(safe)) / (safe**3))
+    a4 = a2 * a2  # the series through a⁴, as the float forms (mat3.SERIES_BELOW: their remainder)
+    A = np.where(small, 1.0 - a2 / 6.0 + a4 / 120.0, np.sin(safe) / safe)
+    B = np.where(small, 0.5 - a2 / 24.0 + a4 / 720.0, (1.0 - np.cos(safe)) / (safe * safe))
+    C = np.where(small, 1.0 / 6.0 - a2 / 120.0 + a4 / 5040.0, (safe - np.sin(safe)) / (safe**3))
     return A, B, C
 
 

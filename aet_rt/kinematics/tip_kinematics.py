@@ -15,8 +15,10 @@ from aet_rt.kinematics.mat3 import IDENTITY, SERIES_BELOW, Mat3, Vec3, mat_mul, 
 def section_coefficients(wx: float, wy: float) -> tuple[float, float, float, float, float, float]:
     """a², A, B, C, B₁, S₁ of one section."""
     a2 = wx * wx + wy * wy
-    if a2 < SERIES_BELOW * SERIES_BELOW:
-        return (a2, 1 - a2 / 6, 0.5 - a2 / 24, 1 / 6 - a2 / 120, -1 / 12 + a2 / 180, -1 / 3 + a2 / 30)
+    if a2 < SERIES_BELOW * SERIES_BELOW:  # through a⁴: see SERIES_BELOW for the remainder
+        a4 = a2 * a2
+        return (a2, 1 - a2 / 6 + a4 / 120, 0.5 - a2 / 24 + a4 / 720, 1 / 6 - a2 / 120 + a4 / 5040,
+                -1 / 12 + a2 / 180 - a4 / 6720, -1 / 3 + a2 / 30 - a4 / 840)  # fmt: skip
     a = math.sqrt(a2)
     s, c = math.sin(a), math.cos(a)
     A = s / a
