@@ -1,7 +1,7 @@
 """Vectorised forward kinematics of the three-section PCC arm in the base frame B (docs/arm-model.md).
 
 Everything takes the configuration ``w`` of shape (..., 3, 2) and section lengths ``L`` of shape (3,), and works on
-any batch shape. The scalar, allocation-free twin used inside the IK loop is :mod:`aet_rt.kinematics.fast`.
+any batch shape. The scalar, allocation-free twin used inside the IK loop is :mod:`aet_rt.kinematics.tip_kinematics`.
 """
 
 from __future__ import annotations

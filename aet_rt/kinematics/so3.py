@@ -9,20 +9,21 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-FloatArray = NDArray[np.float64]
+from aet_rt.kinematics.mat3 import SERIES_BELOW as SERIES_BELOW  # one small-angle rule for arrays and floats
 
-SERIES_BELOW = 1e-3
+FloatArray = NDArray[np.float64]
 
 
 def abc_coefficients(a: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """A = sin a / a, B = (1 − cos a)/a², C = (a − sin a)/a³, with their series below 1e-3 rad."""
+    """A = sin a / a, B = (1 − cos a)/a², C = (a − sin a)/a³, with their series below SERIES_BELOW."""
     a = np.asarray(a, dtype=np.float64)
     small = a < SERIES_BELOW
     safe = np.where(small, 1.0, a)
     a2 = a * a
-    A = np.where(small, 1.0 - a2 / 6.0, np.sin(safe) / safe)
-    B = np.where(small, 0.5 - a2 / 24.0, (1.0 - np.cos(safe)) / (safe * safe))
-    C = np.where(small, 1.0 / 6.0 - a2 / 120.0, (safe - np.sin(safe)) / (safe**3))
+    a4 = a2 * a2  # the series through a⁴, as the float forms (mat3.SERIES_BELOW: their remainder)
+    A = np.where(small, 1.0 - a2 / 6.0 + a4 / 120.0, np.sin(safe) / safe)
+    B = np.where(small, 0.5 - a2 / 24.0 + a4 / 720.0, (1.0 - np.cos(safe)) / (safe * safe))
+    C = np.where(small, 1.0 / 6.0 - a2 / 120.0 + a4 / 5040.0, (safe - np.sin(safe)) / (safe**3))
     return A, B, C
 
 
