@@ -23,7 +23,8 @@ from aet_rt.control.modes import ArmMode, ModeMachine, VehicleMode
 from aet_rt.control.uav import HoverThrustEstimator, UavGains, UavPositionController
 from aet_rt.control.uav import UavSetpoint as ControlSetpoint
 from aet_rt.devices.servo_model import motor_order
-from aet_rt.estimation import AttitudeEkf, VelocityKf, world_acceleration, world_acceleration_q
+from aet_rt.estimation import VelocityKf, world_acceleration, world_acceleration_q
+from aet_rt.estimation.attitude_filter import attitude_filter
 from aet_rt.kinematics.model import ArmModel
 from aet_rt.kinematics.shape import ArmShape as KinShape
 from aet_rt.runtime import TaskContext, TaskSpec
@@ -139,7 +140,7 @@ class VehicleLoops:
         self.hover = HoverThrustEstimator(initial=uav.hover_thrust)
         self.position_ctrl = UavPositionController(uav_gains(cfg), self.hover)
         self.arm_ff = ArmFeedForwardLoop(self.arm, SIM_ARM_RESPONSE, board_model(cfg))
-        self.ekf = AttitudeEkf()
+        self.ekf = attitude_filter(cfg.estimation.attitude.implementation, cfg.loops.ekf.rate_hz)
         self.velocity = VelocityKf()
         self.desired_shape: KinShape = KinShape(np.zeros((3, 2)))
         self.disk_target: tuple[int, float, float] | None = None  # (disk 0-based, pitch, roll) for attitude hold

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 
 from aet_rt.config.devices import DevicesConfig, ImuProtocol, MotorAxis, devices_of
 from aet_rt.config.errors import ConfigIssue
+from aet_rt.config.estimation import FILTERPY_EKF_BUDGET_US
 from aet_rt.config.links import LinkKind, parse_link
 from aet_rt.config.loops import TASK_NAMES, LoopsConfig, exact_divider, nearest_rates
 from aet_rt.config.wire import mavlink_message_names
@@ -276,11 +277,24 @@ def _hil_issues(cfg: AetConfig) -> list[ConfigIssue]:
     return out
 
 
+def _estimation_issues(cfg: AetConfig) -> list[ConfigIssue]:
+    budget = cfg.loops.ekf.budget_us
+    if cfg.estimation.attitude.implementation != "filterpy" or budget >= FILTERPY_EKF_BUDGET_US:
+        return []
+    return [
+        ConfigIssue(
+            "loops.ekf.budget_us",
+            f"{budget:g} µs is below what the filterpy EKF takes per run ({FILTERPY_EKF_BUDGET_US:g} µs): give the ekf "
+            "task that budget and a rate the task table can hold (e.g. 250 Hz, configs/sim_filterpy.yaml)",
+        )
+    ]
+
+
 def cross_field_issues(cfg: AetConfig) -> list[ConfigIssue]:
     if cfg.devices is None:
-        return _loop_issues(cfg.loops)
+        return _loop_issues(cfg.loops) + _estimation_issues(cfg)
     dev = cfg.devices
     issues = _servo_issues(dev) + _imu_issues(dev) + _link_sharing_issues(dev) + _mavlink_name_issues(dev)
-    issues += _loop_issues(cfg.loops) + _timeout_issues(cfg) + _sim_issues(cfg)
+    issues += _loop_issues(cfg.loops) + _estimation_issues(cfg) + _timeout_issues(cfg) + _sim_issues(cfg)
     return issues
 

@@ -14,6 +14,7 @@ from aet_rt.config.checks import cross_field_issues
 from aet_rt.config.control import ControlConfig
 from aet_rt.config.devices import DevicesConfig
 from aet_rt.config.errors import ConfigError
+from aet_rt.config.estimation import EstimationConfig
 from aet_rt.config.failsafes import FailsafesConfig, LoggingConfig
 from aet_rt.config.loops import LoopsConfig
 from aet_rt.config.sim import HilConfig, SimConfig
@@ -25,6 +26,7 @@ class AetConfig(ConfigModel):
     devices: DevicesConfig | None = None  # None: a vehicle-only file (geometry, limits, calibration)
     loops: LoopsConfig = LoopsConfig()
     control: ControlConfig = ControlConfig()
+    estimation: EstimationConfig = EstimationConfig()
     failsafes: FailsafesConfig = FailsafesConfig()
     logging: LoggingConfig = LoggingConfig()
     sim: SimConfig | None = None

@@ -43,6 +43,7 @@ _RESTART = [
     (r".*\.(id|system_id|component_id|target_\w+|source_\w+|modbus_address|disk|section|axis)", "device identity"),
     (r".*(rate_hz|_hz|message_intervals\..*|outgoing\..*|phase|priority)", "rate or schedule"),
     (r"devices\.flight_board\.signing\..*", "link signing"),
+    (r"estimation\..*", "estimator implementation"),
 ]
 
 

@@ -1,7 +1,8 @@
 """State estimation: pure numpy filters, no event loop (each is wrapped as a scheduler task elsewhere).
 
 * :class:`AttitudeEkf` — 1 kHz quaternion + gyro-bias EKF of the UAV (accelerometer / magnetometer / yaw updates,
-  Mahalanobis gating, health); :class:`FilterpyAttitudeEkf` is its filterpy reference.
+  Mahalanobis gating, health); :class:`FilterpyAttitudeEkf` runs the same model on filterpy, selectable in the
+  runtime (:func:`~aet_rt.estimation.attitude_filter.attitude_filter`) and the form the tests check it against.
 * :class:`VelocityKf` — world-frame velocity/position from acceleration and delayed LiDAR-inertial odometry.
 * :class:`EndDiskFilter` — per end disk, gravity direction from the WitMotion IMU and the shape model.
 """
@@ -31,7 +32,7 @@ if TYPE_CHECKING:
 
 
 def __getattr__(name: str) -> object:
-    # filterpy imports scipy.stats (~1-2 s of start-up): only the tests and benchmarks need the reference filter
+    # filterpy imports scipy.stats (seconds of start-up): imported only where the filterpy form is asked for
     if name == "FilterpyAttitudeEkf":
         from aet_rt.estimation.attitude_reference import FilterpyAttitudeEkf
 

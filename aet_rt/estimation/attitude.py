@@ -8,9 +8,10 @@ the estimate can be trusted (finite, covariance bounded, not rejecting everythin
 Frames (KINEMATICS.md §1): body V = x forward, y left, z up; world I = z up. The flight board's FRD readings are
 turned into V by the driver before they reach this filter.
 
-The hot path is hand-written numpy: filterpy's ``ExtendedKalmanFilter`` was measured slower than the 80 µs step
-goal (its update copies and deep-copies on every call); :class:`FilterpyAttitudeEkf` runs the same model on
-filterpy and the tests check the two agree.
+The hot path is hand-written numpy: filterpy's ``ExtendedKalmanFilter`` cannot hold 1 kHz (its update copies
+and deep-copies on every call). :class:`~aet_rt.estimation.attitude_reference.FilterpyAttitudeEkf` runs the same
+model on filterpy, selectable with ``estimation.attitude.implementation: filterpy`` at a lower rate, and the
+tests check the two agree.
 """
 
 from __future__ import annotations
@@ -186,14 +187,7 @@ class AttitudeEkf:
         self.P = P
 
     def _count_tick(self, dt: float) -> None:
-        st = self.stats
-        st.predictions += 1
-        nominal = self.config.nominal_dt
-        if dt > 1.5 * nominal:
-            st.late_ticks += 1
-            st.missed_ticks += max(0, round(dt / nominal) - 1)
-        if dt > self.config.max_dt:
-            st.long_gaps += 1
+        if count_tick(self.stats, self.config, dt):
             self._gap = True
 
     # ---------------------------------------------------------------- updates
@@ -348,18 +342,37 @@ class AttitudeEkf:
 
     @property
     def health(self) -> EkfHealth:
-        reasons = []
-        if not (np.isfinite(self.x).all() and np.isfinite(self.P).all()):
-            reasons.append("not finite")
-        else:
-            C = self.error_covariance()
-            if math.sqrt(max(C[0, 0], C[1, 1], 0.0)) > self.config.max_attitude_sigma:
-                reasons.append("roll/pitch covariance above bound")
-        if self.stats.consecutive_rejections >= self.config.max_consecutive_rejections:
-            reasons.append("consecutive rejections")
-        if self._gap:
-            reasons.append("long prediction gap")
-        return EkfHealth(not reasons, tuple(reasons))
+        return ekf_health(self.x, self.P, self.stats, self.config, self._gap)
+
+
+def count_tick(stats: EkfStats, config: AttitudeEkfConfig, dt: float) -> bool:
+    """Count one prediction over ``dt`` (late, missed ticks); True when it was a long gap (the filter is then
+    unhealthy until its next accepted update)."""
+    stats.predictions += 1
+    nominal = config.nominal_dt
+    if dt > 1.5 * nominal:
+        stats.late_ticks += 1
+        stats.missed_ticks += max(0, round(dt / nominal) - 1)
+    if dt > config.max_dt:
+        stats.long_gaps += 1
+        return True
+    return False
+
+
+def ekf_health(x: FloatArray, P: FloatArray, stats: EkfStats, config: AttitudeEkfConfig, gap: bool) -> EkfHealth:
+    """Whether an attitude estimate (state ``x``, covariance ``P``) can be trusted, and if not why."""
+    reasons = []
+    if not (np.isfinite(x).all() and np.isfinite(P).all()):
+        reasons.append("not finite")
+    else:
+        C = attitude_covariance(x[:4], P)
+        if math.sqrt(max(C[0, 0], C[1, 1], 0.0)) > config.max_attitude_sigma:
+            reasons.append("roll/pitch covariance above bound")
+    if stats.consecutive_rejections >= config.max_consecutive_rejections:
+        reasons.append("consecutive rejections")
+    if gap:
+        reasons.append("long prediction gap")
+    return EkfHealth(not reasons, tuple(reasons))
 
 
 def _scratch(initial: FloatArray) -> tuple[FloatArray, memoryview]:

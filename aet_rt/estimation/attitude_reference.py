@@ -1,7 +1,10 @@
-"""The attitude EKF on filterpy's ``ExtendedKalmanFilter``: the reference the numpy hot path is checked against.
+"""The attitude EKF on filterpy's ``ExtendedKalmanFilter``: the documented alternative to :class:`AttitudeEkf`.
 
-Same model (:mod:`aet_rt.estimation.attitude_model`), same gating; filterpy does the covariance algebra (Joseph
-form). Used by tests and ``tools/bench/estimation.py``; too slow for the 1 kHz loop (see the benchmark).
+Same model (:mod:`aet_rt.estimation.attitude_model`), same gating, same counters and health; filterpy does the
+covariance algebra (Joseph form). The runtime runs it with ``estimation.attitude.implementation: filterpy``, at
+the lower ekf rate the config checks ask for (a run costs several times the numpy filter's, too much for 1 kHz);
+the tests check the numpy filter against it. It corrects with the accelerometer only (what the runtime feeds),
+and unlike :class:`AttitudeEkf` it never re-aligns after a run of rejections: it stays flagged unhealthy.
 """
 
 from __future__ import annotations
@@ -10,8 +13,10 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 from numpy.typing import ArrayLike
 
+from aet_rt.estimation import _checks
 from aet_rt.estimation import attitude_model as model
-from aet_rt.estimation.attitude import AttitudeEkfConfig
+from aet_rt.estimation.attitude import AttitudeEkfConfig, EkfHealth, EkfStats, count_tick, ekf_health
+from aet_rt.estimation.errors import EstimatorInputError, EstimatorTimeError
 from aet_rt.kinematics.so3 import FloatArray
 
 
@@ -27,20 +32,24 @@ class _QuaternionEkf(ExtendedKalmanFilter):  # type: ignore[misc]
 
 
 class FilterpyAttitudeEkf:
-    """Reference implementation; ``step`` / ``predict`` / ``update_accel`` mirror :class:`AttitudeEkf`."""
+    """``predict`` / ``predict_checked`` / ``update_accel`` / ``step`` and the outputs of :class:`AttitudeEkf`."""
 
     def __init__(self, config: AttitudeEkfConfig | None = None, q0: ArrayLike = (1.0, 0.0, 0.0, 0.0)) -> None:
         self.config = cfg = config or AttitudeEkfConfig()
         self.ekf = _QuaternionEkf()
-        q = np.asarray(q0, dtype=np.float64)
-        self.ekf.x = np.concatenate([q / np.linalg.norm(q), np.zeros(3)])
+        q = _checks.vector("q0", q0, 4)
+        norm = float(np.linalg.norm(q))
+        if norm < 0.5:
+            raise EstimatorInputError("q0", q0, "must be a unit quaternion (w, x, y, z)")
+        self.ekf.x = np.concatenate([q / norm, np.zeros(3)])
         P = np.zeros((7, 7))
         P[:4, :4] = 0.25 * cfg.initial_attitude_sigma**2 * (np.eye(4) - np.outer(self.ekf.x[:4], self.ekf.x[:4]))
         P[4:, 4:] = cfg.initial_bias_sigma**2 * np.eye(3)
         self.ekf.P = P
         self.ekf.R = cfg.accel_direction_noise**2 * np.eye(3)
         self.t: float | None = None
-        self.rejected = 0
+        self.stats = EkfStats()
+        self._gap = False
 
     @property
     def x(self) -> FloatArray:
@@ -53,36 +62,76 @@ class FilterpyAttitudeEkf:
         return out
 
     def predict(self, t: float, gyro: ArrayLike) -> None:
+        """Propagate to time ``t`` (s) with the body rate ``gyro`` (rad/s). The first call only sets the time."""
+        gx, gy, gz = _checks.vec3("gyro", gyro)
+        self.predict_checked(_checks.scalar("t", t), gx, gy, gz)
+
+    def predict_checked(self, t: float, gx: float, gy: float, gz: float) -> None:
+        """:meth:`predict` for finite Python floats the caller has checked."""
         if self.t is None:
             self.t = t
             return
         dt = t - self.t
-        self.t = t
-        if dt <= 0.0:
+        if dt < 0.0:
+            raise EstimatorTimeError("t", t, self.t)
+        if dt == 0.0:
             return
+        self.t = t
+        if count_tick(self.stats, self.config, dt):
+            self._gap = True
         cfg = self.config
-        x_next, F = model.transition(self.ekf.x, np.asarray(gyro, dtype=np.float64), dt)
+        x_next, F = model.transition(self.ekf.x, np.array((gx, gy, gz)), dt)
         self.ekf.F = F
         self.ekf.Q = model.process_noise(self.ekf.x[:4], dt, cfg.gyro_noise, cfg.gyro_bias_walk)
         self.ekf.next_x = x_next
         self.ekf.predict()
 
     def update_accel(self, accel: ArrayLike) -> bool:
-        a = np.asarray(accel, dtype=np.float64)
+        """Correct roll/pitch from the specific force (m/s², body frame). Returns whether it was accepted."""
+        a = np.array(_checks.vec3("accel", accel))
         norm = float(np.linalg.norm(a))
+        st = self.stats
         if abs(norm / self.config.gravity - 1.0) > self.config.accel_dynamic_tolerance:
+            st.rejected["dynamic"] += 1
             return False
         z = a / norm
         H = model.gravity_H(self.ekf.x)
         S = H @ self.ekf.P @ H.T + self.ekf.R
         y = z - model.gravity_h(self.ekf.x)
-        if float(y @ np.linalg.solve(S, y)) > self.config.gate_chi2_3:
-            self.rejected += 1
+        if not float(y @ np.linalg.solve(S, y)) <= self.config.gate_chi2_3:  # NaN fails too
+            st.rejected["accel"] += 1
+            st.consecutive["accel"] += 1
             return False
         self.ekf.update(z, model.gravity_H, model.gravity_h)
         self.ekf.x = np.concatenate([self.ekf.x[:4] / np.linalg.norm(self.ekf.x[:4]), self.ekf.x[4:]])
+        st.accepted["accel"] += 1
+        st.consecutive["accel"] = 0
+        self._gap = False
         return True
 
     def step(self, t: float, gyro: ArrayLike, accel: ArrayLike) -> bool:
         self.predict(t, gyro)
         return self.update_accel(accel)
+
+    @property
+    def quaternion(self) -> FloatArray:
+        """(w, x, y, z), body → world."""
+        out: FloatArray = self.ekf.x[:4].copy()
+        return out
+
+    @property
+    def rotation(self) -> FloatArray:
+        return model.rotation_matrix(self.ekf.x[:4])
+
+    @property
+    def gyro_bias(self) -> FloatArray:
+        out: FloatArray = self.ekf.x[4:].copy()
+        return out
+
+    def error_covariance(self) -> FloatArray:
+        """Covariance (6×6) of (body-frame rotation error, bias error)."""
+        return model.attitude_covariance(self.ekf.x[:4], self.ekf.P)
+
+    @property
+    def health(self) -> EkfHealth:
+        return ekf_health(self.ekf.x, self.ekf.P, self.stats, self.config, self._gap)

@@ -138,6 +138,7 @@ def test_stale_plan_refused(tmp_path: Path, holder: ConfigHolder) -> None:
         ("loops.master_hz", ChangeKind.RESTART),
         ("logging.file", ChangeKind.RESTART),
         ("devices.flight_board.message_intervals.RAW_IMU", ChangeKind.RESTART),
+        ("estimation.attitude.implementation", ChangeKind.RESTART),
     ],
 )
 def test_classification(path: str, kind: ChangeKind) -> None:

@@ -1,4 +1,4 @@
-"""AttitudeEkf: model Jacobians, agreement with the filterpy reference, convergence, NEES, gating, health."""
+"""AttitudeEkf: model Jacobians, convergence, NEES, gating, health (its other forms: tests/oracles)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,6 @@ from aet_rt.estimation import (
     AttitudeEkfConfig,
     EstimatorInputError,
     EstimatorTimeError,
-    FilterpyAttitudeEkf,
 )
 from aet_rt.estimation import attitude_model as model
 
@@ -101,23 +100,6 @@ class Truth:
 
 def error6(ekf: AttitudeEkf, truth: Truth) -> np.ndarray:
     return np.concatenate([model.attitude_error(truth.x[:4], ekf.x[:4]), truth.x[4:] - ekf.x[4:]])
-
-
-def test_numpy_hot_path_agrees_with_filterpy_reference() -> None:
-    cfg = AttitudeEkfConfig()
-    truth = Truth(2, cfg)
-    q0 = Rotation.from_euler("ZYX", [0.0, 0.2, -0.3]).as_quat()
-    fast = AttitudeEkf(cfg, q0=(q0[3], *q0[:3]))
-    ref = FilterpyAttitudeEkf(cfg, q0=(q0[3], *q0[:3]))
-    rng = np.random.default_rng(3)
-    for k in range(1500):
-        t, gyro, accel = truth.tick()
-        if k % 97 == 0:  # an outlier both must gate out
-            accel = G * np.array([1.0, 0.0, 0.0]) + rng.normal(0, 0.1, 3)
-        assert fast.step(t, gyro, accel) == ref.step(t, gyro, accel)
-    assert np.allclose(fast.x, ref.x, atol=1e-10)
-    assert np.allclose(fast.P, ref.P, atol=1e-12)
-    assert fast.stats.rejected["accel"] == ref.rejected > 0
 
 
 def test_converges_from_a_large_roll_pitch_error() -> None:
@@ -281,66 +263,6 @@ def test_first_yaw_fixes_the_heading_and_a_lost_tilt_is_reacquired() -> None:
     assert ekf.stats.realignments["accel"] == 1
     assert float(angle_between(ekf.gravity_direction, up)) < 1e-6
     assert ekf.health.healthy
-
-
-def test_rotation_matrix_on_python_floats_equals_the_numpy_scalar_form_bit_for_bit() -> None:
-    from aet_rt.estimation.attitude_model import rotation_matrix
-
-    rng = np.random.default_rng(11)
-    for q in rng.normal(size=(200, 4)):
-        q = q / np.linalg.norm(q)
-        w, x, y, z = q  # numpy scalars: the form before the fast path
-        ref = np.array([
-            [w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z],
-        ])
-        assert np.array_equal(rotation_matrix(q), ref)
-        assert np.array_equal(rotation_matrix(tuple(q.tolist())), ref)
-
-
-def _reference_predict_P(x: np.ndarray, P: np.ndarray, gyro: np.ndarray, dt: float, qg: float, qb: float) -> np.ndarray:
-    """The covariance step as written before the template fast path (flat np.fromiter of F and Q)."""
-    w, qx, qy, qz, bx, by, bz = x.tolist()
-    gx, gy, gz = gyro.tolist()
-    ax, ay, az = (gx - bx) * dt, (gy - by) * dt, (gz - bz) * dt
-    angle = math.sqrt(ax * ax + ay * ay + az * az)
-    c = math.cos(0.5 * angle)
-    s = 0.5 if angle < 1e-9 else math.sin(0.5 * angle) / angle
-    sx, sy, sz = s * ax, s * ay, s * az
-    h = -0.5 * dt
-    F = np.fromiter((
-        c, -sx, -sy, -sz, -h * qx, -h * qy, -h * qz, sx, c, sz, -sy, h * w, -h * qz, h * qy,
-        sy, -sz, c, sx, h * qz, h * w, -h * qx, sz, sy, -sx, c, -h * qy, h * qx, h * w,
-        0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0,
-    ), np.float64, 49).reshape(7, 7)
-    k, b = qg * dt, qb * dt
-    Q = np.fromiter((
-        k * (1 - w * w), -k * w * qx, -k * w * qy, -k * w * qz, 0.0, 0.0, 0.0,
-        -k * qx * w, k * (1 - qx * qx), -k * qx * qy, -k * qx * qz, 0.0, 0.0, 0.0,
-        -k * qy * w, -k * qy * qx, k * (1 - qy * qy), -k * qy * qz, 0.0, 0.0, 0.0,
-        -k * qz * w, -k * qz * qx, -k * qz * qy, k * (1 - qz * qz), 0.0, 0.0, 0.0,
-        0.0, 0.0, 0.0, 0.0, b, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, b, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, b,
-    ), np.float64, 49).reshape(7, 7)
-    return np.dot(np.dot(F, P), F.T) + Q
-
-
-def test_predict_covariance_equals_the_flat_fromiter_form_bit_for_bit() -> None:
-    rng = np.random.default_rng(8)
-    ekf = AttitudeEkf()
-    ekf.predict(0.0, np.zeros(3))
-    t = 0.0
-    for _ in range(300):
-        dt = 1e-3 + float(rng.uniform(-2e-4, 8e-4))
-        gyro = rng.normal(0.0, 0.8, 3)
-        x0, P0, t0 = ekf.x.copy(), ekf.P.copy(), t
-        t += dt
-        ekf.predict(t, gyro)
-        want = _reference_predict_P(x0, P0, gyro, t - t0, ekf._qg, ekf._qb)  # the dt the filter sees
-        if ekf.stats.predictions % 64 == 0:  # the periodic re-symmetrisation
-            want = 0.5 * (want + want.T)
-        assert np.array_equal(ekf.P, want)
-        ekf.update_accel(9.80665 * np.array([0.0, 0.0, 1.0]) + rng.normal(0.0, 0.3, 3))
 
 
 def test_predict_checked_equals_predict_bit_for_bit() -> None:
