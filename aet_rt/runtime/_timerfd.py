@@ -60,12 +60,3 @@ def arm_absolute(fd: int, first_ns: int, period_ns: int) -> None:
     if _libc().timerfd_settime(fd, _TFD_TIMER_ABSTIME, ctypes.byref(spec), None) != 0:
         err = ctypes.get_errno()
         raise TickSourceError(err, f"timerfd_settime: {os.strerror(err)}")
-
-
-def read_expirations(fd: int) -> int:
-    """Expirations since the last read (0 if none: a spurious wake-up)."""
-    try:
-        data = os.read(fd, 8)
-    except BlockingIOError:
-        return 0
-    return int.from_bytes(data, sys.byteorder)

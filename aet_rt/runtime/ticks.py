@@ -91,7 +91,8 @@ class TimerfdTick:
         self._fd, self._loop, self._index = fd, loop, -1
 
     def _on_readable(self, fd: int, on_tick: OnTick) -> None:
-        # _timerfd.read_expirations inlined: this runs 1000 times a second, in cold caches
+        # the expirations since the last read (a spurious wake-up reads none): this runs 1000 times a second,
+        # in cold caches, so the read is written here rather than called
         try:
             n = int.from_bytes(os.read(fd, 8), _BYTEORDER)
         except BlockingIOError:
@@ -144,16 +145,13 @@ class VirtualTick:
         self._loop, self._first, self._index, self._on_tick = loop, first, -1, on_tick
         self._handle = loop.call_at(first, self._fire)
 
-    def _grid_index(self, now: float) -> int:
-        # The small slack absorbs float error of (first + k·period - first) / period landing just below k.
-        return math.floor((now - self._first) / self._period + 1e-6)
-
     def _fire(self) -> None:
         loop, on_tick = self._loop, self._on_tick
         if loop is None or on_tick is None:
             return
         last = self._index
-        # _grid_index inlined (once a virtual tick); the same arithmetic
+        # the grid index of now; the small slack absorbs float error of (first + k·period − first) / period
+        # landing just below k
         index = math.floor((loop.time() - self._first) / self._period + 1e-6)
         if index <= last:
             index = last + 1
