@@ -1,9 +1,10 @@
 """The attitude EKF's model: quaternion kinematics, measurement functions and their Jacobians.
 
 State x = (q_w, q_x, q_y, q_z, b_x, b_y, b_z): the unit quaternion rotating UAV body vectors (V, x forward,
-y left, z up) into the world (I, z up), scalar first, and the gyro bias (rad/s). These functions are written
-plainly for the filterpy reference and the tests; :class:`~aet_rt.estimation.AttitudeEkf` inlines the same
-algebra in its hot path.
+y left, z up) into the world (I, z up), scalar first, and the gyro bias (rad/s). The filterpy EKF
+(:mod:`aet_rt.estimation.attitude_reference`) runs on these functions as written;
+:class:`~aet_rt.estimation.AttitudeEkf` uses the output and covariance ones and writes the prediction and
+accelerometer algebra out in its hot path (the tests check the two filters agree).
 """
 
 from __future__ import annotations

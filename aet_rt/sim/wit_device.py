@@ -353,7 +353,8 @@ class WitDevice:
 
     def _store(self, s: ImuSample) -> None:
         """Mirror the outputs into the data registers (READADDR and Modbus reads return these): each value in LSB,
-        rounded, saturated to int16, stored as a word (_word16 once, inlined: one loop over 14 words)."""
+        rounded, saturated to int16, stored as a word, in one loop over the 14 words (the plain form it is checked
+        against: tests/oracles/wit_registers.py)."""
         regs = self._registers
         a, g, q = s.acc_g, s.gyro_dps, s.quaternion_wxyz
         r, p, y = (((v + 180.0) % 360.0 - 180.0) / _ANGLE_LSB_DEG for v in s.angles_deg)
