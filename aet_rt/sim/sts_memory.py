@@ -159,7 +159,7 @@ class ServoMemory:
 
     def get(self, name: str) -> int:
         address, end, _, bit, _, _ = _LAYOUT[name]
-        word = int.from_bytes(self.live[address:end], "little")  # decode_raw, inlined
+        word = int.from_bytes(self.live[address:end], "little")  # decode_raw on the layout (tests/oracles)
         if bit is not None and word >> bit & 1:
             return -(word & ~(1 << bit))
         return word
@@ -167,23 +167,10 @@ class ServoMemory:
     def set(self, name: str, value: int) -> None:
         """Set a register's live value (the firmware's own updates: present values, status), saturating."""
         address, end, size, bit, lo, hi = _LAYOUT[name]
-        value = max(lo, min(hi, int(value)))  # encode_register, inlined
+        value = max(lo, min(hi, int(value)))  # encode_register on the layout (tests/oracles)
         if bit is not None and value < 0:
             value = (1 << bit) | -value
         self.live[address:end] = value.to_bytes(size, "little")
-
-    def set_many(self, names: tuple[str, ...], values: tuple[int, ...]) -> None:
-        """:meth:`set` for several registers at once (the present values, pulled at every status read)."""
-        live, layout = self.live, _LAYOUT
-        for name, value in zip(names, values, strict=True):
-            address, end, size, bit, lo, hi = layout[name]
-            if value < lo:
-                value = lo
-            elif value > hi:
-                value = hi
-            if value < 0 and bit is not None:
-                value = (1 << bit) | -value
-            live[address:end] = value.to_bytes(size, "little")
 
     def read(self, address: int, length: int) -> bytes:
         return bytes(self.live[address : address + length]).ljust(length, b"\x00")

@@ -7,6 +7,8 @@ Bit for bit unless a test says otherwise, and why:
 - :mod:`tests.oracles.ticks`: a timerfd's expiration count and the grid index, which the tick sources compute in
   their wake-up paths.
 - :mod:`tests.oracles.wit_registers`: the WitMotion emulator's data-register words.
+- ``test_sts_memory_forms``: the STS emulator's register get/set against the table's codecs (decode_raw,
+  encode_register, production functions that serve as the readable form).
 
 Elsewhere: the vectorised FK, aet_rt/kinematics/fk.py, is production (the arm model's batch poses, COM and
 Jacobian, used by the attitude-hold task); the scalar FK is checked against it in tests/kinematics/test_fk.py.
