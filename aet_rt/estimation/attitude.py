@@ -146,7 +146,8 @@ class AttitudeEkf:
         if dt == 0.0:
             return
         self.t = t
-        self._count_tick(dt)
+        if count_tick(self.stats, self.config, dt):
+            self._gap = True
         w, qx, qy, qz, bx, by, bz = self.x.tolist()
         ax, ay, az = (gx - bx) * dt, (gy - by) * dt, (gz - bz) * dt
         angle = math.sqrt(ax * ax + ay * ay + az * az)
@@ -185,10 +186,6 @@ class AttitudeEkf:
         if self.stats.predictions % 64 == 0:  # rounding makes P drift from symmetry, slowly: fix it now and then
             P = 0.5 * (P + P.T)
         self.P = P
-
-    def _count_tick(self, dt: float) -> None:
-        if count_tick(self.stats, self.config, dt):
-            self._gap = True
 
     # ---------------------------------------------------------------- updates
     def update_accel(self, accel: ArrayLike) -> bool:
