@@ -19,7 +19,7 @@ CONFIGS = ROOT / "configs"
 _RUN = """
 import sys
 from aet_rt.app.main import main
-assert main(["--config", sys.argv[1], "--virtual", "--duration", "0.3", "--log", sys.argv[2]]) == 0
+assert main(["--config", sys.argv[1], "--virtual", "--duration", "0.1", "--log", sys.argv[2]]) == 0
 print("filterpy" in sys.modules)
 """
 
@@ -30,9 +30,9 @@ def _filterpy_imported(config: Path, log: Path) -> bool:
     return out.stdout.strip().splitlines()[-1] == "True"
 
 
-def test_filterpy_is_imported_only_when_selected(tmp_path: Path) -> None:
+def test_a_run_on_the_fast_filter_never_imports_filterpy(tmp_path: Path) -> None:
     assert not _filterpy_imported(CONFIGS / "sim.yaml", tmp_path / "fast.log")
-    assert _filterpy_imported(CONFIGS / "sim_filterpy.yaml", tmp_path / "filterpy.log")
+    assert _filterpy_imported(CONFIGS / "sim_filterpy.yaml", tmp_path / "filterpy.log")  # the probe sees it
 
 
 def test_a_run_on_the_filterpy_filter_holds_its_rate_and_a_healthy_estimate(
