@@ -2,8 +2,9 @@
 
 Two runs that agree with each other prove only that the code repeats itself: a change of behaviour, or a seed that
 no longer reaches its generator, repeats too. So each determinism test hands what its fixed seed produced to
-``assert_stored(name, value)``, which compares the sha256 of ``canonical(value)`` (tests/golden/fingerprint.py:
-floats by their bits) with the entry ``name`` in ``seeded_runs.json`` beside this file. Each entry records the
+``assert_stored(name, value)``, which compares the sha256 of ``canonical(value, single=True)``
+(tests/golden/fingerprint.py: floats by the bits of their single-precision rounding, as the demo flight's state
+fields, since the last bits of a double differ between CPUs and with the order of an unchanged sum) with the entry ``name`` in ``seeded_runs.json`` beside this file. Each entry records the
 test that made it and the numpy/scipy/pymavlink versions it was made with; a mismatch names them.
 
 Regenerate, only in a commit that says why they changed (``make fingerprints`` does this and the demo flight)::
@@ -43,7 +44,7 @@ def _current_test() -> str:
 
 def assert_stored(name: str, value: Any) -> None:
     """``value`` hashes to the stored fingerprint ``name`` (or, with AET_REGEN_FINGERPRINTS=1, becomes it)."""
-    digest = hashlib.sha256(canonical(value)).hexdigest()
+    digest = hashlib.sha256(canonical(value, single=True)).hexdigest()
     entries = _load()
     if os.environ.get(REGEN_ENV) == "1":
         entries[name] = {"sha256": digest, "test": _current_test(), "libraries": library_versions()}
