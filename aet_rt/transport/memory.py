@@ -331,6 +331,12 @@ class MemoryLink:
         self.devices.append(endpoint)
         return endpoint
 
+    def fail(self, reason: str = "[Errno 5] Input/output error") -> None:
+        """The host's adapter is gone (a USB-serial adapter unplugged): its reads drain and raise
+        :class:`LinkClosed`, its writes raise, for good; the device ends hear nothing more."""
+        self.plugged = False
+        self.host._lost(reason)
+
     def unplug(self) -> None:
         """Link loss: every byte written or still on the wire vanishes until :meth:`replug`."""
         self.plugged = False

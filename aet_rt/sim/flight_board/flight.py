@@ -16,6 +16,7 @@ from typing import Protocol
 import numpy as np
 
 from aet_rt.sim.flight_board.ardupilot import GUID_OPTION_THRUST, PX4_TO_ARDUPILOT, ardupilot_value, climb_rate
+from aet_rt.sim.flight_board.battery import BatteryModel
 from aet_rt.sim.flight_board.control import (
     AttitudeController,
     AttitudeSetpoint,
@@ -116,6 +117,7 @@ class FlightCore:
         self._landed_since: float | None = None
         self._armed_at = 0.0
         self.motors = np.zeros(4)
+        self.battery = BatteryModel()
 
     # -- state -----------------------------------------------------------------------------------------------
 
@@ -238,6 +240,7 @@ class FlightCore:
     def tick(self, n: int, now: float) -> None:
         """One 1 kHz master tick: supervision and guidance at 200 Hz, the rate loop at 500 Hz."""
         if n % GUIDANCE_DIVIDER == 0:
+            self.battery.step(self._collective / self._hover_fraction(), self.armed, GUIDANCE_DIVIDER / TICK_HZ)
             self._supervise(now)
             if self.armed:
                 self._guidance(now, GUIDANCE_DIVIDER / TICK_HZ)

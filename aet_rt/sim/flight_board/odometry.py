@@ -41,6 +41,7 @@ class OdometryNoise:
 class OdometryFaults:
     output_lost: bool = False
     drop_fraction: float = 0.0
+    jump_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # added to the reported position (world ENU): a relocalisation
     rng: random.Random = field(default_factory=lambda: random.Random(1))
     dropped: int = 0
 
@@ -127,6 +128,8 @@ class OdometryEmulator:
         nz, sig = self._rng.standard_normal(12).tolist(), self.noise
         # Scalar 3-vector algebra: numpy's per-call overhead cost ~20× the arithmetic at 200 Hz.
         px, py, pz = (s.position_m - self.origin).tolist()
+        jx, jy, jz = self.faults.jump_m
+        px, py, pz = px + jx, py + jy, pz + jz
         lin, ang = sig.position_m, sig.attitude_rad
         position = (py + lin * nz[0], px + lin * nz[1], -pz + lin * nz[2])  # ENU → NED, then noise
         r = s.attitude.ravel().tolist()

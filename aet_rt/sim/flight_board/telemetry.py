@@ -176,9 +176,9 @@ class Telemetry:
         )
 
     def _sys_status(self, now: float) -> Any:
-        volts = self.info.battery_cells * 4.0
+        b = self.core.battery
         return D.MAVLink_sys_status_message(
-            _SENSORS, _SENSORS, _SENSORS, 250, round(volts * 1000), 1200 if self.core.armed else 50, 95,
+            _SENSORS, _SENSORS, _SENSORS, 250, round(b.voltage_v * 1000), round(b.current_a * 100), b.remaining_pct,
             0, 0, 0, 0, 0, 0,
         )  # fmt: skip
 
@@ -253,9 +253,11 @@ class Telemetry:
         return D.MAVLink_raw_imu_message(_us(now), *map(int, a), *map(int, g), *map(int, m), 0, 3500)
 
     def _battery_status(self, now: float) -> Any:
-        cells = [4000] * self.info.battery_cells + [65535] * (10 - self.info.battery_cells)
+        b = self.core.battery
+        cells = [b.cell_mv] * b.cells + [65535] * (10 - b.cells)
         return D.MAVLink_battery_status_message(
-            0, D.MAV_BATTERY_FUNCTION_ALL, D.MAV_BATTERY_TYPE_LIPO, 2500, cells, 1200, -1, -1, 95
+            0, D.MAV_BATTERY_FUNCTION_ALL, D.MAV_BATTERY_TYPE_LIPO, 2500, cells, round(b.current_a * 100), -1, -1,
+            b.remaining_pct,
         )
 
     def _autopilot_version(self, now: float) -> Any:
