@@ -15,12 +15,16 @@ from dataclasses import dataclass, field
 from typing import Any, TextIO
 
 from aet_rt.app.loops import VehicleLoops
+from aet_rt.app.safety import FreezeWatch, failsafe_thresholds, geofence, health_inputs, supervisor_settings
 from aet_rt.app.status import SLOW_SIM_NOTE, PaceMeter, status_line
 from aet_rt.config import AetConfig
-from aet_rt.control.failsafes import FailsafeMonitor, FailsafeThresholds, HealthInputs
+from aet_rt.control.failsafes import FailsafeMonitor
 from aet_rt.control.modes import Event, EventKind, ModeMachine, Refusal, Transition
+from aet_rt.control.supervisor import BoardRequest, SupervisorStep, VehicleSupervisor
 from aet_rt.devices.flight_link import FlightLink
+from aet_rt.devices.flight_modes import FlightMode
 from aet_rt.devices.flight_odometry import OdometryLink
+from aet_rt.devices.flight_telemetry import LandedState
 from aet_rt.devices.imu_array import ImuArray
 from aet_rt.devices.servo_bus import ServoBus
 from aet_rt.devices.servo_model import ReelGeometry
@@ -29,6 +33,9 @@ from aet_rt.state import DeviceState, Fields, StateStore
 from aet_rt.transport import ByteStream, open_link
 
 READY_TIMEOUT_S = 3.0
+LANDED_STATE_MAX_AGE_S = 2.0  # EXTENDED_SYS_STATE streams at 1 Hz or faster; older is no answer
+WATCHDOG_PERIOD_S = 0.1
+MONITOR_STALL_S = 0.5  # the failsafe monitor (the publish task, 31.25 Hz) missed ~15 evaluations
 STALL_LOG_S = 0.02  # a master tick this late means the loop was frozen, not merely busy
 
 
@@ -80,11 +87,15 @@ class Daemon:
         self.log = EventLog(out, clock, origin=clock.now())
         self.store = StateStore(len(cfg.devices.servo_bus.servos), len(cfg.devices.imus))
         self.modes = ModeMachine()
-        fs = cfg.failsafes
-        self.failsafes = FailsafeMonitor(FailsafeThresholds(
-            servo_missing_replies=fs.servo_missing_replies.count, servo_window_cycles=fs.servo_missing_replies.window,
-            imu_stale_s=fs.imu_stale.after_s, odometry_loss_s=fs.odometry_loss.after_s,
-            heartbeat_loss_s=fs.heartbeat_loss.after_s, consecutive_overruns=fs.task_overruns.count))
+        self.failsafes = FailsafeMonitor(failsafe_thresholds(cfg))
+        self.supervisor = VehicleSupervisor(supervisor_settings(cfg))
+        self.geofence = geofence(cfg)
+        self.operator_seen_at = clock.now()  # the operator interface stamps every command line
+        self._requests: asyncio.Queue[BoardRequest] = asyncio.Queue()
+        self._monitor_ran_at = clock.now()
+        self.imu_freeze = FreezeWatch()
+        self.publish_hook: Callable[[float], None] = self._monitor  # what the publish task runs
+        self._halt: asyncio.Future[None] | None = None
         self.devices = Devices()
         self.sim_factory, self.mission = sim_factory, mission
         self.tick_lead_s = tick_lead_s
@@ -98,11 +109,7 @@ class Daemon:
         self.cfg = cfg
         if self.loops is not None:
             self.loops.apply_config(cfg)
-        fs = cfg.failsafes
-        self.failsafes.thresholds = FailsafeThresholds(
-            servo_missing_replies=fs.servo_missing_replies.count, servo_window_cycles=fs.servo_missing_replies.window,
-            imu_stale_s=fs.imu_stale.after_s, odometry_loss_s=fs.odometry_loss.after_s,
-            heartbeat_loss_s=fs.heartbeat_loss.after_s, consecutive_overruns=fs.task_overruns.count)
+        self.failsafes.thresholds = failsafe_thresholds(cfg)
         self.log.write("reload applied")
 
     def request_stop(self, reason: str) -> None:
@@ -114,6 +121,10 @@ class Daemon:
         if isinstance(out, Transition):
             self.log.write(f"mode {out.vehicle_from.value}/{out.arm_from.value} → {out.vehicle_to.value}/"
                            f"{out.arm_to.value} on {out.event.value}: {out.reason}")
+            self.supervisor.enter(out)
+        if event.kind is EventKind.TASK_FAILED and self._halt is None and self.devices.servo_bus is not None:
+            # the arm's loop is gone: nothing would send the servos another speed, so stop them now, for good
+            self._halt = asyncio.ensure_future(self._halt_servos(event.reason))
         elif isinstance(out, Refusal):
             self.log.write(f"refused {out.event.value}: {out.reason}")
         elif event.source == "failsafe":
@@ -127,12 +138,14 @@ class Daemon:
         try:
             await self._start_devices()
             self.loops = VehicleLoops(self.cfg, self.store, self.modes, servos=self.devices.servo_bus,
-                                      flight=self.devices.flight)
+                                      flight=self.devices.flight, supervisor=self.supervisor, react=self._react,
+                                      landed=self._landed)
             specs = self.loops.task_specs(self._publish_task)
             self.scheduler = Scheduler(specs, self.clock, master_rate_hz=self.cfg.loops.master_hz,
                                        on_event=self._on_scheduler_event, tick_lead_s=self.tick_lead_s)
             # Readiness is awaited beside the running loops: the servo bus only cycles when the speed loop asks.
-            sides: list[Coroutine[Any, Any, None]] = [self._wait_ready(), self._status_side(), self._stop_watch()]
+            sides: list[Coroutine[Any, Any, None]] = [self._wait_ready(), self._status_side(), self._stop_watch(),
+                                                      self._board_requests(), self._watchdog()]
             if self.mission is not None:
                 sides.append(self.mission(self))
             await self.scheduler.run(duration=duration_s, side=sides)
@@ -218,24 +231,71 @@ class Daemon:
         if self.scheduler is not None:
             self.scheduler.stop()
 
-    # --- the publish task (31.25 Hz) and the status line -------------------------------------------------------
+    # --- the supervisor's reactions, the board's requests, the failsafe monitor and its watchdog ----------------
+    def _react(self, step: SupervisorStep) -> None:
+        for event in step.events:
+            self.handle(event)
+        for request in step.requests:
+            self._requests.put_nowait(request)
+
+    def _landed(self) -> LandedState:
+        flight = self.devices.flight
+        if flight is None or not flight.landed_state.is_fresh(self.clock.now(), LANDED_STATE_MAX_AGE_S):
+            return LandedState.UNDEFINED
+        return flight.landed_state.value
+
+    async def _board_requests(self) -> None:
+        """Carry out what the supervisor asks of the flight board, one at a time, and feed back the outcome."""
+        while True:
+            request = await self._requests.get()
+            flight = self.devices.flight
+            if flight is None:
+                accepted, detail = False, "no flight board link"
+            else:
+                if request is BoardRequest.DISARM:
+                    result = await flight.disarm()
+                else:
+                    result = await flight.set_mode(FlightMode.OFFBOARD if request is BoardRequest.OFFBOARD
+                                                   else FlightMode.LAND)
+                accepted, detail = result.accepted, result.outcome.value
+            self.log.write(f"supervisor: {request.value} {detail}")
+            for event in self.supervisor.request_done(request, accepted, detail, self.clock.now()):
+                self.handle(event)
+
     def _publish_task(self, ctx: TaskContext) -> None:
-        for event in self.failsafes.evaluate(self._health_inputs(ctx.now)):
+        self.publish_hook(ctx.now)
+
+    async def _halt_servos(self, why: str) -> None:
+        bus = self.devices.servo_bus
+        assert bus is not None
+        stopped = await bus.safe_stop()
+        self.log.write(f"servos: speeds zeroed after {why} ({'confirmed' if stopped else 'NOT confirmed'})")
+
+    def _monitor(self, now: float) -> None:
+        self._monitor_ran_at = now
+        for event in self.failsafes.evaluate(health_inputs(self, now)):
             self.handle(event)
 
-    def _health_inputs(self, now: float) -> HealthInputs:
-        snap = self.store.snapshot()
-        bus = self.devices.servo_bus
-        missing = tuple(s.health.bad_in_window for s in bus.slots) if bus is not None else (0,) * len(snap.servos)
-        overload = tuple(bool(s.value.error_flags & 0x20) for s in snap.servos)
-        worst_overruns = 0
-        if self.scheduler is not None:
-            # the live counters: a full snapshot (every task's percentiles) 31 times a second is wasted work
-            worst_overruns = max(t.consecutive_overruns for t in self.scheduler.stats.values())
-        return HealthInputs(
-            time_s=now, servo_missing_in_window=missing, servo_overload=overload,
-            imu_age_s=tuple(d.age(now) for d in snap.end_disks), odometry_age_s=snap.odometry.age(now),
-            heartbeat_age_s=snap.flight_board.age(now), consecutive_overruns=worst_overruns)
+    async def _watchdog(self) -> None:
+        """The failsafe monitor's watchdog, outside the task table whose fate the monitor shares: if the publish
+        task stops (disabled after exceptions, or starved), land, and evaluate the failsafes from here instead."""
+        stalled = False
+        while True:
+            await self.clock.sleep(WATCHDOG_PERIOD_S)
+            now = self.clock.now()
+            if now - self._monitor_ran_at <= MONITOR_STALL_S:
+                stalled = False
+                continue
+            if not stalled:
+                stalled = True
+                self.handle(Event(EventKind.MONITOR_STALLED,
+                                  f"failsafe monitor silent for {now - self._monitor_ran_at:.2f} s", now, "failsafe"))
+            try:
+                self._monitor(now)
+            except Exception as exc:  # a bug in the monitor itself: the landing above stands, keep watching
+                self.log.write(f"watchdog: failsafe evaluation failed: {type(exc).__name__}: {exc}")
+            finally:
+                self._monitor_ran_at = -math.inf  # stays stalled until the publish task runs again
 
     def status(self) -> str:
         assert self.scheduler is not None

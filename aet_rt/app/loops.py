@@ -8,7 +8,7 @@ outputs (one writer per field) and hands commands to the drivers without awaitin
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -20,8 +20,9 @@ from aet_rt.control.arm_feed_forward import ArmFeedForwardLoop, BoardAttitudeMod
 from aet_rt.control.arm_response import SIM_ARM_RESPONSE
 from aet_rt.control.attitude_hold import disk_normal_target, hold_disk
 from aet_rt.control.modes import ArmMode, ModeMachine, VehicleMode
+from aet_rt.control.supervisor import SupervisorStep, VehicleSupervisor, VehicleView
 from aet_rt.control.uav import HoverThrustEstimator, UavGains, UavPositionController
-from aet_rt.control.uav import UavSetpoint as ControlSetpoint
+from aet_rt.devices.flight_telemetry import LandedState
 from aet_rt.devices.servo_model import motor_order
 from aet_rt.estimation import VelocityKf, world_acceleration, world_acceleration_q
 from aet_rt.estimation.attitude_filter import attitude_filter
@@ -41,6 +42,7 @@ from aet_rt.state import (
 from aet_rt.state import AttitudeTarget as AttitudeTargetRecord
 from aet_rt.state.prechecked import prechecked
 
+_FLYING = (VehicleMode.TAKEOFF, VehicleMode.HOLD, VehicleMode.TRACK, VehicleMode.LAND, VehicleMode.LINK_LOST)
 STALL_TORQUE_NM = 4.5 * 0.0980665  # STS3032: load is reported as a fraction of this
 # Immutable constants: records share them instead of copying (see frozen_array)
 _ZERO_RATES = frozen_floats([0.0] * 6, (3, 2))  # the shape record's rates: the motor map gives none
@@ -98,15 +100,32 @@ class LoopCounters:
     setpoints_sent: int = 0
 
 
+def _no_reaction(step: SupervisorStep) -> None:
+    return None
+
+
+def _landed_unknown() -> LandedState:
+    return LandedState.UNDEFINED
+
+
 class VehicleLoops:
-    """The six tasks of the user's rate card, wired to the state and the drivers."""
+    """The six tasks of the user's rate card, wired to the state and the drivers.
+
+    The supervisor is stepped by the position task, the loop that flies its reference; what it observes (events,
+    board requests) goes to ``react``, which the daemon provides.
+    """
 
     WRITER = "loops"
 
     def __init__(self, cfg: AetConfig, store: StateStore, modes: ModeMachine, *,
-                 servos: ServoSink | None = None, flight: AttitudeSink | None = None) -> None:
+                 servos: ServoSink | None = None, flight: AttitudeSink | None = None,
+                 supervisor: VehicleSupervisor | None = None,
+                 react: Callable[[SupervisorStep], None] = _no_reaction,
+                 landed: Callable[[], LandedState] = _landed_unknown) -> None:
         self.cfg, self.store, self.modes = cfg, store, modes
         self.servos, self.flight = servos, flight
+        self.supervisor = supervisor if supervisor is not None else VehicleSupervisor()
+        self._react, self._landed = react, landed
         self.arm = ArmModel.from_config(cfg)
         self._shape_tracker = self.arm.shape_tracker()  # map + calibrated hysteresis/backlash/lag, at 500 Hz
         self.counters = LoopCounters()
@@ -144,7 +163,6 @@ class VehicleLoops:
         self.velocity = VelocityKf()
         self.desired_shape: KinShape = KinShape(np.zeros((3, 2)))
         self.disk_target: tuple[int, float, float] | None = None  # (disk 0-based, pitch, roll) for attitude hold
-        self.uav_reference: ControlSetpoint | None = None
         self._last_imu_stamp = -math.inf
         self._last_odo_stamp = -math.inf
         self._last_thrust = uav.hover_thrust
@@ -237,10 +255,18 @@ class VehicleLoops:
         estimate = UavEstimate(q, self.velocity.position, self.velocity.velocity,
                                attitude_healthy=self.ekf.health.healthy, odometry_lost=self.velocity.odometry_lost)
         self._publisher.publish(Fields.UAV_ESTIMATE, estimate, ctx.now)
-        flying = self.modes.vehicle in (VehicleMode.TAKEOFF, VehicleMode.HOLD, VehicleMode.TRACK, VehicleMode.LAND)
-        if self.flight is None or not flying or self.uav_reference is None:
-            return
         R = self.ekf.rotation
+        position, velocity = self.velocity.position, self.velocity.velocity
+        step = self.supervisor.step(VehicleView(ctx.now, tuple(position.tolist()), tuple(velocity.tolist()),
+                                                math.atan2(R[1, 0], R[0, 0]), self._landed()))
+        if step.events or step.requests or step.straighten_arm:
+            if step.straighten_arm:
+                self.desired_shape = KinShape(np.zeros((3, 2)))
+            self._react(step)
+        reference = self.supervisor.reference  # after the reaction: a mode entered just now flies at once
+        flying = self.modes.vehicle in _FLYING
+        if self.flight is None or not flying or reference is None:
+            return
         imu = self._read_imu()
         airborne = self.modes.vehicle in (VehicleMode.HOLD, VehicleMode.TRACK)  # on the ground thrust ≠ accel
         if airborne and imu.valid and np.all(np.isfinite(imu.value.accel_m_s2)):
@@ -249,8 +275,7 @@ class VehicleLoops:
         disp = self._read_displacement()
         ff = (self.arm_ff.update(disp.value.d_m if disp.valid else None, R, ctx.now)
               if self.cfg.control.uav.arm_moment_feedforward else None)
-        target = self.position_ctrl.update(self.velocity.position, self.velocity.velocity, R,
-                                           self.uav_reference, ctx.dt, ff, self.cfg.vehicle.uav.mass_kg)
+        target = self.position_ctrl.update(position, velocity, R, reference, ctx.dt, ff, self.cfg.vehicle.uav.mass_kg)
         target = self.arm_ff.apply(target, ff, ctx.dt, max_tilt_rad=self.position_ctrl.gains.max_tilt_rad)
         self._publisher.publish(Fields.ATTITUDE_TARGET,
                                 AttitudeTargetRecord(target.quaternion_wxyz, _ZERO_3, target.thrust), ctx.now)

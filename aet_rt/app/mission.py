@@ -1,118 +1,133 @@
-"""The ``--demo`` mission: take off, hover, swing the arm, land — on the simulated vehicle (or a real one).
+"""Missions: a list of operator commands with waits, run through the same command path an operator uses.
 
-It acts only through the operator's levers: mode events to the mode machine, MAVLink commands through the
-FlightLink, and the references the 100 Hz loops follow (UAV position reference, desired arm shape).
+A mission never flies the vehicle itself: every step is a command the mode machine and the supervisor accept or
+refuse, or a wait. A refused command, a wait that times out, or the vehicle leaving the mode a step needs ends the
+mission with the reason logged; what the vehicle does then is the supervisor's (a failsafe keeps landing, a
+hover keeps hovering). The ``--demo`` flight is :func:`demo_mission`.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from dataclasses import dataclass
 
-import numpy as np
-
+from aet_rt.app.commander import Commander
 from aet_rt.app.daemon import Daemon
-from aet_rt.control.modes import Event, EventKind, Transition, VehicleMode
-from aet_rt.control.uav import UavSetpoint
-from aet_rt.devices.flight_commands import CommandOutcome
-from aet_rt.devices.flight_modes import FlightMode
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.control.commands import ArmModeCommand, Command, ModeCommand, ShapeCommand
+from aet_rt.control.modes import VehicleMode
 
-TAKEOFF_ALTITUDE_M = 1.5
-CLIMB_S = 4.0
+READY_POLL_S = 0.1
+
+
+@dataclass(frozen=True, slots=True)
+class Send:
+    """Send a command; ``only_in``: the vehicle must be in that mode, else the mission ends."""
+
+    command: Command
+    only_in: VehicleMode | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Wait:
+    seconds: float
+
+
+@dataclass(frozen=True, slots=True)
+class WaitFor:
+    """Wait until the vehicle is in ``mode``; a timeout ends the mission."""
+
+    mode: VehicleMode
+    timeout_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class WaitReady:
+    """Wait until the flight board talks, odometry is fused and the devices are ready (vehicle IDLE)."""
+
+    timeout_s: float = 10.0
+
+
+Step = Send | Wait | WaitFor | WaitReady
+
+
+class MissionEnded(Exception):
+    """A step could not be carried out; the reason is the message."""
+
+
+async def run_mission(daemon: Daemon, steps: Sequence[Step], name: str = "mission") -> bool:
+    """Run ``steps`` in order; True if all were carried out."""
+    commander = Commander(daemon, name)
+    try:
+        for i, step in enumerate(steps, 1):
+            await _step(daemon, commander, step, i)
+    except MissionEnded as exc:
+        daemon.log.write(f"{name}: ended at step {i} of {len(steps)}: {exc}")
+        return False
+    daemon.log.write(f"{name}: complete ({len(steps)} steps)")
+    return True
+
+
+async def _step(daemon: Daemon, commander: Commander, step: Step, number: int) -> None:
+    clock = daemon.clock
+    if isinstance(step, Wait):
+        await clock.sleep(step.seconds)
+    elif isinstance(step, Send):
+        if step.only_in is not None and daemon.modes.vehicle is not step.only_in:
+            raise MissionEnded(f"the vehicle left {step.only_in.value} ({daemon.modes.vehicle.value})")
+        reason = await commander.execute(step.command)
+        if reason is not None:
+            raise MissionEnded(f"{step.command.cmd} refused: {reason}")
+    elif isinstance(step, WaitFor):
+        await _until(daemon, lambda: daemon.modes.vehicle is step.mode, step.timeout_s,
+                     f"not in {step.mode.value} after {step.timeout_s:g} s ({{mode}})")
+    else:
+        await _until(daemon, lambda: _ready(daemon), step.timeout_s,
+                     f"flight board, odometry or devices not ready after {step.timeout_s:g} s ({{mode}})")
+
+
+async def _until(daemon: Daemon, condition: object, timeout_s: float, why: str) -> None:
+    assert callable(condition)
+    deadline = daemon.clock.now() + timeout_s
+    while not condition():
+        if daemon.clock.now() >= deadline:
+            raise MissionEnded(why.format(mode=daemon.modes.vehicle.value))
+        await daemon.clock.sleep(READY_POLL_S)
+
+
+def _ready(daemon: Daemon) -> bool:
+    loops, board = daemon.loops, daemon.store.snapshot().flight_board
+    alive = board.valid and board.age(daemon.clock.now()) < 1.5
+    return (alive and loops is not None and not loops.velocity.odometry_lost
+            and daemon.modes.vehicle is VehicleMode.IDLE)
+
+
+# --- the demo: take off, hover, swing the arm, land --------------------------------------------------------------
+CLIMB_TIMEOUT_S = 12.0
 SWING_S = 8.0
-SWING_AMPLITUDE_RAD = 0.6
-DESCENT_S = 5.0
+SWING_AMPLITUDE_DEG = math.degrees(0.6)
+SWING_PERIOD_S = 0.01
 
 
-def _ramp(t: float, duration: float) -> tuple[float, float, float]:
-    """Minimum-jerk 0 → 1 over ``duration``: value, rate, acceleration."""
-    s = min(max(t / duration, 0.0), 1.0)
-    value = 10 * s**3 - 15 * s**4 + 6 * s**5
-    rate = (30 * s**2 - 60 * s**3 + 30 * s**4) / duration
-    accel = (60 * s - 180 * s**2 + 120 * s**3) / duration**2
-    return value, rate, accel
+def _mode(mode: str) -> Send:
+    return Send(ModeCommand(cmd="mode", mode=mode))  # type: ignore[arg-type]
 
 
-def _setpoint(start: np.ndarray, dz: float, t: float, duration: float) -> UavSetpoint:
-    value, rate, accel = _ramp(t, duration)
-    e_z = np.array([0.0, 0.0, 1.0])
-    return UavSetpoint(start + dz * value * e_z, dz * rate * e_z, dz * accel * e_z)
+def _shape(alpha_deg: tuple[float, float, float]) -> Send:
+    return Send(ShapeCommand(cmd="shape", alpha_deg=alpha_deg, beta_deg=(0.0, 0.0, 0.0)), VehicleMode.HOLD)
 
 
-def _board_alive(daemon: Daemon) -> bool:
-    board = daemon.store.snapshot().flight_board
-    return board.valid and board.age(daemon.clock.now()) < 1.5
+def demo_mission() -> list[Step]:
+    swing: list[Step] = []
+    for k in range(round(SWING_S / SWING_PERIOD_S)):
+        alpha = SWING_AMPLITUDE_DEG * (1 - math.cos(2 * math.pi * k * SWING_PERIOD_S / SWING_S)) / 2
+        swing += [_shape((alpha, alpha / 2, 0.0)), Wait(SWING_PERIOD_S)]
+    return [
+        WaitReady(10.0), _mode("arm"), _mode("takeoff"), WaitFor(VehicleMode.HOLD, CLIMB_TIMEOUT_S),
+        Send(ArmModeCommand(cmd="arm_mode", mode="active")), *swing, _shape((0.0, 0.0, 0.0)), Wait(2.0),
+        _mode("land"), WaitFor(VehicleMode.IDLE, 20.0),
+    ]
 
 
 async def demo_flight(daemon: Daemon) -> None:
-    log, clock = daemon.log.write, daemon.clock
-    flight, loops = daemon.devices.flight, daemon.loops
-    if flight is None or loops is None:
-        log("demo: no flight board link; nothing to fly")
-        return
-    deadline = clock.now() + 10.0
-    while not (_board_alive(daemon) and not loops.velocity.odometry_lost) and clock.now() < deadline:
-        await clock.sleep(0.1)
-    if clock.now() >= deadline:
-        log("demo: flight board or odometry not ready after 10 s; demo abandoned")
-        return
-    start = np.array(loops.velocity.position)
-    loops.uav_reference = UavSetpoint(start, np.zeros(3), np.zeros(3))
-    if not isinstance(daemon.handle(Event(EventKind.ARM, "demo", clock.now())), Transition):
-        return
-    result = await flight.arm()
-    if result.outcome is not CommandOutcome.ACCEPTED:
-        log(f"demo: the flight board refused to arm ({result.outcome.value}); demo abandoned")
-        daemon.handle(Event(EventKind.DISARM, "arming refused", clock.now()))
-        return
-    daemon.handle(Event(EventKind.TAKEOFF, "demo", clock.now()))
-    t0 = clock.now()
-    offboard = False
-    while True:
-        t = clock.now() - t0
-        loops.uav_reference = _setpoint(start, TAKEOFF_ALTITUDE_M, t, CLIMB_S)
-        if not offboard and t > 1.0:  # PX4 wants setpoints streaming before it enters OFFBOARD
-            mode = await flight.set_mode(FlightMode.OFFBOARD)
-            offboard = mode.outcome is CommandOutcome.ACCEPTED
-            log(f"demo: OFFBOARD {'accepted' if offboard else f'refused ({mode.outcome.value})'}")
-            if not offboard:
-                daemon.handle(Event(EventKind.LAND, "offboard refused", clock.now()))
-                return
-        if loops.velocity.position[2] - start[2] > 0.85 * TAKEOFF_ALTITUDE_M and t > CLIMB_S:
-            break
-        if t > 3 * CLIMB_S:
-            log("demo: take-off did not reach altitude; landing")
-            await _land(daemon, start)
-            return
-        await clock.sleep(0.05)
-    daemon.handle(Event(EventKind.AIRBORNE, f"at {loops.velocity.position[2]:.2f} m", clock.now()))
-    daemon.handle(Event(EventKind.ARM_ACTIVE, "demo", clock.now()))
-    t1 = clock.now()
-    while (t := clock.now() - t1) < SWING_S:
-        if daemon.modes.vehicle is not VehicleMode.HOLD:
-            log(f"demo: vehicle left HOLD ({daemon.modes.vehicle.value}); arm motion stopped")
-            break
-        alpha = SWING_AMPLITUDE_RAD * (1 - math.cos(2 * math.pi * t / SWING_S)) / 2
-        loops.desired_shape = ArmShape.from_alpha_beta(np.array([alpha, alpha / 2, 0.0]), np.array([0.0, 0.0, 0.0]))
-        await clock.sleep(0.01)
-    loops.desired_shape = ArmShape(np.zeros((3, 2)))
-    await clock.sleep(2.0)
-    await _land(daemon, start)
-
-
-async def _land(daemon: Daemon, ground: np.ndarray) -> None:
-    clock, loops = daemon.clock, daemon.loops
-    assert loops is not None and daemon.devices.flight is not None
-    daemon.handle(Event(EventKind.LAND, "demo", clock.now()))
-    top = np.array(loops.velocity.position)
-    t0 = clock.now()
-    while clock.now() - t0 < DESCENT_S + 5.0:
-        loops.uav_reference = _setpoint(top, -(top[2] - ground[2]) - 0.2, clock.now() - t0, DESCENT_S)
-        if clock.now() - t0 > DESCENT_S and abs(loops.velocity.velocity[2]) < 0.05:
-            break
-        await clock.sleep(0.05)
-    daemon.handle(Event(EventKind.LANDED, f"at {loops.velocity.position[2]:.2f} m", clock.now()))
-    result = await daemon.devices.flight.disarm()
-    daemon.log.write(f"demo: disarm {result.outcome.value}")
-    daemon.handle(Event(EventKind.DISARM, "demo complete", clock.now()))
-    daemon.handle(Event(EventKind.ARM_RELAX, "demo complete", clock.now()))
+    await run_mission(daemon, demo_mission(), "demo")

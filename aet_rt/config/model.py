@@ -18,6 +18,7 @@ from aet_rt.config.estimation import EstimationConfig
 from aet_rt.config.failsafes import FailsafesConfig, LoggingConfig
 from aet_rt.config.loops import LoopsConfig
 from aet_rt.config.sim import HilConfig, SimConfig
+from aet_rt.config.supervisor import SupervisorConfig
 from aet_rt.config.vehicle import VehicleConfig
 
 
@@ -28,6 +29,7 @@ class AetConfig(ConfigModel):
     control: ControlConfig = ControlConfig()
     estimation: EstimationConfig = EstimationConfig()
     failsafes: FailsafesConfig = FailsafesConfig()
+    supervisor: SupervisorConfig = SupervisorConfig()
     logging: LoggingConfig = LoggingConfig()
     sim: SimConfig | None = None
     hil: HilConfig | None = None

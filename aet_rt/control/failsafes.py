@@ -21,6 +21,7 @@ class FailsafeThresholds:
     heartbeat_loss_s: float = 1.5
     consecutive_overruns: int = 10
     recover_s: float = 1.0
+    imu_frozen_s: float = 0.2  # a live sensor's noise never repeats a sample bit for bit this long
     odometry_jump_m: float = 0.5  # odometry this far from the fused estimate: a relocalisation jump
     battery_low: float = 0.25  # remaining fraction
     battery_critical: float = 0.12
@@ -36,6 +37,8 @@ class HealthInputs:
     odometry_age_s: float
     heartbeat_age_s: float
     consecutive_overruns: int
+    servo_status_errors: tuple[int, ...] = ()  # each servo's status ERR bits other than overload (0x20)
+    imu_frozen_s: tuple[float, ...] = ()  # how long each end disk's samples have been bit-identical
     servo_bus_up: bool = True  # the bus link is open and its driver running
     disabled_tasks: tuple[str, ...] = ()
     attitude_healthy: bool = True
@@ -44,6 +47,14 @@ class HealthInputs:
     geofence_breach: str = ""  # why the vehicle is outside the fence, or empty
     operator_silent_s: float = 0.0
     tracking: bool = False
+
+_STATUS_NAMES = {0x01: "supply voltage out of range", 0x04: "over-temperature", 0x08: "over-current"}
+_STATUS_FAULTS = sum(_STATUS_NAMES)
+
+
+def _status_names(bits: int) -> str:
+    return ", ".join(name for bit, name in _STATUS_NAMES.items() if bits & bit)
+
 
 # Tasks whose loss leaves the vehicle unflyable by us (the board must land it) vs. the arm uncontrolled.
 FLIGHT_TASKS = frozenset({"ekf", "position"})
@@ -65,15 +76,19 @@ class FailsafeMonitor:
         events: list[Event] = []
         missing = [i for i, n in enumerate(h.servo_missing_in_window) if n >= t.servo_missing_replies]
         overload = [i for i, bad in enumerate(h.servo_overload) if bad]
+        status = [(i, bits) for i, bits in enumerate(h.servo_status_errors) if bits & _STATUS_FAULTS]
         servo_reason = "; ".join(
             [f"servo {i}: {h.servo_missing_in_window[i]} missing replies in {t.servo_window_cycles} cycles"
              for i in missing] + [f"servo {i}: overload bit set" for i in overload]
+            + [f"servo {i}: {_status_names(bits)}" for i, bits in status]
         )
         self._edge(events, "servo", bool(servo_reason), h.time_s, EventKind.SERVO_FAULT,
                    EventKind.SERVO_RECOVERED, servo_reason or "servo replies and status clear")
         stale = [i for i, age in enumerate(h.imu_age_s) if age > t.imu_stale_s]
-        self._edge(events, "imu", bool(stale), h.time_s, EventKind.IMU_STALE, None,
-                   f"end-disk IMU(s) {stale} older than {t.imu_stale_s} s")
+        frozen = [i for i, held in enumerate(h.imu_frozen_s) if held > t.imu_frozen_s]
+        imu_reason = "; ".join(([f"end-disk IMU(s) {stale} older than {t.imu_stale_s} s"] if stale else [])
+                               + ([f"end-disk IMU(s) {frozen} frozen (identical samples)"] if frozen else []))
+        self._edge(events, "imu", bool(imu_reason), h.time_s, EventKind.IMU_STALE, None, imu_reason)
         self._edge(events, "odometry", h.odometry_age_s > t.odometry_loss_s, h.time_s, EventKind.ODOMETRY_LOST,
                    None, f"no odometry for {h.odometry_age_s:.3f} s (limit {t.odometry_loss_s} s)")
         self._edge(events, "link", h.heartbeat_age_s > t.heartbeat_loss_s, h.time_s, EventKind.LINK_LOST,

@@ -60,6 +60,7 @@ class EventKind(Enum):
     BATTERY_LOW = "battery_low"
     BATTERY_CRITICAL = "battery_critical"
     OPERATOR_LOST = "operator_lost"
+    MONITOR_STALLED = "monitor_stalled"  # the failsafe monitor itself stopped: its watchdog lands
 
 
 @dataclass(frozen=True, slots=True)
@@ -108,7 +109,8 @@ VEHICLE_TRANSITIONS: dict[tuple[VehicleMode, EventKind], VehicleMode] = {
 for _mode in _FLYING:
     VEHICLE_TRANSITIONS[(_mode, E.LAND)] = V.LAND
     VEHICLE_TRANSITIONS[(_mode, E.LINK_LOST)] = V.LINK_LOST
-    for _kind in (E.ODOMETRY_LOST, E.SERVO_BUS_LOST, E.TASK_FAILED, E.CONTROL_LOST, E.BATTERY_CRITICAL):
+    for _kind in (E.ODOMETRY_LOST, E.SERVO_BUS_LOST, E.TASK_FAILED, E.CONTROL_LOST, E.BATTERY_CRITICAL,
+                  E.MONITOR_STALLED):
         VEHICLE_TRANSITIONS[(_mode, _kind)] = V.LAND
     for _kind in (E.OVERRUNS, E.GEOFENCE, E.OPERATOR_LOST):
         # the path is what is stopped first; holding already (or still climbing): land
@@ -139,10 +141,11 @@ for _arm in (A.ACTIVE, A.ATTITUDE_HOLD):
 # Events that are facts about the world: never refused, even when they change nothing.
 _FACTS = frozenset({E.SERVO_FAULT, E.SERVO_RECOVERED, E.IMU_STALE, E.ODOMETRY_LOST, E.LINK_LOST,
                     E.LINK_RESTORED, E.OVERRUNS, E.LANDED, E.AIRBORNE, E.SERVO_BUS_LOST, E.TASK_FAILED,
-                    E.CONTROL_LOST, E.GEOFENCE, E.BATTERY_LOW, E.BATTERY_CRITICAL, E.OPERATOR_LOST})
+                    E.CONTROL_LOST, E.GEOFENCE, E.BATTERY_LOW, E.BATTERY_CRITICAL, E.OPERATOR_LOST,
+                    E.MONITOR_STALLED})
 # Landings no hold can replace: the cause leaves us unable to hold (or it would only come back).
 _FORCED_LANDINGS = frozenset({E.ODOMETRY_LOST, E.SERVO_BUS_LOST, E.TASK_FAILED, E.CONTROL_LOST,
-                              E.BATTERY_CRITICAL})
+                              E.BATTERY_CRITICAL, E.MONITOR_STALLED})
 # Events that need the arm's servos answering; refused while the bus is lost or a servo is faulty.
 _NEEDS_SERVOS = frozenset({E.ARM_ACTIVE, E.ARM_ATTITUDE_HOLD})
 

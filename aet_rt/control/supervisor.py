@@ -186,7 +186,10 @@ class VehicleSupervisor:
             else:
                 self._phase.move = self._descent(here, now)
         elif mode is VehicleMode.LINK_LOST:
-            self._hold(here, now)
+            if previous.mode in (VehicleMode.INIT, VehicleMode.IDLE, VehicleMode.ARMED):
+                self.reference = None  # on the ground: nothing to stream
+            else:
+                self._hold(here, now)
         elif mode in (VehicleMode.IDLE, VehicleMode.INIT):
             self.reference = None
 

@@ -4,8 +4,9 @@ Two runs that agree with each other prove only that the code repeats itself: a c
 no longer reaches its generator, repeats too. So each determinism test hands what its fixed seed produced to
 ``assert_stored(name, value)``, which compares the sha256 of ``canonical(value, single=True)``
 (tests/golden/fingerprint.py: floats by the bits of their single-precision rounding, as the demo flight's state
-fields, since the last bits of a double differ between CPUs and with the order of an unchanged sum) with the entry ``name`` in ``seeded_runs.json`` beside this file. Each entry records the
-test that made it and the numpy/scipy/pymavlink versions it was made with; a mismatch names them.
+fields, since the last bits of a double differ between CPUs) with the entry ``name`` in ``seeded_runs.json``
+beside this file. Each entry records the test that made it and the numpy/scipy/pymavlink versions it was made
+with; a mismatch names them.
 
 Regenerate, only in a commit that says why they changed (``make fingerprints`` does this and the demo flight)::
 

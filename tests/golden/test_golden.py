@@ -43,8 +43,9 @@ def test_every_state_write_matches_the_stored_fingerprint(demo: tuple[dict[str, 
 
 def test_the_demo_flies_its_mission_and_logs_it_as_stored(demo: tuple[dict[str, Any], str]) -> None:
     summary, text = demo
-    for fragment in ("demo: OFFBOARD accepted", "→ hold/off on airborne", "→ hold/active on arm_active",
-                     "→ land/active on land", "on landed", "demo: disarm accepted", "speeds zeroed (confirmed)"):
+    for fragment in ("supervisor: offboard accepted", "→ hold/off on airborne", "→ hold/active on arm_active",
+                     "→ land/active on land", "on landed", "(board and estimate)", "supervisor: disarm accepted",
+                     "→ idle/relax on arm_relax", "demo: complete", "speeds zeroed (confirmed)"):
         assert fragment in text, text
-    assert "refused" not in text.split("demo complete")[0]
+    assert "refused" not in text.split("demo: complete")[0]
     _check("log", summary)

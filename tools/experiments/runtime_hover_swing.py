@@ -73,8 +73,9 @@ def _fly(feed_forward: bool, seconds: float, seed: int, config: Path) -> dict[st
             rows["pos"].append((s.position_m - anchor).tolist())
             rows["alpha"].append(np.degrees(np.hypot(w[:, 0], w[:, 1])).tolist())
             loops = d.loops
-            if loops is not None and loops.uav_reference is not None:  # the position loop's own error
-                rows["tracking"].append(float(np.linalg.norm(loops.velocity.position - loops.uav_reference.position_m)))
+            reference = d.supervisor.reference
+            if loops is not None and reference is not None:  # the position loop's own error
+                rows["tracking"].append(float(np.linalg.norm(loops.velocity.position - reference.position_m)))
 
     async def main() -> None:
         clock = VirtualClock.current()

@@ -1,0 +1,150 @@
+"""One path for every command, whoever sends it (the operator's socket, a mission, the demo).
+
+A command is validated twice — its form by the schema (:mod:`aet_rt.control.commands`), its effect by the vehicle —
+and the mode machine decides first: nothing reaches the flight board, the supervisor or the arm that the mode
+machine would refuse, and a refused command changes nothing anywhere. Where the board must act too (arm, disarm),
+the mode machine is asked without changing (``allows``), then the board, then the transition is applied; if the
+mode changed while the board answered, the board is put back.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from aet_rt.app.daemon import Daemon
+from aet_rt.control.commands import (
+    ArmModeCommand,
+    Command,
+    DiskAttitudeCommand,
+    ModeCommand,
+    ShapeCommand,
+    StatusCommand,
+    TipPoseCommand,
+    WaypointsCommand,
+)
+from aet_rt.control.modes import Event, EventKind, Refusal, Transition
+from aet_rt.control.supervisor import PathPoint
+from aet_rt.estimation.attitude_model import rotation_matrix
+from aet_rt.kinematics.shape import ArmShape
+
+MODE_EVENTS = {"arm": EventKind.ARM, "disarm": EventKind.DISARM, "takeoff": EventKind.TAKEOFF,
+               "hold": EventKind.HOLD, "track": EventKind.TRACK, "land": EventKind.LAND}
+ARM_EVENTS = {"active": EventKind.ARM_ACTIVE, "attitude_hold": EventKind.ARM_ATTITUDE_HOLD,
+              "relax": EventKind.ARM_RELAX}
+
+
+class Commander:
+    def __init__(self, daemon: Daemon, source: str = "operator") -> None:
+        self.daemon, self.source = daemon, source
+
+    async def execute(self, command: Command) -> str | None:
+        """Carry out a validated command; return the reason it was refused, or None."""
+        d = self.daemon
+        if isinstance(command, StatusCommand):
+            return None
+        if isinstance(command, ModeCommand):
+            return await self._mode(command.mode)
+        if isinstance(command, ArmModeCommand):
+            return self._event(ARM_EVENTS[command.mode], self.source)
+        if d.loops is None:
+            return "the loops are not running yet"
+        if isinstance(command, ShapeCommand):
+            shape = ArmShape.from_alpha_beta(np.radians(command.alpha_deg), np.radians(command.beta_deg))
+            return self._set_shape(shape)
+        if isinstance(command, TipPoseCommand):
+            return self._tip(command)
+        if isinstance(command, DiskAttitudeCommand):
+            return self._hold(command)
+        assert isinstance(command, WaypointsCommand)
+        return self._waypoints(command)
+
+    def _event(self, kind: EventKind, reason: str) -> str | None:
+        out = self.daemon.handle(Event(kind, reason, self.daemon.clock.now(), self.source))
+        return out.reason if isinstance(out, Refusal) else None
+
+    async def _mode(self, mode: str) -> str | None:
+        d, kind = self.daemon, MODE_EVENTS[mode]
+        if kind is EventKind.TRACK and not d.supervisor.path_loaded:
+            return "no path to track: send waypoints"
+        refused = d.modes.allows(kind)
+        if refused is not None:
+            d.handle(Event(kind, self.source, d.clock.now(), self.source))  # logged as refused, changes nothing
+            return refused
+        if kind in (EventKind.ARM, EventKind.DISARM):
+            return await self._board_arming(kind)
+        return self._event(kind, self.source)
+
+    async def _board_arming(self, kind: EventKind) -> str | None:
+        d = self.daemon
+        flight = d.devices.flight
+        if flight is None:
+            return "no flight board link"
+        result = await (flight.arm() if kind is EventKind.ARM else flight.disarm())
+        if not result.accepted:
+            return f"the flight board answered {result.outcome.value}"
+        out = d.handle(Event(kind, self.source, d.clock.now(), self.source))
+        if isinstance(out, Transition):
+            return None
+        # the mode changed while the board answered: undo on the board what the mode machine now refuses
+        undo = await (flight.disarm() if kind is EventKind.ARM else flight.arm())
+        d.log.write(f"{kind.value} undone on the flight board ({undo.outcome.value})")
+        return out.reason if out is not None else "refused"
+
+    def _hold(self, command: DiskAttitudeCommand) -> str | None:
+        """Attitude hold of one end disk (IMU convention, world frame, yaw follows the UAV)."""
+        d = self.daemon
+        assert d.loops is not None
+        target = (command.disk - 1, math.radians(command.pitch_deg), math.radians(command.roll_deg))
+        if d.modes.arm.value == "attitude_hold":
+            d.loops.disk_target = target  # a new target for the mode already running
+            return None
+        refused = d.modes.allows(EventKind.ARM_ATTITUDE_HOLD)
+        if refused is not None:
+            return refused
+        d.loops.disk_target = target
+        return self._event(EventKind.ARM_ATTITUDE_HOLD, f"disk {command.disk}")
+
+    def _set_shape(self, shape: ArmShape) -> str | None:
+        loops = self.daemon.loops
+        assert loops is not None
+        report = loops.arm.check_limits(shape)
+        if not (np.all(report.bending_ok) and np.all(report.travel_ok)):
+            return f"shape outside the arm's limits (bending ok {report.bending_ok.tolist()}, " \
+                   f"motor travel ok {report.travel_ok.tolist()})"
+        loops.desired_shape = shape
+        return None
+
+    def _tip(self, command: TipPoseCommand) -> str | None:
+        loops = self.daemon.loops
+        assert loops is not None
+        target = np.eye(4)
+        target[:3, 3] = command.position_m
+        mode = "6d"
+        if command.quaternion_wxyz is not None:
+            q = np.asarray(command.quaternion_wxyz, dtype=np.float64)
+            target[:3, :3] = rotation_matrix(q / np.linalg.norm(q))
+        else:
+            mode = "5d"
+            axis = np.asarray(command.tool_axis, dtype=float)
+            target[:3, 2] = axis / np.linalg.norm(axis)
+        result = loops.arm.solve_ik(target, loops.desired_shape, mode=mode)
+        if not result.success:
+            return f"IK failed ({result.reason}): {result.position_error_mm:.1f} mm, {result.rotation_error_deg:.1f}°"
+        return self._set_shape(result.shape)
+
+    def _waypoints(self, command: WaypointsCommand) -> str | None:
+        d = self.daemon
+        if d.modes.vehicle.value not in ("hold", "track"):
+            return f"waypoints need the vehicle in hold or track, not {d.modes.vehicle.value}"
+        points = [PathPoint(tuple(p.position_m), p.duration_s, math.radians(p.yaw_deg))  # type: ignore[arg-type]
+                  for p in command.points]
+        outside = d.geofence.refuses([p.position_m for p in points], d.supervisor.home)
+        if outside is not None:
+            return outside
+        refused = d.modes.allows(EventKind.TRACK)
+        if refused is not None:
+            return refused
+        d.supervisor.load_path(points)
+        return self._event(EventKind.TRACK, f"{len(points)} waypoints")
