@@ -19,6 +19,8 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from typing import Generic, TypeVar
 
+from protocols.records import record_maker
+
 F = TypeVar("F")
 
 
@@ -81,19 +83,8 @@ class Truncated:
     raw: bytes
 
 
-_set_offset = vars(Located)["offset"].__set__
-_set_frame = vars(Located)["frame"].__set__
-_set_raw = vars(Located)["raw"].__set__
-
-
-def located(offset: int, frame: F, raw: bytes) -> Located[F]:
-    """``Located(offset, frame, raw)`` for a parser's hot path: a frozen dataclass's ``__init__`` sets each field
-    through ``object.__setattr__``; filling the slots through their descriptors builds the same object ~2x faster."""
-    event: Located[F] = object.__new__(Located)
-    _set_offset(event, offset)
-    _set_frame(event, frame)
-    _set_raw(event, raw)
-    return event
+located = record_maker(Located)
+"""``Located(offset, frame, raw)`` for a parser's hot path, from the values the parser has just checked."""
 
 
 StreamEvent = Located[F] | Skipped | ChecksumMismatch | Oversize | Truncated

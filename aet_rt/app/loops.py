@@ -38,14 +38,14 @@ from aet_rt.state import (
     frozen_floats,
 )
 from aet_rt.state import AttitudeTarget as AttitudeTargetRecord
-from aet_rt.state.prechecked import prechecked
+from protocols.records import record_maker
 
 STALL_TORQUE_NM = 4.5 * 0.0980665  # STS3032: load is reported as a fraction of this
 # Immutable constants: records share them instead of copying (see frozen_array)
 _ZERO_RATES = frozen_floats([0.0] * 6, (3, 2))  # the shape record's rates: the motor map gives none
 _ZERO_6 = frozen_floats([0.0] * 6, (6,))
 _ZERO_3 = frozen_floats([0.0] * 3, (3,))
-_arm_shape = prechecked(ArmShape)  # the 500 Hz shape record, from frozen_floats and a frozen constant
+_arm_shape = record_maker(ArmShape)  # the 500 Hz shape record, from frozen_floats and a frozen constant
 
 
 def cascade_gains(cfg: AetConfig) -> CascadeGains:

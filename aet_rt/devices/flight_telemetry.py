@@ -19,13 +19,13 @@ from aet_rt.devices.frames import (
     quaternion_ned_frd_to_enu_flu,
 )
 from aet_rt.state import ImuSample, UavAttitude, frozen_floats
-from aet_rt.state.prechecked import prechecked
+from protocols.records import record_maker
 
 STANDARD_GRAVITY = 9.80665
 MG_TO_M_S2 = STANDARD_GRAVITY * 1e-3
 MRAD_TO_RAD = 1e-3
 UINT16_UNKNOWN = 0xFFFF
-_imu_sample = prechecked(ImuSample)
+_imu_sample = record_maker(ImuSample)
 
 
 class LandedState(enum.IntEnum):

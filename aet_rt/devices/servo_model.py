@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 from aet_rt.config.devices import MotorAxis, ServoSpec
 from aet_rt.devices.health import HealthTracker
 from aet_rt.state import N_MOTORS, NEVER, DeviceState, MotorDisplacement, ServoFeedback, frozen_floats
-from aet_rt.state.prechecked import prechecked
 from aet_rt.state.records import servo_feedback
+from protocols.records import record_maker
 from protocols.sts import RAD_PER_STEP, STEPS_PER_REV, Register, register
 from protocols.sts.table import DEFAULT_SPEED_UNIT
 
@@ -24,7 +24,7 @@ POSITION_SLACK_STEPS = 64
 """Position error allowed beyond what the speed bound explains (speed register filtering, quantisation)."""
 RESEED_AFTER = 3
 _SPEED_BOUND = 1.5 * MAX_SHAFT_SPEED_STEPS_S  # a reported speed beyond this is impossible
-_motor_displacement = prechecked(MotorDisplacement)  # from frozen_floats: nothing for the class to check
+_motor_displacement = record_maker(MotorDisplacement)  # from frozen_floats: nothing for the class to check
 
 
 @dataclass(frozen=True, slots=True)

@@ -33,6 +33,7 @@ from aet_rt.devices.health import HealthTracker
 from aet_rt.runtime import Clock
 from aet_rt.transport import ByteStream, LinkClosed
 from aet_rt.transport.base import Arrivals, BurstStream, ListenableStream
+from protocols.records import record_maker
 from protocols.stream import ChecksumMismatch, Located
 from protocols.sts import BusParser, StatusPacket
 from protocols.sts.wire import status_size
@@ -64,17 +65,7 @@ class Reply:
 
 
 Outcome = Reply | Miss
-_set_reply_packet = vars(Reply)["packet"].__set__
-_set_reply_arrival = vars(Reply)["arrival"].__set__
-
-
-def _reply(packet: StatusPacket, arrival: float) -> Reply:
-    """``Reply(packet, arrival)`` with the slots filled through their descriptors: a frozen dataclass's ``__init__``
-    sets each through ``object.__setattr__`` by name (3000 replies a second). The same frozen record."""
-    reply: Reply = object.__new__(Reply)
-    _set_reply_packet(reply, packet)
-    _set_reply_arrival(reply, arrival)
-    return reply
+_reply = record_maker(Reply)  # 3000 replies a second, each of a parsed packet and the loop's clock
 
 
 # a reply timer firing less than this before its deadline is on time: float error of loop time + remaining

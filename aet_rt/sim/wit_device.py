@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from aet_rt.sim.end_disks import EndDiskTruth
 from aet_rt.sim.ned import quaternion_xyzw as _quat_xyzw
 from aet_rt.sim.wit_noise import NormalBlocks
+from protocols.records import record_maker
 from protocols.witmotion.commands import OUTPUT_RATE_HZ, UNLOCK_KEY, BaudRate, Calibration, OutputRate
 from protocols.witmotion.frames import STANDARD_GRAVITY, FrameType
 from protocols.witmotion.registers import REGISTER_COUNT, Register
@@ -144,20 +145,7 @@ def _floats3(v: FloatArray) -> _Vec3:
     return (x, y, z)
 
 
-_new = object.__new__
-_SAMPLE_SETTERS = tuple(ImuSample.__dict__[name].__set__ for name in ImuSample.__slots__)
-
-
-def _new_sample(
-    time_s: float, acc: _Vec3, gyro: _Vec3, angles: _Vec3, q: _Quat, mag: tuple[int, int, int], temp: float,
-    height_m: float,
-) -> ImuSample:
-    """``ImuSample(...)`` with its slots set directly, as :func:`aet_rt.state.stamped.stamped` does: the frozen
-    dataclass's ``__init__`` (eight ``object.__setattr__`` by name) cost more than the sample's arithmetic."""
-    s: ImuSample = _new(ImuSample)
-    t, a, g, e, qq, m, c, h = _SAMPLE_SETTERS
-    t(s, time_s), a(s, acc), g(s, gyro), e(s, angles), qq(s, q), m(s, mag), c(s, temp), h(s, height_m)
-    return s
+_new_sample = record_maker(ImuSample)  # from the model's floats, 3 × 200 samples a second
 
 
 def _default_registers() -> list[int]:

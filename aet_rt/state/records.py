@@ -17,9 +17,9 @@ import numpy as np
 
 from aet_rt.state.errors import FieldValueError
 from aet_rt.state.stamped import NEVER, FloatArray, frozen_array, nan_array
+from protocols.records import checks_only, record_maker
 
 _setattr = object.__setattr__
-_new = object.__new__
 
 N_SECTIONS = 3
 N_MOTORS = 6
@@ -37,6 +37,7 @@ class _ArrayRecord:
         super().__init_subclass__(**kwargs)
         cls._ARRAY_SPECS = tuple((name, shape, f"{cls.__name__}.{name}") for name, shape in cls._ARRAYS.items())
 
+    @checks_only  # frozen_array hands back an immutable float64 array of the shape as it is
     def __post_init__(self) -> None:
         for name, shape, label in self._ARRAY_SPECS:
             _setattr(self, name, frozen_array(getattr(self, name), shape, label))
@@ -65,36 +66,8 @@ class ServoFeedback:
         return cls(nan, nan, nan, nan, nan, 0, True)
 
 
-_SERVO_FEEDBACK_SETTERS = tuple(
-    ServoFeedback.__dict__[name].__set__
-    for name in (
-        "position_rad", "speed_rad_s", "load_fraction", "voltage_v", "temperature_c", "error_flags", "stale"
-    )
-)
-
-
-def servo_feedback(
-    position_rad: float,
-    speed_rad_s: float,
-    load_fraction: float,
-    voltage_v: float,
-    temperature_c: float,
-    error_flags: int,
-    stale: bool,
-) -> ServoFeedback:
-    """``ServoFeedback(...)`` for the driver's 3000-a-second path: the slots set directly rather than by the frozen
-    dataclass's ``__init__`` (seven ``object.__setattr__`` by name). The same frozen record; nothing is checked
-    either way."""
-    fb: ServoFeedback = _new(ServoFeedback)
-    s0, s1, s2, s3, s4, s5, s6 = _SERVO_FEEDBACK_SETTERS
-    s0(fb, position_rad)
-    s1(fb, speed_rad_s)
-    s2(fb, load_fraction)
-    s3(fb, voltage_v)
-    s4(fb, temperature_c)
-    s5(fb, error_flags)
-    s6(fb, stale)
-    return fb
+servo_feedback = record_maker(ServoFeedback)
+"""``ServoFeedback(...)`` for the driver's 3000-a-second path (nothing is checked either way)."""
 
 
 @dataclass(frozen=True, slots=True)

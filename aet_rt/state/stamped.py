@@ -13,6 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from aet_rt.state.errors import FieldValueError
+from protocols.records import record_maker
 
 T = TypeVar("T")
 FloatArray = npt.NDArray[np.float64]
@@ -40,20 +41,8 @@ class Stamped(Generic[T]):
         return self.valid and self.age(now) <= max_age
 
 
-_new = object.__new__
-_set_value = Stamped.__dict__["value"].__set__
-_set_stamp = Stamped.__dict__["stamp"].__set__
-_set_valid = Stamped.__dict__["valid"].__set__
-
-
-def stamped(value: T, stamp: float, valid: bool) -> Stamped[T]:
-    """``Stamped(value, stamp, valid)`` for the store's write path: the slots set directly, without the frozen
-    dataclass's ``__init__`` (three ``object.__setattr__`` by name); the same frozen object."""
-    s: Stamped[T] = _new(Stamped)
-    _set_value(s, value)
-    _set_stamp(s, stamp)
-    _set_valid(s, valid)
-    return s
+stamped = record_maker(Stamped)
+"""``Stamped(value, stamp, valid)`` for the store's write path, from a value the store has already checked."""
 
 
 def frozen_array(values: Any, shape: tuple[int, ...], name: str) -> FloatArray:

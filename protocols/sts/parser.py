@@ -17,9 +17,9 @@ data length against its request rejects the damaged one.
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Callable
 from typing import Any, ClassVar, Generic, TypeVar, cast
 
+from protocols.records import record_maker
 from protocols.stream import ChecksumMismatch, Oversize, ParserCounters, Skipped, StreamEvent, Truncated, located
 from protocols.sts.packets import (
     BROADCAST_ID,
@@ -37,22 +37,9 @@ from protocols.sts.packets import (
 F = TypeVar("F")
 
 # A frozen dataclass's __init__ sets each field through object.__setattr__, which costs more than the whole
-# rest of the hunt per frame. The parsers fill the slots through their descriptors instead: the same object,
-# ~2.5x cheaper.
-_new = object.__new__
-
-
-def _slot_setter(cls: type, name: str) -> Callable[[object, object], None]:
-    setter: Callable[[object, object], None] = vars(cls)[name].__set__
-    return setter
-
-
-_set_status_id = _slot_setter(StatusPacket, "servo_id")
-_set_status_error = _slot_setter(StatusPacket, "error")
-_set_status_data = _slot_setter(StatusPacket, "data")
-_set_instruction_id = _slot_setter(InstructionPacket, "servo_id")
-_set_instruction = _slot_setter(InstructionPacket, "instruction")
-_set_params = _slot_setter(InstructionPacket, "params")
+# rest of the hunt per frame; the ID, code and body of a frame are valid once its checksum and code are.
+_status_packet = record_maker(StatusPacket)
+_instruction_packet = record_maker(InstructionPacket)
 
 
 class _Scanner(Generic[F]):
@@ -251,11 +238,7 @@ class HostParser(_Scanner[InstructionPacket]):
         instruction = INSTRUCTION_BY_CODE[buf[start + 4]]
         if instruction is None:
             return None
-        packet = _new(InstructionPacket)
-        _set_instruction_id(packet, buf[start + 2])
-        _set_instruction(packet, instruction)
-        _set_params(packet, buf[start + 5 : end - 1])
-        return packet
+        return _instruction_packet(buf[start + 2], instruction, buf[start + 5 : end - 1])
 
 
 class BusParser(_Scanner[StatusPacket]):
@@ -302,11 +285,7 @@ class BusParser(_Scanner[StatusPacket]):
         error = buf[start + 4]
         if error > 0x7F:
             return None
-        packet = _new(StatusPacket)
-        _set_status_id(packet, buf[start + 2])
-        _set_status_error(packet, SERVO_ERROR_BY_CODE[error])
-        _set_status_data(packet, buf[start + 5 : end - 1])
-        return packet
+        return _status_packet(buf[start + 2], SERVO_ERROR_BY_CODE[error], buf[start + 5 : end - 1])
 
     def _feed(self, data: bytes, events: bool) -> list[Any]:
         if not self._echoes:

@@ -1,4 +1,4 @@
-"""prechecked record makers build the same frozen records as the classes, from members that are already valid."""
+"""Record makers of the array records build the same frozen records as the classes, from members already valid."""
 
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ from aet_rt.state import (
     UavSetpoint,
     frozen_floats,
 )
-from aet_rt.state.prechecked import prechecked
+from protocols.records import record_maker
 
 _CLASSES = [ArmSetpoint, ArmShape, ImuSample, MotorDisplacement, Odometry, ReelTorqueSetpoint, ServoCommand,
             TendonSetpoint, TensionCorrection, UavEstimate, UavSetpoint]
@@ -45,7 +45,7 @@ def _members(cls: type, rng: random.Random) -> list[object]:
 
 @pytest.mark.parametrize("cls", _CLASSES, ids=lambda c: c.__name__)
 def test_maker_equals_the_class_on_frozen_members(cls: type) -> None:
-    make = prechecked(cls)
+    make = record_maker(cls)
     rng = random.Random(cls.__name__)
     for _ in range(20):
         members = _members(cls, rng)
@@ -55,14 +55,14 @@ def test_maker_equals_the_class_on_frozen_members(cls: type) -> None:
             assert getattr(got, f.name) is getattr(want, f.name)
         with pytest.raises(dataclasses.FrozenInstanceError):
             setattr(got, dataclasses.fields(cls)[0].name, None)
-    with pytest.raises(ValueError):
-        make(*members[:-1])
+    with pytest.raises(TypeError):
+        make(*members, None)
 
 
 @pytest.mark.parametrize("cls", [UavAttitude, AttitudeTarget], ids=lambda c: c.__name__)
 def test_maker_refuses_records_with_checks_of_their_own(cls: type) -> None:
-    with pytest.raises(TypeError, match="checks more"):
-        prechecked(cls)
+    with pytest.raises(TypeError, match="__post_init__"):
+        record_maker(cls)
 
 
 def test_imu_from_scaled_equals_the_array_path() -> None:
