@@ -6,16 +6,19 @@ has already made them valid. :func:`record_maker` gives such a path a function w
 that creates the instance with ``object.__new__`` and fills each slot through its descriptor: the same frozen
 object the class builds from the same values.
 
-The function is generated once per class (as ``dataclasses`` generates ``__init__``), so a call costs what the
-hand-written sequence of slot stores would. A class it could not build exactly as its constructor does is refused
-with a ``TypeError`` when the maker is made: not a frozen, slotted dataclass; a custom ``__new__``; an ``InitVar``,
-an ``init=False``, a keyword-only or a ``default_factory`` field; a ``__post_init__`` not marked
-:func:`checks_only`.
+The function is generated once per class (as ``dataclasses`` generates ``__init__``), so a call costs what a
+hand-written function of slot stores would. :func:`record_slots` hands out the checked setters themselves, for the
+rare function that computes a record's values and must build it without a further call.
+
+A class the maker could not build exactly as its constructor does is refused with a ``TypeError`` when the maker
+is made: not a frozen, slotted dataclass; a custom ``__new__``; an ``InitVar``, an ``init=False``, a keyword-only
+or a ``default_factory`` field; a ``__post_init__`` not marked :func:`checks_only`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import inspect
 import types
 from collections.abc import Callable
@@ -47,6 +50,17 @@ def record_maker(cls: Callable[P, R]) -> Callable[P, R]:
     maker: Callable[P, R] = _generate(cls, fields)
     _MAKERS[cls] = maker
     return maker
+
+
+def record_slots(cls: type[R]) -> tuple[Callable[[], R], tuple[Callable[[R, Any], None], ...]]:
+    """For a function that computes a record's values and builds it in its own body, where the call to a maker
+    would be a measurable share of its cost: a factory of empty ``cls`` instances and the slot setters in field
+    order (set every one), for the classes :func:`record_maker` accepts. The class gets a maker too, so the
+    makers' test covers it."""
+    record_maker(cls)
+    blank: Callable[[], R] = functools.partial(object.__new__, cls)
+    setters = tuple(_class_attribute(cls, f.name).__set__ for f in dataclasses.fields(cls))  # type: ignore[arg-type, attr-defined]
+    return blank, setters
 
 
 def makers() -> dict[type, Callable[..., Any]]:

@@ -19,7 +19,7 @@ from __future__ import annotations
 from collections import deque
 from typing import Any, ClassVar, Generic, TypeVar, cast
 
-from protocols.records import record_maker
+from protocols.records import record_slots
 from protocols.stream import ChecksumMismatch, Oversize, ParserCounters, Skipped, StreamEvent, Truncated, located
 from protocols.sts.packets import (
     BROADCAST_ID,
@@ -37,9 +37,10 @@ from protocols.sts.packets import (
 F = TypeVar("F")
 
 # A frozen dataclass's __init__ sets each field through object.__setattr__, which costs more than the whole
-# rest of the hunt per frame; the ID, code and body of a frame are valid once its checksum and code are.
-_status_packet = record_maker(StatusPacket)
-_instruction_packet = record_maker(InstructionPacket)
+# rest of the hunt per frame; the ID, code and body of a frame are valid once its checksum and code are. The
+# packets are filled in _make itself rather than by a maker, whose call would be a measurable share of the hunt.
+_blank_status, (_set_status_id, _set_status_error, _set_status_data) = record_slots(StatusPacket)
+_blank_instruction, (_set_instruction_id, _set_instruction, _set_params) = record_slots(InstructionPacket)
 
 
 class _Scanner(Generic[F]):
@@ -238,7 +239,11 @@ class HostParser(_Scanner[InstructionPacket]):
         instruction = INSTRUCTION_BY_CODE[buf[start + 4]]
         if instruction is None:
             return None
-        return _instruction_packet(buf[start + 2], instruction, buf[start + 5 : end - 1])
+        packet = _blank_instruction()
+        _set_instruction_id(packet, buf[start + 2])
+        _set_instruction(packet, instruction)
+        _set_params(packet, buf[start + 5 : end - 1])
+        return packet
 
 
 class BusParser(_Scanner[StatusPacket]):
@@ -285,7 +290,11 @@ class BusParser(_Scanner[StatusPacket]):
         error = buf[start + 4]
         if error > 0x7F:
             return None
-        return _status_packet(buf[start + 2], SERVO_ERROR_BY_CODE[error], buf[start + 5 : end - 1])
+        packet = _blank_status()
+        _set_status_id(packet, buf[start + 2])
+        _set_status_error(packet, SERVO_ERROR_BY_CODE[error])
+        _set_status_data(packet, buf[start + 5 : end - 1])
+        return packet
 
     def _feed(self, data: bytes, events: bool) -> list[Any]:
         if not self._echoes:

@@ -1,7 +1,8 @@
 """Every record maker builds the object its class's constructor builds from the same valid values.
 
 The classes are the ones the code itself makes makers for: every module of ``protocols`` and ``aet_rt`` that calls
-``record_maker`` is imported, and each class in the makers' registry is checked with the maker the code uses. The
+``record_maker`` or ``record_slots`` is imported, and each class in the makers' registry is checked with the maker
+the code uses and with its slot setters. The
 values come from the field types (arrays of an ``_ARRAYS`` record are immutable float64 of the declared shape, as
 the callers of those makers hand over); a field type this file cannot yet make an example of fails the test.
 """
@@ -22,7 +23,7 @@ import numpy as np
 import pytest
 
 from aet_rt.state.stamped import frozen_floats
-from protocols.records import checks_only, makers, record_maker
+from protocols.records import checks_only, makers, record_maker, record_slots
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -31,7 +32,8 @@ def _import_maker_users() -> list[str]:
     names = []
     for package in ("protocols", "aet_rt"):
         for path in sorted((ROOT / package).rglob("*.py")):
-            if "record_maker(" in path.read_text(encoding="utf-8") and path != ROOT / "protocols" / "records.py":
+            text = path.read_text(encoding="utf-8")
+            if ("record_maker(" in text or "record_slots(" in text) and path != ROOT / "protocols" / "records.py":
                 names.append(".".join(path.relative_to(ROOT).with_suffix("").parts))
     for name in names:
         importlib.import_module(name)
@@ -99,7 +101,7 @@ def _assert_same_record(got: Any, want: Any) -> None:
             setattr(got, f.name, getattr(want, f.name))
 
 
-def test_the_code_makes_makers_for_its_records() -> None:
+def test_the_code_makes_makers_for_its_records() -> None:  # directly or through record_slots
     made = {f"{cls.__module__}.{cls.__qualname__}" for cls, _ in MADE}
     assert made >= {
         "protocols.stream.Located", "protocols.sts.packets.StatusPacket", "protocols.sts.packets.InstructionPacket",
@@ -120,6 +122,11 @@ def test_maker_builds_what_the_constructor_builds(cls: type, make: Callable[...,
         required = [v for f, v in zip(dataclasses.fields(cls), values, strict=True)
                     if f.default is dataclasses.MISSING]
         _assert_same_record(make(*required), cls(*required))  # the defaults are the class's
+        blank, setters = record_slots(cls)
+        record = blank()
+        for set_field, value in zip(setters, values, strict=True):
+            set_field(record, value)
+        _assert_same_record(record, cls(*values))
     with pytest.raises(TypeError):
         make(*values, None)
 
