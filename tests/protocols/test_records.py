@@ -13,6 +13,7 @@ import dataclasses
 import enum
 import importlib
 import random
+import re
 import typing
 from collections.abc import Callable
 from dataclasses import FrozenInstanceError, InitVar, dataclass, field
@@ -28,19 +29,23 @@ from protocols.records import checks_only, makers, record_maker, record_slots
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _import_maker_users() -> list[str]:
-    names = []
+def _maker_calls() -> dict[str, set[str]]:
+    """Per module of ``protocols`` and ``aet_rt`` that makes makers, the names of the classes it makes them for."""
+    calls: dict[str, set[str]] = {}
     for package in ("protocols", "aet_rt"):
         for path in sorted((ROOT / package).rglob("*.py")):
-            text = path.read_text(encoding="utf-8")
-            if ("record_maker(" in text or "record_slots(" in text) and path != ROOT / "protocols" / "records.py":
-                names.append(".".join(path.relative_to(ROOT).with_suffix("").parts))
-    for name in names:
+            if path == ROOT / "protocols" / "records.py":
+                continue
+            classes = set(_MAKER_CALL.findall(path.read_text(encoding="utf-8")))
+            if classes:
+                calls[".".join(path.relative_to(ROOT).with_suffix("").parts)] = classes
+    for name in calls:
         importlib.import_module(name)
-    return names
+    return calls
 
 
-MODULES = _import_maker_users()
+_MAKER_CALL = re.compile(r"\brecord_(?:maker|slots)\((\w+)\)")
+CALLS = _maker_calls()
 MADE = sorted(makers().items(), key=lambda item: f"{item[0].__module__}.{item[0].__qualname__}")
 
 
@@ -101,14 +106,13 @@ def _assert_same_record(got: Any, want: Any) -> None:
             setattr(got, f.name, getattr(want, f.name))
 
 
-def test_the_code_makes_makers_for_its_records() -> None:  # directly or through record_slots
-    made = {f"{cls.__module__}.{cls.__qualname__}" for cls, _ in MADE}
-    assert made >= {
-        "protocols.stream.Located", "protocols.sts.packets.StatusPacket", "protocols.sts.packets.InstructionPacket",
-        "aet_rt.devices.sts_io.Reply", "aet_rt.state.stamped.Stamped", "aet_rt.state.records.ServoFeedback",
-        "aet_rt.sim.wit_device.ImuSample", "aet_rt.state.records.ImuSample", "aet_rt.state.records.ArmShape",
-        "aet_rt.state.records.MotorDisplacement",
-    }, made
+def test_every_maker_the_code_makes_is_checked_here() -> None:
+    made = {(cls.__module__, cls.__name__) for cls, _ in MADE}
+    for module, classes in CALLS.items():
+        for name in classes:
+            cls = getattr(importlib.import_module(module), name)
+            assert (cls.__module__, cls.__name__) in made, (module, name)
+    assert sum(map(len, CALLS.values())) >= 10, CALLS
 
 
 @pytest.mark.parametrize(("cls", "make"), MADE, ids=[cls.__qualname__ for cls, _ in MADE])
