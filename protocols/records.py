@@ -116,26 +116,24 @@ def _class_attribute(cls: type, name: str) -> object:
 
 
 def _generate(cls: type, fields: tuple[dataclasses.Field[Any], ...]) -> Any:
-    """``make(<fields>)``: ``object.__new__`` and one slot store per field, over closure cells bound here."""
-    cells: dict[str, object] = {"_rm_new": object.__new__, "_rm_cls": cls}
+    """``make(<fields>)``: ``object.__new__`` and one slot store per field, each a global of its own namespace
+    (the same bytecode as a module-level function over module globals)."""
+    names: dict[str, Any] = {"_rm_new": object.__new__, "_rm_cls": cls}
     params, stores = [], []
     for i, f in enumerate(fields):
-        cells[f"_rm_set{i}"] = _class_attribute(cls, f.name).__set__  # type: ignore[attr-defined]
+        names[f"_rm_set{i}"] = _class_attribute(cls, f.name).__set__  # type: ignore[attr-defined]
         if f.default is dataclasses.MISSING:
             params.append(f.name)
         else:
-            cells[f"_rm_default{i}"] = f.default
+            names[f"_rm_default{i}"] = f.default
             params.append(f"{f.name}=_rm_default{i}")
-        stores.append(f"        _rm_set{i}(_rm_record, {f.name})\n")
-    source = (f"def _bind({', '.join(cells)}):\n"
-              f"    def make({', '.join(params)}):\n"
-              f"        _rm_record = _rm_new(_rm_cls)\n"
+        stores.append(f"    _rm_set{i}(_rm_record, {f.name})\n")
+    source = (f"def make({', '.join(params)}):\n"
+              f"    _rm_record = _rm_new(_rm_cls)\n"
               f"{''.join(stores)}"
-              f"        return _rm_record\n"
-              f"    return make\n")
-    namespace: dict[str, Any] = {}
-    exec(compile(source, f"<record_maker {cls.__qualname__}>", "exec"), {}, namespace)
-    make = namespace["_bind"](**cells)
+              f"    return _rm_record\n")
+    exec(compile(source, f"<record_maker {cls.__qualname__}>", "exec"), names)
+    make = names.pop("make")
     make.__name__ = f"make_{cls.__name__}"
     make.__qualname__ = f"record_maker({cls.__qualname__})"
     make.__module__ = cls.__module__
