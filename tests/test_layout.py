@@ -8,12 +8,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("aet_rt", "protocols")
-# Defined twice today and still to be renamed to what each is (issue #13): this set only shrinks.
-NOT_YET_RENAMED = {
-    "ArmShape", "AttitudeTarget", "Command", "CommandError", "CommandResult", "Dissector", "FlightMode", "ImuSample",
-    "LinkKind", "LinkSpec", "Param", "ParamType", "Refusal", "Register", "SetpointError", "SigningConfig",
-    "UavSetpoint",
-}  # fmt: skip
+# Defined twice and still to be renamed (issue #13): their modules are being edited by the security work, and they
+# are renamed after it merges. This set only shrinks; every other duplicate fails the test.
+NOT_YET_RENAMED = {"Command", "CommandError", "CommandResult", "LinkKind", "LinkSpec", "SigningConfig"}
 
 
 def _top_level_classes(tree: ast.Module) -> list[str]:

@@ -26,11 +26,11 @@ def test_zyx_roundtrip_and_gravity() -> None:
 
 
 def test_arm_shape_alpha_beta_roundtrip() -> None:
-    from aet_rt.kinematics.shape import ArmShape
+    from aet_rt.kinematics.shape import ArmConfiguration
 
     alpha = np.array([0.3, 1.2, 2.0])
     beta = np.array([0.1, -2.5, 3.0])
-    s = ArmShape.from_alpha_beta(alpha, beta)
+    s = ArmConfiguration.from_alpha_beta(alpha, beta)
     assert np.allclose(s.alpha, alpha) and np.allclose(s.beta, beta)
     assert s.q.shape == (6,)
     assert not s.w.flags.writeable

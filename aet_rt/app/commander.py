@@ -27,7 +27,7 @@ from aet_rt.control.commands import (
 from aet_rt.control.modes import Event, EventKind, Refusal, Transition
 from aet_rt.control.supervisor import PathPoint
 from aet_rt.estimation.attitude_model import rotation_matrix
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 
 MODE_EVENTS = {"arm": EventKind.ARM, "disarm": EventKind.DISARM, "takeoff": EventKind.TAKEOFF,
                "hold": EventKind.HOLD, "track": EventKind.TRACK, "land": EventKind.LAND}
@@ -51,7 +51,7 @@ class Commander:
         if d.loops is None:
             return "the loops are not running yet"
         if isinstance(command, ShapeCommand):
-            shape = ArmShape.from_alpha_beta(np.radians(command.alpha_deg), np.radians(command.beta_deg))
+            shape = ArmConfiguration.from_alpha_beta(np.radians(command.alpha_deg), np.radians(command.beta_deg))
             return self._set_shape(shape)
         if isinstance(command, TipPoseCommand):
             return self._tip(command)
@@ -106,7 +106,7 @@ class Commander:
         d.loops.disk_target = target
         return self._event(EventKind.ARM_ATTITUDE_HOLD, f"disk {command.disk}")
 
-    def _set_shape(self, shape: ArmShape) -> str | None:
+    def _set_shape(self, shape: ArmConfiguration) -> str | None:
         loops = self.daemon.loops
         assert loops is not None
         report = loops.arm.check_limits(shape)

@@ -27,10 +27,11 @@ from aet_rt.devices.servo_model import motor_order
 from aet_rt.estimation import VelocityKf, world_acceleration, world_acceleration_q
 from aet_rt.estimation.attitude_filter import attitude_filter
 from aet_rt.kinematics.model import ArmModel
-from aet_rt.kinematics.shape import ArmShape as KinShape
+from aet_rt.kinematics.shape import ArmConfiguration
 from aet_rt.runtime import TaskContext, TaskSpec
 from aet_rt.state import (
     ArmShape,
+    AttitudeTarget,
     Fields,
     ReelTorqueSetpoint,
     ServoCommand,
@@ -39,7 +40,6 @@ from aet_rt.state import (
     UavEstimate,
     frozen_floats,
 )
-from aet_rt.state import AttitudeTarget as AttitudeTargetRecord
 from protocols.records import record_maker
 
 _FLYING = (VehicleMode.TAKEOFF, VehicleMode.HOLD, VehicleMode.TRACK, VehicleMode.LAND, VehicleMode.LINK_LOST)
@@ -161,7 +161,7 @@ class VehicleLoops:
         self.arm_ff = ArmFeedForwardLoop(self.arm, SIM_ARM_RESPONSE, board_model(cfg))
         self.ekf = attitude_filter(cfg.estimation.attitude.implementation, cfg.loops.ekf.rate_hz)
         self.velocity = VelocityKf()
-        self.desired_shape: KinShape = KinShape(np.zeros((3, 2)))
+        self.desired_shape: ArmConfiguration = ArmConfiguration(np.zeros((3, 2)))
         self.disk_target: tuple[int, float, float] | None = None  # (disk 0-based, pitch, roll) for attitude hold
         self._last_imu_stamp = -math.inf
         self._last_odo_stamp = -math.inf
@@ -261,7 +261,7 @@ class VehicleLoops:
                                                 math.atan2(R[1, 0], R[0, 0]), self._landed()))
         if step.events or step.requests or step.straighten_arm:
             if step.straighten_arm:
-                self.desired_shape = KinShape(np.zeros((3, 2)))
+                self.desired_shape = ArmConfiguration(np.zeros((3, 2)))
             self._react(step)
         reference = self.supervisor.reference  # after the reaction: a mode entered just now flies at once
         flying = self.modes.vehicle in _FLYING
@@ -278,7 +278,7 @@ class VehicleLoops:
         target = self.position_ctrl.update(position, velocity, R, reference, ctx.dt, ff, self.cfg.vehicle.uav.mass_kg)
         target = self.arm_ff.apply(target, ff, ctx.dt, max_tilt_rad=self.position_ctrl.gains.max_tilt_rad)
         self._publisher.publish(Fields.ATTITUDE_TARGET,
-                                AttitudeTargetRecord(target.quaternion_wxyz, _ZERO_3, target.thrust), ctx.now)
+                                AttitudeTarget(target.quaternion_wxyz, _ZERO_3, target.thrust), ctx.now)
         if self.flight.send_attitude_target(target.quaternion_wxyz.tolist(), None, target.thrust):
             self.counters.setpoints_sent += 1
         self._last_thrust = target.thrust

@@ -23,10 +23,10 @@ from aet_rt.cli.hexinput import SqueezedDumpError, hex_chunks
 CHUNK = 1 << 16
 
 PROTOCOLS: dict[str, tuple[str, str]] = {
-    "sts": ("protocols.sts", "Dissector"),
-    "wit": ("protocols.witmotion", "Dissector"),
+    "sts": ("protocols.sts", "StsDissector"),
+    "wit": ("protocols.witmotion", "WitStreamDissector"),
     "wit-modbus": ("protocols.witmotion", "ModbusDissector"),
-    "mavlink": ("protocols.mavlink", "Dissector"),
+    "mavlink": ("protocols.mavlink", "MavlinkDissector"),
 }
 """Protocol name → (module, class), imported only when asked for (python-can ``BACKENDS`` style)."""
 

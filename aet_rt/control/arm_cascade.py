@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from aet_rt.kinematics.numpy_twins import clip_float
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -60,7 +60,7 @@ class ConfigurationController:
     shape, so distal sections stay on their own targets whenever they can.
     """
 
-    def __init__(self, motors_from_shape: Callable[[ArmShape], FloatArray], limits: MotorLimits) -> None:
+    def __init__(self, motors_from_shape: Callable[[ArmConfiguration], FloatArray], limits: MotorLimits) -> None:
         self._motors_from_shape = motors_from_shape
         self._limits = limits
         self._last: tuple[FloatArray, FloatArray] | None = None  # (w, D_d) of the previous command
@@ -69,14 +69,14 @@ class ConfigurationController:
         """Forget the previous command (the next one is not rate limited)."""
         self._last = None
 
-    def limit_shape(self, shape: ArmShape) -> tuple[ArmShape, bool]:
+    def limit_shape(self, shape: ArmConfiguration) -> tuple[ArmConfiguration, bool]:
         w = np.array(shape.w, dtype=np.float64)
         alpha = np.hypot(w[:, 0], w[:, 1])
         amax = np.asarray(self._limits.alpha_max_rad)
         scale = np.where(alpha > amax, amax / np.maximum(alpha, 1e-12), 1.0)
-        return ArmShape(w * scale[:, None]), bool((scale < 1.0).any())
+        return ArmConfiguration(w * scale[:, None]), bool((scale < 1.0).any())
 
-    def update(self, desired: ArmShape, dt: float | None = None) -> tuple[FloatArray, bool]:
+    def update(self, desired: ArmConfiguration, dt: float | None = None) -> tuple[FloatArray, bool]:
         """Return (D_d (6,) m, limited) — ``limited`` when a bending, travel or speed limit held the target back.
 
         ``dt`` (s since the previous call) enables the speed limit; without it only the travel is enforced."""
@@ -90,38 +90,38 @@ class ConfigurationController:
             anchor, last_d = self._last
             lo, hi = np.maximum(lo, last_d - speed * dt), np.minimum(hi, last_d + speed * dt)
         w, held = self._project(w, anchor, lo, hi)
-        d = self._motors(ArmShape(w))
+        d = self._motors(ArmConfiguration(w))
         clipped = d.clip(lo, hi)  # only where a proximal share alone already overruns
         self._last = (w, clipped)
         return clipped, limited or held or bool((clipped != d).any())
 
-    def limit_travel(self, shape: ArmShape) -> tuple[ArmShape, bool]:
+    def limit_travel(self, shape: ArmConfiguration) -> tuple[ArmConfiguration, bool]:
         """The travel projection alone: each overrunning section's bend shrunk towards straight, proximal first."""
         travel = self._limits.travel_m
         w = np.array(shape.w, dtype=np.float64)
         projected, limited = self._project(w, np.zeros_like(w), np.full(N_MOTORS, -travel), np.full(N_MOTORS, travel))
-        return ArmShape(projected), limited
+        return ArmConfiguration(projected), limited
 
     def _project(self, w: FloatArray, anchor: FloatArray, lo: FloatArray, hi: FloatArray) -> tuple[FloatArray, bool]:
-        d = self._motors(ArmShape(w))
+        d = self._motors(ArmConfiguration(w))
         if np.all((d >= lo) & (d <= hi)):
             return w, False
         w = w.copy()
         limited = False
         for i in range(w.shape[0]):
             pair = slice(2 * i, 2 * i + 2)
-            full = d[pair] if not limited else self._motors(ArmShape(w))[pair]
+            full = d[pair] if not limited else self._motors(ArmConfiguration(w))[pair]
             if np.all((full >= lo[pair]) & (full <= hi[pair])):
                 continue
             at_anchor = w.copy()
             at_anchor[i] = anchor[i]
-            base = self._motors(ArmShape(at_anchor))[pair]
+            base = self._motors(ArmConfiguration(at_anchor))[pair]
             s = _largest_fitting_scale(base, full - base, lo[pair], hi[pair])
             w[i] = anchor[i] + s * (w[i] - anchor[i])
             limited = True
         return w, limited
 
-    def _motors(self, shape: ArmShape) -> FloatArray:
+    def _motors(self, shape: ArmConfiguration) -> FloatArray:
         return np.asarray(self._motors_from_shape(shape), dtype=np.float64).reshape(N_MOTORS)
 
 

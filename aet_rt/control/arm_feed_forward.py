@@ -28,7 +28,7 @@ from aet_rt.control.arm_response import ArmResponse, ArmResponseModel
 from aet_rt.control.uav import (
     GRAVITY,
     ArmFeedForward,
-    AttitudeTarget,
+    AttitudeCommand,
     attitude_from_thrust_axis,
     quaternion_from_matrix,
 )
@@ -94,7 +94,7 @@ class MomentOffset:
         return np.array([offset[0], offset[1], 0.0])
 
 
-def offset_attitude(target: AttitudeTarget, offset_body_rad: FloatArray) -> AttitudeTarget:
+def offset_attitude(target: AttitudeCommand, offset_body_rad: FloatArray) -> AttitudeCommand:
     """The target with its attitude rotated by the body-axis offset: q ⊗ exp(offset/2)."""
     v = np.asarray(offset_body_rad, dtype=np.float64)
     angle = float(np.linalg.norm(v))
@@ -109,7 +109,7 @@ def offset_attitude(target: AttitudeTarget, offset_body_rad: FloatArray) -> Atti
     return replace(target, quaternion_wxyz=q if q[0] >= 0.0 else -q)
 
 
-def limit_tilt(target: AttitudeTarget, max_tilt_rad: float) -> AttitudeTarget:
+def limit_tilt(target: AttitudeCommand, max_tilt_rad: float) -> AttitudeCommand:
     """The target with its tilt (body z from vertical) clipped to ``max_tilt_rad``, yaw kept.
 
     Yaw is the position loop's (:func:`attitude_from_thrust_axis`), so a clipped target is the one that loop makes
@@ -207,8 +207,8 @@ class ArmFeedForwardLoop:
             return None
         return self.estimator.update(d_m, R_IV, now)
 
-    def apply(self, target: AttitudeTarget, ff: ArmFeedForward | None, dt: float, *,
-              max_tilt_rad: float) -> AttitudeTarget:
+    def apply(self, target: AttitudeCommand, ff: ArmFeedForward | None, dt: float, *,
+              max_tilt_rad: float) -> AttitudeCommand:
         """The target with the attitude offset that makes its ``torque_ff_nm`` on the board, tilt within the limit.
 
         The offset comes after the position loop's tilt clip, so the sum is clipped again (:func:`limit_tilt`).

@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 
 FloatArray = NDArray[np.float64]
 N_MOTORS = 6
@@ -60,7 +60,7 @@ def _foh_matrices(omega: float, zeta: float, dt: float) -> tuple[FloatArray, Flo
 class ArmResponseModel:
     """Streaming reel displacements (m, motor order) → the sections' modelled physical configuration."""
 
-    def __init__(self, shape_from_motors_m: Callable[[FloatArray], ArmShape], response: ArmResponse) -> None:
+    def __init__(self, shape_from_motors_m: Callable[[FloatArray], ArmConfiguration], response: ArmResponse) -> None:
         self._shape_from_motors = shape_from_motors_m
         self.response = response
         self._omega = 2.0 * math.pi * response.natural_frequency_hz
@@ -73,10 +73,10 @@ class ArmResponseModel:
         self._played = None
 
     @property
-    def shape(self) -> ArmShape:
-        return ArmShape(self._x[0].reshape(3, 2).copy())
+    def shape(self) -> ArmConfiguration:
+        return ArmConfiguration(self._x[0].reshape(3, 2).copy())
 
-    def update(self, d_m: FloatArray, dt: float, gravity_base: FloatArray | None = None) -> ArmShape:
+    def update(self, d_m: FloatArray, dt: float, gravity_base: FloatArray | None = None) -> ArmConfiguration:
         """One reading of D (6,) m taken ``dt`` s after the previous; ``gravity_base`` is g's direction in B."""
         d = np.asarray(d_m, dtype=np.float64).reshape(N_MOTORS)
         if not (np.all(np.isfinite(d)) and math.isfinite(dt) and dt >= 0.0):

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from aet_rt.kinematics.model import ArmModel
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 from aet_rt.kinematics.so3 import rot_x, rot_y, rot_z
 
 FloatArray = NDArray[np.float64]
@@ -29,11 +29,11 @@ def disk_normal_target(pitch_rad: float, roll_rad: float, uav_yaw_rad: float) ->
     return out
 
 
-def hold_disk(model: ArmModel, shape: ArmShape, disk: int, normal_world: FloatArray,
-              R_IV: FloatArray) -> tuple[ArmShape, bool]:
+def hold_disk(model: ArmModel, shape: ArmConfiguration, disk: int, normal_world: FloatArray,
+              R_IV: FloatArray) -> tuple[ArmConfiguration, bool]:
     """The shape that points end disk ``disk`` (0-based) along ``normal_world``; (shape, clipped at the limit)."""
     w = np.array(shape.w, dtype=np.float64)
-    poses = model.disk_poses(ArmShape(w), frame="V")
+    poses = model.disk_poses(ArmConfiguration(w), frame="V")
     R_V_base = model.T_VB[:3, :3] if disk == 0 else poses[disk - 1, :3, :3]
     m = (np.asarray(R_IV) @ R_V_base).T @ (np.asarray(normal_world) / np.linalg.norm(normal_world))
     s = math.hypot(m[0], m[1])
@@ -45,4 +45,4 @@ def hold_disk(model: ArmModel, shape: ArmShape, disk: int, normal_world: FloatAr
         w[disk] = (0.0, 0.0) if m[2] > 0 else (bend, 0.0)
     else:
         w[disk] = (bend * -m[1] / s, bend * m[0] / s)
-    return ArmShape(w), clipped
+    return ArmConfiguration(w), clipped

@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from aet_rt.control.modes import Event, EventKind, Transition, VehicleMode
-from aet_rt.control.uav import FloatArray, UavSetpoint
+from aet_rt.control.uav import FloatArray, UavReference
 from aet_rt.devices.flight_telemetry import LandedState
 
 _ZERO3 = np.zeros(3)
@@ -84,7 +84,7 @@ class VehicleView:
 
 @dataclass(frozen=True, slots=True)
 class SupervisorStep:
-    reference: UavSetpoint | None
+    reference: UavReference | None
     events: tuple[Event, ...] = ()
     requests: tuple[BoardRequest, ...] = ()
     straighten_arm: bool = False  # set once, when the arm must go to its safe (straight) shape
@@ -116,9 +116,9 @@ class _Move:
     duration: float
     yaw_rad: float
 
-    def at(self, now: float) -> UavSetpoint:
+    def at(self, now: float) -> UavReference:
         value, rate, accel = min_jerk(now - self.t0, self.duration)
-        return UavSetpoint(self.start + self.delta * value, self.delta * rate, self.delta * accel, self.yaw_rad)
+        return UavReference(self.start + self.delta * value, self.delta * rate, self.delta * accel, self.yaw_rad)
 
     def done(self, now: float) -> bool:
         return now - self.t0 >= self.duration
@@ -139,7 +139,7 @@ class VehicleSupervisor:
     def __init__(self, settings: SupervisorSettings | None = None) -> None:
         self.settings = settings or SupervisorSettings()
         self.home: FloatArray | None = None
-        self.reference: UavSetpoint | None = None
+        self.reference: UavReference | None = None
         self._phase = _Phase()
         self._view: VehicleView | None = None
         self._loaded: list[PathPoint] = []
@@ -285,7 +285,7 @@ class VehicleSupervisor:
 
     def _hold(self, point: FloatArray, now: float) -> None:
         self._phase.move = None
-        self.reference = UavSetpoint(point, _ZERO3, _ZERO3, self._yaw())
+        self.reference = UavReference(point, _ZERO3, _ZERO3, self._yaw())
 
     def _next_leg(self, start: FloatArray, now: float) -> bool:
         path = self._phase.path

@@ -32,7 +32,7 @@ class UavGains:
 
 
 @dataclass(frozen=True, slots=True)
-class UavSetpoint:
+class UavReference:
     position_m: FloatArray
     velocity_m_s: FloatArray
     acceleration_m_s2: FloatArray
@@ -47,7 +47,7 @@ class ArmFeedForward:
 
 
 @dataclass(frozen=True, slots=True)
-class AttitudeTarget:
+class AttitudeCommand:
     quaternion_wxyz: FloatArray  # R_I^V as a unit quaternion (w, x, y, z)
     thrust: float  # 0..1 collective
     torque_ff_nm: FloatArray
@@ -109,8 +109,8 @@ class UavPositionController:
     def reset(self) -> None:
         self._integral[:] = 0.0
 
-    def update(self, position: FloatArray, velocity: FloatArray, R: FloatArray, sp: UavSetpoint, dt: float,
-               arm: ArmFeedForward | None = None, total_mass_kg: float = 1.8) -> AttitudeTarget:
+    def update(self, position: FloatArray, velocity: FloatArray, R: FloatArray, sp: UavReference, dt: float,
+               arm: ArmFeedForward | None = None, total_mass_kg: float = 1.8) -> AttitudeCommand:
         g = self.gains
         v_sp = np.asarray(sp.velocity_m_s) + np.asarray(g.position_p) * (np.asarray(sp.position_m) - position)
         speed = float(np.linalg.norm(v_sp))
@@ -134,7 +134,7 @@ class UavPositionController:
         thrust = float(np.dot(thrust_vec, R[:, 2])) / GRAVITY * self.hover.hover
         clipped = clip_float(thrust, g.thrust_min, g.thrust_max)
         torque_ff = np.zeros(3) if arm is None else -np.asarray(arm.com_moment_body_nm, dtype=np.float64)
-        return AttitudeTarget(quaternion_from_matrix(R_sp), clipped, torque_ff, tilt_limited, clipped != thrust)
+        return AttitudeCommand(quaternion_from_matrix(R_sp), clipped, torque_ff, tilt_limited, clipped != thrust)
 
 
 def attitude_from_thrust_axis(z_axis: FloatArray, yaw: float) -> FloatArray:

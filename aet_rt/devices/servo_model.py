@@ -15,7 +15,7 @@ from aet_rt.devices.health import HealthTracker
 from aet_rt.state import N_MOTORS, NEVER, DeviceState, MotorDisplacement, ServoFeedback, frozen_floats
 from aet_rt.state.records import servo_feedback
 from protocols.records import record_maker
-from protocols.sts import RAD_PER_STEP, STEPS_PER_REV, Register, register
+from protocols.sts import RAD_PER_STEP, STEPS_PER_REV, ServoRegister, register
 from protocols.sts.table import DEFAULT_SPEED_UNIT
 
 MAX_SHAFT_SPEED_STEPS_S = 4000.0
@@ -129,7 +129,7 @@ class FeedbackDecoder:
     """Sync-read window bytes → :class:`ServoFeedback` (registers outside the window read NaN)."""
 
     def __init__(self, address: int, length: int) -> None:
-        self.slots: list[tuple[Register, int] | None] = []
+        self.slots: list[tuple[ServoRegister, int] | None] = []
         for name in _FEEDBACK:
             reg = register(name)
             inside = reg.address >= address and reg.end <= address + length
@@ -174,7 +174,7 @@ class FeedbackDecoder:
         return servo_feedback(si[0], si[1], si[2], si[3], si[4], error, False), raw[0]
 
 
-def _sign_mask(reg: Register) -> int:
+def _sign_mask(reg: ServoRegister) -> int:
     return 0 if reg.sign_bit is None else 1 << reg.sign_bit
 
 

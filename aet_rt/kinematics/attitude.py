@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 
 from aet_rt.config.calibration import ArmCalibration, ImuMount
 from aet_rt.kinematics.calibration_errors import KinematicsInputError
-from aet_rt.kinematics.shape import N_SECTIONS, ArmShape
+from aet_rt.kinematics.shape import N_SECTIONS, ArmConfiguration
 from aet_rt.kinematics.so3 import angle_between, exp_so3, gravity_in_disk, rot_y, section_rotation, zyx_pitch_roll
 
 FloatArray = NDArray[np.float64]
@@ -23,7 +23,7 @@ BASE_HANGING = rot_y(np.pi)
 IMU_FLIP = rot_y(np.pi)
 
 
-def disk_rotations(shape: ArmShape) -> FloatArray:
+def disk_rotations(shape: ArmConfiguration) -> FloatArray:
     """R_B^{S_i} of the three end disks, shape (..., 3, 3, 3) (disk index, then the 3×3 matrix)."""
     if not np.all(np.isfinite(shape.w)):
         raise KinematicsInputError("shape", "contains NaN or inf")
@@ -44,7 +44,7 @@ def mount_rotation(mount: ImuMount) -> FloatArray:
 
 
 def imu_rotations(
-    shape: ArmShape, calibration: ArmCalibration | None = None, base: FloatArray | None = None
+    shape: ArmConfiguration, calibration: ArmCalibration | None = None, base: FloatArray | None = None
 ) -> FloatArray:
     """R_I^{IMU_i}, shape (..., 3, 3, 3); ``base`` = R_I^B (default: the bench stand, hanging level)."""
     cal = calibration or ArmCalibration()
@@ -57,7 +57,7 @@ def imu_rotations(
 
 
 def end_disk_attitudes(
-    shape: ArmShape, calibration: ArmCalibration | None = None, base: FloatArray | None = None
+    shape: ArmConfiguration, calibration: ArmCalibration | None = None, base: FloatArray | None = None
 ) -> FloatArray:
     """Pitch and roll (degrees, IMU convention: ZYX, pitch within ±90°) of each end disk, shape (..., 3, 2)."""
     pitch, roll = zyx_pitch_roll(imu_rotations(shape, calibration, base))
@@ -66,7 +66,7 @@ def end_disk_attitudes(
 
 
 def gravity_directions(
-    shape: ArmShape, calibration: ArmCalibration | None = None, base: FloatArray | None = None
+    shape: ArmConfiguration, calibration: ArmCalibration | None = None, base: FloatArray | None = None
 ) -> FloatArray:
     """u = Rᵀe_z (gravity-up direction in each IMU frame), shape (..., 3, 3): the branch-free tilt."""
     R = imu_rotations(shape, calibration, base)

@@ -42,7 +42,7 @@ Path_ = tuple[str | int, ...]
 
 
 @dataclass(frozen=True, slots=True)
-class Param:
+class FittedParam:
     """One fitted scalar: its path in the calibration tree, nominal value, prior scale and bounds."""
 
     path: Path_
@@ -64,78 +64,81 @@ def _motor(i: int, k: int, key: str) -> Path_:
     return ("sections", i, "motors", k, key)
 
 
-def _gains(radius_mm: Sequence[float]) -> list[Param]:
-    return [Param(_motor(i, k, "effective_radius_mm"), radius_mm[i], 8.0, 8.0, 55.0) for i in range(3) for k in (0, 1)]
+def _gains(radius_mm: Sequence[float]) -> list[FittedParam]:
+    return [FittedParam(_motor(i, k, "effective_radius_mm"), radius_mm[i], 8.0, 8.0, 55.0)
+            for i in range(3) for k in (0, 1)]
 
 
-def _section_gains(radius_mm: Sequence[float]) -> list[Param]:
+def _section_gains(radius_mm: Sequence[float]) -> list[FittedParam]:
     return [
-        Param(_motor(i, 0, "effective_radius_mm"), radius_mm[i], 8.0, 8.0, 55.0, (_motor(i, 1, "effective_radius_mm"),))
+        FittedParam(_motor(i, 0, "effective_radius_mm"), radius_mm[i], 8.0, 8.0, 55.0,
+                    (_motor(i, 1, "effective_radius_mm"),))
         for i in range(3)
     ]
 
 
-def _coupling(_: Sequence[float]) -> list[Param]:
-    return [Param(_motor(i, k, "coupling"), 1.0, 0.5, 0.0, 1.5) for i in (1, 2) for k in (0, 1)]
+def _coupling(_: Sequence[float]) -> list[FittedParam]:
+    return [FittedParam(_motor(i, k, "coupling"), 1.0, 0.5, 0.0, 1.5) for i in (1, 2) for k in (0, 1)]
 
 
-def _axes(_: Sequence[float]) -> list[Param]:
-    out = [Param(("base_yaw_deg",), 0.0, 20.0, -60.0, 60.0)]
-    return out + [Param(("sections", i, "motor_axes_deg"), 0.0, 20.0, -60.0, 60.0) for i in (1, 2)]
+def _axes(_: Sequence[float]) -> list[FittedParam]:
+    out = [FittedParam(("base_yaw_deg",), 0.0, 20.0, -60.0, 60.0)]
+    return out + [FittedParam(("sections", i, "motor_axes_deg"), 0.0, 20.0, -60.0, 60.0) for i in (1, 2)]
 
 
-def _mounts(_: Sequence[float]) -> list[Param]:
+def _mounts(_: Sequence[float]) -> list[FittedParam]:
     return [
-        Param(("sections", i, "imu_mount", key), 0.0, 5.0, -20.0, 20.0)
+        FittedParam(("sections", i, "imu_mount", key), 0.0, 5.0, -20.0, 20.0)
         for i in range(3)
         for key in ("tilt_x_deg", "tilt_y_deg")
     ]
 
 
-def _mount_yaw(_: Sequence[float]) -> list[Param]:
+def _mount_yaw(_: Sequence[float]) -> list[FittedParam]:
     # Disk 1's IMU yaw is the gauge of the base yaw; only disks 2 and 3 get one.
-    return [Param(("sections", i, "imu_mount", "yaw_deg"), 0.0, 10.0, -45.0, 45.0) for i in (1, 2)]
+    return [FittedParam(("sections", i, "imu_mount", "yaw_deg"), 0.0, 10.0, -45.0, 45.0) for i in (1, 2)]
 
 
-def _offsets(_: Sequence[float]) -> list[Param]:
-    return [Param(_motor(i, k, "offset_mm"), 0.0, 1.0, -10.0, 10.0) for i in range(3) for k in (0, 1)]
+def _offsets(_: Sequence[float]) -> list[FittedParam]:
+    return [FittedParam(_motor(i, k, "offset_mm"), 0.0, 1.0, -10.0, 10.0) for i in range(3) for k in (0, 1)]
 
 
-def _delay(_: Sequence[float]) -> list[Param]:
-    return [Param(("imu_delay_s",), 0.0, 0.2, -0.4, 0.4)]
+def _delay(_: Sequence[float]) -> list[FittedParam]:
+    return [FittedParam(("imu_delay_s",), 0.0, 0.2, -0.4, 0.4)]
 
 
-def _lag(_: Sequence[float]) -> list[Param]:
-    return [Param(_motor(i, k, "lag_s"), 0.0, 0.3, 0.0, 1.5) for i in range(3) for k in (0, 1)]
+def _lag(_: Sequence[float]) -> list[FittedParam]:
+    return [FittedParam(_motor(i, k, "lag_s"), 0.0, 0.3, 0.0, 1.5) for i in range(3) for k in (0, 1)]
 
 
-def _backlash(_: Sequence[float]) -> list[Param]:
-    return [Param(_motor(i, k, "deadband_mm"), 0.0, 2.0, 0.0, 8.0) for i in range(3) for k in (0, 1)]
+def _backlash(_: Sequence[float]) -> list[FittedParam]:
+    return [FittedParam(_motor(i, k, "deadband_mm"), 0.0, 2.0, 0.0, 8.0) for i in range(3) for k in (0, 1)]
 
 
-def _hysteresis(_: Sequence[float]) -> list[Param]:
-    return [Param(("sections", i, "hysteresis_deg"), 0.0, 2.0, 0.0, 8.0) for i in range(3)]
+def _hysteresis(_: Sequence[float]) -> list[FittedParam]:
+    return [FittedParam(("sections", i, "hysteresis_deg"), 0.0, 2.0, 0.0, 8.0) for i in range(3)]
 
 
-def _hysteresis_one(_: Sequence[float]) -> list[Param]:
+def _hysteresis_one(_: Sequence[float]) -> list[FittedParam]:
     paths = [("sections", i, "hysteresis_deg") for i in range(3)]
-    return [Param(paths[0], 0.0, 2.0, 0.0, 8.0, tuple(paths[1:]))]
+    return [FittedParam(paths[0], 0.0, 2.0, 0.0, 8.0, tuple(paths[1:]))]
 
 
-def _drag(_: Sequence[float]) -> list[Param]:
-    return [Param(("sections", i, "drag"), 0.0, 0.1, -0.4, 0.4) for i in (0, 1)]
+def _drag(_: Sequence[float]) -> list[FittedParam]:
+    return [FittedParam(("sections", i, "drag"), 0.0, 0.1, -0.4, 0.4) for i in (0, 1)]
 
 
-def _drag_tight(_: Sequence[float]) -> list[Param]:
+def _drag_tight(_: Sequence[float]) -> list[FittedParam]:
     # κ1 (section 2 on section 1) is pulled harder to 0: files 2/3 (extreme bends) ask for 0.05–0.07, file 7 for less
-    return [Param(("sections", 0, "drag"), 0.0, 0.02, -0.4, 0.4), Param(("sections", 1, "drag"), 0.0, 0.1, -0.4, 0.4)]
+    return [FittedParam(("sections", 0, "drag"), 0.0, 0.02, -0.4, 0.4),
+            FittedParam(("sections", 1, "drag"), 0.0, 0.1, -0.4, 0.4)]
 
 
-def _drag_distal(_: Sequence[float]) -> list[Param]:
-    return [Param(("sections", 1, "drag"), 0.0, 0.1, -0.4, 0.4)]
+def _drag_distal(_: Sequence[float]) -> list[FittedParam]:
+    return [FittedParam(("sections", 1, "drag"), 0.0, 0.1, -0.4, 0.4)]
 
 
-GROUPS: dict[str, Callable[[Sequence[float]], list[Param]]] = {
+GROUPS: dict[str, Callable[[Sequence[float]], list[FittedParam]]] = {
     "gains": _gains,
     "section_gains": _section_gains,
     "coupling": _coupling,
@@ -191,7 +194,7 @@ MODELS: dict[str, tuple[str, ...]] = {
 }
 
 
-def model_params(model: str, radius_mm: Sequence[float]) -> list[Param]:
+def model_params(model: str, radius_mm: Sequence[float]) -> list[FittedParam]:
     if model not in MODELS:
         raise FitError(f"unknown model {model!r}; choose one of {', '.join(MODELS)}")
     return [p for g in MODELS[model] for p in GROUPS[g](radius_mm)]
@@ -213,7 +216,7 @@ def _tree(cal: ArmCalibration) -> dict[str, Any]:
     return t
 
 
-def apply_params(base: ArmCalibration, params: Sequence[Param], x: FloatArray) -> ArmCalibration:
+def apply_params(base: ArmCalibration, params: Sequence[FittedParam], x: FloatArray) -> ArmCalibration:
     """``base`` with the fitted values ``x`` written at the parameters' paths."""
     tree = _tree(base)
     for p, v in zip(params, x, strict=True):
@@ -222,7 +225,7 @@ def apply_params(base: ArmCalibration, params: Sequence[Param], x: FloatArray) -
     return ArmCalibration.model_validate(tree)
 
 
-def read_params(cal: ArmCalibration, params: Sequence[Param]) -> FloatArray:
+def read_params(cal: ArmCalibration, params: Sequence[FittedParam]) -> FloatArray:
     tree = _tree(cal)
     vals = [_get(tree, p.path) for p in params]
     return np.array([p.nominal if v is None else float(v) for p, v in zip(params, vals, strict=True)])
@@ -298,7 +301,7 @@ class Summary:
 @dataclass(frozen=True)
 class FitResult:
     calibration: ArmCalibration
-    params: list[Param]
+    params: list[FittedParam]
     x: FloatArray
     std: FloatArray
     cost: float

@@ -19,7 +19,7 @@ from aet_rt.kinematics import tip_kinematics
 from aet_rt.kinematics.errors import KinematicsInputError
 from aet_rt.kinematics.fk import tip_pose
 from aet_rt.kinematics.mat3 import Mat3, Vec3, log_rotation, mat_mul, transpose
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 from aet_rt.kinematics.so3 import FloatArray
 
 
@@ -38,7 +38,7 @@ class IkReason(StrEnum):
 
 @dataclass(frozen=True, slots=True)
 class IkResult:
-    shape: ArmShape
+    shape: ArmConfiguration
     success: bool
     position_error_mm: float
     rotation_error_deg: float
@@ -278,7 +278,7 @@ class IkSolver:
     def solve(
         self,
         target: FloatArray,
-        seed: ArmShape | FloatArray | None = None,
+        seed: ArmConfiguration | FloatArray | None = None,
         *,
         mode: str = "6d",
         cold_fallback: bool = True,
@@ -322,7 +322,7 @@ class IkSolver:
 
     def _result(self, att: _Attempt, iterations: int, starts: int = 1) -> IkResult:
         return IkResult(
-            shape=ArmShape(np.asarray(att.q).reshape(3, 2)),
+            shape=ArmConfiguration(np.asarray(att.q).reshape(3, 2)),
             success=att.reason is IkReason.CONVERGED,
             position_error_mm=att.position_error_m * 1000.0,
             rotation_error_deg=math.degrees(att.rotation_error_rad),
@@ -352,8 +352,8 @@ def _validate_target(target: FloatArray, mode: IkMode) -> tuple[FloatArray, Floa
     return T[:3, 3].copy(), R
 
 
-def _seed_vector(seed: ArmShape | FloatArray) -> FloatArray:
-    q = seed.q if isinstance(seed, ArmShape) else np.asarray(seed, dtype=np.float64).reshape(-1)
+def _seed_vector(seed: ArmConfiguration | FloatArray) -> FloatArray:
+    q = seed.q if isinstance(seed, ArmConfiguration) else np.asarray(seed, dtype=np.float64).reshape(-1)
     if q.shape != (6,) or not np.all(np.isfinite(q)):
         raise KinematicsInputError("seed", "must be one finite configuration of shape (3, 2) or (6,)")
     return q
@@ -365,12 +365,12 @@ class IkTracker:
     def __init__(self, solver: IkSolver, *, mode: str = "6d") -> None:
         self.solver = solver
         self.mode = IkMode(mode)
-        self.previous: ArmShape | None = None
+        self.previous: ArmConfiguration | None = None
         # Largest per-coordinate change of the solution in the last step (rad): near singular shapes the
         # solution can switch branches; the caller (rate limits in motor space) decides what to do with that.
         self.last_jump_rad = 0.0
 
-    def reset(self, shape: ArmShape | None = None) -> None:
+    def reset(self, shape: ArmConfiguration | None = None) -> None:
         self.previous = shape
         self.last_jump_rad = 0.0
 

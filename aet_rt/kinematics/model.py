@@ -1,7 +1,7 @@
 """The arm model of the configured vehicle: FK, Jacobian, COM, tendons, motors, limits and IK in one object.
 
 Built from ``configs/vehicle.yaml`` by :meth:`ArmModel.from_config`. SI inside; inputs are validated (shape,
-finiteness) and refused with :class:`~aet_rt.kinematics.errors.KinematicsInputError`. Shapes are ``ArmShape``
+finiteness) and refused with :class:`~aet_rt.kinematics.errors.KinematicsInputError`. Shapes are ``ArmConfiguration``
 (w of shape (3, 2) or (N, 3, 2)); raw arrays of shape (..., 3, 2) or (..., 6) are accepted too.
 """
 
@@ -19,7 +19,7 @@ from aet_rt.kinematics.errors import KinematicsInputError
 from aet_rt.kinematics.ik import IkParams, IkReason, IkResult, IkSolver, IkTracker
 from aet_rt.kinematics.limits import LimitReport
 from aet_rt.kinematics.motor_map import MotorMap, MotorMapFilter, check_motors
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 from aet_rt.kinematics.so3 import FloatArray, rot_y
 
 GRAVITY = 9.80665
@@ -27,9 +27,9 @@ NM_PER_KGCM = GRAVITY * 0.01
 MM_PER_M = 1000.0
 
 
-def as_shape(shape: ArmShape | FloatArray, argument: str = "shape") -> ArmShape:
-    """An :class:`ArmShape` from an ArmShape or an array (..., 3, 2) / (..., 6); finite values only."""
-    if isinstance(shape, ArmShape):
+def as_shape(shape: ArmConfiguration | FloatArray, argument: str = "shape") -> ArmConfiguration:
+    """An :class:`ArmConfiguration` from an ArmConfiguration or an array (..., 3, 2) / (..., 6); finite values only."""
+    if isinstance(shape, ArmConfiguration):
         w = shape.w
     else:
         try:
@@ -42,7 +42,7 @@ def as_shape(shape: ArmShape | FloatArray, argument: str = "shape") -> ArmShape:
             raise KinematicsInputError(argument, f"must have shape (..., 3, 2) or (..., 6), got {np.shape(shape)}")
     if not np.all(np.isfinite(w)):
         raise KinematicsInputError(argument, "contains NaN or inf")
-    return shape if isinstance(shape, ArmShape) else ArmShape(w)
+    return shape if isinstance(shape, ArmConfiguration) else ArmConfiguration(w)
 
 
 def _rotation(R: FloatArray, argument: str) -> FloatArray:
@@ -100,7 +100,7 @@ class ArmModel:
         return cls(geometry, v.calibration, ik)
 
     # -- motors and tendons ----------------------------------------------------------------------------------
-    def shape_from_motors(self, D_mm: FloatArray) -> ArmShape:
+    def shape_from_motors(self, D_mm: FloatArray) -> ArmConfiguration:
         """Shape from the six motor readings (mm), (6,) or (N, 6), through the calibrated map."""
         return self.motor_map.shape_from_motors(D_mm)
 
@@ -112,32 +112,32 @@ class ArmModel:
         """
         return MotorMapFilter(self.calibration, tuple(self.geometry.radii_m))
 
-    def motors_from_shape(self, shape: ArmShape | FloatArray) -> FloatArray:
+    def motors_from_shape(self, shape: ArmConfiguration | FloatArray) -> FloatArray:
         """Motor readings (mm) that produce ``shape`` (the inverse map), (..., 6)."""
         return self.motor_map.motors_from_shape(as_shape(shape))
 
-    def tendon_lengths(self, shape: ArmShape | FloatArray) -> FloatArray:
+    def tendon_lengths(self, shape: ArmConfiguration | FloatArray) -> FloatArray:
         """Tendon lengths (m) (l1, l2, l3, l4) per section, (..., 3, 4) (eq. 4: t1 +y, t2 −x, t3 −y, t4 +x)."""
         return tendons.tendon_lengths(as_shape(shape).w, self.geometry.lengths_m, self.geometry.radii_m)
 
-    def shape_from_tendon_lengths(self, lengths_m: FloatArray) -> ArmShape:
+    def shape_from_tendon_lengths(self, lengths_m: FloatArray) -> ArmConfiguration:
         """Corrected eq. (5): w from tendon lengths (..., 3, 4), quadrant-safe."""
         lengths = np.asarray(lengths_m, dtype=np.float64)
         if lengths.ndim < 2 or lengths.shape[-2:] != (3, 4) or not np.all(np.isfinite(lengths)):
             raise KinematicsInputError("lengths_m", f"must be finite with shape (..., 3, 4), got {lengths.shape}")
-        return ArmShape(tendons.w_from_tendon_lengths(lengths, self.geometry.radii_m))
+        return ArmConfiguration(tendons.w_from_tendon_lengths(lengths, self.geometry.radii_m))
 
     # -- poses -------------------------------------------------------------------------------------------------
-    def section_transforms(self, shape: ArmShape | FloatArray) -> FloatArray:
+    def section_transforms(self, shape: ArmConfiguration | FloatArray) -> FloatArray:
         """T_{S_{i−1}}^{S_i}, (..., 3, 4, 4)."""
         return fk.section_transforms(as_shape(shape).w, self.geometry.lengths_m)
 
-    def disk_poses(self, shape: ArmShape | FloatArray, frame: str = "B") -> FloatArray:
+    def disk_poses(self, shape: ArmConfiguration | FloatArray, frame: str = "B") -> FloatArray:
         """Poses of the three end disks in B (or V), (..., 3, 4, 4)."""
         T = fk.disk_poses(as_shape(shape).w, self.geometry.lengths_m)
         return self._in_frame(T, frame)
 
-    def tip_pose(self, shape: ArmShape | FloatArray, frame: str = "B") -> FloatArray:
+    def tip_pose(self, shape: ArmConfiguration | FloatArray, frame: str = "B") -> FloatArray:
         """Pose of the tool point E in B (or in the UAV frame V via T_V^B), (..., 4, 4)."""
         T = fk.tip_pose(as_shape(shape).w, self.geometry.lengths_m, self.geometry.tool_m)
         return self._in_frame(T, frame)
@@ -150,11 +150,11 @@ class ArmModel:
             return out
         raise KinematicsInputError("frame", f"must be 'B' or 'V', got {frame!r}")
 
-    def jacobian(self, shape: ArmShape | FloatArray) -> FloatArray:
+    def jacobian(self, shape: ArmConfiguration | FloatArray) -> FloatArray:
         """Tip Jacobian in B, (..., 6, 6): rows (v, ω), columns (w1x, w1y, w2x, w2y, w3x, w3y)."""
         return fk.jacobian(as_shape(shape).w, self.geometry.lengths_m, self.geometry.tool_m)
 
-    def end_disk_attitudes(self, shape: ArmShape | FloatArray, base: FloatArray | None = None) -> FloatArray:
+    def end_disk_attitudes(self, shape: ArmConfiguration | FloatArray, base: FloatArray | None = None) -> FloatArray:
         """IMU-convention pitch/roll (deg) of each end disk, (..., 3, 2); ``base`` = R_I^B (default hanging level)."""
         return attitude.end_disk_attitudes(as_shape(shape), self.calibration, base)
 
@@ -164,7 +164,7 @@ class ArmModel:
         g = self.geometry
         return float(g.section_mass_kg.sum() + g.disk_mass_kg.sum() + g.tool_mass_kg)
 
-    def com(self, shape: ArmShape | FloatArray) -> FloatArray:
+    def com(self, shape: ArmConfiguration | FloatArray) -> FloatArray:
         """Centre of mass of the arm in B, (..., 3): arc centroids + disk, tool and payload point masses (§5)."""
         g = self.geometry
         w = as_shape(shape).w
@@ -180,7 +180,7 @@ class ArmModel:
         out: FloatArray = moment / self.mass_kg
         return out
 
-    def com_moment(self, shape: ArmShape | FloatArray, R_IV: FloatArray | None = None) -> FloatArray:
+    def com_moment(self, shape: ArmConfiguration | FloatArray, R_IV: FloatArray | None = None) -> FloatArray:
         """Gravity moment (N·m, world axes) the arm's weight exerts about the UAV centre, (..., 3).
 
         τ = m (c^I − p_V) × (−g e_z) with c^I − p_V = R_IV (R_V^B c^B + p_V^B); default attitude level.
@@ -200,7 +200,7 @@ class ArmModel:
 
     # -- limits ------------------------------------------------------------------------------------------------
     def check_limits(
-        self, shape: ArmShape | FloatArray, D_mm: FloatArray | None = None, D_rate: FloatArray | None = None
+        self, shape: ArmConfiguration | FloatArray, D_mm: FloatArray | None = None, D_rate: FloatArray | None = None
     ) -> LimitReport:
         """Bending disks, motor travel (D from the inverse map unless given, mm) and motor speed (mm/s)."""
         s = as_shape(shape)
@@ -215,9 +215,9 @@ class ArmModel:
             speed_ratio=speed,
         )
 
-    def project_to_limits(self, shape: ArmShape | FloatArray) -> ArmShape:
+    def project_to_limits(self, shape: ArmConfiguration | FloatArray) -> ArmConfiguration:
         """Radial projection of each section onto its bending disk |w_i| ≤ α_max,i."""
-        return ArmShape(limits.project_to_disks(as_shape(shape).w, self.geometry.alpha_max_rad))
+        return ArmConfiguration(limits.project_to_disks(as_shape(shape).w, self.geometry.alpha_max_rad))
 
     # -- IK ----------------------------------------------------------------------------------------------------
     @property
@@ -230,7 +230,7 @@ class ArmModel:
     def solve_ik(
         self,
         target: FloatArray,
-        seed: ArmShape | FloatArray | None = None,
+        seed: ArmConfiguration | FloatArray | None = None,
         *,
         mode: str = "6d",
         frame: str = "B",

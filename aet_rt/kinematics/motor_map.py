@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from aet_rt.config.calibration import ArmCalibration
 from aet_rt.kinematics.calibration_errors import KinematicsInputError
-from aet_rt.kinematics.shape import N_SECTIONS, ArmShape
+from aet_rt.kinematics.shape import N_SECTIONS, ArmConfiguration
 
 FloatArray = NDArray[np.float64]
 
@@ -120,13 +120,13 @@ class MotorMap:
         M = total_map(cal, G)
         return cls(G=G, D0_m=offsets_m(cal), M=M, _M_inv=np.asarray(np.linalg.inv(M), dtype=np.float64))
 
-    def shape_from_motors(self, D_mm: object) -> ArmShape:
+    def shape_from_motors(self, D_mm: object) -> ArmConfiguration:
         """w from motor readings (mm, logs' order and sign), D of shape (6,) or (N, 6)."""
         D = check_motors(D_mm) * MM
         q = -(D - self.D0_m) @ self.M.T
-        return ArmShape(q.reshape(*q.shape[:-1], N_SECTIONS, 2))
+        return ArmConfiguration(q.reshape(*q.shape[:-1], N_SECTIONS, 2))
 
-    def motors_from_shape(self, shape: ArmShape) -> FloatArray:
+    def motors_from_shape(self, shape: ArmConfiguration) -> FloatArray:
         """Motor readings (mm) that produce ``shape`` (the inverse of the 6×6 map)."""
         q = shape.q
         if not np.all(np.isfinite(q)):
@@ -186,13 +186,13 @@ class MotorMapFilter:
     def reset(self) -> None:
         self._out = None
 
-    def update(self, D_mm: object, dt: float) -> ArmShape:
+    def update(self, D_mm: object, dt: float) -> ArmConfiguration:
         """One reading (6,) taken ``dt`` s after the previous one (ignored on the first call)."""
         D = check_motors(D_mm)
         if D.ndim != 1:
             raise KinematicsInputError("D_mm", f"update takes one reading of shape (6,), got {D.shape}")
         w = self.update_m((D * MM).tolist(), dt)
-        return ArmShape(np.array(w, dtype=np.float64).reshape(N_SECTIONS, 2))
+        return ArmConfiguration(np.array(w, dtype=np.float64).reshape(N_SECTIONS, 2))
 
     def update_m(self, D_m: Sequence[float], dt: float) -> list[float]:
         """:meth:`update` on six finite readings in metres; returns w flat (w1x, w1y, ..., w3y) in rad."""
@@ -302,10 +302,10 @@ def align_to_imu(cal: ArmCalibration, D_mm: FloatArray, t_s: FloatArray) -> Floa
 
 def shape_from_log(
     cal: ArmCalibration, radii_m: float | Sequence[float], D_mm: object, t_s: object, align: bool = True
-) -> ArmShape:
+) -> ArmConfiguration:
     """Shapes (N, 3, 2) of a logged run, backlash and lag compensated and (``align``) timed like the IMU columns."""
     D = compensate_motors(cal, D_mm, t_s)
     if align:
         D = align_to_imu(cal, D, np.asarray(t_s, dtype=np.float64))
     w = MotorMap.from_calibration(cal, radii_m).shape_from_motors(D).w
-    return ArmShape(bend_play(w, hysteresis_rad(cal)))
+    return ArmConfiguration(bend_play(w, hysteresis_rad(cal)))

@@ -13,7 +13,7 @@ N_SECTIONS = 3
 
 
 @dataclass(frozen=True, slots=True)
-class ArmShape:
+class ArmConfiguration:
     """Configuration of the three sections; ``w`` has shape (3, 2) for one reading or (N, 3, 2) for a batch."""
 
     w: FloatArray
@@ -26,7 +26,7 @@ class ArmShape:
         object.__setattr__(self, "w", w)
 
     @classmethod
-    def from_alpha_beta(cls, alpha: FloatArray, beta: FloatArray) -> ArmShape:
+    def from_alpha_beta(cls, alpha: FloatArray, beta: FloatArray) -> ArmConfiguration:
         """From bending angles α and direction angles β (rad), each of shape (..., 3)."""
         alpha = np.asarray(alpha, dtype=np.float64)
         beta = np.asarray(beta, dtype=np.float64)

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from aet_rt.kinematics.model import MM_PER_M, ArmModel
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 from aet_rt.planning.errors import PlanningInputError
 from aet_rt.planning.min_jerk import FloatArray, Quintic, as_points, rest_to_rest_peak_speed
 from aet_rt.planning.minco import MincoTrajectory
@@ -56,7 +56,7 @@ class MotorTrajectory:
         D, Dd, Ddd = (self.trajectory.evaluate(t, k) for k in range(3))
         return D, Dd, Ddd
 
-    def shapes(self, model: ArmModel, t: ArrayLike) -> ArmShape:
+    def shapes(self, model: ArmModel, t: ArrayLike) -> ArmConfiguration:
         """Arm shapes along the trajectory through the calibrated motor map."""
         D = self.trajectory.evaluate(t).reshape(-1, 6)
         return model.shape_from_motors(D)
@@ -92,14 +92,14 @@ def plan_motor_moves(
     return MotorTrajectory(P, MincoTrajectory(coeffs, T))
 
 
-def _shape_array(shape: ArmShape | FloatArray) -> FloatArray:
-    w = shape.w if isinstance(shape, ArmShape) else np.asarray(shape, dtype=np.float64).reshape(3, 2)
+def _shape_array(shape: ArmConfiguration | FloatArray) -> FloatArray:
+    w = shape.w if isinstance(shape, ArmConfiguration) else np.asarray(shape, dtype=np.float64).reshape(3, 2)
     return np.asarray(w, dtype=np.float64)
 
 
 def plan_shape_moves(
     model: ArmModel,
-    shapes: Sequence[ArmShape | FloatArray],
+    shapes: Sequence[ArmConfiguration | FloatArray],
     *,
     margin: float = 0.9,
     min_duration_s: float = 0.2,
@@ -110,12 +110,12 @@ def plan_shape_moves(
         raise PlanningInputError("shapes", "need at least two shapes")
     w = np.stack([_shape_array(s) for s in shapes])
     for i, wi in enumerate(w):
-        report = model.check_limits(ArmShape(wi))
+        report = model.check_limits(ArmConfiguration(wi))
         if not (np.all(report.bending_ok) and np.all(report.travel_ok)):
             raise PlanningInputError("shapes", f"shape {i}: " + "; ".join(report.violations()))
     g = model.geometry
     return plan_motor_moves(
-        model.motors_from_shape(ArmShape(w)),
+        model.motors_from_shape(ArmConfiguration(w)),
         g.speed_limit_m_s * MM_PER_M,
         margin=margin,
         min_duration_s=min_duration_s,
@@ -130,7 +130,7 @@ def section_swing(
     *,
     beta_rad: float = 0.0,
     cycles: int = 2,
-    base: ArmShape | FloatArray | None = None,
+    base: ArmConfiguration | FloatArray | None = None,
     margin: float = 0.9,
     dwell_s: float = 0.5,
     one_sided: bool = False,

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from aet_rt.control.uav import UavSetpoint
+from aet_rt.control.uav import UavReference
 from aet_rt.planning.errors import PlanningInputError
 from aet_rt.planning.min_jerk import FloatArray, Quintic, as_points
 from aet_rt.planning.minco import MincoTrajectory, solve_minco
@@ -29,10 +29,10 @@ class PathSample:
     jerk: FloatArray
     yaw: FloatArray  # (…,)
 
-    def setpoint(self, i: int = 0) -> UavSetpoint:
+    def setpoint(self, i: int = 0) -> UavReference:
         """Sample i (or the only one) as the position controller's set-point."""
         p = self.position.reshape(-1, 3)
-        return UavSetpoint(
+        return UavReference(
             p[i].copy(),
             self.velocity.reshape(-1, 3)[i].copy(),
             self.acceleration.reshape(-1, 3)[i].copy(),
@@ -136,7 +136,7 @@ class FourierPath:
         p, v, a, j = (np.concatenate([xy[i], z[i][..., None]], axis=-1) for i in range(4))
         return PathSample(p, v, a, j, np.full(u.shape, self.yaw_rad))
 
-    def setpoint(self, t: float) -> UavSetpoint:
+    def setpoint(self, t: float) -> UavReference:
         return self.sample(np.array([t])).setpoint(0)
 
 
@@ -205,7 +205,7 @@ class MincoPath:
         p, v, a, j = self.trajectory.sample(t)
         return PathSample(p, v, a, j, np.full(p.shape[:-1], self.yaw_rad))
 
-    def setpoint(self, t: float) -> UavSetpoint:
+    def setpoint(self, t: float) -> UavReference:
         return self.sample(np.array([t])).setpoint(0)
 
 

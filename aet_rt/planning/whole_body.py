@@ -24,11 +24,11 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.optimize import least_squares
 
-from aet_rt.control.uav import ArmFeedForward, UavSetpoint
+from aet_rt.control.uav import ArmFeedForward, UavReference
 from aet_rt.kinematics import tip_kinematics
 from aet_rt.kinematics.ik import IkReason, IkResult
 from aet_rt.kinematics.model import ArmModel
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 from aet_rt.planning.errors import PlanningInputError
 from aet_rt.planning.min_jerk import FloatArray, as_points
 from aet_rt.planning.rotation import flat_attitude, log_so3, right_jacobian
@@ -61,7 +61,7 @@ class WholeBodyResult:
     reason: WholeBodyReason
     uav_position: FloatArray  # chosen p_I^V, (3,)
     uav_attitude: FloatArray  # predicted R_I^V (flatness), (3, 3)
-    shape: ArmShape
+    shape: ArmConfiguration
     position_error_mm: float  # tool position error in the world
     rotation_error_deg: float
     uav_offset_m: float  # |chosen − planned UAV position|
@@ -89,7 +89,7 @@ class WholeBodyIk:
         self._travel_mm = model.geometry.travel_limit_m * 1000.0
 
     def solve(
-        self, target: ArrayLike, plan: UavSetpoint, previous: ArmShape | None = None, mode: str = "6d"
+        self, target: ArrayLike, plan: UavReference, previous: ArmConfiguration | None = None, mode: str = "6d"
     ) -> WholeBodyResult:
         """Tool pose ``target`` (4×4, world) given the planned UAV state ``plan`` and the last arm solution."""
         if mode not in ("6d", "5d"):
@@ -106,14 +106,15 @@ class WholeBodyIk:
             return self._result(T_d, p_ref, p_ref, R_IV, res, WholeBodyReason.ARM_ONLY, mode)
         q_prev = previous.q if previous is not None else res.shape.q
         delta, q = self._move_uav(T_d, p_ref, R_IV, res.shape.q, q_prev, mode)
-        moved = self._arm_ik(T_d, p_ref + delta, R_IV, ArmShape(q.reshape(3, 2)), mode, cold=True)
+        moved = self._arm_ik(T_d, p_ref + delta, R_IV, ArmConfiguration(q.reshape(3, 2)), mode, cold=True)
         reason = WholeBodyReason.UAV_MOVED if moved.success else WholeBodyReason.NO_SOLUTION
         if not moved.success and res.success:  # keep the margin-poor but valid arm-only answer
             return self._result(T_d, p_ref, p_ref, R_IV, res, WholeBodyReason.ARM_ONLY, mode)
         return self._result(T_d, p_ref, p_ref + delta, R_IV, moved, reason, mode)
 
     def track(
-        self, targets: ArrayLike, plans: Sequence[UavSetpoint], initial: ArmShape | None = None, mode: str = "6d"
+        self, targets: ArrayLike, plans: Sequence[UavReference], initial: ArmConfiguration | None = None,
+        mode: str = "6d",
     ) -> list[WholeBodyResult]:
         """Solve along a plan (e.g. 100 Hz samples), each solve seeded with the last successful arm shape."""
         T = as_points(targets, "targets")
@@ -130,7 +131,7 @@ class WholeBodyIk:
 
     # -- pieces ------------------------------------------------------------------------------------------------
     def _arm_ik(
-        self, T_d: FloatArray, p: FloatArray, R_IV: FloatArray, seed: ArmShape | None, mode: str, cold: bool
+        self, T_d: FloatArray, p: FloatArray, R_IV: FloatArray, seed: ArmConfiguration | None, mode: str, cold: bool
     ) -> IkResult:
         T_VE = np.linalg.inv(uav_pose(p, R_IV)) @ T_d
         if cold or seed is None:
@@ -140,7 +141,7 @@ class WholeBodyIk:
             return replace(res, success=False, reason=IkReason.MOTOR_TRAVEL)
         return res
 
-    def tool_pose(self, position: FloatArray, R_IV: FloatArray, shape: ArmShape | FloatArray) -> FloatArray:
+    def tool_pose(self, position: FloatArray, R_IV: FloatArray, shape: ArmConfiguration | FloatArray) -> FloatArray:
         """T_I^E for a UAV pose and an arm shape."""
         out: FloatArray = uav_pose(position, R_IV) @ self.model.tip_pose(shape, frame="V")
         return out
@@ -150,7 +151,7 @@ class WholeBodyIk:
         er = np.cross(T[:3, 2], T_d[:3, 2]) if mode == "5d" else log_so3(T_d[:3, :3] @ T[:3, :3].T)
         return np.concatenate([ep, self.params.rho_m_per_rad * er])
 
-    def _limit_ratio(self, shape: ArmShape) -> float:
+    def _limit_ratio(self, shape: ArmConfiguration) -> float:
         report = self.model.check_limits(shape)
         return float(max(report.bending_ratio.max(), report.travel_ratio.max()))
 
@@ -274,7 +275,7 @@ class ArmMotion:
 
 
 def predicted_arm_motion(
-    model: ArmModel, times: ArrayLike, shapes: ArmShape | FloatArray, R_IV: ArrayLike | None = None
+    model: ArmModel, times: ArrayLike, shapes: ArmConfiguration | FloatArray, R_IV: ArrayLike | None = None
 ) -> ArmMotion:
     """COM relative acceleration by finite differences of ArmModel.com along the plan (second order, any spacing).
 
@@ -282,7 +283,7 @@ def predicted_arm_motion(
     attitude (level if None). The relative acceleration is R_IV·c̈_V: the UAV's own rotation rate is left out.
     """
     t = as_points(times, "times", 1)
-    w = shapes.w if isinstance(shapes, ArmShape) else np.asarray(shapes, dtype=np.float64)
+    w = shapes.w if isinstance(shapes, ArmConfiguration) else np.asarray(shapes, dtype=np.float64)
     if t.shape[0] < 3 or np.any(np.diff(t) <= 0.0):
         raise PlanningInputError("times", "need at least three strictly increasing times")
     if w.shape != (t.shape[0], 3, 2):

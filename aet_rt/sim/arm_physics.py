@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 
 FloatArray = NDArray[np.float64]
 KG_CM = 0.0980665  # N·m
@@ -47,7 +47,7 @@ class ArmPhysicsParams:
 
 @dataclass(frozen=True, slots=True)
 class ArmPhysicsOutput:
-    shape: ArmShape
+    shape: ArmConfiguration
     shape_rate: FloatArray  # (3, 2) rad/s
     reel_torque_nm: FloatArray  # (6,), sign of D: a reel holding a pull reports a negative load
     tendon_tension_n: FloatArray  # (6, 2): the pulling and the paying-out tendon of each pair
@@ -80,8 +80,8 @@ class ArmPhysics:
         self._output: ArmPhysicsOutput | None = None
 
     @property
-    def shape(self) -> ArmShape:
-        return ArmShape(np.array(self._state.w).reshape(3, 2))
+    def shape(self) -> ArmConfiguration:
+        return ArmConfiguration(np.array(self._state.w).reshape(3, 2))
 
     def reset(self, w: FloatArray | None = None) -> None:
         self._state = _ArmState()
@@ -177,7 +177,7 @@ class ArmPhysics:
                 tension.append([pre + delta, pre - delta])
         t = np.array(tension)
         return ArmPhysicsOutput(
-            shape=ArmShape(np.array(w).reshape(3, 2)),
+            shape=ArmConfiguration(np.array(w).reshape(3, 2)),
             shape_rate=np.array(w_dot).reshape(3, 2),
             reel_torque_nm=np.array(torque),
             tendon_tension_n=np.maximum(t, 0.0),

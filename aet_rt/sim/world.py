@@ -34,7 +34,7 @@ from aet_rt.config.model import AetConfig
 from aet_rt.kinematics.attitude import mount_rotation
 from aet_rt.kinematics.mat3 import Mat3, Vec3, mat_mul, mat_vec
 from aet_rt.kinematics.model import ArmModel
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 from aet_rt.sim.arm_frames import ArmConstants, arm_frames_scalar, mat3
 from aet_rt.sim.arm_frames import arm_frames as arm_frames  # re-exported: the tests and tools use it from here
 from aet_rt.sim.arm_physics import ArmPhysics, ArmPhysicsOutput, ArmPhysicsParams
@@ -210,7 +210,7 @@ class World:
         return self._arm_load
 
     @property
-    def shape(self) -> ArmShape:
+    def shape(self) -> ArmConfiguration:
         return self.arm.shape
 
     def reel_displacements_m(self) -> FloatArray:

@@ -1,6 +1,6 @@
 """MAVLink 2 for the flight board: a sans-I/O codec over pymavlink's generated ``all`` dialect.
 
-``MavlinkCodec`` decodes and encodes one link; ``Dissector`` turns a capture into JSON-ready records;
+``MavlinkCodec`` decodes and encodes one link; ``MavlinkDissector`` turns a capture into JSON-ready records;
 ``frame_size`` gives the wire size a bus-budget check needs. Typical use by a link's owner::
 
     link = MavlinkCodec(1, 191, signing=SigningConfig(key, link_id=0, timestamp=clock.mavlink_timestamp))
@@ -24,7 +24,7 @@ from protocols.mavlink.dialect import (
     min_frame_size,
     payload_max_len,
 )
-from protocols.mavlink.dissector import Dissector, event_record, message_record
+from protocols.mavlink.dissector import MavlinkDissector, event_record, message_record
 from protocols.mavlink.encoding import build_message
 from protocols.mavlink.events import (
     MavlinkCounters,
@@ -38,9 +38,9 @@ from protocols.mavlink.signing import MAVLINK_EPOCH_UNIX_S, SigningConfig, signi
 __all__ = [
     "MAVLINK_EPOCH_UNIX_S",
     "MAX_FRAME_LEN",
-    "Dissector",
     "MavlinkCodec",
     "MavlinkCounters",
+    "MavlinkDissector",
     "MavlinkEvent",
     "Rejected",
     "SignatureRejected",

@@ -112,7 +112,7 @@ def event_record(event: MavlinkEvent, direction: str | None = None) -> Record:
     return error_record(offset, raw, direction, "rejected", event.reason)
 
 
-class Dissector:
+class MavlinkDissector:
     """MAVLink stream → records. ``direction`` is accepted for a uniform CLI; MAVLink frames carry their source."""
 
     def __init__(self, direction: str | None = None, *, signing: SigningConfig | None = None) -> None:

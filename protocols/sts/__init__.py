@@ -6,7 +6,7 @@ Packets and one encoder per instruction (:mod:`.packets`), the memory table as d
 (:mod:`.wire`).
 """
 
-from protocols.sts.dissect import Dissector
+from protocols.sts.dissect import StsDissector
 from protocols.sts.packets import (
     BROADCAST_ID,
     MAX_ID,
@@ -65,7 +65,7 @@ from protocols.sts.table import (
     TABLE_END,
     Access,
     Area,
-    Register,
+    ServoRegister,
     Unit,
     decode_raw,
     decode_sign_magnitude,
@@ -98,14 +98,14 @@ __all__ = [
     "Access",
     "Area",
     "BusParser",
-    "Dissector",
     "HostParser",
     "Instruction",
     "InstructionPacket",
     "RawParser",
-    "Register",
     "ServoError",
+    "ServoRegister",
     "StatusPacket",
+    "StsDissector",
     "SyncWordWriter",
     "Unit",
     "action",

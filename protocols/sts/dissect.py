@@ -1,6 +1,6 @@
 """Capture dissector behind ``aet-decode``: STS bytes → JSON-ready records.
 
-``Dissector("host")`` decodes instruction packets, ``Dissector("bus")`` status packets, ``Dissector(None)`` a
+``StsDissector("host")`` decodes instruction packets, ``StsDissector("bus")`` status packets, ``StsDissector(None)`` a
 mixed one-wire capture (the host's frames and the servos' replies interleaved, with or without the host's
 echo). In a mixed capture each instruction sets up the replies it expects, so READ / SYNC_READ reply data is
 named by register with units. A frame that is valid either way (an echoed READ is also a valid status packet)
@@ -87,7 +87,7 @@ def _hex(data: bytes) -> str:
     return data.hex(" ")
 
 
-class Dissector:
+class StsDissector:
     """Stateful decoder of one capture; ``feed`` chunks in order, then ``flush``."""
 
     def __init__(self, direction: Direction = None, speed_unit: float = DEFAULT_SPEED_UNIT, echo: bool = True) -> None:

@@ -14,7 +14,7 @@ from protocols.sts import packets
 from protocols.sts.table import (
     DEFAULT_SPEED_UNIT,
     REGISTERS,
-    Register,
+    ServoRegister,
     Value,
     decode_raw,
     encode_raw,
@@ -24,7 +24,7 @@ from protocols.sts.table import (
 )
 
 
-def _writable(name: str) -> Register:
+def _writable(name: str) -> ServoRegister:
     reg = register(name)
     if not reg.writable:
         raise EncodeError("register", name, "read-only register")

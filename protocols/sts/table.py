@@ -84,7 +84,7 @@ _SCALE: dict[Unit, float] = {
 
 
 @dataclass(frozen=True, slots=True)
-class Register:
+class ServoRegister:
     """One entry of the memory table. ``raw_min``/``raw_max`` bound the signed value in register units."""
 
     name: str
@@ -109,16 +109,16 @@ class Register:
 
 def _r(
     name: str, address: int, size: int, access: Access, unit: Unit, lo: int, hi: int, sign: int | None = None
-) -> Register:
+) -> ServoRegister:
     # Factory parameters (80+) sit above the RAM block but are read-only configuration, hence EEPROM.
     area = Area.EEPROM if address < 40 or address >= 80 else Area.RAM
-    return Register(name, address, size, area, access, sign, unit, lo, hi)
+    return ServoRegister(name, address, size, area, access, sign, unit, lo, hi)
 
 
 _RO, _RW = Access.RO, Access.RW
 _U = Unit
 
-REGISTERS: tuple[Register, ...] = (
+REGISTERS: tuple[ServoRegister, ...] = (
     _r("firmware_major", 0, 1, _RO, _U.RAW, 0, 255),
     _r("firmware_minor", 1, 1, _RO, _U.RAW, 0, 255),
     _r("endianness", 2, 1, _RO, _U.RAW, 0, 255),
@@ -186,11 +186,11 @@ REGISTERS: tuple[Register, ...] = (
 TABLE_END = max(r.end for r in REGISTERS)
 """First address past the documented memory table (87)."""
 
-BY_NAME: dict[str, Register] = {r.name: r for r in REGISTERS}
-BY_ADDRESS: dict[int, Register] = {r.address: r for r in REGISTERS}
+BY_NAME: dict[str, ServoRegister] = {r.name: r for r in REGISTERS}
+BY_ADDRESS: dict[int, ServoRegister] = {r.address: r for r in REGISTERS}
 
 
-def register(name: str) -> Register:
+def register(name: str) -> ServoRegister:
     """Look a register up by name; unknown names raise :class:`EncodeError` naming ``register``."""
     try:
         return BY_NAME[name]
@@ -198,12 +198,12 @@ def register(name: str) -> Register:
         raise EncodeError("register", name, "unknown register") from None
 
 
-def register_at(address: int) -> Register | None:
+def register_at(address: int) -> ServoRegister | None:
     """The register starting at ``address``, or None."""
     return BY_ADDRESS.get(address)
 
 
-def registers_in(address: int, length: int) -> list[Register]:
+def registers_in(address: int, length: int) -> list[ServoRegister]:
     """Registers lying entirely inside ``[address, address + length)``, in address order."""
     end = address + length
     return [r for r in REGISTERS if r.address >= address and r.end <= end]
@@ -223,7 +223,7 @@ def decode_sign_magnitude(raw: int, bit: int) -> int:
     return -(raw & ~sign) if raw & sign else raw
 
 
-def encode_raw(reg: Register, raw: int) -> bytes:
+def encode_raw(reg: ServoRegister, raw: int) -> bytes:
     """A signed value in register units → the register's little-endian bytes (range checked)."""
     if isinstance(raw, bool) or not isinstance(raw, int):
         raise EncodeError(reg.name, raw, "raw value must be an int")
@@ -233,7 +233,7 @@ def encode_raw(reg: Register, raw: int) -> bytes:
     return word.to_bytes(reg.size, "little")
 
 
-def decode_raw(reg: Register, data: bytes) -> int:
+def decode_raw(reg: ServoRegister, data: bytes) -> int:
     """The register's little-endian bytes → signed value in register units (no range check: data is data)."""
     word = int.from_bytes(data[: reg.size], "little")
     return decode_sign_magnitude(word, reg.sign_bit) if reg.sign_bit is not None else word
@@ -246,7 +246,7 @@ def scale(unit: Unit, speed_unit: float = DEFAULT_SPEED_UNIT) -> float:
     return _SCALE.get(unit, 1.0)
 
 
-def to_si(reg: Register, raw: int, speed_unit: float = DEFAULT_SPEED_UNIT) -> Value:
+def to_si(reg: ServoRegister, raw: int, speed_unit: float = DEFAULT_SPEED_UNIT) -> Value:
     """A signed register value → SI (ints stay ints for RAW registers; BAUD codes → bit/s, 0 if unknown)."""
     unit = reg.unit
     if unit is Unit.RAW:
@@ -256,7 +256,7 @@ def to_si(reg: Register, raw: int, speed_unit: float = DEFAULT_SPEED_UNIT) -> Va
     return raw * scale(unit, speed_unit)
 
 
-def from_si(reg: Register, value: Value, speed_unit: float = DEFAULT_SPEED_UNIT) -> int:
+def from_si(reg: ServoRegister, value: Value, speed_unit: float = DEFAULT_SPEED_UNIT) -> int:
     """An SI value → signed register value, rounded to the nearest LSB and range checked."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise EncodeError(reg.name, value, "value must be a number")

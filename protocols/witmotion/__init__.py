@@ -3,7 +3,7 @@
 * IMU → host stream: :class:`WitParser` decodes ``55 TT D0..D7 SUM`` frames into the ``*Frame`` dataclasses.
 * host → IMU commands: the ``encode_*`` functions build ``FF AA REG DL DH``; :class:`CommandParser` decodes them.
 * RS485 models: :mod:`~protocols.witmotion.modbus` requests/responses and :class:`ModbusParser`.
-* :class:`Dissector` / :class:`ModbusDissector`: JSON-ready records for ``aet-decode``.
+* :class:`WitStreamDissector` / :class:`ModbusDissector`: JSON-ready records for ``aet-decode``.
 """
 
 from protocols.witmotion.build import (
@@ -41,7 +41,7 @@ from protocols.witmotion.commands import (
     mag_calibration_start,
     mag_calibration_stop,
 )
-from protocols.witmotion.dissect import Dissector, ModbusDissector, Record
+from protocols.witmotion.dissect import ModbusDissector, Record, WitStreamDissector
 from protocols.witmotion.frames import (
     FRAME_CLASSES,
     FRAME_SIZE,
@@ -101,7 +101,6 @@ __all__ = [
     "Calibration",
     "Command",
     "CommandParser",
-    "Dissector",
     "ExceptionResponse",
     "FrameType",
     "GpsAccuracyFrame",
@@ -129,6 +128,7 @@ __all__ = [
     "UnknownFrame",
     "WitFrame",
     "WitParser",
+    "WitStreamDissector",
     "WriteRequest",
     "WriteResponse",
     "accel_calibration_start",

@@ -78,7 +78,7 @@ def command_record(offset: int, command: Command, raw: bytes) -> Record:
     return record_of_frame(offset, raw, "host", "command", None, {}, fields)
 
 
-class Dissector:
+class WitStreamDissector:
     """Stream protocol: ``direction`` ``"bus"`` or None = the IMU's output, ``"host"`` = command frames."""
 
     def __init__(self, direction: Literal["host", "bus"] | None = None) -> None:

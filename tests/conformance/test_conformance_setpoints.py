@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
-from aet_rt.sim.flight_board.setpoints import SetpointError, position_target
+from aet_rt.sim.flight_board.setpoints import IgnoredSetpointError, position_target
 
 NAN = math.nan
 Z, VX, VY, AX, AY, AZ, YAW, YAW_RATE = 4, 8, 16, 64, 128, 256, 1024, 2048
@@ -32,7 +32,7 @@ def test_xy_position_with_z_velocity() -> None:
 
 
 def test_nan_in_a_used_field_is_refused_and_all_ignored_is_refused() -> None:
-    with pytest.raises(SetpointError, match="not finite"):
+    with pytest.raises(IgnoredSetpointError, match="not finite"):
         position_target(_msg(Z | VX | VY | AX | AY | AZ | YAW | YAW_RATE, (NAN, 2.0, 0.0), (0.0, 0.0, 0.0)))
-    with pytest.raises(SetpointError, match="ignores"):
+    with pytest.raises(IgnoredSetpointError, match="ignores"):
         position_target(_msg(0xFFF, (NAN, NAN, NAN), (NAN, NAN, NAN)))

@@ -11,12 +11,12 @@ from aet_rt.control.arm_cascade import (
     SpeedLoop,
     TensionLoop,
 )
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 
 K_LOAD = 2.0  # N·m of holding load per m of displacement (file 2's section-1 figure)
 
 
-def _ideal_motors(shape: ArmShape) -> np.ndarray:
+def _ideal_motors(shape: ArmConfiguration) -> np.ndarray:
     own = -0.024 * np.asarray(shape.w)
     return np.cumsum(own, axis=0).reshape(6)
 
@@ -105,11 +105,12 @@ def test_stale_reply_holds_then_decays() -> None:
 def test_configuration_controller_projects_onto_limits() -> None:
     limits = MotorLimits()
     ctrl = ConfigurationController(_ideal_motors, limits)
-    too_far = ArmShape.from_alpha_beta(np.array([2.5, 0.5, 0.2]), np.array([0.3, 1.0, -2.0]))
+    too_far = ArmConfiguration.from_alpha_beta(np.array([2.5, 0.5, 0.2]), np.array([0.3, 1.0, -2.0]))
     d, limited = ctrl.update(too_far)
     assert limited
-    ok, limited_ok = ctrl.update(ArmShape.from_alpha_beta(np.array([0.5, 0.5, 0.2]), np.array([0.3, 1.0, -2.0])))
-    assert not limited_ok and np.allclose(ok, _ideal_motors(ArmShape.from_alpha_beta(
+    ok, limited_ok = ctrl.update(
+        ArmConfiguration.from_alpha_beta(np.array([0.5, 0.5, 0.2]), np.array([0.3, 1.0, -2.0])))
+    assert not limited_ok and np.allclose(ok, _ideal_motors(ArmConfiguration.from_alpha_beta(
         np.array([0.5, 0.5, 0.2]), np.array([0.3, 1.0, -2.0]))))
     assert np.all(np.abs(d) <= limits.travel_m)
 
@@ -133,12 +134,12 @@ def test_travel_limit_shrinks_the_overrunning_section_and_keeps_the_distal_bend(
     ctrl = ConfigurationController(_ideal_motors, MotorLimits(travel_m=0.06))
     w = np.zeros((3, 2))
     w[:, 0] = [-1.2, -1.5, 0.4]
-    d, limited = ctrl.update(ArmShape(w))
+    d, limited = ctrl.update(ArmConfiguration(w))
     assert limited
     assert np.allclose(d, [0.0288, 0.0, 0.06, 0.0, 0.0504, 0.0])
     achieved = -np.diff(np.concatenate([[0.0], d[0::2]])) / 0.024
     assert np.allclose(achieved, [-1.2, -1.3, 0.4])
-    clipped = np.clip(_ideal_motors(ArmShape(w)), -0.06, 0.06)  # the old per-motor clip, for contrast
+    clipped = np.clip(_ideal_motors(ArmConfiguration(w)), -0.06, 0.06)  # the old per-motor clip, for contrast
     assert np.isclose(-(clipped[4] - clipped[2]) / 0.024, 0.2)
 
 
@@ -146,7 +147,7 @@ def test_travel_projection_keeps_direction_and_never_overruns() -> None:
     ctrl = ConfigurationController(_ideal_motors, MotorLimits(travel_m=0.05))
     rng = np.random.default_rng(3)
     for _ in range(50):
-        shape = ArmShape.from_alpha_beta(rng.uniform(0.0, 1.8, 3), rng.uniform(-np.pi, np.pi, 3))
+        shape = ArmConfiguration.from_alpha_beta(rng.uniform(0.0, 1.8, 3), rng.uniform(-np.pi, np.pi, 3))
         d, _limited = ctrl.update(shape)
         assert np.all(np.abs(d) <= 0.05 + 1e-12)
         projected, _ = ctrl.limit_travel(shape)
@@ -163,12 +164,12 @@ def test_speed_limit_slows_the_section_that_cannot_keep_up_and_keeps_the_distal_
     12 − 4.8 = 7.2 mm) is slowed too; no motor step ever exceeds 0.1 mm and both arrive exactly.
     """
     ctrl = ConfigurationController(_ideal_motors, MotorLimits(travel_m=0.06, speed_m_s=0.01))
-    ctrl.update(ArmShape(np.zeros((3, 2))), 0.01)
+    ctrl.update(ArmConfiguration(np.zeros((3, 2))), 0.01)
     w = np.zeros((3, 2))
     w[:, 0] = [-0.5, 0.2, 0.0]
     last = np.zeros(6)
     for k in range(1, 131):
-        d, limited = ctrl.update(ArmShape(w), 0.01)
+        d, limited = ctrl.update(ArmConfiguration(w), 0.01)
         assert np.all(np.abs(d - last) <= 1e-4 + 1e-15)
         achieved = -np.diff(np.concatenate([[0.0], d[0::2]])) / 0.024
         assert np.isclose(achieved[0], -min(0.5, k * 1e-4 / 0.024))
@@ -178,5 +179,5 @@ def test_speed_limit_slows_the_section_that_cannot_keep_up_and_keeps_the_distal_
     assert np.allclose(achieved, [-0.5, 0.2, 0.0]) and not limited
     # without dt the speed limit is off: the whole step at once
     ctrl.reset()
-    d, _ = ctrl.update(ArmShape(-w))
-    assert np.allclose(d, _ideal_motors(ArmShape(-w)))
+    d, _ = ctrl.update(ArmConfiguration(-w))
+    assert np.allclose(d, _ideal_motors(ArmConfiguration(-w)))

@@ -19,9 +19,9 @@ from aet_rt.control.arm_feed_forward import (
     offset_attitude,
 )
 from aet_rt.control.arm_response import SIM_ARM_RESPONSE
-from aet_rt.control.uav import AttitudeTarget
+from aet_rt.control.uav import AttitudeCommand
 from aet_rt.kinematics.model import ArmModel
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 from aet_rt.sim.flight_board.control import AttitudeController, FlightGains, RateController
 from aet_rt.sim.quadrotor import GRAVITY, QuadrotorParams
 
@@ -34,7 +34,7 @@ def model() -> ArmModel:
 
 
 def _d(model: ArmModel, alpha: np.ndarray, beta: np.ndarray) -> np.ndarray:
-    return np.asarray(model.motors_from_shape(ArmShape.from_alpha_beta(alpha, beta))) * 1e-3
+    return np.asarray(model.motors_from_shape(ArmConfiguration.from_alpha_beta(alpha, beta))) * 1e-3
 
 
 def test_settled_arm_gives_its_gravity_moment_in_body_axes(model: ArmModel) -> None:
@@ -115,7 +115,7 @@ def test_offset_is_clipped_and_the_board_integrator_takes_a_step_over() -> None:
 def test_offset_attitude_rotates_in_body_axes() -> None:
     R_sp = Rotation.from_euler("xyz", [0.05, -0.1, 1.2])
     q = R_sp.as_quat(scalar_first=True)
-    target = AttitudeTarget(q, 0.5, np.zeros(3), False, False)
+    target = AttitudeCommand(q, 0.5, np.zeros(3), False, False)
     delta = np.array([0.02, -0.03, 0.0])
     out = offset_attitude(target, delta)
     expected = (R_sp * Rotation.from_rotvec(delta)).as_matrix()
@@ -133,5 +133,5 @@ def test_loop_without_a_reading_gives_none_and_restarts_settled(model: ArmModel)
     ff = loop.update(d, np.eye(3), 0.02)  # the first reading: the arm is taken as settled there
     assert ff is not None and np.allclose(ff.com_accel_world_m_s2, 0.0, atol=1e-9)
     assert np.linalg.norm(ff.com_moment_body_nm[:2]) > 0.02 * GRAVITY * model.mass_kg  # COM > 2 cm off-centre
-    target = AttitudeTarget(np.array([1.0, 0.0, 0.0, 0.0]), 0.5, np.array([0.1, 0.0, 0.0]), False, False)
+    target = AttitudeCommand(np.array([1.0, 0.0, 0.0, 0.0]), 0.5, np.array([0.1, 0.0, 0.0]), False, False)
     assert loop.apply(target, None, 0.01, max_tilt_rad=0.5) is target

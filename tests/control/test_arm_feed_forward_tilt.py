@@ -14,11 +14,11 @@ from aet_rt.control.arm_feed_forward import ArmFeedForwardLoop, BoardAttitudeMod
 from aet_rt.control.arm_response import SIM_ARM_RESPONSE
 from aet_rt.control.uav import (
     ArmFeedForward,
-    AttitudeTarget,
+    AttitudeCommand,
     HoverThrustEstimator,
     UavGains,
     UavPositionController,
-    UavSetpoint,
+    UavReference,
 )
 from aet_rt.kinematics.model import ArmModel
 
@@ -26,25 +26,25 @@ SIM = Path(__file__).resolve().parents[2] / "configs" / "sim.yaml"
 MAX_TILT = 0.5
 
 
-def _R(target: AttitudeTarget) -> np.ndarray:
+def _R(target: AttitudeCommand) -> np.ndarray:
     return Rotation.from_quat(target.quaternion_wxyz, scalar_first=True).as_matrix()
 
 
-def _tilt(target: AttitudeTarget) -> float:
+def _tilt(target: AttitudeCommand) -> float:
     return math.acos(float(np.clip(_R(target)[2, 2], -1.0, 1.0)))
 
 
-def _yaw(target: AttitudeTarget) -> float:
+def _yaw(target: AttitudeCommand) -> float:
     """The position loop's yaw: body y ⊥ (cos ψ, sin ψ, 0)."""
     y = _R(target)[:, 1]
     return math.atan2(-y[0], y[1])
 
 
-def _target(rotation: Rotation, tilt_limited: bool = False) -> AttitudeTarget:
-    return AttitudeTarget(rotation.as_quat(scalar_first=True), 0.55, np.array([0.1, 0.0, 0.0]), tilt_limited, False)
+def _target(rotation: Rotation, tilt_limited: bool = False) -> AttitudeCommand:
+    return AttitudeCommand(rotation.as_quat(scalar_first=True), 0.55, np.array([0.1, 0.0, 0.0]), tilt_limited, False)
 
 
-def _outward_body(target: AttitudeTarget) -> tuple[np.ndarray, np.ndarray]:
+def _outward_body(target: AttitudeCommand) -> tuple[np.ndarray, np.ndarray]:
     """Body-axis unit rotations that tilt the target further out and sideways (both with no body-z part)."""
     R = _R(target)
     k = np.cross([0.0, 0.0, 1.0], R[:, 2])
@@ -61,7 +61,7 @@ def test_pitch_at_the_limit_plus_more_pitch_is_the_target_at_the_limit() -> None
 
 def test_an_offset_off_the_tilt_direction_is_clipped_onto_the_limit_with_yaw_kept() -> None:
     ctrl = UavPositionController(UavGains(max_tilt_rad=MAX_TILT), HoverThrustEstimator())
-    sp = UavSetpoint(np.array([10.0, 4.0, 0.0]), np.zeros(3), np.zeros(3), yaw_rad=0.7)
+    sp = UavReference(np.array([10.0, 4.0, 0.0]), np.zeros(3), np.zeros(3), yaw_rad=0.7)
     at_limit = ctrl.update(np.zeros(3), np.zeros(3), np.eye(3), sp, 0.01)
     assert at_limit.tilt_limited and _tilt(at_limit) == pytest.approx(MAX_TILT, abs=1e-12)
     outward, sideways = _outward_body(at_limit)
@@ -92,13 +92,13 @@ def test_loop_output_respects_the_tilt_limit(yaw: float) -> None:
     loop = ArmFeedForwardLoop(model, SIM_ARM_RESPONSE, BoardAttitudeModel((2.0, 2.0), (1.8, 1.8)))
     ff = ArmFeedForward(0.3, np.zeros(3), np.zeros(3))  # present: the offset comes from the target's torque
     ctrl = UavPositionController(UavGains(max_tilt_rad=MAX_TILT), HoverThrustEstimator())
-    sp = UavSetpoint(np.array([-10.0, 0.0, 0.0]), np.zeros(3), np.zeros(3), yaw_rad=yaw)
+    sp = UavReference(np.array([-10.0, 0.0, 0.0]), np.zeros(3), np.zeros(3), yaw_rad=yaw)
     target = ctrl.update(np.zeros(3), np.zeros(3), np.eye(3), sp, 0.01)
     settled = loop.apply(target, ff, 0.01, max_tilt_rad=MAX_TILT)  # starts settled at this torque: no offset
     assert _tilt(settled) == pytest.approx(MAX_TILT, abs=1e-9)
     outward, _ = _outward_body(target)
     torque = np.where(np.abs(outward[:2]) > 1e-9, np.sign(outward[:2]), 0.0)  # 0.5 rad asked: clipped to 5°
-    stepped = AttitudeTarget(target.quaternion_wxyz, target.thrust, np.array([*torque, 0.0]), True, False)
+    stepped = AttitudeCommand(target.quaternion_wxyz, target.thrust, np.array([*torque, 0.0]), True, False)
     out = loop.apply(stepped, ff, 0.01, max_tilt_rad=MAX_TILT)
     unclipped = offset_attitude(stepped, np.radians([5.0, 5.0, 0.0]) * np.array([*torque, 0.0]))
     assert _tilt(unclipped) > MAX_TILT + 0.05

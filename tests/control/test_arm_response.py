@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 from aet_rt.control.arm_response import ArmResponse, ArmResponseModel
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 
 RHO = 0.024
 
 
-def _shape(d_m: np.ndarray) -> ArmShape:
+def _shape(d_m: np.ndarray) -> ArmConfiguration:
     d = np.asarray(d_m).reshape(3, 2)
-    return ArmShape(-np.diff(np.vstack([np.zeros((1, 2)), d]), axis=0) / RHO)
+    return ArmConfiguration(-np.diff(np.vstack([np.zeros((1, 2)), d]), axis=0) / RHO)
 
 
 def _ramp_response(t: float, rate: float, f_hz: float, zeta: float) -> float:

@@ -8,7 +8,7 @@ from aet_rt.control.uav import (
     HoverThrustEstimator,
     UavGains,
     UavPositionController,
-    UavSetpoint,
+    UavReference,
     quaternion_from_matrix,
 )
 from aet_rt.kinematics.so3 import exp_so3, rot_x, rot_z
@@ -54,7 +54,7 @@ def _fly(trajectory, seconds: float, arm: ArmLoad | None = None, hover_guess: fl
             last_v = s.velocity_m_s.copy()
             if target is not None and k > 0:
                 hover.update(target.thrust, float(accel_meas[2]), float(s.attitude[2, 2]))
-            target = ctrl.update(s.position_m, s.velocity_m_s, s.attitude, UavSetpoint(p, v, a), 0.01)
+            target = ctrl.update(s.position_m, s.velocity_m_s, s.attitude, UavReference(p, v, a), 0.01)
             errors.append(np.linalg.norm(s.position_m - p))
         if k % 5 == 0:
             rates_sp = att.update(s.attitude, _quat_to_matrix(target.quaternion_wxyz))
@@ -90,7 +90,7 @@ def test_hover_with_offset_arm_holds_position() -> None:
 def test_tilt_limit_is_respected() -> None:
     ctrl = UavPositionController(UavGains(max_tilt_rad=0.3), HoverThrustEstimator())
     out = ctrl.update(np.zeros(3), np.zeros(3), np.eye(3),
-                      UavSetpoint(np.array([50.0, 0.0, 0.0]), np.zeros(3), np.zeros(3)), 0.01)
+                      UavReference(np.array([50.0, 0.0, 0.0]), np.zeros(3), np.zeros(3)), 0.01)
     R = _quat_to_matrix(out.quaternion_wxyz)
     assert out.tilt_limited and np.degrees(np.arccos(R[2, 2])) <= np.degrees(0.3) + 1e-6
     assert rot_x(0.0).shape == rot_z(0.0).shape

@@ -11,7 +11,7 @@ from aet_rt.config import load_config
 from aet_rt.kinematics.errors import KinematicsInputError
 from aet_rt.kinematics.ik import IkReason
 from aet_rt.kinematics.model import ArmModel
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 from aet_rt.kinematics.so3 import angle_between, rot_x
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -25,7 +25,7 @@ def model() -> ArmModel:
 def _targets(model: ArmModel, n: int, seed: int, lo: float = 0.0, hi: float = 1.0) -> np.ndarray:
     rng = np.random.default_rng(seed)
     alpha = rng.uniform(lo, hi, size=(n, 3)) * model.geometry.alpha_max_rad
-    shapes = ArmShape.from_alpha_beta(alpha, rng.uniform(-np.pi, np.pi, size=(n, 3)))
+    shapes = ArmConfiguration.from_alpha_beta(alpha, rng.uniform(-np.pi, np.pi, size=(n, 3)))
     return model.tip_pose(shapes)
 
 
@@ -101,8 +101,8 @@ def test_unreachable_orientation_fails_with_honest_errors(model: ArmModel) -> No
 def test_on_limit_target_slides_along_the_boundary(model: ArmModel) -> None:
     # Every section on its limit: the active-set step must keep |w_i| ≤ α_max and still converge from a nearby seed.
     amax = model.geometry.alpha_max_rad
-    truth = ArmShape.from_alpha_beta(amax, np.array([0.4, -1.2, 2.5]))
-    seed = ArmShape.from_alpha_beta(amax, np.array([0.6, -1.0, 2.3]))
+    truth = ArmConfiguration.from_alpha_beta(amax, np.array([0.4, -1.2, 2.5]))
+    seed = ArmConfiguration.from_alpha_beta(amax, np.array([0.6, -1.0, 2.3]))
     res = model.ik_solver.solve(model.tip_pose(truth), seed, cold_fallback=False)
     assert res.success and res.starts == 1
     assert np.all(res.shape.alpha <= amax * (1 + 1e-12))
@@ -113,7 +113,7 @@ def test_tracker_warm_starts(model: ArmModel) -> None:
     q = 0.5 * np.sin(t[:, None] * np.array([1.3, 1.7, 1.1, 1.9, 1.5, 1.2]) + np.arange(6))
     targets = model.tip_pose(q.reshape(-1, 3, 2))
     tracker = model.ik_tracker()
-    tracker.reset(ArmShape(q[0].reshape(3, 2)))
+    tracker.reset(ArmConfiguration(q[0].reshape(3, 2)))
     for T in targets[1:]:
         res = tracker.step(T)
         assert res.success and res.starts == 1 and res.iterations <= 3
@@ -150,7 +150,7 @@ def test_tool_offset_is_part_of_the_chain() -> None:
 
 def test_motor_travel_check_is_opt_in(model: ArmModel) -> None:
     # Every section bent 100° the same way: the distal motors need ~3 × 25 mm × 1.75 rad ≫ 60 mm of travel.
-    shape = ArmShape.from_alpha_beta(np.radians([100.0, 100.0, 100.0]), np.full(3, 0.3))
+    shape = ArmConfiguration.from_alpha_beta(np.radians([100.0, 100.0, 100.0]), np.full(3, 0.3))
     T = model.tip_pose(shape)
     assert not model.check_limits(shape).travel_ok.all()
     plain = model.solve_ik(T, seed=shape)
@@ -159,5 +159,5 @@ def test_motor_travel_check_is_opt_in(model: ArmModel) -> None:
     checked = model.solve_ik(T, seed=shape, motor_travel=True)
     assert np.allclose(checked.shape.w, plain.shape.w)
     assert not checked.success and checked.reason is IkReason.MOTOR_TRAVEL
-    small = ArmShape.from_alpha_beta(np.radians([20.0, 15.0, 10.0]), np.zeros(3))
+    small = ArmConfiguration.from_alpha_beta(np.radians([20.0, 15.0, 10.0]), np.zeros(3))
     assert model.solve_ik(model.tip_pose(small), seed=small, motor_travel=True).success

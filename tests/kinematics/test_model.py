@@ -11,7 +11,7 @@ from aet_rt.config import ConfigError, load_config, validate_tree
 from aet_rt.kinematics import fk
 from aet_rt.kinematics.errors import KinematicsInputError
 from aet_rt.kinematics.model import ArmModel
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -21,10 +21,10 @@ def model() -> ArmModel:
     return ArmModel.from_config(load_config(ROOT / "configs" / "vehicle.yaml"))
 
 
-def _random_shapes(model: ArmModel, n: int, seed: int = 0) -> ArmShape:
+def _random_shapes(model: ArmModel, n: int, seed: int = 0) -> ArmConfiguration:
     rng = np.random.default_rng(seed)
     alpha = rng.uniform(0, 1, size=(n, 3)) * model.geometry.alpha_max_rad
-    return ArmShape.from_alpha_beta(alpha, rng.uniform(-np.pi, np.pi, size=(n, 3)))
+    return ArmConfiguration.from_alpha_beta(alpha, rng.uniform(-np.pi, np.pi, size=(n, 3)))
 
 
 def test_from_config_is_si_and_matches_yaml(model: ArmModel) -> None:
@@ -65,10 +65,10 @@ def test_tendon_lengths_round_trip_and_layout(model: ArmModel) -> None:
     assert np.abs(dbeta[big]).max() < 1e-12
     assert np.abs(back.w - shapes.w).max() < 1e-14
     # t1 at +y: bending towards +y (β = 0) shortens t1 and lengthens t3 (KINEMATICS.md §3).
-    l = model.tendon_lengths(ArmShape.from_alpha_beta(np.array([0.5, 0, 0]), np.zeros(3)))
+    l = model.tendon_lengths(ArmConfiguration.from_alpha_beta(np.array([0.5, 0, 0]), np.zeros(3)))
     assert l[0, 0] < model.geometry.lengths_m[0] < l[0, 2] and np.isclose(l[0, 1], l[0, 3])
     # Near α = 0, β is ill-conditioned but w survives exactly.
-    tiny = ArmShape(np.full((3, 2), 1e-12))
+    tiny = ArmConfiguration(np.full((3, 2), 1e-12))
     assert np.abs(model.shape_from_tendon_lengths(model.tendon_lengths(tiny)).w - tiny.w).max() < 1e-15
 
 
@@ -127,12 +127,12 @@ def test_motor_map_round_trip_and_limits(model: ArmModel) -> None:
     assert np.allclose(model.shape_from_motors(D).w, shapes.w, atol=1e-12)
     rep = model.check_limits(shapes.w[0], D_rate=np.array([0, 0, 0, 0, 0, 11.0]))
     assert rep.speed_ok is not None and not rep.speed_ok[5] and not rep.ok
-    over = ArmShape.from_alpha_beta(model.geometry.alpha_max_rad * 1.1, np.array([0.3, 1.0, -2.0]))
+    over = ArmConfiguration.from_alpha_beta(model.geometry.alpha_max_rad * 1.1, np.array([0.3, 1.0, -2.0]))
     rep = model.check_limits(over)
     assert not np.any(rep.bending_ok) and len(rep.violations()) >= 3
     back = model.project_to_limits(over)
     assert np.allclose(back.alpha, model.geometry.alpha_max_rad) and np.allclose(back.beta, over.beta)
-    inside = ArmShape.from_alpha_beta(np.radians([5.0, 5.0, 5.0]), np.zeros(3))
+    inside = ArmConfiguration.from_alpha_beta(np.radians([5.0, 5.0, 5.0]), np.zeros(3))
     assert model.check_limits(inside).ok
     batch = model.check_limits(shapes)
     assert batch.ok.shape == (200,) and batch.bending_ok.all()

@@ -10,15 +10,15 @@ from aet_rt.config.calibration import LOG_CONVENTIONS, ArmCalibration, MotorCali
 from aet_rt.kinematics.calibration_errors import KinematicsInputError
 from aet_rt.kinematics.logs import load_log
 from aet_rt.kinematics.motor_map import MotorMap, MotorMapFilter, compensate_motors, gain_matrix
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 from tests.external import authors_file
 
 R = 0.025
 
 
-def random_shapes(n: int, seed: int = 1) -> ArmShape:
+def random_shapes(n: int, seed: int = 1) -> ArmConfiguration:
     rng = np.random.default_rng(seed)
-    return ArmShape.from_alpha_beta(rng.uniform(0, 2.0, (n, 3)), rng.uniform(-np.pi, np.pi, (n, 3)))
+    return ArmConfiguration.from_alpha_beta(rng.uniform(0, 2.0, (n, 3)), rng.uniform(-np.pi, np.pi, (n, 3)))
 
 
 def test_ideal_map_is_eq3_cumulative() -> None:
@@ -59,7 +59,7 @@ def test_round_trip_shape_motors_shape(cal: ArmCalibration) -> None:
     shapes = random_shapes(300, seed=3)
     back = mm.shape_from_motors(mm.motors_from_shape(shapes))
     np.testing.assert_allclose(back.w, shapes.w, atol=1e-12)
-    one = mm.shape_from_motors(mm.motors_from_shape(ArmShape(shapes.w[0])))
+    one = mm.shape_from_motors(mm.motors_from_shape(ArmConfiguration(shapes.w[0])))
     np.testing.assert_allclose(one.w, shapes.w[0], atol=1e-12)
 
 
@@ -69,7 +69,7 @@ def test_authors_logged_alpha_beta_reproduced_from_lengths() -> None:
     assert log.authors_alpha_beta_deg is not None
     ab = np.radians(log.authors_alpha_beta_deg)
     # our β is theirs − 180° (their β_eq6 = β_log − 90°, our base turned 90° from theirs)
-    target = ArmShape.from_alpha_beta(ab[..., 0], ab[..., 1] - np.pi).w
+    target = ArmConfiguration.from_alpha_beta(ab[..., 0], ab[..., 1] - np.pi).w
 
     def cal_of(x: np.ndarray) -> ArmCalibration:
         secs = []
@@ -166,7 +166,7 @@ def test_bad_filter_inputs() -> None:
     with pytest.raises(KinematicsInputError, match="radii"):
         MotorMap.from_calibration(LOG_CONVENTIONS, (0.02, -0.01, 0.02))
     with pytest.raises(KinematicsInputError):
-        MotorMap.from_calibration(LOG_CONVENTIONS, R).motors_from_shape(ArmShape(np.full((3, 2), np.nan)))
+        MotorMap.from_calibration(LOG_CONVENTIONS, R).motors_from_shape(ArmConfiguration(np.full((3, 2), np.nan)))
     with pytest.raises(KinematicsInputError, match="t_s"):
         compensate_motors(_with_dynamics(1.0, 0.0), np.zeros((3, 6)), np.array([0.0, 0.2, 0.1]))
 

@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from aet_rt.sim.imu.device import ImuSample, WitDevice
+from aet_rt.sim.imu.device import ImuOutputs, WitDevice
 from tests.oracles.wit_registers import data_registers
 
 
-def _random_sample(rng: np.random.Generator, scale: float) -> ImuSample:
+def _random_sample(rng: np.random.Generator, scale: float) -> ImuOutputs:
     q = rng.normal(size=4)
     q = q / np.linalg.norm(q)
-    return ImuSample(
+    return ImuOutputs(
         float(rng.uniform(0, 10)),
         tuple(rng.normal(0.0, 8.0 * scale, 3).tolist()),  # type: ignore[arg-type]
         tuple(rng.normal(0.0, 1000.0 * scale, 3).tolist()),  # type: ignore[arg-type]

@@ -7,7 +7,7 @@ import pytest
 
 from aet_rt.config import load_config
 from aet_rt.kinematics.model import ArmModel
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 from aet_rt.planning.arm_trajectory import move_duration, plan_motor_moves, plan_shape_moves, section_swing
 from aet_rt.planning.errors import PlanningInputError
 
@@ -46,7 +46,7 @@ def test_waypoints_dwell_and_rest() -> None:
 @pytest.mark.parametrize("section", [0, 1, 2])
 def test_section_swing_moves_one_section_within_limits(model: ArmModel, section: int) -> None:
     amp = 0.8 * float(model.geometry.alpha_max_rad[section])
-    base = ArmShape(np.array([[0.1, 0.0], [0.0, 0.1], [-0.1, 0.0]]))
+    base = ArmConfiguration(np.array([[0.1, 0.0], [0.0, 0.1], [-0.1, 0.0]]))
     tr = section_swing(model, section, amp, beta_rad=0.5, cycles=2, base=base)
     t = np.linspace(0.0, tr.duration, 4001)
     shapes = tr.shapes(model, t)
@@ -63,14 +63,14 @@ def test_section_swing_moves_one_section_within_limits(model: ArmModel, section:
     assert signed.max() == pytest.approx(amp, rel=1e-9) and signed.min() == pytest.approx(-amp, rel=1e-9)
     _, Dd, _ = tr.sample(t)
     assert np.abs(Dd).max() <= 0.9 * model.geometry.speed_limit_m_s * 1000.0 + 1e-9
-    assert np.all(model.check_limits(ArmShape(shapes.w[np.argmax(alpha)])).travel_ok)
+    assert np.all(model.check_limits(ArmConfiguration(shapes.w[np.argmax(alpha)])).travel_ok)
     np.testing.assert_allclose(shapes.w[[0, -1]], np.broadcast_to(base.w, (2, 3, 2)), atol=1e-9)
 
 
 def test_out_of_limit_shapes_are_refused(model: ArmModel) -> None:
-    bad = ArmShape.from_alpha_beta(np.array([0.0, 2.5, 0.0]), np.zeros(3))
+    bad = ArmConfiguration.from_alpha_beta(np.array([0.0, 2.5, 0.0]), np.zeros(3))
     with pytest.raises(PlanningInputError, match="shape 1: section 2 bending"):
-        plan_shape_moves(model, [ArmShape(np.zeros((3, 2))), bad])
+        plan_shape_moves(model, [ArmConfiguration(np.zeros((3, 2))), bad])
     with pytest.raises(PlanningInputError, match="amplitude"):
         section_swing(model, 0, 3.0)
     with pytest.raises(PlanningInputError, match="section"):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from aet_rt.control.uav import UavSetpoint
+from aet_rt.control.uav import UavReference
 from aet_rt.planning.errors import PlanningInputError
 from aet_rt.planning.shapes import PathOptions, PathSample, circle, figure_eight, heart, rectangle
 
@@ -86,7 +86,7 @@ def test_rectangle_passes_the_corners() -> None:
 
 def test_setpoint_is_controller_compatible() -> None:
     sp = figure_eight(2.0, 14.0, PathOptions(yaw_rad=0.4)).setpoint(2.0)
-    assert isinstance(sp, UavSetpoint)
+    assert isinstance(sp, UavReference)
     assert sp.position_m.shape == sp.velocity_m_s.shape == sp.acceleration_m_s2.shape == (3,)
     assert sp.yaw_rad == 0.4
 

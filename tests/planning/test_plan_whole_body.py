@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from aet_rt.config import load_config
-from aet_rt.control.uav import ArmFeedForward, UavSetpoint
+from aet_rt.control.uav import ArmFeedForward, UavReference
 from aet_rt.kinematics.model import ArmModel
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 from aet_rt.planning.arm_trajectory import section_swing
 from aet_rt.planning.errors import PlanningInputError
 from aet_rt.planning.rotation import flat_attitude
@@ -25,8 +25,8 @@ def wb(model: ArmModel) -> WholeBodyIk:
     return WholeBodyIk(model)
 
 
-PLAN = UavSetpoint(np.array([1.0, -0.5, 2.0]), np.array([0.5, 0.0, 0.0]), np.array([1.0, 0.3, 0.0]), 0.3)
-TRUE_SHAPE = ArmShape.from_alpha_beta(np.array([0.5, 0.4, 0.3]), np.array([0.3, 1.0, 2.0]))
+PLAN = UavReference(np.array([1.0, -0.5, 2.0]), np.array([0.5, 0.0, 0.0]), np.array([1.0, 0.3, 0.0]), 0.3)
+TRUE_SHAPE = ArmConfiguration.from_alpha_beta(np.array([0.5, 0.4, 0.3]), np.array([0.3, 1.0, 2.0]))
 
 
 def _pose_error(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:
@@ -50,11 +50,11 @@ def test_reachable_target_is_solved_by_the_arm_alone(wb: WholeBodyIk) -> None:
 def test_predicted_attitude_enters_the_solution(wb: WholeBodyIk) -> None:
     """The plan accelerates at 1 m/s² (≈ 6° tilt): a level-attitude solution misses the tool by centimetres."""
     R = flat_attitude(PLAN.acceleration_m_s2, PLAN.yaw_rad)
-    straightish = ArmShape.from_alpha_beta(np.array([0.05, 0.05, 0.05]), np.zeros(3))
+    straightish = ArmConfiguration.from_alpha_beta(np.array([0.05, 0.05, 0.05]), np.zeros(3))
     target = wb.tool_pose(PLAN.position_m, R, straightish)
     res = wb.solve(target, PLAN, previous=straightish)
     assert res.success
-    level = UavSetpoint(PLAN.position_m, PLAN.velocity_m_s, np.zeros(3), PLAN.yaw_rad)
+    level = UavReference(PLAN.position_m, PLAN.velocity_m_s, np.zeros(3), PLAN.yaw_rad)
     naive = wb.solve(target, level, previous=straightish)
     tilted_truth = wb.tool_pose(PLAN.position_m, R, naive.shape)
     assert _pose_error(tilted_truth, target)[0] > 30.0  # what a level-attitude plan would really do
@@ -78,7 +78,7 @@ def test_out_of_reach_target_moves_the_uav(wb: WholeBodyIk, model: ArmModel) -> 
 @pytest.mark.parametrize("mode", ["6d", "5d"])
 def test_target_near_the_bending_limit_moves_the_uav_for_margin(wb: WholeBodyIk, model: ArmModel, mode: str) -> None:
     amax = model.geometry.alpha_max_rad
-    near_limit = ArmShape.from_alpha_beta(amax * np.array([0.92, 0.3, 0.2]), np.array([0.3, 0.3 + np.pi, 0.3]))
+    near_limit = ArmConfiguration.from_alpha_beta(amax * np.array([0.92, 0.3, 0.2]), np.array([0.3, 0.3 + np.pi, 0.3]))
     assert np.all(model.check_limits(near_limit).travel_ok)
     R = flat_attitude(PLAN.acceleration_m_s2, PLAN.yaw_rad)
     target = wb.tool_pose(PLAN.position_m, R, near_limit)
@@ -93,7 +93,8 @@ def test_a_target_beyond_the_motor_travel_is_refused(wb: WholeBodyIk, model: Arm
     """With the tool attitude and the UAV attitude fixed, R_B^E is fixed, and the distal motors' cumulative travel
     (≈ r·|Σ w_i|) follows it closely: moving the UAV cannot relieve it. No solution, and said so."""
     amax = model.geometry.alpha_max_rad
-    too_far = ArmShape.from_alpha_beta(amax * np.array([0.95, 0.9, 0.5]), np.full(3, 0.3))  # ≥ 15 mm past travel
+    # ≥ 15 mm past travel
+    too_far = ArmConfiguration.from_alpha_beta(amax * np.array([0.95, 0.9, 0.5]), np.full(3, 0.3))
     assert not np.all(model.check_limits(too_far).travel_ok)
     R = flat_attitude(PLAN.acceleration_m_s2, PLAN.yaw_rad)
     res = wb.solve(wb.tool_pose(PLAN.position_m, R, too_far), PLAN, previous=too_far)
@@ -133,7 +134,7 @@ def test_bad_target_is_refused(wb: WholeBodyIk) -> None:
     with pytest.raises(PlanningInputError, match="mode"):
         wb.solve(np.eye(4), PLAN, mode="3d")
     with pytest.raises(PlanningInputError, match="thrust"):
-        wb.solve(np.eye(4), UavSetpoint(np.zeros(3), np.zeros(3), np.array([0.0, 0.0, -12.0])))
+        wb.solve(np.eye(4), UavReference(np.zeros(3), np.zeros(3), np.array([0.0, 0.0, -12.0])))
 
 
 def test_predicted_arm_motion_matches_a_fine_difference(model: ArmModel) -> None:

@@ -1,4 +1,4 @@
-"""MAVLink link health: signing (against pymavlink's signer and verifier), sequence gaps, the Dissector."""
+"""MAVLink link health: signing (against pymavlink's signer and verifier), sequence gaps, the MavlinkDissector."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ from pymavlink.dialects.v20 import common
 
 from protocols.errors import EncodeError
 from protocols.mavlink import (
-    Dissector,
     MavlinkCodec,
+    MavlinkDissector,
     SignatureRejected,
     SigningConfig,
     dialect,
@@ -188,7 +188,7 @@ def test_dissector_records_are_json_with_offsets_and_errors() -> None:
     bad = bytearray(stream[:21])
     bad[14] ^= 0x40
     data = b"\x00\x00" + bytes(bad) + stream + stream[:10]
-    dis = Dissector()
+    dis = MavlinkDissector()
     records = dis.feed(data[:50]) + dis.feed(data[50:]) + dis.flush()
     lines = [json.loads(json.dumps(r, allow_nan=False)) for r in records]
     kinds = [r["type"] for r in lines]
@@ -210,7 +210,7 @@ def test_dissector_records_are_json_with_offsets_and_errors() -> None:
 
 def test_dissector_shows_signature_facts() -> None:
     frame = _pymavlink_signed(1)[0]
-    record = Dissector().feed(frame)[0]
+    record = MavlinkDissector().feed(frame)[0]
     assert record["signed"] is True and record["link_id"] == 3 and record["signature_timestamp"] == T0
 
 
@@ -228,7 +228,7 @@ def test_mavlink1_frames_from_old_radios_still_decode() -> None:
 
 def test_dissector_with_key_verifies() -> None:
     frame = _pymavlink_signed(1)[0]
-    record = Dissector(signing=SigningConfig(KEY, 0, Clock())).feed(frame)[0]
+    record = MavlinkDissector(signing=SigningConfig(KEY, 0, Clock())).feed(frame)[0]
     assert record["signature_verified"] is True
-    tampered = Dissector(signing=SigningConfig(KEY, 0, Clock())).feed(frame[:-1] + b"\x00")[0]
+    tampered = MavlinkDissector(signing=SigningConfig(KEY, 0, Clock())).feed(frame[:-1] + b"\x00")[0]
     assert tampered["type"] == "signature_rejected" and tampered["error"] == "bad_signature"

@@ -14,9 +14,9 @@ from hypothesis import strategies as st
 
 from protocols.errors import EncodeError
 from protocols.sts import (
-    Dissector,
     ServoError,
     StatusPacket,
+    StsDissector,
     encode_status,
     offset_cal,
     ping,
@@ -44,8 +44,8 @@ REPLY_1 = bytes.fromhex("FF FF 01 0A 00 00 08 00 00 00 00 79 1E 55")
 REPLY_2 = bytes.fromhex("FF FF 02 0A 00 FF 07 00 00 00 00 77 23 53")
 
 
-def _decode(stream: bytes, direction: str | None = None, chunk: int | None = None) -> tuple[list[dict], Dissector]:
-    dissector = Dissector(direction)  # type: ignore[arg-type]
+def _decode(stream: bytes, direction: str | None = None, chunk: int | None = None) -> tuple[list[dict], StsDissector]:
+    dissector = StsDissector(direction)  # type: ignore[arg-type]
     step = chunk or max(1, len(stream))
     records = [r for i in range(0, len(stream), step) for r in dissector.feed(stream[i : i + step])]
     records += dissector.flush()
@@ -90,7 +90,7 @@ def test_reply_identical_to_its_request() -> None:
     assert frame == encode_status(StatusPacket(1, ServoError.VOLTAGE, b""))
     records, _ = _decode(frame * 3)
     assert [(r["type"], r.get("echo", False)) for r in records] == [("PING", False), ("PING", True), ("STATUS", False)]
-    dissector = Dissector(None, echo=False)
+    dissector = StsDissector(None, echo=False)
     records = dissector.feed(frame * 2) + dissector.flush()
     assert [r["type"] for r in records] == ["PING", "STATUS"] and records[1]["fields"]["servo_error"] == ["VOLTAGE"]
     assert dissector.counters["missing_replies"] == 0
@@ -176,7 +176,7 @@ def test_directions() -> None:
     assert [r["type"] for r in bus] == ["STATUS", "STATUS"]  # an unstripped READ echo is a status packet
     assert "registers" not in bus[1]
     with pytest.raises(ValueError, match="direction"):
-        Dissector("both")  # type: ignore[arg-type]
+        StsDissector("both")  # type: ignore[arg-type]
 
 
 def test_missing_servo_in_a_sync_read_is_counted() -> None:

@@ -17,7 +17,7 @@ from protocols.sts import (
     Access,
     Area,
     HostParser,
-    Register,
+    ServoRegister,
     Unit,
     decode_raw,
     decode_registers,
@@ -127,13 +127,13 @@ def test_units() -> None:
     assert from_si(register("goal_speed"), 1000 * STEP, SPEED_UNIT_COARSE) == 20
 
 
-def _in_range(reg: Register) -> st.SearchStrategy[int]:
+def _in_range(reg: ServoRegister) -> st.SearchStrategy[int]:
     return st.integers(reg.raw_min, reg.raw_max)
 
 
 @FIXED
 @given(st.sampled_from(REGISTERS), st.data())
-def test_every_register_round_trips(reg: Register, data: st.DataObject) -> None:
+def test_every_register_round_trips(reg: ServoRegister, data: st.DataObject) -> None:
     raw = data.draw(_in_range(reg))
     encoded = encode_raw(reg, raw)
     assert len(encoded) == reg.size
@@ -155,7 +155,7 @@ def test_every_register_round_trips(reg: Register, data: st.DataObject) -> None:
 
 @FIXED
 @given(st.sampled_from([r for r in REGISTERS if r.unit is not Unit.BAUD]), st.data())
-def test_out_of_range_values_are_refused(reg: Register, data: st.DataObject) -> None:
+def test_out_of_range_values_are_refused(reg: ServoRegister, data: st.DataObject) -> None:
     above = data.draw(st.integers(reg.raw_max + 1, reg.raw_max + 70000))
     below = data.draw(st.integers(reg.raw_min - 70000, reg.raw_min - 1))
     for raw in (above, below):

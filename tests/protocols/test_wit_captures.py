@@ -13,11 +13,11 @@ import pytest
 
 from protocols.witmotion import (
     AngleFrame,
-    Dissector,
     ModbusDissector,
     ModbusParser,
     ReadResponse,
     WitParser,
+    WitStreamDissector,
     configure_sequence,
     encode_output_rate,
 )
@@ -66,7 +66,7 @@ def test_modbus_capture_is_reproducible_and_decodes_to_truth(maker: ModuleType) 
 
 def test_stream_dissector_records_are_json_and_cover_the_file() -> None:
     data = (CAPTURES / "wit_stream.bin").read_bytes()
-    dissector = Dissector("bus")
+    dissector = WitStreamDissector("bus")
     records = [r for i in range(0, len(data), 500) for r in dissector.feed(data[i : i + 500])] + dissector.flush()
     json.dumps(records)
     kinds = {r["type"] for r in records}
@@ -83,7 +83,7 @@ def test_stream_dissector_records_are_json_and_cover_the_file() -> None:
 
 def test_command_dissector() -> None:
     data = b"".join(configure_sequence(encode_output_rate(200)))
-    records = Dissector("host").feed(data)
+    records = WitStreamDissector("host").feed(data)
     assert [r["fields"].get("meaning") for r in records] == ["unlock", "HZ_200", "save"]
     assert records[1]["fields"]["register_name"] == "RRATE" and records[1]["offset"] == 5
     assert {r["direction"] for r in records} == {"host"}

@@ -12,7 +12,7 @@ import pytest
 
 from aet_rt.runtime import VirtualClock, run_virtual
 from aet_rt.sim.flight_board.autopilot import AutopilotConfig, Flavour
-from aet_rt.sim.flight_board.modes import FlightMode, ModeTable, Px4AutoSub, Px4Main
+from aet_rt.sim.flight_board.modes import BoardMode, ModeTable, Px4AutoSub, Px4Main
 from aet_rt.sim.flight_board.params import PX4_PARAMS
 from protocols.mavlink import SigningConfig, dialect
 from tests.sim.flight_board_rig import BoardBench
@@ -258,11 +258,11 @@ def test_offboard_refused_without_setpoints_accepted_with() -> None:
 def test_mode_table_round_trips() -> None:
     for flavour in Flavour:
         table = ModeTable(flavour)
-        for mode in FlightMode:
+        for mode in BoardMode:
             custom = table.custom_mode(mode)
             back = table.from_custom_mode(custom)
-            assert back is mode or (mode is FlightMode.TAKEOFF and back is FlightMode.OFFBOARD), (flavour, mode)
-    assert ModeTable(Flavour.PX4).custom_mode(FlightMode.LAND) == 4 << 16 | 6 << 24
+            assert back is mode or (mode is BoardMode.TAKEOFF and back is BoardMode.OFFBOARD), (flavour, mode)
+    assert ModeTable(Flavour.PX4).custom_mode(BoardMode.LAND) == 4 << 16 | 6 << 24
 
 
 def test_ardupilot_flavour_heartbeat_and_guided() -> None:
@@ -271,7 +271,7 @@ def test_ardupilot_flavour_heartbeat_and_guided() -> None:
         assert hb.autopilot == D.MAV_AUTOPILOT_ARDUPILOTMEGA and hb.custom_mode == 16  # POSHOLD
         ack = b.gcs.wait_for("COMMAND_ACK")
         b.gcs.send(D.MAVLink_set_mode_message(1, D.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 9))  # LAND
-        assert (await ack).result == D.MAV_RESULT_ACCEPTED and b.board.core.mode is FlightMode.LAND
+        assert (await ack).result == D.MAV_RESULT_ACCEPTED and b.board.core.mode is BoardMode.LAND
 
     bench_run(body, config=AutopilotConfig(flavour=Flavour.ARDUPILOT))
 

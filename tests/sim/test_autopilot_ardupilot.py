@@ -14,7 +14,7 @@ import pytest
 from aet_rt.runtime import VirtualClock, run_virtual
 from aet_rt.sim.flight_board.ardupilot import ARDUPILOT_PARAMS, climb_rate
 from aet_rt.sim.flight_board.autopilot import AutopilotConfig, Flavour
-from aet_rt.sim.flight_board.modes import FlightMode
+from aet_rt.sim.flight_board.modes import BoardMode
 from protocols.mavlink import dialect
 from tests.sim.flight_board_rig import BoardBench
 
@@ -59,7 +59,7 @@ def test_guided_without_stream_takeoff_and_guided_hold() -> None:
         assert await b.gcs.arm() == ok
         assert await b.gcs.command(D.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 2.0) == ok  # param7: above home
         await b.clock.sleep(5.0)
-        assert b.board.core.mode is FlightMode.OFFBOARD
+        assert b.board.core.mode is BoardMode.OFFBOARD
         assert (await b.gcs.wait_for("HEARTBEAT")).custom_mode == GUIDED
         assert b.airframe.quad.state.position_m[2] == pytest.approx(2.0, abs=0.05)
 
@@ -96,7 +96,7 @@ def test_thrust_is_a_climb_rate_and_stale_attitude_targets_give_way_to_a_hold() 
         await b.clock.sleep(3.5)
         event = next(e for e in b.board.core.events if "timed out" in e.what)
         assert event.time_s - stopped == pytest.approx(3.0, abs=0.1)  # GUID_TIMEOUT
-        assert b.board.core.mode is FlightMode.OFFBOARD and b.board.core.armed  # GUIDED, no failsafe
+        assert b.board.core.mode is BoardMode.OFFBOARD and b.board.core.armed  # GUIDED, no failsafe
         held = float(z[2])
         await b.clock.sleep(2.0)
         assert float(z[2]) == pytest.approx(held, abs=0.1)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from aet_rt.runtime import VirtualClock, run_virtual
-from aet_rt.sim.flight_board.modes import FlightMode, Px4AutoSub, Px4Main
+from aet_rt.sim.flight_board.modes import BoardMode, Px4AutoSub, Px4Main
 from protocols.mavlink import dialect
 from tests.sim.flight_board_rig import BoardBench
 
@@ -134,9 +134,9 @@ def test_offboard_loss_lands_and_disarms() -> None:
         b.board.params.set("COM_OBL_RC_ACT", 4, D.MAV_PARAM_TYPE_INT32)  # land
         stopped = await _hover_then_stop(b, 3.0)
         await b.clock.sleep(0.9)
-        assert b.board.core.mode is FlightMode.OFFBOARD  # COM_OF_LOSS_T is 1 s
+        assert b.board.core.mode is BoardMode.OFFBOARD  # COM_OF_LOSS_T is 1 s
         await b.clock.sleep(0.3)
-        assert b.board.core.mode is FlightMode.LAND
+        assert b.board.core.mode is BoardMode.LAND
         event = next(e for e in b.board.core.events if e.what.startswith("offboard lost"))
         assert event.time_s - stopped == pytest.approx(1.0, abs=0.06)
         hb = await b.gcs.wait_for("HEARTBEAT")
@@ -163,7 +163,7 @@ def test_offboard_loss_default_holds_position() -> None:
     async def body(b: BoardBench) -> None:
         await _hover_then_stop(b, 2.0)
         await b.clock.sleep(4.0)
-        assert b.board.core.mode is FlightMode.POSCTL and b.board.core.armed  # COM_OBL_RC_ACT 0
+        assert b.board.core.mode is BoardMode.POSCTL and b.board.core.armed  # COM_OBL_RC_ACT 0
         assert b.airframe.quad.state.position_m == pytest.approx([0.0, 0.0, 2.0], abs=0.1)
 
     bench_run(body)
@@ -178,7 +178,7 @@ def test_takeoff_to_mis_takeoff_alt_then_land() -> None:
         await b.clock.sleep(1.0)
         assert (await b.gcs.wait_for("EXTENDED_SYS_STATE")).landed_state == D.MAV_LANDED_STATE_TAKEOFF
         await b.clock.sleep(5.0)
-        assert b.board.core.mode is FlightMode.HOLD
+        assert b.board.core.mode is BoardMode.HOLD
         assert b.airframe.quad.state.position_m[2] == pytest.approx(1.8, abs=0.05)
         assert (await b.gcs.wait_for("EXTENDED_SYS_STATE")).landed_state == D.MAV_LANDED_STATE_IN_AIR
         assert (await b.gcs.wait_for("GLOBAL_POSITION_INT")).relative_alt == pytest.approx(1800, abs=50)
@@ -223,12 +223,12 @@ def test_offboard_loss_return_to_launch() -> None:
         stop.set()
         await away
         await b.clock.sleep(1.2)
-        assert b.board.core.mode is FlightMode.RTL
+        assert b.board.core.mode is BoardMode.RTL
         await b.clock.sleep(4.0)
         s = b.airframe.quad.state
         assert float(np.linalg.norm(s.position_m[:2])) < 0.3  # back over home
         await b.clock.sleep(6.0)
-        assert b.board.core.mode is FlightMode.LAND and s.on_ground and not b.board.core.armed
+        assert b.board.core.mode is BoardMode.LAND and s.on_ground and not b.board.core.armed
 
     bench_run(body)
 
@@ -241,9 +241,9 @@ def test_offboard_loss_timeout_follows_com_of_loss_t_set_over_mavlink() -> None:
         b.board.params.set("COM_OBL_RC_ACT", 5, D.MAV_PARAM_TYPE_INT32)  # hold
         stopped = await _hover_then_stop(b, 1.5)
         await b.clock.sleep(1.9)
-        assert b.board.core.mode is FlightMode.OFFBOARD
+        assert b.board.core.mode is BoardMode.OFFBOARD
         await b.clock.sleep(0.3)
-        assert b.board.core.mode is FlightMode.HOLD
+        assert b.board.core.mode is BoardMode.HOLD
         event = next(e for e in b.board.core.events if e.what.startswith("offboard lost"))
         assert event.time_s - stopped == pytest.approx(2.0, abs=0.06)
         hb = await b.gcs.wait_for("HEARTBEAT")

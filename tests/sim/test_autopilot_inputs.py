@@ -14,9 +14,9 @@ from scipy.spatial.transform import Rotation
 from aet_rt.kinematics.so3 import rot_x, rot_y, rot_z
 from aet_rt.runtime import VirtualClock, run_virtual
 from aet_rt.sim import ned
-from aet_rt.sim.flight_board.modes import Flavour, FlightMode
-from aet_rt.sim.flight_board.params import ParamError, ParamStore, ParamType
-from aet_rt.sim.flight_board.setpoints import SetpointError, attitude_target, position_target
+from aet_rt.sim.flight_board.modes import BoardMode, Flavour
+from aet_rt.sim.flight_board.params import BoardParamType, ParamError, ParamStore
+from aet_rt.sim.flight_board.setpoints import IgnoredSetpointError, attitude_target, position_target
 from protocols.mavlink import dialect
 from tests.sim.flight_board_rig import BoardBench
 
@@ -78,7 +78,7 @@ def test_setpoint_decoding_in_sim_frames() -> None:
     assert target.position is not None and target.position.tolist() == [2.0, 1.0, 3.0]
     assert target.velocity is None and target.acceleration is None and target.yaw_rate is None
     assert target.yaw == pytest.approx(math.pi / 2 - 0.4)
-    with pytest.raises(SetpointError, match="ignores position"):
+    with pytest.raises(IgnoredSetpointError, match="ignores position"):
         position_target(D.MAVLink_set_position_target_local_ned_message(0, 1, 1, 1, 0b111111111, *[0.0] * 11))
 
 
@@ -104,14 +104,14 @@ def test_param_store_types_and_flavours() -> None:
     px4, ardu = ParamStore(), ParamStore(flavour=Flavour.ARDUPILOT)
     index = px4.index_of("SYS_AUTOSTART")
     assert index is not None
-    assert px4.from_wire(px4.wire_value(index), ParamType.INT32) == 4001
+    assert px4.from_wire(px4.wire_value(index), BoardParamType.INT32) == 4001
     assert ardu.wire_value(index) == 4001.0  # ArduPilot casts
     with pytest.raises(ParamError, match="type"):
-        px4.set("MPC_LAND_SPEED", 1.0, ParamType.INT32)
+        px4.set("MPC_LAND_SPEED", 1.0, BoardParamType.INT32)
     with pytest.raises(ParamError, match="outside"):
-        px4.set("MPC_LAND_SPEED", 0.1, ParamType.REAL32)
+        px4.set("MPC_LAND_SPEED", 0.1, BoardParamType.REAL32)
     with pytest.raises(ParamError, match="no such"):
-        px4.set("NOPE", 0.0, ParamType.REAL32)
+        px4.set("NOPE", 0.0, BoardParamType.REAL32)
     assert px4["MPC_LAND_SPEED"] == 0.7
 
 
@@ -159,7 +159,7 @@ def test_random_field_values_never_stop_the_board() -> None:
                 b.gcs.send(_random_message(name, rng))
             await b.clock.sleep(0.02)
         b.board.core.disarm(b.clock.now(), True)
-        b.board.core.set_mode(FlightMode.POSCTL, b.clock.now())
+        b.board.core.set_mode(BoardMode.POSCTL, b.clock.now())
         assert await b.gcs.arm() == D.MAV_RESULT_ACCEPTED  # still serving
         assert b.board.counters.received >= 60 * len(names)
 

@@ -7,7 +7,7 @@ import random
 
 import pytest
 
-from aet_rt.sim.imu.device import ImuSample
+from aet_rt.sim.imu.device import ImuOutputs
 from aet_rt.sim.imu.emulator import frame_bytes, frame_for
 from protocols.errors import EncodeError
 from protocols.witmotion import FrameType, encode_frame
@@ -15,12 +15,12 @@ from protocols.witmotion import FrameType, encode_frame
 KINDS = [FrameType(0x50 + n) for n in range(11)]
 
 
-def _sample(rng: random.Random, scale: float = 1.0) -> ImuSample:
+def _sample(rng: random.Random, scale: float = 1.0) -> ImuOutputs:
     def u(k: float) -> float:
         return rng.uniform(-k, k) * scale
 
     q = [u(1.0) for _ in range(4)]
-    return ImuSample(
+    return ImuOutputs(
         rng.uniform(0.0, 1e4), (u(16.0), u(16.0), u(16.0)), (u(2000.0), u(2000.0), u(2000.0)),
         (u(360.0), u(360.0), u(360.0)), (q[0], q[1], q[2], q[3]),
         (round(u(30000.0)), round(u(30000.0)), round(u(30000.0))), rng.uniform(-40.0, 85.0), u(100.0),
@@ -36,7 +36,7 @@ def test_same_bytes_as_the_builders() -> None:
 
 
 def test_edges_same_bytes() -> None:
-    unit = ImuSample(0.0, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (180.0, -180.0, 0.0), (1.0, -1.0, 0.0, 0.0),
+    unit = ImuOutputs(0.0, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (180.0, -180.0, 0.0), (1.0, -1.0, 0.0, 0.0),
                      (0, 0, 0), 25.0, 0.0)  # fmt: skip
     for kind in KINDS:
         assert frame_bytes(kind, unit) == encode_frame(frame_for(kind, unit))
@@ -44,7 +44,7 @@ def test_edges_same_bytes() -> None:
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, 17.0, -16.5])
 def test_what_the_builders_refuse_is_refused(bad: float) -> None:
-    s = ImuSample(0.0, (bad, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0, 0, 0), 25.0, 0.0)
+    s = ImuOutputs(0.0, (bad, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0, 0, 0), 25.0, 0.0)
     with pytest.raises(EncodeError):
         encode_frame(frame_for(FrameType.ACCELERATION, s))
     with pytest.raises(EncodeError):

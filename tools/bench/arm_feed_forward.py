@@ -24,9 +24,9 @@ from aet_rt.app.loops import uav_gains
 from aet_rt.config import load_config
 from aet_rt.control.arm_feed_forward import ArmFeedForwardLoop, BoardAttitudeModel
 from aet_rt.control.arm_response import SIM_ARM_RESPONSE
-from aet_rt.control.uav import HoverThrustEstimator, UavPositionController, UavSetpoint
+from aet_rt.control.uav import HoverThrustEstimator, UavPositionController, UavReference
 from aet_rt.kinematics.model import ArmModel
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 
 N = 3000
 
@@ -38,9 +38,9 @@ def main() -> None:
     loop = ArmFeedForwardLoop(model, SIM_ARM_RESPONSE, BoardAttitudeModel.from_gains(
         cfg.vehicle.uav.inertia_kg_m2, uav.board_attitude_p_per_s, uav.board_rate_p_per_s, uav.board_rate_i_per_s2))
     ctrl = UavPositionController(uav_gains(cfg), HoverThrustEstimator())
-    sp = UavSetpoint(np.array([0.0, 0.0, 1.5]), np.zeros(3), np.zeros(3))
+    sp = UavReference(np.array([0.0, 0.0, 1.5]), np.zeros(3), np.zeros(3))
     R = np.eye(3)
-    ds = [model.motors_from_shape(ArmShape.from_alpha_beta(
+    ds = [model.motors_from_shape(ArmConfiguration.from_alpha_beta(
         np.array([0.6, 0.3, 0.0]) * 0.5 * (1 - math.cos(2 * math.pi * k / 300)), np.zeros(3))) * 1e-3
         for k in range(N)]
     upd, app, pos = [], [], []

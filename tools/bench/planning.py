@@ -23,9 +23,9 @@ sys.path.insert(0, str(ROOT))
 import numpy as np
 
 from aet_rt.config import load_config
-from aet_rt.control.uav import UavSetpoint
+from aet_rt.control.uav import UavReference
 from aet_rt.kinematics.model import ArmModel
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 from aet_rt.planning.arm_trajectory import section_swing
 from aet_rt.planning.min_jerk import Quintic
 from aet_rt.planning.minco import minco_gradient, solve_minco
@@ -74,9 +74,9 @@ def bench_min_jerk(repeat: int) -> dict[str, float]:
 
 def bench_whole_body(model: ArmModel, repeat: int) -> dict[str, object]:
     wb = WholeBodyIk(model)
-    plan = UavSetpoint(np.array([0.0, 0.0, 2.0]), np.zeros(3), np.array([1.0, 0.3, 0.0]), 0.3)
+    plan = UavReference(np.array([0.0, 0.0, 2.0]), np.zeros(3), np.array([1.0, 0.3, 0.0]), 0.3)
     R = flat_attitude(plan.acceleration_m_s2, plan.yaw_rad)
-    shape = ArmShape.from_alpha_beta(np.array([0.5, 0.4, 0.3]), np.array([0.3, 1.0, 2.0]))
+    shape = ArmConfiguration.from_alpha_beta(np.array([0.5, 0.4, 0.3]), np.array([0.3, 1.0, 2.0]))
     target = wb.tool_pose(plan.position_m, R, shape)
     near = target.copy()
     near[:3, 3] += [0.002, -0.001, 0.0]

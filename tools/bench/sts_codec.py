@@ -25,10 +25,10 @@ from collections.abc import Callable
 from protocols.stream import Located
 from protocols.sts import (
     BusParser,
-    Dissector,
     HostParser,
     ServoError,
     StatusPacket,
+    StsDissector,
     encode_status,
     sync_read_registers,
     sync_write_registers,
@@ -127,7 +127,7 @@ def main() -> None:
     status = StatusPacket(1, ServoError.NONE, bytes(6))
     result["encode_status_per_s"] = round(_encode_rate(lambda i: encode_status(status)))
     part = stream[: len(stream) // 10]
-    seconds, records = _best(lambda: len(Dissector("bus").feed(part)), repeat=1)
+    seconds, records = _best(lambda: len(StsDissector("bus").feed(part)), repeat=1)
     result["dissector_records_per_s"] = round(records / seconds)
     noisy, sent = _noisy_stream(random.Random(253))
     resync = _resync(noisy)

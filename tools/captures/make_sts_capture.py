@@ -4,7 +4,7 @@ The bytes are what the host's RX pin hears on a half-duplex bus at 1 Mbps, 500 H
 own SYNC_WRITE of six goal speeds and SYNC_READ of present position/speed/load (L=6, its echo), then the six
 replies in request order. The tendon motors follow phase-shifted sine speeds; positions integrate them.
 Now and then a noise byte sits between frames, and one reply has a flipped bit (checksum error).
-Deterministic: a fixed seed. Decode with ``Dissector(None)`` / ``aet-decode``.
+Deterministic: a fixed seed. Decode with ``StsDissector(None)`` / ``aet-decode``.
 
     python tools/captures/make_sts_capture.py [OUT]
 """

@@ -23,14 +23,14 @@ from scipy.optimize import least_squares
 
 from aet_rt.control.arm_response import ArmResponse, ArmResponseModel
 from aet_rt.kinematics.model import ArmModel
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 from tools.experiments.cosim import AUTHORS, CoSim
 
 FAST_LOG = AUTHORS / "3-Figure4c-arm_max_move_speed.csv"
 TICK_S = 0.01
 
 
-def excitation(t: float) -> ArmShape:
+def excitation(t: float) -> ArmConfiguration:
     """Three incommensurate sines per section, 0.1–0.9 Hz, up to ±60° (β varies too)."""
     w = np.zeros((3, 2))
     for i in range(3):
@@ -38,7 +38,7 @@ def excitation(t: float) -> ArmShape:
         a = 0.35 * np.sin(2 * np.pi * f[0] * t) + 0.45 * np.sin(2 * np.pi * f[1] * t + i) + 0.2 * np.sin(
             2 * np.pi * f[2] * t + 2 * i)
         w[i] = [-a, 0.3 * a * math.sin(0.2 * t + i)]
-    return ArmShape(w)
+    return ArmConfiguration(w)
 
 
 def record(seconds: float) -> tuple[np.ndarray[Any, Any], np.ndarray[Any, Any], ArmModel]:

@@ -22,7 +22,7 @@ import numpy as np
 
 from aet_rt.control.arm_response import SIM_ARM_RESPONSE, ArmResponse, ArmResponseModel
 from aet_rt.kinematics.model import ArmModel
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 from aet_rt.sim.quadrotor import GRAVITY
 from tools.experiments.cosim import AUTHORS, CoSim, Recorder, finish, measured_arm_feed_forward, pyplot, rmse
 
@@ -33,7 +33,7 @@ PAPER_KGCM = 0.1
 SETTLE_S = 1.0
 
 
-def chord_midpoint_com_b(model: ArmModel, shape: ArmShape) -> np.ndarray[Any, Any]:
+def chord_midpoint_com_b(model: ArmModel, shape: ArmConfiguration) -> np.ndarray[Any, Any]:
     """The paper's COM model: each section's mass at the midpoint of its two end-disk centres (+ point masses)."""
     g = model.geometry
     poses = np.asarray(model.disk_poses(shape))
@@ -68,7 +68,7 @@ def run(seconds: float, in_flight: bool, ideal_arm: bool = False,
     def arm_setpoint(t: float) -> None:
         a = np.array([np.interp(t, t_log, alpha[:, i]) for i in range(3)])
         b = np.array([np.interp(t, t_log, beta[:, i]) for i in range(3)])
-        sim.arm.desired_shape = ArmShape(np.column_stack([-a * np.cos(b), a * np.sin(b)]))
+        sim.arm.desired_shape = ArmConfiguration(np.column_stack([-a * np.cos(b), a * np.sin(b)]))
 
     def tick(s: CoSim) -> None:
         R = s.world.quad.state.attitude

@@ -24,7 +24,7 @@ import numpy as np
 
 from aet_rt.config import AetConfig, load_config
 from aet_rt.kinematics.model import ArmModel
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 from tools.experiments.cosim import (
     AUTHORS,
     DEFAULT_CONFIG,
@@ -107,9 +107,9 @@ def run(log: dict[str, np.ndarray[Any, Any]], seconds: float, in_flight: bool, s
     return rec.rows
 
 
-def planar_shape(alpha: np.ndarray[Any, Any], beta: np.ndarray[Any, Any]) -> ArmShape:
+def planar_shape(alpha: np.ndarray[Any, Any], beta: np.ndarray[Any, Any]) -> ArmConfiguration:
     """w = (−α cos β, α sin β) per section (β = 0 as planning.section_swing), (..., 3) → (..., 3, 2)."""
-    return ArmShape(np.stack([-alpha * np.cos(beta), alpha * np.sin(beta)], axis=-1))
+    return ArmConfiguration(np.stack([-alpha * np.cos(beta), alpha * np.sin(beta)], axis=-1))
 
 
 def travel_needed(cfg: AetConfig, log: dict[str, np.ndarray[Any, Any]], seconds: float,

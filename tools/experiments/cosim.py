@@ -28,8 +28,14 @@ from numpy.typing import NDArray
 from aet_rt.app.loops import cascade_gains, uav_gains
 from aet_rt.config import AetConfig, load_config
 from aet_rt.control.arm_cascade import ConfigurationController, MotorLimits, SpeedLoop, TensionLoop
-from aet_rt.control.uav import ArmFeedForward, AttitudeTarget, HoverThrustEstimator, UavPositionController, UavSetpoint
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.control.uav import (
+    ArmFeedForward,
+    AttitudeCommand,
+    HoverThrustEstimator,
+    UavPositionController,
+    UavReference,
+)
+from aet_rt.kinematics.shape import ArmConfiguration
 from aet_rt.sim.flight_board.control import AttitudeController, FlightGains, Mixer, RateController
 from aet_rt.sim.quadrotor import GRAVITY
 from aet_rt.sim.servo_bus.motor import STALL_TORQUE_NM, STEPS_PER_REV, MotorMode
@@ -73,7 +79,7 @@ class FlightBoard:
         self.mixer = Mixer(p)
         self.max_total_n = 4.0 * p.max_thrust_per_motor_n
         self.accept_torque_ff = accept_torque_ff
-        self.target: AttitudeTarget | None = None
+        self.target: AttitudeCommand | None = None
         self.rates_sp = np.zeros(3)
 
     def attitude_step(self) -> None:
@@ -112,7 +118,7 @@ class ArmDrive:
         for m in self.motors:
             m.regs.mode = MotorMode.SPEED
             m.regs.goal_speed = 0
-        self.desired_shape = ArmShape(np.zeros((3, 2)))
+        self.desired_shape = ArmConfiguration(np.zeros((3, 2)))
         self.d_desired_m: FloatArray | None = None  # set directly to bypass the configuration loop
         self.torque_sp = np.zeros(6)
         self._d_d = np.zeros(6)
@@ -175,7 +181,7 @@ class CoSim:
         self.arm = ArmDrive(self.cfg, self.world)
         self.total_mass_kg = self.cfg.vehicle.uav.mass_kg
         self.hold = np.array([0.0, 0.0, altitude_m])
-        self.uav_setpoint: Callable[[float], UavSetpoint] = lambda t: UavSetpoint(self.hold, np.zeros(3), np.zeros(3))
+        self.uav_setpoint: Callable[[float], UavReference] = lambda t: UavReference(self.hold, np.zeros(3), np.zeros(3))
         self.arm_feed_forward: Callable[[float], ArmFeedForward | None] = lambda t: None
         self.arm_setpoint: Callable[[float], None] = lambda t: None  # sets arm.desired_shape or arm.d_desired_m
         self.on_tick: Callable[[CoSim], None] = lambda sim: None  # called at 100 Hz after the loops

@@ -17,7 +17,7 @@ import numpy as np
 
 from aet_rt.control.uav import ArmFeedForward
 from aet_rt.kinematics.model import ArmModel
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 from aet_rt.planning.arm_trajectory import MotorTrajectory, section_swing
 from aet_rt.planning.whole_body import predicted_arm_motion
 from tools.experiments.cosim import CoSim, Recorder, finish, pyplot, rmse, roll_pitch_deg
@@ -61,7 +61,7 @@ def run(feed_forward: bool, amplitude_deg: float, cycles: int, seconds: float | 
     rec = Recorder()
 
     def arm_setpoint(t: float) -> None:
-        sim.arm.desired_shape = ArmShape(plan.shapes[plan.index(t)])
+        sim.arm.desired_shape = ArmConfiguration(plan.shapes[plan.index(t)])
 
     def ff(t: float) -> ArmFeedForward | None:
         return plan.motion.feed_forward(plan.index(t)) if feed_forward else None

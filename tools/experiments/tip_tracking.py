@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.kinematics.shape import ArmConfiguration
 from tools.experiments.cosim import CoSim, Recorder, finish, measured_arm_feed_forward, pyplot, rmse
 
 STATIC_GOAL_M = 0.005
@@ -29,10 +29,10 @@ POSE_FILTER_S = 1.0  # time constant of the UAV pose the world target is taken i
 TIP_LOOP_GAIN = 0.4  # 1/s, integral of the encoder-predicted tip error
 
 
-def base_shape() -> ArmShape:
+def base_shape() -> ArmConfiguration:
     w = np.zeros((3, 2))
     w[:, 0] = -np.radians(BASE_DEG)
-    return ArmShape(w)
+    return ArmConfiguration(w)
 
 
 def run(kind: str, seconds: float, radius_m: float, period_s: float, tip_loop: bool,

@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from aet_rt.control.uav import UavSetpoint
-from aet_rt.kinematics.shape import ArmShape
+from aet_rt.control.uav import UavReference
+from aet_rt.kinematics.shape import ArmConfiguration
 from aet_rt.planning.shapes import PathOptions, circle, figure_eight, heart, rectangle
 from tools.experiments.cosim import CoSim, Recorder, finish, measured_arm_feed_forward, pyplot, rmse
 
@@ -44,10 +44,10 @@ def path_duration(path: Any) -> float:
     return float(d) if d is not None else 20.0
 
 
-def bent_shape() -> ArmShape:
+def bent_shape() -> ArmConfiguration:
     w = np.zeros((3, 2))
     w[:, 0] = -np.radians(BENT_DEG)
-    return ArmShape(w)
+    return ArmConfiguration(w)
 
 
 def run(name: str, seconds: float | None, settle_s: float = 6.0) -> dict[str, Any]:
@@ -63,10 +63,10 @@ def run(name: str, seconds: float | None, settle_s: float = 6.0) -> dict[str, An
     if seconds is not None:
         total = min(total, seconds)
 
-    def setpoint(t: float) -> UavSetpoint:
+    def setpoint(t: float) -> UavReference:
         if t < settle_s:
-            return UavSetpoint(sim.hold, np.zeros(3), np.zeros(3))
-        out: UavSetpoint = path.setpoint(t - settle_s)
+            return UavReference(sim.hold, np.zeros(3), np.zeros(3))
+        out: UavReference = path.setpoint(t - settle_s)
         return out
 
     rec = Recorder()

@@ -35,7 +35,7 @@ from aet_rt.control.commands import parse_command
 from aet_rt.control.modes import VehicleMode
 from aet_rt.runtime import VirtualClock, run_virtual
 from aet_rt.sim.backend import memory_link_name
-from aet_rt.sim.flight_board.modes import FlightMode as BoardMode
+from aet_rt.sim.flight_board.modes import BoardMode
 
 ROOT = Path(__file__).resolve().parents[2]
 SIM = ROOT / "configs" / "sim.yaml"

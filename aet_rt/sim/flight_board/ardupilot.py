@@ -9,17 +9,17 @@ unless GUID_OPTIONS bit 3 is set (ArduCopter ``mode_guided.cpp``).
 
 from __future__ import annotations
 
-from aet_rt.sim.flight_board.params import ParamSpec, ParamType
+from aet_rt.sim.flight_board.params import BoardParamType, ParamSpec
 
 GUID_OPTION_THRUST = 8  # GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust, not a climb rate
 
 
 def _f(name: str, default: float, lo: float, hi: float) -> ParamSpec:
-    return ParamSpec(name, ParamType.REAL32, default, lo, hi)
+    return ParamSpec(name, BoardParamType.REAL32, default, lo, hi)
 
 
 def _i(name: str, default: int, lo: int, hi: int) -> ParamSpec:
-    return ParamSpec(name, ParamType.INT32, float(default), float(lo), float(hi))
+    return ParamSpec(name, BoardParamType.INT32, float(default), float(lo), float(hi))
 
 
 # Defaults and ranges from the ArduCopter 4.5 parameter reference.

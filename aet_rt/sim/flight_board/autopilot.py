@@ -28,11 +28,11 @@ from aet_rt.runtime.clock import Clock
 from aet_rt.runtime.ticks import TickSource
 from aet_rt.sim.flight_board.ardupilot import ARDUPILOT_PARAMS
 from aet_rt.sim.flight_board.commands import handle_command
-from aet_rt.sim.flight_board.flight import OFFBOARD_WARMUP_S, TICK_HZ, Airframe, FlightCore, Refusal
+from aet_rt.sim.flight_board.flight import OFFBOARD_WARMUP_S, TICK_HZ, Airframe, FlightCore, RefusalReason
 from aet_rt.sim.flight_board.links import BoardLink, forward_to, raw_frame
-from aet_rt.sim.flight_board.modes import Flavour, FlightMode, ModeTable
+from aet_rt.sim.flight_board.modes import BoardMode, Flavour, ModeTable
 from aet_rt.sim.flight_board.params import PX4_PARAMS, ParamError, ParamStore
-from aet_rt.sim.flight_board.setpoints import SetpointError, attitude_target, position_target
+from aet_rt.sim.flight_board.setpoints import IgnoredSetpointError, attitude_target, position_target
 from aet_rt.sim.flight_board.streams import Streams, message_name
 from aet_rt.sim.flight_board.telemetry import DEFAULT_INTERVALS, BoardInfo, Telemetry
 from aet_rt.transport import ByteStream, LinkClosed
@@ -42,7 +42,7 @@ from protocols.mavlink import MavlinkCodec, SigningConfig, dialect
 D: Any = dialect
 LATE_TICK_S = 0.005  # a tick this late is skipped (counted), never caught up
 
-__all__ = ["Airframe", "Autopilot", "AutopilotConfig", "BoardFaults", "Flavour", "FlightMode"]
+__all__ = ["Airframe", "Autopilot", "AutopilotConfig", "BoardFaults", "BoardMode", "Flavour"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -115,7 +115,7 @@ class Autopilot:
         self._current = self.primary  # the link whose message is being handled: replies go back on it
         self.faults = BoardFaults(rng=random.Random(self.config.seed))
         self.counters = BoardCounters()
-        self.refusals: list[Refusal] = []
+        self.refusals: list[RefusalReason] = []
         self.commands_seen: list[tuple[int, int]] = []
         self.after_ack: list[Any] = []  # replies a command handler produced, sent after its COMMAND_ACK
         self._boot: float | None = None
@@ -185,7 +185,7 @@ class Autopilot:
         self.after_ack.append(msg)
         return True
 
-    def set_mode(self, mode: FlightMode) -> Refusal | None:
+    def set_mode(self, mode: BoardMode) -> RefusalReason | None:
         return self.core.set_mode(mode, self.now())
 
     # -- tasks --------------------------------------------------------------------------------------------------
@@ -318,7 +318,7 @@ class Autopilot:
     def _on_set_mode(self, msg: Any) -> None:
         custom = msg.base_mode & D.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
         mode = self.modes.from_custom_mode(int(msg.custom_mode)) if custom else None
-        refusal = Refusal.NO_MODE if mode is None else self.set_mode(mode)
+        refusal = RefusalReason.NO_MODE if mode is None else self.set_mode(mode)
         result = D.MAV_RESULT_ACCEPTED if refusal is None else D.MAV_RESULT_TEMPORARILY_REJECTED
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         self.send(D.MAVLink_command_ack_message(D.MAV_CMD_DO_SET_MODE, result, 0, 0, *src))
@@ -331,7 +331,7 @@ class Autopilot:
                 setpoint = position_target(msg)
                 if setpoint.position is not None:
                     setpoint = _shifted(setpoint, self.telemetry.origin)
-        except (SetpointError, ValueError):
+        except (IgnoredSetpointError, ValueError):
             self.counters.bad_setpoints += 1
             return
         self.core.offer_setpoint(setpoint, self.now())

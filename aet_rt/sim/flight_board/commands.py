@@ -11,8 +11,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from aet_rt.sim.flight_board.flight import FORCE_MAGIC, Refusal
-from aet_rt.sim.flight_board.modes import Flavour, FlightMode
+from aet_rt.sim.flight_board.flight import FORCE_MAGIC, RefusalReason
+from aet_rt.sim.flight_board.modes import BoardMode, Flavour
 from aet_rt.sim.flight_board.telemetry import HOME_ALT_M
 from protocols.mavlink import dialect
 
@@ -64,7 +64,7 @@ def _set_mode(ap: Autopilot, cmd: Command) -> int:
         return UNSUPPORTED  # PX4 ignores base-mode-only requests too
     mode = ap.modes.from_command(cmd.params[1], cmd.params[2])
     if mode is None:
-        return _result(ap, Refusal.NO_MODE, DENIED)
+        return _result(ap, RefusalReason.NO_MODE, DENIED)
     return _result(ap, ap.set_mode(mode), REJECTED)
 
 
@@ -75,11 +75,11 @@ def _takeoff(ap: Autopilot, cmd: Command) -> int:
 
 
 def _land(ap: Autopilot, cmd: Command) -> int:
-    return _result(ap, ap.set_mode(FlightMode.LAND), REJECTED)
+    return _result(ap, ap.set_mode(BoardMode.LAND), REJECTED)
 
 
 def _rtl(ap: Autopilot, cmd: Command) -> int:
-    return _result(ap, ap.set_mode(FlightMode.RTL), REJECTED)
+    return _result(ap, ap.set_mode(BoardMode.RTL), REJECTED)
 
 
 def _set_interval(ap: Autopilot, cmd: Command) -> int:
@@ -103,7 +103,7 @@ def _request_named(msgid: int) -> Handler:
     return lambda ap, cmd: ACCEPTED if ap.send_once(msgid) else FAILED
 
 
-def _result(ap: Autopilot, refusal: Refusal | None, code: int) -> int:
+def _result(ap: Autopilot, refusal: RefusalReason | None, code: int) -> int:
     if refusal is None:
         return ACCEPTED
     ap.refusals.append(refusal)

@@ -27,9 +27,9 @@ from aet_rt.sim.flight_board.control import (
     as_vec3,
     attitude_from_thrust_axis,
 )
-from aet_rt.sim.flight_board.modes import Flavour, FlightMode
+from aet_rt.sim.flight_board.modes import BoardMode, Flavour
 from aet_rt.sim.flight_board.params import ParamStore
-from aet_rt.sim.flight_board.setpoints import AttitudeTarget, PositionTarget, Setpoint
+from aet_rt.sim.flight_board.setpoints import OffboardAttitudeTarget, PositionTarget, Setpoint
 from aet_rt.sim.ned import FloatArray
 from aet_rt.sim.quadrotor import GRAVITY, Quadrotor
 
@@ -41,10 +41,10 @@ OFFBOARD_MIN_GAP_S = 0.5  # > 2 Hz
 OFFBOARD_WARMUP_S = 0.5
 """How long set-points must have streamed before OFFBOARD is accepted. PX4's own check (commander's offboard
 check) only wants one within COM_OF_LOSS_T; 0 reproduces that, as clients like MAVSDK expect."""
-UNARMABLE = frozenset({FlightMode.LAND, FlightMode.RTL})
+UNARMABLE = frozenset({BoardMode.LAND, BoardMode.RTL})
 # COM_OBL_RC_ACT → mode (6 terminate and 7 disarm are handled apart). Without RC, position/altitude/manual hold.
-_FAILSAFE = dict(enumerate((FlightMode.POSCTL, FlightMode.ALTCTL, FlightMode.STABILIZED, FlightMode.RTL,
-                            FlightMode.LAND, FlightMode.HOLD)))  # fmt: skip
+_FAILSAFE = dict(enumerate((BoardMode.POSCTL, BoardMode.ALTCTL, BoardMode.STABILIZED, BoardMode.RTL,
+                            BoardMode.LAND, BoardMode.HOLD)))  # fmt: skip
 
 
 class Airframe(Protocol):
@@ -56,7 +56,7 @@ class Airframe(Protocol):
     def set_rotor_commands(self, commands: FloatArray) -> None: ...
 
 
-class Refusal(enum.Enum):
+class RefusalReason(enum.Enum):
     """Why a command was refused (the COMMAND_ACK result follows from it)."""
 
     NOT_ON_GROUND = "not on the ground"
@@ -93,7 +93,7 @@ class FlightCore:
         self.flavour = flavour
         self._climb_i = 0.0
         self.armed = False
-        self.mode = FlightMode.POSCTL
+        self.mode = BoardMode.POSCTL
         self.home = quad.state.position_m.copy()
         self.events: list[FlightEvent] = []
         self.failsafe = False  # a failsafe chose the mode; cleared by a commanded mode or disarm
@@ -173,16 +173,16 @@ class FlightCore:
             return False
         return all(b - a < OFFBOARD_MIN_GAP_S for a, b in itertools.pairwise(times))
 
-    def arm(self, now: float, force: bool) -> Refusal | None:
+    def arm(self, now: float, force: bool) -> RefusalReason | None:
         if self.armed:
             return None
         if not force:
             if not self.on_ground:
-                return Refusal.NOT_ON_GROUND
+                return RefusalReason.NOT_ON_GROUND
             if self.mode in UNARMABLE:
-                return Refusal.UNARMABLE_MODE
-            if self.mode is FlightMode.OFFBOARD and self._px4 and not self.offboard_signal(now):
-                return Refusal.NO_OFFBOARD_SIGNAL
+                return RefusalReason.UNARMABLE_MODE
+            if self.mode is BoardMode.OFFBOARD and self._px4 and not self.offboard_signal(now):
+                return RefusalReason.NO_OFFBOARD_SIGNAL
         self.armed = True
         self._armed_at = now
         self._landed_since = now if self.on_ground else None
@@ -191,11 +191,11 @@ class FlightCore:
         self._enter(self.mode)
         return None
 
-    def disarm(self, now: float, force: bool, why: str = "command") -> Refusal | None:
+    def disarm(self, now: float, force: bool, why: str = "command") -> RefusalReason | None:
         if not self.armed:
             return None
         if not force and not self.on_ground:
-            return Refusal.IN_AIR
+            return RefusalReason.IN_AIR
         self.armed = False
         self.failsafe = False
         self.motors = np.zeros(4)
@@ -203,32 +203,32 @@ class FlightCore:
         self.events.append(FlightEvent(now, f"disarmed ({why})"))
         return None
 
-    def set_mode(self, mode: FlightMode, now: float) -> Refusal | None:
-        if mode is FlightMode.OFFBOARD and self._px4 and not self.offboard_signal(now):
-            return Refusal.NO_OFFBOARD_SIGNAL  # ArduCopter enters GUIDED without a stream and holds
+    def set_mode(self, mode: BoardMode, now: float) -> RefusalReason | None:
+        if mode is BoardMode.OFFBOARD and self._px4 and not self.offboard_signal(now):
+            return RefusalReason.NO_OFFBOARD_SIGNAL  # ArduCopter enters GUIDED without a stream and holds
         self.failsafe = False
         self._enter(mode)
         return None
 
-    def takeoff(self, altitude_m: float | None, now: float) -> Refusal | None:
+    def takeoff(self, altitude_m: float | None, now: float) -> RefusalReason | None:
         """AUTO.TAKEOFF to ``altitude_m`` above home, raised to MIS_TAKEOFF_ALT as PX4's navigator does."""
-        if not self._px4 and (not self.armed or self.mode is not FlightMode.OFFBOARD):
-            return Refusal.NOT_GUIDED_AND_ARMED  # ArduCopter takes off only armed, in GUIDED
+        if not self._px4 and (not self.armed or self.mode is not BoardMode.OFFBOARD):
+            return RefusalReason.NOT_GUIDED_AND_ARMED  # ArduCopter takes off only armed, in GUIDED
         self._setpoint = None if not self._px4 else self._setpoint
         minimum = self._p("MIS_TAKEOFF_ALT")
         alt = minimum if altitude_m is None or not math.isfinite(altitude_m) else max(altitude_m, minimum)
         self.failsafe = False
-        self._enter(FlightMode.TAKEOFF)
+        self._enter(BoardMode.TAKEOFF)
         self._climb_to = float(self.home[2] + max(alt, 0.5))
         return None
 
-    def _enter(self, mode: FlightMode) -> None:
+    def _enter(self, mode: BoardMode) -> None:
         s = self.quad.state
-        if mode is not self.mode or mode is not FlightMode.OFFBOARD:
+        if mode is not self.mode or mode is not BoardMode.OFFBOARD:
             self._target = s.position_m.copy()
             self._yaw_sp = self._heading()
         self.mode = mode
-        if mode is FlightMode.TAKEOFF and self._climb_to is None:
+        if mode is BoardMode.TAKEOFF and self._climb_to is None:
             self._climb_to = float(self.home[2] + self._p("MIS_TAKEOFF_ALT"))
 
     def _reset_loops(self) -> None:
@@ -252,7 +252,7 @@ class FlightCore:
             self._landed_since = now if self._landed_since is None else self._landed_since
         else:
             self._landed_since = None
-        if self.mode is FlightMode.OFFBOARD and self._setpoint_times:
+        if self.mode is BoardMode.OFFBOARD and self._setpoint_times:
             age = now - self._setpoint_times[-1]
             if age > self._p("COM_OF_LOSS_T"):
                 self._offboard_lost(now) if self._px4 else self._guided_timeout(now)
@@ -261,9 +261,9 @@ class FlightCore:
         landed_for = now - self._landed_since
         in_air_before = self._landed_since > self._armed_at + 1e-9
         limit = self._p("COM_DISARM_LAND") if in_air_before else self._p("COM_DISARM_PRFLT")
-        if self.mode is FlightMode.LAND and landed_for > self._p("COM_DISARM_LAND") > 0:
+        if self.mode is BoardMode.LAND and landed_for > self._p("COM_DISARM_LAND") > 0:
             self.disarm(now, True, "landed")
-        elif limit > 0 and landed_for > limit and self.mode is not FlightMode.TAKEOFF and self._idle():
+        elif limit > 0 and landed_for > limit and self.mode is not BoardMode.TAKEOFF and self._idle():
             self.disarm(now, True, "auto-disarm on ground")
 
     def _offboard_lost(self, now: float) -> None:
@@ -274,11 +274,11 @@ class FlightCore:
             self.disarm(now, True, "terminate")
         elif action == 7:
             self.disarm(now, True, "offboard loss")
-        self._enter(_FAILSAFE.get(action, FlightMode.HOLD))
+        self._enter(_FAILSAFE.get(action, BoardMode.HOLD))
 
     def _guided_timeout(self, now: float) -> None:
         """ArduCopter: an attitude target older than GUID_TIMEOUT gives way to a hold; position targets persist."""
-        if isinstance(self._setpoint, AttitudeTarget):
+        if isinstance(self._setpoint, OffboardAttitudeTarget):
             self.events.append(FlightEvent(now, "attitude target timed out: hold"))
             self._setpoint = None
             self._target = self.quad.state.position_m.copy()
@@ -291,20 +291,20 @@ class FlightCore:
 
     def _guidance(self, now: float, dt: float) -> None:
         mode = self.mode
-        if mode is FlightMode.OFFBOARD and isinstance(self._setpoint, AttitudeTarget):
+        if mode is BoardMode.OFFBOARD and isinstance(self._setpoint, OffboardAttitudeTarget):
             self._attitude_target(self._setpoint, dt)
             return
         position: FloatArray | None = self._target
         velocity: FloatArray | None = None
-        if mode is FlightMode.OFFBOARD and isinstance(self._setpoint, PositionTarget):
+        if mode is BoardMode.OFFBOARD and isinstance(self._setpoint, PositionTarget):
             if self._position_target(self._setpoint, dt):
                 return
             position, velocity = _axes(self._setpoint, self.quad.state.position_m)
-        elif mode is FlightMode.TAKEOFF:
+        elif mode is BoardMode.TAKEOFF:
             position = self._climb(dt)
-        elif mode is FlightMode.LAND:
+        elif mode is BoardMode.LAND:
             position, velocity = self._descend(dt)
-        elif mode is FlightMode.RTL:
+        elif mode is BoardMode.RTL:
             position = self._return_home(now)
         elif self.on_ground and self._target[2] <= self.quad.state.position_m[2] + 0.05:
             self._idle_on_ground()
@@ -320,7 +320,7 @@ class FlightCore:
         self._rates_sp = np.zeros(3)
         self._collective = 0.0
 
-    def _attitude_target(self, sp: AttitudeTarget, dt: float) -> None:
+    def _attitude_target(self, sp: OffboardAttitudeTarget, dt: float) -> None:
         thrust = self._hover_fraction() if sp.thrust is None else sp.thrust
         if not self._px4 and sp.thrust is not None and not int(self.params["GUID_OPTIONS"]) & GUID_OPTION_THRUST:
             up, down = self.params["WPNAV_SPEED_UP"] * 0.01, self.params["WPNAV_SPEED_DN"] * 0.01
@@ -364,7 +364,7 @@ class FlightCore:
         self._target[2] = min(goal, self._target[2] + self._p("MPC_TKO_SPEED") * dt)
         if abs(self.quad.state.position_m[2] - goal) < 0.1:
             self._climb_to = None
-            self._enter(FlightMode.HOLD if self._px4 else FlightMode.OFFBOARD)  # ArduCopter stays in GUIDED
+            self._enter(BoardMode.HOLD if self._px4 else BoardMode.OFFBOARD)  # ArduCopter stays in GUIDED
             self._target[2] = goal
         return self._target
 
@@ -378,7 +378,7 @@ class FlightCore:
         s = self.quad.state
         offset = self.home[:2] - s.position_m[:2]
         if float(np.linalg.norm(offset)) < 0.3 and float(np.linalg.norm(s.velocity_m_s)) < 0.3:
-            self._enter(FlightMode.LAND)
+            self._enter(BoardMode.LAND)
             return self._target
         self._target[:2] = self.home[:2]
         return self._target

@@ -15,7 +15,7 @@ class Flavour(enum.Enum):
     ARDUPILOT = "ardupilot"
 
 
-class FlightMode(enum.Enum):
+class BoardMode(enum.Enum):
     """What the emulated board does; named after PX4's modes."""
 
     MANUAL = "MANUAL"
@@ -48,30 +48,30 @@ class Px4AutoSub(enum.IntEnum):
     LAND = 6
 
 
-_PX4: dict[FlightMode, tuple[int, int]] = {
-    FlightMode.MANUAL: (Px4Main.MANUAL, 0),
-    FlightMode.STABILIZED: (Px4Main.STABILIZED, 0),
-    FlightMode.ALTCTL: (Px4Main.ALTCTL, 0),
-    FlightMode.POSCTL: (Px4Main.POSCTL, 0),
-    FlightMode.OFFBOARD: (Px4Main.OFFBOARD, 0),
-    FlightMode.HOLD: (Px4Main.AUTO, Px4AutoSub.LOITER),
-    FlightMode.TAKEOFF: (Px4Main.AUTO, Px4AutoSub.TAKEOFF),
-    FlightMode.LAND: (Px4Main.AUTO, Px4AutoSub.LAND),
-    FlightMode.RTL: (Px4Main.AUTO, Px4AutoSub.RTL),
+_PX4: dict[BoardMode, tuple[int, int]] = {
+    BoardMode.MANUAL: (Px4Main.MANUAL, 0),
+    BoardMode.STABILIZED: (Px4Main.STABILIZED, 0),
+    BoardMode.ALTCTL: (Px4Main.ALTCTL, 0),
+    BoardMode.POSCTL: (Px4Main.POSCTL, 0),
+    BoardMode.OFFBOARD: (Px4Main.OFFBOARD, 0),
+    BoardMode.HOLD: (Px4Main.AUTO, Px4AutoSub.LOITER),
+    BoardMode.TAKEOFF: (Px4Main.AUTO, Px4AutoSub.TAKEOFF),
+    BoardMode.LAND: (Px4Main.AUTO, Px4AutoSub.LAND),
+    BoardMode.RTL: (Px4Main.AUTO, Px4AutoSub.RTL),
 }
 
 # ArduCopter mode numbers (ArduCopter/mode.h). GUIDED stands in for PX4 OFFBOARD; it also takes off.
-_ARDU: dict[FlightMode, int] = {
-    FlightMode.STABILIZED: 0,
-    FlightMode.ALTCTL: 2,
-    FlightMode.OFFBOARD: 4,
-    FlightMode.HOLD: 5,
-    FlightMode.RTL: 6,
-    FlightMode.LAND: 9,
-    FlightMode.POSCTL: 16,  # POSHOLD
-    FlightMode.MANUAL: 1,  # ACRO: the closest ArduCopter has to PX4 MANUAL
+_ARDU: dict[BoardMode, int] = {
+    BoardMode.STABILIZED: 0,
+    BoardMode.ALTCTL: 2,
+    BoardMode.OFFBOARD: 4,
+    BoardMode.HOLD: 5,
+    BoardMode.RTL: 6,
+    BoardMode.LAND: 9,
+    BoardMode.POSCTL: 16,  # POSHOLD
+    BoardMode.MANUAL: 1,  # ACRO: the closest ArduCopter has to PX4 MANUAL
 }
-_ARDU_ALIASES = {20: FlightMode.OFFBOARD}  # GUIDED_NOGPS
+_ARDU_ALIASES = {20: BoardMode.OFFBOARD}  # GUIDED_NOGPS
 _ARDU_TAKEOFF = 4  # ArduCopter reports GUIDED while it climbs
 
 
@@ -81,13 +81,13 @@ class ModeTable:
 
     flavour: Flavour
 
-    def custom_mode(self, mode: FlightMode) -> int:
+    def custom_mode(self, mode: BoardMode) -> int:
         if self.flavour is Flavour.PX4:
             main, sub = _PX4[mode]
             return int(main) << 16 | int(sub) << 24
-        return _ARDU_TAKEOFF if mode is FlightMode.TAKEOFF else _ARDU[mode]
+        return _ARDU_TAKEOFF if mode is BoardMode.TAKEOFF else _ARDU[mode]
 
-    def from_command(self, param2: float, param3: float) -> FlightMode | None:
+    def from_command(self, param2: float, param3: float) -> BoardMode | None:
         """The mode a DO_SET_MODE asks for (None if the flavour has no such mode)."""
         if self.flavour is Flavour.PX4:
             main, sub = int(param2), int(param3)
@@ -95,11 +95,11 @@ class ModeTable:
                 if m == main and (s == sub or (main != Px4Main.AUTO and sub == 0)):
                     return mode
             if main == Px4Main.AUTO and sub == Px4AutoSub.READY:
-                return FlightMode.HOLD
+                return BoardMode.HOLD
             return None
         return self.from_custom_mode(int(param2))
 
-    def from_custom_mode(self, custom_mode: int) -> FlightMode | None:
+    def from_custom_mode(self, custom_mode: int) -> BoardMode | None:
         """The mode a SET_MODE message's custom_mode names."""
         if self.flavour is Flavour.PX4:
             return self.from_command(custom_mode >> 16 & 0xFF, custom_mode >> 24 & 0xFF)

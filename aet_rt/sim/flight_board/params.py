@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from aet_rt.sim.flight_board.modes import Flavour
 
 
-class ParamType(enum.IntEnum):
+class BoardParamType(enum.IntEnum):
     """MAV_PARAM_TYPE values used here."""
 
     INT32 = 6
@@ -25,18 +25,18 @@ class ParamType(enum.IntEnum):
 @dataclass(frozen=True, slots=True)
 class ParamSpec:
     name: str
-    type: ParamType
+    type: BoardParamType
     default: float
     minimum: float
     maximum: float
 
 
 def _f(name: str, default: float, lo: float, hi: float) -> ParamSpec:
-    return ParamSpec(name, ParamType.REAL32, default, lo, hi)
+    return ParamSpec(name, BoardParamType.REAL32, default, lo, hi)
 
 
 def _i(name: str, default: int, lo: int, hi: int) -> ParamSpec:
-    return ParamSpec(name, ParamType.INT32, float(default), float(lo), float(hi))
+    return ParamSpec(name, BoardParamType.INT32, float(default), float(lo), float(hi))
 
 
 # Defaults and ranges from the PX4 parameter reference (v1.14), multicopter.
@@ -120,18 +120,18 @@ class ParamStore:
             raise ParamError(f"{name}: type {param_type} sent, the parameter is {spec.type.name}")
         if not math.isfinite(value) or not spec.minimum <= value <= spec.maximum:
             raise ParamError(f"{name}: {value} outside [{spec.minimum}, {spec.maximum}]")
-        self._values[index] = float(int(value)) if spec.type is ParamType.INT32 else value
+        self._values[index] = float(int(value)) if spec.type is BoardParamType.INT32 else value
         return index
 
     def wire_value(self, index: int) -> float:
         """The float PARAM_VALUE carries for this parameter."""
         spec, value = self._specs[index], self._values[index]
-        if spec.type is ParamType.INT32 and self._flavour is Flavour.PX4:
+        if spec.type is BoardParamType.INT32 and self._flavour is Flavour.PX4:
             return float(struct.unpack("<f", struct.pack("<i", int(value)))[0])
         return float(struct.unpack("<f", struct.pack("<f", value))[0])
 
     def from_wire(self, value: float, param_type: int) -> float:
         """Decode PARAM_SET's float field for a parameter of ``param_type``."""
-        if param_type == ParamType.INT32 and self._flavour is Flavour.PX4:
+        if param_type == BoardParamType.INT32 and self._flavour is Flavour.PX4:
             return float(struct.unpack("<i", struct.pack("<f", value))[0])
         return float(value)

@@ -29,12 +29,12 @@ POS_IGNORE_YAW = 1024
 POS_IGNORE_YAW_RATE = 2048
 
 
-class SetpointError(ValueError):
+class IgnoredSetpointError(ValueError):
     """A set-point message the board ignores (unsupported frame, no direction, not finite)."""
 
 
 @dataclass(frozen=True, slots=True)
-class AttitudeTarget:
+class OffboardAttitudeTarget:
     """Attitude R_I^V and/or body rates (FLU, rad/s; None per ignored axis → 0) and collective thrust 0..1."""
 
     attitude: FloatArray | None
@@ -54,16 +54,16 @@ class PositionTarget:
     yaw_rate: float | None
 
 
-Setpoint = AttitudeTarget | PositionTarget
+Setpoint = OffboardAttitudeTarget | PositionTarget
 
 
 def _finite(values: tuple[float, ...], what: str) -> tuple[float, ...]:
     if not all(math.isfinite(v) for v in values):
-        raise SetpointError(f"{what} not finite: {values}")
+        raise IgnoredSetpointError(f"{what} not finite: {values}")
     return values
 
 
-def attitude_target(msg: Any) -> AttitudeTarget:
+def attitude_target(msg: Any) -> OffboardAttitudeTarget:
     """Decode SET_ATTITUDE_TARGET (q NED/FRD w-first, body rates FRD, thrust 0..1)."""
     mask = int(msg.type_mask)
     attitude = None
@@ -79,8 +79,8 @@ def attitude_target(msg: Any) -> AttitudeTarget:
     if not mask & ATT_IGNORE_THRUST:
         thrust = clip_float(float(_finite((msg.thrust,), "thrust")[0]), 0.0, 1.0)
     if attitude is None and rates is None and thrust is None:
-        raise SetpointError("type_mask ignores everything")
-    return AttitudeTarget(attitude, rates, thrust)
+        raise IgnoredSetpointError("type_mask ignores everything")
+    return OffboardAttitudeTarget(attitude, rates, thrust)
 
 
 def _vector(msg: Any, names: tuple[str, str, str], mask: int, bits: tuple[int, int, int]) -> FloatArray | None:
@@ -96,7 +96,7 @@ def _vector(msg: Any, names: tuple[str, str, str], mask: int, bits: tuple[int, i
 def position_target(msg: Any) -> PositionTarget:
     """Decode SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED, axis by axis as PX4 does (ignored axes NaN)."""
     if int(msg.coordinate_frame) != MAV_FRAME_LOCAL_NED:
-        raise SetpointError(f"coordinate_frame {msg.coordinate_frame} unsupported (only LOCAL_NED)")
+        raise IgnoredSetpointError(f"coordinate_frame {msg.coordinate_frame} unsupported (only LOCAL_NED)")
     mask = int(msg.type_mask)
     position = _vector(msg, ("x", "y", "z"), mask, POS_IGNORE_POSITION_AXES)
     velocity = _vector(msg, ("vx", "vy", "vz"), mask, POS_IGNORE_VELOCITY_AXES)
@@ -104,5 +104,5 @@ def position_target(msg: Any) -> PositionTarget:
     yaw = None if mask & POS_IGNORE_YAW else yaw_ned_to_world(_finite((msg.yaw,), "yaw")[0])
     yaw_rate = None if mask & POS_IGNORE_YAW_RATE else -_finite((msg.yaw_rate,), "yaw_rate")[0]
     if position is None and velocity is None and accel is None:
-        raise SetpointError("type_mask ignores position, velocity and acceleration")
+        raise IgnoredSetpointError("type_mask ignores position, velocity and acceleration")
     return PositionTarget(position, velocity, accel, yaw, yaw_rate)

@@ -14,7 +14,7 @@ import numpy as np
 
 from aet_rt.kinematics.mat3 import Vec3
 from aet_rt.sim.flight_board.flight import FlightCore
-from aet_rt.sim.flight_board.modes import FlightMode, ModeTable
+from aet_rt.sim.flight_board.modes import BoardMode, ModeTable
 from aet_rt.sim.ned import body_to_frd, euler_ned, quaternion_ned, world_to_ned
 from aet_rt.sim.quadrotor import GRAVITY
 from protocols.mavlink import dialect
@@ -76,16 +76,16 @@ CAPABILITIES = (
 _MANUAL = D.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | D.MAV_MODE_FLAG_STABILIZE_ENABLED
 _AUTO = D.MAV_MODE_FLAG_AUTO_ENABLED | D.MAV_MODE_FLAG_STABILIZE_ENABLED | D.MAV_MODE_FLAG_GUIDED_ENABLED
 # base_mode flags per mode, as PX4's mavlink module derives them from the navigation state
-_MODE_FLAGS: dict[FlightMode, int] = {
-    FlightMode.MANUAL: _MANUAL,
-    FlightMode.STABILIZED: _MANUAL,
-    FlightMode.ALTCTL: _MANUAL,
-    FlightMode.POSCTL: _MANUAL | D.MAV_MODE_FLAG_GUIDED_ENABLED,
-    FlightMode.OFFBOARD: _AUTO,
-    FlightMode.HOLD: _AUTO,
-    FlightMode.TAKEOFF: _AUTO,
-    FlightMode.LAND: _AUTO,
-    FlightMode.RTL: _AUTO,
+_MODE_FLAGS: dict[BoardMode, int] = {
+    BoardMode.MANUAL: _MANUAL,
+    BoardMode.STABILIZED: _MANUAL,
+    BoardMode.ALTCTL: _MANUAL,
+    BoardMode.POSCTL: _MANUAL | D.MAV_MODE_FLAG_GUIDED_ENABLED,
+    BoardMode.OFFBOARD: _AUTO,
+    BoardMode.HOLD: _AUTO,
+    BoardMode.TAKEOFF: _AUTO,
+    BoardMode.LAND: _AUTO,
+    BoardMode.RTL: _AUTO,
 }
 FLIGHT_SW_VERSION = 1 << 24 | 14 << 16 | 0 << 8 | 255  # 1.14.0 official, PX4's encoding
 
@@ -186,9 +186,9 @@ class Telemetry:
         core = self.core
         if core.on_ground:
             landed = D.MAV_LANDED_STATE_ON_GROUND
-        elif core.mode is FlightMode.TAKEOFF:
+        elif core.mode is BoardMode.TAKEOFF:
             landed = D.MAV_LANDED_STATE_TAKEOFF
-        elif core.mode is FlightMode.LAND:
+        elif core.mode is BoardMode.LAND:
             landed = D.MAV_LANDED_STATE_LANDING
         else:
             landed = D.MAV_LANDED_STATE_IN_AIR

@@ -52,7 +52,7 @@ class ImuNoise:
 
 
 @dataclass(frozen=True, slots=True)
-class ImuSample:
+class ImuOutputs:
     """One set of outputs in the IMU's units, before framing."""
 
     time_s: float
@@ -113,7 +113,7 @@ def _floats3(v: FloatArray) -> Vec3:
     return (x, y, z)
 
 
-_new_sample = record_maker(ImuSample)  # from the model's floats, 3 × 200 samples a second
+_new_sample = record_maker(ImuOutputs)  # from the model's floats, 3 × 200 samples a second
 
 
 def _default_registers() -> list[int]:
@@ -137,12 +137,12 @@ class WitDevice:
         self.accel_bias_g: Vec3 = _floats3(rng.normal(0.0, 1.0, 3) * n.accel_bias_g)
         self.gyro_bias_dps: Vec3 = _floats3(rng.normal(0.0, 1.0, 3) * n.gyro_bias_dps)
         self._registers = _default_registers()
-        self._unstored: ImuSample | None = None  # the last sample while its data registers are not yet filled in
+        self._unstored: ImuOutputs | None = None  # the last sample while its data registers are not yet filled in
         self.saved = list(self._registers)
         self.unlocked_until = -math.inf
         self.faults = ImuFaults()
         self.read_requests: list[int] = []  # READADDR starts waiting for a 0x5F reply
-        self.last: ImuSample | None = None
+        self.last: ImuOutputs | None = None
         self.yaw_offset_deg = 0.0
         self.on_save_baud: int | None = None
 
@@ -265,7 +265,7 @@ class WitDevice:
         return np.array([(w - 0x10000 if w & 0x8000 else w) * lsb for w in words])
 
     # -- sensing -----------------------------------------------------------------------------------------------
-    def sample(self, truth: EndDiskTruth, disk: int, now: float, height_m: float) -> ImuSample:
+    def sample(self, truth: EndDiskTruth, disk: int, now: float, height_m: float) -> ImuOutputs:
         """The outputs at ``now`` from the end disk ``disk`` (1-based) of the World's truth."""
         if self.faults.stuck and self.last is not None:
             return self.last
@@ -307,7 +307,7 @@ class WitDevice:
         self.last = self._unstored = sample
         return sample
 
-    def _store(self, s: ImuSample) -> None:
+    def _store(self, s: ImuOutputs) -> None:
         """Mirror the outputs into the data registers (READADDR and Modbus reads return these): each value in LSB,
         rounded, saturated to int16, stored as a word, in one loop over the 14 words (the plain form it is checked
         against: tests/oracles/wit_registers.py)."""

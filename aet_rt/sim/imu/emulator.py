@@ -16,7 +16,7 @@ import math
 import struct
 from collections.abc import Callable
 
-from aet_rt.sim.imu.device import FIRMWARE_VERSION, ImuSample, StreamCounters, WitDevice
+from aet_rt.sim.imu.device import FIRMWARE_VERSION, ImuOutputs, StreamCounters, WitDevice
 from aet_rt.sim.uart import resample
 from aet_rt.sim.world import World
 from aet_rt.transport.base import ByteStream
@@ -61,22 +61,22 @@ _IDLE_POLL_S = 0.1  # output off: how often the streamer looks at RRATE again
 SEA_LEVEL_PA = 101325.0
 
 
-def frame_for(kind: FrameType, s: ImuSample) -> WitFrame:
+def frame_for(kind: FrameType, s: ImuOutputs) -> WitFrame:
     """One stream frame of type ``kind`` from a sample (a table: a chain of Enum member lookups cost more than
     building the frame)."""
     return _BUILDERS.get(kind, _gps_accuracy)(s)
 
 
-def _time_frame(s: ImuSample) -> WitFrame:
+def _time_frame(s: ImuOutputs) -> WitFrame:
     t = EPOCH + _dt.timedelta(seconds=s.time_s)
     return TimeFrame((t.year - 2000, t.month, t.day, t.hour, t.minute, t.second, t.microsecond // 1000))
 
 
-def _gps_accuracy(s: ImuSample) -> WitFrame:
+def _gps_accuracy(s: ImuOutputs) -> WitFrame:
     return GpsAccuracyFrame((0, 0, 0, 0))
 
 
-_BUILDERS: dict[FrameType, Callable[[ImuSample], WitFrame]] = {
+_BUILDERS: dict[FrameType, Callable[[ImuOutputs], WitFrame]] = {
     FrameType.ACCELERATION: lambda s: acceleration_frame(s.acc_g, s.temperature_c),
     FrameType.ANGULAR_RATE: lambda s: angular_rate_frame(s.gyro_dps, s.temperature_c),
     FrameType.ANGLE: lambda s: angle_frame(s.angles_deg, FIRMWARE_VERSION),
@@ -90,7 +90,7 @@ _BUILDERS: dict[FrameType, Callable[[ImuSample], WitFrame]] = {
 }
 
 
-def frame_bytes(kind: FrameType, s: ImuSample) -> bytes:
+def frame_bytes(kind: FrameType, s: ImuOutputs) -> bytes:
     """``encode_frame(frame_for(kind, s))``: the four-word frames straight from the sample (3 IMUs × 4 frames at
     200 Hz; the frame object and its builder's checks cost more than the bytes). Anything the fast path cannot
     take (a non-finite or out-of-range value) goes the builder's way, which raises as before."""
@@ -117,7 +117,7 @@ def _quaternion_word(v: float) -> int:
 
 # The raw words protocols.witmotion.build computes (round(value / LSB), the same divisions), without its checks:
 # round() raises for NaN/inf and the int16 pack for a value out of range, and then frame_bytes falls back.
-_FAST_WORDS: dict[FrameType, Callable[[ImuSample], tuple[int, int, int, int]]] = {
+_FAST_WORDS: dict[FrameType, Callable[[ImuOutputs], tuple[int, int, int, int]]] = {
     FrameType.ACCELERATION: lambda s: (round(s.acc_g[0] / ACC_G_PER_LSB), round(s.acc_g[1] / ACC_G_PER_LSB),
                                        round(s.acc_g[2] / ACC_G_PER_LSB), round(s.temperature_c / 0.01)),
     FrameType.ANGULAR_RATE: lambda s: (round(s.gyro_dps[0] / RATE_DPS_PER_LSB), round(s.gyro_dps[1] / RATE_DPS_PER_LSB),

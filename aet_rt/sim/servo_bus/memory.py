@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from protocols.sts.table import BY_NAME, REGISTERS, Area, Register, decode_raw, encode_sign_magnitude
+from protocols.sts.table import BY_NAME, REGISTERS, Area, ServoRegister, decode_raw, encode_sign_magnitude
 
 MEMORY_SIZE = 256
 EEPROM_END = 40
@@ -72,7 +72,7 @@ FACTORY: dict[str, int] = {
 }
 
 
-def encode_register(reg: Register, value: int) -> bytes:
+def encode_register(reg: ServoRegister, value: int) -> bytes:
     """A signed register value → its bytes, saturating instead of refusing (the servo reports what it has)."""
     value = max(reg.raw_min, min(reg.raw_max, int(value)))
     word = encode_sign_magnitude(value, reg.sign_bit) if reg.sign_bit is not None else value
@@ -84,10 +84,10 @@ _LAYOUT: dict[str, tuple[int, int, int, int | None, int, int]] = {
     r.name: (r.address, r.end, r.size, r.sign_bit, r.raw_min, r.raw_max) for r in REGISTERS
 }
 # (address, length) → (writable registers touched, writable addresses, True if every byte is writable RAM)
-_SPANS: dict[tuple[int, int], tuple[tuple[Register, ...], frozenset[int], bool]] = {}
+_SPANS: dict[tuple[int, int], tuple[tuple[ServoRegister, ...], frozenset[int], bool]] = {}
 
 
-def _span(address: int, length: int) -> tuple[tuple[Register, ...], frozenset[int], bool]:
+def _span(address: int, length: int) -> tuple[tuple[ServoRegister, ...], frozenset[int], bool]:
     """The writable registers a write of ``length`` bytes at ``address`` touches, its writable addresses, and
     whether every byte of it lands in writable RAM (the 500 Hz goal-speed write: one slice, nothing to save)."""
     key = (address, length)
@@ -100,7 +100,7 @@ def _span(address: int, length: int) -> tuple[tuple[Register, ...], frozenset[in
     return found
 
 
-def plain_write(address: int, length: int) -> tuple[Register, ...] | None:
+def plain_write(address: int, length: int) -> tuple[ServoRegister, ...] | None:
     """The registers a host write of ``length`` bytes at ``address`` touches if every byte of it lands in writable
     RAM (what :meth:`ServoMemory.write` then does is one slice assignment); None if it does not."""
     touched, _, plain = _span(address, length)
@@ -175,7 +175,7 @@ class ServoMemory:
     def read(self, address: int, length: int) -> bytes:
         return bytes(self.live[address : address + length]).ljust(length, b"\x00")
 
-    def write(self, address: int, data: bytes) -> tuple[Register, ...]:
+    def write(self, address: int, data: bytes) -> tuple[ServoRegister, ...]:
         """A host write: bytes land in live memory (RO registers excepted); EEPROM bytes are saved when unlocked.
 
         Returns the writable registers touched, for the firmware to act on."""

@@ -26,7 +26,7 @@ from protocols.sts.packets import (
     StatusPacket,
     encode_status,
 )
-from protocols.sts.table import BAUD_RATES, BY_NAME, SPEED_UNIT_COARSE, SPEED_UNIT_FINE, Register
+from protocols.sts.table import BAUD_RATES, BY_NAME, SPEED_UNIT_COARSE, SPEED_UNIT_FINE, ServoRegister
 
 # Where the present values live in the control table: a read computes only the values it covers
 # (present_span); the driver's 500 Hz read of the first five is packed at once (STATUS_*).
@@ -266,7 +266,7 @@ class ServoEmulator:
         self.memory.set("async_write_flag", 1)
         return b""
 
-    def _apply(self, reg: Register) -> None:
+    def _apply(self, reg: ServoRegister) -> None:
         name, m = reg.name, self.motor
         if name == "goal_speed":
             self._apply_goal_speed()
