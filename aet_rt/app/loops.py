@@ -154,7 +154,7 @@ class VehicleLoops:
         self._read_servos = [store.reader(Fields.servo(i)) for i in self._bus_of_motor.tolist()]
         self._read_torque_sp = store.reader(Fields.REEL_TORQUE_SETPOINT)
         self._read_tendon_sp = store.reader(Fields.TENDON_SETPOINT)
-        self._load_to_torque = self._direction * STALL_TORQUE_NM  # direction is ±1: the same products as before
+        self._load_to_torque = self._direction * STALL_TORQUE_NM  # direction is ±1: folding it in changes no rounding
         uav = cfg.control.uav
         self.hover = HoverThrustEstimator(initial=uav.hover_thrust)
         self.position_ctrl = UavPositionController(uav_gains(cfg), self.hover)

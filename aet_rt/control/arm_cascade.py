@@ -149,7 +149,7 @@ class TensionLoop:
     """Length error → reel-torque set-point with feed-forward of the expected holding load.
 
     Per motor on Python floats, numpy's element-wise arithmetic in the same order (bit for bit the array form,
-    ~20 µs a call at 200 Hz against a few here).
+    without numpy's per-call overhead at 200 Hz).
     """
 
     def __init__(self, gains: CascadeGains, holding_load: Callable[[FloatArray], FloatArray] | None = None) -> None:
@@ -209,7 +209,7 @@ class SpeedLoop:
     """Torque error → motor speed (m/s of tendon), PI with conditional-integration anti-windup.
 
     Six motors, each on its own: the arithmetic is numpy's element-wise form of it, done on Python floats in the
-    same order (bit for bit the array version's result, which cost ~16 µs a call at 500 Hz against ~5 here).
+    same order (bit for bit the array form's result, without numpy's per-call overhead at 500 Hz).
     """
 
     def __init__(self, gains: CascadeGains) -> None:

@@ -42,7 +42,7 @@ from aet_rt.kinematics.so3 import FloatArray
 CHI2_999 = {k: float(chdtri(k, 0.001)) for k in (1, 2, 3, 6)}
 _EYE7 = np.eye(7)
 # The 1 kHz matrices are refilled in place through struct (one C call for all the numbers) instead of an item
-# assignment from a tuple, which converts each Python float through numpy's slower sequence path (~3x the cost).
+# assignment from a tuple, which converts each Python float through numpy's slower sequence path.
 # The values stored are the same doubles, so the filter's arithmetic is unchanged.
 _F_ROWS = struct.Struct("<28d")  # rows 0-3 of F; rows 4-6 stay the identity
 _Q_FILL = struct.Struct("<" + "4d24x" * 4 + "32xd56xd56xd")  # the 4×4 attitude block and the bias diagonal
@@ -136,7 +136,7 @@ class AttitudeEkf:
 
     def predict_checked(self, t: float, gx: float, gy: float, gz: float) -> None:
         """:meth:`predict` for a caller that has checked its inputs itself: ``t`` and the three rates are finite
-        Python floats (the 1 kHz task tests the rates before it calls; checking them twice cost ~0.5 µs a tick)."""
+        Python floats (the 1 kHz task tests the rates before it calls, so they are not checked twice)."""
         if self.t is None:
             self.t = t
             return
@@ -381,8 +381,9 @@ def _scratch(initial: FloatArray) -> tuple[FloatArray, memoryview]:
 def _mahalanobis(
     S: FloatArray, y: tuple[float, ...], out: tuple[FloatArray, memoryview] | None = None
 ) -> tuple[float, FloatArray]:
-    """(yᵀS⁻¹y, S⁻¹) for a 1×1 or symmetric 3×3 S, in closed form (np.linalg.inv costs ~8 µs at this size).
-    A 3×3 S⁻¹ is written into ``out`` when given (the caller's scratch matrix, see :func:`_scratch`)."""
+    """(yᵀS⁻¹y, S⁻¹) for a 1×1 or symmetric 3×3 S, in closed form (np.linalg.inv's overhead dwarfs
+    the arithmetic at this size). A 3×3 S⁻¹ is written into ``out`` when given (the caller's scratch matrix, see
+    :func:`_scratch`)."""
     if len(y) == 1:
         s = float(S[0, 0])
         return (y[0] * y[0] / s if s > 0.0 else math.nan), np.array([[1.0 / s if s > 0.0 else math.nan]])

@@ -115,7 +115,7 @@ class VelocityKf:
 
     F, Q (white acceleration), H = I and R act on each axis' (p, v) pair alike and the prior is the same on every
     axis, so the 6×6 covariance is kron(C, I₃) for one 2×2 C at all times: the filter carries C (three floats) and
-    the state as six Python floats, which at 1 kHz costs a few µs where the 6×6 numpy form cost tens.
+    the state as six Python floats: at 1 kHz numpy's per-call overhead on a 6×6 form would dominate the arithmetic.
     """
 
     def __init__(self, config: VelocityKfConfig | None = None, position0: ArrayLike = (0.0, 0.0, 0.0)) -> None:

@@ -7,8 +7,8 @@ pulling every parameter to its nominal value (so an unexcited parameter stays pu
 Parameter groups are named (:data:`GROUPS`) and combined into models (:data:`MODELS`) compared by held-out error.
 
 Findings on data/authors (leave-one-file-out over files 1, 2, 3, 7; mean tilt error per disk, degrees):
-files 2 and 3 read the third IMU turned 180° about its axis (:mod:`~aet_rt.kinematics.calibration_audit`; this
-was earlier taken for a reversed motor-5 column). Once that is corrected, two effects carry from file to file:
+files 2 and 3 read the third IMU turned 180° about its axis (:mod:`~aet_rt.kinematics.calibration_audit`; it
+looks like a reversed motor-5 column, and is not). Once that is corrected, two effects carry from file to file:
 a section's tendon pull also bends the section it passes through (distal drag driven by the own-tendon term,
 tendon-length conserving: κ2 ≈ 0.13 of section 3's into section 2, κ1 ≈ 0.03 of section 2's into section 1),
 and friction holds each bend within ~0.6–1.4° of where it was last pushed (per-section 2-D play), plus a ~10 ms

@@ -1,8 +1,8 @@
 """numpy's results on a few floats, without numpy's call overhead, for the per-tick paths.
 
-``np.cross`` of two 3-vectors costs ~12 µs and ``np.clip`` of one float ~2 µs here; the same IEEE operations
-on Python floats cost well under 1 µs. Each helper gives bit for bit what numpy gives (tests compare them on
-random and edge values: ±0, ±inf, NaN, values on the bounds).
+On a 3-vector or one float, numpy's per-call overhead (``np.cross``, ``np.clip``) costs far more than the IEEE
+operations themselves, which Python floats do directly. Each helper gives bit for bit what numpy gives (tests
+compare them on random and edge values: ±0, ±inf, NaN, values on the bounds).
 """
 
 from __future__ import annotations

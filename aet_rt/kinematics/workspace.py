@@ -110,7 +110,7 @@ def tips_in_map_frame(w: FloatArray, lengths: FloatArray, tool: FloatArray) -> t
     """Tip positions and tool axes (n, 3) in the map frame (X = −x_B, Y = y_B, Z = −z_B).
 
     Column-wise Rodrigues products from the tip back to the base (p = p1 + R1(p2 + R2(p3 + R3 tool)),
-    z = R1 R2 R3 e_z) instead of composing 4×4 poses: several times faster at millions of samples; the same
+    z = R1 R2 R3 e_z), not 4×4 poses: the least work per sample at millions of samples; the same
     model as :func:`aet_rt.kinematics.fk.tip_pose` (a test compares them).
     """
     n = w.shape[0]
@@ -191,7 +191,7 @@ def xoz_map(
     X, Z, psi = np.concatenate(xs), np.concatenate(zs), np.concatenate(psis)
     xc = np.round(X / CELL_M).astype(np.int64)
     zc = np.round(Z / CELL_M).astype(np.int64)
-    # One int64 key per cell (np.unique over rows is several times slower); |X|, |Z| < 5 m by construction.
+    # One int64 key per cell (np.unique over rows sorts whole rows); |X|, |Z| < 5 m by construction.
     code, cell, counts = np.unique((xc + 500) * 1000 + (zc + 500), return_inverse=True, return_counts=True)
     keys = np.stack([code // 1000 - 500, code % 1000 - 500], axis=1)
     bins, sector = _dexterity(cell.reshape(-1), psi, len(code))

@@ -62,7 +62,7 @@ class RealClock(_LoopWaits):
     """CLOCK_MONOTONIC (``time.monotonic``), the domain of asyncio's own loop time and of timerfd ticks."""
 
     # ``now`` IS time.monotonic (a C function, no Python frame): it is read several thousand times a second, and
-    # a wrapper method doubled the cost of each read.
+    # a wrapper method would double the cost of each read.
     now = staticmethod(time.monotonic)
 
     async def sleep_until(self, t: float) -> None:

@@ -43,7 +43,7 @@ from aet_rt.runtime.ticks import TickSource, TimerfdTick, VirtualTick
 class TaskContext(NamedTuple):
     """What a task gets each run: the tick, its ideal and actual start time, the measured dt, the clock.
 
-    A NamedTuple, immutable like a frozen dataclass: ~2000 are built a second, each a third of the cost.
+    A NamedTuple, immutable like a frozen dataclass and cheaper to build: ~2000 are built a second.
     """
 
     tick: int
@@ -142,8 +142,8 @@ def default_tick(clock: Clock, period: float, lead_s: float = 0.0) -> TickSource
 class Scheduler:
     """Runs a task table on one master tick. See the module docstring for the rules.
 
-    ``tick_lead_s`` (real clock only): wake that much early and spin to the deadline. Measured here with SCHED_FIFO,
-    100 µs took the 1 kHz p50 lateness from ~70 µs to ~3 µs for ~3-5 % more of a core (tools/bench/scheduler.py).
+    ``tick_lead_s`` (real clock only): wake that much early and spin to the deadline, so the wake-up path's latency
+    is hidden inside the lead, for a few % more of a core (figures: tools/bench/README.md, ``scheduler.py``).
     """
 
     def __init__(

@@ -287,9 +287,9 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
                 event_list = self._selector.select(None)  # real wait for a thread, or the deadlock error
             elif scheduled[0][0] > self._virtual_now:  # else a timer is due now: nothing to wait or jump for
                 if self._jumps_at_once:
-                    # _AutojumpSelector.select's unpaced path, inlined: it runs ~6,000 times per simulated second.
+                    # _AutojumpSelector.select's unpaced path, without the call: thousands of runs a simulated second.
                     # Real fds are polled before each jump, the self-pipe only once something was written to it
-                    # (an epoll_wait is ~3 µs here, ~1 % of the sim) and, in case of a writer we do not see,
+                    # (an epoll_wait per jump is a visible share of the sim) and, in case of a writer we do not see,
                     # every _POLL_EVERY jumps.
                     self._unpolled_jumps += 1
                     if (

@@ -56,7 +56,7 @@ class ArmPhysicsOutput:
 
 @dataclass(slots=True)
 class _ArmState:
-    """Row-major (section, axis) floats: numpy's per-call overhead on six numbers cost ~10× the arithmetic."""
+    """Row-major (section, axis) floats: numpy's per-call overhead on six numbers dominates the arithmetic."""
 
     w: list[float] = field(default_factory=lambda: [0.0] * 6)
     w_dot: list[float] = field(default_factory=lambda: [0.0] * 6)

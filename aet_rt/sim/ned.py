@@ -131,7 +131,7 @@ def euler_ned(R: FloatArray) -> tuple[float, float, float]:
 
 # -- scipy's Rotation (1.17, Cython backend) on one rotation, for the board's per-message paths ------------------
 # Each helper repeats scipy's floating-point operations in its order (tests compare them bit for bit); scipy's
-# per-call overhead (~100-250 µs for from_matrix with its checks) dwarfs the arithmetic.
+# per-call overhead (from_matrix with its checks) dwarfs the arithmetic.
 
 
 def matrix_of_xyzw(x: float, y: float, z: float, w: float) -> list[list[float]]:

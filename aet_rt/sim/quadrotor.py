@@ -85,7 +85,7 @@ class Quadrotor:
     """Integrates the airframe with a fixed step; motor commands are thrust fractions in [0, 1].
 
     The state stays numpy arrays (what readers and tests use); the step itself is scalar float arithmetic, as
-    numpy's per-call overhead on 3-vectors cost ~20× the arithmetic (tools/bench/sim_physics.py).
+    numpy's per-call overhead on 3-vectors dominates the arithmetic (tools/bench/sim_physics.py measures the step).
     """
 
     def __init__(self, params: QuadrotorParams | None = None, *, ground_z_m: float = 0.0) -> None:
@@ -188,7 +188,7 @@ class Quadrotor:
         s.rates_rad_s = np.zeros(3)
         s.attitude = _level(R[0], R[3])
         s.on_ground = True
-        s.specific_force_m_s2 = _AT_REST.copy()  # a fresh array, as before (copying one costs less than making it)
+        s.specific_force_m_s2 = _AT_REST.copy()  # a fresh array per state (copying one costs less than making it)
 
     def _ground_contact(self) -> None:
         """The ground's reaction on the present state (what :meth:`step` applies, scalar, to its result)."""

@@ -241,7 +241,7 @@ class World:
         att = mat3(self.quad.state.attitude)  # the airframe does not move during the arm step: one read for both
         R_IB = mat_mul(att, self._R_VB)
         g_base = (-R_IB[6], -R_IB[7], -R_IB[8])  # R_IB^T (0, 0, −1): g's direction in B
-        # reel_displacements_m on plain floats (the same products), then the calibrated map as before
+        # reel_displacements_m's products on plain floats (bit-identical to it), then the calibrated map
         d = [0.0] * 6
         r_reel, pi = self.reel_radius_m, math.pi
         for _, motor, direction, index in self._motor_loop:
@@ -312,7 +312,7 @@ class World:
         tx, ty, tz = self._t_VB
         p: list[Vec3] = []
         for px, py, pz in self._disk_p_b:
-            # att · (R_VB · p + t_VB) + o: _to_v_scalar and the two mat_vec, inlined (the same products and sums)
+            # att · (R_VB · p + t_VB) + o: the products and sums of _to_v_scalar and mat_vec, so bit-identical
             vx = v0 * px + v1 * py + v2 * pz + tx
             vy = v3 * px + v4 * py + v5 * pz + ty
             vz = v6 * px + v7 * py + v8 * pz + tz

@@ -76,7 +76,7 @@ class MemoryEndpoint(LinkBase):
         return None
 
     def write(self, data: bytes) -> None:
-        """:meth:`LinkBase.write` with its checks inlined for an open endpoint and ``bytes`` (the per-frame path of
+        """:meth:`LinkBase.write`'s checks made here for an open endpoint and ``bytes`` (the per-frame path of
         every emulator and driver on a memory link); anything else takes the general path."""
         if type(data) is not bytes or self._phase is not _OPEN or self._lost_reason is not None:
             super().write(data)
@@ -175,7 +175,7 @@ class MemoryEndpoint(LinkBase):
             if due < self._last_due:
                 due = self._last_due
             self._last_due = due
-            # deliveries.push(due, self, data, len(data)), inlined: this runs for every chunk of every memory link
+            # deliveries.push(due, self, data, len(data)) without the call: this runs for every chunk of every link
             _heappush(deliveries.heap, (due, next(deliveries.seq), self, data))
             self._pending_bytes += len(data)
             if self._on_burst is not None:
@@ -360,7 +360,7 @@ class MemoryLink:
         loop = asyncio.get_running_loop()
         wire = self._shared_wire if self.half_duplex else sender._wire
         baud = self.baud
-        byte_time = 0.0 if baud is None else self.bits_per_byte / baud  # self.byte_time, inlined
+        byte_time = 0.0 if baud is None else self.bits_per_byte / baud  # = self.byte_time
         now = loop.time()
         start = now if at is None or at < now else at
         if wire.busy_until > start:

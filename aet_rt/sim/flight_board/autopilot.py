@@ -127,7 +127,7 @@ class Autopilot:
         self.links.append(board_link)
         return board_link
 
-    # The first link's parts, as before there were several (tests, aet-hil's status, the sim).
+    # The primary link's parts, for the users that know only one link (tests, aet-hil's status, the sim).
     @property
     def link(self) -> ByteStream:
         return self.primary.stream

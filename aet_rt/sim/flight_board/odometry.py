@@ -126,7 +126,7 @@ class OdometryEmulator:
         """The ODOMETRY message of the airframe's state now, stamped ``t_s`` (s since boot)."""
         s = self.airframe.quad.state
         nz, sig = self._rng.standard_normal(12).tolist(), self.noise
-        # Scalar 3-vector algebra: numpy's per-call overhead cost ~20× the arithmetic at 200 Hz.
+        # Scalar 3-vector algebra: numpy's per-call overhead dominates the arithmetic at 200 Hz.
         px, py, pz = (s.position_m - self.origin).tolist()
         jx, jy, jz = self.faults.jump_m
         px, py, pz = px + jx, py + jy, pz + jz

@@ -239,7 +239,7 @@ class Telemetry:
         (ax, ay, az), (gx, gy, gz), (mx, my, mz) = self._imu_scalar()
         k = 1000.0 / GRAVITY
         return D.MAVLink_scaled_imu_message(  # round(): half to even, as numpy's round was
-            (round(now * 1e6) // 1000) & 0xFFFFFFFF,  # _ms, inlined (1 kHz)
+            (round(now * 1e6) // 1000) & 0xFFFFFFFF,  # _ms(now) without the call: SCALED_IMU streams at 1 kHz
             round(ax * k), round(ay * k), round(az * k), round(gx * 1000.0), round(gy * 1000.0), round(gz * 1000.0),
             round(mx * 1000.0), round(my * 1000.0), round(mz * 1000.0), 3500,
         )  # fmt: skip

@@ -269,7 +269,7 @@ class WitDevice:
         """The outputs at ``now`` from the end disk ``disk`` (1-based) of the World's truth."""
         if self.faults.stuck and self.last is not None:
             return self.last
-        # Scalar arithmetic: numpy/scipy per-call overhead on 3-vectors cost ~10× the arithmetic here.
+        # Scalar arithmetic: numpy/scipy per-call overhead on 3-vectors dominates the arithmetic here.
         n = self.noise
         R, (tx, ty, tz), (fx, fy, fz), _ = truth.disks[disk - 1]
         regs = self._registers  # only the offset registers are read: the pending outputs do not touch them

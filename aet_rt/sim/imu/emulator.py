@@ -93,7 +93,7 @@ _BUILDERS: dict[FrameType, Callable[[ImuOutputs], WitFrame]] = {
 def frame_bytes(kind: FrameType, s: ImuOutputs) -> bytes:
     """``encode_frame(frame_for(kind, s))``: the four-word frames straight from the sample (3 IMUs × 4 frames at
     200 Hz; the frame object and its builder's checks cost more than the bytes). Anything the fast path cannot
-    take (a non-finite or out-of-range value) goes the builder's way, which raises as before."""
+    take (a non-finite or out-of-range value) goes the builder's way, which raises."""
     words = _FAST_WORDS.get(kind)
     if words is not None:
         try:

@@ -2,7 +2,7 @@
 
 A numpy ``Generator`` fills ``standard_normal(a + b)`` with exactly the values of ``standard_normal(a)`` followed
 by ``standard_normal(b)`` (the ziggurat keeps no state between values), so handing out a block's values in order
-gives the per-sample draws bit for bit, for ~1/10 of a draw's call cost (3 IMUs × 200 Hz). The block runs ahead of
+gives the per-sample draws bit for bit, for far less than a call per draw (3 IMUs × 200 Hz). The block runs ahead of
 the generator, though: :meth:`NormalBlocks.sync` puts the generator where the per-sample draws would have left it,
 and must come before anything else draws from it.
 """

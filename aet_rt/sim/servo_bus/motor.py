@@ -33,7 +33,7 @@ class ServoFault(IntFlag):
 
 
 _OVERLOAD, _VOLTAGE, _OVERHEAT = int(ServoFault.OVERLOAD), int(ServoFault.VOLTAGE), int(ServoFault.OVERHEAT)
-_SPEED, _POSITION = MotorMode.SPEED, MotorMode.POSITION  # an Enum member lookup costs ~10 float operations
+_SPEED, _POSITION = MotorMode.SPEED, MotorMode.POSITION  # an Enum member lookup costs more than the arithmetic
 
 
 @dataclass(frozen=True, slots=True)

@@ -208,7 +208,7 @@ class ServoEmulator:
 
     def sync_read(self, address: int, length: int, now: float) -> bytes | None:
         """This servo's reply to a SYNC_READ (always answered, whatever the status return level)."""
-        if self.faults.unplugged or now < self.offline_until:  # online(), inlined: six servos at 500 Hz
+        if self.faults.unplugged or now < self.offline_until:  # online(now), tested here: six servos at 500 Hz
             return None
         self.counters["instructions"] += 1
         if address == STATUS_ADDRESS and length == STATUS_LENGTH:  # the driver's 500 Hz read
@@ -285,7 +285,7 @@ class ServoEmulator:
     def _apply_goal_speed(self) -> None:
         """The 500 Hz cycle's own write: only this register moves (memory ≡ motor regs)."""
         live = self.memory.live
-        word = live[_GOAL_SPEED_ADDRESS] | live[_GOAL_SPEED_ADDRESS + 1] << 8  # memory.get, inlined
+        word = live[_GOAL_SPEED_ADDRESS] | live[_GOAL_SPEED_ADDRESS + 1] << 8  # the word memory.get reads
         if word >> _GOAL_SPEED_SIGN & 1:
             word = -(word & ~(1 << _GOAL_SPEED_SIGN))
         self.motor.regs.goal_speed = round(word * (SPEED_UNIT_FINE if live[_PHASE] & 0x04 else SPEED_UNIT_COARSE))
@@ -338,7 +338,7 @@ class ServoEmulator:
         if not span:
             return
         s, live = self.motor.state, self.memory.live
-        word = live[_OFFSET_ADDRESS] | live[_OFFSET_ADDRESS + 1] << 8  # memory.get("offset"), inlined
+        word = live[_OFFSET_ADDRESS] | live[_OFFSET_ADDRESS + 1] << 8  # the word memory.get("offset") reads
         if word >> _OFFSET_SIGN & 1:
             word = -(word & ~(1 << _OFFSET_SIGN))
         offset = word + self._turn_offset  # _frame_offset
@@ -361,7 +361,7 @@ class ServoEmulator:
                 value = self.motor.regs.goal_position - offset
             else:
                 value = round(s.current_a / 6.5e-3)
-            value = lo if value < lo else hi if value > hi else value  # ServoMemory.set, inlined per register
+            value = lo if value < lo else hi if value > hi else value  # ServoMemory.set's clamp, per register
             if value < 0 and bit is not None:
                 value = (1 << bit) | -value
             if size == 1:
@@ -372,10 +372,10 @@ class ServoEmulator:
 
     def _pull_status_block(self) -> bytes:
         """:meth:`_pull_present` of the driver's 500 Hz read (its five values), without the per-register loop: the
-        same values, clamps and sign-magnitude words, packed at once (0.88 → 0.56 µs). Returns the block's bytes
+        same values, clamps and sign-magnitude words, packed at once. Returns the block's bytes
         (packed, then copied into live memory: cheaper than packing into it and reading it back)."""
         s, live = self.motor.state, self.memory.live
-        word = live[_OFFSET_ADDRESS] | live[_OFFSET_ADDRESS + 1] << 8  # memory.get("offset"), inlined
+        word = live[_OFFSET_ADDRESS] | live[_OFFSET_ADDRESS + 1] << 8  # the word memory.get("offset") reads
         if word >> _OFFSET_SIGN & 1:
             word = -(word & ~(1 << _OFFSET_SIGN))
         pos = round(s.position_steps) - (word + self._turn_offset)
@@ -417,7 +417,7 @@ class ServoEmulator:
 
 def listening(servos: Iterable[ServoEmulator], baud: int, now: float) -> list[ServoEmulator]:
     """The servos that hear the bus at ``baud`` and are online at ``now``: ``s.baud == baud and s.online(now)``,
-    with the property and the method inlined (the bus asks for every packet, a few thousand servos a second)."""
+    read from the registers without the calls (the bus asks for every packet, a few thousand servos a second)."""
     return [
         s for s in servos
         if _BAUD_BY_CODE[s.memory.live[_BAUD]] == baud and not s.faults.unplugged and now >= s.offline_until
@@ -425,12 +425,12 @@ def listening(servos: Iterable[ServoEmulator], baud: int, now: float) -> list[Se
 
 
 def bauds(servos: Iterable[ServoEmulator]) -> set[int]:
-    """``{s.baud for s in servos}`` with the property inlined."""
+    """``{s.baud for s in servos}``, read from the baud register without the property."""
     return {_BAUD_BY_CODE[s.memory.live[_BAUD]] for s in servos}
 
 
 def servos_by_id(servos: Iterable[ServoEmulator]) -> dict[int, ServoEmulator]:
-    """``{s.servo_id: s for s in servos}`` with the property inlined."""
+    """``{s.servo_id: s for s in servos}``, read from the ID register without the property."""
     return {s.memory.live[_ID]: s for s in servos}
 
 
