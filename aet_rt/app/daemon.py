@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any, TextIO
 
 from aet_rt.app.loops import VehicleLoops
-from aet_rt.app.safety import FreezeWatch, failsafe_thresholds, geofence, health_inputs, supervisor_settings
+from aet_rt.app.safety import FreezeWatch, JumpWatch, failsafe_thresholds, geofence, health_inputs, supervisor_settings
 from aet_rt.app.status import SLOW_SIM_NOTE, PaceMeter, status_line
 from aet_rt.config import AetConfig
 from aet_rt.control.failsafes import FailsafeMonitor
@@ -94,6 +94,7 @@ class Daemon:
         self._requests: asyncio.Queue[BoardRequest] = asyncio.Queue()
         self._monitor_ran_at = clock.now()
         self.imu_freeze = FreezeWatch()
+        self.odometry_jumps = JumpWatch()
         self.publish_hook: Callable[[float], None] = self._monitor  # what the publish task runs
         self._halt: asyncio.Future[None] | None = None
         self.devices = Devices()

@@ -18,7 +18,6 @@ from aet_rt.state import Stamped
 if TYPE_CHECKING:
     from aet_rt.app.daemon import Daemon
 
-ODOMETRY_FRESH_S = 0.1  # the offset to the estimate is only meaningful on a fresh sample
 _AIRBORNE = (VehicleMode.TAKEOFF, VehicleMode.HOLD, VehicleMode.TRACK, VehicleMode.LAND)
 
 
@@ -62,8 +61,7 @@ def health_inputs(d: Daemon, now: float) -> HealthInputs:
     attitude_healthy, offset, breach = True, 0.0, ""
     if loops is not None:
         attitude_healthy = loops.ekf.health.healthy or d.modes.vehicle not in _AIRBORNE
-        if snap.odometry.is_fresh(now, ODOMETRY_FRESH_S):
-            offset = math.dist(snap.odometry.value.position_m.tolist(), loops.velocity.position.tolist())
+        offset = d.odometry_jumps.update(snap.odometry)
         if d.modes.vehicle in _AIRBORNE:
             breach = d.geofence.why_outside(loops.velocity.position, d.supervisor.home) or ""
     return HealthInputs(
@@ -74,6 +72,27 @@ def health_inputs(d: Daemon, now: float) -> HealthInputs:
         servo_bus_up=_bus_up(d), disabled_tasks=disabled, attitude_healthy=attitude_healthy,
         odometry_offset_m=offset, battery_remaining=_battery(d), geofence_breach=breach,
         operator_silent_s=now - d.operator_seen_at, tracking=d.modes.vehicle is VehicleMode.TRACK)
+
+
+class JumpWatch:
+    """How far the newest odometry sample lies from where the previous one, moving at its own velocity, said the
+    vehicle would be: a relocalisation jump is a discontinuity of the odometry stream itself (the fused estimate
+    may lag a hard manoeuvre by decimetres, so it is no reference)."""
+
+    def __init__(self) -> None:
+        self._last: tuple[float, tuple[float, ...], tuple[float, ...]] | None = None
+
+    def update(self, odometry: Stamped[Any]) -> float:
+        if not odometry.valid:
+            return 0.0
+        stamp = odometry.stamp
+        p, v = tuple(odometry.value.position_m.tolist()), tuple(odometry.value.velocity_m_s.tolist())
+        last, self._last = self._last, (stamp, p, v)
+        if last is None or stamp <= last[0]:
+            return 0.0
+        dt = stamp - last[0]
+        predicted = [a + b * dt for a, b in zip(last[1], last[2], strict=True)]
+        return math.dist(p, predicted)
 
 
 class FreezeWatch:

@@ -22,6 +22,7 @@ class FailsafeThresholds:
     consecutive_overruns: int = 10
     recover_s: float = 1.0
     imu_frozen_s: float = 0.2  # a live sensor's noise never repeats a sample bit for bit this long
+    attitude_unhealthy_s: float = 2.0  # the gyro alone holds the attitude this long (accelerometer gated out)
     odometry_jump_m: float = 0.5  # odometry this far from the fused estimate: a relocalisation jump
     battery_low: float = 0.25  # remaining fraction
     battery_critical: float = 0.12
@@ -42,7 +43,7 @@ class HealthInputs:
     servo_bus_up: bool = True  # the bus link is open and its driver running
     disabled_tasks: tuple[str, ...] = ()
     attitude_healthy: bool = True
-    odometry_offset_m: float = 0.0  # |odometry position − fused estimate|
+    odometry_offset_m: float = 0.0  # |newest odometry position − where the previous sample predicted it|
     battery_remaining: float | None = None
     geofence_breach: str = ""  # why the vehicle is outside the fence, or empty
     operator_silent_s: float = 0.0
@@ -70,6 +71,7 @@ class _Latch:
 class FailsafeMonitor:
     thresholds: FailsafeThresholds = field(default_factory=FailsafeThresholds)
     _latches: dict[str, _Latch] = field(default_factory=dict)
+    _unhealthy_since: float | None = None
 
     def evaluate(self, h: HealthInputs) -> list[Event]:
         t = self.thresholds
@@ -108,11 +110,17 @@ class FailsafeMonitor:
         flight = sorted(set(h.disabled_tasks) & FLIGHT_TASKS)
         arm = sorted(set(h.disabled_tasks) - FLIGHT_TASKS)
         self._edge(events, "arm_tasks", bool(arm), now, EventKind.TASK_FAILED, None, f"task(s) {arm} disabled")
+        if h.attitude_healthy:
+            self._unhealthy_since = None
+        elif self._unhealthy_since is None:
+            self._unhealthy_since = now
+        blind_for = 0.0 if self._unhealthy_since is None else now - self._unhealthy_since
         why_blind = ([f"task(s) {flight} disabled"] if flight else []) + \
-                    ([] if h.attitude_healthy else ["attitude estimate unhealthy"])
+                    ([f"attitude estimate unhealthy for {blind_for:.1f} s"] if blind_for >= t.attitude_unhealthy_s
+                     else [])
         self._edge(events, "control", bool(why_blind), now, EventKind.CONTROL_LOST, None, "; ".join(why_blind))
         self._edge(events, "odometry_jump", h.odometry_offset_m > t.odometry_jump_m, now, EventKind.ODOMETRY_LOST,
-                   None, f"odometry jumped {h.odometry_offset_m:.2f} m from the estimate (limit {t.odometry_jump_m} m)")
+                   None, f"odometry jumped {h.odometry_offset_m:.2f} m (limit {t.odometry_jump_m} m)")
         battery = h.battery_remaining
         self._edge(events, "battery_low", battery is not None and battery < t.battery_low, now,
                    EventKind.BATTERY_LOW, None, f"battery at {100 * (battery or 0.0):.0f} %")

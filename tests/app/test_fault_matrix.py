@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pytest
 
-from tools.faults.matrix import BY_NAME, run_cell
+from tools.faults.matrix import run_cell
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(240)]
 
@@ -32,4 +32,4 @@ def test_fault_gets_its_response_within_its_bound(fault: str, phase: str) -> Non
     assert cell.daemon_alive, cell.log_tail
     assert cell.ok, f"{cell.verdict}\n" + "\n".join(cell.log_tail)
     if cell.time_to_safe_s is not None:
-        assert 0.0 <= cell.time_to_safe_s <= BY_NAME[fault].bound_s, (cell.time_to_safe_s, cell.log_tail)
+        assert 0.0 <= cell.time_to_safe_s <= cell.bound_s, (cell.time_to_safe_s, cell.log_tail)

@@ -153,3 +153,16 @@ def test_every_fault_has_a_response_in_every_flying_mode() -> None:
     for mode in (VehicleMode.TAKEOFF, VehicleMode.HOLD, VehicleMode.TRACK):
         for fault in faults:
             assert (mode, fault) in VEHICLE_TRANSITIONS, (mode, fault)
+
+
+def test_attitude_unhealthy_must_persist_before_control_is_lost() -> None:
+    mon = FailsafeMonitor(FailsafeThresholds(attitude_unhealthy_s=2.0))
+    kinds = []
+    for k in range(40):
+        t = 0.1 * k
+        kinds += [e.kind for e in mon.evaluate(_healthy(t, attitude_healthy=(t >= 0.5 and t < 1.5) or t >= 2.0))]
+    assert E.CONTROL_LOST not in kinds  # 1 s of gated accelerometer during a manoeuvre is not a lost attitude
+    mon = FailsafeMonitor(FailsafeThresholds(attitude_unhealthy_s=2.0))
+    seen = [t for t in (0.1 * k for k in range(40))
+            if E.CONTROL_LOST in [e.kind for e in mon.evaluate(_healthy(t, attitude_healthy=False))]]
+    assert seen and abs(seen[0] - 2.0) < 0.11

@@ -44,6 +44,7 @@ SAMPLE_S = 0.002
 FAULT_AFTER_S = {"idle": 1.0, "takeoff": 2.0, "hold": 1.0, "track": 1.5, "land": 1.0}  # into the phase
 OBSERVE_S = 14.0  # after the fault: a landing from 1.5 m, touchdown and disarm fit with margin
 GROUND_M = 0.1
+CLIMB_BRAKE_S = 1.2  # a landing that starts during the climb first has to stop it (up to 0.7 m/s up)
 
 
 def _cmd(text: str) -> Send:
@@ -95,10 +96,13 @@ def _undervolt(r: Rig) -> None:
 
 
 def _gust(r: Rig) -> None:
-    """A gust: 5 m/s sideways, at once (the airframe's velocity, as its own integrator stores it)."""
-    s = r.vehicle.world.quad.state
-    vx, vy, vz = (float(v) for v in s.velocity_m_s)
-    s.velocity_m_s = np.array([vx + 5.0, vy, vz])
+    """A gust: 40 m/s of wind for half a second, through the airframe's drag (so its IMU feels it)."""
+    import asyncio
+
+    wind = r.vehicle.world.wind
+    calm = wind.mean_m_s.copy()
+    wind.mean_m_s = calm + np.array([40.0, 0.0, 0.0])
+    asyncio.get_running_loop().call_later(0.5, setattr, wind, "mean_m_s", calm)
 
 
 def _set(obj_of: Callable[[Rig], Any], attr: str, value: Any) -> Callable[[Rig], None]:
@@ -111,16 +115,17 @@ class Fault:
     inject: Callable[[Rig], None]
     response: str  # relax | land | board_land | link | warn | geofence | operator
     bound_s: float  # time to safe: detection window + one period of the acting loop (+ the profile's onset)
-    config: Callable[[AetConfig], AetConfig] | None = None
+    config: Callable[[AetConfig, str], AetConfig] | None = None  # (config, phase) → the cell's config
 
 
-def _small_fence(cfg: AetConfig) -> AetConfig:
+def _small_fence(cfg: AetConfig, phase: str) -> AetConfig:
+    """A fence the gust carries the vehicle out of: 0.6 m around home, 2.5 m for the 2-m path of the track."""
     sup = cfg.supervisor
-    fence = sup.geofence.model_copy(update={"radius_m": 2.5})
+    fence = sup.geofence.model_copy(update={"radius_m": 2.5 if phase == "track" else 0.6})
     return cfg.model_copy(update={"supervisor": sup.model_copy(update={"geofence": fence})})
 
 
-def _operator_watch(cfg: AetConfig) -> AetConfig:
+def _operator_watch(cfg: AetConfig, phase: str) -> AetConfig:
     sup = cfg.supervisor
     loss = sup.operator_loss.model_copy(update={"after_s": 1.0, "action": "hold"})
     return cfg.model_copy(update={"supervisor": sup.model_copy(update={"operator_loss": loss})})
@@ -202,11 +207,16 @@ class Cell:
     log_tail: list[str] = field(default_factory=list)  # the daemon's mode, failsafe and supervisor lines
 
 
+def bound_for(fault: Fault, phase: str) -> float:
+    landing = fault.response in ("land", "geofence")
+    return fault.bound_s + (CLIMB_BRAKE_S if landing and phase == "takeoff" else 0.0)
+
+
 def run_cell(fault_name: str, phase: str, seed: int = 5) -> Cell:
     fault = BY_NAME[fault_name]
     cfg = load_config(SIM)
     if fault.config is not None:
-        cfg = fault.config(cfg)
+        cfg = fault.config(cfg, phase)
     holder: dict[str, Any] = {}
     samples = Samples()
     log = io.StringIO()
@@ -257,7 +267,7 @@ def run_cell(fault_name: str, phase: str, seed: int = 5) -> Cell:
     fault_at = float(holder.get("fault_at", math.nan))
     ok, verdict, t_safe = judge(fault, phase, samples, fault_at)
     events = [line for line in log.getvalue().splitlines() if "] ekf " not in line]
-    return Cell(fault.name, phase, fault.response, ok and code == 0, verdict, t_safe, fault.bound_s, fault_at,
+    return Cell(fault.name, phase, fault.response, ok and code == 0, verdict, t_safe, bound_for(fault, phase), fault_at,
                 code == 0, time.perf_counter() - start, events[-40:])
 
 
