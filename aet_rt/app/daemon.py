@@ -28,11 +28,15 @@ from aet_rt.devices.flight_telemetry import LandedState
 from aet_rt.devices.imu_array import ImuArray
 from aet_rt.devices.servo_bus import ServoBus
 from aet_rt.devices.servo_model import ReelGeometry
+from aet_rt.devices.signing import LinkSigning
 from aet_rt.runtime import Clock, Scheduler, SchedulerEvent, TaskContext, TicksSkipped, VirtualClock
+from aet_rt.runtime.clock import unix_time_of
 from aet_rt.state import DeviceState, Fields, StateStore
 from aet_rt.transport import ByteStream, open_link
 
 READY_TIMEOUT_S = 3.0
+REFUSAL_COUNTERS = ("unsigned_refused", "signature_failures", "replays", "foreign_datagrams", "unadmitted_datagrams",
+                    "peer_repins")
 LANDED_STATE_MAX_AGE_S = 2.0  # EXTENDED_SYS_STATE streams at 1 Hz or faster; older is no answer
 WATCHDOG_PERIOD_S = 0.1
 MONITOR_STALL_S = 0.5  # the failsafe monitor (the publish task, 31.25 Hz) missed ~15 evaluations
@@ -103,6 +107,11 @@ class Daemon:
         self.scheduler: Scheduler | None = None
         self._stop = asyncio.Event()
         self._event_second, self._events_in_second, self._events_suppressed = -1, 0, 0
+        # Keys and replay state are read before anything opens: a key others can read stops start-up here.
+        unix_time = unix_time_of(clock)
+        self.signing = {name: LinkSigning.load(section.signing, name, unix_time)
+                        for name, section in (("flight_board", cfg.devices.flight_board),
+                                              ("odometry", cfg.devices.odometry))}
 
     def apply_config(self, cfg: AetConfig) -> None:
         """An accepted hot reload: new gains, limits and thresholds from the next tick on."""
@@ -168,8 +177,8 @@ class Daemon:
                                reel=ReelGeometry(radius_m=self.cfg.vehicle.motors.reel_radius_m))
         d.imus = ImuArray(dev.imus, [imu_links[imu.transport_link] for imu in dev.imus], self.clock,
                           self.store.claim("imu", ImuArray.fields(dev.imus)))
-        d.flight = FlightLink(dev.flight_board, self.store, self.clock)
-        d.odometry = OdometryLink(dev.odometry, self.store, self.clock)
+        d.flight = FlightLink(dev.flight_board, self.store, self.clock, signing=self.signing["flight_board"])
+        d.odometry = OdometryLink(dev.odometry, self.store, self.clock, signing=self.signing["odometry"])
         runners: list[tuple[str, Callable[[], Awaitable[None]]]] = [
             ("servo_bus", d.servo_bus.run), ("imus", d.imus.run), ("flight_board", d.flight.run),
             ("odometry", d.odometry.run)]
@@ -222,9 +231,19 @@ class Daemon:
         for task in d.tasks:
             task.cancel()
         await asyncio.gather(*d.tasks, return_exceptions=True)
+        self._log_link_refusals()
         for link in d.links:
             with contextlib.suppress(Exception):
                 await link.close()
+
+    def _log_link_refusals(self) -> None:
+        """What each MAVLink link refused over the run: frames without or with a bad signature, other senders."""
+        for name in ("flight_board", "odometry"):
+            counts = self.store.get(Fields.health(name)).value.counters
+            if self.signing[name] is None and not any(counts.get(key, 0) for key in REFUSAL_COUNTERS):
+                continue  # nothing to say about an unsigned link nobody else talked to
+            refused = " ".join(f"{key}={counts.get(key, 0)}" for key in REFUSAL_COUNTERS)
+            self.log.write(f"link {name}: {'signed' if self.signing[name] else 'unsigned'}, refused {refused}")
 
     async def _stop_watch(self) -> None:
         await self._stop.wait()

@@ -108,6 +108,7 @@ def _drain_late_signals() -> None:
 def _main(argv: list[str] | None) -> int:
     from aet_rt.app.check import check_config
     from aet_rt.config import ConfigError, load_config
+    from aet_rt.devices.signing import SigningSetupError
     from aet_rt.runtime import run_virtual
     from aet_rt.runtime.event_loop import EventLoopUnavailable
     from aet_rt.transport import OpenFailed
@@ -149,6 +150,9 @@ def _main(argv: list[str] | None) -> int:
         return run_real(_run(cfg, args, out, virtual=False, paced=False, loop_name=choice.description), choice)
     except EventLoopUnavailable as exc:
         print(f"aet-run: {exc}", file=sys.stderr)
+        return 2
+    except SigningSetupError as exc:
+        print(f"aet-run: signing refused: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 0

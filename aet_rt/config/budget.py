@@ -236,7 +236,8 @@ def _mavlink(cfg: AetConfig) -> list[BudgetItem]:
         _mavlink_item(
             "devices.flight_board", "companion → flight board", outgoing, signed, fb.baud, fb.max_utilisation
         ),
-        _mavlink_item("devices.odometry", "odometry", {od.message: od.rate_hz}, od.signed, od.baud, od.max_utilisation),
+        _mavlink_item("devices.odometry", "odometry", {od.message: od.rate_hz}, od.signing.enabled, od.baud,
+                      od.max_utilisation),
     ]
 
 

@@ -16,6 +16,7 @@ from pydantic import AfterValidator, Field, field_validator, model_validator
 from aet_rt.config.base import ConfigModel
 from aet_rt.config.links import LinkKind, LinkSpec, check_link_baud, parse_link, transport_spec
 from aet_rt.config.wire import WIT_BAUDS, WIT_OUTPUT_RATES_HZ
+from protocols.mavlink import message_class
 from protocols.sts.table import BAUD_RATES
 from protocols.witmotion.commands import OUTPUT_RATE_HZ
 
@@ -265,18 +266,41 @@ class ImuConfig(LinkedDevice):
 
 
 class SigningConfig(ConfigModel):
+    """MAVLink 2 signing of one link (docs/configuration.md#mavlink-signing).
+
+    The key is only ever read from ``key_file`` (32 raw bytes or 64 hex digits), owned by the user that runs the
+    program and readable by nobody else; with a key every frame must be signed (``require_signed``) except the
+    messages named in ``allow_unsigned``. The replay timestamp is kept in ``state_dir`` (default: the key's
+    directory) and saved every ``state_save_period_s``.
+    """
+
     enabled: bool = False
     key_file: str | None = None
-    key_hex: str | None = Field(default=None, pattern=r"^[0-9a-fA-F]{64}$", description="32-byte secret key")
     link_id: int = Field(default=0, ge=0, le=255)
-    require_signed: bool = False
+    require_signed: bool | None = Field(default=None, description="always true with a key; may be left out")
+    allow_unsigned: tuple[str, ...] = ()
+    state_dir: str | None = None
+    state_save_period_s: float = Field(default=10.0, ge=1.0, le=60.0, description="the spec: at least once a minute")
+
+    @field_validator("allow_unsigned")
+    @classmethod
+    def _known_messages(cls, names: tuple[str, ...]) -> tuple[str, ...]:
+        for name in names:
+            message_class(name)  # EncodeError (a ValueError) names an unknown message
+        return names
 
     @model_validator(mode="after")
     def _key(self) -> SigningConfig:
-        if self.enabled and (self.key_file is None) == (self.key_hex is None):
-            raise ValueError("signing enabled: give exactly one of key_file or key_hex")
-        if self.require_signed and not self.enabled:
-            raise ValueError("require_signed needs signing enabled")
+        if self.enabled and self.key_file is None:
+            raise ValueError("signing enabled: give key_file (a file readable only by you; keys are never inline)")
+        if not self.enabled and self.key_file is not None:
+            raise ValueError("key_file given but signing is not enabled: set enabled: true, or remove key_file")
+        if not self.enabled and self.require_signed:
+            raise ValueError("require_signed needs a key: set enabled: true and key_file")
+        if self.enabled and self.require_signed is False:
+            raise ValueError("with a key every frame must be signed: name the exceptions in allow_unsigned instead")
+        if not self.enabled and (self.allow_unsigned or self.state_dir is not None):
+            raise ValueError("allow_unsigned and state_dir apply to a signed link only")
         return self
 
 
@@ -325,7 +349,7 @@ class OdometryConfig(LinkedDevice):
     rate_hz: float = Field(default=200.0, gt=0, le=1000)
     source_system: int = Field(default=1, ge=1, le=255)
     source_component: int = Field(default=197, ge=1, le=255, description="MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY")
-    signed: bool = False
+    signing: SigningConfig = SigningConfig()
     timeout_s: float = Field(default=0.05, ge=0.005, le=10.0)
     max_utilisation: Utilisation = 0.8
 

@@ -1,56 +1,19 @@
-"""Health of a MAVLink link as data (heartbeat age, fault counters, state), and signing from the config."""
+"""Health of a MAVLink link as data (heartbeat age, fault counters, state)."""
 
 from __future__ import annotations
 
 import math
 from collections import Counter
-from collections.abc import Callable
-from pathlib import Path
 
-from aet_rt.config.devices import SigningConfig as SigningSection
 from aet_rt.state import NEVER, DeviceHealth, DeviceState, Fields, Publisher
-from protocols.mavlink import MavlinkCounters, SigningConfig, signing_timestamp
+from aet_rt.transport import ByteStream
+from protocols.mavlink import MavlinkCounters
 
 CODEC_FAULTS = ("checksum_errors", "lost", "signature_failures", "unsigned_refused", "bytes_skipped", "truncated",
                 "rejected", "internal_errors")
 DRIVER_FAULTS = ("ack_timeouts", "tx_errors", "bad_values", "internal_errors", "param_timeouts")
 DEGRADED_HOLD_S = 1.0
 """A fault keeps the link DEGRADED this long after it was counted."""
-
-
-class SigningSetupError(ValueError):
-    """The signing section cannot be turned into a key and a clock."""
-
-
-def _read_key(section: SigningSection) -> bytes:
-    if section.key_hex is not None:
-        return bytes.fromhex(section.key_hex)
-    assert section.key_file is not None
-    try:
-        raw = Path(section.key_file).read_bytes()
-    except OSError as exc:
-        raise SigningSetupError(f"signing.key_file {section.key_file}: {exc.strerror}") from None
-    if len(raw) == 32:
-        return raw
-    text = raw.decode("ascii", errors="replace").strip()
-    try:
-        key = bytes.fromhex(text)
-    except ValueError:
-        key = b""
-    if len(key) != 32:
-        raise SigningSetupError(f"signing.key_file {section.key_file}: needs 32 raw bytes or 64 hex digits")
-    return key
-
-
-def signing_from_config(section: SigningSection, unix_time: Callable[[], float] | None) -> SigningConfig | None:
-    """The codec's signing policy; timestamps come from ``unix_time`` (the runtime's clock mapped to Unix time)."""
-    if not section.enabled:
-        return None
-    if unix_time is None:
-        raise SigningSetupError("signing enabled: FlightLink needs unix_time (clock → Unix seconds) for timestamps")
-    clock = unix_time
-    return SigningConfig(_read_key(section), section.link_id, lambda: signing_timestamp(clock()),
-                         require_signed=section.require_signed)
 
 
 class LinkHealth:
@@ -128,3 +91,33 @@ class LinkHealth:
         self.state = state
         record = DeviceHealth(state, self.counters(), self.last_error, self.last_heartbeat)
         self._pub.publish(self._key, record, now)
+
+
+PIN_COUNTERS = {"rx_foreign": "foreign_datagrams", "rx_unadmitted": "unadmitted_datagrams", "repins": "peer_repins"}
+"""A pinned UDP link's drops, shown in the link's health under these names (not faults: another's traffic)."""
+
+
+class PinCounts:
+    """A pinned UDP link's drops in a driver's counters, summed over the links it has had (one per connection)."""
+
+    def __init__(self, into: Counter[str]) -> None:
+        self._into = into
+        self._closed: Counter[str] = Counter()
+        self._link: ByteStream | None = None
+
+    def attach(self, link: ByteStream) -> None:
+        self._link = link
+
+    def detach(self) -> None:
+        self.update()
+        self._closed = Counter({name: self._into[name] for name in PIN_COUNTERS.values()})
+        self._link = None
+
+    def update(self) -> None:
+        if self._link is None:
+            return
+        counts = self._link.counters
+        for field, name in PIN_COUNTERS.items():
+            value = int(getattr(counts, field, 0))
+            if value or name in self._into:
+                self._into[name] = self._closed[name] + value

@@ -23,16 +23,17 @@ from aet_rt.devices.flight_commands import (
     CommandClient,
     CommandResult,
 )
-from aet_rt.devices.flight_health import LinkHealth, signing_from_config
+from aet_rt.devices.flight_health import LinkHealth, PinCounts
 from aet_rt.devices.flight_modes import MAV_AUTOPILOT_ARDUPILOTMEGA, FlightMode, is_mode
 from aet_rt.devices.flight_ops import FlightOperations
 from aet_rt.devices.flight_param_client import ParamClient
 from aet_rt.devices.flight_params import ParamEncoding
 from aet_rt.devices.flight_setpoints import SetpointStream, attitude_target, position_target
 from aet_rt.devices.flight_timesync import TimesyncEstimator
+from aet_rt.devices.signing import LinkSigning, link_signing
 from aet_rt.runtime import Clock
 from aet_rt.state import Fields, FlightBoardStatus, Stamped, StateStore
-from aet_rt.transport import ByteStream, LinkClosed, open_link, receive
+from aet_rt.transport import AdmittingStream, ByteStream, LinkClosed, open_link, receive
 from protocols.mavlink import MavlinkCodec, build_message
 
 MAV_TYPE_ONBOARD_CONTROLLER = 18
@@ -57,6 +58,7 @@ class FlightLink(FlightOperations):
         name: str = "flight_board",
         connect: Connect | None = None,
         unix_time: Callable[[], float] | None = None,
+        signing: LinkSigning | None = None,
         reconnect_backoff_s: tuple[float, float] = (0.1, 5.0),
         max_reconnects: int | None = None,
         command_timeout_s: float = 0.5,
@@ -71,7 +73,9 @@ class FlightLink(FlightOperations):
         self.own = (config.system_id, config.component_id)
         self.target = (config.target_system, config.target_component)
         self.counters: Counter[str] = Counter()
-        self.codec = MavlinkCodec(*self.own, signing=signing_from_config(config.signing, unix_time))
+        self.signing = link_signing(config.signing, name, unix_time, signing)
+        self.codec = MavlinkCodec(*self.own, signing=self.signing.policy if self.signing is not None else None)
+        self.pins = PinCounts(self.counters)
         self._pub = store.claim(name, [Fields.UAV_ATTITUDE, Fields.UAV_IMU, Fields.FLIGHT_BOARD, Fields.health(name)])
         self.health = LinkHealth(name, self._pub, self.codec.counters, self.counters, config.heartbeat_timeout_s)
         self.commands = CommandClient(self._send, clock, self.counters)
@@ -132,6 +136,8 @@ class FlightLink(FlightOperations):
             watchdog.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await watchdog
+            if self.signing is not None:
+                self.signing.save(self.codec.signing_timestamp)
 
     async def _serve_once(self) -> bool:
         """One connection: True if the board was heard on it (the backoff restarts), False otherwise."""
@@ -149,12 +155,16 @@ class FlightLink(FlightOperations):
             self.health.fail(self._clock.now(), f"internal: {exc!r}")
         finally:
             self._link = None
+            self.pins.detach()
             with contextlib.suppress(Exception):
                 await link.close()
         return self.codec.counters.frames > frames_before  # a link that opens and dies at once keeps backing off
 
     async def _session(self, link: ByteStream) -> str:
         self._link = link
+        self.pins.attach(link)
+        if self.signing is not None and isinstance(link, AdmittingStream):
+            link.admit_with(self.codec.admits)  # a new UDP sender pins only with a frame signed with our key
         self._configure.set()
         tasks = [asyncio.create_task(self._configure_loop(), name=f"{self.name}.configure")]
         for msg_name, rate in self.config.outgoing.items():
@@ -344,6 +354,7 @@ class FlightLink(FlightOperations):
             now = self._clock.now()
             try:
                 self._watch_offboard_stream(now)
+                self._keep_signing_state(now)
                 if self.health.evaluate(now, self.connected) == "lost":
                     self._pub.invalidate(Fields.FLIGHT_BOARD)
             except Exception as exc:
@@ -360,6 +371,15 @@ class FlightLink(FlightOperations):
             self.counters["offboard_stream_gaps"] += 1
             self.health.note_error("in offboard with setpoints at or below 2 Hz")
         self._starved = starved
+
+    def _keep_signing_state(self, now: float) -> None:
+        self.pins.update()
+        if self.signing is not None:
+            self.signing.tick(now, self.codec.signing_timestamp)
+            self.counters["signing_state_errors"] = self.signing.save_errors
+            if self.signing.last_error is not None:
+                self.health.note_error(self.signing.last_error)
+                self.signing.last_error = None
 
     async def _configure_loop(self) -> None:
         while True:

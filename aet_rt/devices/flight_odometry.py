@@ -20,11 +20,13 @@ from typing import Any
 import numpy as np
 
 from aet_rt.config.devices import OdometryConfig
+from aet_rt.devices.flight_health import PinCounts
 from aet_rt.devices.frames import FloatArray, frd_to_flu, ned_to_enu, quaternion_ned_frd_to_enu_flu, rotate
+from aet_rt.devices.signing import LinkSigning, link_signing
 from aet_rt.runtime import Clock
 from aet_rt.state import NEVER, DeviceHealth, DeviceState, Fields, Odometry, Stamped, StateStore
-from aet_rt.transport import ByteStream, LinkClosed, open_link, receive
-from protocols.mavlink import MavlinkCodec, SigningConfig
+from aet_rt.transport import AdmittingStream, ByteStream, LinkClosed, open_link, receive
+from protocols.mavlink import MavlinkCodec
 
 MAV_FRAME_LOCAL_NED = 1
 MAV_FRAME_LOCAL_ENU = 4
@@ -121,18 +123,19 @@ class OdometryLink:
         *,
         name: str = "odometry",
         connect: Callable[[], Awaitable[ByteStream]] | None = None,
-        signing: SigningConfig | None = None,
+        unix_time: Callable[[], float] | None = None,
+        signing: LinkSigning | None = None,
         reconnect_backoff_s: tuple[float, float] = (0.1, 2.0),
     ) -> None:
-        if config.signed and signing is None:
-            raise ValueError("odometry.signed: OdometryLink needs a signing policy (key and clock)")
         self.config = config
         self.name = name
         self._clock = clock
         self._connect = connect or (lambda: open_link(config.transport_link))
         self._backoff = reconnect_backoff_s
-        self.codec = MavlinkCodec(1, 191, signing=signing)
+        self.signing = link_signing(config.signing, name, unix_time, signing)
+        self.codec = MavlinkCodec(1, 191, signing=self.signing.policy if self.signing is not None else None)
         self.counters: Counter[str] = Counter()
+        self.pins = PinCounts(self.counters)
         self.sender_clock = SenderClock()
         self.latest: Stamped[OdometrySample | None] = Stamped(None)
         self.last_rx = NEVER
@@ -165,9 +168,14 @@ class OdometryLink:
             watchdog.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await watchdog
+            if self.signing is not None:
+                self.signing.save(self.codec.signing_timestamp)
 
     async def _serve(self, link: ByteStream) -> None:
         self._link = link
+        self.pins.attach(link)
+        if self.signing is not None and isinstance(link, AdmittingStream):
+            link.admit_with(self.codec.admits)  # a new UDP sender pins only with a frame signed with our key
         try:
             reason = await receive(link, self._on_bytes)
             self.last_error = f"link closed: {LinkClosed(link.info.name, reason)}"
@@ -178,6 +186,7 @@ class OdometryLink:
             self.last_error = f"internal: {exc!r}"
         finally:
             self._link = None
+            self.pins.detach()
             with contextlib.suppress(Exception):
                 await link.close()
 
@@ -245,5 +254,11 @@ class OdometryLink:
             state = DeviceState.DEGRADED
         else:
             state = DeviceState.OK
+        self.pins.update()
+        if self.signing is not None:
+            self.signing.tick(now, self.codec.signing_timestamp)
+            self.counters["signing_state_errors"] = self.signing.save_errors
+            self.last_error = self.signing.last_error or self.last_error
+            self.signing.last_error = None
         counters = {**codec.as_dict(), **self.counters}
         self._pub.publish(Fields.health(self.name), DeviceHealth(state, counters, self.last_error, self.last_rx), now)

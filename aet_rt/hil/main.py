@@ -18,12 +18,11 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import datetime
 import json
 import resource
 import signal
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +33,7 @@ from aet_rt.hil.control import ControlServer, TerminalControl
 from aet_rt.hil.faults import FaultController
 from aet_rt.hil.serve import HilRig, serve_echo, start_rig
 from aet_rt.runtime import request_realtime
-from aet_rt.runtime.clock import RealClock
+from aet_rt.runtime.clock import RealClock, unix_time_of
 from aet_rt.sim.world import World
 from aet_rt.transport import TransportError, parse_spec
 
@@ -103,12 +102,6 @@ def _echo_mismatch(cfg: AetConfig) -> str | None:
 
 def _say(text: str) -> None:
     print(text, flush=True)
-
-
-def _unix_time(clock: RealClock) -> Callable[[], float]:
-    """Unix seconds on the loop's clock (MAVLink signing timestamps), fixed once at start-up."""
-    offset = datetime.datetime.now(datetime.UTC).timestamp() - clock.now()
-    return lambda: clock.now() + offset
 
 
 class Status:
@@ -185,8 +178,7 @@ async def _serve(cfg: AetConfig, args: argparse.Namespace) -> int:
     clock = RealClock()
     world = World(cfg, seed=args.seed)
     world.bench = args.bench
-    signing = cfg.devices is not None and cfg.devices.flight_board.signing.enabled
-    rig = await start_rig(cfg, world, clock, unix_time=_unix_time(clock) if signing else None)
+    rig = await start_rig(cfg, world, clock, unix_time=unix_time_of(clock))
     controller = FaultController(rig)
     control: ControlServer | None = None
     terminal: TerminalControl | None = None

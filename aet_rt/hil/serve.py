@@ -22,7 +22,7 @@ from pathlib import Path
 from aet_rt.config.devices import DevicesConfig, ImuConfig, ImuProtocol
 from aet_rt.config.links import LinkKind, parse_link
 from aet_rt.config.model import AetConfig
-from aet_rt.devices.flight_health import signing_from_config
+from aet_rt.devices.signing import emulator_signing
 from aet_rt.hil.link import WireFaults
 from aet_rt.hil.lock import PathLock, lock_path
 from aet_rt.runtime.clock import Clock
@@ -201,7 +201,7 @@ async def _serve_mavlink(rig: HilRig, cfg: AetConfig, seed: int, unix_time: Call
     fb, odo = devices.flight_board, devices.odometry
     wire = await _open_udp(rig, "flight_board", serve.flight_board)
     board_cfg = AutopilotConfig(system_id=fb.target_system, component_id=fb.target_component or 1, seed=seed)
-    signing = signing_from_config(fb.signing, unix_time)
+    signing = emulator_signing(fb.signing, "flight_board", unix_time)
     rig.board = Autopilot(rig.world, wire, clock=rig.clock, config=board_cfg, signing=signing)
     if serve.gcs is not None:  # TELEM2: a ground station beside the companion, with its own streams
         rig.board.add_link(await _open_udp(rig, "gcs", serve.gcs), "gcs")
@@ -210,6 +210,7 @@ async def _serve_mavlink(rig: HilRig, cfg: AetConfig, seed: int, unix_time: Call
     rig.odometry = OdometryEmulator(
         rig.world, wire, clock=rig.clock, rate_hz=odo.rate_hz, seed=seed,
         system_id=odo.source_system, component_id=odo.source_component,
+        signing=emulator_signing(odo.signing, "odometry", unix_time),
     )  # fmt: skip
     rig.tasks.append(asyncio.create_task(rig.odometry.run(), name="hil-odometry"))
 

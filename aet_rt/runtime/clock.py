@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import asyncio
 import time
-from collections.abc import Awaitable
+from collections.abc import Awaitable, Callable
 from typing import Protocol, TypeVar, runtime_checkable
 
 from aet_rt.runtime.errors import VirtualTimeError
@@ -111,3 +111,13 @@ class VirtualClock(_LoopWaits):
 def _resolve(fut: asyncio.Future[None]) -> None:
     if not fut.done():
         fut.set_result(None)
+
+
+def unix_time_of(clock: Clock) -> Callable[[], float]:
+    """Unix seconds on ``clock``: the wall clock read once, then followed by ``clock`` (MAVLink signing stamps).
+
+    Read once so a stepped wall clock cannot move the stamps backwards mid-run; a virtual clock's stamps then
+    start at the wall time of the run's start, as a vehicle's would.
+    """
+    offset = time.time() - clock.now()
+    return lambda: clock.now() + offset

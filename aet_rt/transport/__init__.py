@@ -12,6 +12,7 @@ import importlib
 from typing import TYPE_CHECKING
 
 from aet_rt.transport.base import (
+    AdmittingStream,
     Arrivals,
     BurstStream,
     ByteStream,
@@ -56,6 +57,7 @@ if not TYPE_CHECKING:
 
 __all__ = [
     "BACKENDS",
+    "AdmittingStream",
     "Arrivals",
     "BurstStream",
     "ByteStream",

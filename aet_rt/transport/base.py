@@ -65,7 +65,9 @@ class LinkCounters:
     chunks_tx: int = 0
     rx_overrun_bytes: int = 0  # arrived while the receive buffer was full and were dropped
     tx_dropped_bytes: int = 0  # written but discarded (UDP with no known peer, unplugged memory link)
-    rx_foreign: int = 0  # datagrams from a sender other than the learned peer
+    rx_foreign: int = 0  # datagrams from a sender other than the pinned peer (dropped)
+    rx_unadmitted: int = 0  # datagrams from a would-be new peer that failed the owner's check (dropped)
+    repins: int = 0  # times a silent peer was replaced by a new sender
     errors: int = 0  # non-fatal OS errors reported by the link (e.g. ICMP port unreachable)
 
     def as_dict(self) -> dict[str, int]:
@@ -106,6 +108,14 @@ class ListenableStream(ByteStream, Protocol):
     def listen(self, on_data: Callable[[bytes], None], on_closed: Callable[[str], None]) -> None: ...
 
     def unlisten(self) -> None: ...
+
+
+@runtime_checkable
+class AdmittingStream(ByteStream, Protocol):
+    """A stream that can let its owner vet a new sender's first datagram (a pinned UDP link: a MAVLink driver
+    with signing on admits only a correctly signed frame)."""
+
+    def admit_with(self, check: Callable[[bytes], bool] | None) -> None: ...
 
 
 Arrivals = Sequence[tuple[float, bytes]]

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import asyncio
 import logging
+from collections.abc import Callable
 from typing import Any, cast
 
 from aet_rt.transport import registry
 from aet_rt.transport.base import LinkInfo, LinkKind
 from aet_rt.transport.errors import LinkClosed, OpenFailed
 from aet_rt.transport.link import LinkBase, StreamProtocol, describe_os_error
+from aet_rt.transport.pinning import PeerPin, PeerRule, parse_peer
 from aet_rt.transport.spec import LinkSpec
 
 log = logging.getLogger(__name__)
@@ -141,9 +143,10 @@ class _AcceptProtocol(StreamProtocol):
 
 
 class UdpLink(LinkBase):
-    """A UDP link. ``local`` binds; ``remote`` fixes the peer. Bound only, it learns the peer from the first
-    datagram (as autopilots and GCSs do) and drops writes until then; with ``follow_peer`` it answers whoever
-    sent last (pymavlink ``udpin`` behaviour) instead of locking to the first sender."""
+    """A UDP link. ``local`` binds; ``remote`` fixes the peer (the kernel filters others). Bound only, it accepts
+    the peer ``pin`` allows (:mod:`aet_rt.transport.pinning`: learned from the first datagram, replaced after a
+    silence) and drops writes until it has one; with ``follow_peer`` it accepts anyone and answers whoever sent
+    last (pymavlink ``udpin`` behaviour: no protection at all). ``now`` reads the loop's clock by default."""
 
     def __init__(
         self,
@@ -151,6 +154,8 @@ class UdpLink(LinkBase):
         local: Address | None = None,
         remote: Address | None = None,
         follow_peer: bool = False,
+        pin: PeerRule | None = None,
+        now: Callable[[], float] | None = None,
         name: str | None = None,
     ) -> None:
         if local is not None:
@@ -159,12 +164,20 @@ class UdpLink(LinkBase):
             default = f"udpout:{_hostport(*remote)}"
         else:
             raise ValueError("UdpLink needs a local (bind) address, a remote address, or both")
+        if follow_peer and pin is not None and pin.host is not None:
+            raise ValueError("follow_peer answers anyone: it cannot be combined with a peer pin")
         super().__init__(LinkInfo(name or default, LinkKind.UDP, packetised=True))
         self._local = local
         self._remote = remote
-        self._peer: Address | None = remote
         self._follow = follow_peer
+        self._pin = PeerPin(pin or PeerRule(), self._counters, self.name)
+        self._peer: Address | None = remote or self._pin.pinned
+        self._now = now
         self._transport: asyncio.DatagramTransport | None = None
+
+    def admit_with(self, check: Callable[[bytes], bool] | None) -> None:
+        """A new sender pins only with a datagram ``check`` passes (see :class:`~aet_rt.transport.PeerPin`)."""
+        self._pin.admit = check
 
     @property
     def local_address(self) -> Address:
@@ -192,13 +205,12 @@ class UdpLink(LinkBase):
     def _datagram(self, data: bytes, addr: Any) -> None:
         if self._remote is None:  # a connected socket (fixed remote) is filtered by the kernel already
             sender = _address(addr)
-            if self._peer is None or self._follow:
+            if self._follow:
                 if sender != self._peer:
                     log.info("%s: peer is now %s", self.name, _hostport(*sender))
-                self._peer = sender
-            elif sender != self._peer:
-                self._counters.rx_foreign += 1
+            elif not self._pin.accept(sender, data, self._now() if self._now else asyncio.get_running_loop().time()):
                 return
+            self._peer = sender
         self._rx.feed(data)
 
     def _send(self, data: bytes) -> None:
@@ -258,7 +270,8 @@ def udp_from_spec(spec: LinkSpec) -> UdpLink:
     """Backend factory for ``udp:`` (bind) and ``udpout:`` (fixed peer) specs."""
     address = (spec.host, spec.port)
     if spec.scheme == "udp":
-        return UdpLink(local=address, follow_peer=spec.option("follow_peer"))
+        pin = parse_peer(spec.text, spec.value("peer"), spec.value("repin_s"))
+        return UdpLink(local=address, follow_peer=spec.option("follow_peer"), pin=pin)
     return UdpLink(remote=address)
 
 

@@ -4,7 +4,9 @@ Grammar (``?opt=val&…`` is optional)::
 
     serial:/dev/ttyUSB0@1000000[?half_duplex=1&low_latency=0]
     pty:/dev/pts/5[@1000000][?half_duplex=1]
-    udp:127.0.0.1:14550[?follow_peer=1]      bind; the peer is learned from the first datagram
+    udp:127.0.0.1:14550[?peer=127.0.0.1[:14555]&repin_s=1]
+                                             bind; accept one peer (docs/configuration.md#pinned-udp-links)
+    udp:0.0.0.0:14550?follow_peer=1          bind; accept anyone, answer whoever sent last (unpinned)
     udpout:192.168.1.10:14550                send to a fixed peer from an ephemeral port
     tcp:127.0.0.1:5760                       client
     memory:servo_bus[@1000000]               host end of the live MemoryLink of that name
@@ -34,11 +36,13 @@ BACKENDS: dict[str, tuple[str, str]] = {
 _OPTIONS: dict[str, frozenset[str]] = {
     "serial": frozenset({"half_duplex", "low_latency"}),
     "pty": frozenset({"half_duplex"}),
-    "udp": frozenset({"follow_peer"}),
+    "udp": frozenset({"follow_peer", "peer", "repin_s"}),
     "udpout": frozenset(),
     "tcp": frozenset(),
     "memory": frozenset(),
 }
+_VALUED: frozenset[str] = frozenset({"peer", "repin_s"})
+"""Options whose value is text (an address, a number) rather than a yes/no; the backend parses them."""
 _TRUE = {"1", "true", "yes", "on"}
 _FALSE = {"0", "false", "no", "off"}
 
@@ -55,9 +59,14 @@ class LinkSpec:
     port: int = 0
     baud: int | None = None
     options: tuple[tuple[str, bool], ...] = ()
+    values: tuple[tuple[str, str], ...] = ()
 
     def option(self, key: str, default: bool = False) -> bool:
         return dict(self.options).get(key, default)
+
+    def value(self, key: str) -> str | None:
+        """A text-valued option (``peer=127.0.0.1``) as written, or None."""
+        return dict(self.values).get(key)
 
 
 def parse_spec(text: str) -> LinkSpec:
@@ -65,12 +74,12 @@ def parse_spec(text: str) -> LinkSpec:
     if not sep or scheme not in BACKENDS:
         raise SpecError(text, scheme, f"unknown link kind; expected one of {', '.join(sorted(BACKENDS))}")
     rest, _, query = rest.partition("?")
-    options = _parse_options(text, scheme, query)
+    options, values = _parse_options(text, scheme, query)
     if scheme in ("serial", "pty", "memory"):
         path, baud = _parse_path_baud(text, scheme, rest)
         return LinkSpec(text, scheme, path=path, baud=baud, options=options)
     host, port = _parse_host_port(text, rest)
-    return LinkSpec(text, scheme, host=host, port=port, options=options)
+    return LinkSpec(text, scheme, host=host, port=port, options=options, values=values)
 
 
 def make_link(spec: str | LinkSpec) -> ByteStream:
@@ -120,16 +129,24 @@ def _parse_host_port(text: str, rest: str) -> tuple[str, int]:
     return host, int(port_text)
 
 
-def _parse_options(text: str, scheme: str, query: str) -> tuple[tuple[str, bool], ...]:
+def _parse_options(
+    text: str, scheme: str, query: str
+) -> tuple[tuple[tuple[str, bool], ...], tuple[tuple[str, str], ...]]:
     if not query:
-        return ()
-    out: list[tuple[str, bool]] = []
+        return (), ()
+    flags: list[tuple[str, bool]] = []
+    values: list[tuple[str, str]] = []
     for item in query.split("&"):
         key, eq, value = item.partition("=")
         if key not in _OPTIONS[scheme]:
             allowed = ", ".join(sorted(_OPTIONS[scheme])) or "none"
             raise SpecError(text, key, f"unknown option for {scheme} (allowed: {allowed})")
+        if key in _VALUED:
+            if not eq or not value:
+                raise SpecError(text, item, f"option {key} needs a value: {key}=...")
+            values.append((key, value))
+            continue
         if not eq or value.lower() not in _TRUE | _FALSE:
             raise SpecError(text, item, "option value must be 1/0, true/false, yes/no or on/off")
-        out.append((key, value.lower() in _TRUE))
-    return tuple(out)
+        flags.append((key, value.lower() in _TRUE))
+    return tuple(flags), tuple(values)

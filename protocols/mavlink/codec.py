@@ -84,6 +84,7 @@ class MavlinkCodec:
     def __init__(self, src_system: int, src_component: int, *, signing: SigningConfig | None = None) -> None:
         _check_id("src_system", src_system)
         _check_id("src_component", src_component)
+        self._ids = (src_system, src_component)
         self._link = VerifyingLink(src_system, src_component, signing)
         self._signing = signing
         self._seq = 0
@@ -103,6 +104,17 @@ class MavlinkCodec:
     @property
     def signing_timestamp(self) -> int:
         return int(self._link.signing.timestamp)
+
+    def admits(self, data: bytes | bytearray | memoryview) -> bool:
+        """Whether ``data`` (one datagram) carries a frame signed with this link's key that its replay state
+        would accept now; True for any data on a link without signing. Checked on a scratch copy of the replay
+        state: nothing of this codec changes (a pinned link asks this before it lets a new sender in)."""
+        if self._signing is None:
+            return True
+        probe = MavlinkCodec(*self._ids, signing=self._signing)
+        probe._link.signing.stream_timestamps = dict(self._link.signing.stream_timestamps)
+        probe._link.signing.timestamp = self._link.signing.timestamp
+        return any(m.get_signed() for m in probe.feed(data))
 
     def feed(self, data: bytes | bytearray | memoryview) -> list[Any]:
         """Decode what ``data`` completes; return the accepted messages in stream order."""

@@ -6,8 +6,6 @@ its clock), never read here. Replay state is kept per (link id, system, componen
 
 from __future__ import annotations
 
-import hashlib
-import hmac
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -60,8 +58,8 @@ class VerifyingLink(MAVLink):  # type: ignore[misc]
 
     pymavlink records a stream's timestamp before checking the signature, so one forged frame with a far
     future timestamp would lock the genuine stream out; and it lets a frame whose signature failed through
-    whenever the unsigned policy allows its id. Here the signature is checked first and a signed frame that
-    fails is never accepted. ``rejection`` tells the codec why the last frame was refused.
+    whenever the unsigned policy allows its id. Here pymavlink's check runs as it is, a failure is undone, and
+    a signed frame that fails is never accepted. ``rejection`` tells the codec why the last frame was refused.
     """
 
     def __init__(self, src_system: int, src_component: int, signing: SigningConfig | None) -> None:
@@ -88,23 +86,28 @@ class VerifyingLink(MAVLink):  # type: ignore[misc]
             self.signing.timestamp = max(int(self.signing.timestamp), int(self.config.timestamp()))
 
     def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:
+        """pymavlink's own check (digest, replay, new-stream window), undone when it fails.
+
+        pymavlink records the stream's timestamp before it compares the digest; a refused frame must leave no
+        trace, so the stream's entry is put back as it was. The reason is told from the frame's timestamp.
+        """
         signing: Any = self.signing
         stream = (msgbuf[-13], srcSystem, srcComponent)
-        stamp = int.from_bytes(msgbuf[-12:-6], "little")
         last = signing.stream_timestamps.get(stream)
+        if super().check_signature(msgbuf, srcSystem, srcComponent):
+            return True
+        if last is None:
+            signing.stream_timestamps.pop(stream, None)
+        else:
+            signing.stream_timestamps[stream] = last
+        stamp = int.from_bytes(msgbuf[-12:-6], "little")
         if last is not None and stamp <= last:
             self.rejection = "replay"
-            return False
-        if last is None and stamp + NEW_STREAM_WINDOW < signing.timestamp:
+        elif last is None and stamp + NEW_STREAM_WINDOW < signing.timestamp:
             self.rejection = "stale_stream"
-            return False
-        digest = hashlib.sha256(signing.secret_key + bytes(msgbuf[:-6])).digest()[:6]
-        if not hmac.compare_digest(digest, bytes(msgbuf[-6:])):
+        else:
             self.rejection = "bad_signature"
-            return False
-        signing.stream_timestamps[stream] = stamp
-        signing.timestamp = max(signing.timestamp, stamp)
-        return True
+        return False
 
     def _allow_unsigned(self, _mav: object, msgid: int) -> bool:
         if self.rejection is not None:

@@ -234,7 +234,7 @@ def test_hil_endpoint_mismatch(tmp_path: Path) -> None:
 
 def test_signing_needs_one_key(tmp_path: Path) -> None:
     path = write(tmp_path, "c.yaml", "devices:\n  flight_board:\n    signing: {enabled: true}\n")
-    assert "exactly one of key_file or key_hex" in _only(_refused(path), "devices.flight_board.signing")
+    assert "give key_file" in _only(_refused(path), "devices.flight_board.signing")
 
 
 def test_unknown_mavlink_message(tmp_path: Path) -> None:

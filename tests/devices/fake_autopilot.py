@@ -11,9 +11,11 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import math
+import os
 import struct
 from collections.abc import AsyncIterator
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from pymavlink.dialects.v20 import all as mavlink
@@ -317,6 +319,15 @@ class FakeAutopilot:
 
 
 # -- a FlightLink wired to a FakeAutopilot on the virtual loop ---------------------------------------------------
+
+def write_key(directory: Path, key: bytes, name: str = "mavlink.key") -> str:
+    """A signing key file as the runtime wants it: ours, mode 0600, 64 hex digits."""
+    path = directory / name
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "w") as f:
+        f.write(key.hex() + "\n")
+    return str(path)
+
 
 UNIX_T0 = 1_750_000_000.0  # the virtual loop's t = 0 as a Unix time (for signing timestamps)
 

@@ -10,21 +10,24 @@ from pathlib import Path
 import pytest
 
 from aet_rt.config.devices import FlightBoardConfig
-from aet_rt.devices.flight_health import SigningSetupError
 from aet_rt.devices.flight_link import FlightLink
+from aet_rt.devices.signing import SigningSetupError
 from aet_rt.runtime.testing import VirtualClock, virtual_test
 from aet_rt.state import DeviceState, Fields, StateStore
 from aet_rt.transport import ByteStream, MemoryLink, OpenFailed
 from protocols.mavlink import signing_timestamp
-from tests.devices.fake_autopilot import UNIX_T0, FakeAutopilot, flight_rig
+from tests.devices.fake_autopilot import UNIX_T0, FakeAutopilot, flight_rig, write_key
 
 KEY = bytes(range(32))
-SIGNED = {"enabled": True, "key_hex": KEY.hex(), "require_signed": True}
+
+
+def signed(directory: Path) -> dict[str, object]:
+    return {"enabled": True, "key_file": write_key(directory, KEY)}
 
 
 @virtual_test
-async def test_signed_both_ways(clock: VirtualClock) -> None:
-    async with flight_rig(fake_key=KEY, signing=SIGNED) as rig:
+async def test_signed_both_ways(clock: VirtualClock, tmp_path: Path) -> None:
+    async with flight_rig(fake_key=KEY, signing=signed(tmp_path)) as rig:
         await clock.sleep(2.5)
         assert rig.store.get(Fields.FLIGHT_BOARD).valid
         ours = rig.fake.received_of("HEARTBEAT")  # the fake (pymavlink, keyed) only accepts valid signatures
@@ -37,8 +40,8 @@ async def test_signed_both_ways(clock: VirtualClock) -> None:
 
 
 @virtual_test
-async def test_unsigned_board_refused_when_signing_is_required(clock: VirtualClock) -> None:
-    async with flight_rig(signing=SIGNED) as rig:
+async def test_unsigned_board_refused_when_signing_is_required(clock: VirtualClock, tmp_path: Path) -> None:
+    async with flight_rig(signing=signed(tmp_path)) as rig:
         await clock.sleep(2.5)
         assert not rig.store.get(Fields.FLIGHT_BOARD).valid
         health = rig.store.get(Fields.health("flight_board")).value
@@ -47,16 +50,16 @@ async def test_unsigned_board_refused_when_signing_is_required(clock: VirtualClo
 
 
 @virtual_test
-async def test_wrong_key_counted_as_signature_failures(clock: VirtualClock) -> None:
-    async with flight_rig(fake_key=bytes(32), signing=SIGNED) as rig:
+async def test_wrong_key_counted_as_signature_failures(clock: VirtualClock, tmp_path: Path) -> None:
+    async with flight_rig(fake_key=bytes(32), signing=signed(tmp_path)) as rig:
         await clock.sleep(2.5)
         assert not rig.store.get(Fields.FLIGHT_BOARD).valid
         assert rig.store.get(Fields.health("flight_board")).value.counters["signature_failures"] >= 3
 
 
-def test_signing_without_a_clock_mapping_is_refused() -> None:
+def test_signing_without_a_clock_mapping_is_refused(tmp_path: Path) -> None:
     async def main() -> None:
-        cfg = FlightBoardConfig(link="memory:x", baud=None, signing=SIGNED)
+        cfg = FlightBoardConfig(link="memory:x", baud=None, signing=signed(tmp_path))
         with pytest.raises(SigningSetupError, match="unix_time"):
             FlightLink(cfg, StateStore(), VirtualClock.current())
 
@@ -170,21 +173,23 @@ async def test_timesync_offset_estimated_and_board_requests_answered(clock: Virt
 
 def test_signing_key_file_hex_raw_and_bad(tmp_path: Path) -> None:
     from aet_rt.config.devices import SigningConfig as Section
-    from aet_rt.devices.flight_health import signing_from_config
+    from aet_rt.devices.signing import LinkSigning
 
     base = tmp_path
-    (base / "hex.key").write_text(KEY.hex() + "\n")
+    write_key(base, KEY, "hex.key")
     (base / "raw.key").write_bytes(KEY)
+    (base / "raw.key").chmod(0o600)
     (base / "bad.key").write_text("not a key")
+    (base / "bad.key").chmod(0o600)
     for name in ("hex.key", "raw.key"):
-        policy = signing_from_config(Section(enabled=True, key_file=str(base / name)), lambda: UNIX_T0)
-        assert policy is not None and policy.secret_key == KEY and not policy.require_signed
-        assert policy.timestamp() == signing_timestamp(UNIX_T0)
+        loaded = LinkSigning.load(Section(enabled=True, key_file=str(base / name)), "fb", lambda: UNIX_T0)
+        assert loaded is not None and loaded.policy.secret_key == KEY and loaded.policy.require_signed
+        assert loaded.policy.timestamp() == signing_timestamp(UNIX_T0)
     with pytest.raises(SigningSetupError, match="64 hex digits"):
-        signing_from_config(Section(enabled=True, key_file=str(base / "bad.key")), lambda: UNIX_T0)
+        LinkSigning.load(Section(enabled=True, key_file=str(base / "bad.key")), "fb", lambda: UNIX_T0)
     with pytest.raises(SigningSetupError, match=r"missing\.key"):
-        signing_from_config(Section(enabled=True, key_file=str(base / "missing.key")), lambda: UNIX_T0)
-    assert signing_from_config(Section(), None) is None
+        LinkSigning.load(Section(enabled=True, key_file=str(base / "missing.key")), "fb", lambda: UNIX_T0)
+    assert LinkSigning.load(Section(), "fb", lambda: UNIX_T0) is None
 
 
 @virtual_test

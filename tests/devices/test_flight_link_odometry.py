@@ -7,6 +7,7 @@ import contextlib
 import math
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -222,8 +223,10 @@ async def test_reconnects_after_the_link_closes(clock: VirtualClock) -> None:
 
 
 @virtual_test(start=100.0)
-async def test_signed_odometry_refuses_unsigned_samples(clock: VirtualClock) -> None:
-    from protocols.mavlink import SigningConfig
+async def test_signed_odometry_refuses_unsigned_samples(clock: VirtualClock, tmp_path: Path) -> None:
+    from aet_rt.config.devices import SigningConfig as Section
+    from aet_rt.devices.signing import SigningSetupError
+    from tests.devices.fake_autopilot import write_key
 
     wire = await MemoryLink("odometry_signed").open()
     fake = FakeOdometry(wire.device)
@@ -231,10 +234,10 @@ async def test_signed_odometry_refuses_unsigned_samples(clock: VirtualClock) -> 
     async def connect() -> ByteStream:
         return wire.host
 
-    policy = SigningConfig(bytes(range(32)), 0, lambda: 300_000_000_000)
-    cfg = OdometryConfig(link="memory:odometry_signed", rate_hz=200.0, timeout_s=0.05, signed=True)
+    section = Section(enabled=True, key_file=write_key(tmp_path, bytes(range(32))))
+    cfg = OdometryConfig(link="memory:odometry_signed", rate_hz=200.0, timeout_s=0.05, signing=section)
     store = StateStore()
-    link = OdometryLink(cfg, store, clock, connect=connect, signing=policy)
+    link = OdometryLink(cfg, store, clock, connect=connect, unix_time=lambda: 1_750_000_000.0 + clock.now())
     task = asyncio.create_task(link.run())
     fake.start()
     try:
@@ -247,5 +250,5 @@ async def test_signed_odometry_refuses_unsigned_samples(clock: VirtualClock) -> 
         task.cancel()
         await asyncio.gather(task, return_exceptions=True)
         await wire.close()
-    with pytest.raises(ValueError, match="signing"):
+    with pytest.raises(SigningSetupError, match="unix_time"):
         OdometryLink(cfg, StateStore(), clock, connect=connect)

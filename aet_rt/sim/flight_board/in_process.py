@@ -12,7 +12,9 @@ from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 
 from aet_rt.config import AetConfig
+from aet_rt.devices.signing import emulator_signing
 from aet_rt.runtime import Clock, RealClock, VirtualClock, VirtualTimeLoop
+from aet_rt.runtime.clock import unix_time_of
 from aet_rt.runtime.ticks import VirtualTick
 from aet_rt.sim.backend import memory_link_name
 from aet_rt.sim.flight_board.autopilot import Autopilot, AutopilotConfig
@@ -43,10 +45,13 @@ async def start_flight_board(cfg: AetConfig, world: World) -> FlightBoardSim:
     odo_link = MemoryLink(memory_link_name(od.link, "devices.odometry.link"), od.baud, seed=world.seed)
     for link in (board_link, odo_link):
         await link.open()
+    unix_time = unix_time_of(clock)
     board = Autopilot(world, board_link.device, clock=clock,
-                      config=AutopilotConfig(system_id=fb.target_system, seed=world.seed))
+                      config=AutopilotConfig(system_id=fb.target_system, seed=world.seed),
+                      signing=emulator_signing(fb.signing, "flight_board", unix_time))
     odometry = OdometryEmulator(world, odo_link.device, clock=clock, rate_hz=od.rate_hz, seed=world.seed + 1,
-                                system_id=od.source_system, component_id=od.source_component)
+                                system_id=od.source_system, component_id=od.source_component,
+                                signing=emulator_signing(od.signing, "odometry", unix_time))
     # On virtual time both stream from timer callbacks (exact there): a task sleeping per tick cost more.
     virtual = isinstance(clock, VirtualClock)
     board_tick = VirtualTick(1.0 / TICK_HZ) if virtual else None
