@@ -22,11 +22,12 @@ devices:
     - {disk: 2, link: "pty:/tmp/aet-hil/imu2", baud: 230400, output_rate_hz: 200}
     - {disk: 3, link: "pty:/tmp/aet-hil/imu3", baud: 230400, output_rate_hz: 200}
   flight_board:
-    link: udp:127.0.0.1:14540            # the runtime listens; the emulated autopilot's TELEM1 sends here (PX4's
-                                         # onboard port; 14550 is the ground station's, hil.serve.gcs)
+    link: udp:127.0.0.1:14540?peer=127.0.0.1   # the runtime listens; the emulated autopilot's TELEM1 sends here
+                                         # (PX4's onboard port; 14550 is the ground station's, hil.serve.gcs). peer:
+                                         # from this address only, its ephemeral port pinned (docs/configuration.md)
     baud: 921600                         # budget as if a 921600-baud TELEM port sat behind the UDP bridge
   odometry:
-    link: udp:127.0.0.1:14560
+    link: udp:127.0.0.1:14560?peer=127.0.0.1
     baud: null                           # local process on the companion: no wire limit
     rate_hz: 200
 

@@ -42,7 +42,7 @@ _RESTART = [
     (r".*\.(link|baud)|hil\.serve\..*", "port, link or baud"),
     (r".*\.(id|system_id|component_id|target_\w+|source_\w+|modbus_address|disk|section|axis)", "device identity"),
     (r".*(rate_hz|_hz|message_intervals\..*|outgoing\..*|phase|priority)", "rate or schedule"),
-    (r"devices\.flight_board\.signing\..*", "link signing"),
+    (r"devices\.(flight_board|odometry)\.signing\..*", "link signing"),
     (r"estimation\..*", "estimator implementation"),
 ]
 

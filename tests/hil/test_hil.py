@@ -60,8 +60,8 @@ def hil_config(
             "imus": [
                 {"disk": d, "link": links[f"imu{d}"], "baud": 230400, "output_rate_hz": 200} for d in (1, 2, 3)
             ],
-            "flight_board": {"link": f"udp:127.0.0.1:{flight_port}"},
-            "odometry": {"link": f"udp:127.0.0.1:{odometry_port}"},
+            "flight_board": {"link": f"udp:127.0.0.1:{flight_port}?peer=127.0.0.1"},
+            "odometry": {"link": f"udp:127.0.0.1:{odometry_port}?peer=127.0.0.1"},
         },
         "hil": {
             "serve": {
