@@ -27,7 +27,9 @@ if TYPE_CHECKING:  # the runtime imports wait until the signals are blocked (see
     import asyncio
 
     from aet_rt.app.daemon import Daemon, Mission
+    from aet_rt.app.operator import OperatorInterface
     from aet_rt.config import AetConfig
+    from aet_rt.config.access import PortAccessConfig
 
 HANDLED_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
@@ -78,8 +80,17 @@ def _parser() -> argparse.ArgumentParser:
                             "is set; real devices always run on the real clock)")
     p.add_argument("--seed", type=_seed, default=None, help="override sim.seed (the simulated vehicle only)")
     p.add_argument("--demo", action="store_true", help="fly the demo: take off, hover, swing the arm, land")
+    p.add_argument("--operator", action="store_true",
+                   help="serve the operator interface (the config's operator: section, or by default a Unix socket "
+                        "$XDG_RUNTIME_DIR/aet-rt/operator.sock of mode 0600; docs/operator.md)")
+    p.add_argument("--operator-socket", type=Path, default=None, metavar="PATH",
+                   help="the operator interface's Unix socket at PATH (its directory: ours, mode 0700); implies "
+                        "--operator")
     p.add_argument("--command-port", type=_port, default=None, metavar="PORT",
-                   help="operator commands as JSON lines on tcp://127.0.0.1:PORT (see aet_rt/control/commands.py)")
+                   help="the operator interface on tcp://127.0.0.1:PORT too; needs --token-file (or "
+                        "operator.tcp.token_file): every client sends {\"auth\": TOKEN} first. Implies --operator")
+    p.add_argument("--token-file", type=Path, default=None, metavar="FILE",
+                   help="the TCP port's token: one line of >= 16 bytes in a file of mode 0600")
     p.add_argument("--event-loop", choices=["auto", "uvloop", "asyncio"], default="auto",
                    help="event loop of a real-clock run: uvloop (compiled, a fraction of asyncio's CPU per wake-up), "
                         "asyncio's own, or auto = uvloop when installed (default). The simulated vehicle always runs "
@@ -176,12 +187,20 @@ async def _run(
             vehicle = await start_simulated_vehicle(c, seed=args.seed)
             return vehicle.stop
 
-    mission = _services(args)
     report = None if virtual else request_realtime()
     # With SCHED_FIFO granted, wake 100 µs early and spin to the deadline: measured here, it is what brings the
     # 1 kHz p99 lateness near the machine's floor (tools/bench/scheduler.py); without RT priority it only burns CPU.
     lead = 100e-6 if report is not None and report.scheduling.granted else 0.0
-    daemon = Daemon(cfg, clock, out, sim_factory=sim_factory, mission=mission, tick_lead_s=lead)
+    daemon = Daemon(cfg, clock, out, sim_factory=sim_factory, tick_lead_s=lead)
+    from aet_rt.access import AccessError
+    from aet_rt.transport import OpenFailed
+
+    try:
+        operator = await _operator(cfg, args, daemon)
+    except (ValueError, AccessError, OpenFailed) as exc:
+        print(f"aet-run: operator interface refused: {exc}", file=sys.stderr)
+        return 2
+    daemon.mission = _services(args, operator)
     if report is not None:
         for line in report.lines():
             daemon.log.write(f"realtime: {line}")
@@ -196,6 +215,8 @@ async def _run(
         return await daemon.run(args.duration)
     finally:  # the loop's handlers go with the loop: from here on a signal waits, and main drains it
         signal.pthread_sigmask(signal.SIG_BLOCK, HANDLED_SIGNALS)
+        if operator is not None:
+            await operator.server.close()  # served or not (a device link refused): the socket file goes
 
 
 def _handle_signals(daemon: Daemon, config: Path) -> None:
@@ -211,18 +232,41 @@ def _handle_signals(daemon: Daemon, config: Path) -> None:
     signal.pthread_sigmask(signal.SIG_UNBLOCK, HANDLED_SIGNALS)
 
 
-def _services(args: argparse.Namespace) -> Mission | None:
+def operator_access(cfg: AetConfig, args: argparse.Namespace) -> PortAccessConfig | None:
+    """The operator interface the config and the flags ask for (None: none); ValueError names a bad combination."""
+    from aet_rt.access.ports import with_overrides
+    from aet_rt.config.access import PortAccessConfig
+
+    asked = args.operator or args.operator_socket is not None or args.command_port is not None
+    if cfg.operator is None and not asked:
+        if args.token_file is not None:
+            raise ValueError("--token-file without a TCP port (--command-port or operator.tcp)")
+        return None
+    return with_overrides(cfg.operator or PortAccessConfig(), socket=args.operator_socket, port=args.command_port,
+                          token_file=args.token_file)
+
+
+async def _operator(cfg: AetConfig, args: argparse.Namespace, daemon: Daemon) -> OperatorInterface | None:
+    """The operator interface, open (None if none was asked for). ValueError, AccessError or OpenFailed: refused."""
+    access = operator_access(cfg, args)
+    if access is None:
+        return None
+    from aet_rt.app.operator import OperatorInterface
+
+    operator = OperatorInterface(daemon, access)
+    await operator.open()
+    return operator
+
+
+def _services(args: argparse.Namespace, operator: OperatorInterface | None) -> Mission | None:
     """The side services the flags ask for (demo flight, operator interface), as one daemon side task."""
     parts: list[Mission] = []
     if args.demo:
         from aet_rt.app.mission import demo_flight
 
         parts.append(demo_flight)
-    if args.command_port is not None:
-        from aet_rt.app.operator import OperatorInterface
-
-        port = args.command_port
-        parts.append(lambda d: OperatorInterface(d, port).serve())
+    if operator is not None:
+        parts.append(lambda d: operator.serve())
     if not parts:
         return None
 

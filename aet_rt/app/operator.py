@@ -1,69 +1,60 @@
-"""The operator's local command interface: JSON lines over TCP on 127.0.0.1 (``aet-run --command-port N``).
+"""The operator's command interface: JSON lines on a private Unix socket (and, when configured, a loopback TCP
+port with a token). ``aet-run --operator``; the wire protocol, the limits and how to connect are in
+``docs/operator.md``.
 
-One command per line, one JSON reply per line (the schema is in :mod:`aet_rt.control.commands`). A command is
-validated twice — its form by the schema, its effect by the vehicle (mode machine, limits, IK) — and a refused
-command changes nothing. Try it with ``nc 127.0.0.1 N`` and ``{"cmd": "status"}``.
+One command per line, one JSON reply per line (the schema is in :mod:`aet_rt.control.commands`). Who may connect
+and how much they may send is :mod:`aet_rt.access.lines`'s business; what a line does is the :class:`Commander`'s.
+A command is validated twice — its form by the schema, its effect by the vehicle (mode machine, limits, IK) — and a
+refused command changes nothing. A line whose form is invalid also ends the connection (after its error reply), so
+another protocol's traffic cannot carry a command in a later line.
 """
 
 from __future__ import annotations
 
-import asyncio
-import contextlib
-
+from aet_rt.access.lines import Answer, CredentialsOf, LineServer, link_credentials
+from aet_rt.access.ports import configured_server
 from aet_rt.app.commander import Commander
 from aet_rt.app.daemon import Daemon
+from aet_rt.config.access import PortAccessConfig
 from aet_rt.control.commands import CommandError, parse_command, reply_error, reply_ok
-from aet_rt.transport import LinkClosed
-from aet_rt.transport.net import TcpLink, TcpListener
 
 
 class OperatorInterface:
-    def __init__(self, daemon: Daemon, port: int) -> None:
+    def __init__(self, daemon: Daemon, access: PortAccessConfig, *,
+                 credentials: CredentialsOf = link_credentials) -> None:
+        """Raises :class:`~aet_rt.access.AccessError` if the socket's directory or the token file is refused."""
         self.daemon = daemon
-        self.listener = TcpListener("127.0.0.1", port)
         self.commander = Commander(daemon, "operator")
+        self.server: LineServer = configured_server(access, "aet-rt", "operator", self.answer, daemon.clock,
+                                                    daemon.log.write, credentials=credentials)
+
+    async def open(self) -> None:
+        await self.server.open()
+        for endpoint in self.server.endpoints():
+            self.daemon.log.write(f"operator interface on {endpoint}")
 
     async def serve(self) -> None:
-        await self.listener.open()
-        self.daemon.log.write(f"operator interface on tcp://127.0.0.1:{self.listener.address[1]}")
-        clients: set[asyncio.Task[None]] = set()
+        """Serve until cancelled (opened first if :meth:`open` was not called); then close."""
+        if not self.server.is_open:
+            await self.open()
         try:
-            while True:
-                link = await self.listener.accept()
-                task = asyncio.create_task(self._client(link))
-                clients.add(task)
-                task.add_done_callback(clients.discard)
+            await self.server.serve()
         finally:
-            for task in clients:
-                task.cancel()
-            await asyncio.gather(*clients, return_exceptions=True)
-            await self.listener.close()
+            self.daemon.log.write(f"operator interface closed: {self.server.counters.as_dict()}")
 
-    async def _client(self, link: TcpLink) -> None:
-        buffer = b""
+    async def answer(self, line: bytes) -> Answer:
+        """One line from an admitted client: its reply, and whether it was a valid command at all."""
+        self.daemon.operator_seen_at = self.daemon.clock.now()  # an admitted client is talking
         try:
-            while True:
-                buffer += await link.read()
-                while b"\n" in buffer:
-                    line, buffer = buffer.split(b"\n", 1)
-                    if line.strip():
-                        link.write(await self.execute(line))
-                if len(buffer) > 64 * 1024:
-                    link.write(reply_error("line too long (64 KiB max)"))
-                    buffer = b""
-        except LinkClosed:
-            pass
-        finally:
-            with contextlib.suppress(Exception):
-                await link.close()
+            command = parse_command(line)
+        except CommandError as exc:
+            self.daemon.log.write(f"operator line refused: {exc}")
+            return Answer(reply_error(str(exc)), valid=False)
+        reason = await self.commander.execute(command)
+        if reason is None:
+            return Answer(reply_ok(mode=self.daemon.modes.vehicle.value, arm=self.daemon.modes.arm.value), True)
+        self.daemon.log.write(f"operator command refused: {reason}")
+        return Answer(reply_error(reason), valid=True)
 
     async def execute(self, line: bytes) -> bytes:
-        self.daemon.operator_seen_at = self.daemon.clock.now()
-        try:
-            reason = await self.commander.execute(parse_command(line))
-        except CommandError as exc:
-            reason = str(exc)
-        if reason is None:
-            return reply_ok(mode=self.daemon.modes.vehicle.value, arm=self.daemon.modes.arm.value)
-        self.daemon.log.write(f"operator command refused: {reason}")
-        return reply_error(reason)
+        return (await self.answer(line)).reply

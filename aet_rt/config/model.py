@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from pydantic import model_validator
 
+from aet_rt.config.access import PortAccessConfig
 from aet_rt.config.base import ConfigModel
 from aet_rt.config.budget import budget_report
 from aet_rt.config.checks import cross_field_issues
@@ -31,6 +32,7 @@ class AetConfig(ConfigModel):
     failsafes: FailsafesConfig = FailsafesConfig()
     supervisor: SupervisorConfig = SupervisorConfig()
     logging: LoggingConfig = LoggingConfig()
+    operator: PortAccessConfig | None = None  # None: no operator interface unless aet-run is asked for one
     sim: SimConfig | None = None
     hil: HilConfig | None = None
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pydantic import Field, model_validator
 
+from aet_rt.config.access import PortAccessConfig
 from aet_rt.config.base import ConfigModel
 from aet_rt.config.devices import Link
 from aet_rt.config.links import LinkKind, parse_link
@@ -69,3 +70,4 @@ class HilConfig(ConfigModel):
     seed: int = Field(default=0, ge=0, le=2**63 - 1)
     physics_hz: float = Field(default=1000.0, gt=0.0, le=100000.0)  # airframe rate; the arm runs at 500 Hz
     faults: FaultInjection = FaultInjection()
+    control: PortAccessConfig = PortAccessConfig(max_line_bytes=4096)  # the fault commands' port

@@ -1,87 +1,65 @@
-"""``aet-hil``'s control port: JSON-line fault commands over TCP on 127.0.0.1 (``nc 127.0.0.1 PORT`` works),
-and the same commands typed on its terminal (:class:`TerminalControl`, only when stdin is a TTY).
+"""``aet-hil``'s control port: JSON-line fault commands on a private Unix socket (``nc -U PATH``), and, when asked
+for, a loopback TCP port whose clients send a token first; the same commands typed on its terminal
+(:class:`TerminalControl`, only when stdin is a TTY of ours).
 
-Each line is one command (see :mod:`aet_rt.hil.faults`); each gets one JSON reply line. A line longer than
-:data:`MAX_LINE` is refused and the connection closed (a client that never sends a newline cannot grow us).
+Each line is one command (see :mod:`aet_rt.hil.faults`); each gets one JSON reply line. The socket and port follow
+the operator interface's rules (:mod:`aet_rt.access.lines`: peer uid checked, connection limit, idle timeout, line
+cap, rate limit, a client that does not read dropped); a line that is not a command closes its connection after
+the reply. The terminal is the user's own: a typo there gets its error reply and the terminal keeps listening.
 """
 
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import json
 import os
 from collections.abc import Callable
 
+from aet_rt.access import AccessError
+from aet_rt.access.lines import Answer, CredentialsOf, link_credentials
+from aet_rt.access.ports import configured_server
+from aet_rt.config.access import PortAccessConfig
 from aet_rt.hil.faults import FaultController
-from aet_rt.transport import ByteStream, LinkClosed, TcpListener
+from aet_rt.runtime.clock import Clock
 
-MAX_LINE = 4096
+TTY_MAX_LINE = 4096  # a canonical-mode terminal line is at most 4095 bytes
 
 
 class ControlServer:
-    """Serves :class:`FaultController` on a TCP port until :meth:`close`."""
+    """Serves :class:`FaultController` as ``access`` describes until :meth:`close`."""
 
-    def __init__(self, controller: FaultController, host: str = "127.0.0.1", port: int = 0) -> None:
+    def __init__(self, controller: FaultController, access: PortAccessConfig, clock: Clock,
+                 say: Callable[[str], None], *, credentials: CredentialsOf = link_credentials) -> None:
         self.controller = controller
-        self.listener = TcpListener(host, port)
         self.commands = 0
         self.refused = 0
-        self._tasks: set[asyncio.Task[None]] = set()
-        self._acceptor: asyncio.Task[None] | None = None
+        self.server = configured_server(access, "aet-hil", "control", self._answer, clock, say,
+                                        credentials=credentials)
 
-    @property
-    def address(self) -> tuple[str, int]:
-        return self.listener.address
+    def endpoints(self) -> list[str]:
+        return self.server.endpoints()
 
     async def open(self) -> ControlServer:
-        await self.listener.open()
-        self._acceptor = asyncio.create_task(self._accept(), name="hil-control")
+        await self.server.open()
         return self
 
     async def close(self) -> None:
-        tasks = [t for t in (self._acceptor, *self._tasks) if t is not None]
-        for task in tasks:
-            task.cancel()
-        await asyncio.gather(*tasks, return_exceptions=True)
-        await self.listener.close()
+        await self.server.close()
 
-    async def _accept(self) -> None:
-        while True:
-            link = await self.listener.accept()
-            task = asyncio.create_task(self._session(link), name="hil-control-session")
-            self._tasks.add(task)
-            task.add_done_callback(self._tasks.discard)
-
-    async def _session(self, link: ByteStream) -> None:
-        buffer = b""
-        try:
-            while True:
-                buffer += await link.read(4096)
-                *lines, buffer = buffer.split(b"\n")
-                for line in lines:
-                    if line.strip():
-                        self._answer(link, line)
-                if len(buffer) > MAX_LINE:
-                    link.write(b'{"ok": false, "error": "line too long"}\n')
-                    return
-        except LinkClosed:
-            return
-        finally:
-            with contextlib.suppress(LinkClosed):
-                await link.close()
-
-    def _answer(self, link: ByteStream, line: bytes) -> None:
-        reply = self.controller.handle_line(line)
+    async def _answer(self, line: bytes) -> Answer:
+        reply, valid = self.controller.answer_line(line)
         self.commands += 1
         self.refused += not reply["ok"]
-        link.write(json.dumps(reply).encode() + b"\n")
+        return Answer(json.dumps(reply).encode() + b"\n", valid)
 
 
 class TerminalControl:
     """Commands typed on a TTY (canonical mode: one line per read); replies printed as ``control {json}``."""
 
     def __init__(self, controller: FaultController, fd: int, say: Callable[[str], None]) -> None:
+        owner = os.fstat(fd).st_uid
+        if not os.isatty(fd) or owner not in (os.geteuid(), 0):
+            raise AccessError(f"fd {fd}: not a terminal of ours (owner uid {owner}): no terminal control")
         self.controller = controller
         self.fd = fd
         self.say = say
@@ -99,7 +77,7 @@ class TerminalControl:
 
     def _on_line(self) -> None:
         try:
-            data = os.read(self.fd, MAX_LINE)
+            data = os.read(self.fd, TTY_MAX_LINE)
         except OSError:
             data = b""
         if not data:  # the terminal went away: stop listening, keep serving

@@ -130,11 +130,24 @@ class FaultController:
     # -- entry points -------------------------------------------------------------------------------------------
     def handle_line(self, line: str | bytes) -> dict[str, Any]:
         """One JSON line in, one reply object out; never raises for bad input."""
+        return self.answer_line(line)[0]
+
+    def answer_line(self, line: str | bytes) -> tuple[dict[str, Any], bool]:
+        """:meth:`handle_line`'s reply, and whether the line was a command at all: a well-formed command refused
+        by the rig (no such servo) is one; a line that is not JSON or not a command is not."""
         try:
-            raw = json.loads(line)
+            cmd = parse_command(json.loads(line))
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            return {"ok": False, "error": f"not JSON: {exc}"}
-        return self.handle(raw)
+            return {"ok": False, "error": f"not JSON: {exc}"}, False
+        except RecursionError:
+            return {"ok": False, "error": "not a command: JSON nested too deeply"}, False
+        except FaultError as exc:
+            return {"ok": False, "error": str(exc)}, False
+        try:
+            detail = self.apply(cmd)
+        except FaultError as exc:
+            return {"ok": False, "error": str(exc)}, True
+        return {"ok": True, "fault": cmd.fault, **detail}, True
 
     def handle(self, raw: object) -> dict[str, Any]:
         try:

@@ -1,14 +1,16 @@
 """``aet-hil``: the vehicle's device emulators served in real time, for ``aet-run`` or a vendor tool to connect to.
 
-    aet-hil --config configs/hil.yaml [--seed N] [--duration S] [--faults-port P] [--bench]
+    aet-hil --config configs/hil.yaml [--seed N] [--duration S] [--control-socket PATH]
+            [--control-port P --token-file FILE] [--bench]
             [--rt-priority N] [--cpus LIST]
 
 Prints one line per served device (``servo_bus pty=/dev/pts/N link=/tmp/aet-hil/servo_bus baud=…``,
-``flight_board udp=HOST:PORT to=HOST:PORT``, …), the control port (``control tcp=127.0.0.1:P``), then ``ready``;
-afterwards a ``status`` line about once a second and, at exit, ``exit {json}`` with its own CPU use
+``flight_board udp=HOST:PORT to=HOST:PORT``, …), the control port (``control unix=PATH [tcp=127.0.0.1:P]``), then
+``ready``; afterwards a ``status`` line about once a second and, at exit, ``exit {json}`` with its own CPU use
 (``resource.getrusage``: ``cpu_user_s``/``cpu_system_s`` since start; ``cpu_serving_s`` and ``cpu_fraction`` =
 serving CPU / wall time, from ``ready`` to the stop). SIGINT/SIGTERM or the end of ``--duration`` stop it
-cleanly (exit 0, symlinks removed). Fault commands: JSON lines on the control port, or typed on its terminal.
+cleanly (exit 0, symlinks removed). Fault commands: JSON lines on the control socket (``docs/operator.md``: the
+same rules as aet-run's operator interface), or typed on its terminal.
 Exit 2: the config is invalid; exit 1: an endpoint could not be served (another aet-hil holds its path: see
 :mod:`~aet_rt.hil.lock`) or an emulator failed. The flight board serves ``hil.serve.flight_board`` (the
 companion) and, if set, ``hil.serve.gcs`` (a ground station), routed as an autopilot routes its links.
@@ -27,7 +29,10 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from aet_rt.access import AccessError
+from aet_rt.access.ports import with_overrides
 from aet_rt.config import load_config
+from aet_rt.config.access import PortAccessConfig
 from aet_rt.config.errors import ConfigError
 from aet_rt.config.model import AetConfig
 from aet_rt.hil.control import ControlServer, TerminalControl
@@ -45,8 +50,14 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=None, help="world seed (default: the config's sim.seed, else hil.seed)")
     p.add_argument("--duration", type=_positive_s, default=None, metavar="S",
                    help="stop after S seconds (default: until SIGINT/SIGTERM)")
-    p.add_argument("--faults-port", type=_port, default=0, metavar="PORT",
-                   help="TCP port of the fault control on 127.0.0.1 (default: any free one, printed as 'control')")
+    p.add_argument("--control-socket", type=Path, default=None, metavar="PATH",
+                   help="the fault control's Unix socket (default: hil.control.socket, auto = "
+                        "$XDG_RUNTIME_DIR/aet-hil/control.sock; printed as 'control unix=PATH')")
+    p.add_argument("--control-port", type=_port, default=None, metavar="PORT",
+                   help="the fault control on tcp://127.0.0.1:PORT too (0: any free port); needs --token-file")
+    p.add_argument("--faults-port", type=_port, default=None, metavar="PORT", help=argparse.SUPPRESS)
+    p.add_argument("--token-file", type=Path, default=None, metavar="FILE",
+                   help="the TCP port's token: one line of >= 16 bytes in a file of mode 0600")
     p.add_argument("--bench", action="store_true", help="airframe held on a stand: only the arm moves (cheaper)")
     p.add_argument("--rt-priority", type=int, default=None, metavar="N",
                    help="SCHED_FIFO priority (below aet-run's 50, so the runtime still wins; default: none)")
@@ -103,6 +114,21 @@ def _echo_mismatch(cfg: AetConfig) -> str | None:
 
 def _say(text: str) -> None:
     print(text, flush=True)
+
+
+def _note(text: str) -> None:
+    print(f"aet-hil: {text}", file=sys.stderr, flush=True)
+
+
+def _control_access(cfg: AetConfig, args: argparse.Namespace) -> PortAccessConfig:
+    """``hil.control`` with the command line's overrides (ValueError: a combination that cannot be served)."""
+    assert cfg.hil is not None
+    port = args.control_port
+    if args.faults_port is not None:
+        print("aet-hil: --faults-port is deprecated: use --control-port (with --token-file)", file=sys.stderr)
+        port = args.faults_port if port is None else port
+    return with_overrides(cfg.hil.control, socket=args.control_socket, port=port, token_file=args.token_file,
+                          port_flag="--control-port")
 
 
 def _unix_time(clock: RealClock) -> Callable[[], float]:
@@ -192,7 +218,7 @@ async def _serve(cfg: AetConfig, args: argparse.Namespace) -> int:
     terminal: TerminalControl | None = None
     try:
         controller.apply_config(cfg.hil.faults)
-        control = await ControlServer(controller, port=args.faults_port).open()
+        control = await ControlServer(controller, args.control, clock, _note).open()
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGINT, signal.SIGTERM):
@@ -202,11 +228,13 @@ async def _serve(cfg: AetConfig, args: argparse.Namespace) -> int:
             print(f"aet-hil: {note}", file=sys.stderr)
         for endpoint in rig.endpoints:
             _say(endpoint.line())
-        host, port = control.address
-        _say(f"control tcp={host}:{port}")
+        _say("control " + " ".join(control.endpoints()))
         if sys.stdin is not None and sys.stdin.isatty():
-            terminal = TerminalControl(controller, sys.stdin.fileno(), _say).open()
-            _say("control tty: type JSON commands, e.g. {\"fault\": \"imu_unplug\", \"disk\": 2}")
+            try:
+                terminal = TerminalControl(controller, sys.stdin.fileno(), _say).open()
+                _say("control tty: type JSON commands, e.g. {\"fault\": \"imu_unplug\", \"disk\": 2}")
+            except AccessError as exc:
+                _note(str(exc))
         _say("ready")
         start, cpu_at_ready = clock.now(), _cpu_s()
         failure = await _wait(stop, rig, args, Status(rig))
@@ -233,6 +261,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if cfg.hil is None or cfg.devices is None:
         print(f"aet-hil: {args.config}: needs devices: and hil: sections", file=sys.stderr)
         return 2
+    try:
+        args.control = _control_access(cfg, args)
+    except ValueError as exc:
+        print(f"aet-hil: {exc}", file=sys.stderr)
+        return 2
     warning = _echo_mismatch(cfg)
     if warning:
         print(f"aet-hil: warning: {warning}", file=sys.stderr)
@@ -244,7 +277,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return asyncio.run(_serve(cfg, args))
     except KeyboardInterrupt:  # before the signal handlers were installed: the rig was stopped on the way out
         return 0
-    except (TransportError, OSError, ValueError) as exc:
+    except (TransportError, OSError, ValueError, AccessError) as exc:
         print(f"aet-hil: cannot serve: {exc}", file=sys.stderr)
         return 1
 

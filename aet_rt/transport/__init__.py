@@ -31,6 +31,7 @@ if TYPE_CHECKING:
     from aet_rt.transport.net import TcpLink, TcpListener, UdpLink
     from aet_rt.transport.pty import PtyLink, PtyMaster, PtyPair
     from aet_rt.transport.serial_link import LatencyReport, SerialLink, set_ftdi_latency_timer, tune_low_latency
+    from aet_rt.transport.unix import PeerCredentials, UnixLink, UnixListener
 
 # The backends are imported when one of their names is first used (as make_link does through BACKENDS): a
 # runtime on memory or network links never loads pyserial.
@@ -40,6 +41,7 @@ _BACKEND_NAMES = {
     "aet_rt.transport.net": ("TcpLink", "TcpListener", "UdpLink"),
     "aet_rt.transport.pty": ("PtyLink", "PtyMaster", "PtyPair"),
     "aet_rt.transport.serial_link": ("LatencyReport", "SerialLink", "set_ftdi_latency_timer", "tune_low_latency"),
+    "aet_rt.transport.unix": ("PeerCredentials", "UnixLink", "UnixListener"),
 }
 _MODULE_OF = {name: module for module, names in _BACKEND_NAMES.items() for name in names}
 
@@ -72,6 +74,7 @@ __all__ = [
     "MemoryEndpoint",
     "MemoryLink",
     "OpenFailed",
+    "PeerCredentials",
     "PtyLink",
     "PtyMaster",
     "PtyPair",
@@ -81,6 +84,8 @@ __all__ = [
     "TcpListener",
     "TransportError",
     "UdpLink",
+    "UnixLink",
+    "UnixListener",
     "abort_all",
     "drop_all",
     "flip_bit",

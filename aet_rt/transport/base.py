@@ -31,6 +31,7 @@ class LinkKind(enum.Enum):
     PTY = "pty"
     UDP = "udp"
     TCP = "tcp"
+    UNIX = "unix"
     MEMORY = "memory"
 
 

@@ -175,13 +175,17 @@ class LinkBase:
 class StreamProtocol(asyncio.Protocol):
     """Bridges an asyncio stream transport to a :class:`LinkBase` (data in, loss, flow control)."""
 
-    def __init__(self, link: LinkBase) -> None:
+    def __init__(self, link: LinkBase, *, half_close: bool = False) -> None:
         self._link = link
+        self._half_close = half_close  # a peer's EOF ends reading only: replies still go out (socat, nc -N)
 
     def data_received(self, data: bytes) -> None:
         self._link._rx.feed(data)
 
     def eof_received(self) -> bool:
+        if self._half_close:
+            self._link._rx.close("peer finished sending")
+            return True  # keep the transport open for writing; it is lost when the peer closes for good
         self._link._lost("peer closed")
         return False
 

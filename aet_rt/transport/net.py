@@ -54,6 +54,11 @@ class TcpLink(LinkBase):
         assert self._transport is not None
         self._transport.write(data)
 
+    def write_eof(self) -> None:
+        """End our direction after what is written (a half-close); the peer's bytes can still be read."""
+        if self._transport is not None and self._transport.can_write_eof():
+            self._transport.write_eof()
+
     async def _close_impl(self) -> None:
         if self._transport is not None:
             self._transport.close()
@@ -69,9 +74,10 @@ class TcpLink(LinkBase):
 class TcpListener:
     """A small TCP server: ``await accept()`` yields each incoming connection as an open :class:`TcpLink`."""
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 0) -> None:
+    def __init__(self, host: str = "127.0.0.1", port: int = 0, *, half_close: bool = False) -> None:
         self._host = host
         self._port = port
+        self._half_close = half_close  # accepted links keep writing after the client's EOF (request/reply servers)
         self._server: asyncio.Server | None = None
         self._pending: asyncio.Queue[TcpLink] | None = None
         self.name = f"tcp-listen:{_hostport(host, port)}"
@@ -126,7 +132,7 @@ class TcpListener:
 
 class _AcceptProtocol(StreamProtocol):
     def __init__(self, link: TcpLink, listener: TcpListener) -> None:
-        super().__init__(link)
+        super().__init__(link, half_close=listener._half_close)
         self._tcp = link
         self._listener = listener
 

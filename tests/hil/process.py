@@ -13,10 +13,12 @@ from __future__ import annotations
 import json
 import os
 import select
+import shutil
 import signal
 import socket
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +44,10 @@ class HilProcess:
     def __init__(
         self, config: Path, *args: str, wait_s: float = 30.0, cwd: Path | None = None, stdin: int | None = None
     ) -> None:
+        self._socket_dir: str | None = None
+        if "--control-socket" not in args:  # one per process: several may run at once
+            self._socket_dir = tempfile.mkdtemp(prefix="aet-hil-")  # 0700, and short (a socket path is < 108 bytes)
+            args = (*args, "--control-socket", os.path.join(self._socket_dir, "control.sock"))
         self.argv = [sys.executable, "-m", "aet_rt.hil.main", "--config", str(config), *args]
         self.wait_s = wait_s
         self.cwd = cwd
@@ -53,8 +59,6 @@ class HilProcess:
         self.stderr = ""
         self._proc: subprocess.Popen[bytes] | None = None
         self._out = b""
-        self._control: socket.socket | None = None
-        self._control_rx = b""
 
     # -- life cycle -----------------------------------------------------------------------------------------------
     def __enter__(self) -> HilProcess:
@@ -93,9 +97,6 @@ class HilProcess:
         return self.returncode
 
     def _finish(self, kill: bool = False) -> str:
-        if self._control is not None:
-            self._control.close()
-            self._control = None
         proc = self._proc
         if proc is None:
             return self.stderr
@@ -112,6 +113,9 @@ class HilProcess:
             self._keep(line)
         self._out = b""
         self._proc = None
+        if self._socket_dir is not None:
+            shutil.rmtree(self._socket_dir, ignore_errors=True)
+            self._socket_dir = None
         return self.stderr
 
     # -- output -----------------------------------------------------------------------------------------------------
@@ -163,18 +167,28 @@ class HilProcess:
             self._keep(line.decode(errors="replace"))
 
     # -- control port -----------------------------------------------------------------------------------------------
+    def control_socket(self) -> socket.socket:
+        """A new connection to the control port's Unix socket (the caller closes it)."""
+        sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        sock.settimeout(self.wait_s)
+        try:
+            sock.connect(self.endpoints["control"]["unix"])
+        except BaseException:
+            sock.close()
+            raise
+        return sock
+
     def command(self, cmd: object) -> dict[str, Any]:
-        """Send one command (an object, or a raw str line) to the control port; its reply."""
-        if self._control is None:
-            host, port = self.endpoints["control"]["tcp"].rsplit(":", 1)
-            self._control = socket.create_connection((host, int(port)), timeout=self.wait_s)
+        """Send one command (an object, or a raw str line) on a connection of its own (a line that is not a command
+        ends its connection; an idle one is closed): its reply."""
         line = cmd if isinstance(cmd, str) else json.dumps(cmd)
-        self._control.sendall(line.encode() + b"\n")
-        while b"\n" not in self._control_rx:
-            chunk = self._control.recv(65536)
-            if not chunk:
-                raise RuntimeError("control port closed")
-            self._control_rx += chunk
-        reply, self._control_rx = self._control_rx.split(b"\n", 1)
-        out: dict[str, Any] = json.loads(reply)
+        with self.control_socket() as sock:
+            sock.sendall(line.encode() + b"\n")
+            received = b""
+            while b"\n" not in received:
+                chunk = sock.recv(65536)
+                if not chunk:
+                    raise RuntimeError("control port closed")
+                received += chunk
+        out: dict[str, Any] = json.loads(received.split(b"\n", 1)[0])
         return out

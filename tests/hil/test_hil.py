@@ -14,6 +14,7 @@ import math
 import os
 import signal
 import socket
+import stat
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -425,13 +426,62 @@ def test_bad_commands_are_refused_and_change_nothing(hil: HilProcess, command: A
     }
 
 
+def _until_closed(sock: socket.socket) -> bytes:
+    received = b""
+    while chunk := sock.recv(65536):
+        received += chunk
+    return received
+
+
 def test_a_client_sending_no_newline_cannot_grow_the_server(hil: HilProcess) -> None:
-    host, port = hil.endpoints["control"]["tcp"].rsplit(":", 1)
-    with socket.create_connection((host, int(port)), timeout=WAIT_S) as s:
+    with hil.control_socket() as s:
         s.sendall(b"x" * 10000)
-        reply = s.recv(4096)
+        reply = _until_closed(s)
     assert b"line too long" in reply
     assert hil.command({"fault": "status"})["ok"]  # the server lives on
+
+
+def test_a_line_that_is_not_a_command_closes_the_connection(hil: HilProcess) -> None:
+    """An HTTP request whose body is a fault command: the request line is refused and the body never runs."""
+    body = b'{"fault": "imu_unplug", "disk": 1}\n'
+    request = b"POST / HTTP/1.1\r\nHost: x\r\nContent-Length: %d\r\n\r\n%s" % (len(body), body)
+    with hil.control_socket() as s:
+        s.sendall(request)
+        replies = _until_closed(s).splitlines()
+    assert len(replies) == 1 and json.loads(replies[0])["ok"] is False
+    assert not hil.command({"fault": "status"})["imus"]["1"]["unplugged"]
+
+
+def test_the_control_socket_is_private(hil: HilProcess) -> None:
+    path = Path(hil.endpoints["control"]["unix"])
+    assert stat.S_IMODE(path.stat().st_mode) == 0o600 and stat.S_IMODE(path.parent.stat().st_mode) == 0o700
+    assert "tcp" not in hil.endpoints["control"]  # no TCP port unless asked for, with a token
+
+
+def test_the_tcp_control_port_needs_the_token(tmp_path: Path) -> None:
+    token = tmp_path / "token"
+    token.write_text("0123456789abcdef0123456789abcdef\n")
+    token.chmod(0o600)
+    config = hil_config(tmp_path, free_port(), free_port())
+    with HilProcess(config, "--duration", "120", "--status-interval", "0", "--control-port", "0",
+                    "--token-file", str(token), wait_s=WAIT_S, cwd=ROOT) as proc:  # fmt: skip
+        host, port = proc.endpoints["control"]["tcp"].rsplit(":", 1)
+        answers = []
+        for first in (b'{"fault": "imu_unplug", "disk": 1}\n', b'{"auth": "not the token at all"}\n',
+                      b'{"auth": "0123456789abcdef0123456789abcdef"}\n{"fault": "status"}\n'):
+            with socket.create_connection((host, int(port)), timeout=WAIT_S) as s:
+                s.sendall(first)
+                s.shutdown(socket.SHUT_WR)  # the server's idle timeout is not what ends these
+                answers.append([json.loads(r) for r in _until_closed(s).splitlines()])
+        assert not proc.command({"fault": "status"})["imus"]["1"]["unplugged"]
+    assert [a[0]["ok"] for a in answers] == [False, False, True]
+    assert answers[0][0]["error"] == answers[1][0]["error"] == "authentication failed"
+    assert answers[2][1]["ok"] and "servos" in answers[2][1]
+    token.chmod(0o644)
+    refused = HilProcess(config, "--duration", "60", "--control-port", "0", "--token-file", str(token),
+                         wait_s=WAIT_S, cwd=ROOT)  # fmt: skip
+    with pytest.raises(RuntimeError, match="readable by group or others"), refused:
+        pass
 
 
 # -- shutdown (last: it stops the module's process) -------------------------------------------------------------
