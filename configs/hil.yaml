@@ -5,8 +5,10 @@ extends: vehicle.yaml
 devices:
   arm_sections: 3
   servo_bus:
-    link: pty:/tmp/aet-hil/servo_bus     # aet-hil symlinks its pty here; no echo (add ?half_duplex=1 to both
-                                         # this link and hil.serve.servo_bus for a looping-back one-wire bus)
+    link: pty:{hil_dir}/servo_bus        # aet-hil symlinks its pty here ({hil_dir}: its private directory,
+                                         # $XDG_RUNTIME_DIR/aet-hil or /tmp/aet-hil-UID, mode 0700); no echo
+                                         # (add ?half_duplex=1 to both this link and hil.serve.servo_bus for a
+                                         # looping-back one-wire bus)
     baud: 1000000                        # nominal: the emulator paces replies at this wire rate
     servos:
       - {id: 1, name: s1_r, section: 1, axis: r}
@@ -18,9 +20,9 @@ devices:
     turnaround_us: 50                    # a pty and two processes: slower turnaround than a real bus
     reply_timeout_margin_us: 50000       # aet-hil answers through its event loop: ms, not µs, on a busy machine
   imus:
-    - {disk: 1, link: "pty:/tmp/aet-hil/imu1", baud: 230400, output_rate_hz: 200}
-    - {disk: 2, link: "pty:/tmp/aet-hil/imu2", baud: 230400, output_rate_hz: 200}
-    - {disk: 3, link: "pty:/tmp/aet-hil/imu3", baud: 230400, output_rate_hz: 200}
+    - {disk: 1, link: "pty:{hil_dir}/imu1", baud: 230400, output_rate_hz: 200}
+    - {disk: 2, link: "pty:{hil_dir}/imu2", baud: 230400, output_rate_hz: 200}
+    - {disk: 3, link: "pty:{hil_dir}/imu3", baud: 230400, output_rate_hz: 200}
   flight_board:
     link: udp:127.0.0.1:14540            # the runtime listens; the emulated autopilot's TELEM1 sends here (PX4's
                                          # onboard port; 14550 is the ground station's, hil.serve.gcs)
@@ -37,11 +39,11 @@ hil:
   seed: 7
   physics_hz: 1000           # airframe (motor lag 20 ms, flight board rate loop 500 Hz); the arm at 500 Hz
   serve:
-    servo_bus: pty:/tmp/aet-hil/servo_bus
+    servo_bus: pty:{hil_dir}/servo_bus
     imus:
-      1: pty:/tmp/aet-hil/imu1
-      2: pty:/tmp/aet-hil/imu2
-      3: pty:/tmp/aet-hil/imu3
+      1: pty:{hil_dir}/imu1
+      2: pty:{hil_dir}/imu2
+      3: pty:{hil_dir}/imu3
     flight_board: udpout:127.0.0.1:14540   # TELEM1: the companion (aet-run)
     gcs: udpout:127.0.0.1:14550            # TELEM2: a ground station (QGC, mavutil udpin:127.0.0.1:14550); null: off
     odometry: udpout:127.0.0.1:14560

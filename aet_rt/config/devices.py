@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Annotated, Literal, Self
 from pydantic import AfterValidator, Field, field_validator, model_validator
 
 from aet_rt.config.base import ConfigModel
-from aet_rt.config.links import LinkKind, LinkSpec, check_link_baud, parse_link, transport_spec
+from aet_rt.config.links import LinkKind, LinkSpec, check_link_baud, expand_hil_dir, parse_link, transport_spec
 from aet_rt.config.wire import WIT_BAUDS, WIT_OUTPUT_RATES_HZ
 from protocols.sts.table import BAUD_RATES
 from protocols.witmotion.commands import OUTPUT_RATE_HZ
@@ -25,6 +25,7 @@ STEPS_PER_REV = 4096
 
 
 def _link(spec: str) -> str:
+    spec = expand_hil_dir(spec)
     parse_link(spec)
     return spec
 

@@ -8,7 +8,11 @@ into the string the transport opens. Only the syntax is checked here; opening th
 from __future__ import annotations
 
 import enum
+import os
+import tempfile
 from dataclasses import dataclass
+
+HIL_DIR = "{hil_dir}"  # in a pty: path, the HIL rig's private directory (default_hil_dir)
 
 
 class LinkKind(enum.StrEnum):
@@ -36,6 +40,21 @@ class LinkSpec:
     def endpoint(self) -> tuple[LinkKind, str, int | None]:
         """What identifies the link, without baud or options (for sharing / matching checks)."""
         return self.kind, self.target, self.port
+
+
+def default_hil_dir() -> str:
+    """Where ``{hil_dir}`` points: ``$XDG_RUNTIME_DIR/aet-hil`` (the login session's own directory), else
+    ``aet-hil-UID`` in the system's temporary directory. aet-hil makes it 0700 and refuses one not ours alone
+    (:func:`aet_rt.transport.paths.ensure_private_dir`); aet-run and aet-hil of one user agree on it."""
+    runtime = os.environ.get("XDG_RUNTIME_DIR", "")
+    if runtime.startswith("/"):
+        return os.path.join(runtime, "aet-hil")
+    return os.path.join(tempfile.gettempdir(), f"aet-hil-{os.getuid()}")
+
+
+def expand_hil_dir(spec: str) -> str:
+    """The link string with ``{hil_dir}`` replaced by :func:`default_hil_dir`."""
+    return spec.replace(HIL_DIR, default_hil_dir()) if HIL_DIR in spec else spec
 
 
 def _kinds() -> str:

@@ -1,8 +1,10 @@
-"""One ``aet-hil`` per served path: a lock file beside each symlink (``/tmp/aet-hil/.servo_bus.lock``).
+"""One ``aet-hil`` per served path: a lock file beside each symlink (``{hil_dir}/.servo_bus.lock``).
 
-The lock is an ``flock`` on that file, which also holds the owner's pid for the messages. The kernel releases the
-lock when its process dies, however it dies, so a file left by a killed run is taken over (said so), and a
-second run on the same paths refuses to start instead of silently taking the symlinks over.
+The directory must be ours alone (:func:`~aet_rt.transport.paths.ensure_private_dir`), and the lock file is
+opened without following a symlink: a planted ``.servo_bus.lock`` pointing elsewhere would otherwise have its
+target truncated. The lock is an ``flock`` on that file, which also holds the owner's pid for the messages. The
+kernel releases the lock when its process dies, however it dies, so a file left by a killed run is taken over
+(said so), and a second run on the same paths refuses to start instead of silently taking the symlinks over.
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ import fcntl
 import os
 from dataclasses import dataclass
 from pathlib import Path
+
+from aet_rt.transport.paths import ensure_private_dir, open_private_file
 
 
 class PathBusy(ValueError):
@@ -50,9 +54,9 @@ def _pid_in(fd: int) -> int | None:
 def lock_path(path: Path) -> PathLock:
     """Lock ``path`` for this process; :class:`PathBusy` naming the owner's pid if another aet-hil holds it."""
     lock_file = lock_file_of(path)
-    lock_file.parent.mkdir(parents=True, exist_ok=True)
+    ensure_private_dir(lock_file.parent)
     while True:
-        fd = os.open(lock_file, os.O_RDWR | os.O_CREAT, 0o644)
+        fd = open_private_file(lock_file, os.O_RDWR | os.O_CREAT)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -76,7 +80,7 @@ def lock_path(path: Path) -> PathLock:
 
 def _same_file(fd: int, path: Path) -> bool:
     try:
-        st = os.stat(path)
+        st = os.lstat(path)
     except FileNotFoundError:
         return False
     own = os.fstat(fd)

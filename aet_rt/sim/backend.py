@@ -29,6 +29,7 @@ from aet_rt.sim.servo_bus.servo import ServoEmulator, eeprom_path, power_on_over
 from aet_rt.sim.world import World, run_world
 from aet_rt.transport.base import ByteStream
 from aet_rt.transport.memory import MemoryLink
+from aet_rt.transport.paths import ensure_private_dir
 from aet_rt.transport.pty import PtyPair
 from protocols.witmotion.commands import BaudRate
 
@@ -257,8 +258,8 @@ def pty_target(link: str, what: str) -> Path:
 
 
 def serve_symlink(path: Path, target: str) -> None:
-    """Point ``path`` at a served pty, replacing an old symlink but never a real file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
+    """Point ``path`` at a served pty, replacing an old symlink but never a real file, in a private directory."""
+    ensure_private_dir(path.parent)
     if path.is_symlink() or path.exists():
         if not path.is_symlink():
             raise ValueError(f"{path} exists and is not a symlink: refusing to replace it")

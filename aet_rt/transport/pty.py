@@ -110,10 +110,12 @@ class PtyMaster(LinkBase):
 
 
 class PtyLink(SerialLink):
-    """A client on an existing pty path (``pty:PATH@BAUD``): a :class:`SerialLink` without adapter tuning."""
+    """A client on an existing pty path (``pty:PATH@BAUD``): a :class:`SerialLink` without adapter tuning, that
+    opens only a pty of ours (:func:`~aet_rt.transport.paths.check_device_path`)."""
 
     def __init__(self, path: str, baud: int = 115200, *, half_duplex: bool = False) -> None:
-        super().__init__(path, baud, half_duplex=half_duplex, low_latency=False, name=f"pty:{path}@{baud}")
+        super().__init__(path, baud, half_duplex=half_duplex, low_latency=False, name=f"pty:{path}@{baud}",
+                         require_pty=True)
 
 
 class PtyPair:

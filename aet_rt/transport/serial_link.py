@@ -25,6 +25,7 @@ import serial_asyncio
 from aet_rt.transport.base import LinkInfo, LinkKind
 from aet_rt.transport.errors import OpenFailed
 from aet_rt.transport.link import LinkBase, StreamProtocol, describe_os_error
+from aet_rt.transport.paths import UnsafeDevicePath, check_device_path, check_opened_device
 from aet_rt.transport.serial_fd import FdSerialIo
 from aet_rt.transport.spec import LinkSpec
 
@@ -55,12 +56,14 @@ class SerialLink(LinkBase):
         low_latency: bool = True,
         name: str | None = None,
         sysfs: Path = SYSFS,
+        require_pty: bool = False,
     ) -> None:
         kind = LinkKind.PTY if _is_pty_path(port) else LinkKind.SERIAL
         super().__init__(LinkInfo(name or f"{kind.value}:{port}@{baud}", kind, baud=baud, half_duplex=half_duplex))
         self._port = port
         self._low_latency = low_latency
         self._sysfs = sysfs
+        self._require_pty = require_pty
         self._transport: asyncio.Transport | None = None
         self._io: FdSerialIo | None = None
         self.latency = LatencyReport()
@@ -82,6 +85,9 @@ class SerialLink(LinkBase):
             log.info("%s: low latency: %s", self.name, self.latency)
 
     def _open_fd_io(self) -> Any:
+        # A planted symlink must not hand us another process's pty (a fake servo) or a file: checked before the
+        # open, and the opened descriptor checked to be that same device.
+        expected = check_device_path(self._port, pty=self._require_pty)
         try:
             port = serial.Serial(
                 self._port,
@@ -95,6 +101,11 @@ class SerialLink(LinkBase):
             )
         except (serial.SerialException, OSError, ValueError) as exc:
             raise OpenFailed(self._port, *describe_os_error(exc)) from exc
+        try:
+            check_opened_device(self._port, port.fileno(), expected)
+        except UnsafeDevicePath:
+            port.close()
+            raise
         self._io = FdSerialIo(
             port,
             asyncio.get_running_loop(),

@@ -9,7 +9,7 @@ import pytest
 from aet_rt.config import AetConfig, ConfigError, load_config
 from aet_rt.config.budget import budget_report
 from aet_rt.config.devices import ImuContent, ServoMode
-from aet_rt.config.links import LinkKind, parse_link
+from aet_rt.config.links import LinkKind, default_hil_dir, parse_link
 
 from .helpers import CONFIGS, EXAMPLES, SERVOS, SIM, line_of, write
 
@@ -229,7 +229,7 @@ def test_hil_endpoint_mismatch(tmp_path: Path) -> None:
         tmp_path, "c.yaml", "hil:\n  serve:\n    servo_bus: pty:/tmp/elsewhere\n", extends=CONFIGS / "hil.yaml"
     )
     msg = _only(_refused(path), "hil.serve.servo_bus")
-    assert "/tmp/elsewhere" in msg and "/tmp/aet-hil/servo_bus" in msg
+    assert "/tmp/elsewhere" in msg and f"{default_hil_dir()}/servo_bus" in msg
 
 
 def test_signing_needs_one_key(tmp_path: Path) -> None:
