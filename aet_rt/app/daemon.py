@@ -14,6 +14,7 @@ from collections.abc import Awaitable, Callable, Coroutine
 from dataclasses import dataclass, field
 from typing import Any, TextIO
 
+from aet_rt.app.logwriter import LogWriter
 from aet_rt.app.loops import VehicleLoops
 from aet_rt.app.safety import FreezeWatch, failsafe_thresholds, geofence, health_inputs, supervisor_settings
 from aet_rt.app.status import SLOW_SIM_NOTE, PaceMeter, status_line
@@ -28,7 +29,7 @@ from aet_rt.devices.flight_telemetry import LandedState
 from aet_rt.devices.imu_array import ImuArray
 from aet_rt.devices.servo_bus import ServoBus
 from aet_rt.devices.servo_model import ReelGeometry
-from aet_rt.runtime import Clock, Scheduler, SchedulerEvent, TaskContext, TicksSkipped, VirtualClock
+from aet_rt.runtime import Clock, RealClock, Scheduler, SchedulerEvent, TaskContext, TicksSkipped, VirtualClock
 from aet_rt.state import DeviceState, Fields, StateStore
 from aet_rt.transport import ByteStream, open_link
 
@@ -39,24 +40,61 @@ MONITOR_STALL_S = 0.5  # the failsafe monitor (the publish task, 31.25 Hz) misse
 STALL_LOG_S = 0.02  # a master tick this late means the loop was frozen, not merely busy
 
 
+_LEVELS = {"DEBUG": 10, "INFO": 20, "WARNING": 30, "ERROR": 40}
+
+
 @dataclass
 class EventLog:
-    """Every transition, refusal and scheduler fault, one line each, on the daemon's clock."""
+    """Every transition, refusal and scheduler fault, one line each, on the daemon's clock.
+
+    Lines below ``level`` are not logged. The rest go through a :class:`LogWriter` (off the loop: a write never
+    blocks and never raises); a line the full queue refuses is dropped and counted, and the next line that fits
+    is preceded by ``N log lines dropped``. :meth:`flush` writes everything queued.
+    """
 
     out: TextIO
     clock: Clock
     lines: int = 0
     origin: float = field(default=math.nan)
+    level: str = "INFO"
+    writer: LogWriter | None = None
+    dropped: int = 0  # lines refused by a full queue or a failed log, in all
+    _unreported: int = 0  # dropped since the last "dropped" line
 
-    def write(self, text: str) -> None:
+    def __post_init__(self) -> None:
+        if self.writer is None:
+            self.writer = LogWriter(self.out, now=RealClock.now)
+
+    def write(self, text: str, level: str = "INFO") -> None:
+        if _LEVELS[level] < _LEVELS[self.level]:
+            return
         now = self.clock.now()
         if math.isnan(self.origin):
             self.origin = now  # times are seconds since the daemon started
-        self.out.write(f"[{now - self.origin:9.3f}s] {text}\n")
         self.lines += 1
+        stamp = f"[{now - self.origin:9.3f}s] "
+        if self._unreported and self._offer(f"{stamp}{self._unreported} log lines dropped\n"):
+            self._unreported = 0
+        if self._unreported or not self._offer(f"{stamp}{text}\n"):
+            self._unreported += 1
+            self.dropped += 1
+
+    def _offer(self, line: str) -> bool:
+        assert self.writer is not None
+        return self.writer.offer(line)
 
     def flush(self) -> None:
-        self.out.flush()
+        """Write every queued line (the dropped-lines note included) and stop the writer until the next line."""
+        assert self.writer is not None
+        stamp = f"[{self.clock.now() - self.origin:9.3f}s] "
+        if self._unreported and self._offer(f"{stamp}{self._unreported} log lines dropped\n"):
+            self._unreported = 0
+        self.writer.drain()
+
+    @property
+    def failure(self) -> str | None:
+        """Why the log stopped (a write error), or None."""
+        return None if self.writer is None else self.writer.failure
 
 
 @dataclass
@@ -84,7 +122,10 @@ class Daemon:
         if cfg.devices is None:
             raise ValueError("the configuration has no devices section: nothing to run (is it a vehicle-only file?)")
         self.cfg, self.clock = cfg, clock
-        self.log = EventLog(out, clock, origin=clock.now())
+        logging = cfg.logging
+        writer = LogWriter(out, now=RealClock.now, queue_lines=logging.queue_lines,
+                           fsync_period_s=logging.fsync_period_s)
+        self.log = EventLog(out, clock, origin=clock.now(), level=logging.level.value, writer=writer)
         self.store = StateStore(len(cfg.devices.servo_bus.servos), len(cfg.devices.imus))
         self.modes = ModeMachine()
         self.failsafes = FailsafeMonitor(failsafe_thresholds(cfg))
@@ -120,16 +161,17 @@ class Daemon:
         out = self.modes.handle(event)
         if isinstance(out, Transition):
             self.log.write(f"mode {out.vehicle_from.value}/{out.arm_from.value} → {out.vehicle_to.value}/"
-                           f"{out.arm_to.value} on {out.event.value}: {out.reason}")
+                           f"{out.arm_to.value} on {out.event.value}: {out.reason}",
+                           "WARNING" if event.source == "failsafe" else "INFO")
             self.supervisor.enter(out)
         if event.kind is EventKind.TASK_FAILED and self._halt is None and self.devices.servo_bus is not None:
             # the arm's loop is gone: nothing would send the servos another speed, so stop them now, for good
             self._halt = asyncio.ensure_future(self._halt_servos(event.reason))
         elif isinstance(out, Refusal):
-            self.log.write(f"refused {out.event.value}: {out.reason}")
+            self.log.write(f"refused {out.event.value}: {out.reason}", "WARNING")
         elif event.source == "failsafe":
             self.log.write(f"failsafe {event.kind.value}: {event.reason} (no mode change in "
-                           f"{self.modes.vehicle.value}/{self.modes.arm.value})")
+                           f"{self.modes.vehicle.value}/{self.modes.arm.value})", "WARNING")
         return out
 
     # --- lifecycle --------------------------------------------------------------------------------------------
@@ -181,7 +223,7 @@ class Daemon:
         except asyncio.CancelledError:
             raise
         except Exception as exc:  # drivers keep faults as data; this is a bug, reported, the rest keep running
-            self.log.write(f"driver {name} stopped by an error: {type(exc).__name__}: {exc}")
+            self.log.write(f"driver {name} stopped by an error: {type(exc).__name__}: {exc}", "ERROR")
 
     async def _wait_ready(self) -> None:
         """Log each device as it becomes ready; after the timeout, the ones that did not (they stay degraded)."""
@@ -218,7 +260,7 @@ class Daemon:
                 stopped = await asyncio.wait_for(d.servo_bus.safe_stop(), 1.0)
                 self.log.write(f"servos: speeds zeroed ({'confirmed' if stopped else 'NOT confirmed'})")
             except (TimeoutError, Exception) as exc:
-                self.log.write(f"servos: safe stop failed: {type(exc).__name__}: {exc}")
+                self.log.write(f"servos: safe stop failed: {type(exc).__name__}: {exc}", "ERROR")
         for task in d.tasks:
             task.cancel()
         await asyncio.gather(*d.tasks, return_exceptions=True)
@@ -293,7 +335,7 @@ class Daemon:
             try:
                 self._monitor(now)
             except Exception as exc:  # a bug in the monitor itself: the landing above stands, keep watching
-                self.log.write(f"watchdog: failsafe evaluation failed: {type(exc).__name__}: {exc}")
+                self.log.write(f"watchdog: failsafe evaluation failed: {type(exc).__name__}: {exc}", "ERROR")
             finally:
                 self._monitor_ran_at = -math.inf  # stays stalled until the publish task runs again
 
@@ -332,7 +374,7 @@ class Daemon:
         # Timing faults are counted in the status line; log the first few of each second, not a flood. A stall
         # (the loop frozen ≥ 20 ms: a blocking call, or the guest descheduled) is rare and always worth a line.
         if isinstance(event, TicksSkipped) and event.lateness_s >= STALL_LOG_S:
-            self.log.write(f"scheduler: {event}")
+            self.log.write(f"scheduler: {event}", "WARNING")
             return
         second = math.floor(self.clock.now())
         if second != self._event_second:
@@ -341,7 +383,7 @@ class Daemon:
             self._event_second, self._events_in_second, self._events_suppressed = second, 0, 0
         if self._events_in_second < 5:
             self._events_in_second += 1
-            self.log.write(f"scheduler: {event}")
+            self.log.write(f"scheduler: {event}", "WARNING")
         else:
             self._events_suppressed += 1
 

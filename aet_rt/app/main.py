@@ -85,7 +85,8 @@ def _parser() -> argparse.ArgumentParser:
                         "asyncio's own, or auto = uvloop when installed (default). The simulated vehicle always runs "
                         "on asyncio's loop on virtual time")
     p.add_argument("--log", type=Path, default=None, metavar="FILE",
-                   help="write the event/status log to FILE (replaced) instead of stdout")
+                   help="write the event/status log to FILE (replaced; a symlink is refused unless "
+                        "logging.follow_symlinks) instead of logging.file, else stdout")
     return p
 
 
@@ -132,10 +133,11 @@ def _main(argv: list[str] | None) -> int:
     # The simulated vehicle always runs on virtual time (deterministic, never misses a tick); "real time" paces
     # that virtual time by the wall clock. Real devices (hil.yaml, the vehicle) run on the real clock.
     paced = cfg.sim is not None and (args.real_time or (cfg.sim.real_time and not args.virtual))
+    log_path, source = (args.log, "--log") if args.log else (cfg.logging.file, "logging.file")
     try:
-        out: TextIO = open(args.log, "w", encoding="utf-8") if args.log else sys.stdout  # noqa: SIM115
+        out = _open_log(log_path, cfg.logging.follow_symlinks)
     except OSError as exc:
-        print(f"aet-run: --log {args.log}: {exc.strerror or exc}", file=sys.stderr)
+        print(f"aet-run: {source} {log_path}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     try:
         if cfg.sim is not None:
@@ -153,7 +155,8 @@ def _main(argv: list[str] | None) -> int:
     except KeyboardInterrupt:
         return 0
     except OpenFailed as exc:
-        hint = " (is aet-hil running with this config?)" if cfg.hil is not None else ""
+        unsafe = getattr(exc, "target", None) is not None  # UnsafeDevicePath: there, but not what it should be
+        hint = " (is aet-hil running with this config?)" if cfg.hil is not None and not unsafe else ""
         print(f"aet-run: cannot open a device link: {exc}{hint}", file=sys.stderr)
         return 1
     finally:
@@ -192,10 +195,41 @@ async def _run(
             "simulated vehicle, virtual clock, as fast as the CPU allows")
     daemon.log.write(f"aet-run: {args.config} ({mode})")
     _handle_signals(daemon, args.config)
+    unroute = _route_library_logs(daemon)
     try:
         return await daemon.run(args.duration)
     finally:  # the loop's handlers go with the loop: from here on a signal waits, and main drains it
         signal.pthread_sigmask(signal.SIG_BLOCK, HANDLED_SIGNALS)
+        unroute()
+
+
+def _open_log(path: Path | str | None, follow_symlinks: bool) -> TextIO:
+    """The log's output: the file (``--log``, else ``logging.file``; a symlink refused unless allowed) or stdout."""
+    if path is None:
+        return sys.stdout
+    from aet_rt.app.logwriter import open_log_file
+
+    return open_log_file(Path(path), follow_symlinks=follow_symlinks)
+
+
+def _route_library_logs(daemon: Daemon) -> Callable[[], None]:
+    """``aet_rt.*`` log records at or above ``logging.level`` into the event log; returns the undo."""
+    import logging
+
+    from aet_rt.app.logwriter import EventLogHandler
+
+    logger = logging.getLogger("aet_rt")
+    handler = EventLogHandler(daemon.log.write)
+    handler.setLevel(daemon.cfg.logging.level.value)
+    previous = logger.level
+    logger.addHandler(handler)
+    logger.setLevel(daemon.cfg.logging.level.value)
+
+    def undo() -> None:
+        logger.removeHandler(handler)
+        logger.setLevel(previous)
+
+    return undo
 
 
 def _handle_signals(daemon: Daemon, config: Path) -> None:

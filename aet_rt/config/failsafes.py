@@ -66,5 +66,9 @@ class LogLevel(enum.StrEnum):
 
 class LoggingConfig(ConfigModel):
     level: LogLevel = LogLevel.INFO
-    file: str | None = None
+    file: str | None = Field(default=None, description="the event/status log (aet-run --log overrides; none: stdout)")
     status_period_s: float = Field(default=1.0, ge=0.05, le=3600.0)
+    fsync_period_s: float | None = Field(default=0.1, ge=0.0, le=60.0,
+                                         description="fsync a log file at most this often; 0: every write; null: never")
+    queue_lines: int = Field(default=10000, ge=16, le=1_000_000, description="lines queued for the writer; more drop")
+    follow_symlinks: bool = Field(default=False, description="open a log file path that is a symlink")

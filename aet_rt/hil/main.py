@@ -3,14 +3,15 @@
     aet-hil --config configs/hil.yaml [--seed N] [--duration S] [--faults-port P] [--bench]
             [--rt-priority N] [--cpus LIST]
 
-Prints one line per served device (``servo_bus pty=/dev/pts/N link=/tmp/aet-hil/servo_bus baud=…``,
+Prints one line per served device (``servo_bus pty=/dev/pts/N link={hil_dir}/servo_bus baud=…``,
 ``flight_board udp=HOST:PORT to=HOST:PORT``, …), the control port (``control tcp=127.0.0.1:P``), then ``ready``;
 afterwards a ``status`` line about once a second and, at exit, ``exit {json}`` with its own CPU use
 (``resource.getrusage``: ``cpu_user_s``/``cpu_system_s`` since start; ``cpu_serving_s`` and ``cpu_fraction`` =
 serving CPU / wall time, from ``ready`` to the stop). SIGINT/SIGTERM or the end of ``--duration`` stop it
 cleanly (exit 0, symlinks removed). Fault commands: JSON lines on the control port, or typed on its terminal.
 Exit 2: the config is invalid; exit 1: an endpoint could not be served (another aet-hil holds its path: see
-:mod:`~aet_rt.hil.lock`) or an emulator failed. The flight board serves ``hil.serve.flight_board`` (the
+:mod:`~aet_rt.hil.lock`; its directory is not private: :func:`~aet_rt.transport.paths.ensure_private_dir`) or an
+emulator failed. The flight board serves ``hil.serve.flight_board`` (the
 companion) and, if set, ``hil.serve.gcs`` (a ground station), routed as an autopilot routes its links.
 """
 

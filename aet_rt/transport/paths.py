@@ -55,8 +55,8 @@ def _check_ancestors(path: Path) -> None:
 
 
 def ensure_private_dir(path: Path) -> Path:
-    """Create ``path`` (and missing directories above it) with mode 0700; refuse it (:class:`UnsafePath`) unless it is a real
-    directory owned by us with no group or other access. Returns ``path``."""
+    """Create ``path`` (and missing directories above it) with mode 0700; refuse it (:class:`UnsafePath`) unless
+    it is a real directory owned by us with no group or other access. Returns ``path``."""
     missing = [p for p in (path, *path.parents) if not os.path.lexists(p)]
     for directory in reversed(missing):  # the ones we make above it are private too
         with contextlib.suppress(FileExistsError):  # made meanwhile, by us or not: judged below as any other
