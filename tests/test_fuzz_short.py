@@ -10,7 +10,7 @@ import pytest
 FUZZ = Path(__file__).resolve().parents[1] / "tools" / "fuzz"
 sys.path.insert(0, str(FUZZ))
 
-from run import buffered_bytes, fuzz_target  # noqa: E402
+from run import artifacts_dir, buffered_bytes, fuzz_target  # noqa: E402
 from targets import all_targets  # noqa: E402
 
 INPUTS = 3_000
@@ -35,3 +35,13 @@ def test_buffer_probe_sees_a_held_partial_frame() -> None:
     before = buffered_bytes(parser)
     parser.feed(b"\xfd\x20\x00\x00\x01\x01\x01")
     assert buffered_bytes(parser) == before + 7
+
+
+def test_crash_artifacts_go_to_a_private_directory_never_a_fixed_shared_one(tmp_path: Path) -> None:
+    first, second = artifacts_dir(None), artifacts_dir(None)
+    try:
+        assert first != second and (first.stat().st_mode & 0o777) == 0o700
+    finally:
+        first.rmdir()
+        second.rmdir()
+    assert (artifacts_dir(tmp_path / "crashes").stat().st_mode & 0o777) == 0o700

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
 import re
+import stat
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -78,4 +82,31 @@ def write_calibration(path: str | Path, cal: ArmCalibration) -> None:
         text = p.read_text(encoding="utf-8") if p.exists() else "vehicle:\n  name: aet\n"
     except OSError as exc:
         raise CalibrationError(f"{p}: cannot read: {exc}") from None
-    p.write_text(replace_calibration(text, cal), encoding="utf-8")
+    try:
+        write_atomically(p, replace_calibration(text, cal))
+    except OSError as exc:
+        raise CalibrationError(f"{p}: cannot write: {exc} (the file is unchanged)") from None
+
+
+def write_atomically(path: Path, text: str) -> None:
+    """Replace ``path`` by ``text`` all at once: a temporary file beside it, fsynced, renamed over it, the
+    directory fsynced. A crash or a full disk leaves the old file or the new one, never a part; the mode of the old
+    file is kept, and a symlink at ``path`` is replaced, not written through."""
+    mode = stat.S_IMODE(os.lstat(path).st_mode) if path.exists() else 0o644
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as out:
+            out.write(text)
+            out.flush()
+            os.fchmod(out.fileno(), mode)
+            os.fsync(out.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    directory = os.open(path.parent, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
+    try:
+        os.fsync(directory)  # the rename itself survives a power loss
+    finally:
+        os.close(directory)

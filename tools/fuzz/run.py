@@ -38,6 +38,7 @@ from mutate import Mutator  # noqa: E402
 from targets import Target, all_targets  # noqa: E402
 
 from aet_rt.cli.decode import to_json  # noqa: E402
+from aet_rt.transport.paths import ensure_private_dir  # noqa: E402
 
 MAX_EXAMPLES = 5
 
@@ -225,8 +226,8 @@ def run_mutational(args: argparse.Namespace) -> list[dict[str, Any]]:
 def run_atheris(args: argparse.Namespace) -> list[dict[str, Any]]:
     """One libFuzzer process per target; its final stats are parsed from stderr."""
     results = []
-    artifacts = Path(tempfile.gettempdir(), "aet-fuzz-artifacts")
-    artifacts.mkdir(exist_ok=True)
+    artifacts = artifacts_dir(args.artifacts)
+    print(f"fuzz: crash artifacts go to {artifacts}", file=sys.stderr)
     for target in _select(args.only):
         with tempfile.TemporaryDirectory() as corpus:
             for i, seed in enumerate(target.seeds()[:200]):
@@ -245,6 +246,15 @@ def run_atheris(args: argparse.Namespace) -> list[dict[str, Any]]:
             "failures": [{"kind": "atheris", "error": _atheris_error(done.stdout + done.stderr)}] if failed else [],
         })
     return results
+
+
+def artifacts_dir(configured: Path | None) -> Path:
+    """Where libFuzzer writes crashing inputs: the configured directory (made 0700, refused unless ours alone),
+    else a fresh private one (``mkdtemp``). Never a fixed name in the shared temporary directory, where another
+    user could plant the directory or a symlink at a crash file's name."""
+    if configured is None:
+        return Path(tempfile.mkdtemp(prefix="aet-fuzz-artifacts-"))
+    return ensure_private_dir(configured)
 
 
 def _atheris_error(stderr: str) -> str:
@@ -286,6 +296,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--buffer-limit", type=int, default=16_384, help="bytes a parser may hold")
     parser.add_argument("--reset", type=int, default=5_000, help="inputs before a parser is flushed and renewed")
     parser.add_argument("--engine", choices=["mutational", "atheris"], default="mutational")
+    parser.add_argument("--artifacts", type=Path, default=None, metavar="DIR",
+                        help="atheris: directory for crashing inputs (default: a new private temporary directory)")
     parser.add_argument("--atheris-target", help=argparse.SUPPRESS)
     args, rest = parser.parse_known_args(argv)
     args.inputs = int(args.inputs)
