@@ -19,6 +19,7 @@ from aet_rt.app.loops import VehicleLoops
 from aet_rt.app.safety import FreezeWatch, JumpWatch, failsafe_thresholds, geofence, health_inputs, supervisor_settings
 from aet_rt.app.status import SLOW_SIM_NOTE, PaceMeter, status_line
 from aet_rt.config import AetConfig
+from aet_rt.config.failsafes import FailsafeAction
 from aet_rt.control.failsafes import FailsafeMonitor
 from aet_rt.control.modes import Event, EventKind, ModeMachine, Refusal, Transition
 from aet_rt.control.supervisor import BoardRequest, SupervisorStep, VehicleSupervisor
@@ -336,6 +337,10 @@ class Daemon:
     def _monitor(self, now: float) -> None:
         self._monitor_ran_at = now
         for event in self.failsafes.evaluate(health_inputs(self, now)):
+            if event.kind is EventKind.OVERRUNS and self.cfg.failsafes.task_overruns.action is FailsafeAction.REPORT:
+                self.log.write(f"failsafe overruns: {event.reason} (reported: failsafes.task_overruns.action is "
+                               "report)")
+                continue
             self.handle(event)
 
     async def _watchdog(self) -> None:
