@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 from aet_rt.config import AetConfig, ConfigError, load_config
@@ -74,10 +75,10 @@ def _budget(report: BudgetReport) -> list[str]:
     return lines
 
 
-def check_config(path: str | Path) -> tuple[bool, str]:
+def check_config(path: str | Path, extends_roots: Sequence[Path] = ()) -> tuple[bool, str]:
     """(ok, report): the summary of a valid config, or every issue of a refused one (file:line: path: reason)."""
     try:
-        cfg = load_config(path)
+        cfg = load_config(path, extends_roots)
     except ConfigError as exc:
         lines = [f"{path}: REFUSED ({len(exc.issues)} problem(s))"] + [f"  {i}" for i in exc.issues]
         return False, "\n".join(lines)

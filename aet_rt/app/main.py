@@ -19,22 +19,27 @@ import argparse
 import math
 import signal
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
 if TYPE_CHECKING:  # the runtime imports wait until the signals are blocked (see main)
-    import asyncio
 
     from aet_rt.app.daemon import Daemon, Mission
+    from aet_rt.app.reloading import Reloader
     from aet_rt.config import AetConfig
 
 HANDLED_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 _EPILOG = """\
 signals: SIGINT/SIGTERM stop cleanly (servo speeds zeroed, links closed, log flushed, exit 0); SIGHUP reloads
 the config file (gains, limits, thresholds apply at a tick boundary; anything else is refused and logged).
-exit codes: 0 ok; 1 a device link could not be opened (or --check found problems); 2 bad arguments or config.
+SIGINT/SIGTERM while the config is being read end start-up there (nothing is opened yet): exit 128 + the signal's
+number (130 SIGINT, 143 SIGTERM).
+exit codes: 0 ok; 1 a device link could not be opened (or --check found problems); 2 bad arguments or config;
+130/143 stopped while reading the config.
 """
 
 
@@ -86,7 +91,42 @@ def _parser() -> argparse.ArgumentParser:
                         "on asyncio's loop on virtual time")
     p.add_argument("--log", type=Path, default=None, metavar="FILE",
                    help="write the event/status log to FILE (replaced) instead of stdout")
+    p.add_argument("--extends-root", type=Path, action="append", default=[], metavar="DIR",
+                   help="also allow extends: to name files under DIR (by default only the config's own directory "
+                        "tree and the shipped configs/); repeatable")
     return p
+
+
+class _StoppedWhileLoading(Exception):
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+@contextmanager
+def _stoppable() -> Iterator[None]:
+    """SIGINT/SIGTERM interrupt what runs inside (reading the config: the one start-up step whose cost the input
+    decides). Outside, they stay blocked until the loop's handlers exist, and then stop the daemon cleanly."""
+    armed = True
+
+    def stop(signum: int, frame: object) -> None:
+        nonlocal armed
+        if armed:
+            armed = False
+            raise _StoppedWhileLoading(signum)
+        signal.raise_signal(signum)  # came as the step ended: left pending (blocked) for the loop's handler
+
+    previous = {sig: signal.signal(sig, stop) for sig in STOP_SIGNALS}
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+    try:
+        yield
+    finally:
+        armed = False
+        try:
+            signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -113,15 +153,22 @@ def _main(argv: list[str] | None) -> int:
     from aet_rt.transport import OpenFailed
 
     args = _parser().parse_args(argv)
-    if args.check:
-        ok, report = check_config(args.config)
-        print(report, file=sys.stdout if ok else sys.stderr)
-        return 0 if ok else 1
     try:
-        cfg = load_config(args.config)
+        with _stoppable():
+            if args.check:
+                ok, report = check_config(args.config, args.extends_root)
+            else:
+                cfg = load_config(args.config, args.extends_root)
+    except _StoppedWhileLoading as stop:
+        print(f"aet-run: {stop} while reading {args.config}: stopped before start-up (nothing was opened)",
+              file=sys.stderr)
+        return 128 + stop.signum
     except ConfigError as exc:
         print(f"aet-run: configuration refused:\n{exc}", file=sys.stderr)
         return 2
+    if args.check:
+        print(report, file=sys.stdout if ok else sys.stderr)
+        return 0 if ok else 1
     if cfg.devices is None:
         print(f"aet-run: {args.config} has no devices section (a vehicle-only file); nothing to run",
               file=sys.stderr)
@@ -191,24 +238,29 @@ async def _run(
         mode = "simulated vehicle, virtual clock paced by the wall clock" if paced else (
             "simulated vehicle, virtual clock, as fast as the CPU allows")
     daemon.log.write(f"aet-run: {args.config} ({mode})")
-    _handle_signals(daemon, args.config)
+    reloader = _handle_signals(daemon, args, virtual=virtual)
     try:
         return await daemon.run(args.duration)
     finally:  # the loop's handlers go with the loop: from here on a signal waits, and main drains it
         signal.pthread_sigmask(signal.SIG_BLOCK, HANDLED_SIGNALS)
+        reloader.close()
 
 
-def _handle_signals(daemon: Daemon, config: Path) -> None:
+def _handle_signals(daemon: Daemon, args: argparse.Namespace, *, virtual: bool) -> Reloader:
     """Hand the signals to the event loop, then unblock them: those that came during start-up are handled now."""
     import asyncio
 
+    from aet_rt.app.reloading import Reloader
+
     loop = asyncio.get_running_loop()
-    for sig in (signal.SIGINT, signal.SIGTERM):
+    for sig in STOP_SIGNALS:
         loop.add_signal_handler(sig, daemon.request_stop, signal.Signals(sig).name)
-    loop.add_signal_handler(signal.SIGHUP, lambda: _reload(daemon, config, loop))
+    reloader = Reloader(daemon, args.config, args.extends_root, loop, in_thread=not virtual)
+    loop.add_signal_handler(signal.SIGHUP, reloader.request)
     for sig in sorted(signal.sigpending() & set(HANDLED_SIGNALS)):
         daemon.log.write(f"aet-run: {signal.Signals(sig).name} arrived during start-up; handled now")
     signal.pthread_sigmask(signal.SIG_UNBLOCK, HANDLED_SIGNALS)
+    return reloader
 
 
 def _services(args: argparse.Namespace) -> Mission | None:
@@ -232,17 +284,6 @@ def _services(args: argparse.Namespace) -> Mission | None:
         await asyncio.gather(*(part(daemon) for part in parts))
 
     return run_all
-
-
-def _reload(daemon: Daemon, path: Path, loop: asyncio.AbstractEventLoop) -> None:
-    from aet_rt.config.reload import plan_reload
-
-    plan = plan_reload(daemon.cfg, path)
-    for line in plan.explain().splitlines():
-        daemon.log.write(line)
-    if plan.accepted and plan.new is not None:
-        new = plan.new
-        loop.call_soon(daemon.apply_config, new)  # ticks are loop callbacks: call_soon lands between two
 
 
 if __name__ == "__main__":

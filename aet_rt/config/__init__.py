@@ -8,6 +8,7 @@ rules (:mod:`aet_rt.config.checks`) and the bus/CPU budget (:mod:`aet_rt.config.
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from pathlib import Path
 
 from pydantic import ValidationError
@@ -59,12 +60,15 @@ def validate_tree(data: dict[str, object], sources: SourceMap | None = None) -> 
         raise ConfigError([_locate(i, sources) for i in exc.issues]) from None
 
 
-def load_config_tree(path: str | Path) -> tuple[dict[str, object], SourceMap]:
+def load_config_tree(path: str | Path, extends_roots: Sequence[Path] = ()) -> tuple[dict[str, object], SourceMap]:
     """The merged YAML mapping and its source lines, before validation (for tools that report on the raw file)."""
-    return load_yaml_tree(Path(path))
+    return load_yaml_tree(Path(path), extends_roots)
 
 
-def load_config(path: str | Path) -> AetConfig:
-    """Load and validate a YAML configuration file (safe loading only)."""
-    data, sources = load_yaml_tree(Path(path))
+def load_config(path: str | Path, extends_roots: Sequence[Path] = ()) -> AetConfig:
+    """Load and validate a YAML configuration file (safe loading only, bounded cost).
+
+    ``extends:`` may name files in the config's own directory tree, the shipped ``configs/`` and
+    ``extends_roots``."""
+    data, sources = load_yaml_tree(Path(path), extends_roots)
     return validate_tree(data, sources)

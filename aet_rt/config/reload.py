@@ -8,7 +8,7 @@ from __future__ import annotations
 import enum
 import os
 import re
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -137,14 +137,14 @@ class ReloadPlan:
         return self.new
 
 
-def plan_reload(running: AetConfig, path: str | Path) -> ReloadPlan:
+def plan_reload(running: AetConfig, path: str | Path, extends_roots: Sequence[Path] = ()) -> ReloadPlan:
     """Validate ``path`` and classify every difference from ``running``; never raises for a bad file."""
     old_tree = running.model_dump(mode="json")
     try:
-        data, sources = load_config_tree(path)
+        data, sources = load_config_tree(path, extends_roots)
         new = validate_tree(data, sources)
     except ConfigError as exc:
-        return _invalid_plan(running, str(path), old_tree, exc.issues)
+        return _invalid_plan(running, str(path), old_tree, exc.issues, extends_roots)
     changes = tuple(Change(p, a, b, *classify(p)) for p, a, b in diff(old_tree, new.model_dump(mode="json")))
     return ReloadPlan(str(path), running, changes, new)
 
@@ -158,9 +158,10 @@ def _overlay(old: Any, raw: Any) -> Any:
     return raw
 
 
-def _invalid_plan(running: AetConfig, source: str, old_tree: Any, issues: list[ConfigIssue]) -> ReloadPlan:
+def _invalid_plan(running: AetConfig, source: str, old_tree: Any, issues: list[ConfigIssue],
+                  extends_roots: Sequence[Path]) -> ReloadPlan:
     try:
-        raw, _ = load_config_tree(source)
+        raw, _ = load_config_tree(source, extends_roots)
     except ConfigError:
         raw = {}
     bad = {i.path: (f"{i.file}:{i.line}: " if i.line is not None else "") + i.message for i in issues}
