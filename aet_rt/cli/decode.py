@@ -18,7 +18,7 @@ from collections import Counter
 from collections.abc import Iterator
 from typing import IO, Any, Protocol
 
-from aet_rt.cli.hexinput import SqueezedDumpError, hex_chunks
+from aet_rt.cli.hexinput import HexLineTooLong, SqueezedDumpError, capped_lines, hex_chunks
 
 CHUNK = 1 << 16
 
@@ -115,7 +115,8 @@ def _open_chunks(path: str, hex_text: bool) -> Iterator[bytes]:
 def _chunks(binary: IO[bytes], hex_text: bool, close: bool) -> Iterator[bytes]:
     try:
         if hex_text:
-            yield from hex_chunks(io.TextIOWrapper(binary, encoding="utf-8", errors="replace"), CHUNK)
+            text = io.TextIOWrapper(binary, encoding="utf-8", errors="replace")
+            yield from hex_chunks(capped_lines(text), CHUNK)
         else:
             while chunk := binary.read(CHUNK):
                 yield chunk
@@ -146,11 +147,18 @@ def _summary(args: argparse.Namespace, dissector: object, types: Counter[str], t
     return summary
 
 
-class SkipMerger:
-    """Joins contiguous ``skipped`` records, so the output never depends on where reads split the garbage."""
+SKIP_PIECE = 4096
+"""Bytes per ``skipped`` record at most: a capture with no frame in it streams in pieces of this size."""
 
-    def __init__(self) -> None:
-        self._pending: dict[str, Any] | None = None
+
+class SkipMerger:
+    """Joins contiguous ``skipped`` records and cuts the run into pieces of exactly ``piece`` bytes (the last one
+    shorter), so the output never depends on where reads split the garbage, and neither the time per byte nor the
+    memory grow with the length of the run."""
+
+    def __init__(self, piece: int = SKIP_PIECE) -> None:
+        self._piece = piece
+        self._pending: dict[str, Any] | None = None  # a run shorter than one piece, waiting for more
 
     def push(self, records: list[dict[str, Any]]) -> list[dict[str, Any]]:
         out: list[dict[str, Any]] = []
@@ -158,11 +166,10 @@ class SkipMerger:
             pending = self._pending
             if record.get("type") == "skipped":
                 if pending is not None and pending["offset"] + pending["length"] == record["offset"]:
-                    self._pending = _join(pending, record)
-                    continue
-                if pending is not None:
+                    record = _join(pending, record)
+                elif pending is not None:
                     out.append(pending)
-                self._pending = dict(record)
+                self._pending = self._cut(record, out)
                 continue
             if pending is not None:
                 out.append(pending)
@@ -173,6 +180,20 @@ class SkipMerger:
     def close(self) -> list[dict[str, Any]]:
         pending, self._pending = self._pending, None
         return [] if pending is None else [pending]
+
+    def _cut(self, run: dict[str, Any], out: list[dict[str, Any]]) -> dict[str, Any] | None:
+        """Append the whole pieces of ``run`` to ``out``; return the rest (None if nothing is left)."""
+        length, text, piece = run["length"], run["bytes"], self._piece
+        whole = length // piece
+        for k in range(whole):  # "aa bb cc": byte i is text[3i:3i+2]
+            out.append(dict(run, offset=run["offset"] + k * piece, length=piece,
+                            bytes=text[3 * k * piece: 3 * (k + 1) * piece - 1]))
+        if whole * piece == length:
+            return None
+        if whole == 0:
+            return dict(run)
+        return dict(run, offset=run["offset"] + whole * piece, length=length - whole * piece,
+                    bytes=text[3 * whole * piece:])
 
 
 def _join(first: dict[str, Any], second: dict[str, Any]) -> dict[str, Any]:
@@ -195,7 +216,7 @@ def _parser() -> argparse.ArgumentParser:
                         help="print one JSON object instead: bytes, records, counts per type, parser counters")
     parser.add_argument("--hex", action="store_true",
                         help="the input is hex text: plain hex, xxd, hexdump -C, od -tx1, or a logic-analyser CSV "
-                             "with 0x values")
+                             "with 0x values; lines of 65536 characters at most")
     parser.add_argument("file", help="capture file, or - for standard input")
     return parser
 
@@ -229,7 +250,7 @@ def main(argv: list[str] | None = None) -> int:
         return int(exc.code or 0)
     try:
         return run(args, sys.stdout)
-    except (UsageError, SqueezedDumpError) as exc:
+    except (UsageError, SqueezedDumpError, HexLineTooLong) as exc:
         print(f"aet-decode: {exc}", file=sys.stderr)
         return 2
     except BrokenPipeError:  # `aet-decode ... | head`: the reader left, nothing is wrong

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterable, Iterator
+from typing import TextIO
 
 _SPLIT = re.compile(r"[\s,;\"']+")
 _HEX = re.compile(r"[0-9A-Fa-f]+")
@@ -11,8 +12,27 @@ _COLON_ADDRESS = re.compile(r"^\s*[0-9A-Fa-f]{4,}:\s*(.*)$")  # xxd, "offset: by
 _BARE_ADDRESS = re.compile(r"^\s*[0-9A-Fa-f]{6,}\s+(?=[0-9A-Fa-f]{2}(\s|$))(.*)$")  # hexdump -C, od -tx1
 
 
+MAX_LINE = 1 << 16
+"""Characters in one line of hex text at most (a dump line is under 100; a line of any length is not read whole)."""
+
+
 class SqueezedDumpError(ValueError):
     """The dump tool replaced repeated lines by ``*``: the bytes cannot be recovered from the text."""
+
+
+class HexLineTooLong(ValueError):
+    """A line of hex text longer than :data:`MAX_LINE`: not a dump."""
+
+
+def capped_lines(text: TextIO, limit: int = MAX_LINE) -> Iterator[str]:
+    """The lines of ``text``, each read ``limit`` characters at most; a longer line raises :class:`HexLineTooLong`."""
+    number = 0
+    while line := text.readline(limit + 1):
+        number += 1
+        if len(line) > limit and not (len(line) == limit + 1 and line.endswith("\n")):
+            raise HexLineTooLong(f"hex text line {number} is longer than {limit} characters: not a hex dump "
+                                 "(split it into lines, or pass the bytes without --hex)")
+        yield line
 
 
 class HexText:
