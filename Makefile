@@ -40,8 +40,14 @@ fingerprints: $(STAMP)
 	$(BIN)/python -m tests.golden.fingerprint --write
 	$(BIN)/python -m tests.golden.seeded --write
 
+# Every parser, the YAML config loader, the operator command parser and the HIL fault port: 10^6 inputs each from
+# the seeded mutational driver, then the same under atheris (coverage-guided) when it is installed (`pip install
+# -e '.[fuzz]'`).
 fuzz: $(STAMP)
 	$(BIN)/python tools/fuzz/run.py --inputs 1000000 --jobs 2
+	@if $(BIN)/python -c 'import atheris' 2>/dev/null; then \
+		$(BIN)/python tools/fuzz/run.py --engine atheris --inputs 1000000; \
+	else echo "atheris is not installed: the coverage-guided pass is skipped (pip install -e '.[fuzz]')"; fi
 
 bench: $(STAMP)
 	@for b in tools/bench/*.py; do echo "== $$b"; $(BIN)/python $$b; done

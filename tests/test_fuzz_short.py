@@ -1,4 +1,5 @@
-"""A short run of the fuzz driver (tools/fuzz/run.py) over every parser and dissector of protocols/."""
+"""A short run of the fuzz driver (tools/fuzz/run.py) over every parser and dissector of protocols/, the YAML
+config loader, the operator command parser and the HIL fault port's line handler."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from run import buffered_bytes, fuzz_target  # noqa: E402
 from targets import all_targets  # noqa: E402
 
 INPUTS = 3_000
+WHOLE_INPUTS = {"config.yaml_loader": 1_500}  # pure-Python YAML and validation: ~0.3 ms an input
 BUFFER_LIMIT = 4_096  # every frame of these protocols is < 300 bytes: a parser holding more is leaking
 
 TARGETS = {t.name: t for t in all_targets()}
@@ -22,12 +24,17 @@ TARGETS = {t.name: t for t in all_targets()}
 @pytest.mark.parametrize("name", sorted(TARGETS))
 def test_fuzz_short(name: str) -> None:
     # time_bound=0: no wall-clock limit inside the suite; pytest-timeout catches a real hang
-    result = fuzz_target(TARGETS[name], INPUTS, seed=1, time_bound=0, buffer_limit=BUFFER_LIMIT, reset=1_000)
-    assert result["inputs"] == INPUTS and result["seeds"] > 0
+    target = TARGETS[name]
+    inputs = WHOLE_INPUTS.get(name, INPUTS)
+    result = fuzz_target(target, inputs, seed=1, time_bound=0, buffer_limit=BUFFER_LIMIT, reset=1_000)
+    assert result["inputs"] == inputs and result["seeds"] > 0
     assert result["exceptions"] == 0, result["failures"]
     assert result["hangs"] == 0, result["failures"]
     assert result["violations"] == 0, result["failures"]
-    assert result["events"] > INPUTS  # the seeds really are frames: the run exercised the decoders
+    if target.call:
+        assert result["events"] == inputs
+    else:
+        assert result["events"] > inputs  # the seeds really are frames: the run exercised the decoders
 
 
 def test_buffer_probe_sees_a_held_partial_frame() -> None:

@@ -138,13 +138,15 @@ def _record(node: yaml.Node, path: PathKey, file: str, out: dict[PathKey, tuple[
             _record(item, (*path, i), file, out)
 
 
-def _read_text(path: Path) -> str:
-    file = str(path)
+def _read_bytes(path: Path) -> bytes:
     try:
         with path.open("rb") as f:
-            raw = f.read(MAX_FILE_BYTES + 1)
+            return f.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
-        raise ConfigError([ConfigIssue("", f"cannot read: {exc.strerror or exc}", file)]) from exc
+        raise ConfigError([ConfigIssue("", f"cannot read: {exc.strerror or exc}", str(path))]) from exc
+
+
+def _decode(raw: bytes, file: str) -> str:
     if len(raw) > MAX_FILE_BYTES:
         raise ConfigError([ConfigIssue("", f"larger than {MAX_FILE_BYTES} bytes: not a config file", file)])
     try:
@@ -156,33 +158,50 @@ def _read_text(path: Path) -> str:
 
 
 def _compose(text: str, file: str) -> tuple[Any, yaml.Node | None]:
-    loader = _BoundedLoader(text)
+    loader = None
     try:
+        loader = _BoundedLoader(text)  # the reader checks every character here: it may refuse already
         node = loader.get_single_node()
         if node is None:
             return None, None
         _check_shape(node)
-        return loader.construct_document(node), node
+        return _construct(loader, node, file), node
     except _Refused as exc:
         raise ConfigError([ConfigIssue("", f"YAML refused: {exc.message}", file, exc.line)]) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = mark.line + 1 if mark is not None else None
+        if isinstance(exc, yaml.reader.ReaderError):  # a character YAML does not allow
+            line = text.count("\n", 0, exc.position) + 1
         problem = getattr(exc, "problem", None) or str(exc)
         raise ConfigError([ConfigIssue("", f"YAML syntax: {problem}", file, line)]) from None
-    except (ValueError, OverflowError) as exc:  # a scalar its tag cannot hold: an int of 5000 digits, 2001-02-30
-        raise ConfigError([ConfigIssue("", f"YAML value: {exc}", file)]) from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
-def _load_one(path: Path) -> tuple[Any, dict[PathKey, tuple[str, int]]]:
-    file = str(path)
-    data, node = _compose(_read_text(path), file)
+def _construct(loader: _BoundedLoader, node: yaml.Node, file: str) -> Any:
+    try:
+        return loader.construct_document(node)
+    except yaml.YAMLError:
+        raise
+    # A scalar its tag cannot hold: an int of 5000 digits, !!timestamp 2001-02-30 (ValueError), or !!timestamp on
+    # a non-date (PyYAML's constructor then fails with AttributeError on its own regex match).
+    except (ValueError, OverflowError, TypeError, AttributeError) as exc:
+        raise ConfigError([ConfigIssue("", f"YAML value: {exc}", file)]) from None
+
+
+def parse_yaml_bytes(raw: bytes, file: str) -> tuple[Any, dict[PathKey, tuple[str, int]]]:
+    """One file's bytes → (data, line of every value path), within the limits; raises only :class:`ConfigError`."""
+    data, node = _compose(_decode(raw, file), file)
     lines: dict[PathKey, tuple[str, int]] = {(): (file, 1)}  # an empty file: missing fields still name it
     if node is not None:
         _record(node, (), file, lines)
     return data, lines
+
+
+def _load_one(path: Path) -> tuple[Any, dict[PathKey, tuple[str, int]]]:
+    return parse_yaml_bytes(_read_bytes(path), str(path))
 
 
 def _merge(base: Any, over: Any) -> Any:

@@ -23,6 +23,8 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, field_validator, model_validator
 
+from aet_rt.control.jsonline import JsonLineError, loads_line
+
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Vec3 = tuple[Finite, Finite, Finite]
 MAX_LINE_BYTES = 64 * 1024
@@ -114,9 +116,9 @@ def parse_command(line: bytes | str) -> Command:
     if len(line) > MAX_LINE_BYTES:
         raise CommandError(f"command longer than {MAX_LINE_BYTES} bytes")
     try:
-        data = json.loads(line)
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise CommandError(f"not JSON: {exc}") from None
+        data = loads_line(line)
+    except JsonLineError as exc:
+        raise CommandError(str(exc)) from None
     if not isinstance(data, dict) or "cmd" not in data:
         raise CommandError('a command is a JSON object with a "cmd" field')
     try:

@@ -23,12 +23,12 @@ it changes anything and answers ``{"ok": true, ...}`` or ``{"ok": false, "error"
 from __future__ import annotations
 
 import asyncio
-import json
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
 from aet_rt.config.sim import FaultInjection
+from aet_rt.control.jsonline import JsonLineError, loads_line
 from aet_rt.hil.serve import HilRig
 from aet_rt.sim.servo_bus.motor import ServoFault
 
@@ -131,9 +131,9 @@ class FaultController:
     def handle_line(self, line: str | bytes) -> dict[str, Any]:
         """One JSON line in, one reply object out; never raises for bad input."""
         try:
-            raw = json.loads(line)
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            return {"ok": False, "error": f"not JSON: {exc}"}
+            raw = loads_line(line)
+        except JsonLineError as exc:
+            return {"ok": False, "error": str(exc)}
         return self.handle(raw)
 
     def handle(self, raw: object) -> dict[str, Any]:

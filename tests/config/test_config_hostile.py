@@ -121,3 +121,12 @@ def test_aet_run_extends_root_flag(tmp_path: Path) -> None:
     child = write(inner, "c.yaml", "extends: ../base.yaml\n", extends=None)
     assert main(["--config", str(child), "--check"]) == 1
     assert main(["--config", str(child), "--check", "--extends-root", str(tmp_path)]) == 0
+
+
+@pytest.mark.parametrize("body", [b"a: 1\nb: \x07\n", b"a: !!timestamp nope\n", b"a: !!int [1]\n"])
+def test_what_the_fuzzer_found_is_a_config_error(tmp_path: Path, body: bytes) -> None:
+    """A control character (refused by PyYAML's reader before parsing) and a tag on a value it cannot hold."""
+    path = tmp_path / "f.yaml"
+    path.write_bytes(body)
+    text = _refused(path)
+    assert "YAML" in text

@@ -1,4 +1,6 @@
-"""Fuzz every protocol parser and dissector; print one JSON summary.
+"""Fuzz every protocol parser and dissector, the YAML config loader, the operator command parser and the HIL fault
+port's line handler (``text_targets.py``: one whole input per call, its typed refusal expected); print one JSON
+summary.
 
     python tools/fuzz/run.py --inputs 1000000 [--jobs 2] [--only mavlink] [--engine atheris]
 
@@ -93,6 +95,10 @@ class Harness:
         self.last_offset = 0
 
     def run(self, pieces: list[bytes], flush: bool) -> None:
+        if self.target.call:
+            self.parser(b"".join(pieces))
+            self.events += 1
+            return
         for piece in pieces:
             out = self.parser.feed_events(piece) if self.use_events else self.parser.feed(piece)
             self.consumed += len(piece)
@@ -259,7 +265,12 @@ def _atheris_error(stderr: str) -> str:
 def atheris_child(name: str, libfuzzer_args: list[str], time_bound: float, buffer_limit: int) -> None:
     import atheris
 
-    with atheris.instrument_imports(include=["protocols"]):
+    with atheris.instrument_imports(include=["protocols", "aet_rt.config", "aet_rt.control", "aet_rt.hil", "yaml"]):
+        import yaml  # noqa: F401
+
+        import aet_rt.config
+        import aet_rt.control.commands
+        import aet_rt.hil.faults  # noqa: F401
         import protocols.mavlink
         import protocols.sts
         import protocols.witmotion  # noqa: F401

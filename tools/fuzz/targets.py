@@ -1,4 +1,5 @@
-"""Every stream parser and dissector of :mod:`protocols`, with seed frames, for the fuzz driver.
+"""Every stream parser and dissector of :mod:`protocols`, with seed frames, for the fuzz driver; and the
+one-input parsers of text from outside (``text_targets.py``: the YAML loader, operator commands, the HIL port).
 
 Seeds are the valid frames the parsers themselves find in the capture files (``tools/captures``), plus
 frames from the encoders where a capture lacks a direction (WitMotion commands, signed MAVLink).
@@ -12,6 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import text_targets
+
 CAPTURES = Path(__file__).resolve().parents[1] / "captures"
 FUZZ_KEY = bytes(range(32))
 FUZZ_STAMP = 300_000_000_000
@@ -23,6 +26,7 @@ class Target:
     make: Callable[[], Any]
     seeds: Callable[[], list[bytes]]
     records: bool = False  # a Dissector: feed returns JSON-ready dicts
+    call: bool = False  # make() returns a function of one whole input (no stream state)
 
 
 def _cls(module: str, name: str) -> Any:
@@ -99,4 +103,8 @@ def all_targets() -> list[Target]:
                lambda: _mavlink_seeds(True)),
         Target("mavlink.Dissector", lambda: _cls("protocols.mavlink", "Dissector")(None),
                lambda: _mavlink_seeds(False), True),
+        Target("config.yaml_loader", text_targets.yaml_loader, text_targets.yaml_seeds, call=True),
+        Target("control.parse_command", text_targets.command_parser, text_targets.command_seeds, call=True),
+        Target("hil.FaultController.handle_line", text_targets.fault_line_handler, text_targets.fault_seeds,
+               call=True),
     ]
