@@ -23,12 +23,12 @@ it changes anything and answers ``{"ok": true, ...}`` or ``{"ok": false, "error"
 from __future__ import annotations
 
 import asyncio
-import json
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
 from aet_rt.config.sim import FaultInjection
+from aet_rt.control.jsonline import JsonLineError, loads_line
 from aet_rt.hil.serve import HilRig
 from aet_rt.sim.servo_bus.motor import ServoFault
 
@@ -136,11 +136,11 @@ class FaultController:
         """:meth:`handle_line`'s reply, and whether the line was a command at all: a well-formed command refused
         by the rig (no such servo) is one; a line that is not JSON or not a command is not."""
         try:
-            cmd = parse_command(json.loads(line))
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            return {"ok": False, "error": f"not JSON: {exc}"}, False
-        except RecursionError:
-            return {"ok": False, "error": "not a command: JSON nested too deeply"}, False
+            raw = loads_line(line)
+        except JsonLineError as exc:
+            return {"ok": False, "error": str(exc)}, False
+        try:
+            cmd = parse_command(raw)
         except FaultError as exc:
             return {"ok": False, "error": str(exc)}, False
         try:
