@@ -232,7 +232,27 @@ def _attitude_setpoint(thrust: float = 0.3) -> Any:
     return D.MAVLink_set_attitude_target_message(0, 1, 1, 7, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, thrust)
 
 
-def test_offboard_refused_without_setpoints_accepted_with() -> None:
+def test_offboard_needs_a_set_point_within_com_of_loss_t() -> None:
+    """PX4's commander (OffboardChecks): OFFBOARD is accepted while the newest set-point is younger than
+    COM_OF_LOSS_T (1 s); one is enough, as MAVSDK's offboard.start() expects."""
+
+    async def body(b: BoardBench) -> None:
+        rejected, ok = D.MAV_RESULT_TEMPORARILY_REJECTED, D.MAV_RESULT_ACCEPTED
+        assert await b.gcs.set_mode_px4(Px4Main.OFFBOARD) == rejected
+        b.gcs.send(_attitude_setpoint())
+        await b.clock.sleep(1.2)
+        assert await b.gcs.set_mode_px4(Px4Main.OFFBOARD) == rejected  # the only one is too old
+        b.gcs.send(_attitude_setpoint())
+        await b.clock.sleep(0.05)
+        assert await b.gcs.set_mode_px4(Px4Main.OFFBOARD) == ok
+        hb = await b.gcs.wait_for("HEARTBEAT")
+        assert hb.custom_mode == Px4Main.OFFBOARD << 16
+        assert await b.gcs.set_mode_px4(99) == D.MAV_RESULT_DENIED
+
+    bench_run(body)
+
+
+def test_offboard_with_a_warm_up_wants_a_stream_faster_than_2_hz() -> None:
     async def body(b: BoardBench) -> None:
         rejected, ok = D.MAV_RESULT_TEMPORARILY_REJECTED, D.MAV_RESULT_ACCEPTED
         assert await b.gcs.set_mode_px4(Px4Main.OFFBOARD) == rejected
@@ -248,11 +268,8 @@ def test_offboard_refused_without_setpoints_accepted_with() -> None:
             b.gcs.send(_attitude_setpoint())
             await b.clock.sleep(0.1)
         assert await b.gcs.set_mode_px4(Px4Main.OFFBOARD) == ok
-        hb = await b.gcs.wait_for("HEARTBEAT")
-        assert hb.custom_mode == Px4Main.OFFBOARD << 16
-        assert await b.gcs.set_mode_px4(99) == D.MAV_RESULT_DENIED
 
-    bench_run(body)
+    bench_run(body, config=AutopilotConfig(offboard_warmup_s=0.5))
 
 
 def test_mode_table_round_trips() -> None:

@@ -189,6 +189,37 @@ def test_takeoff_to_mis_takeoff_alt_then_land() -> None:
     bench_run(body)
 
 
+def test_a_board_that_landed_in_land_mode_arms_again() -> None:
+    """PX4 refuses to arm in LAND, and a disarm returns to the last mode asked for that allows arming (PX4's
+    UserModeIntention): MAVSDK's takeoff_and_land example run twice needs exactly this."""
+
+    async def body(b: BoardBench) -> None:
+        assert await b.gcs.arm() == D.MAV_RESULT_ACCEPTED
+        nan = math.nan
+        assert await b.gcs.command(D.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, nan, nan, nan, nan) == D.MAV_RESULT_ACCEPTED
+        await b.clock.sleep(6.0)
+        assert b.board.core.mode is BoardMode.HOLD
+        assert await b.gcs.command(D.MAV_CMD_NAV_LAND) == D.MAV_RESULT_ACCEPTED
+        assert await b.gcs.arm() == D.MAV_RESULT_ACCEPTED  # already armed: nothing to refuse
+        await b.clock.sleep(8.0)
+        assert b.airframe.quad.state.on_ground and not b.board.core.armed
+        assert b.board.core.mode is BoardMode.HOLD  # out of LAND, into the take-off's HOLD
+        assert await b.gcs.arm() == D.MAV_RESULT_ACCEPTED
+        assert b.board.core.armed
+
+    bench_run(body)
+
+
+def test_arming_in_land_is_refused() -> None:
+    async def body(b: BoardBench) -> None:
+        assert await b.gcs.command(D.MAV_CMD_NAV_LAND) == D.MAV_RESULT_ACCEPTED
+        assert b.board.core.mode is BoardMode.LAND
+        assert await b.gcs.arm() == D.MAV_RESULT_DENIED
+        assert not b.board.core.armed
+
+    bench_run(body)
+
+
 def test_body_rate_setpoint_turns_at_commanded_rate() -> None:
     async def body(b: BoardBench) -> None:
         stop = asyncio.Event()
@@ -228,7 +259,9 @@ def test_offboard_loss_return_to_launch() -> None:
         s = b.airframe.quad.state
         assert float(np.linalg.norm(s.position_m[:2])) < 0.3  # back over home
         await b.clock.sleep(6.0)
-        assert b.board.core.mode is BoardMode.LAND and s.on_ground and not b.board.core.armed
+        assert s.on_ground and not b.board.core.armed
+        assert any(e.what == "disarmed (landed)" for e in b.board.core.events)  # landed in LAND, disarmed there
+        assert b.board.core.mode is BoardMode.OFFBOARD  # then back to the mode asked for, as PX4 does
 
     bench_run(body)
 

@@ -13,7 +13,6 @@ from typing import Any
 
 import pytest
 
-from aet_rt.sim.flight_board.autopilot import AutopilotConfig
 from tests.external import missing, require_module
 from tests.sim.flight_board_rig import ServedBoard
 
@@ -31,8 +30,7 @@ def drone() -> Iterator[dict[str, Any]]:
         from mavsdk.plugins.telemetry import Telemetry
     except (ImportError, OSError) as exc:  # the wheel's native library did not load on this machine
         missing(f"a mavsdk whose native library loads ({exc})", "pip install -e '.[test]' where mavsdk has a wheel")
-    # PX4's own OFFBOARD check (one set-point within COM_OF_LOSS_T), which MAVSDK's offboard.start() relies on
-    with ServedBoard(physics=True, config=AutopilotConfig(offboard_warmup_s=0.0)) as served:
+    with ServedBoard(physics=True) as served:
         config = mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION)
         sdk = mavsdk.Mavsdk(config)
         try:

@@ -10,8 +10,9 @@ Time is the injected clock's, counted from :meth:`Autopilot.run`'s start (``time
     tasks = [asyncio.create_task(board.run()), asyncio.create_task(odometry.run(boot_s=clock.now()))]
 
 Set-point axes are taken one by one, as PX4 does (an ignore bit per axis of type_mask). Deviations from PX4 worth
-knowing: an acceleration beside a position/velocity target is not fed forward; OFFBOARD is accepted only after
-``offboard_warmup_s`` of > 2 Hz set-points (PX4 itself needs just one within COM_OF_LOSS_T: set it to 0).
+knowing: an acceleration beside a position/velocity target is not fed forward. OFFBOARD is accepted as PX4's
+commander does (one set-point within COM_OF_LOSS_T); ``offboard_warmup_s`` > 0 asks for that long a > 2 Hz stream
+first, as PX4's documentation tells companions to send.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ class AutopilotConfig:
     flavour: Flavour = Flavour.PX4
     seed: int = 0
     mass_kg: float | None = None  # what the board's position loop assumes (default: the airframe's)
-    offboard_warmup_s: float = OFFBOARD_WARMUP_S  # 0: PX4's own recency-only check
+    offboard_warmup_s: float = OFFBOARD_WARMUP_S  # 0: PX4's own recency-only check; > 0: a stricter stream check
 
 
 @dataclass(slots=True)

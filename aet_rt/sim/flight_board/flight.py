@@ -38,9 +38,10 @@ RATE_DIVIDER = 2  # 500 Hz
 GUIDANCE_DIVIDER = 5  # 200 Hz
 FORCE_MAGIC = 21196.0
 OFFBOARD_MIN_GAP_S = 0.5  # > 2 Hz
-OFFBOARD_WARMUP_S = 0.5
-"""How long set-points must have streamed before OFFBOARD is accepted. PX4's own check (commander's offboard
-check) only wants one within COM_OF_LOSS_T; 0 reproduces that, as clients like MAVSDK expect."""
+OFFBOARD_WARMUP_S = 0.0
+"""How long set-points must have streamed (at > 2 Hz) before OFFBOARD is accepted. 0 is PX4's own check
+(commander's OffboardChecks: one set-point within COM_OF_LOSS_T), which MAVSDK's published offboard examples
+need; a positive value enforces the > 2 Hz stream PX4's documentation asks companions for."""
 UNARMABLE = frozenset({BoardMode.LAND, BoardMode.RTL})
 # COM_OBL_RC_ACT → mode (6 terminate and 7 disarm are handled apart). Without RC, position/altitude/manual hold.
 _FAILSAFE = dict(enumerate((BoardMode.POSCTL, BoardMode.ALTCTL, BoardMode.STABILIZED, BoardMode.RTL,
@@ -94,6 +95,9 @@ class FlightCore:
         self._climb_i = 0.0
         self.armed = False
         self.mode = BoardMode.POSCTL
+        # PX4's UserModeIntention: the last mode asked for that allows arming; a disarm returns to it, so a board
+        # that landed in LAND (which refuses arming) can be armed again without a mode change.
+        self._mode_after_disarm = BoardMode.POSCTL
         self.home = quad.state.position_m.copy()
         self.events: list[FlightEvent] = []
         self.failsafe = False  # a failsafe chose the mode; cleared by a commanded mode or disarm
@@ -167,7 +171,10 @@ class FlightCore:
         self._setpoint_times.append(now)
 
     def offboard_signal(self, now: float) -> bool:
-        """Set-points at > 2 Hz for the last ``offboard_warmup_s`` (up to 1 s), the newest fresh."""
+        """PX4's check (a set-point within COM_OF_LOSS_T), or with a warm-up: set-points at > 2 Hz for the last
+        ``offboard_warmup_s`` (up to 1 s), the newest fresh."""
+        if self._warmup <= 0.0:
+            return bool(self._setpoint_times) and now - self._setpoint_times[-1] < self._p("COM_OF_LOSS_T")
         times = [t for t in self._setpoint_times if now - t <= max(1.0, self._warmup)]
         if not times or now - times[-1] >= OFFBOARD_MIN_GAP_S or now - times[0] < self._warmup:
             return False
@@ -201,12 +208,15 @@ class FlightCore:
         self.motors = np.zeros(4)
         self.airframe.set_rotor_commands(self.motors)
         self.events.append(FlightEvent(now, f"disarmed ({why})"))
+        if self._px4 and self.mode is not self._mode_after_disarm:  # ArduCopter keeps its mode
+            self._enter(self._mode_after_disarm)
         return None
 
     def set_mode(self, mode: BoardMode, now: float) -> RefusalReason | None:
         if mode is BoardMode.OFFBOARD and self._px4 and not self.offboard_signal(now):
             return RefusalReason.NO_OFFBOARD_SIGNAL  # ArduCopter enters GUIDED without a stream and holds
         self.failsafe = False
+        self._intend(mode)
         self._enter(mode)
         return None
 
@@ -218,9 +228,15 @@ class FlightCore:
         minimum = self._p("MIS_TAKEOFF_ALT")
         alt = minimum if altitude_m is None or not math.isfinite(altitude_m) else max(altitude_m, minimum)
         self.failsafe = False
+        self._intend(BoardMode.TAKEOFF)
         self._enter(BoardMode.TAKEOFF)
         self._climb_to = float(self.home[2] + max(alt, 0.5))
         return None
+
+    def _intend(self, mode: BoardMode) -> None:
+        """A mode asked for (a command, or PX4's own switch to HOLD after a take-off), not one a failsafe chose."""
+        if mode not in UNARMABLE:
+            self._mode_after_disarm = mode
 
     def _enter(self, mode: BoardMode) -> None:
         s = self.quad.state
@@ -252,7 +268,7 @@ class FlightCore:
             self._landed_since = now if self._landed_since is None else self._landed_since
         else:
             self._landed_since = None
-        if self.mode is BoardMode.OFFBOARD and self._setpoint_times:
+        if self.armed and self.mode is BoardMode.OFFBOARD and self._setpoint_times:  # PX4: no failsafe disarmed
             age = now - self._setpoint_times[-1]
             if age > self._p("COM_OF_LOSS_T"):
                 self._offboard_lost(now) if self._px4 else self._guided_timeout(now)
@@ -364,7 +380,9 @@ class FlightCore:
         self._target[2] = min(goal, self._target[2] + self._p("MPC_TKO_SPEED") * dt)
         if abs(self.quad.state.position_m[2] - goal) < 0.1:
             self._climb_to = None
-            self._enter(BoardMode.HOLD if self._px4 else BoardMode.OFFBOARD)  # ArduCopter stays in GUIDED
+            after = BoardMode.HOLD if self._px4 else BoardMode.OFFBOARD  # ArduCopter stays in GUIDED
+            self._intend(after)
+            self._enter(after)
             self._target[2] = goal
         return self._target
 
