@@ -8,9 +8,6 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("aet_rt", "protocols")
-# Defined twice and still to be renamed (issue #13): their modules are being edited by the security work, and they
-# are renamed after it merges. This set only shrinks; every other duplicate fails the test.
-NOT_YET_RENAMED = {"Command", "CommandError", "CommandResult", "LinkKind", "LinkSpec", "SigningConfig"}
 
 
 def _top_level_classes(tree: ast.Module) -> list[str]:
@@ -34,8 +31,7 @@ def public_class_modules() -> dict[str, list[str]]:
 
 def test_no_public_class_name_is_defined_twice() -> None:
     twice = {name: paths for name, paths in public_class_modules().items() if len(paths) > 1}
-    assert {n: p for n, p in twice.items() if n not in NOT_YET_RENAMED} == {}
-    assert NOT_YET_RENAMED - set(twice) == set(), "renamed: drop it from NOT_YET_RENAMED"
+    assert twice == {}
 
 
 def test_the_check_sees_a_class_under_an_if() -> None:

@@ -16,7 +16,7 @@ from aet_rt.access.ports import configured_server
 from aet_rt.app.commander import Commander
 from aet_rt.app.daemon import Daemon
 from aet_rt.config.access import PortAccessConfig
-from aet_rt.control.commands import CommandError, parse_command, reply_error, reply_ok
+from aet_rt.control.commands import OperatorCommandError, parse_command, reply_error, reply_ok
 
 
 class OperatorInterface:
@@ -47,7 +47,7 @@ class OperatorInterface:
         self.daemon.operator_seen_at = self.daemon.clock.now()  # an admitted client is talking
         try:
             command = parse_command(line)
-        except CommandError as exc:
+        except OperatorCommandError as exc:
             self.daemon.log.write(f"operator line refused: {exc}")
             return Answer(reply_error(str(exc)), valid=False)
         reason = await self.commander.execute(command)

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 from aet_rt.config.devices import DevicesConfig, ImuProtocol, MotorAxis, devices_of
 from aet_rt.config.errors import ConfigIssue
 from aet_rt.config.estimation import FILTERPY_EKF_BUDGET_US
-from aet_rt.config.links import LinkKind, parse_link
+from aet_rt.config.links import LinkScheme, parse_link
 from aet_rt.config.loops import TASK_NAMES, LoopsConfig, exact_divider, nearest_rates
 from aet_rt.config.wire import mavlink_message_names
 
@@ -111,7 +111,7 @@ def _link_sharing_issues(dev: DevicesConfig) -> list[ConfigIssue]:
         ("devices.flight_board.link", dev.flight_board.link_spec),
         ("devices.odometry.link", dev.odometry.link_spec),
     ):
-        if spec.kind is LinkKind.UDP and spec.port is not None:
+        if spec.kind is LinkScheme.UDP and spec.port is not None:
             if spec.port in ports:
                 out.append(ConfigIssue(path, f"UDP port {spec.port} is already bound by {ports[spec.port]}"))
             ports.setdefault(spec.port, path)
@@ -239,7 +239,7 @@ def _sim_issues(cfg: AetConfig) -> list[ConfigIssue]:
         out += [
             ConfigIssue(p, f"the built-in simulation connects in-process: use a memory: link, not {s}")
             for p, s in links
-            if s.kind is not LinkKind.MEMORY
+            if s.kind is not LinkScheme.MEMORY
         ]
         out += _fault_issues("sim", cfg.sim.faults, dev)
         out += _physics_issue("sim", cfg.sim.physics_hz, cfg.loops.master_hz)
@@ -258,10 +258,10 @@ def _hil_issues(cfg: AetConfig) -> list[ConfigIssue]:
 
     def same(path: str, served: str, used: str) -> None:
         a, b = parse_link(served), parse_link(used)
-        if a.kind in (LinkKind.PTY, LinkKind.SERIAL, LinkKind.MEMORY):
+        if a.kind in (LinkScheme.PTY, LinkScheme.SERIAL, LinkScheme.MEMORY):
             ok = a.endpoint == b.endpoint
         else:
-            ok = a.port == b.port and b.kind in (LinkKind.UDP, LinkKind.UDPOUT, LinkKind.TCP)
+            ok = a.port == b.port and b.kind in (LinkScheme.UDP, LinkScheme.UDPOUT, LinkScheme.TCP)
         if not ok:
             out.append(ConfigIssue(path, f"aet-hil serves {served!r} but the runtime opens {used!r}"))
 

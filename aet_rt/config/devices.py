@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Annotated, Literal, Self
 from pydantic import AfterValidator, Field, field_validator, model_validator
 
 from aet_rt.config.base import ConfigModel
-from aet_rt.config.links import LinkKind, LinkSpec, check_link_baud, expand_hil_dir, parse_link, transport_spec
+from aet_rt.config.links import ConfigLink, LinkScheme, check_link_baud, expand_hil_dir, parse_link, transport_spec
 from aet_rt.config.wire import WIT_BAUDS, WIT_OUTPUT_RATES_HZ
 from protocols.mavlink import message_class
 from protocols.sts.table import BAUD_RATES
@@ -41,7 +41,7 @@ class LinkedDevice(ConfigModel):
     baud: int | None = None
 
     @property
-    def link_spec(self) -> LinkSpec:
+    def link_spec(self) -> ConfigLink:
         return parse_link(self.link)
 
     @property
@@ -309,7 +309,7 @@ Rate = Annotated[float, Field(ge=0, le=2000, description="Hz; 0 = not requested 
 
 
 def _needs_baud_if_serial(link: str, baud: int | None) -> None:
-    if parse_link(link).kind is LinkKind.SERIAL and baud is None:
+    if parse_link(link).kind is LinkScheme.SERIAL and baud is None:
         raise ValueError("a serial link needs a baud")
 
 

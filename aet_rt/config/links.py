@@ -15,7 +15,11 @@ from dataclasses import dataclass
 HIL_DIR = "{hil_dir}"  # in a pty: path, the HIL rig's private directory (default_hil_dir)
 
 
-class LinkKind(enum.StrEnum):
+class LinkScheme(enum.StrEnum):
+    """The part of a link string before the first colon (the transport spec's ``scheme``): how the link is opened.
+    Not :class:`aet_rt.transport.LinkKind`, what an opened link is (``udpout`` opens a UDP link, ``unix`` is no
+    config link)."""
+
     SERIAL = "serial"  # a real UART / USB-serial adapter: has a baud rate
     PTY = "pty"  # a pseudo-terminal path (HIL emulators); carries a nominal baud for wire-time budgets
     MEMORY = "memory"  # an in-process link by name (simulation and tests)
@@ -24,20 +28,23 @@ class LinkKind(enum.StrEnum):
     TCP = "tcp"  # connect to host:port
 
 
-BYTE_STREAM_KINDS = frozenset({LinkKind.SERIAL, LinkKind.PTY, LinkKind.MEMORY})
-NETWORK_KINDS = frozenset({LinkKind.UDP, LinkKind.UDPOUT, LinkKind.TCP})
+BYTE_STREAM_KINDS = frozenset({LinkScheme.SERIAL, LinkScheme.PTY, LinkScheme.MEMORY})
+NETWORK_KINDS = frozenset({LinkScheme.UDP, LinkScheme.UDPOUT, LinkScheme.TCP})
 
 
 @dataclass(frozen=True, slots=True)
-class LinkSpec:
-    kind: LinkKind
+class ConfigLink:
+    """A config's link string, its syntax checked (:func:`parse_link`); the transport parses it again to open it
+    (:class:`aet_rt.transport.LinkSpec`)."""
+
+    kind: LinkScheme
     target: str  # device path, link name, or host
     port: int | None = None  # network kinds only
     baud: int | None = None  # byte-stream kinds, when the string carries @BAUD
     query: str = ""  # transport options, passed through unchecked
 
     @property
-    def endpoint(self) -> tuple[LinkKind, str, int | None]:
+    def endpoint(self) -> tuple[LinkScheme, str, int | None]:
         """What identifies the link, without baud or options (for sharing / matching checks)."""
         return self.kind, self.target, self.port
 
@@ -58,10 +65,10 @@ def expand_hil_dir(spec: str) -> str:
 
 
 def _kinds() -> str:
-    return ", ".join(k.value for k in LinkKind)
+    return ", ".join(k.value for k in LinkScheme)
 
 
-def _host_port(spec: str, kind: LinkKind, rest: str) -> tuple[str, int]:
+def _host_port(spec: str, kind: LinkScheme, rest: str) -> tuple[str, int]:
     if rest.startswith("["):
         host, close, tail = rest[1:].partition("]")
         port_text = tail[1:] if close and tail.startswith(":") else ""
@@ -72,13 +79,13 @@ def _host_port(spec: str, kind: LinkKind, rest: str) -> tuple[str, int]:
     return host, int(port_text)
 
 
-def parse_link(spec: str) -> LinkSpec:
+def parse_link(spec: str) -> ConfigLink:
     """Parse a link string; raise ``ValueError`` with the reason (pydantic turns it into a located issue)."""
     kind_text, sep, rest = spec.partition(":")
     if not sep or not rest:
         raise ValueError(f"link {spec!r} must look like 'kind:target' (kinds: {_kinds()})")
     try:
-        kind = LinkKind(kind_text)
+        kind = LinkScheme(kind_text)
     except ValueError:
         raise ValueError(f"unknown link kind {kind_text!r} (allowed: {_kinds()})") from None
     rest, _, query = rest.partition("?")
@@ -86,17 +93,17 @@ def parse_link(spec: str) -> LinkSpec:
         raise ValueError(f"link options in {spec!r} must be key=value pairs joined by '&'")
     if kind in NETWORK_KINDS:
         host, port = _host_port(spec, kind, rest)
-        return LinkSpec(kind, host, port, query=query)
+        return ConfigLink(kind, host, port, query=query)
     target, at, baud_text = rest.rpartition("@")
     if not at:
         target, baud_text = rest, ""
     if at and (not baud_text.isdigit() or int(baud_text) <= 0):
         raise ValueError(f"baud in link {spec!r} must be a positive integer")
-    if kind in (LinkKind.SERIAL, LinkKind.PTY) and not target.startswith("/"):
+    if kind in (LinkScheme.SERIAL, LinkScheme.PTY) and not target.startswith("/"):
         raise ValueError(f"{kind} link {spec!r} needs an absolute device path")
-    if kind is LinkKind.MEMORY and not target.replace("_", "").replace("-", "").replace(".", "").isalnum():
+    if kind is LinkScheme.MEMORY and not target.replace("_", "").replace("-", "").replace(".", "").isalnum():
         raise ValueError(f"memory link name {target!r} may use letters, digits, '_', '-' and '.' only")
-    return LinkSpec(kind, target, baud=int(baud_text) if at else None, query=query)
+    return ConfigLink(kind, target, baud=int(baud_text) if at else None, query=query)
 
 
 def check_link_baud(link: str, baud: int | None) -> None:

@@ -7,7 +7,7 @@ from pydantic import Field, model_validator
 from aet_rt.config.access import PortAccessConfig
 from aet_rt.config.base import ConfigModel
 from aet_rt.config.devices import Link
-from aet_rt.config.links import LinkKind, parse_link
+from aet_rt.config.links import LinkScheme, parse_link
 
 Probability = float
 
@@ -58,7 +58,7 @@ class HilServe(ConfigModel):
     def _gcs_apart(self) -> HilServe:
         if self.gcs is not None:
             gcs, board = parse_link(self.gcs), parse_link(self.flight_board)
-            if gcs.kind not in (LinkKind.UDP, LinkKind.UDPOUT):
+            if gcs.kind not in (LinkScheme.UDP, LinkScheme.UDPOUT):
                 raise ValueError(f"gcs: the ground-station link is udp: or udpout:, got {self.gcs!r}")
             if (gcs.target, gcs.port) == (board.target, board.port):
                 raise ValueError(f"gcs: {self.gcs!r} is the flight_board link's address: give it its own port")

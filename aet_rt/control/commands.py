@@ -107,28 +107,28 @@ Command = Annotated[
 _ADAPTER: TypeAdapter[Command] = TypeAdapter(Command)
 
 
-class CommandError(ValueError):
+class OperatorCommandError(ValueError):
     """A command was refused; the message says why (and names the field)."""
 
 
 def parse_command(line: bytes | str) -> Command:
-    """Parse and validate one command line; raise :class:`CommandError` with the reason."""
+    """Parse and validate one command line; raise :class:`OperatorCommandError` with the reason."""
     if len(line) > MAX_LINE_BYTES:
-        raise CommandError(f"command longer than {MAX_LINE_BYTES} bytes")
+        raise OperatorCommandError(f"command longer than {MAX_LINE_BYTES} bytes")
     try:
         data = loads_line(line)
     except JsonLineError as exc:
-        raise CommandError(str(exc)) from None
+        raise OperatorCommandError(str(exc)) from None
     if not isinstance(data, dict) or "cmd" not in data:
-        raise CommandError('a command is a JSON object with a "cmd" field')
+        raise OperatorCommandError('a command is a JSON object with a "cmd" field')
     try:
         return _ADAPTER.validate_python(data)
     except ValidationError as exc:
         first = exc.errors(include_url=False)[0]
         where = ".".join(str(p) for p in first["loc"])
         if first["type"] == "union_tag_invalid":
-            raise CommandError(f"unknown command {data.get('cmd')!r}") from None
-        raise CommandError(f"{where}: {first['msg']}" if where else first["msg"]) from None
+            raise OperatorCommandError(f"unknown command {data.get('cmd')!r}") from None
+        raise OperatorCommandError(f"{where}: {first['msg']}" if where else first["msg"]) from None
 
 
 def reply_ok(**fields: object) -> bytes:

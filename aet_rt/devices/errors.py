@@ -1,5 +1,5 @@
 """Errors of the device layer. Faults of the devices themselves are data (health, counters), never these:
-they are raised only for a caller's mistake (a command of the wrong shape, a driver used before it is set up)."""
+they are raised only for a caller's mistake (an argument of the wrong shape, a driver used before it is set up)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,9 @@ class DeviceError(Exception):
     """Base of every error raised by :mod:`aet_rt.devices`."""
 
 
-class CommandError(DeviceError, ValueError):
-    """A command a driver cannot accept: ``argument`` names what is wrong, ``reason`` says why."""
+class DriverArgumentError(DeviceError, ValueError):
+    """An argument a driver cannot accept (goal speeds of the wrong shape, not one link per IMU): ``argument``
+    names it, ``reason`` says why."""
 
     def __init__(self, argument: str, value: object, reason: str) -> None:
         self.argument = argument

@@ -47,7 +47,7 @@ class CommandOutcome(enum.Enum):
 
 
 @dataclass(frozen=True, slots=True)
-class CommandResult:
+class FlightCommandResult:
     command: int
     outcome: CommandOutcome
     result: MavResult | int | None = None
@@ -104,14 +104,15 @@ class CommandClient:
         timeout: float = 0.5,
         retries: int = 3,
         in_progress_timeout: float = 5.0,
-    ) -> CommandResult:
+    ) -> FlightCommandResult:
         """Send COMMAND_LONG and wait for its final ACK; resend with ``confirmation`` + 1 on each timeout.
 
         Each wait is ``timeout`` × 1.5^attempt, capped at 4 × ``timeout`` (bounded backoff).
         """
         values = [float(p) for p in params]
         if len(values) > 7:
-            return CommandResult(command, CommandOutcome.NOT_SENT, detail=f"{len(values)} params, COMMAND_LONG has 7")
+            detail = f"{len(values)} params, COMMAND_LONG has 7"
+            return FlightCommandResult(command, CommandOutcome.NOT_SENT, detail=detail)
         values += [0.0] * (7 - len(values))
         key = (command, *target)
         async with self._locks.setdefault(key, asyncio.Lock()):
@@ -124,7 +125,7 @@ class CommandClient:
 
     async def _attempts(
         self, pending: _Pending, values: list[float], timeout: float, retries: int, in_progress_timeout: float
-    ) -> CommandResult:
+    ) -> FlightCommandResult:
         command = pending.command
         for attempt in range(retries + 1):
             msg = build_message(
@@ -134,30 +135,32 @@ class CommandClient:
                 param5=values[4], param6=values[5], param7=values[6],
             )
             if not self._send(msg):
-                return CommandResult(command, CommandOutcome.LINK_DOWN, attempts=attempt + 1)
+                return FlightCommandResult(command, CommandOutcome.LINK_DOWN, attempts=attempt + 1)
             self._counters["commands_sent"] += 1
             ack = await self._next_ack(pending, min(timeout * 1.5**attempt, 4 * timeout))
             if ack is None:
                 self._counters["ack_timeouts"] += 1
                 continue
             return await self._final(pending, ack, attempt + 1, in_progress_timeout)
-        return CommandResult(command, CommandOutcome.TIMEOUT, attempts=retries + 1)
+        return FlightCommandResult(command, CommandOutcome.TIMEOUT, attempts=retries + 1)
 
-    async def _final(self, pending: _Pending, ack: Any, attempts: int, in_progress_timeout: float) -> CommandResult:
+    async def _final(
+        self, pending: _Pending, ack: Any, attempts: int, in_progress_timeout: float
+    ) -> FlightCommandResult:
         progress: int | None = None
         while ack.result == MavResult.IN_PROGRESS:
             progress = int(ack.progress)
             nxt = await self._next_ack(pending, in_progress_timeout)
             if nxt is None:
                 self._counters["ack_timeouts"] += 1
-                return CommandResult(pending.command, CommandOutcome.TIMEOUT, MavResult.IN_PROGRESS, attempts,
-                                     progress, detail="no final ACK after IN_PROGRESS")
+                return FlightCommandResult(pending.command, CommandOutcome.TIMEOUT, MavResult.IN_PROGRESS, attempts,
+                                           progress, detail="no final ACK after IN_PROGRESS")
             ack = nxt
         result = _result_code(int(ack.result))
         outcome = CommandOutcome.ACCEPTED if result == MavResult.ACCEPTED else CommandOutcome.REFUSED
         if outcome is CommandOutcome.REFUSED:
             self._counters["commands_refused"] += 1
-        return CommandResult(pending.command, outcome, result, attempts, progress, int(ack.result_param2))
+        return FlightCommandResult(pending.command, outcome, result, attempts, progress, int(ack.result_param2))
 
     async def _next_ack(self, pending: _Pending, wait: float) -> Any | None:
         try:

@@ -3,7 +3,7 @@
     link = FlightLink(config.devices.flight_board, store, clock, unix_time=...)
     task = asyncio.create_task(link.run())          # never raises; cancel it to stop
     link.send_attitude_target(q_enu_flu, None, 0.55)  # from a synchronous scheduler task: encode + write
-    result = await link.arm()                        # CommandResult: outcomes are data
+    result = await link.arm()                        # FlightCommandResult: outcomes are data
 
 Every fault is data: the ``health`` field of the state (counters, state, last error); ``run()`` lets no
 exception out and reconnects with bounded backoff when the link closes.
@@ -21,7 +21,7 @@ from aet_rt.config.devices import FlightBoardConfig
 from aet_rt.devices import flight_telemetry as telem
 from aet_rt.devices.flight_commands import (
     CommandClient,
-    CommandResult,
+    FlightCommandResult,
 )
 from aet_rt.devices.flight_health import LinkHealth, PinCounts
 from aet_rt.devices.flight_modes import MAV_AUTOPILOT_ARDUPILOTMEGA, FlightMode, is_mode
@@ -92,7 +92,7 @@ class FlightLink(FlightOperations):
         self.battery: Stamped[telem.Battery | None] = Stamped(None)
         self.landed_state: Stamped[telem.LandedState] = Stamped(telem.LandedState.UNDEFINED)
         self.autopilot_version: Any = None
-        self.interval_results: dict[str, CommandResult] = {}
+        self.interval_results: dict[str, FlightCommandResult] = {}
         self._imu_types = set(telem.IMU_MESSAGES) & set(config.message_intervals) or set(telem.IMU_MESSAGES)
         self._have_quaternion = False
         self._starved = False

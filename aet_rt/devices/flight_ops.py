@@ -16,7 +16,7 @@ from aet_rt.devices.flight_commands import (
     MAV_CMD_SET_MESSAGE_INTERVAL,
     CommandClient,
     CommandOutcome,
-    CommandResult,
+    FlightCommandResult,
 )
 from aet_rt.devices.flight_health import LinkHealth
 from aet_rt.devices.flight_modes import MAV_AUTOPILOT_PX4, FlightMode, UnsupportedAutopilot, set_mode_params
@@ -40,7 +40,7 @@ class FlightOperations:
     params: ParamClient
     setpoints: SetpointStream
     board: BoardHeartbeat | None
-    interval_results: dict[str, CommandResult]
+    interval_results: dict[str, FlightCommandResult]
     _clock: Clock
     _command_timeout: float
     _command_retries: int
@@ -68,7 +68,7 @@ class FlightOperations:
         """The next ``msg_name`` from the board, or None after ``timeout`` seconds."""
         return await self.wait_expected(msg_name, self.expect(msg_name), timeout)
 
-    async def request_intervals(self) -> dict[str, CommandResult]:
+    async def request_intervals(self) -> dict[str, FlightCommandResult]:
         """MAV_CMD_SET_MESSAGE_INTERVAL for every configured message; results (refusals too) are kept."""
         for msg_name, rate in self.config.message_intervals.items():
             if rate <= 0:
@@ -80,12 +80,12 @@ class FlightOperations:
                 self.health.note_error(f"SET_MESSAGE_INTERVAL {msg_name}: {result.outcome.value} {result.result!r}")
         return dict(self.interval_results)
 
-    async def set_message_interval(self, msg_name: str, rate_hz: float) -> CommandResult:
+    async def set_message_interval(self, msg_name: str, rate_hz: float) -> FlightCommandResult:
         """Ask the board to stream ``msg_name`` at ``rate_hz`` (≤ 0: stop it)."""
         try:
             msgid = int(message_class(msg_name).id)
         except EncodeError as exc:
-            return CommandResult(MAV_CMD_SET_MESSAGE_INTERVAL, CommandOutcome.NOT_SENT, detail=str(exc))
+            return FlightCommandResult(MAV_CMD_SET_MESSAGE_INTERVAL, CommandOutcome.NOT_SENT, detail=str(exc))
         interval_us = 1e6 / rate_hz if rate_hz > 0 else -1.0
         return await self.command_long(MAV_CMD_SET_MESSAGE_INTERVAL, (msgid, interval_us))
 
@@ -99,7 +99,7 @@ class FlightOperations:
         timeout: float | None = None,
         retries: int | None = None,
         in_progress_timeout: float = 5.0,
-    ) -> CommandResult:
+    ) -> FlightCommandResult:
         """COMMAND_LONG to the board; see :class:`CommandClient`. Never raises for protocol faults."""
         return await self.commands.command_long(
             command, params, target=self.target,
@@ -108,13 +108,13 @@ class FlightOperations:
             in_progress_timeout=in_progress_timeout,
         )
 
-    async def arm(self, *, force: bool = False) -> CommandResult:
+    async def arm(self, *, force: bool = False) -> FlightCommandResult:
         return await self.command_long(MAV_CMD_COMPONENT_ARM_DISARM, (1.0, ARM_DISARM_FORCE if force else 0.0))
 
-    async def disarm(self, *, force: bool = False) -> CommandResult:
+    async def disarm(self, *, force: bool = False) -> FlightCommandResult:
         return await self.command_long(MAV_CMD_COMPONENT_ARM_DISARM, (0.0, ARM_DISARM_FORCE if force else 0.0))
 
-    async def set_mode(self, mode: FlightMode) -> CommandResult:
+    async def set_mode(self, mode: FlightMode) -> FlightCommandResult:
         """MAV_CMD_DO_SET_MODE with the board's custom mode for ``mode`` (table in :mod:`flight_modes`).
 
         PX4 OFFBOARD is only requested while setpoints stream above 2 Hz (else PX4 refuses or falls back).
@@ -123,11 +123,11 @@ class FlightOperations:
         try:
             p = set_mode_params(mode, autopilot)
         except UnsupportedAutopilot as exc:
-            return CommandResult(MAV_CMD_DO_SET_MODE, CommandOutcome.NOT_SENT, detail=str(exc))
+            return FlightCommandResult(MAV_CMD_DO_SET_MODE, CommandOutcome.NOT_SENT, detail=str(exc))
         offboard = mode in (FlightMode.OFFBOARD, FlightMode.OFFBOARD_NOGPS)
         if offboard and autopilot == MAV_AUTOPILOT_PX4 and not self.setpoints.streaming(self._clock.now()):
-            return CommandResult(MAV_CMD_DO_SET_MODE, CommandOutcome.NOT_SENT,
-                                 detail="PX4 OFFBOARD needs setpoints streaming above 2 Hz first")
+            return FlightCommandResult(MAV_CMD_DO_SET_MODE, CommandOutcome.NOT_SENT,
+                                       detail="PX4 OFFBOARD needs setpoints streaming above 2 Hz first")
         return await self.command_long(MAV_CMD_DO_SET_MODE, (p.base_mode, p.custom_mode, p.custom_sub_mode))
 
     async def request_message(self, msg_name: str, *, timeout: float = 1.0) -> Any | None:

@@ -2,7 +2,7 @@
 
     imus = ImuArray(cfg.devices.imus, links, clock, store.claim("imu", ImuArray.fields(cfg.devices.imus)))
     side task: await imus.run()                  # readers, pollers and the staleness watchdog
-    result = await imus.set_output_rate(2, 100)  # CommandResult: ok only when read back
+    result = await imus.set_output_rate(2, 100)  # ImuCommandResult: ok only when read back
 
 ``links`` parallels the configs; Modbus IMUs that share a bus are given the same link object. Every IMU
 publishes :class:`EndDiskAttitude` (``Fields.end_disk(disk - 1)``) on each sample and its health
@@ -20,10 +20,10 @@ from collections.abc import Awaitable, Callable, Iterable, Sequence
 from typing import Any
 
 from aet_rt.config.devices import ImuConfig, ImuContent, ImuProtocol
-from aet_rt.devices.errors import CommandError
+from aet_rt.devices.errors import DriverArgumentError
 from aet_rt.devices.imu_modbus import ModbusImuBus
 from aet_rt.devices.retry import Retries
-from aet_rt.devices.wit_imu import CommandResult, WitImu, pitch_roll_from_quaternion
+from aet_rt.devices.wit_imu import ImuCommandResult, WitImu, pitch_roll_from_quaternion
 from aet_rt.runtime import Clock
 from aet_rt.state import FieldKey, Fields, Publisher
 from aet_rt.transport import ByteStream, LinkClosed, receive
@@ -88,23 +88,23 @@ class _StreamImu:
                 imu.register_frames.append((now, frame.raw))
                 self._register_event.set()
 
-    async def write_register(self, command: bytes, register: int, expected: int, label: str) -> CommandResult:
+    async def write_register(self, command: bytes, register: int, expected: int, label: str) -> ImuCommandResult:
         disk = self.imu.config.disk
         try:
             for frame in configure_sequence(command):
                 self.link.write(frame)
                 await self.clock.sleep(_COMMAND_GAP_S)
         except LinkClosed as exc:
-            return CommandResult(disk, label, False, f"link lost: {exc.reason}")
+            return ImuCommandResult(disk, label, False, f"link lost: {exc.reason}")
         got: int | None = None
         for _ in range(self.retries.attempts):
             got = await self._read_back(register)
             if got is not None:
                 break
         if got is None:
-            return CommandResult(disk, label, False, "no 0x5F reply to READADDR: is the IMU there?")
+            return ImuCommandResult(disk, label, False, "no 0x5F reply to READADDR: is the IMU there?")
         ok = got == expected & 0xFFFF
-        return CommandResult(
+        return ImuCommandResult(
             disk, label, ok, "read back" if ok else f"read back 0x{got:04X}, sent 0x{expected:04X}", got
         )
 
@@ -143,7 +143,7 @@ class ImuArray:
         reopen: dict[int, Reopen] | None = None,
     ) -> None:
         if len(configs) != len(links):
-            raise CommandError("links", len(links), f"need one link per IMU config ({len(configs)})")
+            raise DriverArgumentError("links", len(links), f"need one link per IMU config ({len(configs)})")
         self.clock = clock
         self.imus = [WitImu(c, publisher, f"{name}{c.disk}") for c in configs]
         self._by_disk = {imu.config.disk: imu for imu in self.imus}
@@ -187,64 +187,64 @@ class ImuArray:
 
     # --- commands ----------------------------------------------------------------------------------------------
 
-    async def set_output_rate(self, disk: int, hz: float) -> CommandResult:
+    async def set_output_rate(self, disk: int, hz: float) -> ImuCommandResult:
         """RRATE (stream IMUs; Modbus IMUs are polled, their rate is the poll rate)."""
         try:
             command = encode_output_rate(hz)
         except EncodeError as exc:
-            return CommandResult(disk, "output_rate", False, str(exc))
+            return ImuCommandResult(disk, "output_rate", False, str(exc))
         return await self._write(disk, command, Register.RRATE, "output_rate")
 
-    async def set_content(self, disk: int, types: Iterable[FrameType]) -> CommandResult:
+    async def set_content(self, disk: int, types: Iterable[FrameType]) -> ImuCommandResult:
         try:
             command = encode_content(types)
         except EncodeError as exc:
-            return CommandResult(disk, "content", False, str(exc))
+            return ImuCommandResult(disk, "content", False, str(exc))
         return await self._write(disk, command, Register.RSW, "content")
 
-    async def calibrate(self, disk: int, mode: Calibration) -> CommandResult:
+    async def calibrate(self, disk: int, mode: Calibration) -> ImuCommandResult:
         try:
             command = encode_calibration(mode)
         except EncodeError as exc:
-            return CommandResult(disk, "calibration", False, str(exc))
+            return ImuCommandResult(disk, "calibration", False, str(exc))
         return await self._write(disk, command, Register.CALSW, "calibration")
 
-    async def set_baud(self, disk: int, baud: int) -> CommandResult:
+    async def set_baud(self, disk: int, baud: int) -> ImuCommandResult:
         """BAUD; verified by samples arriving on the link reopened at ``baud`` (needs ``reopen[disk]``)."""
         try:
             command = encode_baud(baud)
         except EncodeError as exc:
-            return CommandResult(disk, "baud", False, str(exc))
+            return ImuCommandResult(disk, "baud", False, str(exc))
         stream = self._streams.get(disk)
         if stream is None:
-            return CommandResult(disk, "baud", False, "baud changes are for stream IMUs")
+            return ImuCommandResult(disk, "baud", False, "baud changes are for stream IMUs")
         for frame in configure_sequence(command):
             try:
                 stream.link.write(frame)
             except LinkClosed as exc:
-                return CommandResult(disk, "baud", False, f"link lost: {exc.reason}")
+                return ImuCommandResult(disk, "baud", False, f"link lost: {exc.reason}")
             await self.clock.sleep(_COMMAND_GAP_S)
         reopen = self._reopen.get(disk)
         if reopen is None:
-            return CommandResult(disk, "baud", False, "sent; unverified: no way to reopen the link at the new baud")
+            return ImuCommandResult(disk, "baud", False, "sent; unverified: no way to reopen the link at the new baud")
         return await self._verify_baud(stream, reopen, baud)
 
-    async def _verify_baud(self, stream: _StreamImu, reopen: Reopen, baud: int) -> CommandResult:
+    async def _verify_baud(self, stream: _StreamImu, reopen: Reopen, baud: int) -> ImuCommandResult:
         disk = stream.imu.config.disk
         try:
             new = await reopen(BaudRate[f"B{baud}"].bits_per_second)
         except (OSError, LinkClosed) as exc:
-            return CommandResult(disk, "baud", False, f"cannot reopen at {baud}: {exc}")
+            return ImuCommandResult(disk, "baud", False, f"cannot reopen at {baud}: {exc}")
         old, stream.link = stream.link, new
         await old.close()
         before = stream.imu.last_sample
         await self.clock.sleep(max(0.1, 4.0 / stream.imu.config.output_rate_hz))
         ok = stream.imu.last_sample > before
-        return CommandResult(disk, "baud", ok, "samples at the new baud" if ok else f"no samples at {baud} baud")
+        return ImuCommandResult(disk, "baud", ok, "samples at the new baud" if ok else f"no samples at {baud} baud")
 
-    async def _write(self, disk: int, command: bytes, register: int, label: str) -> CommandResult:
+    async def _write(self, disk: int, command: bytes, register: int, label: str) -> ImuCommandResult:
         if disk not in self._by_disk:
-            return CommandResult(disk, label, False, f"no IMU on end disk {disk}")
+            return ImuCommandResult(disk, label, False, f"no IMU on end disk {disk}")
         stream = self._streams.get(disk)
         if stream is not None:
             return await stream.write_register(command, register, command[3] | command[4] << 8, label)

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 from aet_rt.config.devices import MODBUS_BLOCKS, ImuContent
 from aet_rt.devices.retry import Retries
-from aet_rt.devices.wit_imu import CommandResult, WitImu, pitch_roll_from_quaternion
+from aet_rt.devices.wit_imu import ImuCommandResult, WitImu, pitch_roll_from_quaternion
 from aet_rt.runtime import Clock
 from aet_rt.transport import ByteStream, LinkClosed
 from protocols.witmotion import (
@@ -141,22 +141,23 @@ class ModbusImuBus:
                 self._frames.append((now, frame))
         return True
 
-    async def write_register(self, member: WitImu, register: int, value: int, label: str) -> CommandResult:
+    async def write_register(self, member: WitImu, register: int, value: int, label: str) -> ImuCommandResult:
         """Unlock, write, save (each acknowledged by its echo), then read the register back."""
         address = member.config.modbus_address
         disk = member.config.disk
         async with self._lock:
             for step in (WriteRequest(address, Register.KEY, 0xB588), WriteRequest(address, register, value)):
                 if not await self._acked(member, step):
-                    return CommandResult(disk, label, False, f"no acknowledgement of {step}")
+                    return ImuCommandResult(disk, label, False, f"no acknowledgement of {step}")
             await self._acked(member, WriteRequest(address, Register.SAVE, 0))
             for _ in range(self.retries.attempts):
                 response = await self.transact(member, ReadRequest(address, register, 1))
                 if isinstance(response, ReadResponse):
                     got = response.values[0] & 0xFFFF
                     ok = got == value & 0xFFFF
-                    return CommandResult(disk, label, ok, "read back" if ok else f"read back {got}, sent {value}", got)
-        return CommandResult(disk, label, False, "no answer to the read-back")
+                    reason = "read back" if ok else f"read back {got}, sent {value}"
+                    return ImuCommandResult(disk, label, ok, reason, got)
+        return ImuCommandResult(disk, label, False, "no answer to the read-back")
 
     async def _acked(self, member: WitImu, request: WriteRequest) -> bool:
         for _ in range(self.retries.attempts):

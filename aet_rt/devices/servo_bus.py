@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from aet_rt.config.devices import ServoBusConfig, ServoMode
-from aet_rt.devices.errors import CommandError, DriverStateError
+from aet_rt.devices.errors import DriverArgumentError, DriverStateError
 from aet_rt.devices.health import HealthTracker
 from aet_rt.devices.retry import Backoff, Retries
 from aet_rt.devices.servo_model import FeedbackDecoder, ReelGeometry, ServoSlot, displacement, motor_order
@@ -152,9 +152,9 @@ class ServoBus:
             try:
                 goals = np.asarray(goal_speeds, dtype=np.float64)
             except (TypeError, ValueError) as exc:
-                raise CommandError("goal_speeds", goal_speeds, f"not numbers: {exc}") from None
+                raise DriverArgumentError("goal_speeds", goal_speeds, f"not numbers: {exc}") from None
         if goals.shape != (len(self.slots),):
-            raise CommandError("goal_speeds", goals.shape, f"need {len(self.slots)} speeds in motor order")
+            raise DriverArgumentError("goal_speeds", goals.shape, f"need {len(self.slots)} speeds in motor order")
         h = self.health_tracker
         values = goals.tolist()
         if not all(map(math.isfinite, values)):  # six Python floats: cheaper than np.all(np.isfinite(...))

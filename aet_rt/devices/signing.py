@@ -20,8 +20,8 @@ import stat
 from collections.abc import Callable
 from pathlib import Path
 
-from aet_rt.config.devices import SigningConfig as SigningSection
-from protocols.mavlink import SigningConfig, signing_timestamp
+from aet_rt.config.devices import SigningConfig
+from protocols.mavlink import SigningPolicy, signing_timestamp
 
 KEY_MAX_BYTES = 256
 STATE_MAX_BYTES = 64
@@ -75,7 +75,7 @@ def read_key(path: str | Path) -> bytes:
     return key
 
 
-def state_path(section: SigningSection, name: str) -> Path:
+def state_path(section: SigningConfig, name: str) -> Path:
     """Where the replay timestamp of link ``name`` lives: ``<state_dir>/<key file name>.<name>.timestamp``."""
     assert section.key_file is not None
     key = Path(section.key_file)
@@ -116,7 +116,7 @@ def write_stamp(path: Path, stamp: int) -> None:
 class LinkSigning:
     """The codec's signing policy of one link and the persistence of its timestamp."""
 
-    def __init__(self, policy: SigningConfig, state: Path | None, stored: int, period_s: float) -> None:
+    def __init__(self, policy: SigningPolicy, state: Path | None, stored: int, period_s: float) -> None:
         self.policy = policy
         self.state = state
         self.stored = stored
@@ -127,7 +127,7 @@ class LinkSigning:
         self._next_save = -math.inf
 
     @classmethod
-    def load(cls, section: SigningSection, name: str, unix_time: Callable[[], float],
+    def load(cls, section: SigningConfig, name: str, unix_time: Callable[[], float],
              *, persist: bool = True) -> LinkSigning | None:
         """From the config (None when signing is off). ``persist=False``: no state file (an emulator)."""
         if not section.enabled:
@@ -141,7 +141,7 @@ class LinkSigning:
         def timestamp() -> int:  # the spec's rule: never below what was stored, never behind the clock
             return max(stored + 1, signing_timestamp(clock()))
 
-        policy = SigningConfig(key, section.link_id, timestamp, require_signed=True,
+        policy = SigningPolicy(key, section.link_id, timestamp, require_signed=True,
                                allow_unsigned=frozenset(section.allow_unsigned))
         return cls(policy, state, stored, section.state_save_period_s)
 
@@ -166,7 +166,7 @@ class LinkSigning:
         return True
 
 
-def link_signing(section: SigningSection, name: str, unix_time: Callable[[], float] | None,
+def link_signing(section: SigningConfig, name: str, unix_time: Callable[[], float] | None,
                  given: LinkSigning | None = None) -> LinkSigning | None:
     """What a link driver signs with: ``given`` (loaded by its owner), else loaded from its config section."""
     if given is not None or not section.enabled:
@@ -176,7 +176,7 @@ def link_signing(section: SigningSection, name: str, unix_time: Callable[[], flo
     return LinkSigning.load(section, name, unix_time)
 
 
-def emulator_signing(section: SigningSection, name: str, unix_time: Callable[[], float] | None) -> SigningConfig | None:
+def emulator_signing(section: SigningConfig, name: str, unix_time: Callable[[], float] | None) -> SigningPolicy | None:
     """The emulators' side of a signed link (aet-hil, the simulated vehicle): the same key file as the runtime's
     and no state file (a restarted emulator starts from the wall clock, ahead of every stamp it sent before)."""
     if not section.enabled:

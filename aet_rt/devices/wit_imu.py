@@ -29,7 +29,7 @@ _HEALTH_EVERY = 20  # samples between periodic health publications
 
 
 @dataclass(frozen=True, slots=True)
-class CommandResult:
+class ImuCommandResult:
     """Outcome of a command sent to one IMU: ``ok`` only when verified; ``reason`` says how or why not."""
 
     disk: int

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from aet_rt.config.devices import DevicesConfig, ImuConfig, ImuProtocol
-from aet_rt.config.links import LinkKind, parse_link
+from aet_rt.config.links import LinkScheme, parse_link
 from aet_rt.config.model import AetConfig
 from aet_rt.devices.signing import emulator_signing
 from aet_rt.hil.link import WireFaults
@@ -184,14 +184,14 @@ async def _serve_imus(rig: HilRig, path: Path, imus: list[ImuConfig]) -> None:
 
 async def _open_udp(rig: HilRig, name: str, spec_text: str) -> WireFaults:
     spec = parse_link(spec_text)
-    if spec.kind not in (LinkKind.UDP, LinkKind.UDPOUT):
+    if spec.kind not in (LinkScheme.UDP, LinkScheme.UDPOUT):
         raise ValueError(f"hil.serve.{name}: aet-hil serves MAVLink on udp:/udpout:, got {spec_text!r}")
     link = make_link(spec_text)
     await link.open()
     wire = rig.wires[name] = WireFaults(link, rig.world.rng(f"wire:{name}"), backlog_limit=None)
     local = getattr(link, "local_address", None)
     served = f"{local[0]}:{local[1]}" if local is not None else "?"
-    to = f"{spec.target}:{spec.port}" if spec.kind is LinkKind.UDPOUT else "first-sender"
+    to = f"{spec.target}:{spec.port}" if spec.kind is LinkScheme.UDPOUT else "first-sender"
     rig.endpoints.append(Endpoint(name, "udp", served, to, None))
     return wire
 

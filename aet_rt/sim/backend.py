@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Protocol
 
 from aet_rt.config.devices import DevicesConfig, ImuConfig, ImuProtocol, ServoMode
-from aet_rt.config.links import LinkKind, parse_link
+from aet_rt.config.links import LinkScheme, parse_link
 from aet_rt.config.model import AetConfig
 from aet_rt.config.sim import FaultInjection
 from aet_rt.sim.imu.device import ImuNoise, WitDevice
@@ -92,7 +92,7 @@ class SimHandle:
 
 def memory_link_name(link: str, what: str) -> str:
     spec = parse_link(link)
-    if spec.kind is not LinkKind.MEMORY:
+    if spec.kind is not LinkScheme.MEMORY:
         raise ValueError(f"{what}: the in-process simulation needs a memory: link, got {link!r}")
     return spec.target
 
@@ -252,7 +252,7 @@ class HilHandle:
 def pty_target(link: str, what: str) -> Path:
     """The path a ``pty:`` link spec names; ``ValueError`` for any other kind (``what`` names the config field)."""
     spec = parse_link(link)
-    if spec.kind is not LinkKind.PTY:
+    if spec.kind is not LinkScheme.PTY:
         raise ValueError(f"{what}: aet-hil serves byte-stream devices on pty: paths, got {link!r}")
     return Path(spec.target)
 

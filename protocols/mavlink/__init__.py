@@ -3,7 +3,7 @@
 ``MavlinkCodec`` decodes and encodes one link; ``MavlinkDissector`` turns a capture into JSON-ready records;
 ``frame_size`` gives the wire size a bus-budget check needs. Typical use by a link's owner::
 
-    link = MavlinkCodec(1, 191, signing=SigningConfig(key, link_id=0, timestamp=clock.mavlink_timestamp))
+    link = MavlinkCodec(1, 191, signing=SigningPolicy(key, link_id=0, timestamp=clock.mavlink_timestamp))
     wire = link.encode(build_message("SET_ATTITUDE_TARGET", time_boot_ms=t_ms, target_system=1,
                                      target_component=1, type_mask=0x07, q=[1, 0, 0, 0], body_roll_rate=0,
                                      body_pitch_rate=0, body_yaw_rate=0, thrust=0.55))
@@ -33,7 +33,7 @@ from protocols.mavlink.events import (
     SignatureRejected,
     UnknownMessage,
 )
-from protocols.mavlink.signing import MAVLINK_EPOCH_UNIX_S, SigningConfig, signing_timestamp
+from protocols.mavlink.signing import MAVLINK_EPOCH_UNIX_S, SigningPolicy, signing_timestamp
 
 __all__ = [
     "MAVLINK_EPOCH_UNIX_S",
@@ -44,7 +44,7 @@ __all__ = [
     "MavlinkEvent",
     "Rejected",
     "SignatureRejected",
-    "SigningConfig",
+    "SigningPolicy",
     "UnknownMessage",
     "build_message",
     "dialect",

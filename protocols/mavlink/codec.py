@@ -30,7 +30,7 @@ from protocols.mavlink.events import (
     SignatureRejected,
     UnknownMessage,
 )
-from protocols.mavlink.signing import SigningConfig, VerifyingLink
+from protocols.mavlink.signing import SigningPolicy, VerifyingLink
 from protocols.stream import ChecksumMismatch, Located, Skipped, Truncated
 
 CHUNK = 4096
@@ -81,7 +81,7 @@ class MavlinkCodec:
     Not thread-safe; one owner per link. ``feed`` never raises.
     """
 
-    def __init__(self, src_system: int, src_component: int, *, signing: SigningConfig | None = None) -> None:
+    def __init__(self, src_system: int, src_component: int, *, signing: SigningPolicy | None = None) -> None:
         _check_id("src_system", src_system)
         _check_id("src_component", src_component)
         self._ids = (src_system, src_component)

@@ -15,7 +15,7 @@ from protocols.dissection import error_record, frame_record, stream_error_record
 from protocols.mavlink.codec import MavlinkCodec
 from protocols.mavlink.dialect import IFLAG_SIGNED, enum_label
 from protocols.mavlink.events import MavlinkCounters, MavlinkEvent, SignatureRejected, UnknownMessage
-from protocols.mavlink.signing import SigningConfig
+from protocols.mavlink.signing import SigningPolicy
 from protocols.stream import ChecksumMismatch, Located, Skipped, Truncated
 
 Record = dict[str, Any]
@@ -115,7 +115,7 @@ def event_record(event: MavlinkEvent, direction: str | None = None) -> Record:
 class MavlinkDissector:
     """MAVLink stream → records. ``direction`` is accepted for a uniform CLI; MAVLink frames carry their source."""
 
-    def __init__(self, direction: str | None = None, *, signing: SigningConfig | None = None) -> None:
+    def __init__(self, direction: str | None = None, *, signing: SigningPolicy | None = None) -> None:
         if direction not in ("host", "bus", None):
             raise ValueError(f"direction must be 'host', 'bus' or None, not {direction!r}")
         self.direction = direction

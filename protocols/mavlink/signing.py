@@ -1,4 +1,4 @@
-"""MAVLink 2 message signing: configuration, timestamps and a verifying link.
+"""MAVLink 2 message signing: the policy of a link, timestamps and a verifying link.
 
 The timestamp is in units of 10 µs since 2015-01-01 00:00 UTC. It is injected (a callable the owner binds to
 its clock), never read here. Replay state is kept per (link id, system, component) as the spec requires.
@@ -26,7 +26,7 @@ def signing_timestamp(unix_time_s: float) -> int:
 
 
 @dataclass(frozen=True, slots=True)
-class SigningConfig:
+class SigningPolicy:
     """Signing policy of one link.
 
     ``timestamp`` returns the current signing timestamp (see :func:`signing_timestamp`). With
@@ -62,11 +62,11 @@ class VerifyingLink(MAVLink):  # type: ignore[misc]
     a signed frame that fails is never accepted. ``rejection`` tells the codec why the last frame was refused.
     """
 
-    def __init__(self, src_system: int, src_component: int, signing: SigningConfig | None) -> None:
+    def __init__(self, src_system: int, src_component: int, signing: SigningPolicy | None) -> None:
         super().__init__(None, src_system, src_component)
         self.robust_parsing = True
         self.rejection: str | None = None
-        self.config = signing
+        self.policy = signing
         # One parse step over the buffered bytes. parse_char() wraps this step with bookkeeping the codec does
         # itself (byte/packet totals, callbacks, buffer reset); calling the step directly keeps the decode
         # path at pymavlink's own speed. Falls back to the public call if a pymavlink version renames it.
@@ -82,8 +82,8 @@ class VerifyingLink(MAVLink):  # type: ignore[misc]
 
     def sync_clock(self) -> None:
         """Advance the signing timestamp to the injected clock (it never goes backwards)."""
-        if self.config is not None:
-            self.signing.timestamp = max(int(self.signing.timestamp), int(self.config.timestamp()))
+        if self.policy is not None:
+            self.signing.timestamp = max(int(self.signing.timestamp), int(self.policy.timestamp()))
 
     def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:
         """pymavlink's own check (digest, replay, new-stream window), undone when it fails.

@@ -1,7 +1,8 @@
 """WitMotion IMUs: stream frames, commands and the Modbus-RTU register protocol (pure, sans-I/O).
 
 * IMU → host stream: :class:`WitParser` decodes ``55 TT D0..D7 SUM`` frames into the ``*Frame`` dataclasses.
-* host → IMU commands: the ``encode_*`` functions build ``FF AA REG DL DH``; :class:`CommandParser` decodes them.
+* host → IMU commands: the ``encode_*`` functions build ``FF AA REG DL DH``; :class:`CommandParser` decodes them
+  into :class:`RegisterWrite`.
 * RS485 models: :mod:`~protocols.witmotion.modbus` requests/responses and :class:`ModbusParser`.
 * :class:`WitStreamDissector` / :class:`ModbusDissector`: JSON-ready records for ``aet-decode``.
 """
@@ -19,10 +20,10 @@ from protocols.witmotion.commands import (
     UNLOCK_KEY,
     BaudRate,
     Calibration,
-    Command,
     CommandParser,
     Orientation,
     OutputRate,
+    RegisterWrite,
     accel_calibration_start,
     accel_calibration_stop,
     configure_sequence,
@@ -99,7 +100,6 @@ __all__ = [
     "AngularRateFrame",
     "BaudRate",
     "Calibration",
-    "Command",
     "CommandParser",
     "ExceptionResponse",
     "FrameType",
@@ -124,6 +124,7 @@ __all__ = [
     "Register",
     "RegisterSpec",
     "RegisterValueFrame",
+    "RegisterWrite",
     "TimeFrame",
     "UnknownFrame",
     "WitFrame",

@@ -100,7 +100,7 @@ class Orientation(IntEnum):
 
 
 @dataclass(frozen=True, slots=True)
-class Command:
+class RegisterWrite:
     """One register write ``FF AA REG DL DH``; ``value`` is the unsigned 16-bit word."""
 
     register: int
@@ -234,7 +234,7 @@ def configure_sequence(command: bytes) -> list[bytes]:
     return [encode_unlock(), bytes(command), encode_save()]
 
 
-CommandEvent = StreamEvent[Command]
+CommandEvent = StreamEvent[RegisterWrite]
 
 
 class CommandParser:
@@ -246,7 +246,7 @@ class CommandParser:
         self._base = 0
         self.counters = ParserCounters()
 
-    def feed(self, data: bytes | bytearray | memoryview) -> list[Command]:
+    def feed(self, data: bytes | bytearray | memoryview) -> list[RegisterWrite]:
         return [e.frame for e in self.feed_events(data) if isinstance(e, Located)]
 
     def feed_events(self, data: bytes | bytearray | memoryview) -> list[CommandEvent]:
@@ -270,7 +270,7 @@ class CommandParser:
                 break
             self._gap(events, gap, j)
             word = buf[j + 3] | buf[j + 4] << 8
-            events.append(Located(self._base + j, Command(buf[j + 2], word), bytes(buf[j : j + COMMAND_SIZE])))
+            events.append(Located(self._base + j, RegisterWrite(buf[j + 2], word), bytes(buf[j : j + COMMAND_SIZE])))
             self.counters.frames += 1
             i = gap = j + COMMAND_SIZE
         self._gap(events, gap, i)

@@ -17,10 +17,10 @@ from protocols.witmotion.commands import (
     UNLOCK_KEY,
     BaudRate,
     Calibration,
-    Command,
     CommandParser,
     Orientation,
     OutputRate,
+    RegisterWrite,
 )
 from protocols.witmotion.frames import FrameType, UnknownFrame, WitFrame, frame_type_of
 from protocols.witmotion.modbus import ExceptionResponse, ModbusFrame, ReadRequest, ReadResponse, WriteRequest
@@ -45,7 +45,7 @@ def frame_record(offset: int, frame: WitFrame, raw: bytes) -> Record:
     return record_of_frame(offset, raw, "bus", name, kind, {}, fields)
 
 
-def _command_meaning(command: Command) -> str | list[str] | None:
+def _command_meaning(command: RegisterWrite) -> str | list[str] | None:
     reg, value = command.register, command.value
     table: dict[int, type[OutputRate] | type[BaudRate] | type[Calibration] | type[Orientation]] = {
         Register.RRATE: OutputRate,
@@ -69,7 +69,7 @@ def _command_meaning(command: Command) -> str | list[str] | None:
     return None
 
 
-def command_record(offset: int, command: Command, raw: bytes) -> Record:
+def command_record(offset: int, command: RegisterWrite, raw: bytes) -> Record:
     fields: Record = {"register": command.register, "register_name": command.name, "value": command.value}
     meaning = _command_meaning(command)
     if meaning is not None:
@@ -99,7 +99,7 @@ class WitStreamDissector:
 
     def _record(self, event: object) -> Record:
         if isinstance(event, Located):
-            if isinstance(event.frame, Command):
+            if isinstance(event.frame, RegisterWrite):
                 return command_record(event.offset, event.frame, event.raw)
             return frame_record(event.offset, event.frame, event.raw)
         return _event_record(event, self.direction or "bus")

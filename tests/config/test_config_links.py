@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from aet_rt.config import ConfigError, load_config
-from aet_rt.config.links import LinkKind, parse_link, transport_spec
+from aet_rt.config.links import LinkScheme, parse_link, transport_spec
 
 from .helpers import CONFIGS, write
 
@@ -15,15 +15,17 @@ from .helpers import CONFIGS, write
 @pytest.mark.parametrize(
     ("text", "kind", "target", "port", "baud"),
     [
-        ("serial:/dev/ttyUSB0@1000000?half_duplex=1&low_latency=0", LinkKind.SERIAL, "/dev/ttyUSB0", None, 1000000),
-        ("pty:/dev/pts/5", LinkKind.PTY, "/dev/pts/5", None, None),
-        ("udp:127.0.0.1:14550?follow_peer=1", LinkKind.UDP, "127.0.0.1", 14550, None),
-        ("udpout:192.168.1.10:14550", LinkKind.UDPOUT, "192.168.1.10", 14550, None),
-        ("tcp:[::1]:5760", LinkKind.TCP, "::1", 5760, None),
-        ("memory:servo_bus@1000000", LinkKind.MEMORY, "servo_bus", None, 1000000),
+        ("serial:/dev/ttyUSB0@1000000?half_duplex=1&low_latency=0", LinkScheme.SERIAL, "/dev/ttyUSB0", None, 1000000),
+        ("pty:/dev/pts/5", LinkScheme.PTY, "/dev/pts/5", None, None),
+        ("udp:127.0.0.1:14550?follow_peer=1", LinkScheme.UDP, "127.0.0.1", 14550, None),
+        ("udpout:192.168.1.10:14550", LinkScheme.UDPOUT, "192.168.1.10", 14550, None),
+        ("tcp:[::1]:5760", LinkScheme.TCP, "::1", 5760, None),
+        ("memory:servo_bus@1000000", LinkScheme.MEMORY, "servo_bus", None, 1000000),
     ],
 )
-def test_transport_grammar_accepted(text: str, kind: LinkKind, target: str, port: int | None, baud: int | None) -> None:
+def test_transport_grammar_accepted(
+    text: str, kind: LinkScheme, target: str, port: int | None, baud: int | None
+) -> None:
     spec = parse_link(text)
     assert (spec.kind, spec.target, spec.port, spec.baud) == (kind, target, port, baud)
 

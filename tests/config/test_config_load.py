@@ -9,7 +9,7 @@ import pytest
 from aet_rt.config import AetConfig, ConfigError, load_config
 from aet_rt.config.budget import budget_report
 from aet_rt.config.devices import ImuContent, ServoMode
-from aet_rt.config.links import LinkKind, default_hil_dir, parse_link
+from aet_rt.config.links import LinkScheme, default_hil_dir, parse_link
 
 from .helpers import CONFIGS, EXAMPLES, SERVOS, SIM, line_of, write
 
@@ -39,7 +39,7 @@ def test_sim_yaml_is_the_in_process_vehicle() -> None:
     assert cfg.sim is not None and cfg.sim.real_time and cfg.hil is None
     links = [cfg.devices.servo_bus.link, cfg.devices.flight_board.link, cfg.devices.odometry.link]
     links += [imu.link for imu in cfg.devices.imus]
-    assert {parse_link(link).kind for link in links} == {LinkKind.MEMORY}
+    assert {parse_link(link).kind for link in links} == {LinkScheme.MEMORY}
     assert cfg.vehicle.name == "aet"  # inherited through extends: vehicle.yaml
 
 
@@ -47,8 +47,8 @@ def test_hil_yaml_serves_what_the_runtime_opens() -> None:
     cfg = load_config(CONFIGS / "hil.yaml")
     assert cfg.hil is not None and cfg.sim is None
     assert cfg.hil.serve.servo_bus == cfg.devices.servo_bus.link
-    assert parse_link(cfg.devices.servo_bus.link).kind is LinkKind.PTY
-    assert parse_link(cfg.devices.flight_board.link).kind is LinkKind.UDP
+    assert parse_link(cfg.devices.servo_bus.link).kind is LinkScheme.PTY
+    assert parse_link(cfg.devices.flight_board.link).kind is LinkScheme.UDP
     assert set(cfg.hil.serve.imus) == {1, 2, 3}
 
 

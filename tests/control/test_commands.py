@@ -5,8 +5,8 @@ import json
 import pytest
 
 from aet_rt.control.commands import (
-    CommandError,
     DiskAttitudeCommand,
+    OperatorCommandError,
     ShapeCommand,
     TipPoseCommand,
     WaypointsCommand,
@@ -44,7 +44,7 @@ def test_valid_commands_parse_to_typed_models() -> None:
     ],
 )
 def test_bad_commands_are_refused_with_the_reason(line: str, fragment: str) -> None:
-    with pytest.raises(CommandError) as err:
+    with pytest.raises(OperatorCommandError) as err:
         parse_command(line)
     assert fragment in str(err.value)
     assert json.loads(reply_error(str(err.value)))["ok"] is False

@@ -6,7 +6,7 @@ from typing import Any
 
 import pytest
 
-from aet_rt.control.commands import CommandError, parse_command
+from aet_rt.control.commands import OperatorCommandError, parse_command
 from aet_rt.control.jsonline import MAX_DEPTH, JsonLineError, loads_line
 from aet_rt.hil.faults import Command, FaultController
 
@@ -15,7 +15,7 @@ HOSTILE = ["[" * 30_000, '{"a":' * 10_000 + "1" + "}" * 10_000, "[" * 3000 + "]"
 
 @pytest.mark.parametrize("line", HOSTILE, ids=["open", "objects", "balanced", "digits"])
 def test_parse_command_refuses_with_command_error(line: str) -> None:
-    with pytest.raises(CommandError, match="not JSON"):
+    with pytest.raises(OperatorCommandError, match="not JSON"):
         parse_command(line)
 
 

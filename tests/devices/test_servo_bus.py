@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from aet_rt.devices.errors import CommandError
+from aet_rt.devices.errors import DriverArgumentError
 from aet_rt.devices.servo_bus import ReelGeometry, ServoBus, Submit
 from aet_rt.runtime import run_virtual
 from aet_rt.state import DeviceState, Fields
@@ -295,7 +295,7 @@ def test_submit_cycle_is_non_blocking_and_counts_overruns() -> None:
         async with ServoRig() as rig:
             rig.start()
             await asyncio.sleep(0)
-            with pytest.raises(CommandError):
+            with pytest.raises(DriverArgumentError):
                 rig.bus.submit_cycle([0.0] * 5)
             assert rig.bus.submit_cycle([math.nan] * 6) is Submit.REJECTED
             assert rig.bus.submit_cycle([0.0] * 6) is Submit.STARTED

@@ -14,7 +14,7 @@ from protocols.mavlink import (
     MavlinkCodec,
     MavlinkDissector,
     SignatureRejected,
-    SigningConfig,
+    SigningPolicy,
     dialect,
     signing_timestamp,
     x25crc_of,
@@ -33,7 +33,7 @@ class Clock:
 
 
 def _signed_codec(clock: Clock, link_id: int = 0, **kw: object) -> MavlinkCodec:
-    return MavlinkCodec(1, 191, signing=SigningConfig(KEY, link_id, clock, **kw))  # type: ignore[arg-type]
+    return MavlinkCodec(1, 191, signing=SigningPolicy(KEY, link_id, clock, **kw))  # type: ignore[arg-type]
 
 
 def _heartbeat() -> object:
@@ -158,11 +158,11 @@ def test_unsigned_allowed_when_not_required_but_bad_signatures_still_refused() -
 
 def test_signing_config_is_validated() -> None:
     with pytest.raises(EncodeError, match="secret_key"):
-        SigningConfig(b"short", 0, Clock())
+        SigningPolicy(b"short", 0, Clock())
     with pytest.raises(EncodeError, match="link_id"):
-        SigningConfig(KEY, 256, Clock())
+        SigningPolicy(KEY, 256, Clock())
     with pytest.raises(EncodeError):
-        SigningConfig(KEY, 0, Clock(), allow_unsigned=frozenset({"NOT_A_MESSAGE"}))
+        SigningPolicy(KEY, 0, Clock(), allow_unsigned=frozenset({"NOT_A_MESSAGE"}))
 
 
 def _sequence(codec: MavlinkCodec, src: tuple[int, int], seqs: list[int]) -> bytes:
@@ -228,7 +228,7 @@ def test_mavlink1_frames_from_old_radios_still_decode() -> None:
 
 def test_dissector_with_key_verifies() -> None:
     frame = _pymavlink_signed(1)[0]
-    record = MavlinkDissector(signing=SigningConfig(KEY, 0, Clock())).feed(frame)[0]
+    record = MavlinkDissector(signing=SigningPolicy(KEY, 0, Clock())).feed(frame)[0]
     assert record["signature_verified"] is True
-    tampered = MavlinkDissector(signing=SigningConfig(KEY, 0, Clock())).feed(frame[:-1] + b"\x00")[0]
+    tampered = MavlinkDissector(signing=SigningPolicy(KEY, 0, Clock())).feed(frame[:-1] + b"\x00")[0]
     assert tampered["type"] == "signature_rejected" and tampered["error"] == "bad_signature"

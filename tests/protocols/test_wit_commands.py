@@ -11,12 +11,12 @@ from protocols.stream import Located, Skipped, Truncated
 from protocols.witmotion import (
     BaudRate,
     Calibration,
-    Command,
     CommandParser,
     FrameType,
     Orientation,
     OutputRate,
     Register,
+    RegisterWrite,
     configure_sequence,
     content_mask,
     encode_baud,
@@ -37,7 +37,7 @@ def test_reference_commands() -> None:
     assert encode_output_rate(100) == bytes.fromhex("FF AA 03 09 00")
     assert encode_unlock() == bytes.fromhex("FF AA 69 88 B5")
     assert encode_save() == bytes.fromhex("FF AA 00 00 00")
-    assert CommandParser().feed(bytes.fromhex("FF AA 03 09 00")) == [Command(Register.RRATE, OutputRate.HZ_100)]
+    assert CommandParser().feed(bytes.fromhex("FF AA 03 09 00")) == [RegisterWrite(Register.RRATE, OutputRate.HZ_100)]
 
 
 @pytest.mark.parametrize(
@@ -118,14 +118,14 @@ def test_command_parser_with_garbage_splits_and_truncation() -> None:
     data = b"".join(configure_sequence(encode_baud(230400))) + encode_read_registers(0x3D)
     noisy = b"\x00\xff" + data[:5] + b"\xaa\xff" + data[5:] + b"\xff\xaa\x69"
     expected = [
-        Command(Register.KEY, 0xB588),
-        Command(Register.BAUD, 7),
-        Command(Register.SAVE, 0),
-        Command(Register.READADDR, 0x3D),
+        RegisterWrite(Register.KEY, 0xB588),
+        RegisterWrite(Register.BAUD, 7),
+        RegisterWrite(Register.SAVE, 0),
+        RegisterWrite(Register.READADDR, 0x3D),
     ]
     for step in (len(noisy), 1, 3):
         parser = CommandParser()
-        got: list[Command] = []
+        got: list[RegisterWrite] = []
         for i in range(0, len(noisy), step):
             got += parser.feed(noisy[i : i + step])
         tail = parser.flush()
@@ -145,8 +145,8 @@ def test_command_parser_events_and_bad_register() -> None:
 @given(st.integers(0, 0x8F), st.integers(0, 0xFFFF))
 def test_command_round_trip(register: int, value: int) -> None:
     wire = encode_command(register, value)
-    assert CommandParser().feed(wire) == [Command(register, value)]
-    assert Command(register, value).encode() == wire
+    assert CommandParser().feed(wire) == [RegisterWrite(register, value)]
+    assert RegisterWrite(register, value).encode() == wire
 
 
 def test_calibration_sequences_follow_the_sdk() -> None:

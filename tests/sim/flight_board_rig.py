@@ -20,7 +20,7 @@ from aet_rt.runtime.clock import Clock
 from aet_rt.sim.ned import FloatArray
 from aet_rt.sim.quadrotor import Quadrotor
 from aet_rt.transport import ByteStream, LinkClosed
-from protocols.mavlink import MavlinkCodec, SigningConfig, dialect
+from protocols.mavlink import MavlinkCodec, SigningPolicy, dialect
 
 D: Any = dialect
 
@@ -56,7 +56,7 @@ class GroundStation:
         *,
         system: int = 255,
         component: int = D.MAV_COMP_ID_MISSIONPLANNER,
-        signing: SigningConfig | None = None,
+        signing: SigningPolicy | None = None,
     ) -> None:
         self.link = link
         self.clock = clock
@@ -122,7 +122,7 @@ class BoardBench:
     Extra keyword arguments go to :class:`~aet_rt.sim.flight_board.autopilot.Autopilot`.
     """
 
-    def __init__(self, clock: Clock, *, physics_hz: float = 500.0, gcs_signing: SigningConfig | None = None,
+    def __init__(self, clock: Clock, *, physics_hz: float = 500.0, gcs_signing: SigningPolicy | None = None,
                  name: str = "flight-board", tick: Any = None, **autopilot: Any) -> None:  # fmt: skip
         from aet_rt.sim.flight_board.autopilot import Autopilot
         from aet_rt.transport import MemoryLink

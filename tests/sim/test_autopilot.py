@@ -14,7 +14,7 @@ from aet_rt.runtime import VirtualClock, run_virtual
 from aet_rt.sim.flight_board.autopilot import AutopilotConfig, Flavour
 from aet_rt.sim.flight_board.modes import BoardMode, ModeTable, Px4AutoSub, Px4Main
 from aet_rt.sim.flight_board.params import PX4_PARAMS
-from protocols.mavlink import SigningConfig, dialect
+from protocols.mavlink import SigningPolicy, dialect
 from tests.sim.flight_board_rig import BoardBench
 
 D: Any = dialect
@@ -298,9 +298,9 @@ def test_mission_count_zero_and_timesync() -> None:
 KEY = bytes(range(32))
 
 
-def _signing(link_id: int) -> SigningConfig:
+def _signing(link_id: int) -> SigningPolicy:
     clock = VirtualClock.current()
-    return SigningConfig(KEY, link_id, lambda: int(1e13 + clock.now() * 1e5))
+    return SigningPolicy(KEY, link_id, lambda: int(1e13 + clock.now() * 1e5))
 
 
 def test_signing_signed_output_and_unsigned_refused() -> None:

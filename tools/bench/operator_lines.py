@@ -12,7 +12,7 @@ import json
 import time
 from collections.abc import Callable
 
-from aet_rt.control.commands import CommandError, parse_command
+from aet_rt.control.commands import OperatorCommandError, parse_command
 
 SIZES = (1024, 4096, 16384, 65536)
 REPEATS = 30
@@ -36,7 +36,7 @@ def _best_ms(line: bytes) -> float:
     best = float("inf")
     for _ in range(REPEATS):
         t0 = time.perf_counter()
-        with contextlib.suppress(CommandError):
+        with contextlib.suppress(OperatorCommandError):
             parse_command(line)
         best = min(best, time.perf_counter() - t0)
     return best * 1e3

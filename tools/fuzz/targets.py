@@ -50,8 +50,8 @@ def _wit_commands() -> list[bytes]:
 
 
 def _signing() -> Any:
-    config = _cls("protocols.mavlink", "SigningConfig")
-    return config(FUZZ_KEY, 0, lambda: FUZZ_STAMP, allow_unsigned=frozenset({"RADIO_STATUS"}))
+    policy = _cls("protocols.mavlink", "SigningPolicy")
+    return policy(FUZZ_KEY, 0, lambda: FUZZ_STAMP, allow_unsigned=frozenset({"RADIO_STATUS"}))
 
 
 def _mavlink_seeds(signed: bool) -> list[bytes]:

@@ -1,6 +1,6 @@
 """Fuzz targets that take one whole input each (not a byte stream): the YAML config loader, the operator command
 parser and the HIL fault port's line handler. Each call raises only on a bug: the typed refusal each of them
-documents (ConfigError, CommandError, an ``ok: false`` reply) is the expected answer to bad input."""
+documents (ConfigError, OperatorCommandError, an ``ok: false`` reply) is the expected answer to bad input."""
 
 from __future__ import annotations
 
@@ -59,10 +59,10 @@ def command_seeds() -> list[bytes]:
 
 
 def command_parser() -> OneInput:
-    from aet_rt.control.commands import CommandError, parse_command
+    from aet_rt.control.commands import OperatorCommandError, parse_command
 
     def one(data: bytes) -> None:
-        with contextlib.suppress(CommandError):
+        with contextlib.suppress(OperatorCommandError):
             parse_command(data)
 
     return one

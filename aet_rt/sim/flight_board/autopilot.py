@@ -37,7 +37,7 @@ from aet_rt.sim.flight_board.streams import Streams, message_name
 from aet_rt.sim.flight_board.telemetry import DEFAULT_INTERVALS, BoardInfo, Telemetry
 from aet_rt.transport import ByteStream, LinkClosed
 from aet_rt.transport.memory import MemoryEndpoint
-from protocols.mavlink import MavlinkCodec, SigningConfig, dialect
+from protocols.mavlink import MavlinkCodec, SigningPolicy, dialect
 
 D: Any = dialect
 LATE_TICK_S = 0.005  # a tick this late is skipped (counted), never caught up
@@ -91,7 +91,7 @@ class Autopilot:
         *,
         clock: Clock,
         config: AutopilotConfig | None = None,
-        signing: SigningConfig | None = None,
+        signing: SigningPolicy | None = None,
     ) -> None:
         self.config = config or AutopilotConfig()
         self.clock = clock
@@ -120,7 +120,7 @@ class Autopilot:
         self.after_ack: list[Any] = []  # replies a command handler produced, sent after its COMMAND_ACK
         self._boot: float | None = None
 
-    def add_link(self, link: ByteStream, name: str, *, signing: SigningConfig | None = None) -> BoardLink:
+    def add_link(self, link: ByteStream, name: str, *, signing: SigningPolicy | None = None) -> BoardLink:
         """Serve another MAVLink link (before :meth:`run`): default stream intervals, its own sequence numbers."""
         ids = (self.config.system_id, self.config.component_id)
         board_link = BoardLink.make(name, link, ids, Streams(DEFAULT_INTERVALS, self._streamable), signing)

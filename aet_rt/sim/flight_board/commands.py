@@ -28,7 +28,7 @@ FAILED: int = D.MAV_RESULT_FAILED
 
 
 @dataclass(frozen=True, slots=True)
-class Command:
+class BoardCommand:
     """COMMAND_LONG and COMMAND_INT brought to one shape (params 5–7 as floats)."""
 
     command: int
@@ -36,7 +36,7 @@ class Command:
     source: tuple[int, int]
 
     @classmethod
-    def from_message(cls, msg: Any) -> Command:
+    def from_message(cls, msg: Any) -> BoardCommand:
         if msg.get_type() == "COMMAND_INT":
             p = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
         else:
@@ -44,10 +44,10 @@ class Command:
         return cls(int(msg.command), tuple(float(v) for v in p), (msg.get_srcSystem(), msg.get_srcComponent()))  # type: ignore[arg-type]
 
 
-Handler = Callable[["Autopilot", Command], int]
+Handler = Callable[["Autopilot", BoardCommand], int]
 
 
-def _arm(ap: Autopilot, cmd: Command) -> int:
+def _arm(ap: Autopilot, cmd: BoardCommand) -> int:
     now = ap.now()
     force = cmd.params[1] == FORCE_MAGIC
     if cmd.params[0] == 1.0:
@@ -59,7 +59,7 @@ def _arm(ap: Autopilot, cmd: Command) -> int:
     return _result(ap, refusal, DENIED)
 
 
-def _set_mode(ap: Autopilot, cmd: Command) -> int:
+def _set_mode(ap: Autopilot, cmd: BoardCommand) -> int:
     if not int(cmd.params[0]) & D.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
         return UNSUPPORTED  # PX4 ignores base-mode-only requests too
     mode = ap.modes.from_command(cmd.params[1], cmd.params[2])
@@ -68,25 +68,25 @@ def _set_mode(ap: Autopilot, cmd: Command) -> int:
     return _result(ap, ap.set_mode(mode), REJECTED)
 
 
-def _takeoff(ap: Autopilot, cmd: Command) -> int:
+def _takeoff(ap: Autopilot, cmd: BoardCommand) -> int:
     alt = cmd.params[6]  # PX4: AMSL; ArduCopter: above home
     altitude = None if math.isnan(alt) else alt - HOME_ALT_M if ap.config.flavour is Flavour.PX4 else alt
     return _result(ap, ap.core.takeoff(altitude, ap.now()), DENIED)
 
 
-def _land(ap: Autopilot, cmd: Command) -> int:
+def _land(ap: Autopilot, cmd: BoardCommand) -> int:
     return _result(ap, ap.set_mode(BoardMode.LAND), REJECTED)
 
 
-def _rtl(ap: Autopilot, cmd: Command) -> int:
+def _rtl(ap: Autopilot, cmd: BoardCommand) -> int:
     return _result(ap, ap.set_mode(BoardMode.RTL), REJECTED)
 
 
-def _set_interval(ap: Autopilot, cmd: Command) -> int:
+def _set_interval(ap: Autopilot, cmd: BoardCommand) -> int:
     return ACCEPTED if ap.streams.set_interval(int(cmd.params[0]), cmd.params[1]) else DENIED
 
 
-def _get_interval(ap: Autopilot, cmd: Command) -> int:
+def _get_interval(ap: Autopilot, cmd: BoardCommand) -> int:
     msgid = int(cmd.params[0])
     interval = ap.streams.interval_us(msgid)
     if interval is None:
@@ -95,7 +95,7 @@ def _get_interval(ap: Autopilot, cmd: Command) -> int:
     return ACCEPTED
 
 
-def _request_message(ap: Autopilot, cmd: Command) -> int:
+def _request_message(ap: Autopilot, cmd: BoardCommand) -> int:
     return ACCEPTED if ap.send_once(int(cmd.params[0])) else DENIED
 
 
@@ -126,7 +126,7 @@ HANDLERS: dict[int, Handler] = {
 
 def handle_command(ap: Autopilot, msg: Any) -> None:
     """Run a COMMAND_LONG/COMMAND_INT addressed to this board and acknowledge it."""
-    cmd = Command.from_message(msg)
+    cmd = BoardCommand.from_message(msg)
     handler = HANDLERS.get(cmd.command)
     try:
         result = UNSUPPORTED if handler is None else handler(ap, cmd)

@@ -15,7 +15,7 @@ from typing import Any
 
 from aet_rt.sim.flight_board.streams import Streams
 from aet_rt.transport import ByteStream
-from protocols.mavlink import MavlinkCodec, SigningConfig
+from protocols.mavlink import MavlinkCodec, SigningPolicy
 
 
 @dataclass(slots=True)
@@ -44,7 +44,7 @@ class BoardLink:
         stream: ByteStream,
         ids: tuple[int, int],
         streams: Streams,
-        signing: SigningConfig | None,
+        signing: SigningPolicy | None,
     ) -> BoardLink:
         return cls(name, stream, MavlinkCodec(ids[0], ids[1], signing=signing), streams)
 

@@ -21,7 +21,7 @@ from aet_rt.runtime.ticks import TickSource
 from aet_rt.sim.flight_board.flight import Airframe
 from aet_rt.sim.ned import FloatArray, quaternion_ned_rows
 from aet_rt.transport import ByteStream
-from protocols.mavlink import MavlinkCodec, SigningConfig, dialect
+from protocols.mavlink import MavlinkCodec, SigningPolicy, dialect
 
 D: Any = dialect
 _DIAGONAL = (0, 6, 11, 15, 18, 20)  # the 6×6 upper triangle, row-major: indices of the diagonal
@@ -62,7 +62,7 @@ class OdometryEmulator:
         system_id: int = 1,
         component_id: int = D.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY,
         origin: FloatArray | None = None,
-        signing: SigningConfig | None = None,
+        signing: SigningPolicy | None = None,
     ) -> None:
         if rate_hz <= 0 or latency_s < 0:
             raise ValueError(f"rate_hz must be > 0 and latency_s >= 0 (got {rate_hz}, {latency_s})")
