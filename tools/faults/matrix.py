@@ -150,7 +150,7 @@ FAULTS: tuple[Fault, ...] = (
     Fault("geofence_breach", _gust, "geofence", 1.5, _small_fence),
     Fault("battery_low", _set(lambda r: r.vehicle.flight.board.core.battery, "charge", 0.2), "warn", 1.1),
     Fault("battery_critical", _set(lambda r: r.vehicle.flight.board.core.battery, "charge", 0.08), "land", 1.8),
-    Fault("operator_lost", lambda r: None, "operator", 1.2, _operator_watch),
+    Fault("operator_lost", lambda r: None, "operator", 2.5, _operator_watch),  # 1 s silence + the path's stop
 )
 BY_NAME = {f.name: f for f in FAULTS}
 
@@ -266,8 +266,11 @@ def run_cell(fault_name: str, phase: str, seed: int = 5) -> Cell:
     code = run_virtual(main())
     fault_at = float(holder.get("fault_at", math.nan))
     ok, verdict, t_safe = judge(fault, phase, samples, fault_at)
+    bound = bound_for(fault, phase)
+    if t_safe is not None and t_safe > bound:  # a response that comes too late is a wrong response
+        ok, verdict = False, f"{verdict}; {t_safe:.2f} s to safe, over the {bound:g} s bound"
     events = [line for line in log.getvalue().splitlines() if "] ekf " not in line]
-    return Cell(fault.name, phase, fault.response, ok and code == 0, verdict, t_safe, bound_for(fault, phase), fault_at,
+    return Cell(fault.name, phase, fault.response, ok and code == 0, verdict, t_safe, bound, fault_at,
                 code == 0, time.perf_counter() - start, events[-40:])
 
 
@@ -373,10 +376,12 @@ def markdown(cells: Sequence[Cell]) -> str:
                 row.append("")
                 continue
             t = "—" if c.time_to_safe_s is None else f"{c.time_to_safe_s:.2f} s"
-            within = c.time_to_safe_s is None or c.time_to_safe_s <= c.bound_s or c.response in ("warn", "operator")
+            within = c.time_to_safe_s is None or c.time_to_safe_s <= c.bound_s
             row.append(f"{'ok' if c.ok else 'FAIL'} {t}{'' if within else ' (over bound)'}")
         spec = BY_NAME[fault]
-        lines.append(f"| {fault} | {spec.response} (≤ {spec.bound_s:g} s) | " + " | ".join(row) + " |")
+        climb = bound_for(spec, "takeoff") - spec.bound_s
+        bound = f"≤ {spec.bound_s:g} s" + (f"; take-off +{climb:g} s" if climb else "")
+        lines.append(f"| {fault} | {spec.response} ({bound}) | " + " | ".join(row) + " |")
     return "\n".join(lines)
 
 
