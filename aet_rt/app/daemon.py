@@ -17,7 +17,7 @@ from typing import Any, TextIO
 from aet_rt.app.logwriter import LogWriter
 from aet_rt.app.loops import VehicleLoops
 from aet_rt.app.safety import FreezeWatch, JumpWatch, failsafe_thresholds, geofence, health_inputs, supervisor_settings
-from aet_rt.app.status import SLOW_SIM_NOTE, PaceMeter, status_line
+from aet_rt.app.status import report_status
 from aet_rt.config import AetConfig
 from aet_rt.config.failsafes import FailsafeAction
 from aet_rt.control.failsafes import FailsafeMonitor
@@ -31,7 +31,7 @@ from aet_rt.devices.imu_array import ImuArray
 from aet_rt.devices.servo_bus import ServoBus
 from aet_rt.devices.servo_model import ReelGeometry
 from aet_rt.devices.signing import LinkSigning
-from aet_rt.runtime import Clock, RealClock, Scheduler, SchedulerEvent, TaskContext, TicksSkipped, VirtualClock
+from aet_rt.runtime import Clock, RealClock, Scheduler, SchedulerEvent, TaskContext, TicksSkipped
 from aet_rt.runtime.clock import unix_time_of
 from aet_rt.state import DeviceState, Fields, StateStore
 from aet_rt.transport import ByteStream, open_link
@@ -123,7 +123,7 @@ async def _open_links(specs: list[str]) -> dict[str, ByteStream]:
 
 class Daemon:
     def __init__(self, cfg: AetConfig, clock: Clock, out: TextIO, *, sim_factory: SimFactory | None = None,
-                 mission: Mission | None = None, tick_lead_s: float = 0.0) -> None:
+                 mission: Mission | None = None, tick_lead_s: float = 0.0, verbose_status: bool = False) -> None:
         if cfg.devices is None:
             raise ValueError("the configuration has no devices section: nothing to run (is it a vehicle-only file?)")
         self.cfg, self.clock = cfg, clock
@@ -146,6 +146,7 @@ class Daemon:
         self.devices = Devices()
         self.sim_factory, self.mission = sim_factory, mission
         self.tick_lead_s = tick_lead_s
+        self.verbose_status = verbose_status  # aet-run --verbose: the scheduler table under each status line
         self.loops: VehicleLoops | None = None
         self.scheduler: Scheduler | None = None
         self._stop = asyncio.Event()
@@ -197,7 +198,7 @@ class Daemon:
             self.scheduler = Scheduler(specs, self.clock, master_rate_hz=self.cfg.loops.master_hz,
                                        on_event=self._on_scheduler_event, tick_lead_s=self.tick_lead_s)
             # Readiness is awaited beside the running loops: the servo bus only cycles when the speed loop asks.
-            sides: list[Coroutine[Any, Any, None]] = [self._wait_ready(), self._status_side(), self._stop_watch(),
+            sides: list[Coroutine[Any, Any, None]] = [self._wait_ready(), report_status(self), self._stop_watch(),
                                                       self._board_requests(), self._watchdog()]
             if self.mission is not None:
                 sides.append(self.mission(self))
@@ -363,37 +364,6 @@ class Daemon:
                 self.log.write(f"watchdog: failsafe evaluation failed: {type(exc).__name__}: {exc}", "ERROR")
             finally:
                 self._monitor_ran_at = -math.inf  # stays stalled until the publish task runs again
-
-    def status(self) -> str:
-        assert self.scheduler is not None
-        dev = self.cfg.devices
-        assert dev is not None
-        groups = {"servos": ("servo_bus",), "imu": tuple(f"imu{i.disk}" for i in dev.imus),
-                  "board": ("flight_board",), "odometry": ("odometry",)}
-        modes = f"mode {self.modes.vehicle.value}/{self.modes.arm.value}"
-        return status_line(self.clock.now(), self.scheduler.snapshot(), self.store.snapshot(), groups, modes)
-
-    async def _status_side(self) -> None:
-        period = self.cfg.logging.status_period_s
-        wall = self._paced_wall_elapsed()
-        pace = PaceMeter(self.clock.now(), wall) if wall is not None else None
-        while True:
-            await self.clock.sleep(period)
-            assert self.scheduler is not None
-            line = self.status().split("] ", 1)[1]
-            wall = self._paced_wall_elapsed()
-            if pace is not None and wall is not None:
-                suffix = pace.suffix(pace.window(self.clock.now(), wall))
-                line += suffix
-                if suffix and not pace.warned:
-                    pace.warned = True
-                    self.log.write(SLOW_SIM_NOTE)
-            self.log.write(line)
-            self.scheduler.reset_window()
-
-    def _paced_wall_elapsed(self) -> float | None:
-        """Wall seconds of a paced simulation (``--real-time``); ``None`` on the vehicle or unpaced."""
-        return self.clock.loop.wall_elapsed() if isinstance(self.clock, VirtualClock) else None
 
     def _on_scheduler_event(self, event: SchedulerEvent) -> None:
         # Timing faults are counted in the status line; log the first few of each second, not a flood. A stall

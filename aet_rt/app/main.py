@@ -4,6 +4,7 @@
   aet-run --config configs/sim.yaml --virtual --duration 60    60 simulated seconds as fast as the CPU allows
   aet-run --config configs/vehicle_run.yaml      the real vehicle (serial ports, UDP to the flight board)
   aet-run --config FILE --check                  validate and print the plan; exit 0, or 1 with the reasons
+  aet-run --config configs/sim.yaml --verbose    the scheduler table under each status line
 
 SIGINT/SIGTERM stop cleanly (servo speeds to zero, links closed, log flushed, exit 0); SIGHUP reloads the
 config file: in-flight changes (gains, limits, thresholds) are applied at a tick boundary, anything else is
@@ -103,6 +104,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--log", type=Path, default=None, metavar="FILE",
                    help="write the event/status log to FILE (replaced; a symlink is refused unless "
                         "logging.follow_symlinks) instead of logging.file, else stdout")
+    p.add_argument("--verbose", action="store_true",
+                   help="under each status line, the scheduler table: every task's achieved rate, lateness p99, "
+                        "overruns and skips (as logging.status: verbose; what tools/bench parse)")
     p.add_argument("--extends-root", type=Path, action="append", default=[], metavar="DIR",
                    help="also allow extends: to name files under DIR (by default only the config's own directory "
                         "tree and the shipped configs/); repeatable")
@@ -245,7 +249,7 @@ async def _run(
     # With SCHED_FIFO granted, wake 100 µs early and spin to the deadline: measured here, it is what brings the
     # 1 kHz p99 lateness near the machine's floor (tools/bench/scheduler.py); without RT priority it only burns CPU.
     lead = 100e-6 if report is not None and report.scheduling.granted else 0.0
-    daemon = Daemon(cfg, clock, out, sim_factory=sim_factory, tick_lead_s=lead)
+    daemon = Daemon(cfg, clock, out, sim_factory=sim_factory, tick_lead_s=lead, verbose_status=args.verbose)
     from aet_rt.access import AccessError
     from aet_rt.transport import OpenFailed
 

@@ -64,10 +64,17 @@ class LogLevel(enum.StrEnum):
     ERROR = "ERROR"
 
 
+class StatusDetail(enum.StrEnum):
+    BRIEF = "brief"  # the line a person reads (aet_rt/app/status.py)
+    VERBOSE = "verbose"  # that line and the scheduler table under it (what tools parse); aet-run --verbose
+
+
 class LoggingConfig(ConfigModel):
     level: LogLevel = LogLevel.INFO
     file: str | None = Field(default=None, description="the event/status log (aet-run --log overrides; none: stdout)")
     status_period_s: float = Field(default=1.0, ge=0.05, le=3600.0)
+    status: StatusDetail = Field(default=StatusDetail.BRIEF, description="brief: the status line; verbose: and the "
+                                 "scheduler table under it")
     fsync_period_s: float | None = Field(default=0.1, ge=0.0, le=60.0,
                                          description="fsync a log file at most this often; 0: every write; null: never")
     queue_lines: int = Field(default=10000, ge=16, le=1_000_000, description="lines queued for the writer; more drop")

@@ -28,7 +28,7 @@ class ChangeKind(enum.StrEnum):
 _IN_FLIGHT = [
     (r"control\..*", "gain or limit"),
     (r"failsafes\..*", "failsafe threshold"),
-    (r"logging\.(level|status_period_s)", "logging"),
+    (r"logging\.(level|status_period_s|status)", "logging"),
     (r"devices\.servo_bus\.servos\[\d+\]\.limits\..*", "servo limit"),
     (r"devices\.servo_bus\.(reply_timeout_margin_us|retry\..*)", "reply timeout / retry policy"),
     (r"devices\.imus\[\d+\]\.stale_timeout_s", "staleness timeout"),

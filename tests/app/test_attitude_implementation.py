@@ -46,9 +46,9 @@ def test_a_run_on_the_filterpy_filter_holds_its_rate_and_a_healthy_estimate(
 
     monkeypatch.setattr(VehicleLoops, "__init__", keep)
     log = tmp_path / "run.log"
-    assert main(["--config", str(CONFIGS / "sim_filterpy.yaml"), "--virtual", "--duration", "1.5",
+    assert main(["--config", str(CONFIGS / "sim_filterpy.yaml"), "--virtual", "--duration", "1.5", "--verbose",
                  "--log", str(log)]) == 0
-    status = [line for line in log.read_text(encoding="utf-8").splitlines() if "ekf" in line and "Hz" in line]
+    status = [line for line in log.read_text(encoding="utf-8").splitlines() if "] tasks " in line]
     ekf_status = status[-1].split("ekf", 1)[1].split("|")[0]
     assert ekf_status.startswith(" 250Hz") and "ovr 0" in ekf_status, status[-1]
     (loops,) = built

@@ -37,7 +37,7 @@ def test_a_slow_paced_run_is_reported_in_the_status_line(tmp_path: Path, monkeyp
     assert main(["--config", SIM, "--real-time", "--duration", "1.1", "--log", str(log)]) == 0
     text = log.read_text(encoding="utf-8")
     assert text.count(SLOW_SIM_NOTE) == 1
-    status = [line for line in text.splitlines() if "ekf" in line and "Hz" in line]
+    status = [line for line in text.splitlines() if " alt " in line]
     assert status and all(line.endswith("|| sim 0.33× real time (CPU-bound)") for line in status), status
 
 

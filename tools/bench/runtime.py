@@ -1,15 +1,15 @@
 """Benchmark: the runtime in real time against aet-hil in another process. Prints ONE JSON object.
 
-``aet-hil --config configs/hil.yaml`` serves the emulators (ptys + UDP); once its endpoints exist,
-``aet-run --config configs/hil.yaml --duration N`` runs against them as if they were the real devices. Reported:
-the runtime's CPU use (% of one core, from the child's rusage via os.wait4), and per task (parsed from aet-run's
-status lines, aet_rt/app/status.py) the achieved rate, the worst lateness p99 and the overruns / skipped (missed)
-ticks. Goal: runtime CPU ≤ 35 % of one core with every rate held (≥ 98 % of nominal in every status window after
-the first). This shared VM freezes the whole guest for ~100 ms at times (the C timerfd floor of
-tools/bench/scheduler.py sees the same gaps): the ticks lost in such stalls (TicksSkipped ≥ 20 ms late in the log)
-are also reported, with each task's rate excluding them and the guest's steal time. Without aet_rt.hil.main (or
-with ``--fallback``) it runs ``aet-run --config configs/sim.yaml --real-time`` instead — the emulators then
-share the runtime's process and CPU — and says so.
+``aet-hil --config configs/hil.yaml`` serves the emulators (ptys + UDP); once its endpoints exist, ``aet-run
+--config configs/hil.yaml --duration N`` runs against them as if they were the real devices. Reported: the runtime's
+CPU use (% of one core, from the child's rusage via os.wait4), and per task (parsed from the scheduler table
+``aet-run --verbose`` logs under each status line, aet_rt/app/status.py) the achieved rate, the worst lateness p99
+and the overruns / skipped (missed) ticks. Goal: runtime CPU ≤ 35 % of one core with every rate held (≥ 98 % of
+nominal in every status window after the first). This shared VM freezes the whole guest for ~100 ms at times (the C
+timerfd floor of tools/bench/scheduler.py sees the same gaps): the ticks lost in such stalls (TicksSkipped ≥ 20 ms
+late in the log) are also reported, with each task's rate excluding them and the guest's steal time. Without
+aet_rt.hil.main (or with ``--fallback``) it runs ``aet-run --config configs/sim.yaml --real-time`` instead — the
+emulators then share the runtime's process and CPU — and says so.
 """
 
 from __future__ import annotations
@@ -94,7 +94,7 @@ def run_runtime(config: Path, seconds: float, extra: list[str]) -> dict[str, Any
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "run.log"
         cmd = [sys.executable, "-m", "aet_rt.app.main", "--config", str(config), *extra,
-               "--duration", str(seconds), "--log", str(log)]
+               "--duration", str(seconds), "--verbose", "--log", str(log)]
         w0 = time.perf_counter()
         proc = subprocess.Popen(cmd, cwd=ROOT, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         first: tuple[float, float] | None = None

@@ -3,9 +3,9 @@
 1. ``aet-run --config configs/sim.yaml --virtual --duration N`` in this process (imports done first): all loops,
    all byte-level emulators and the physics, the vehicle idle; then the same with ``--demo`` (the demo flight: arm,
    take off, swing the arm, land; ``--no-flight`` skips it). Reports simulated seconds per wall second (goal ≥ 5×,
-   on both runs) and CPU seconds per simulated second, plus the last status line's task rates. ``--components``
-   adds another, instrumented run: CPU ms per simulated second of each simulation entry point (physics,
-   emulators, memory links).
+   on both runs) and CPU seconds per simulated second, plus the last status window's task rates (from the
+   scheduler table ``--verbose`` logs under each status line). ``--components`` adds another, instrumented run:
+   CPU ms per simulated second of each simulation entry point (physics, emulators, memory links).
 2. ``aet-hil --config configs/hil.yaml --duration M`` as a child process in real time: its CPU use (% of one
    core, from the child's rusage), or a note when aet_rt.hil.main is absent.
 
@@ -36,7 +36,8 @@ ROOT = HERE.parents[1]
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
 sys.path.insert(0, str(ROOT))
 GOAL_RTF = 5.0
-STATUS = re.compile(r"^\[\s*([0-9.]+)s\] (.*?) \|\| ")
+# the scheduler table aet-run --verbose writes under each status line (aet_rt/app/status.py task_table)
+STATUS = re.compile(r"^\[\s*([0-9.]+)s\] tasks (.*)$")
 TASK = re.compile(r"(\w+) ([0-9.]+)Hz late p99 ([0-9.]+)µs ovr (\d+) skip (\d+)")
 
 
@@ -101,7 +102,8 @@ def bench_virtual(config: Path, duration: float, components: bool = False, demo:
         r0 = resource.getrusage(resource.RUSAGE_SELF)
         w0 = time.perf_counter()
         with contextlib.redirect_stdout(io.StringIO()):
-            args = ["--config", str(config), "--virtual", "--duration", str(duration), "--log", str(log)]
+            args = ["--config", str(config), "--virtual", "--duration", str(duration), "--verbose", "--log",
+                    str(log)]
             rc = aet_run([*args, "--demo"] if demo else args)
         wall = time.perf_counter() - w0
         r1 = resource.getrusage(resource.RUSAGE_SELF)
@@ -109,7 +111,8 @@ def bench_virtual(config: Path, duration: float, components: bool = False, demo:
     for cls, method, original in undo:
         setattr(cls, method, original)
     cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
-    status = [ln for ln in lines if STATUS.match(ln)]
+    tables = [i for i, ln in enumerate(lines) if STATUS.match(ln)]
+    status = [lines[i] for i in tables]
     out: dict[str, Any] = {
         "command": f"aet-run --config {config.relative_to(ROOT)} --virtual --duration {duration:g}"
         + (" --demo" if demo else "") + " (in-process)",
@@ -122,7 +125,7 @@ def bench_virtual(config: Path, duration: float, components: bool = False, demo:
         "cpu_s_per_simulated_s": round(cpu / duration, 4),
         "status_lines": len(status),
         "last_status_tasks": parse_tasks(status[-1]) if status else {},
-        "last_status_line": status[-1] if status else None,
+        "last_status_line": lines[tables[-1] - 1] if tables else None,  # the line a person reads, above it
     }
     if components:
         out["components_ms_per_simulated_s"] = {
