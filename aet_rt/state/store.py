@@ -108,6 +108,7 @@ class StateStore:
         self._version = 0
         self._snapshot: VehicleState | None = None
         self._health_view: Mapping[str, Stamped[DeviceHealth]] | None = None
+        self.tap: Callable[[FieldKey[Any], Stamped[Any]], None] | None = None  # sees every write (the recorder)
 
     def claim(self, writer: str, keys: Iterable[FieldKey[Any]]) -> Publisher:
         """Register ``writer`` as the one writer of ``keys``; any field already owned by another raises."""
@@ -147,7 +148,9 @@ class StateStore:
             raise FieldValueError(str(key), f"expected {key.kind.__name__}, got {type(value).__name__}")
         if not _isfinite(stamp):
             raise FieldValueError(str(key), f"stamp must be a finite clock time, got {stamp}")
-        self._cells[slot] = stamped(value, float(stamp), bool(valid))
+        cell = self._cells[slot] = stamped(value, float(stamp), bool(valid))
+        if self.tap is not None:
+            self.tap(key, cell)
         self._version += 1
         self._snapshot = None
         if slot >= self._health_start:

@@ -19,6 +19,7 @@ from aet_rt.transport.base import (
     LinkCounters,
     LinkInfo,
     LinkKind,
+    LinkTap,
     ListenableStream,
     receive,
 )
@@ -70,6 +71,7 @@ __all__ = [
     "LinkCounters",
     "LinkInfo",
     "LinkKind",
+    "LinkTap",
     "LinkSpec",
     "ListenableStream",
     "Manipulator",

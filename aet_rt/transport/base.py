@@ -119,6 +119,17 @@ class AdmittingStream(ByteStream, Protocol):
     def admit_with(self, check: Callable[[bytes], bool] | None) -> None: ...
 
 
+class LinkTap(Protocol):
+    """An observer of every byte a link accepts from the wire and from its writer (the flight recorder).
+
+    ``at`` is the instant the bytes arrived or are to start on the wire when the link knows it (a burst's frames,
+    a timed write), None for now. A tap only looks: it must not raise, and the link never waits for it."""
+
+    def received(self, data: bytes, at: float | None) -> None: ...
+
+    def sent(self, data: bytes, at: float | None) -> None: ...
+
+
 Arrivals = Sequence[tuple[float, bytes]]
 """Chunks with the loop time their last byte arrived, oldest first (a burst: see :class:`BurstStream`)."""
 
@@ -206,6 +217,7 @@ class RxBuffer:
         self._closed: str | None = None
         self._listener: tuple[Callable[[bytes], None], Callable[[str], None]] | None = None
         self._on_data: Callable[[bytes], None] | None = None  # the listener's data callback (read per chunk)
+        self.tap: LinkTap | None = None  # sees every chunk accepted here (the one receive path of stream links)
 
     def set_flow_control(self, pause: Callable[[], None], resume: Callable[[], None]) -> None:
         """Use back-pressure (a transport's pause_reading/resume_reading) instead of dropping on overrun."""
@@ -244,12 +256,18 @@ class RxBuffer:
             counters = self._counters
             counters.bytes_rx += len(data)
             counters.chunks_rx += 1
-            on_data(data if type(data) is bytes else bytes(data))
+            data = data if type(data) is bytes else bytes(data)
+            if self.tap is not None:
+                self.tap.received(data, None)
+            on_data(data)
             return
         if self._pause is None and self._size + len(data) > self._limit:
             self._counters.rx_overrun_bytes += len(data)
             return
-        self._chunks.append(bytes(data))
+        data = bytes(data)
+        if self.tap is not None:
+            self.tap.received(data, None)
+        self._chunks.append(data)
         self._size += len(data)
         self._counters.bytes_rx += len(data)
         self._counters.chunks_rx += 1

@@ -9,7 +9,7 @@ import logging
 from collections.abc import Callable
 
 from aet_rt.transport import registry
-from aet_rt.transport.base import DEFAULT_RX_LIMIT, LinkCounters, LinkInfo, RxBuffer
+from aet_rt.transport.base import DEFAULT_RX_LIMIT, LinkCounters, LinkInfo, LinkTap, RxBuffer
 from aet_rt.transport.errors import LinkClosed
 
 log = logging.getLogger(__name__)
@@ -32,6 +32,7 @@ class LinkBase:
         self._lost_reason: str | None = None
         self._can_write: asyncio.Event | None = None
         self._gone: asyncio.Future[None] | None = None
+        self._tap: LinkTap | None = None
 
     def __repr__(self) -> str:
         return f"<{type(self).__name__} {self._info.name} {self._phase.value}>"
@@ -74,6 +75,10 @@ class LinkBase:
     def unlisten(self) -> None:
         self._rx.unlisten()
 
+    def set_tap(self, tap: LinkTap | None) -> None:
+        """Show every byte this link receives and sends to ``tap`` from now on (None: stop)."""
+        self._tap = self._rx.tap = tap
+
     def write(self, data: bytes) -> None:
         if not isinstance(data, bytes | bytearray | memoryview):
             raise TypeError(f"{self.name}: write() takes bytes, not {type(data).__name__}")
@@ -82,7 +87,10 @@ class LinkBase:
             return
         self._counters.bytes_tx += len(data)
         self._counters.chunks_tx += 1
-        self._send(bytes(data))
+        data = bytes(data)
+        if self._tap is not None:
+            self._tap.sent(data, None)
+        self._send(data)
 
     async def drain(self) -> None:
         self._check_writable()

@@ -85,6 +85,8 @@ class MemoryEndpoint(LinkBase):
             counters = self._counters
             counters.bytes_tx += len(data)
             counters.chunks_tx += 1
+            if self._tap is not None:
+                self._tap.sent(data, None)
             self._link._transmit(self, data, None)
 
     def _send(self, data: bytes) -> None:
@@ -106,6 +108,9 @@ class MemoryEndpoint(LinkBase):
         counters = self._counters
         counters.bytes_tx += sum(len(d) for _, d in checked)
         counters.chunks_tx += len(checked)
+        if self._tap is not None:
+            for when, data in checked:
+                self._tap.sent(data, when)
         self._link._transmit_burst(self, checked)
 
     # --- bursts (BurstStream) -------------------------------------------------------------------------------------
@@ -133,6 +138,8 @@ class MemoryEndpoint(LinkBase):
         counters = self._counters
         counters.bytes_tx += len(data)
         counters.chunks_tx += 1
+        if self._tap is not None:
+            self._tap.sent(data, when)
         self._link._transmit(self, data, when)
 
     def _checked_bytes(self, data: object, method: str) -> bytes:
@@ -240,6 +247,8 @@ class MemoryEndpoint(LinkBase):
             counters = self.counters
             counters.bytes_rx += len(chunk)
             counters.chunks_rx += 1
+            if self._tap is not None:
+                self._tap.received(chunk, None)
             try:
                 self._receiver(chunk)
             except Exception as exc:  # handed to the awaiting deliver_to()
@@ -263,6 +272,9 @@ class MemoryEndpoint(LinkBase):
             counters = self.counters
             counters.bytes_rx += size
             counters.chunks_rx += len(arrivals)
+            if self._tap is not None:
+                for when, data in arrivals:
+                    self._tap.received(data, when)
             on_burst(arrivals)
         else:  # bursts were turned off after these left: every byte is here by now
             for _, data in arrivals:
