@@ -1,5 +1,6 @@
 """Shared test fixtures.
 
+``recordings_in_tmp`` (autouse) sends ``aet-run``'s default recordings to a temporary directory.
 ``resource_guard`` (autouse) fails any test that leaks asyncio tasks, threads or open links
 (pymodbus's ``system_health_check`` is the model). Only event loops created while the test runs are examined,
 and a task counts as leaked if it is still pending when its loop is closed or, for a loop left open, when the
@@ -73,6 +74,13 @@ def _leaked_threads(before: set[threading.Thread]) -> list[str]:
             names.append(thread.name)
             budget /= 2
     return names
+
+
+@pytest.fixture(autouse=True)
+def recordings_in_tmp(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``aet-run`` records every run by default (into $XDG_STATE_HOME/aet-rt/runs): here, into a temporary
+    directory, for this process and the aet-run processes tests start."""
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path_factory.getbasetemp() / "xdg-state"))
 
 
 @pytest.fixture(autouse=True)

@@ -14,8 +14,10 @@ from collections.abc import Awaitable, Callable, Coroutine
 from dataclasses import dataclass, field
 from typing import Any, TextIO
 
+from aet_rt.app.eventlog import EventLog
 from aet_rt.app.logwriter import LogWriter
 from aet_rt.app.loops import VehicleLoops
+from aet_rt.app.recording import Recorder
 from aet_rt.app.safety import FreezeWatch, JumpWatch, failsafe_thresholds, geofence, health_inputs, supervisor_settings
 from aet_rt.app.status import SLOW_SIM_NOTE, PaceMeter, status_line
 from aet_rt.config import AetConfig
@@ -45,63 +47,6 @@ MONITOR_STALL_S = 0.5  # the failsafe monitor (the publish task, 31.25 Hz) misse
 STALL_LOG_S = 0.02  # a master tick this late means the loop was frozen, not merely busy
 
 
-_LEVELS = {"DEBUG": 10, "INFO": 20, "WARNING": 30, "ERROR": 40}
-
-
-@dataclass
-class EventLog:
-    """Every transition, refusal and scheduler fault, one line each, on the daemon's clock.
-
-    Lines below ``level`` are not logged. The rest go through a :class:`LogWriter` (off the loop: a write never
-    blocks and never raises); a line the full queue refuses is dropped and counted, and the next line that fits
-    is preceded by ``N log lines dropped``. :meth:`flush` writes everything queued.
-    """
-
-    out: TextIO
-    clock: Clock
-    lines: int = 0
-    origin: float = field(default=math.nan)
-    level: str = "INFO"
-    writer: LogWriter | None = None
-    dropped: int = 0  # lines refused by a full queue or a failed log, in all
-    _unreported: int = 0  # dropped since the last "dropped" line
-
-    def __post_init__(self) -> None:
-        if self.writer is None:
-            self.writer = LogWriter(self.out, now=RealClock.now)
-
-    def write(self, text: str, level: str = "INFO") -> None:
-        if _LEVELS[level] < _LEVELS[self.level]:
-            return
-        now = self.clock.now()
-        if math.isnan(self.origin):
-            self.origin = now  # times are seconds since the daemon started
-        self.lines += 1
-        stamp = f"[{now - self.origin:9.3f}s] "
-        if self._unreported and self._offer(f"{stamp}{self._unreported} log lines dropped\n"):
-            self._unreported = 0
-        if self._unreported or not self._offer(f"{stamp}{text}\n"):
-            self._unreported += 1
-            self.dropped += 1
-
-    def _offer(self, line: str) -> bool:
-        assert self.writer is not None
-        return self.writer.offer(line)
-
-    def flush(self) -> None:
-        """Write every queued line (the dropped-lines note included) and stop the writer until the next line."""
-        assert self.writer is not None
-        stamp = f"[{self.clock.now() - self.origin:9.3f}s] "
-        if self._unreported and self._offer(f"{stamp}{self._unreported} log lines dropped\n"):
-            self._unreported = 0
-        self.writer.drain()
-
-    @property
-    def failure(self) -> str | None:
-        """Why the log stopped (a write error), or None."""
-        return None if self.writer is None else self.writer.failure
-
-
 @dataclass
 class Devices:
     servo_bus: ServoBus | None = None
@@ -123,7 +68,7 @@ async def _open_links(specs: list[str]) -> dict[str, ByteStream]:
 
 class Daemon:
     def __init__(self, cfg: AetConfig, clock: Clock, out: TextIO, *, sim_factory: SimFactory | None = None,
-                 mission: Mission | None = None, tick_lead_s: float = 0.0) -> None:
+                 mission: Mission | None = None, tick_lead_s: float = 0.0, recorder: Recorder | None = None) -> None:
         if cfg.devices is None:
             raise ValueError("the configuration has no devices section: nothing to run (is it a vehicle-only file?)")
         self.cfg, self.clock = cfg, clock
@@ -145,6 +90,7 @@ class Daemon:
         self._halt: asyncio.Future[None] | None = None
         self.devices = Devices()
         self.sim_factory, self.mission = sim_factory, mission
+        self.recorder = recorder
         self.tick_lead_s = tick_lead_s
         self.loops: VehicleLoops | None = None
         self.scheduler: Scheduler | None = None
@@ -170,6 +116,8 @@ class Daemon:
 
     def handle(self, event: Event) -> Transition | Refusal | None:
         out = self.modes.handle(event)
+        if self.recorder is not None:
+            self.recorder.mode_event(event, out)
         if isinstance(out, Transition):
             self.log.write(f"mode {out.vehicle_from.value}/{out.arm_from.value} → {out.vehicle_to.value}/"
                            f"{out.arm_to.value} on {out.event.value}: {out.reason}",
@@ -188,6 +136,8 @@ class Daemon:
     # --- lifecycle --------------------------------------------------------------------------------------------
     async def run(self, duration_s: float | None = None) -> int:
         sim = await self.sim_factory(self.cfg) if self.sim_factory is not None else None
+        if self.recorder is not None:
+            self.recorder.attach(self)
         try:
             await self._start_devices()
             self.loops = VehicleLoops(self.cfg, self.store, self.modes, servos=self.devices.servo_bus,
@@ -206,6 +156,8 @@ class Daemon:
             await self._shutdown()
             if sim is not None:
                 await sim()
+            if self.recorder is not None:
+                self.recorder.detach(self)
             self.log.flush()
         return 0
 
@@ -216,13 +168,20 @@ class Daemon:
         bus_link = (await _open_links([dev.servo_bus.transport_link]))[dev.servo_bus.transport_link]
         imu_links = await _open_links([imu.transport_link for imu in dev.imus])
         d.links = [bus_link, *imu_links.values()]
+        connect: dict[str, Callable[[], Awaitable[ByteStream]] | None] = {"flight_board": None, "odometry": None}
+        if self.recorder is not None:
+            self.recorder.tap_links(dev, bus_link, imu_links)
+            connect = {name: self.recorder.tapped_connect(name, spec) for name, spec in
+                       (("flight_board", dev.flight_board.transport_link), ("odometry", dev.odometry.transport_link))}
         d.servo_bus = ServoBus(dev.servo_bus, bus_link, self.clock,
                                self.store.claim("servo_bus", ServoBus.fields(dev.servo_bus)),
                                reel=ReelGeometry(radius_m=self.cfg.vehicle.motors.reel_radius_m))
         d.imus = ImuArray(dev.imus, [imu_links[imu.transport_link] for imu in dev.imus], self.clock,
                           self.store.claim("imu", ImuArray.fields(dev.imus)))
-        d.flight = FlightLink(dev.flight_board, self.store, self.clock, signing=self.signing["flight_board"])
-        d.odometry = OdometryLink(dev.odometry, self.store, self.clock, signing=self.signing["odometry"])
+        d.flight = FlightLink(dev.flight_board, self.store, self.clock, signing=self.signing["flight_board"],
+                              connect=connect["flight_board"])
+        d.odometry = OdometryLink(dev.odometry, self.store, self.clock, signing=self.signing["odometry"],
+                                  connect=connect["odometry"])
         runners: list[tuple[str, Callable[[], Awaitable[None]]]] = [
             ("servo_bus", d.servo_bus.run), ("imus", d.imus.run), ("flight_board", d.flight.run),
             ("odometry", d.odometry.run)]
@@ -389,6 +348,8 @@ class Daemon:
                     pace.warned = True
                     self.log.write(SLOW_SIM_NOTE)
             self.log.write(line)
+            if self.recorder is not None:
+                self.recorder.scheduler(self.scheduler.snapshot())
             self.scheduler.reset_window()
 
     def _paced_wall_elapsed(self) -> float | None:

@@ -140,12 +140,12 @@ class QueueWriter:
                 if items:
                     self.written += self.sink.write(items)
                     unsynced = True
-                if stop:
-                    self.sink.close()
                 if unsynced and (stop or self._now() - synced_at >= (self.sync_period_s or 0.0)):
                     self.sink.sync()
                     self.syncs += 1
                     synced_at, unsynced = self._now(), False
+                if stop:
+                    self.sink.close()
             except (OSError, ValueError, RuntimeError) as exc:  # ValueError: output closed; RuntimeError: a library's
                 self._fail(f"{self._what} write failed ({_describe(exc)}): {self._stopped}; flight and failsafes go on")
                 return

@@ -103,6 +103,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--log", type=Path, default=None, metavar="FILE",
                    help="write the event/status log to FILE (replaced; a symlink is refused unless "
                         "logging.follow_symlinks) instead of logging.file, else stdout")
+    p.add_argument("--no-record", action="store_true",
+                   help="do not record this run (by default every run leaves one MCAP file: docs/recording.md)")
+    p.add_argument("--record-dir", type=Path, default=None, metavar="DIR",
+                   help="record into DIR instead of recording.directory (default $XDG_STATE_HOME/aet-rt/runs)")
     p.add_argument("--extends-root", type=Path, action="append", default=[], metavar="DIR",
                    help="also allow extends: to name files under DIR (by default only the config's own directory "
                         "tree and the shipped configs/); repeatable")
@@ -245,7 +249,16 @@ async def _run(
     # With SCHED_FIFO granted, wake 100 µs early and spin to the deadline: measured here, it is what brings the
     # 1 kHz p99 lateness near the machine's floor (tools/bench/scheduler.py); without RT priority it only burns CPU.
     lead = 100e-6 if report is not None and report.scheduling.granted else 0.0
-    daemon = Daemon(cfg, clock, out, sim_factory=sim_factory, tick_lead_s=lead)
+    from aet_rt.app.record_setup import open_recorder
+    from aet_rt.app.recording import RecordingError
+
+    try:
+        recorder = open_recorder(cfg, args, clock)
+    except RecordingError as exc:
+        print(f"aet-run: recording refused: {exc.strerror} (choose another with --record-dir, or --no-record)",
+              file=sys.stderr)
+        return 2
+    daemon = Daemon(cfg, clock, out, sim_factory=sim_factory, tick_lead_s=lead, recorder=recorder)
     from aet_rt.access import AccessError
     from aet_rt.transport import OpenFailed
 
@@ -253,6 +266,8 @@ async def _run(
         operator = await _operator(cfg, args, daemon)
     except (ValueError, AccessError, OpenFailed) as exc:
         print(f"aet-run: operator interface refused: {exc}", file=sys.stderr)
+        if recorder is not None:
+            recorder.discard()
         return 2
     daemon.mission = _services(args, operator)
     if report is not None:

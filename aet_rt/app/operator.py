@@ -44,6 +44,12 @@ class OperatorInterface:
 
     async def answer(self, line: bytes) -> Answer:
         """One line from an admitted client: its reply, and whether it was a valid command at all."""
+        answer = await self._answer(line)
+        if self.daemon.recorder is not None:
+            self.daemon.recorder.operator(line, answer.reply, answer.valid)
+        return answer
+
+    async def _answer(self, line: bytes) -> Answer:
         self.daemon.operator_seen_at = self.daemon.clock.now()  # an admitted client is talking
         try:
             command = parse_command(line)

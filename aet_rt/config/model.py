@@ -18,6 +18,7 @@ from aet_rt.config.errors import ConfigError
 from aet_rt.config.estimation import EstimationConfig
 from aet_rt.config.failsafes import FailsafesConfig, LoggingConfig
 from aet_rt.config.loops import LoopsConfig
+from aet_rt.config.recording import RecordingConfig
 from aet_rt.config.sim import HilConfig, SimConfig
 from aet_rt.config.supervisor import SupervisorConfig
 from aet_rt.config.vehicle import VehicleConfig
@@ -32,6 +33,7 @@ class AetConfig(ConfigModel):
     failsafes: FailsafesConfig = FailsafesConfig()
     supervisor: SupervisorConfig = SupervisorConfig()
     logging: LoggingConfig = LoggingConfig()
+    recording: RecordingConfig = RecordingConfig()
     operator: PortAccessConfig | None = None  # None: no operator interface unless aet-run is asked for one
     sim: SimConfig | None = None
     hil: HilConfig | None = None

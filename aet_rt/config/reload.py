@@ -44,6 +44,7 @@ _RESTART = [
     (r".*(rate_hz|_hz|message_intervals\..*|outgoing\..*|phase|priority)", "rate or schedule"),
     (r"devices\.(flight_board|odometry)\.signing\..*", "link signing"),
     (r"estimation\..*", "estimator implementation"),
+    (r"recording\..*", "flight recorder (its file is opened at start)"),
 ]
 
 

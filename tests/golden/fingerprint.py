@@ -176,7 +176,7 @@ def observe_demo(log_path: Path) -> Observation:
     links, state = _Hashes(), _Hashes()
     with observing(links, state):
         code = main(["--config", str(CONFIG), "--virtual", "--duration", str(DURATION_S), "--demo",
-                     "--log", str(log_path)])
+                     "--log", str(log_path), "--record-dir", str(log_path.parent)])  # recorded: it changes nothing
     if code != 0:
         raise RuntimeError(f"aet-run exited {code}")
     # The log names the config by the path it was given; where the checkout lies is not the vehicle's behaviour.

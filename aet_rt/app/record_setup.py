@@ -1,0 +1,40 @@
+"""``aet-run``'s recorder from the config and the flags: where the run's MCAP goes and what it says it is."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from aet_rt.app.recording import Recorder, create_run_file, default_directory
+from aet_rt.config import AetConfig
+from aet_rt.runtime import Clock
+from aet_rt.runtime.clock import unix_time_of
+
+
+def open_recorder(cfg: AetConfig, args: argparse.Namespace, clock: Clock) -> Recorder | None:
+    """The run's recorder (None: ``--no-record`` or ``recording.enabled: false``); its file is created now, so
+    that a directory it cannot write is refused before anything opens (:class:`RecordingError`)."""
+    settings = cfg.recording
+    if args.no_record or (not settings.enabled and args.record_dir is None):
+        return None
+    directory = Path(args.record_dir or settings.directory or default_directory())
+    started = unix_time_of(clock)()
+    stem = time.strftime("%Y%m%d-%H%M%S", time.gmtime(started)) + f"-{Path(args.config).stem}"
+    path = create_run_file(directory, stem)
+    seed = args.seed if args.seed is not None else (cfg.sim.seed if cfg.sim is not None else None)
+    run: dict[str, Any] = {"config_path": str(args.config), "config": cfg.model_dump(mode="json"), "seed": seed,
+                           "argv": list(sys.argv), "unix_time_at_start": started}
+
+    def sink() -> Any:
+        from aet_rt.app.mcap_sink import McapSink
+
+        return McapSink(path, settings)
+
+    return Recorder(path, settings, clock, sink, run=run, announce=_announce)
+
+
+def _announce(line: str) -> None:
+    print(f"aet-run: {line}", file=sys.stderr, flush=True)

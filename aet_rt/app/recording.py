@@ -1,0 +1,318 @@
+"""The flight recorder, loop side: every device byte, state write, event and log line, into one MCAP file per run.
+
+Nothing here encodes or writes. A tap (on a link, on the state store, on the event log) appends a tuple to a
+plain list — the records are frozen, so the writer thread may encode them later — and every
+:data:`BATCH_MESSAGES` messages or :data:`HANDOVER_S` of runtime the list is offered, whole, to a bounded
+:class:`~aet_rt.app.logwriter.QueueWriter` whose thread runs the :class:`~aet_rt.app.mcap_sink.McapSink`. A
+full queue refuses the batch: its messages are dropped and counted, never waited for. The first write error
+stops the recording for good with one event line (the run goes on); the taps then only return.
+
+Channels are declared as their first message comes (a device's health record is claimed when its driver
+starts): a :class:`Declare` goes ahead of that message in the same batch, and one refused with its batch goes
+again with the next. The channels and their schemas are listed in ``docs/recording.md``.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import platform
+from collections.abc import Awaitable, Callable, Mapping
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from aet_rt.app.logwriter import QueueWriter
+from aet_rt.app.record_schemas import MODE_SCHEMA, OPERATOR_SCHEMA, SCHEDULER_SCHEMA, state_schema
+from aet_rt.config.recording import RecordingConfig
+from aet_rt.control.modes import Event, Refusal, Transition
+from aet_rt.runtime import Clock, RealClock
+from aet_rt.runtime.scheduler_stats import SchedulerSnapshot
+from aet_rt.state import FieldKey, Stamped
+from aet_rt.transport import ByteStream, open_link
+from aet_rt.transport.link import LinkBase
+
+if TYPE_CHECKING:
+    from aet_rt.app.daemon import Daemon
+    from aet_rt.config.devices import DevicesConfig
+
+BATCH_MESSAGES = 256  # per hand-over: a queue operation per batch, not per message
+HANDOVER_S = 0.02  # of runtime: what the loop side holds at most (part of what a kill -9 loses)
+
+
+class RecordingError(OSError):
+    """The recording's file could not be created (the run does not start: say so, or pass --no-record)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Declare:
+    """A channel, ahead of its first message: ``kind`` names the encoding the sink applies to its payloads."""
+
+    index: int
+    topic: str
+    kind: str  # raw | state | json | log | pose
+    schema_name: str = ""
+    schema: Mapping[str, Any] = field(default_factory=dict)
+    metadata: Mapping[str, str] = field(default_factory=dict)
+
+
+Item = tuple[int, float, object]  # channel index, runtime time, payload (encoded by the sink)
+SinkFactory = Callable[[Path, RecordingConfig], Any]
+
+
+def default_directory() -> Path:
+    """``$XDG_STATE_HOME/aet-rt/runs``, else ``~/.local/state/aet-rt/runs`` (state a run leaves behind)."""
+    base = os.environ.get("XDG_STATE_HOME") or str(Path.home() / ".local" / "state")
+    return Path(base) / "aet-rt" / "runs"
+
+
+def create_run_file(directory: Path, stem: str) -> Path:
+    """A new file ``STEM.mcap`` in ``directory`` (made 0750 if missing), ``STEM-2.mcap``… if taken; never replaced."""
+    try:
+        directory.mkdir(mode=0o750, parents=True, exist_ok=True)
+        for n in range(1, 1000):
+            path = directory / (f"{stem}.mcap" if n == 1 else f"{stem}-{n}.mcap")
+            try:
+                os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC | os.O_NOFOLLOW, 0o640))
+                return path
+            except FileExistsError:
+                continue
+    except OSError as exc:
+        raise RecordingError(exc.errno, f"cannot create a recording in {directory}: {exc.strerror}") from exc
+    raise RecordingError(errno.EEXIST, f"{directory}: 999 recordings named {stem}")
+
+
+class _RawTap:
+    """One link's bytes, in and out, onto its two raw channels."""
+
+    __slots__ = ("_recorder", "_rx", "_tx")
+
+    def __init__(self, recorder: Recorder, rx: int, tx: int) -> None:
+        self._recorder, self._rx, self._tx = recorder, rx, tx
+
+    def received(self, data: bytes, at: float | None) -> None:
+        self._recorder.put(self._rx, (data, at))
+
+    def sent(self, data: bytes, at: float | None) -> None:
+        self._recorder.put(self._tx, (data, at))
+
+
+class Recorder:
+    def __init__(self, path: Path, settings: RecordingConfig, clock: Clock, sink: Callable[[], Any], *,
+                 run: Mapping[str, Any] | None = None, announce: Callable[[str], None] | None = None) -> None:
+        self.path, self.settings = path, settings
+        self._now = clock.now
+        self._report: Callable[[str, str], None] | None = None  # the event log's write, once recording stops
+        self._announce = announce  # where the end-of-run summary line goes (aet-run: stderr)
+        queue_batches = max(4, settings.queue_messages // BATCH_MESSAGES)
+        self._make_sink, self._run = sink, dict(run or {})
+        self.sink: Any = None  # opened when the daemon starts to run (see attach)
+        self.writer = QueueWriter(_NoSink(), now=RealClock.now, queue_items=queue_batches,
+                                  sync_period_s=settings.flush_period_s, on_failure=_quiet, what="recording",
+                                  unit="batches", stopped="recording stopped", name="aet-recorder")
+        self._batch: list[object] = []
+        self._handed_at = -float("inf")
+        self._channels: dict[object, int] = {}
+        self._pending: list[Declare] = []  # declarations whose batch the queue refused
+        self.stopped: str | None = None
+        self.messages = 0
+        self.dropped = 0
+        self.started_at = clock.now()
+
+    # --- the taps -------------------------------------------------------------------------------------------
+    def put(self, channel: int, payload: object) -> None:
+        """One message on ``channel`` at the runtime's now (the hot path of every tap)."""
+        if self.stopped is not None:
+            return
+        now = self._now()
+        batch = self._batch
+        batch.append((channel, now, payload))
+        if len(batch) >= BATCH_MESSAGES or now - self._handed_at >= HANDOVER_S:
+            self.hand_over(now)
+
+    def state(self, key: FieldKey[Any], cell: Stamped[Any]) -> None:
+        """The state store's tap: one message per write, on the field's own channel."""
+        channel = self._channels.get(key)
+        if channel is None:
+            channel = self.declare(key, f"/state/{_topic_of(key)}", "state", key.kind.__name__,
+                                   state_schema(key.kind))
+        self.put(channel, cell)
+
+    def link_tap(self, device: str, spec: str) -> _RawTap:
+        """The tap of one device link (``device``: servo_bus, imu1, flight_board …), its raw rx and tx channels."""
+        meta = {"link": spec, "device": device}
+        rx = self.declare(("raw", device, "rx"), f"/raw/{device}/rx", "raw", "aet.RawChunk", RAW_SCHEMA, meta)
+        tx = self.declare(("raw", device, "tx"), f"/raw/{device}/tx", "raw", "aet.RawChunk", RAW_SCHEMA, meta)
+        return _RawTap(self, rx, tx)
+
+    def log_line(self, level: str, text: str) -> None:
+        self.put(self.channel("/log", "log"), (level, text))
+
+    def event(self, topic: str, schema_name: str, schema: Mapping[str, Any], data: Mapping[str, Any]) -> None:
+        """A JSON message on ``topic`` (mode transitions, failsafes, operator commands, scheduler figures …)."""
+        self.put(self.channel(topic, "json", schema_name, schema), data)
+
+    def channel(self, topic: str, kind: str, schema_name: str = "", schema: Mapping[str, Any] | None = None) -> int:
+        channel = self._channels.get(topic)
+        return channel if channel is not None else self.declare(topic, topic, kind, schema_name, schema or {})
+
+    def declare(self, key: object, topic: str, kind: str, schema_name: str, schema: Mapping[str, Any],
+                meta: Mapping[str, str] | None = None) -> int:
+        index = self._channels[key] = len(self._channels) + 1
+        self._batch.append(Declare(index, topic, kind, schema_name, schema, meta or {}))
+        return index
+
+    # --- what the daemon hands over -------------------------------------------------------------------------
+    def attach(self, daemon: Daemon) -> None:
+        """Tap the daemon's state store and event log (the links are tapped as they open)."""
+        self.sink = self.writer.sink = self._make_sink()
+        self.started_at = self._now()
+        self.start(self._run)
+        self._report = daemon.log.write
+        daemon.store.tap = self.state
+        daemon.log.tap = self.log_line
+
+    def detach(self, daemon: Daemon) -> dict[str, Any]:
+        """Untap, write the summary, close the file; announce the summary line. Returns the summary."""
+        daemon.store.tap = None
+        daemon.log.tap = None
+        summary = self.finish()
+        if self._announce is not None:
+            state = "complete" if summary["stopped"] is None else f"cut short: {summary['stopped']}"
+            self._announce(f"recorded {self.path} ({state}): {summary['bytes'] / 2**20:.1f} MiB in "
+                           f"{summary['duration_s']:.1f} s, {summary['mib_per_minute']:.1f} MiB per minute, "
+                           f"{summary['messages']} messages, {summary['messages_dropped']} dropped")
+        return summary
+
+    def tap_links(self, dev: DevicesConfig, bus: ByteStream, imus: Mapping[str, ByteStream]) -> None:
+        _set_tap(bus, self.link_tap("servo_bus", dev.servo_bus.transport_link))
+        for spec, link in imus.items():
+            device = "+".join(f"imu{imu.disk}" for imu in dev.imus if imu.transport_link == spec)
+            _set_tap(link, self.link_tap(device, spec))
+
+    def tapped_connect(self, device: str, spec: str) -> Callable[[], Awaitable[ByteStream]]:
+        """``open_link(spec)`` with the link tapped: a driver that reconnects gets a tapped link each time."""
+        tap = self.link_tap(device, spec)
+
+        async def connect() -> ByteStream:
+            link = await open_link(spec)
+            _set_tap(link, tap)
+            return link
+        return connect
+
+    def discard(self) -> None:
+        """The run never started (refused before its devices opened): remove the empty file."""
+        if self.sink is None:
+            self.path.unlink(missing_ok=True)
+
+    def mode_event(self, event: Event, out: Transition | Refusal | None) -> None:
+        data: dict[str, Any] = {"event": event.kind.value, "source": event.source, "reason": event.reason}
+        if isinstance(out, Transition):
+            data.update(outcome="transition", vehicle_from=out.vehicle_from.value, arm_from=out.arm_from.value,
+                        vehicle_to=out.vehicle_to.value, arm_to=out.arm_to.value)
+        else:
+            data["outcome"] = "refused" if isinstance(out, Refusal) else "no_change"
+            if isinstance(out, Refusal):
+                data["reason"] = f"{event.reason}; refused: {out.reason}"
+        self.event("/events/modes", "aet.ModeEvent", MODE_SCHEMA, data)
+        if event.source == "failsafe":
+            self.event("/events/failsafes", "aet.ModeEvent", MODE_SCHEMA, data)
+
+    def operator(self, line: bytes, reply: bytes, valid: bool) -> None:
+        self.event("/operator", "aet.OperatorExchange", OPERATOR_SCHEMA,
+                   {"line": line.decode("utf-8", "replace"), "reply": reply.decode("utf-8", "replace"),
+                    "valid": valid})
+
+    def scheduler(self, snapshot: SchedulerSnapshot) -> None:
+        self.event("/scheduler/stats", "aet.SchedulerSnapshot", SCHEDULER_SCHEMA, {"snapshot": snapshot})
+
+    # --- hand-over, start and stop --------------------------------------------------------------------------
+    def hand_over(self, now: float) -> None:
+        self._handed_at = now
+        batch, self._batch = self._batch, []
+        if self._pending:
+            batch[:0], self._pending = self._pending, []
+        if not batch:
+            return
+        if self.writer.offer(batch):
+            self.messages += sum(1 for item in batch if type(item) is tuple)
+            return
+        if self.writer.failure is not None:
+            self._stop_for(self.writer.failure)
+            return
+        self._pending = [item for item in batch if isinstance(item, Declare)]
+        self.dropped += len(batch) - len(self._pending)
+
+    def start(self, run: Mapping[str, Any]) -> None:
+        """The run's facts first: resolved configuration, seed, version, machine (``run`` adds or overrides)."""
+        self.event("/run/start", "aet.RunStart", {"type": "object"}, {**machine_facts(), **run})
+
+    def finish(self, extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """The end-of-run summary (on ``/run/summary`` too), then everything written and the file closed."""
+        now = self._now()
+        summary: dict[str, Any] = {"path": str(self.path), "duration_s": now - self.started_at,
+                                   "messages_queued": self.messages, "messages_dropped": self.dropped,
+                                   **(extra or {})}
+        if self.stopped is None:
+            self.event("/run/summary", "aet.RunSummary", {"type": "object"}, summary)
+            self.hand_over(now)
+        drained = self.writer.drain()
+        if not drained and self.writer.failure is not None:
+            self._stop_for(self.writer.failure)
+        if self.stopped is not None:
+            self.sink.abandon()
+        summary.update(self.sink.totals())
+        summary["stopped"] = self.stopped
+        minutes = summary["duration_s"] / 60.0
+        summary["mib_per_minute"] = summary["bytes"] / 2**20 / minutes if minutes > 0 else 0.0
+        return summary
+
+    def _stop_for(self, failure: str) -> None:
+        if self.stopped is not None:
+            return
+        self.stopped = failure
+        if self._report is not None:
+            self._report(f"{failure} ({self.path}, {self.messages} messages recorded)", "ERROR")
+
+
+class _NoSink:
+    def write(self, items: list[object]) -> int:
+        raise ValueError("the recorder was not attached to a daemon")
+
+    def sync(self) -> None:
+        return None
+
+    def close(self) -> None:
+        return None
+
+
+def _set_tap(link: ByteStream, tap: _RawTap) -> None:
+    if isinstance(link, LinkBase):  # every link is; a test's stand-in need not be
+        link.set_tap(tap)
+
+
+def _quiet(message: str) -> None:
+    return None  # the loop side reports it, once, as an event line (see Recorder._stop_for)
+
+
+def _topic_of(key: FieldKey[Any]) -> str:
+    return key.attr if key.index is None else f"{key.attr}/{key.index}"
+
+
+def machine_facts() -> dict[str, Any]:
+    try:
+        version = metadata.version("aet-rt")
+    except metadata.PackageNotFoundError:
+        version = "unknown"
+    uname = platform.uname()
+    return {"version": version, "python": platform.python_version(), "machine": uname.machine,
+            "host": uname.node, "system": f"{uname.system} {uname.release}", "cpus": os.cpu_count()}
+
+
+RAW_SCHEMA: Mapping[str, Any] = {
+    "type": "object", "title": "aet.RawChunk",
+    "properties": {"t": {"type": "number", "description": "runtime clock (s) when the link handed it over"},
+                   "at": {"type": ["number", "null"], "description": "arrival / wire start instant, if known"},
+                   "data": {"type": "string", "contentEncoding": "base64"}},
+}
