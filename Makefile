@@ -13,8 +13,9 @@ $(STAMP): pyproject.toml
 	@touch $@
 
 # The built-in simulated vehicle in real time: take off, hover, swing the arm, land; Ctrl-C stops (exit 0).
+# The run is recorded to runs/ here (git-ignored; docs/recording.md).
 run: $(STAMP)
-	$(BIN)/aet-run --config configs/sim.yaml --real-time --demo
+	$(BIN)/aet-run --config configs/sim.yaml --real-time --demo --record-dir runs
 
 # Decode the shipped captures (one per protocol) with aet-decode.
 decode-samples: $(STAMP)
