@@ -86,13 +86,17 @@ class QueueWriter:
         self.written = 0  # items handed to the OS
         self.syncs = 0
 
-    def offer(self, item: object) -> bool:
-        """Queue ``item`` if there is room and the writer has not failed; never blocks."""
+    def offer(self, item: object, wait_s: float = 0.0) -> bool:
+        """Queue ``item`` if there is room and the writer has not failed; never blocks (unless told to wait for
+        room up to ``wait_s``: at stop, off the control loop's path)."""
         if self.failure is not None:
             return False
         self._start()
         try:
-            self._queue.put_nowait(item)
+            if wait_s > 0.0:
+                self._queue.put(item, timeout=wait_s)
+            else:
+                self._queue.put_nowait(item)
         except queue.Full:
             return False
         return True

@@ -1,10 +1,16 @@
 """The flight recorder, writer side: the batches the loop queued, encoded and written to MCAP by the writer thread.
 
 The writer is the Foxglove SDK's (``foxglove.open_mcap``, Rust): ``tools/bench/record.py`` measured it at about a
-third of the pure-Python ``mcap`` writer's CPU per message. Payloads are JSON by orjson (records are frozen
-dataclasses holding numpy arrays, which it encodes directly); log lines and the UAV pose use Foxglove's well-known
-``foxglove.Log`` and ``foxglove.PoseInFrame`` (protobuf, from the SDK). A chunk ends at ``chunk_kib`` or at each
-:meth:`McapSink.sync` (every ``flush_period_s``), and goes to the OS then: a ``kill -9`` leaves complete chunks.
+third of the pure-Python ``mcap`` writer's CPU per message. The busy channels — the raw link chunks and the state
+records of numbers and arrays, ~13 000 messages a second — are CDR with ros2msg schemas, one precompiled
+``struct`` pack per message (:mod:`aet_rt.app.record_schemas`); the rare ones are JSON by orjson (the state records
+holding text, enums or mappings; run start and summary, events, operator exchanges, scheduler figures); log lines
+and the UAV pose use Foxglove's well-known ``foxglove.Log`` and ``foxglove.PoseInFrame`` (protobuf, from the SDK).
+A chunk ends at ``chunk_kib`` or at each :meth:`McapSink.sync` (every ``flush_period_s``), and goes to the OS
+then: a ``kill -9`` leaves complete chunks.
+
+Every queued item is a tuple whose first member is its channel's index: one list look-up per message finds the
+function that encodes and logs it (index 0: a channel's declaration).
 
 The file goes through :class:`_File`, so that the first OSError (ENOSPC, EIO) is the one reported, not the SDK's
 generic RuntimeError around it.
@@ -12,9 +18,10 @@ generic RuntimeError around it.
 
 from __future__ import annotations
 
-import base64
 import contextlib
+import dataclasses
 import io
+import struct
 import typing
 from collections.abc import Callable
 from pathlib import Path
@@ -25,6 +32,7 @@ import orjson
 from foxglove.channels import LogChannel, PoseInFrameChannel
 from foxglove.messages import Log, LogLevel, Pose, PoseInFrame, Quaternion, Timestamp, Vector3
 
+from aet_rt.app.record_schemas import CDR_HEADER, RAW_CDR, RAW_CDR_NAME, RAW_CDR_SCHEMA, state_cdr, state_schema
 from aet_rt.app.recording import Declare
 from aet_rt.config.recording import RecordingCompression, RecordingConfig
 
@@ -32,7 +40,9 @@ _OPTIONS = orjson.OPT_SERIALIZE_NUMPY
 _LEVELS = {"DEBUG": LogLevel.Debug, "INFO": LogLevel.Info, "WARNING": LogLevel.Warning, "ERROR": LogLevel.Error}
 _COMPRESSION = {RecordingCompression.NONE: None, RecordingCompression.LZ4: foxglove.mcap.MCAPCompression.Lz4,
                 RecordingCompression.ZSTD: foxglove.mcap.MCAPCompression.Zstd}
-Log_ = Callable[[float, object], None]
+_NAN = float("nan")
+_ENCODE_ERRORS = (struct.error, TypeError, ValueError, AttributeError, OverflowError)
+Write = Callable[[tuple[Any, ...]], None]  # one queued item: (channel, runtime time, payload…)
 
 
 def _default(value: Any) -> Any:
@@ -100,21 +110,19 @@ class McapSink:
                                                  chunk_size=settings.chunk_kib * 1024, profile="aet-rt",
                                                  compression_threads=0)
         self._writer = foxglove.open_mcap(self._file, context=self._context, writer_options=options)
-        self._log: dict[int, Log_] = {}
-        self._topics: dict[int, str] = {}
-        self.counts: dict[str, int] = {}
+        self._write: list[Write] = [self._declare]  # by channel index; 0: a declaration
+        self._topics: list[str] = [""]
+        self._counts: list[int] = [0]  # messages written, by channel index
+        self._extra: dict[str, int] = {}  # channels of no index of their own (/uav/pose)
+        self.encode_errors = 0  # messages a CDR encoder refused (a record field of another type): not written
+        self.first_encode_error: str | None = None
         self._open = True
 
     def write(self, items: list[object]) -> int:
+        write = self._write
         for batch in items:
-            assert isinstance(batch, list)
-            log = self._log
-            for item in batch:
-                if type(item) is tuple:
-                    channel, t, payload = item
-                    log[channel](t, payload)
-                elif isinstance(item, Declare):
-                    self._declare(item)
+            for item in typing.cast(list[tuple[Any, ...]], batch):
+                write[item[0]](item)
         self._check()
         return len(items)
 
@@ -137,9 +145,18 @@ class McapSink:
                 self._writer.close()
             self._file.close()
 
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written per topic."""
+        return {**{topic: n for topic, n in zip(self._topics[1:], self._counts[1:], strict=True)}, **self._extra}
+
     def totals(self) -> dict[str, Any]:
-        return {"bytes": self._file.bytes, "messages": sum(self.counts.values()), "channels": len(self.counts),
-                "per_channel": dict(self.counts)}
+        counts = self.counts
+        out = {"bytes": self._file.bytes, "messages": sum(counts.values()), "channels": len(counts),
+               "per_channel": counts}
+        if self.encode_errors:
+            out.update(encode_errors=self.encode_errors, first_encode_error=self.first_encode_error)
+        return out
 
     def _call(self, fn: Callable[[], None]) -> None:
         try:
@@ -154,59 +171,105 @@ class McapSink:
             raise self._file.error
 
     # --- channels -------------------------------------------------------------------------------------------
-    def _declare(self, d: Declare) -> None:
-        self.counts[d.topic] = 0
-        self._topics[d.index] = d.topic
+    def _declare(self, item: tuple[Any, ...]) -> None:
+        d: Declare = item[2]
+        if d.index != len(self._write):
+            raise ValueError(f"recording: channel {d.index} ({d.topic}) declared out of order")
+        self._topics.append(d.topic)
+        self._counts.append(0)
+        self._write.append(self._channel(d))
+
+    def _channel(self, d: Declare) -> Write:
         if d.kind == "log":
-            self._log[d.index] = self._log_channel(d.topic)
-            return
-        schema = foxglove.Schema(name=d.schema_name or d.topic, encoding="jsonschema", data=orjson.dumps(d.schema))
-        base = foxglove.Channel(d.topic, schema=schema, message_encoding="json", context=self._context,
+            return self._log_channel(d.index)
+        if d.kind == "raw":
+            return self._raw_channel(d)
+        if d.kind == "state":
+            codec = state_cdr(d.value_kind) if d.value_kind is not None else None
+            if codec is not None:
+                write = self._state_channel(d, codec.schema_name, codec.schema, codec.encode)
+                return self._with_pose(write) if d.topic == "/state/uav_estimate" else write
+            if d.value_kind is not None:  # text, an enum or a mapping in it: JSON (a few writes a second)
+                d = dataclasses.replace(d, schema=state_schema(d.value_kind))
+        return self._json_channel(d)
+
+    def _base(self, d: Declare, name: str, schema_encoding: str, schema: bytes, encoding: str) -> Any:
+        schema_ = foxglove.Schema(name=name, encoding=schema_encoding, data=schema)
+        return foxglove.Channel(d.topic, schema=schema_, message_encoding=encoding, context=self._context,
                                 metadata=dict(d.metadata)).base
-        self._log[d.index] = self._json_channel(d.topic, d.kind, base.log)
-        if d.topic == "/state/uav_estimate":
-            self._log[d.index] = self._with_pose(self._log[d.index])
 
-    def _json_channel(self, topic: str, kind: str, log: Callable[[bytes, int], None]) -> Log_:
-        counts, dumps, b64 = self.counts, orjson.dumps, base64.b64encode
+    def _raw_channel(self, d: Declare) -> Write:
+        """``(channel, t, data, at)``: CDR ``aet/msg/RawChunk``; log time = ``at`` if the link gave one, else t."""
+        log = self._base(d, RAW_CDR_NAME, "ros2msg", RAW_CDR_SCHEMA.encode(), "cdr").log
+        pack, header, counts, i = RAW_CDR.pack, CDR_HEADER, self._counts, d.index
 
-        if kind == "raw":
-            def raw(t: float, payload: object) -> None:
-                data, at = typing.cast(tuple[bytes, float | None], payload)
-                log(dumps({"t": t, "at": at, "data": b64(data).decode()}), _ns(t if at is None else at))
-                counts[topic] += 1
-            return raw
+        def raw(item: tuple[Any, ...]) -> None:
+            _, t, data, at = item
+            if at is None:
+                log(pack(header, t, _NAN, len(data)) + data, int(t * 1e9) if t > 0.0 else 0)
+            else:
+                log(pack(header, t, at, len(data)) + data, int(at * 1e9) if at > 0.0 else 0)
+            counts[i] += 1
+        return raw
 
-        def encoded(t: float, payload: object) -> None:
+    def _state_channel(self, d: Declare, name: str, schema: str, encode: Callable[[Any], bytes]) -> Write:
+        """``(channel, t, cell)``: the ``Stamped`` record, CDR by its class's precompiled encoder."""
+        log = self._base(d, name, "ros2msg", schema.encode(), "cdr").log
+        counts, i = self._counts, d.index
+
+        def state(item: tuple[Any, ...]) -> None:
+            _, t, cell = item
+            try:
+                data = encode(cell)
+            except _ENCODE_ERRORS as exc:
+                self._refused(d.topic, exc)
+                return
+            log(data, int(t * 1e9) if t > 0.0 else 0)
+            counts[i] += 1
+        return state
+
+    def _refused(self, topic: str, exc: Exception) -> None:
+        self.encode_errors += 1
+        if self.first_encode_error is None:
+            self.first_encode_error = f"{topic}: {type(exc).__name__}: {exc}"
+
+    def _json_channel(self, d: Declare) -> Write:
+        """``(channel, t, payload)``: orjson of the payload (a ``Stamped`` record, a mapping …)."""
+        log = self._base(d, d.schema_name or d.topic, "jsonschema", orjson.dumps(d.schema), "json").log
+        counts, i, dumps = self._counts, d.index, orjson.dumps
+
+        def encoded(item: tuple[Any, ...]) -> None:
+            _, t, payload = item
             log(dumps(payload, default=_default, option=_OPTIONS), _ns(t))
-            counts[topic] += 1
+            counts[i] += 1
         return encoded
 
-    def _log_channel(self, topic: str) -> Log_:
-        channel, counts = LogChannel(topic, context=self._context), self.counts
+    def _log_channel(self, index: int) -> Write:
+        channel, counts = LogChannel(self._topics[index], context=self._context), self._counts
 
-        def line(t: float, payload: object) -> None:
-            level, text = typing.cast(tuple[str, str], payload)
+        def line(item: tuple[Any, ...]) -> None:
+            _, t, (level, text) = item
             ns = _ns(t)
             channel.log(Log(timestamp=Timestamp(ns // 10**9, ns % 10**9), level=_LEVELS.get(level, LogLevel.Info),
                             message=text, name="aet-run"), log_time=ns)
-            counts[topic] += 1
+            counts[index] += 1
         return line
 
-    def _with_pose(self, state: Log_) -> Log_:
+    def _with_pose(self, state: Write) -> Write:
         """``/state/uav_estimate`` also as ``/uav/pose``: a foxglove.PoseInFrame the 3D panel shows."""
         topic = "/uav/pose"
-        channel, counts = PoseInFrameChannel(topic, context=self._context), self.counts
-        counts[topic] = 0
+        channel, extra = PoseInFrameChannel(topic, context=self._context), self._extra
+        extra[topic] = 0
 
-        def both(t: float, payload: object) -> None:
-            state(t, payload)
-            value = payload.value  # type: ignore[attr-defined]
+        def both(item: tuple[Any, ...]) -> None:
+            state(item)
+            _, t, cell = item
+            value = cell.value
             p, q = value.position_m.tolist(), value.quaternion.tolist()  # NED position, (w, x, y, z)
             ns = _ns(t)
             pose = Pose(position=Vector3(x=p[0], y=p[1], z=p[2]), orientation=Quaternion(x=q[1], y=q[2], z=q[3],
                                                                                            w=q[0]))
             channel.log(PoseInFrame(timestamp=Timestamp(ns // 10**9, ns % 10**9), frame_id="world_ned", pose=pose),
                         log_time=ns)
-            counts[topic] += 1
+            extra[topic] += 1
         return both

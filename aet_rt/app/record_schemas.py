@@ -1,12 +1,18 @@
-"""JSON schemas of the recorder's own channels: one per state record type, made from the record's fields, and
-those of the events. Foxglove's well-known types (``foxglove.Log``, ``foxglove.PoseInFrame``) come from its SDK."""
+"""Schemas and encodings of the recorder's own channels. The state records of the fast paths and the raw link
+chunks are CDR with ros2msg schemas (:func:`state_cdr`, :data:`RAW_CDR_SCHEMA`: Foxglove decodes them natively);
+the rest (rare: run start and summary, mode events, operator exchanges, scheduler figures, and the state records
+holding text, enums or mappings) are JSON with a JSON schema made from the record's fields. Foxglove's well-known
+types (``foxglove.Log``, ``foxglove.PoseInFrame``) come from its SDK."""
 
 from __future__ import annotations
 
 import dataclasses
 import enum
+import math
+import struct
+import sys
 import typing
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 _NUMBER = {"type": ["number", "null"]}  # orjson writes NaN and ±inf as null
@@ -72,3 +78,102 @@ OPERATOR_SCHEMA: dict[str, Any] = {
 }
 SCHEDULER_SCHEMA: dict[str, Any] = {"type": "object", "title": "aet.SchedulerSnapshot",
                                     "description": "aet_rt.runtime.scheduler_stats.SchedulerSnapshot, as JSON"}
+
+
+# --- CDR (ros2msg schemas): the state records of the fast paths ---------------------------------------------------
+#
+# A record whose fields are all floats, ints, bools or fixed-shape float64 arrays (``ArrayRecord._ARRAYS``) goes
+# out as CDR: the 4-byte encapsulation header (00 01 00 00: plain CDR, little-endian) and the fields in order,
+# each aligned to its own size counted from the end of the header (float64 and int64 on 8, bool and uint8 on 1,
+# a sequence's uint32 length on 4); a fixed array has no length, a multi-dimensional one is flattened row by row.
+# One precompiled ``struct.Struct`` per record class with the padding written out, and one generated function per
+# class that hands it the fields (arrays as their bytes: float64, native order, little-endian here).
+
+CDR_HEADER = b"\x00\x01\x00\x00"  # representation identifier CDR_LE, options 0
+_LITTLE = sys.byteorder == "little"
+_SCALARS: dict[Any, tuple[str, str, int]] = {float: ("float64", "d", 8), int: ("int64", "q", 8),
+                                             bool: ("bool", "?", 1)}
+
+
+@dataclasses.dataclass(frozen=True)
+class CdrCodec:
+    """A state record class's ros2msg schema and its encoder ``encode(cell) -> bytes`` (``Stamped`` → CDR)."""
+
+    schema_name: str  # aet_state/msg/<Record>
+    schema: str  # ros2msg text
+    encode: Callable[[Any], bytes]
+    size: int  # of every message of this schema, header included
+
+
+_CDR: dict[type, CdrCodec | None] = {}
+
+
+def state_cdr(kind: type) -> CdrCodec | None:
+    """The CDR codec of a state field whose value is a ``kind`` record; None if ``kind`` has a field CDR here does
+    not carry (strings, enums, mappings, optionals: those records stay JSON, see :func:`state_schema`)."""
+    if kind not in _CDR:
+        _CDR[kind] = _cdr(kind)
+    return _CDR[kind]
+
+
+def _cdr(kind: type) -> CdrCodec | None:
+    if not dataclasses.is_dataclass(kind):
+        return None
+    hints = typing.get_type_hints(kind)
+    arrays: Mapping[str, tuple[int, ...]] = getattr(kind, "_ARRAYS", {})
+    # (name, ros2 type, struct code, alignment, comment, is an array) after stamp and valid
+    fields: list[tuple[str, str, str, int, str, bool]] = [
+        ("stamp", "float64", "d", 8, "clock time the value refers to (s)", False),
+        ("valid", "bool", "?", 1, "", False)]
+    for f in dataclasses.fields(kind):
+        hint = hints[f.name]
+        if f.name in arrays:
+            shape = arrays[f.name]
+            n = math.prod(shape)
+            note = f"shape {shape}, row by row" if len(shape) > 1 else ""
+            fields.append((f.name, f"float64[{n}]", f"{8 * n}s", 8, note, True))
+        elif hint in _SCALARS:
+            ros, code, align = _SCALARS[hint]
+            fields.append((f.name, ros, code, align, "", False))
+        else:
+            return None
+    codes, lines, offset = ["<4s"], [f"# aet.state.{kind.__name__}: one write to the vehicle state (CDR)"], 0
+    for name, ros, code, align, note, _ in fields:
+        pad = -offset % align
+        if pad:
+            codes.append(f"{pad}x")
+        offset += pad + struct.calcsize("<" + code)
+        codes.append(code)
+        lines.append(f"{ros} {name}" + (f"  # {note}" if note else ""))
+    packer = struct.Struct("".join(codes))
+    return CdrCodec(f"aet_state/msg/{kind.__name__}", "\n".join(lines) + "\n", _encoder(kind, packer, fields),
+                    packer.size)
+
+
+def _encoder(kind: type, packer: struct.Struct, fields: list[tuple[str, str, str, int, str, bool]]) -> Any:
+    """``encode(cell)``: one ``packer.pack`` of the header, the stamp, the flag and the value's fields (as
+    ``protocols.records`` generates its makers: one function per class, the fields named in its body)."""
+    names: dict[str, Any] = {"_cdr_pack": packer.pack, "_cdr_header": CDR_HEADER,
+                             "_cdr_le": _little_endian_bytes}
+    args = ["_cdr_header", "_c.stamp", "_c.valid"]
+    for name, _, _, _, _, is_array in fields[2:]:
+        args.append((f"_v.{name}.tobytes()" if _LITTLE else f"_cdr_le(_v.{name})") if is_array else f"_v.{name}")
+    source = f"def encode(_c):\n    _v = _c.value\n    return _cdr_pack({', '.join(args)})\n"
+    exec(compile(source, f"<state_cdr {kind.__qualname__}>", "exec"), names)
+    encode = names.pop("encode")
+    encode.__qualname__ = f"state_cdr({kind.__qualname__}).encode"
+    return encode
+
+
+def _little_endian_bytes(array: Any) -> bytes:
+    return bytes(array.astype("<f8").tobytes())
+
+
+RAW_CDR_NAME = "aet/msg/RawChunk"
+RAW_CDR_SCHEMA = """\
+# aet.RawChunk: one chunk of bytes a device link received (rx) or was given to send (tx) (CDR)
+float64 t  # runtime clock (s) when the link handed it over (rx) or was given it (tx)
+float64 at  # its arrival instant, or the instant it is to start on the wire (s); NaN if the link did not say
+uint8[] data
+"""
+RAW_CDR = struct.Struct("<4sddI")  # header, t, at, the data's length; the data follows (no padding: uint8)

@@ -1,15 +1,17 @@
 """The flight recorder, loop side: every device byte, state write, event and log line, into one MCAP file per run.
 
-Nothing here encodes or writes. A tap (on a link, on the state store, on the event log) appends a tuple to a
-plain list — the records are frozen, so the writer thread may encode them later — and every
-:data:`BATCH_MESSAGES` messages or :data:`HANDOVER_S` of runtime the list is offered, whole, to a bounded
+Nothing here encodes or writes. A tap (on a link, on the state store, on the event log) appends one tuple to a
+plain list — ``(channel, now, payload)``, or ``(channel, now, data, at)`` for a link's bytes; the records are
+frozen, so the writer thread may encode them later — and every :data:`BATCH_MESSAGES` messages or
+:data:`HANDOVER_S` of runtime the list is offered, whole, to a bounded
 :class:`~aet_rt.app.logwriter.QueueWriter` whose thread runs the :class:`~aet_rt.app.mcap_sink.McapSink`. A
 full queue refuses the batch: its messages are dropped and counted, never waited for. The first write error
 stops the recording for good with one event line (the run goes on); the taps then only return.
 
 Channels are declared as their first message comes (a device's health record is claimed when its driver
-starts): a :class:`Declare` goes ahead of that message in the same batch, and one refused with its batch goes
-again with the next. The channels and their schemas are listed in ``docs/recording.md``.
+starts): a :class:`Declare` (as the item ``(0, now, declare)``) goes ahead of that message in the same batch,
+and one refused with its batch goes again with the next. The channels and their schemas are listed in
+``docs/recording.md``.
 """
 
 from __future__ import annotations
@@ -23,8 +25,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from aet_rt.app.logwriter import QueueWriter
-from aet_rt.app.record_schemas import MODE_SCHEMA, OPERATOR_SCHEMA, SCHEDULER_SCHEMA, state_schema
+from aet_rt.app.logwriter import DRAIN_TIMEOUT_S, QueueWriter
+from aet_rt.app.record_schemas import MODE_SCHEMA, OPERATOR_SCHEMA, SCHEDULER_SCHEMA
 from aet_rt.config.recording import RecordingConfig
 from aet_rt.control.modes import Event, Refusal, Transition
 from aet_rt.runtime import Clock, RealClock
@@ -47,17 +49,19 @@ class RecordingError(OSError):
 
 @dataclass(frozen=True, slots=True)
 class Declare:
-    """A channel, ahead of its first message: ``kind`` names the encoding the sink applies to its payloads."""
+    """A channel, ahead of its first message: ``kind`` names the encoding the sink applies to its payloads
+    (``state``: a ``Stamped`` record of class ``value_kind``, CDR or JSON as the class allows)."""
 
     index: int
     topic: str
-    kind: str  # raw | state | json | log | pose
+    kind: str  # raw | state | json | log
     schema_name: str = ""
     schema: Mapping[str, Any] = field(default_factory=dict)
     metadata: Mapping[str, str] = field(default_factory=dict)
+    value_kind: type | None = None
 
 
-Item = tuple[int, float, object]  # channel index, runtime time, payload (encoded by the sink)
+Item = tuple[Any, ...]  # channel index (0: a Declare), runtime time, payload (encoded by the sink)[, at]
 SinkFactory = Callable[[Path, RecordingConfig], Any]
 
 
@@ -84,7 +88,7 @@ def create_run_file(directory: Path, stem: str) -> Path:
 
 
 class _RawTap:
-    """One link's bytes, in and out, onto its two raw channels."""
+    """One link's bytes, in and out, onto its two raw channels: one ``(channel, now, data, at)`` each."""
 
     __slots__ = ("_recorder", "_rx", "_tx")
 
@@ -92,10 +96,20 @@ class _RawTap:
         self._recorder, self._rx, self._tx = recorder, rx, tx
 
     def received(self, data: bytes, at: float | None) -> None:
-        self._recorder.put(self._rx, (data, at))
+        r = self._recorder
+        now = r._now()
+        batch = r._batch
+        batch.append((self._rx, now, data, at))
+        if len(batch) >= BATCH_MESSAGES or now >= r._due:
+            r.hand_over(now)
 
     def sent(self, data: bytes, at: float | None) -> None:
-        self._recorder.put(self._tx, (data, at))
+        r = self._recorder
+        now = r._now()
+        batch = r._batch
+        batch.append((self._tx, now, data, at))
+        if len(batch) >= BATCH_MESSAGES or now >= r._due:
+            r.hand_over(now)
 
 
 class Recorder:
@@ -111,10 +125,11 @@ class Recorder:
         self.writer = QueueWriter(_NoSink(), now=RealClock.now, queue_items=queue_batches,
                                   sync_period_s=settings.flush_period_s, on_failure=_quiet, what="recording",
                                   unit="batches", stopped="recording stopped", name="aet-recorder")
-        self._batch: list[object] = []
-        self._handed_at = -float("inf")
+        self._batch: list[Item] = []
+        self._declares = 0  # items of the batch that are declarations, not messages
+        self._due = -float("inf")  # runtime time of the next hand-over
         self._channels: dict[object, int] = {}
-        self._pending: list[Declare] = []  # declarations whose batch the queue refused
+        self._pending: list[Item] = []  # declarations whose batch the queue refused
         self.stopped: str | None = None
         self.messages = 0
         self.dropped = 0
@@ -122,28 +137,32 @@ class Recorder:
 
     # --- the taps -------------------------------------------------------------------------------------------
     def put(self, channel: int, payload: object) -> None:
-        """One message on ``channel`` at the runtime's now (the hot path of every tap)."""
-        if self.stopped is not None:
-            return
+        """One message on ``channel`` at the runtime's now: one tuple appended (a stopped recording's are
+        dropped at the hand-over, so no tap asks whether it is stopped)."""
         now = self._now()
         batch = self._batch
         batch.append((channel, now, payload))
-        if len(batch) >= BATCH_MESSAGES or now - self._handed_at >= HANDOVER_S:
+        if len(batch) >= BATCH_MESSAGES or now >= self._due:
             self.hand_over(now)
 
     def state(self, key: FieldKey[Any], cell: Stamped[Any]) -> None:
-        """The state store's tap: one message per write, on the field's own channel."""
+        """The state store's tap: one message per write, on the field's own channel (put, inlined: the busiest
+        tap, ~7000 writes a second)."""
         channel = self._channels.get(key)
         if channel is None:
-            channel = self.declare(key, f"/state/{_topic_of(key)}", "state", key.kind.__name__,
-                                   state_schema(key.kind))
-        self.put(channel, cell)
+            channel = self.declare(key, f"/state/{_topic_of(key)}", "state", f"aet.state.{key.kind.__name__}",
+                                   {}, value_kind=key.kind)
+        now = self._now()
+        batch = self._batch
+        batch.append((channel, now, cell))
+        if len(batch) >= BATCH_MESSAGES or now >= self._due:
+            self.hand_over(now)
 
     def link_tap(self, device: str, spec: str) -> _RawTap:
         """The tap of one device link (``device``: servo_bus, imu1, flight_board …), its raw rx and tx channels."""
         meta = {"link": spec, "device": device}
-        rx = self.declare(("raw", device, "rx"), f"/raw/{device}/rx", "raw", "aet.RawChunk", RAW_SCHEMA, meta)
-        tx = self.declare(("raw", device, "tx"), f"/raw/{device}/tx", "raw", "aet.RawChunk", RAW_SCHEMA, meta)
+        rx = self.declare(("raw", device, "rx"), f"/raw/{device}/rx", "raw", "aet/msg/RawChunk", {}, meta)
+        tx = self.declare(("raw", device, "tx"), f"/raw/{device}/tx", "raw", "aet/msg/RawChunk", {}, meta)
         return _RawTap(self, rx, tx)
 
     def log_line(self, level: str, text: str) -> None:
@@ -158,9 +177,10 @@ class Recorder:
         return channel if channel is not None else self.declare(topic, topic, kind, schema_name, schema or {})
 
     def declare(self, key: object, topic: str, kind: str, schema_name: str, schema: Mapping[str, Any],
-                meta: Mapping[str, str] | None = None) -> int:
+                meta: Mapping[str, str] | None = None, value_kind: type | None = None) -> int:
         index = self._channels[key] = len(self._channels) + 1
-        self._batch.append(Declare(index, topic, kind, schema_name, schema, meta or {}))
+        self._batch.append((0, 0.0, Declare(index, topic, kind, schema_name, schema, meta or {}, value_kind)))
+        self._declares += 1
         return index
 
     # --- what the daemon hands over -------------------------------------------------------------------------
@@ -228,21 +248,26 @@ class Recorder:
         self.event("/scheduler/stats", "aet.SchedulerSnapshot", SCHEDULER_SCHEMA, {"snapshot": snapshot})
 
     # --- hand-over, start and stop --------------------------------------------------------------------------
-    def hand_over(self, now: float) -> None:
-        self._handed_at = now
+    def hand_over(self, now: float, wait_s: float = 0.0) -> None:
+        """The batch to the writer's queue (``wait_s``: at the end, wait that long for room rather than drop)."""
+        self._due = now + HANDOVER_S
         batch, self._batch = self._batch, []
+        declares, self._declares = self._declares, 0
+        if self.stopped is not None:
+            return
         if self._pending:
+            declares += len(self._pending)
             batch[:0], self._pending = self._pending, []
         if not batch:
             return
-        if self.writer.offer(batch):
-            self.messages += sum(1 for item in batch if type(item) is tuple)
+        if self.writer.offer(batch, wait_s):
+            self.messages += len(batch) - declares
             return
         if self.writer.failure is not None:
             self._stop_for(self.writer.failure)
             return
-        self._pending = [item for item in batch if isinstance(item, Declare)]
-        self.dropped += len(batch) - len(self._pending)
+        self._pending = [item for item in batch if item[0] == 0]
+        self.dropped += len(batch) - declares
 
     def start(self, run: Mapping[str, Any]) -> None:
         """The run's facts first: resolved configuration, seed, version, machine (``run`` adds or overrides)."""
@@ -251,12 +276,13 @@ class Recorder:
     def finish(self, extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
         """The end-of-run summary (on ``/run/summary`` too), then everything written and the file closed."""
         now = self._now()
+        self.hand_over(now, wait_s=DRAIN_TIMEOUT_S)  # what the taps queued: the counts below are then final
         summary: dict[str, Any] = {"path": str(self.path), "duration_s": now - self.started_at,
                                    "messages_queued": self.messages, "messages_dropped": self.dropped,
                                    **(extra or {})}
         if self.stopped is None:
             self.event("/run/summary", "aet.RunSummary", {"type": "object"}, summary)
-            self.hand_over(now)
+            self.hand_over(now, wait_s=DRAIN_TIMEOUT_S)
         drained = self.writer.drain()
         if not drained and self.writer.failure is not None:
             self._stop_for(self.writer.failure)
@@ -308,11 +334,3 @@ def machine_facts() -> dict[str, Any]:
     uname = platform.uname()
     return {"version": version, "python": platform.python_version(), "machine": uname.machine,
             "host": uname.node, "system": f"{uname.system} {uname.release}", "cpus": os.cpu_count()}
-
-
-RAW_SCHEMA: Mapping[str, Any] = {
-    "type": "object", "title": "aet.RawChunk",
-    "properties": {"t": {"type": "number", "description": "runtime clock (s) when the link handed it over"},
-                   "at": {"type": ["number", "null"], "description": "arrival / wire start instant, if known"},
-                   "data": {"type": "string", "contentEncoding": "base64"}},
-}
