@@ -120,8 +120,8 @@ class McapSink:
 
     def write(self, items: list[object]) -> int:
         write = self._write
-        for batch in items:
-            for item in typing.cast(list[tuple[Any, ...]], batch):
+        for batch in typing.cast(list[list[tuple[Any, ...]]], items):
+            for item in batch:
                 write[item[0]](item)
         self._check()
         return len(items)

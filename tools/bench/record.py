@@ -7,6 +7,12 @@ JSON); both writers get bytes already encoded (the encoding is the same code whi
 zstd chunks of ``--chunk-kib`` with a forced chunk end every ``--flush-every`` messages (the recorder ends a chunk
 every 50 ms). Reported per writer: CPU µs per message (process CPU: the SDK may compress on threads of its own)
 and wall µs per message on the calling thread, the median of ``--rounds``; the encoding's own cost for scale.
+
+``recorder_sink``: the recorder's own writer side, whole — encoding and the SDK writer — on the batches a real
+run hands over: a ``--sink-seconds`` virtual-clock run of ``configs/sim.yaml`` is recorded with the queue
+replaced by a list (its batches kept), then those batches are written by a fresh ``McapSink`` ``--rounds``
+times: CPU µs per message (median). With ``--baseline-root`` (another checkout, e.g. the commit before a
+change) the same is measured there, in a child process of its own, for the same-run ratio.
 """
 
 from __future__ import annotations
@@ -103,13 +109,73 @@ def check_readable(path: Path, expected: int) -> bool:
         return sum(1 for _ in make_reader(stream).iter_messages()) == expected
 
 
+SINK_CHILD = """
+import json, statistics, sys, tempfile, time
+from pathlib import Path
+root, seconds, rounds = Path(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3])
+sys.path.insert(0, str(root))
+from aet_rt.app import logwriter, mcap_sink
+from aet_rt.app.main import main
+from aet_rt.config import load_config
+batches = []
+def offer(self, item, *args, **kwargs):
+    if self._what == "recording":
+        batches.append(item)
+        return True
+    return real_offer(self, item, *args, **kwargs)
+real_offer = logwriter.QueueWriter.offer
+logwriter.QueueWriter.offer = offer
+logwriter.QueueWriter.drain = lambda self, *a, **k: True
+with tempfile.TemporaryDirectory() as tmp:
+    assert main(["--config", str(root / "configs" / "sim.yaml"), "--virtual", "--duration", str(seconds),
+                 "--log", tmp + "/log", "--record-dir", tmp]) == 0
+    settings = load_config(root / "configs" / "sim.yaml").recording
+    runs, messages = [], 0
+    for k in range(rounds):
+        (Path(tmp) / f"bench{k}.mcap").touch()
+        sink = mcap_sink.McapSink(Path(tmp) / f"bench{k}.mcap", settings)
+        cpu = time.process_time()
+        for i in range(0, len(batches), 4):
+            sink.write(batches[i:i + 4])
+            if i % 12 == 8:
+                sink.sync()  # every 50 ms of this run's ~4 batches / 20 ms
+        sink.close()
+        runs.append(time.process_time() - cpu)
+        messages, size = sink.totals()["messages"], (Path(tmp) / f"bench{k}.mcap").stat().st_size
+print(json.dumps({"messages": messages, "cpu_us_per_msg": round(statistics.median(runs) / messages * 1e6, 3),
+                  "file_bytes": size}))
+"""
+
+
+def recorder_sink(root: Path, seconds: float, rounds: int) -> dict[str, Any]:
+    import subprocess
+
+    out = subprocess.run([sys.executable, "-c", SINK_CHILD, str(root), str(seconds), str(rounds)], cwd=root,
+                         capture_output=True, text=True, check=True)
+    result: dict[str, Any] = json.loads(out.stdout.strip().splitlines()[-1])
+    return result
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--messages", type=int, default=100_000)
     p.add_argument("--rounds", type=int, default=5)
     p.add_argument("--chunk-kib", type=int, default=256)
     p.add_argument("--flush-every", type=int, default=500)
+    p.add_argument("--sink-seconds", type=float, default=5.0)
+    p.add_argument("--baseline-root", type=Path, help="another checkout: its recorder sink, measured the same way")
+    p.add_argument("--sink-only", action="store_true", help="only the recorder_sink figures")
     a = p.parse_args()
+    root = HERE.parents[1]
+    sink = {"this": recorder_sink(root, a.sink_seconds, a.rounds)}
+    if a.baseline_root is not None:
+        sink["baseline"] = {"root": str(a.baseline_root),
+                            **recorder_sink(a.baseline_root.resolve(), a.sink_seconds, a.rounds)}
+        sink["this_over_baseline_cpu"] = round(sink["this"]["cpu_us_per_msg"] / sink["baseline"]["cpu_us_per_msg"],
+                                               3)
+    if a.sink_only:
+        print(json.dumps({"bench": "record", "rounds": a.rounds, "recorder_sink": sink}))
+        return
     msgs = messages(a.messages)
     writers: dict[str, Callable[[Path, list[Message], int, int], None]] = {
         "mcap": with_mcap, "foxglove_sdk": with_foxglove, "encode_only": encode_only}
@@ -132,6 +198,7 @@ def main() -> None:
         if name in readable:
             out[name]["mcap_reader_reads_all"] = readable[name]
     out["foxglove_over_mcap_cpu"] = round(out["foxglove_sdk"]["cpu_us_per_msg"] / out["mcap"]["cpu_us_per_msg"], 3)
+    out["recorder_sink"] = sink
     print(json.dumps(out))
 
 
