@@ -189,6 +189,8 @@ async def report_status(d: Daemon) -> None:
         d.log.write(line)
         if verbose(d):
             d.log.write(task_table(snap))
+        if d.recorder is not None:
+            d.recorder.scheduler(snap)
         d.scheduler.reset_window()
 
 

@@ -19,6 +19,7 @@ from aet_rt.transport.base import (
     LinkCounters,
     LinkInfo,
     LinkKind,
+    LinkTap,
     ListenableStream,
     receive,
 )
@@ -71,6 +72,7 @@ __all__ = [
     "LinkInfo",
     "LinkKind",
     "LinkSpec",
+    "LinkTap",
     "ListenableStream",
     "Manipulator",
     "MemoryEndpoint",
