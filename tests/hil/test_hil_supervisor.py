@@ -96,7 +96,9 @@ def _flight(tmp_path: Path) -> Iterator[tuple[HilProcess, Operator, Ground, Path
     with HilProcess(config, "--duration", "240", "--status-interval", "0", wait_s=WAIT_S, cwd=ROOT) as hil:
         run = subprocess.Popen(
             [sys.executable, "-m", "aet_rt.app.main", "--config", str(config), "--operator-socket", str(op_socket),
-             "--duration", "150", "--log", str(log)], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+             "--duration", "150", "--log", str(log),
+             "--no-record"],  # failsafes judged on the real clock; the recorder's cost: tools/bench/record_cost.py
+            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
             text=True)
         try:
             op = Operator(op_socket)

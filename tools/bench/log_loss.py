@@ -40,7 +40,7 @@ PERIOD_S = 0.05
 WINDOW_S = 1.0
 
 
-def _config(directory: Path) -> Path:
+def paced_config(directory: Path) -> Path:
     path = directory / "log-loss.yaml"
     path.write_text(f"extends: {ROOT / 'configs' / 'sim.yaml'}\nlogging:\n  status_period_s: {PERIOD_S}\n",
                     encoding="utf-8")
@@ -145,7 +145,7 @@ def run(root: Path, trials: int, seed: int, poll_s: float, pace_ref: float | Non
     rng = random.Random(seed)
     with tempfile.TemporaryDirectory(prefix="aet-log-loss-") as tmp:
         directory = Path(tmp)
-        config = _config(directory)
+        config = paced_config(directory)
         rows = [trial(root, config, directory / f"run{i}.log", rng, poll_s, pace_ref) for i in range(trials)]
     lost = [r["lost_ms"] for r in rows]
     return {

@@ -26,7 +26,7 @@ ROOT = HERE.parents[1]
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
 sys.path.insert(0, str(ROOT))
 
-from tools.bench.log_loss import STAMP, _config, trial
+from tools.bench.log_loss import STAMP, paced_config, trial
 
 ANCHOR = "device servo_bus: ready"
 
@@ -83,7 +83,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="aet-record-loss-") as tmp:
         directory = Path(tmp)
         os.environ["XDG_STATE_HOME"] = str(directory / "state")  # the recordings go here (the default place)
-        config = _config(directory)
+        config = paced_config(directory)
         rows = [one(config, directory, k, rng, args.poll_ms * 1e-3) for k in range(args.trials)]
     lost = [r["record_lost_ms"] for r in rows]
     print(json.dumps({
