@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import math
 from collections.abc import Awaitable, Callable, Coroutine
 from dataclasses import dataclass, field
@@ -57,19 +58,22 @@ class Devices:
     links: list[ByteStream] = field(default_factory=list)
 
 
-async def _open_links(specs: list[str]) -> dict[str, ByteStream]:
+LinkOpener = Callable[[str], Awaitable[ByteStream]]
+
+
+async def _open_links(specs: list[str], opener: LinkOpener) -> dict[str, ByteStream]:
     """One link per distinct spec (Modbus IMUs share their RS485 bus)."""
     links: dict[str, ByteStream] = {}
     for spec in specs:
         if spec not in links:
-            links[spec] = await open_link(spec)
+            links[spec] = await opener(spec)
     return links
 
 
 class Daemon:
     def __init__(self, cfg: AetConfig, clock: Clock, out: TextIO, *, sim_factory: SimFactory | None = None,
                  mission: Mission | None = None, tick_lead_s: float = 0.0, recorder: Recorder | None = None,
-                 verbose_status: bool = False) -> None:
+                 verbose_status: bool = False, link_opener: LinkOpener = open_link) -> None:
         if cfg.devices is None:
             raise ValueError("the configuration has no devices section: nothing to run (is it a vehicle-only file?)")
         self.cfg, self.clock = cfg, clock
@@ -92,6 +96,7 @@ class Daemon:
         self.devices = Devices()
         self.sim_factory, self.mission = sim_factory, mission
         self.recorder = recorder
+        self.open_link = link_opener  # aet-replay: links that play a recording back
         self.tick_lead_s = tick_lead_s
         self.verbose_status = verbose_status  # aet-run --verbose: the scheduler table under each status line
         self.loops: VehicleLoops | None = None
@@ -110,10 +115,14 @@ class Daemon:
         if self.loops is not None:
             self.loops.apply_config(cfg)
         self.failsafes.thresholds = failsafe_thresholds(cfg)
+        if self.recorder is not None:
+            self.recorder.control("reload", {"at": self.clock.now(), "config": cfg.model_dump(mode="json")})
         self.log.write("reload applied")
 
     def request_stop(self, reason: str) -> None:
         self.log.write(f"stop requested: {reason}")
+        if self.recorder is not None:
+            self.recorder.control("stop", {"at": self.clock.now(), "reason": reason})
         self._stop.set()
 
     def handle(self, event: Event) -> Transition | Refusal | None:
@@ -167,14 +176,16 @@ class Daemon:
         dev = self.cfg.devices
         assert dev is not None
         d = self.devices
-        bus_link = (await _open_links([dev.servo_bus.transport_link]))[dev.servo_bus.transport_link]
-        imu_links = await _open_links([imu.transport_link for imu in dev.imus])
+        opener = self.open_link
+        bus_link = (await _open_links([dev.servo_bus.transport_link], opener))[dev.servo_bus.transport_link]
+        imu_links = await _open_links([imu.transport_link for imu in dev.imus], opener)
         d.links = [bus_link, *imu_links.values()]
-        connect: dict[str, Callable[[], Awaitable[ByteStream]] | None] = {"flight_board": None, "odometry": None}
+        boards = (("flight_board", dev.flight_board.transport_link), ("odometry", dev.odometry.transport_link))
+        connect: dict[str, Callable[[], Awaitable[ByteStream]]] = {
+            name: functools.partial(opener, spec) for name, spec in boards}
         if self.recorder is not None:
             self.recorder.tap_links(dev, bus_link, imu_links)
-            connect = {name: self.recorder.tapped_connect(name, spec) for name, spec in
-                       (("flight_board", dev.flight_board.transport_link), ("odometry", dev.odometry.transport_link))}
+            connect = {name: self.recorder.tapped_connect(name, spec, opener) for name, spec in boards}
         d.servo_bus = ServoBus(dev.servo_bus, bus_link, self.clock,
                                self.store.claim("servo_bus", ServoBus.fields(dev.servo_bus)),
                                reel=ReelGeometry(radius_m=self.cfg.vehicle.motors.reel_radius_m))

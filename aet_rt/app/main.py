@@ -274,7 +274,7 @@ async def _run(
         if recorder is not None:
             recorder.discard()
         return 2
-    daemon.mission = _services(args, operator)
+    daemon.mission = services(args, operator)
     if report is not None:
         for line in report.lines():
             daemon.log.write(f"realtime: {line}")
@@ -368,8 +368,9 @@ async def _operator(cfg: AetConfig, args: argparse.Namespace, daemon: Daemon) ->
     return operator
 
 
-def _services(args: argparse.Namespace, operator: OperatorInterface | None) -> Mission | None:
-    """The side services the flags ask for (demo flight, operator interface), as one daemon side task."""
+def services(args: argparse.Namespace, operator: OperatorInterface | None) -> Mission | None:
+    """The side services the flags ask for (demo flight, operator interface), as one daemon side task (aet-replay
+    builds the same one: how the mission is wrapped decides when its first step runs)."""
     parts: list[Mission] = []
     if args.demo:
         from aet_rt.app.mission import demo_flight

@@ -32,26 +32,27 @@ import orjson
 from foxglove.channels import LogChannel, PoseInFrameChannel
 from foxglove.messages import Log, LogLevel, Pose, PoseInFrame, Quaternion, Timestamp, Vector3
 
-from aet_rt.app.record_schemas import CDR_HEADER, RAW_CDR, RAW_CDR_NAME, RAW_CDR_SCHEMA, state_cdr, state_schema
+from aet_rt.app.record_schemas import (
+    CDR_HEADER,
+    JSON_OPTIONS,
+    RAW_CDR,
+    RAW_CDR_NAME,
+    RAW_CDR_SCHEMA,
+    json_default,
+    state_cdr,
+    state_schema,
+)
 from aet_rt.app.recording import Declare
 from aet_rt.config.recording import RecordingCompression, RecordingConfig
 
-_OPTIONS = orjson.OPT_SERIALIZE_NUMPY
+_OPTIONS = JSON_OPTIONS
+_default = json_default
 _LEVELS = {"DEBUG": LogLevel.Debug, "INFO": LogLevel.Info, "WARNING": LogLevel.Warning, "ERROR": LogLevel.Error}
 _COMPRESSION = {RecordingCompression.NONE: None, RecordingCompression.LZ4: foxglove.mcap.MCAPCompression.Lz4,
                 RecordingCompression.ZSTD: foxglove.mcap.MCAPCompression.Zstd}
 _NAN = float("nan")
 _ENCODE_ERRORS = (struct.error, TypeError, ValueError, AttributeError, OverflowError)
 Write = Callable[[tuple[Any, ...]], None]  # one queued item: (channel, runtime time, payload…)
-
-
-def _default(value: Any) -> Any:
-    """What orjson does not encode itself: mappings (device counters), numpy views it refuses, the rest as text."""
-    if hasattr(value, "items"):
-        return dict(value.items())
-    if hasattr(value, "tolist"):
-        return value.tolist()
-    return str(value)
 
 
 def _ns(t: float) -> int:
@@ -199,16 +200,15 @@ class McapSink:
                                 metadata=dict(d.metadata)).base
 
     def _raw_channel(self, d: Declare) -> Write:
-        """``(channel, t, data, at)``: CDR ``aet/msg/RawChunk``; log time = ``at`` if the link gave one, else t."""
+        """``(channel, t, data, at)``: CDR ``aet/msg/RawChunk``, logged at ``t`` (``at`` is in the payload): the
+        writer orders a chunk's messages by log time, and the order chunks were received in is a replay's input,
+        so a burst's frames are logged when the link handed them over, not at their (earlier) arrival instants."""
         log = self._base(d, RAW_CDR_NAME, "ros2msg", RAW_CDR_SCHEMA.encode(), "cdr").log
         pack, header, counts, i = RAW_CDR.pack, CDR_HEADER, self._counts, d.index
 
         def raw(item: tuple[Any, ...]) -> None:
             _, t, data, at = item
-            if at is None:
-                log(pack(header, t, _NAN, len(data)) + data, int(t * 1e9) if t > 0.0 else 0)
-            else:
-                log(pack(header, t, at, len(data)) + data, int(at * 1e9) if at > 0.0 else 0)
+            log(pack(header, t, _NAN if at is None else at, len(data)) + data, int(t * 1e9) if t > 0.0 else 0)
             counts[i] += 1
         return raw
 

@@ -44,23 +44,26 @@ class OperatorInterface:
 
     async def answer(self, line: bytes) -> Answer:
         """One line from an admitted client: its reply, and whether it was a valid command at all."""
-        answer = await self._answer(line)
+        received_at = self.daemon.clock.now()
+        answer = await answer_line(self.daemon, self.commander, line)
         if self.daemon.recorder is not None:
-            self.daemon.recorder.operator(line, answer.reply, answer.valid)
+            self.daemon.recorder.operator(line, answer.reply, answer.valid, received_at)
         return answer
-
-    async def _answer(self, line: bytes) -> Answer:
-        self.daemon.operator_seen_at = self.daemon.clock.now()  # an admitted client is talking
-        try:
-            command = parse_command(line)
-        except OperatorCommandError as exc:
-            self.daemon.log.write(f"operator line refused: {exc}")
-            return Answer(reply_error(str(exc)), valid=False)
-        reason = await self.commander.execute(command)
-        if reason is None:
-            return Answer(reply_ok(mode=self.daemon.modes.vehicle.value, arm=self.daemon.modes.arm.value), True)
-        self.daemon.log.write(f"operator command refused: {reason}")
-        return Answer(reply_error(reason), valid=True)
 
     async def execute(self, line: bytes) -> bytes:
         return (await self.answer(line)).reply
+
+
+async def answer_line(daemon: Daemon, commander: Commander, line: bytes) -> Answer:
+    """What one operator line does (the interface's and ``aet-replay``'s one path)."""
+    daemon.operator_seen_at = daemon.clock.now()  # an admitted client is talking
+    try:
+        command = parse_command(line)
+    except OperatorCommandError as exc:
+        daemon.log.write(f"operator line refused: {exc}")
+        return Answer(reply_error(str(exc)), valid=False)
+    reason = await commander.execute(command)
+    if reason is None:
+        return Answer(reply_ok(mode=daemon.modes.vehicle.value, arm=daemon.modes.arm.value), True)
+    daemon.log.write(f"operator command refused: {reason}")
+    return Answer(reply_error(reason), valid=True)

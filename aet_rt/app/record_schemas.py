@@ -15,7 +15,24 @@ import typing
 from collections.abc import Callable, Mapping
 from typing import Any
 
+import orjson
+
 _NUMBER = {"type": ["number", "null"]}  # orjson writes NaN and ±inf as null
+JSON_OPTIONS = orjson.OPT_SERIALIZE_NUMPY
+
+
+def json_default(value: Any) -> Any:
+    """What orjson does not encode itself: mappings (device counters), numpy views it refuses, the rest as text."""
+    if hasattr(value, "items"):
+        return dict(value.items())
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    return str(value)
+
+
+def encode_json(payload: Any) -> bytes:
+    """A JSON channel's payload, as the recorder writes it (aet-replay encodes its own outputs with it)."""
+    return orjson.dumps(payload, default=json_default, option=JSON_OPTIONS)
 
 
 def _of(annotation: Any) -> dict[str, Any]:
@@ -74,7 +91,25 @@ MODE_SCHEMA: dict[str, Any] = {
 }
 OPERATOR_SCHEMA: dict[str, Any] = {
     "type": "object", "title": "aet.OperatorExchange",
-    "properties": {"line": {"type": "string"}, "reply": {"type": "string"}, "valid": {"type": "boolean"}},
+    "properties": {"line": {"type": "string"}, "reply": {"type": "string"}, "valid": {"type": "boolean"},
+                   "received_at": {"type": "number", "description": "runtime clock (s) when the line came"}},
+}
+LINK_SCHEMA: dict[str, Any] = {
+    "type": "object", "title": "aet.LinkOpened", "description": "a device link as it opened (its LinkInfo)",
+    "properties": {"device": {"type": "string"}, "spec": {"type": "string"}, "name": {"type": "string"},
+                   "kind": {"type": "string"},
+                   "baud": {"type": ["integer", "null"]}, "half_duplex": {"type": "boolean"},
+                   "bits_per_byte": {"type": "integer"}, "latency_s": {"type": "number"},
+                   "packetised": {"type": "boolean"}, "capabilities": {"type": "array", "items": {"type": "string"}}},
+}
+JUMPS_SCHEMA: dict[str, Any] = {
+    "type": "object", "title": "aet.ClockJumps", "description": "virtual clock: the instants time jumped to",
+    "properties": {"jumps": {"type": "array", "items": {"type": "number"}}},
+}
+CONTROL_SCHEMA: dict[str, Any] = {
+    "type": "object", "title": "aet.RunControl",
+    "properties": {"what": {"enum": ["stop", "reload"]}, "reason": {"type": "string"},
+                   "config": {"type": "object", "description": "the applied configuration (reload)"}},
 }
 SCHEDULER_SCHEMA: dict[str, Any] = {"type": "object", "title": "aet.SchedulerSnapshot",
                                     "description": "aet_rt.runtime.scheduler_stats.SchedulerSnapshot, as JSON"}
@@ -103,6 +138,17 @@ class CdrCodec:
     schema: str  # ros2msg text
     encode: Callable[[Any], bytes]
     size: int  # of every message of this schema, header included
+    packer: struct.Struct  # unpack: header, stamp, valid, the record's fields (arrays as their float64 bytes)
+    names: tuple[str, ...]  # stamp, valid, the record's fields
+    arrays: frozenset[str]
+
+    def decode(self, payload: bytes) -> dict[str, Any]:
+        """Field name → value (arrays as float64 numpy arrays, flat): for reporting a difference."""
+        import numpy as np
+
+        values = self.packer.unpack(payload)[1:]
+        return {name: np.frombuffer(v, "<f8") if name in self.arrays else v
+                for name, v in zip(self.names, values, strict=True)}
 
 
 _CDR: dict[type, CdrCodec | None] = {}
@@ -147,7 +193,7 @@ def _cdr(kind: type) -> CdrCodec | None:
         lines.append(f"{ros} {name}" + (f"  # {note}" if note else ""))
     packer = struct.Struct("".join(codes))
     return CdrCodec(f"aet_state/msg/{kind.__name__}", "\n".join(lines) + "\n", _encoder(kind, packer, fields),
-                    packer.size)
+                    packer.size, packer, tuple(f[0] for f in fields), frozenset(f[0] for f in fields if f[5]))
 
 
 def _encoder(kind: type, packer: struct.Struct, fields: list[tuple[str, str, str, int, str, bool]]) -> Any:

@@ -26,7 +26,9 @@ def open_recorder(cfg: AetConfig, args: argparse.Namespace, clock: Clock) -> Rec
     path = create_run_file(directory, stem)
     seed = args.seed if args.seed is not None else (cfg.sim.seed if cfg.sim is not None else None)
     run: dict[str, Any] = {"config_path": str(args.config), "config": cfg.model_dump(mode="json"), "seed": seed,
-                           "argv": list(sys.argv), "unix_time_at_start": started}
+                           "argv": list(sys.argv), "unix_time_at_start": started,
+                           # what else the runtime's decisions depend on (aet-replay re-runs with them)
+                           "mission": "demo" if args.demo else None, "duration_s": args.duration}
 
     def sink() -> Any:
         from aet_rt.app.mcap_sink import McapSink

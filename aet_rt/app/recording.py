@@ -16,6 +16,7 @@ and one refused with its batch goes again with the next. The channels and their 
 
 from __future__ import annotations
 
+import asyncio
 import errno
 import os
 import platform
@@ -26,13 +27,21 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from aet_rt.app.logwriter import DRAIN_TIMEOUT_S, QueueWriter
-from aet_rt.app.record_schemas import MODE_SCHEMA, OPERATOR_SCHEMA, SCHEDULER_SCHEMA
+from aet_rt.app.record_schemas import (
+    CONTROL_SCHEMA,
+    JUMPS_SCHEMA,
+    LINK_SCHEMA,
+    MODE_SCHEMA,
+    OPERATOR_SCHEMA,
+    SCHEDULER_SCHEMA,
+)
 from aet_rt.config.recording import RecordingConfig
 from aet_rt.control.modes import Event, Refusal, Transition
 from aet_rt.runtime import Clock, RealClock
 from aet_rt.runtime.scheduler_stats import SchedulerSnapshot
+from aet_rt.runtime.virtual import VirtualTimeLoop
 from aet_rt.state import FieldKey, Stamped
-from aet_rt.transport import ByteStream, open_link
+from aet_rt.transport import AdmittingStream, BurstStream, ByteStream, ListenableStream, open_link
 from aet_rt.transport.link import LinkBase
 
 if TYPE_CHECKING:
@@ -40,6 +49,7 @@ if TYPE_CHECKING:
     from aet_rt.config.devices import DevicesConfig
 
 BATCH_MESSAGES = 256  # per hand-over: a queue operation per batch, not per message
+Opener = Callable[[str], Awaitable[ByteStream]]
 HANDOVER_S = 0.02  # of runtime: what the loop side holds at most (part of what a kill -9 loses)
 
 
@@ -130,6 +140,8 @@ class Recorder:
         self._due = -float("inf")  # runtime time of the next hand-over
         self._channels: dict[object, int] = {}
         self._pending: list[Item] = []  # declarations whose batch the queue refused
+        self._jumps: list[float] = []  # virtual clock: the instants time jumped to since the last hand-over
+        self._loop: VirtualTimeLoop | None = None
         self.stopped: str | None = None
         self.messages = 0
         self.dropped = 0
@@ -189,6 +201,7 @@ class Recorder:
         self.sink = self.writer.sink = self._make_sink()
         self.started_at = self._now()
         self.start(self._run)
+        self._watch_jumps()
         self._report = daemon.log.write
         daemon.store.tap = self.state
         daemon.log.tap = self.log_line
@@ -197,6 +210,9 @@ class Recorder:
         """Untap, write the summary, close the file; announce the summary line. Returns the summary."""
         daemon.store.tap = None
         daemon.log.tap = None
+        if self._loop is not None:
+            self._loop.on_jump = None
+            self._hand_jumps(self._now())
         summary = self.finish()
         if self._announce is not None:
             state = "complete" if summary["stopped"] is None else f"cut short: {summary['stopped']}"
@@ -206,20 +222,32 @@ class Recorder:
         return summary
 
     def tap_links(self, dev: DevicesConfig, bus: ByteStream, imus: Mapping[str, ByteStream]) -> None:
-        _set_tap(bus, self.link_tap("servo_bus", dev.servo_bus.transport_link))
+        spec = dev.servo_bus.transport_link
+        self._tap_link("servo_bus", spec, bus, self.link_tap("servo_bus", spec))
         for spec, link in imus.items():
             device = "+".join(f"imu{imu.disk}" for imu in dev.imus if imu.transport_link == spec)
-            _set_tap(link, self.link_tap(device, spec))
+            self._tap_link(device, spec, link, self.link_tap(device, spec))
 
-    def tapped_connect(self, device: str, spec: str) -> Callable[[], Awaitable[ByteStream]]:
-        """``open_link(spec)`` with the link tapped: a driver that reconnects gets a tapped link each time."""
+    def tapped_connect(self, device: str, spec: str, opener: Opener = open_link) -> Callable[[], Awaitable[ByteStream]]:
+        """``opener(spec)`` with the link tapped: a driver that reconnects gets a tapped link each time."""
         tap = self.link_tap(device, spec)
 
         async def connect() -> ByteStream:
-            link = await open_link(spec)
-            _set_tap(link, tap)
+            link = await opener(spec)
+            self._tap_link(device, spec, link, tap)
             return link
         return connect
+
+    def _tap_link(self, device: str, spec: str, link: ByteStream, tap: _RawTap) -> None:
+        """Tap ``link`` and say what kind of link it is: a replay must give the drivers one with the same facts
+        (baud, duplex) and the same capabilities (bursts, listening), since the drivers decide by them."""
+        _set_tap(link, tap)
+        info = link.info
+        self.event("/run/links", "aet.LinkOpened", LINK_SCHEMA,
+                   {"device": device, "spec": spec, "name": info.name, "kind": info.kind.value, "baud": info.baud,
+                    "half_duplex": info.half_duplex, "bits_per_byte": info.bits_per_byte,
+                    "latency_s": info.latency_s, "packetised": info.packetised,
+                    "capabilities": capabilities(link)})
 
     def discard(self) -> None:
         """The run never started (refused before its devices opened): remove the empty file."""
@@ -239,17 +267,38 @@ class Recorder:
         if event.source == "failsafe":
             self.event("/events/failsafes", "aet.ModeEvent", MODE_SCHEMA, data)
 
-    def operator(self, line: bytes, reply: bytes, valid: bool) -> None:
+    def operator(self, line: bytes, reply: bytes, valid: bool, received_at: float) -> None:
+        """One exchange, when answered; ``received_at``: when the line came (what a replay feeds it at)."""
         self.event("/operator", "aet.OperatorExchange", OPERATOR_SCHEMA,
                    {"line": line.decode("utf-8", "replace"), "reply": reply.decode("utf-8", "replace"),
-                    "valid": valid})
+                    "valid": valid, "received_at": received_at})
+
+    def control(self, what: str, data: Mapping[str, Any]) -> None:
+        """An input of the run that is no device's bytes: a stop request, an applied reload (``/run/control``)."""
+        self.event("/run/control", "aet.RunControl", CONTROL_SCHEMA, {"what": what, **data})
 
     def scheduler(self, snapshot: SchedulerSnapshot) -> None:
         self.event("/scheduler/stats", "aet.SchedulerSnapshot", SCHEDULER_SCHEMA, {"snapshot": snapshot})
 
     # --- hand-over, start and stop --------------------------------------------------------------------------
+    def _watch_jumps(self) -> None:
+        """On the virtual clock: every instant time jumps to, onto ``/run/clock`` (an input of a replay)."""
+        loop = asyncio.get_running_loop()
+        if isinstance(loop, VirtualTimeLoop):
+            self._loop = loop
+            loop.on_jump = self._jumps.append
+
+    def _hand_jumps(self, now: float) -> None:
+        jumps, self._jumps = self._jumps, []
+        self._batch.append((self.channel("/run/clock", "json", "aet.ClockJumps", JUMPS_SCHEMA), now,
+                            {"jumps": jumps}))
+        if self._loop is not None and self._loop.on_jump is not None:
+            self._loop.on_jump = self._jumps.append
+
     def hand_over(self, now: float, wait_s: float = 0.0) -> None:
         """The batch to the writer's queue (``wait_s``: at the end, wait that long for room rather than drop)."""
+        if self._jumps:
+            self._hand_jumps(now)
         self._due = now + HANDOVER_S
         batch, self._batch = self._batch, []
         declares, self._declares = self._declares, 0
@@ -316,6 +365,12 @@ class _NoSink:
 def _set_tap(link: ByteStream, tap: _RawTap) -> None:
     if isinstance(link, LinkBase):  # every link is; a test's stand-in need not be
         link.set_tap(tap)
+
+
+def capabilities(link: ByteStream) -> list[str]:
+    """The optional interfaces ``link`` offers (the drivers take other paths with them)."""
+    kinds = (("listen", ListenableStream), ("bursts", BurstStream), ("admit", AdmittingStream))
+    return [name for name, kind in kinds if isinstance(link, kind)]
 
 
 def _quiet(message: str) -> None:

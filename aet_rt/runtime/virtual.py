@@ -179,6 +179,10 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
         # Fixed, not the host's monotonic resolution: same inputs → same callback grouping on every machine.
         self._clock_resolution = 1e-9
         self._timer_seq = itertools.count()
+        # Sees every instant time jumps to (the flight recorder): a jump lands on the earliest timer and runs every
+        # timer due within the clock resolution at that instant, so the time a callback reads depends on timers
+        # of others (the simulated vehicle's) too: an input of the runtime a replay must be given.
+        self.on_jump: Callable[[float], None] | None = None
 
     def time(self) -> float:
         return self._virtual_now
@@ -302,6 +306,8 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
                         event_list = self._selector.poll_now()
                     if not event_list:
                         self._virtual_now = max(self._virtual_now, scheduled[0][0])
+                        if self.on_jump is not None:
+                            self.on_jump(self._virtual_now)
                 else:
                     event_list = self._selector.select(min(scheduled[0][0] - self._virtual_now, _MAX_SELECT_TIMEOUT))
             if event_list:
@@ -357,6 +363,8 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
         scheduled = self._scheduled
         target = scheduled[0][0] if scheduled else self._virtual_now + timeout
         self._virtual_now = max(self._virtual_now, target)
+        if self.on_jump is not None:
+            self.on_jump(self._virtual_now)
 
 
 def new_virtual_loop(start: float = 0.0) -> VirtualTimeLoop:

@@ -1,0 +1,171 @@
+"""The replay's outputs against the recording's, message by message on each channel, byte for byte.
+
+A replayed output is encoded by the recorder's own encoders (CDR for the numeric state records and the raw
+chunks, JSON for the rest) and compared, with its log time in ns, with the recorded message at the same position
+of its channel. The first mismatch of each channel is kept with both payloads, decoded for the report; with
+``what_if`` every mismatch also feeds the channel's largest absolute difference per record field.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import orjson
+
+from aet_rt.app.record_schemas import CDR_HEADER, RAW_CDR, CdrCodec, encode_json, state_cdr
+from aet_rt.replay.reader import RAW_HEADER, Output, Recording
+from aet_rt.state import FieldKey, Stamped
+
+_NAN = float("nan")
+_pack_double = struct.Struct("<d").pack
+
+
+@dataclass(frozen=True, slots=True)
+class Divergence:
+    """The first message of a channel that differs: where, when, which field, both values."""
+
+    channel: str
+    t: float  # runtime time (s) of the earlier of the two messages
+    index: int  # position in the channel
+    field: str
+    recorded: str
+    replayed: str
+
+    def line(self) -> str:
+        return (f"{self.channel} at t={self.t:.6f} s (message {self.index}), {self.field}: recorded {self.recorded}, "
+                f"replayed {self.replayed}")
+
+
+@dataclass(slots=True)
+class ChannelDiff:
+    first: Divergence
+    differing: int = 0
+    max_abs: dict[str, float] = field(default_factory=dict)  # record field → largest |replayed - recorded|
+
+
+def _ns(t: float) -> int:
+    return int(t * 1e9) if t > 0.0 else 0
+
+
+class Comparison:
+    def __init__(self, recording: Recording, until: float | None = None, what_if: bool = False) -> None:
+        limit = math.inf if until is None else _ns(until)
+        self._limit = limit
+        self._expected = {topic: [o for o in outputs if o.log_ns < limit]
+                          for topic, outputs in recording.outputs.items()}
+        self._pos: dict[str, int] = {}
+        self._codecs: dict[str, CdrCodec | None] = {}
+        self.what_if = what_if
+        self.diffs: dict[str, ChannelDiff] = {}
+        self.compared = 0
+
+    # --- the taps ---------------------------------------------------------------------------------------------
+    def state(self, key: FieldKey[Any], cell: Stamped[Any], now: float) -> None:
+        topic = "/state/" + (key.attr if key.index is None else f"{key.attr}/{key.index}")
+        codec = self._codecs.get(topic)
+        if codec is None and topic not in self._codecs:
+            codec = self._codecs[topic] = state_cdr(key.kind)
+        payload = codec.encode(cell) if codec is not None else encode_json(cell)
+        self.check(topic, _ns(now), payload)
+
+    def raw_sent(self, device: str, data: bytes, at: float | None, now: float) -> None:
+        when = _NAN if at is None else at
+        self.check(f"/raw/{device}/tx", _ns(now),
+                   RAW_CDR.pack(CDR_HEADER, now, when, len(data)) + data)
+
+    def check(self, topic: str, log_ns: int, payload: bytes) -> None:
+        if log_ns >= self._limit:
+            return
+        i = self._pos.get(topic, 0)
+        self._pos[topic] = i + 1
+        self.compared += 1
+        expected = self._expected.get(topic)
+        want = expected[i] if expected is not None and i < len(expected) else None
+        if want is not None and want.log_ns == log_ns and want.payload == payload:
+            return
+        self._differs(topic, i, want, Output(log_ns, payload))
+
+    def finish(self) -> list[Divergence]:
+        """Every channel's first divergence, earliest first (messages the replay did not produce included)."""
+        for topic, expected in self._expected.items():
+            i = self._pos.get(topic, 0)
+            if i < len(expected):
+                self._differs(topic, i, expected[i], None, missing=len(expected) - i)
+        return sorted((d.first for d in self.diffs.values()), key=lambda d: (d.t, d.channel))
+
+    # --- a difference -------------------------------------------------------------------------------------------
+    def _differs(self, topic: str, index: int, want: Output | None, got: Output | None, missing: int = 1) -> None:
+        diff = self.diffs.get(topic)
+        if diff is None:
+            diff = self.diffs[topic] = ChannelDiff(self._divergence(topic, index, want, got))
+        diff.differing += missing
+        if self.what_if and want is not None and got is not None:
+            for name, value in self._abs_differences(topic, want.payload, got.payload).items():
+                diff.max_abs[name] = max(diff.max_abs.get(name, 0.0), value)
+
+    def _divergence(self, topic: str, index: int, want: Output | None, got: Output | None) -> Divergence:
+        times = [o.log_ns / 1e9 for o in (want, got) if o is not None]
+        if want is None or got is None:
+            what = "(not in the recording)" if want is None else "(not replayed)"
+            present = got if want is None else want
+            assert present is not None
+            shown = _show_all(self._decode(topic, present.payload))
+            return Divergence(topic, min(times), index, "message", shown if got is None else what,
+                              what if got is None else shown)
+        old, new = self._decode(topic, want.payload), self._decode(topic, got.payload)
+        for name in [*old, *(k for k in new if k not in old)]:
+            if not _same(old.get(name), new.get(name)):
+                return Divergence(topic, min(times), index, name, _show(old.get(name)), _show(new.get(name)))
+        return Divergence(topic, min(times), index, "log_time", f"{want.log_ns} ns", f"{got.log_ns} ns")
+
+    def _decode(self, topic: str, payload: bytes) -> dict[str, Any]:
+        if topic.startswith("/raw/"):
+            _, t, at, n = RAW_CDR.unpack_from(payload)
+            return {"t": t, "at": at, "data": payload[RAW_HEADER:RAW_HEADER + n]}
+        codec = self._codecs.get(topic)
+        if codec is not None:
+            return codec.decode(payload)
+        decoded: dict[str, Any] = orjson.loads(payload)
+        value = decoded.pop("value", None)
+        return {**decoded, **(value if isinstance(value, dict) else {"value": value})}
+
+    def _abs_differences(self, topic: str, old: bytes, new: bytes) -> dict[str, float]:
+        a, b = self._decode(topic, old), self._decode(topic, new)
+        out: dict[str, float] = {}
+        for name, x in a.items():
+            y = b.get(name)
+            if isinstance(x, bool | bytes) or not isinstance(x, int | float | np.ndarray):
+                continue
+            try:
+                d = np.abs(np.asarray(y, dtype=float) - np.asarray(x, dtype=float))
+            except (TypeError, ValueError):
+                continue
+            if d.size and np.isfinite(d).any():
+                out[name] = float(np.nanmax(d))
+        return out
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, float) and isinstance(b, float):
+        return _pack_double(a) == _pack_double(b)
+    if isinstance(a, np.ndarray) and isinstance(b, np.ndarray):
+        return a.tobytes() == b.tobytes()
+    return bool(type(a) is type(b) and a == b)
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, bytes):
+        return value.hex(" ") if len(value) <= 48 else value[:48].hex(" ") + f" … ({len(value)} bytes)"
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, np.ndarray):
+        return np.array2string(value, precision=17, max_line_width=10_000)
+    return repr(value)
+
+
+def _show_all(fields: dict[str, Any]) -> str:
+    return "{" + ", ".join(f"{k}: {_show(v)}" for k, v in fields.items()) + "}"

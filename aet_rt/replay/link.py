@@ -1,0 +1,170 @@
+"""Replay links: each device link of the runtime replaced by one that delivers a recording's received chunks at
+their recorded times, through the same :class:`~aet_rt.transport.ByteStream` interface, so drivers cannot tell.
+
+One :class:`ReplayFeed` holds every delivery of the recording in the order the runtime saw them and fires one loop
+timer per distinct instant, handing that instant's chunks to their links in recorded order: the in-memory links'
+delivery heap does the same (one timer per instant, order by the heap), and the order of same-instant deliveries
+on different links is an input the runtime's decisions may depend on.
+
+A replay link offers exactly the interfaces the recorded link offered (``/run/links``: listening, bursts), since
+the drivers take other paths with them. A burst link's :meth:`ReplayBurstLink.next_arrival` answers from the
+recording: the first arrival of the next delivery still to come on that link.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections import deque
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from aet_rt.replay.reader import Delivery
+from aet_rt.transport import Arrivals, LinkInfo, LinkKind, LinkTap
+from aet_rt.transport.link import LinkBase, LinkPhase
+
+
+class ReplayLink(LinkBase):
+    """A listenable link whose received bytes come from a :class:`ReplayFeed`; what it is given to send goes
+    to its tap only (the comparison)."""
+
+    def __init__(self, info: LinkInfo, feed: ReplayFeed, device: str) -> None:
+        super().__init__(info)
+        self._feed, self.device = feed, device
+
+    async def _open_impl(self) -> None:
+        self._feed.attach(self.device, self)
+
+    def _send(self, data: bytes) -> None:
+        return None  # seen by the tap (LinkBase.write): nobody is on the far end
+
+    def _abort_impl(self) -> None:
+        self._feed.detach(self.device, self)
+
+    def deliver(self, data: bytes | Sequence[tuple[float, bytes]]) -> None:
+        if self._phase is not LinkPhase.OPEN:
+            return
+        if isinstance(data, bytes):
+            self._rx.feed(data)
+        else:
+            for _, chunk in data:
+                self._rx.feed(chunk)
+
+
+class ReplayBurstLink(ReplayLink):
+    """A replay link that is a :class:`~aet_rt.transport.BurstStream`, as the in-memory links are."""
+
+    def __init__(self, info: LinkInfo, feed: ReplayFeed, device: str) -> None:
+        super().__init__(info, feed, device)
+        self._on_burst: Callable[[Arrivals], None] | None = None
+
+    def listen_bursts(self, on_burst: Callable[[Arrivals], None] | None) -> None:
+        self._on_burst = on_burst
+
+    def next_arrival(self) -> float | None:
+        return self._feed.next_arrival(self.device) if self._on_burst is not None else None
+
+    def unlisten(self) -> None:
+        self._on_burst = None
+        super().unlisten()
+
+    def deliver(self, data: bytes | Sequence[tuple[float, bytes]]) -> None:
+        on_burst = self._on_burst
+        if isinstance(data, bytes) or on_burst is None or self._phase is not LinkPhase.OPEN:
+            super().deliver(data)
+            return
+        counters = self._counters
+        counters.bytes_rx += sum(len(d) for _, d in data)
+        counters.chunks_rx += len(data)
+        if self._tap is not None:
+            for when, chunk in data:
+                self._tap.received(chunk, when)
+        on_burst(data)
+
+
+class ReplayFeed:
+    """Every recorded delivery, fired at its instant into the link of its device that is open then."""
+
+    def __init__(self, deliveries: Sequence[Delivery], links: dict[str, dict[str, Any]],
+                 until: float | None = None) -> None:
+        self._all = [d for d in deliveries if until is None or d.t <= until]
+        self._next = 0
+        self._links: dict[str, ReplayLink] = {}
+        self._pending: dict[str, deque[Delivery]] = {}
+        for d in self._all:
+            self._pending.setdefault(d.device, deque()).append(d)
+        self._facts = links
+        self.taps: dict[str, LinkTap] = {}  # device → the comparison's tap
+        self.unplayed = 0  # deliveries whose link was not open at their instant
+
+    def start(self) -> None:
+        self._arm()
+
+    def attach(self, device: str, link: ReplayLink) -> None:
+        self._links[device] = link
+        tap = self.taps.get(device)
+        if tap is not None:
+            link.set_tap(tap)
+
+    def detach(self, device: str, link: ReplayLink) -> None:
+        if self._links.get(device) is link:
+            del self._links[device]
+
+    def next_arrival(self, device: str) -> float | None:
+        pending = self._pending.get(device)
+        return pending[0].first_arrival if pending else None
+
+    def _arm(self) -> None:
+        if self._next < len(self._all):
+            t = self._all[self._next].t
+            asyncio.get_running_loop().call_at(t, self._fire, t)
+
+    def _fire(self, t: float) -> None:
+        deliveries, i = self._all, self._next
+        while i < len(deliveries) and deliveries[i].t == t:
+            d = deliveries[i]
+            i += 1
+            self._pending[d.device].popleft()
+            link = self._links.get(d.device)
+            if link is None:
+                self.unplayed += 1
+            else:
+                link.deliver(d.data)
+        self._next = i
+        self._arm()
+
+    # --- the opener the daemon is given ---------------------------------------------------------------------
+    def device_of(self, spec: str) -> str:
+        for device, facts in self._facts.items():
+            if facts.get("spec") == spec:
+                return device
+        raise KeyError(spec)
+
+    async def open(self, spec: str) -> ReplayLink:
+        device = self.device_of(spec)
+        facts = self._facts[device]
+        info = LinkInfo(facts["name"], LinkKind(facts["kind"]), baud=facts["baud"], half_duplex=facts["half_duplex"],
+                        bits_per_byte=facts["bits_per_byte"], latency_s=facts["latency_s"],
+                        packetised=facts["packetised"])
+        kind = ReplayBurstLink if "bursts" in facts["capabilities"] else ReplayLink
+        link = kind(info, self, device)
+        await link.open()
+        return link
+
+
+class Landings:
+    """The instants the recorded run's virtual clock jumped to, as timers of their own: a jump lands on the
+    earliest pending timer and runs every timer due within the clock resolution then, so without the recorded
+    run's other timers (the simulated vehicle's) a runtime timer would run an ulp later than it did."""
+
+    def __init__(self, jumps: Sequence[float], until: float | None = None) -> None:
+        self._jumps = [t for t in jumps if until is None or t <= until]
+        self._next = 0
+
+    def start(self) -> None:
+        self._arm()
+
+    def _arm(self) -> None:
+        jumps, i = self._jumps, self._next
+        if i < len(jumps):
+            self._next = i + 1
+            asyncio.get_running_loop().call_at(jumps[i], self._arm)

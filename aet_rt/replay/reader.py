@@ -1,0 +1,182 @@
+"""A recording, read for replay: the run's facts, its inputs in the order the runtime saw them, and its outputs.
+
+Inputs are what the runtime did not decide: the chunks each device link received (``/raw/<device>/rx``, a burst
+of servo replies as one delivery with each frame's arrival instant), operator lines (``/operator``, at the instant
+each came), stop requests and applied reloads (``/run/control``). Outputs are what it decided: the chunks it gave
+each link to send (``/raw/<device>/tx``) and every state write (``/state/…``), kept as the recorded payload bytes
+with their log time, so that a replay's outputs, encoded by the recorder's own encoders, compare byte for byte.
+
+Messages are read in file order (``NonSeekingReader``), which is the order the taps saw them: a recording's
+log times tie often (every delivery of one instant), and a reader that sorts by log time may reorder ties.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, BinaryIO
+
+import orjson
+
+from aet_rt.app.record_schemas import RAW_CDR
+from aet_rt.replay.errors import NotReplayable, RecordingUnreadable
+
+RAW_HEADER = RAW_CDR.size
+Burst = tuple[tuple[float, bytes], ...]
+
+
+@dataclass(frozen=True, slots=True)
+class Delivery:
+    """What one device link received at runtime time ``t``: a chunk, or a burst (each frame's arrival instant)."""
+
+    t: float
+    device: str
+    data: bytes | Burst
+
+    @property
+    def first_arrival(self) -> float:
+        return self.t if isinstance(self.data, bytes) else self.data[0][0]
+
+
+@dataclass(frozen=True, slots=True)
+class OperatorLine:
+    t: float  # when the line came
+    line: bytes
+    reply: bytes
+
+
+@dataclass(frozen=True, slots=True)
+class Control:
+    t: float
+    what: str  # stop, reload
+    data: dict[str, Any]
+
+
+@dataclass(frozen=True, slots=True)
+class Output:
+    log_ns: int
+    payload: bytes
+
+
+@dataclass
+class Recording:
+    path: Path
+    start: dict[str, Any]
+    links: dict[str, dict[str, Any]] = field(default_factory=dict)  # device → its first /run/links record
+    deliveries: list[Delivery] = field(default_factory=list)
+    operator: list[OperatorLine] = field(default_factory=list)
+    controls: list[Control] = field(default_factory=list)
+    jumps: list[float] = field(default_factory=list)  # virtual clock: the instants time jumped to
+    outputs: dict[str, list[Output]] = field(default_factory=lambda: defaultdict(list))
+    end_s: float = 0.0  # last log time
+    complete: bool = False  # has its /run/summary
+
+    @property
+    def config(self) -> dict[str, Any]:
+        config: dict[str, Any] = self.start["config"]
+        return config
+
+    @property
+    def duration_s(self) -> float | None:
+        value = self.start.get("duration_s")
+        return None if value is None else float(value)
+
+
+def read_recording(path: Path) -> Recording:
+    try:
+        with open(path, "rb") as f:
+            return _read(path, f)
+    except OSError as exc:
+        raise RecordingUnreadable(f"{path}: {exc.strerror or exc}") from exc
+
+
+def _messages(f: BinaryIO) -> Iterator[tuple[str, int, bytes]]:
+    from mcap.exceptions import EndOfFile, InvalidMagic, McapError
+    from mcap.reader import NonSeekingReader
+
+    try:
+        for _, channel, message in NonSeekingReader(f).iter_messages():
+            yield channel.topic, message.log_time, message.data
+    except InvalidMagic as exc:
+        raise RecordingUnreadable(f"not an MCAP file: {exc}") from exc
+    except (EndOfFile, McapError, EOFError):  # a torn tail (kill -9): the recording ends there
+        return
+
+
+def _read(path: Path, f: BinaryIO) -> Recording:
+    recording: Recording | None = None
+    pending: list[tuple[float, float, bytes]] = []  # frames of a burst being gathered
+    pending_device = ""
+    for topic, log_ns, data in _messages(f):
+        if recording is None:
+            if topic != "/run/start":
+                raise RecordingUnreadable(f"{path}: the first message is {topic}, not /run/start")
+            recording = Recording(path, orjson.loads(data))
+            continue
+        recording.end_s = max(recording.end_s, log_ns / 1e9)
+        if topic.startswith("/raw/") and topic.endswith("/rx"):
+            device = topic[5:-3]
+            t, at, chunk = _raw(data)
+            if pending and (device != pending_device or math.isnan(at) or t != pending[0][0]):
+                _flush(recording, pending_device, pending)
+            if math.isnan(at):
+                recording.deliveries.append(Delivery(t, device, chunk))
+            else:
+                pending.append((t, at, chunk))
+                pending_device = device
+            continue
+        _other(recording, topic, log_ns, data)  # a burst's frames may have other messages between them (a hand-over)
+    if recording is None:
+        raise RecordingUnreadable(f"{path}: no messages")
+    if pending:
+        _flush(recording, pending_device, pending)
+    # A guard: the writer orders by log time (= t for raw chunks); a stable sort by t keeps the taps' order of ties
+    recording.deliveries.sort(key=_delivery_time)
+    _check(recording)
+    return recording
+
+
+def _delivery_time(d: Delivery) -> float:
+    return d.t
+
+
+def _raw(payload: bytes) -> tuple[float, float, bytes]:
+    _, t, at, n = RAW_CDR.unpack_from(payload)
+    return t, at, payload[RAW_HEADER:RAW_HEADER + n]
+
+
+def _flush(recording: Recording, device: str, frames: list[tuple[float, float, bytes]]) -> None:
+    recording.deliveries.append(Delivery(frames[0][0], device, tuple((at, d) for _, at, d in frames)))
+    frames.clear()
+
+
+def _other(recording: Recording, topic: str, log_ns: int, data: bytes) -> None:
+    if topic.startswith("/state/") or topic.startswith("/raw/"):
+        recording.outputs[topic].append(Output(log_ns, data))
+    elif topic == "/operator":
+        exchange = orjson.loads(data)
+        recording.operator.append(OperatorLine(float(exchange["received_at"]), exchange["line"].encode(),
+                                               exchange["reply"].encode()))
+    elif topic == "/run/control":
+        control = orjson.loads(data)
+        recording.controls.append(Control(float(control.pop("at")), control.pop("what"), control))
+    elif topic == "/run/clock":
+        recording.jumps.extend(orjson.loads(data)["jumps"])
+    elif topic == "/run/links":
+        link = orjson.loads(data)
+        recording.links.setdefault(link["device"], link)
+    elif topic == "/run/summary":
+        recording.complete = True
+
+
+def _check(recording: Recording) -> None:
+    """What the runtime's decisions depend on must be in it (recordings before aet-replay lack some)."""
+    missing = [key for key in ("config", "mission", "duration_s") if key not in recording.start]
+    if missing:
+        raise NotReplayable(f"{recording.path}: /run/start has no {', '.join(missing)} (recorded before aet-replay "
+                            "existed: re-record it)")
+    if any(line.t is None for line in recording.operator):
+        raise NotReplayable(f"{recording.path}: an operator line without its arrival time")
