@@ -68,6 +68,10 @@ def _port(text: str) -> int:
     return int(_number(text, int, "a TCP port (1..65535)", lambda v: 1 <= v <= 65535))
 
 
+def _live_port(text: str) -> int:
+    return int(_number(text, int, "a TCP port (0 = any free one, or 1..65535)", lambda v: 0 <= v <= 65535))
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="aet-run", description="aet-rt onboard daemon", epilog=_EPILOG,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -111,6 +115,14 @@ def _parser() -> argparse.ArgumentParser:
                    help="do not record this run (by default every run leaves one MCAP file: docs/recording.md)")
     p.add_argument("--record-dir", type=Path, default=None, metavar="DIR",
                    help="record into DIR instead of recording.directory (default $XDG_STATE_HOME/aet-rt/runs)")
+    p.add_argument("--live", action="store_true",
+                   help="serve the recorded channels and a 3D scene live on the Foxglove WebSocket protocol "
+                        "(read-only; open tools/foxglove/aet-layout.json in Foxglove; docs/live.md)")
+    p.add_argument("--live-port", type=_live_port, default=8765, metavar="PORT",
+                   help="the live view's TCP port (default 8765; 0: any free port, printed at start)")
+    p.add_argument("--live-host", default="127.0.0.1", metavar="HOST",
+                   help="the address the live view binds (default 127.0.0.1: this machine only; another "
+                        "address serves every client that can reach it: docs/security.md)")
     p.add_argument("--extends-root", type=Path, action="append", default=[], metavar="DIR",
                    help="also allow extends: to name files under DIR (by default only the config's own directory "
                         "tree and the shipped configs/); repeatable")
@@ -254,10 +266,13 @@ async def _run(
     # 1 kHz p99 lateness near the machine's floor (tools/bench/scheduler.py); without RT priority it only burns CPU.
     lead = 100e-6 if report is not None and report.scheduling.granted else 0.0
     from aet_rt.app.record_setup import open_recorder
-    from aet_rt.app.recording import RecordingError
+    from aet_rt.app.recording import LiveRefused, RecordingError
 
     try:
         recorder = open_recorder(cfg, args, clock)
+    except LiveRefused as exc:
+        print(f"aet-run: live view refused: {exc}", file=sys.stderr)
+        return 2
     except RecordingError as exc:
         print(f"aet-run: recording refused: {exc.strerror} (choose another with --record-dir, or --no-record)",
               file=sys.stderr)

@@ -25,7 +25,7 @@ import struct
 import typing
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import foxglove
 import orjson
@@ -36,12 +36,16 @@ from aet_rt.app.record_schemas import CDR_HEADER, RAW_CDR, RAW_CDR_NAME, RAW_CDR
 from aet_rt.app.recording import Declare
 from aet_rt.config.recording import RecordingCompression, RecordingConfig
 
+if TYPE_CHECKING:
+    from aet_rt.app.live import LiveView
+
 _OPTIONS = orjson.OPT_SERIALIZE_NUMPY
 _LEVELS = {"DEBUG": LogLevel.Debug, "INFO": LogLevel.Info, "WARNING": LogLevel.Warning, "ERROR": LogLevel.Error}
 _COMPRESSION = {RecordingCompression.NONE: None, RecordingCompression.LZ4: foxglove.mcap.MCAPCompression.Lz4,
                 RecordingCompression.ZSTD: foxglove.mcap.MCAPCompression.Zstd}
 _NAN = float("nan")
 _ENCODE_ERRORS = (struct.error, TypeError, ValueError, AttributeError, OverflowError)
+LIVE_PREFIX = "/live/"  # the live view's scene channels (aet_rt.app.live): served, not recorded
 Write = Callable[[tuple[Any, ...]], None]  # one queued item: (channel, runtime time, payload…)
 
 
@@ -52,6 +56,11 @@ def _default(value: Any) -> Any:
     if hasattr(value, "tolist"):
         return value.tolist()
     return str(value)
+
+
+def _recorded(channel: Any) -> bool:
+    """The MCAP writer's channel filter with a live view: everything but the live view's own channels."""
+    return not str(channel.topic).startswith(LIVE_PREFIX)
 
 
 def _ns(t: float) -> int:
@@ -102,14 +111,18 @@ class McapSink:
     """One MCAP file; ``write``, ``sync`` and ``close`` run on the recorder's writer thread only."""
 
     def __init__(self, path: Path, settings: RecordingConfig,
-                 fail: Callable[[int], OSError | None] | None = None) -> None:
+                 fail: Callable[[int], OSError | None] | None = None, live: LiveView | None = None) -> None:
         self.path = path
         self._file = _File(path, fail)
-        self._context = foxglove.Context()
+        # With a live view, its server shares the context: every channel logged here goes to its clients too.
+        self._live = live
+        self._context = foxglove.Context() if live is None else live.context
         options = foxglove.mcap.MCAPWriteOptions(compression=_COMPRESSION[settings.compression],
                                                  chunk_size=settings.chunk_kib * 1024, profile="aet-rt",
                                                  compression_threads=0)
-        self._writer = foxglove.open_mcap(self._file, context=self._context, writer_options=options)
+        keep = None if live is None else _recorded  # the live view's own channels stay out of the file
+        self._writer = foxglove.open_mcap(self._file, context=self._context, channel_filter=keep,
+                                          writer_options=options)
         self._write: list[Write] = [self._declare]  # by channel index; 0: a declaration
         self._topics: list[str] = [""]
         self._counts: list[int] = [0]  # messages written, by channel index
@@ -136,6 +149,7 @@ class McapSink:
                 self._call(self._writer.close)
             finally:
                 self._file.close()
+                self._stop_live()
 
     def abandon(self) -> None:
         """After a write error: let the file go as it is (no summary can be written)."""
@@ -144,6 +158,11 @@ class McapSink:
             with contextlib.suppress(RuntimeError):
                 self._writer.close()
             self._file.close()
+            self._stop_live()
+
+    def _stop_live(self) -> None:
+        if self._live is not None:
+            self._live.stop()
 
     @property
     def counts(self) -> dict[str, int]:
@@ -188,7 +207,8 @@ class McapSink:
             codec = state_cdr(d.value_kind) if d.value_kind is not None else None
             if codec is not None:
                 write = self._state_channel(d, codec.schema_name, codec.schema, codec.encode)
-                return self._with_pose(write) if d.topic == "/state/uav_estimate" else write
+                write = self._with_pose(write) if d.topic == "/state/uav_estimate" else write
+                return write if self._live is None else self._live.track(d.topic, write)
             if d.value_kind is not None:  # text, an enum or a mapping in it: JSON (a few writes a second)
                 d = dataclasses.replace(d, schema=state_schema(d.value_kind))
         return self._json_channel(d)
@@ -265,11 +285,11 @@ class McapSink:
             state(item)
             _, t, cell = item
             value = cell.value
-            p, q = value.position_m.tolist(), value.quaternion.tolist()  # NED position, (w, x, y, z)
+            p, q = value.position_m.tolist(), value.quaternion.tolist()  # world ENU (z up), (w, x, y, z) FLU→ENU
             ns = _ns(t)
             pose = Pose(position=Vector3(x=p[0], y=p[1], z=p[2]), orientation=Quaternion(x=q[1], y=q[2], z=q[3],
                                                                                            w=q[0]))
-            channel.log(PoseInFrame(timestamp=Timestamp(ns // 10**9, ns % 10**9), frame_id="world_ned", pose=pose),
+            channel.log(PoseInFrame(timestamp=Timestamp(ns // 10**9, ns % 10**9), frame_id="world", pose=pose),
                         log_time=ns)
             extra[topic] += 1
         return both

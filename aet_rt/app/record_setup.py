@@ -1,4 +1,5 @@
-"""``aet-run``'s recorder from the config and the flags: where the run's MCAP goes and what it says it is."""
+"""``aet-run``'s recorder from the config and the flags: where the run's MCAP goes and what it says it is, and the
+live view (``--live``) that serves the same channels."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from aet_rt.app.recording import Recorder, create_run_file, default_directory
+from aet_rt.app.recording import LiveRefused, Recorder, create_run_file, default_directory
 from aet_rt.config import AetConfig
 from aet_rt.runtime import Clock
 from aet_rt.runtime.clock import unix_time_of
@@ -19,6 +20,9 @@ def open_recorder(cfg: AetConfig, args: argparse.Namespace, clock: Clock) -> Rec
     that a directory it cannot write is refused before anything opens (:class:`RecordingError`)."""
     settings = cfg.recording
     if args.no_record or (not settings.enabled and args.record_dir is None):
+        if getattr(args, "live", False):  # the live view rides on the recorder's writer thread
+            raise LiveRefused("--live serves the recorder's channels: recording is off (--no-record or "
+                              "recording.enabled: false)")
         return None
     directory = Path(args.record_dir or settings.directory or default_directory())
     started = unix_time_of(clock)()
@@ -27,13 +31,35 @@ def open_recorder(cfg: AetConfig, args: argparse.Namespace, clock: Clock) -> Rec
     seed = args.seed if args.seed is not None else (cfg.sim.seed if cfg.sim is not None else None)
     run: dict[str, Any] = {"config_path": str(args.config), "config": cfg.model_dump(mode="json"), "seed": seed,
                            "argv": list(sys.argv), "unix_time_at_start": started}
+    try:
+        live = open_live(cfg, args)
+    except OSError:
+        path.unlink(missing_ok=True)  # refused before anything ran: no empty recording left behind
+        raise
+    if live is not None:
+        run["live"] = live.url
 
     def sink() -> Any:
         from aet_rt.app.mcap_sink import McapSink
 
-        return McapSink(path, settings)
+        return McapSink(path, settings, live=live)
 
-    return Recorder(path, settings, clock, sink, run=run, announce=_announce)
+    recorder = Recorder(path, settings, clock, sink, run=run, announce=_announce)
+    recorder.live = live
+    return recorder
+
+
+def open_live(cfg: AetConfig, args: argparse.Namespace) -> Any:
+    """The live view's server, listening (None without ``--live``); LiveRefused if it cannot bind."""
+    if not getattr(args, "live", False):
+        return None
+    from aet_rt.app.live import LiveView
+    from aet_rt.app.live_scene import SceneBuilder
+    from aet_rt.kinematics.model import ArmModel
+
+    live = LiveView(SceneBuilder(ArmModel.from_config(cfg)), args.live_host, args.live_port)
+    _announce(f"live view on {live.url} (Foxglove WebSocket, read-only; docs/live.md)")
+    return live
 
 
 def _announce(line: str) -> None:

@@ -47,6 +47,11 @@ class RecordingError(OSError):
     """The recording's file could not be created (the run does not start: say so, or pass --no-record)."""
 
 
+class LiveRefused(OSError):
+    """``--live`` could not be served (its port taken, its address not ours, recording off): the run does not
+    start (the server is :mod:`aet_rt.app.live`'s; the class is here so that catching it imports no SDK)."""
+
+
 @dataclass(frozen=True, slots=True)
 class Declare:
     """A channel, ahead of its first message: ``kind`` names the encoding the sink applies to its payloads
@@ -131,6 +136,7 @@ class Recorder:
         self._channels: dict[object, int] = {}
         self._pending: list[Item] = []  # declarations whose batch the queue refused
         self.stopped: str | None = None
+        self.live: Any = None  # the live view (aet-run --live), served from the same writer thread
         self.messages = 0
         self.dropped = 0
         self.started_at = clock.now()
@@ -190,6 +196,8 @@ class Recorder:
         self.started_at = self._now()
         self.start(self._run)
         self._report = daemon.log.write
+        if self.live is not None:  # the tip target: the loops' desired shape, read by reference (writer thread)
+            self.live.target = lambda: None if daemon.loops is None else daemon.loops.desired_shape
         daemon.store.tap = self.state
         daemon.log.tap = self.log_line
 
@@ -222,9 +230,11 @@ class Recorder:
         return connect
 
     def discard(self) -> None:
-        """The run never started (refused before its devices opened): remove the empty file."""
+        """The run never started (refused before its devices opened): remove the empty file, stop serving."""
         if self.sink is None:
             self.path.unlink(missing_ok=True)
+            if self.live is not None:
+                self.live.stop()
 
     def mode_event(self, event: Event, out: Transition | Refusal | None) -> None:
         data: dict[str, Any] = {"event": event.kind.value, "source": event.source, "reason": event.reason}
