@@ -32,7 +32,16 @@ lint: $(STAMP)
 typecheck: $(STAMP)
 	$(BIN)/mypy
 
-pytest: $(STAMP)
+# The live view's test client (tests/live: npm @foxglove/ws-protocol), installed from its lockfile when npm is on
+# PATH and the lockfile changed; without npm the live test skips (fails under CI=true: tests/external.py).
+LIVE_CLIENT := tests/live/node_modules/.installed-stamp
+
+$(LIVE_CLIENT): tests/live/package-lock.json
+	@if command -v npm >/dev/null 2>&1; then \
+		npm ci --prefix tests/live --no-audit --no-fund --silent && touch $@; \
+	else echo "npm is not on PATH: tests/live (aet-run --live) will skip"; fi
+
+pytest: $(STAMP) $(LIVE_CLIENT)
 	$(BIN)/python -m pytest
 
 # Regenerate the stored fingerprints (tests/golden: the demo flight and the determinism tests' seeded runs): only in

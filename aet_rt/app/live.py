@@ -28,7 +28,8 @@ from aet_rt.app.recording import LiveRefused
 
 SCENE_HZ = 30.0
 SCENE_PERIOD_S = 1.0 / SCENE_HZ  # of runtime: simulated seconds on the virtual clock
-SCENE_TOPIC, TF_TOPIC = f"{LIVE_PREFIX}scene", f"{LIVE_PREFIX}tf"  # not recorded (mcap_sink's channel filter)
+# The live view's own channels: served, not recorded (mcap_sink's channel filter)
+SCENE_TOPIC, TF_TOPIC, ARM_TOPIC = f"{LIVE_PREFIX}scene", f"{LIVE_PREFIX}tf", f"{LIVE_PREFIX}arm"
 # The desired shape is not a state field (the arm's set-point lives in the loops as ``desired_shape``, and
 # publishing it would change every recorded run): the ghost is the shape of the tendon set-point — the
 # rate-limited way there that the tension loop tracks — through the calibrated motor map.
@@ -54,6 +55,8 @@ class LiveView:
         meta = {"rate_hz": f"{SCENE_HZ:g}", "clock": "runtime"}
         self._scene = self._json_channel(SCENE_TOPIC, "foxglove.SceneUpdate", meta)
         self._tf = self._json_channel(TF_TOPIC, "foxglove.FrameTransforms", meta)
+        # α and β per section in degrees, estimated and desired: what a plot panel cannot compute from w
+        self._arm = self._json_channel(ARM_TOPIC, "aet.LiveArm", meta)
         self._latest: dict[str, Any] = {}  # topic -> the last Stamped record the writer thread saw
         # The loops' final desired shape (its tool point is the tip target), read by reference at each scene:
         # set by the recorder when it attaches to the daemon; None until the loops exist.
@@ -89,7 +92,7 @@ class LiveView:
         """Runtime ``t`` reached the next scene instant: build and send it if anyone looks. The instants stay on
         a grid of SCENE_PERIOD_S (so the rate is SCENE_HZ, not less), restarting after a gap in the data."""
         self._due = self._due + SCENE_PERIOD_S if t < self._due + SCENE_PERIOD_S else t + SCENE_PERIOD_S
-        if not (self._scene.has_sinks() or self._tf.has_sinks()):
+        if not (self._scene.has_sinks() or self._tf.has_sinks() or self._arm.has_sinks()):
             self.skipped += 1
             return
         self.publish(t)
@@ -100,8 +103,11 @@ class LiveView:
         if estimate is not None:
             self._tf.log(orjson.dumps(self.scene_builder.transforms(t, estimate.value)), ns)
         builder = self.scene_builder
-        scene = builder.scene(t, _w(shape), builder.shape_of_tendons(_d(desired)), _w(self.target()))
+        shape_w, desired_w = _w(shape), builder.shape_of_tendons(_d(desired))
+        scene = builder.scene(t, shape_w, desired_w, _w(self.target()))
         self._scene.log(orjson.dumps(scene), ns)
+        self._arm.log(orjson.dumps({"stamp": t, "estimate": angles_deg(shape_w), "desired": angles_deg(desired_w)},
+                                   option=orjson.OPT_SERIALIZE_NUMPY), ns)
         self.server.broadcast_time(ns)
         self.scenes += 1
 
@@ -116,6 +122,15 @@ def _w(cell: Any) -> Any:
     if cell is None or not getattr(cell, "valid", True):
         return None
     return getattr(cell, "value", cell).w
+
+
+def angles_deg(w: Any) -> dict[str, list[float] | None]:
+    """α = |w| and β = atan2(w_y, −w_x) of each section, degrees (docs/arm-model.md); None while unknown."""
+    if w is None:
+        return {"alpha": None, "beta": None}
+    rows = w.tolist()
+    return {"alpha": [math.degrees(math.hypot(x, y)) for x, y in rows],
+            "beta": [math.degrees(math.atan2(y, -x)) for x, y in rows]}
 
 
 def _d(cell: Any) -> Any:

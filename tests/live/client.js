@@ -84,7 +84,8 @@ client.on("advertise", (channels) => {
     report.advertised.push(channel.topic);
     if (!topics.includes(channel.topic) || report.topics[channel.topic]) continue;
     const entry = { channel: { ...channel, schema: channel.schema.slice(0, 2000) }, count: 0, first: null,
-                    last: null, decodeErrors: 0, firstError: null, lastMessage: null };
+                    last: null, decodeErrors: 0, firstError: null, lastMessage: null,
+                    entityIds: {} };
     report.topics[channel.topic] = entry;
     bySubscription.set(client.subscribe(channel.id), { entry, decode: decoderFor(channel) });
   }
@@ -100,6 +101,7 @@ client.on("message", ({ subscriptionId, timestamp, data }) => {
   try {
     const bytes = new Uint8Array(data.buffer, data.byteOffset, data.byteLength);
     entry.lastMessage = decode(bytes);
+    for (const e of (entry.lastMessage && entry.lastMessage.entities) || []) entry.entityIds[e.id] = (entry.entityIds[e.id] || 0) + 1;
   } catch (err) {
     entry.decodeErrors += 1;
     if (entry.firstError === null) entry.firstError = String(err);
