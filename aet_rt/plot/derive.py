@@ -27,7 +27,8 @@ def euler_zyx_deg(q: FloatArray) -> FloatArray:
     roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
     yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return np.degrees(np.stack([roll, pitch, yaw], axis=1))
+    out: FloatArray = np.degrees(np.stack([roll, pitch, yaw], axis=1))
+    return out
 
 
 def alpha_beta_deg(w: FloatArray, min_alpha_deg: float = 1.0) -> tuple[FloatArray, FloatArray]:

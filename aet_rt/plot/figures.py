@@ -30,10 +30,13 @@ def uav(data: PlotData, out: Path) -> Path:
     fig, axes = style.figure(3, 2, "UAV position and attitude: estimate vs measurement and set-point")
     pos = derive.valid(est, est["position_m"])
     odo_pos = derive.valid(odo, odo["position_m"])
+    sp = data.states.get("/state/uav_setpoint")  # written only by missions that fly to positions
     for i, axis in enumerate("xyz"):
         ax = axes[i, 0]
         ax.plot(odo.t, odo_pos[:, i], color=style.MEASURED, lw=0.8, label="odometry")
         ax.plot(est.t, pos[:, i], color=style.ESTIMATE, label="estimate")
+        if sp is not None:
+            ax.plot(sp.t, derive.valid(sp, sp["position_m"])[:, i], color=style.REFERENCE, ls="--", label="set-point")
         ax.set_ylabel(f"{axis} (m)")
         style.min_span(ax, 0.1)
     angles = derive.euler_zyx_deg(derive.valid(est, est["quaternion"]))
@@ -46,7 +49,7 @@ def uav(data: PlotData, out: Path) -> Path:
         ax.plot(est.t, angles[:, i], color=style.ESTIMATE, label="estimate")
         ax.set_ylabel(f"{name} (deg)")
         style.min_span(ax, 2.0)
-    axes[0, 0].set_title("position (world, ENU)")
+    axes[0, 0].set_title("position (world, ENU)" + ("" if sp is not None else "; no set-point recorded"))
     axes[0, 1].set_title("attitude (ZYX Euler)")
     axes[0, 0].legend(loc="best")
     axes[0, 1].legend(loc="best")
