@@ -1,0 +1,81 @@
+"""A whole operator-only flight driven by aet-ctl against a real `aet-run --operator` on the simulated vehicle.
+
+The daemon runs in a subprocess on the wall clock (paced simulation): aet-ctl is a synchronous client, and on the
+virtual clock in this process its blocking socket calls would let simulated time run away while it waits."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from aet_rt.ctl import main as ctl
+
+ROOT = Path(__file__).resolve().parents[2]
+SIM = ROOT / "configs" / "sim.yaml"
+PHASE_TIMEOUT_S = 60.0  # the paced simulation runs below real time on a loaded machine
+
+
+@pytest.fixture
+def daemon() -> Iterator[Path]:
+    sock_dir = Path(tempfile.mkdtemp(prefix="aet-ctl-"))
+    sock_dir.chmod(0o700)
+    path = sock_dir / "op.sock"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "aet_rt.app.main", "--config", str(SIM), "--real-time", "--no-record",
+         "--operator-socket", str(path), "--duration", "240"],
+        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        yield path
+    finally:
+        proc.terminate()  # the daemon stops cleanly on SIGTERM
+        try:
+            proc.wait(20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        shutil.rmtree(sock_dir, ignore_errors=True)
+
+
+def _ctl(sock: Path, *argv: str) -> int:
+    return ctl.main(["--socket", str(sock), *argv])
+
+
+def _until_mode(sock: Path, wanted: str, capsys: pytest.CaptureFixture[str]) -> None:
+    """Poll `aet-ctl status` until the vehicle mode is ``wanted`` (the way an operator's script waits)."""
+    deadline = time.monotonic() + PHASE_TIMEOUT_S
+    seen = ""
+    while time.monotonic() < deadline:
+        capsys.readouterr()
+        if _ctl(sock, "status") == 0:
+            seen = capsys.readouterr().out.strip()
+            if seen.startswith(wanted.upper() + "/"):
+                return
+        time.sleep(0.5)
+    raise AssertionError(f"no {wanted} within {PHASE_TIMEOUT_S} s (last status: {seen!r})")
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_a_whole_flight_through_aet_ctl(daemon: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    _until_mode(daemon, "idle", capsys)  # the socket is up and the devices are ready
+    assert _ctl(daemon, "mode", "takeoff") == 1  # not armed yet: refused, with the daemon's reason
+    assert "not allowed in vehicle mode 'idle'" in capsys.readouterr().err
+    assert _ctl(daemon, "mode", "arm") == 0
+    assert _ctl(daemon, "mode", "takeoff") == 0
+    _until_mode(daemon, "hold", capsys)
+    wp = tmp_path / "square.yaml"
+    wp.write_text("- {position_m: [0.5, 0.0, 1.5], duration_s: 3}\n- {position_m: [0.0, 0.0, 1.5], duration_s: 3}\n")
+    assert _ctl(daemon, "waypoints", str(wp)) == 0
+    assert "now track" in capsys.readouterr().out
+    _until_mode(daemon, "hold", capsys)  # the path flown: back to hold
+    assert _ctl(daemon, "mode", "land") == 0
+    _until_mode(daemon, "idle", capsys)  # landed and disarmed
+    assert _ctl(daemon, "abort") == 0  # on the ground and disarmed: nothing to do
+    assert "nothing to do in idle" in capsys.readouterr().out
