@@ -33,7 +33,7 @@ def default_socket() -> Path:
 
 
 @dataclass(frozen=True, slots=True)
-class Endpoint:
+class CtlEndpoint:
     """Where to connect: a Unix socket path, or a TCP ``host:port`` with a token file."""
 
     socket_path: Path | None = None
@@ -57,7 +57,7 @@ def parse_hostport(text: str) -> tuple[str, int]:
 class OperatorLink:
     """A connected client: :meth:`request` sends one command object and returns its reply object."""
 
-    def __init__(self, endpoint: Endpoint, timeout_s: float = TIMEOUT_S) -> None:
+    def __init__(self, endpoint: CtlEndpoint, timeout_s: float = TIMEOUT_S) -> None:
         self.endpoint = endpoint
         token = _token(endpoint) if endpoint.tcp is not None else None  # a bad token file needs no connection
         self._sock = _connect(endpoint, timeout_s)
@@ -117,7 +117,7 @@ class OperatorLink:
             raise CtlConnectionError(f"{self.endpoint.describe()}: {exc.strerror or exc}") from None
 
 
-def _token(endpoint: Endpoint) -> str:
+def _token(endpoint: CtlEndpoint) -> str:
     assert endpoint.token_file is not None
     try:
         return read_secret(endpoint.token_file).decode("utf-8", "replace")
@@ -125,7 +125,7 @@ def _token(endpoint: Endpoint) -> str:
         raise CtlConnectionError(str(exc)) from None
 
 
-def _connect(endpoint: Endpoint, timeout_s: float) -> socket.socket:
+def _connect(endpoint: CtlEndpoint, timeout_s: float) -> socket.socket:
     try:
         if endpoint.tcp is not None:
             return socket.create_connection(endpoint.tcp, timeout=timeout_s)

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from aet_rt.ctl import requests
-from aet_rt.ctl.link import CtlConnectionError, Endpoint, OperatorLink, default_socket, parse_hostport
+from aet_rt.ctl.link import CtlConnectionError, CtlEndpoint, OperatorLink, default_socket, parse_hostport
 
 OK, REFUSED, USAGE = 0, 1, 2
 VEHICLE_MODES = ("arm", "takeoff", "hold", "track", "land", "disarm")
@@ -53,16 +53,16 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _endpoint(args: argparse.Namespace) -> Endpoint:
+def _endpoint(args: argparse.Namespace) -> CtlEndpoint:
     if args.tcp is None:
         if args.token_file is not None:
             raise requests.CtlUsageError("--token-file is for --tcp HOST:PORT")
-        return Endpoint(socket_path=args.socket if args.socket is not None else default_socket())
+        return CtlEndpoint(socket_path=args.socket if args.socket is not None else default_socket())
     if args.socket is not None:
         raise requests.CtlUsageError("give --socket or --tcp, not both")
     if args.token_file is None:
         raise requests.CtlUsageError("--tcp needs --token-file FILE: the daemon's TCP port wants the token first")
-    return Endpoint(tcp=parse_hostport(args.tcp), token_file=args.token_file)
+    return CtlEndpoint(tcp=parse_hostport(args.tcp), token_file=args.token_file)
 
 
 def _command_of(args: argparse.Namespace) -> dict[str, Any]:
@@ -78,7 +78,7 @@ def _command_of(args: argparse.Namespace) -> dict[str, Any]:
     return builders[args.command]()
 
 
-def _send(endpoint: Endpoint, command: dict[str, Any]) -> dict[str, Any]:
+def _send(endpoint: CtlEndpoint, command: dict[str, Any]) -> dict[str, Any]:
     with OperatorLink(endpoint) as link:  # one connection per command: nothing is left open between commands
         return link.request(command)
 
@@ -103,7 +103,7 @@ def _describe(command: dict[str, Any]) -> str:
     return f"{name} {command['mode']}" if "mode" in command else name
 
 
-def _watch(endpoint: Endpoint, args: argparse.Namespace) -> int:
+def _watch(endpoint: CtlEndpoint, args: argparse.Namespace) -> int:
     period = max(0.1, args.watch)  # the daemon's rate limit is 50 lines/s; a person reads far slower
     try:
         while True:
@@ -114,7 +114,7 @@ def _watch(endpoint: Endpoint, args: argparse.Namespace) -> int:
         return OK  # Ctrl-C is how a watch ends: not an error
 
 
-def _abort(endpoint: Endpoint, args: argparse.Namespace) -> int:
+def _abort(endpoint: CtlEndpoint, args: argparse.Namespace) -> int:
     status = _send(endpoint, {"cmd": "status"})
     if status.get("ok") is not True:
         return _report(status, args, "status")
