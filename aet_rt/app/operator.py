@@ -15,8 +15,9 @@ from aet_rt.access.lines import Answer, CredentialsOf, LineServer, link_credenti
 from aet_rt.access.ports import configured_server
 from aet_rt.app.commander import Commander
 from aet_rt.app.daemon import Daemon
+from aet_rt.app.status import status_reply
 from aet_rt.config.access import PortAccessConfig
-from aet_rt.control.commands import OperatorCommandError, parse_command, reply_error, reply_ok
+from aet_rt.control.commands import OperatorCommandError, StatusCommand, parse_command, reply_error, reply_ok
 
 
 class OperatorInterface:
@@ -64,6 +65,7 @@ async def answer_line(daemon: Daemon, commander: Commander, line: bytes) -> Answ
         return Answer(reply_error(str(exc)), valid=False)
     reason = await commander.execute(command)
     if reason is None:
-        return Answer(reply_ok(mode=daemon.modes.vehicle.value, arm=daemon.modes.arm.value), True)
+        extra = status_reply(daemon) if isinstance(command, StatusCommand) else {}
+        return Answer(reply_ok(mode=daemon.modes.vehicle.value, arm=daemon.modes.arm.value, **extra), True)
     daemon.log.write(f"operator command refused: {reason}")
     return Answer(reply_error(reason), valid=True)

@@ -104,10 +104,15 @@ def status_line(modes: str, state: VehicleState, battery: Battery | None, groups
     """``HOLD/ACTIVE  alt  1.52 m  pos -0.01 +0.02  arm α 12°  8°  5°  bat  87% 15.6 V  devices ok`` and, after it,
     what missed its rate (``  LATE speed 431/500 Hz ovr 3``, ``  ekf DISABLED``). The log stamps it
     (``[   12.345s] ``, :data:`STAMP_WIDTH` columns)."""
+    return vehicle_text(modes, state, battery, groups) + task_flags(snap.tasks)
+
+
+def vehicle_text(modes: str, state: VehicleState, battery: Battery | None,
+                 groups: Mapping[str, tuple[str, ...]]) -> str:
+    """The status line without the tasks' flags (those need a whole window of the scheduler's figures)."""
     estimate = state.uav_estimate
     return (f"{modes.upper()}  {where(estimate)}  {arm_angles(state.arm_shape)}  "
-            f"{battery_text(battery)}  {device_health(state, groups)}{attitude_flag(estimate)}"
-            f"{task_flags(snap.tasks)}")
+            f"{battery_text(battery)}  {device_health(state, groups)}{attitude_flag(estimate)}")
 
 
 def task_table(snap: SchedulerSnapshot) -> str:
@@ -154,14 +159,45 @@ SLOW_SIM_NOTE = ("simulation is running slower than real time: this machine cann
 
 def daemon_status(d: Daemon, snap: SchedulerSnapshot) -> str:
     """The daemon's status line from its modes, state store, flight board link and this window's ``snap``."""
+    return status_line(_modes(d), d.store.snapshot(), _battery(d), _groups(d), snap)
+
+
+def status_reply(d: Daemon) -> dict[str, object]:
+    """The operator's ``status`` answer beyond the modes: the status line's text and its facts as numbers
+    (None where unknown, as the line's dashes: JSON has no NaN)."""
+    state, battery = d.store.snapshot(), _battery(d)
+    estimate, shape = state.uav_estimate, state.arm_shape
+    known = estimate.valid and not estimate.value.odometry_lost
+    return {
+        "line": vehicle_text(_modes(d), state, battery, _groups(d)),
+        "position_m": [_finite(v) for v in estimate.value.position_m.tolist()] if known else None,
+        "attitude_healthy": bool(estimate.valid and estimate.value.attitude_healthy),
+        "arm_alpha_deg": [_finite(math.degrees(a)) for a in shape.value.bending_angles.tolist()]
+        if shape.valid else None,
+        "battery": None if battery is None else {"remaining": _finite(battery.remaining),
+                                                 "voltage_v": _finite(battery.voltage_v)},
+        "devices": {name: health.value.state.value for name, health in state.health.items()},
+    }
+
+
+def _finite(value: float) -> float | None:
+    return value if math.isfinite(value) else None
+
+
+def _modes(d: Daemon) -> str:
+    return f"{d.modes.vehicle.value}/{d.modes.arm.value}"
+
+
+def _battery(d: Daemon) -> Battery | None:
+    flight = d.devices.flight
+    return flight.battery.value if flight is not None and flight.battery.valid else None
+
+
+def _groups(d: Daemon) -> dict[str, tuple[str, ...]]:
     dev = d.cfg.devices
     assert dev is not None
-    groups = {"servos": ("servo_bus",), "imu": tuple(f"imu{i.disk}" for i in dev.imus),
-              "board": ("flight_board",), "odom": ("odometry",)}
-    flight = d.devices.flight
-    battery = flight.battery.value if flight is not None and flight.battery.valid else None
-    modes = f"{d.modes.vehicle.value}/{d.modes.arm.value}"
-    return status_line(modes, d.store.snapshot(), battery, groups, snap)
+    return {"servos": ("servo_bus",), "imu": tuple(f"imu{i.disk}" for i in dev.imus),
+            "board": ("flight_board",), "odom": ("odometry",)}
 
 
 def verbose(d: Daemon) -> bool:

@@ -121,6 +121,8 @@ def abort_for(vehicle_mode: str) -> dict[str, Any] | None:
 
 def format_status(reply: dict[str, Any]) -> str:
     """The status reply for a person: ``HOLD/ACTIVE`` like the daemon's status line, then any further fields."""
+    if isinstance(reply.get("line"), str):  # the daemon's own status line (modes, altitude, arm, battery, health)
+        return str(reply["line"])
     vehicle = str(reply.get("mode", "?")).upper()
     arm = str(reply.get("arm", "?")).upper()
     extra = [f"{k} {_value(v)}" for k, v in reply.items() if k not in ("ok", "mode", "arm")]

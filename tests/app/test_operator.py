@@ -53,6 +53,10 @@ def test_commands_are_validated_and_refusals_keep_the_state(tmp_path: Path, sock
     assert "not JSON" in str(replies[2]["error"])
     assert "limits" in str(replies[4]["error"])
     assert replies[3]["mode"] == "idle"  # the refused takeoff changed nothing
+    status = replies[0]  # the status line's facts, for a person (line) and for a script (numbers, None: unknown)
+    assert str(status["line"]).startswith("IDLE/OFF  alt ") and "bat " in str(status["line"])
+    assert set(status) >= {"position_m", "attitude_healthy", "arm_alpha_deg", "battery", "devices"}
+    assert isinstance(status["devices"], dict) and "servo_bus" in status["devices"]
 
 
 def _fly(tmp_path: Path, access: PortAccessConfig, client) -> tuple[Daemon, str]:  # type: ignore[no-untyped-def]
