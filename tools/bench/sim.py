@@ -93,7 +93,8 @@ def _instrument() -> tuple[dict[str, list[float]], list[tuple[type, str, Any]]]:
     return sums, undo
 
 
-def bench_virtual(config: Path, duration: float, components: bool = False, demo: bool = False) -> dict[str, Any]:
+def bench_virtual(config: Path, duration: float, components: bool = False, demo: bool = False,
+                  record: bool = True) -> dict[str, Any]:
     from aet_rt.app.main import main as aet_run
 
     sums, undo = _instrument() if components else ({}, [])
@@ -103,7 +104,7 @@ def bench_virtual(config: Path, duration: float, components: bool = False, demo:
         w0 = time.perf_counter()
         with contextlib.redirect_stdout(io.StringIO()):
             args = ["--config", str(config), "--virtual", "--duration", str(duration), "--verbose", "--log",
-                    str(log)]
+                    str(log), *(["--record-dir", tmp] if record else ["--no-record"])]
             rc = aet_run([*args, "--demo"] if demo else args)
         wall = time.perf_counter() - w0
         r1 = resource.getrusage(resource.RUSAGE_SELF)
@@ -170,11 +171,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--components", action="store_true", help="also time the simulation's entry points (a second run)")
     ap.add_argument("--no-flight", action="store_true",
                     help="skip the second run, the demo flight (arm, take off, swing the arm, land) for --duration")
+    ap.add_argument("--no-record", action="store_true", help="run aet-run without the flight recorder")
     args = ap.parse_args(argv)
-    result: dict[str, Any] = {"bench": "sim", "load_average_1min_before": os.getloadavg()[0]}
-    result["virtual"] = bench_virtual(args.config.resolve(), args.duration)
+    record = not args.no_record  # aet-run records by default (into a temporary directory here)
+    result: dict[str, Any] = {"bench": "sim", "recorded": record, "load_average_1min_before": os.getloadavg()[0]}
+    result["virtual"] = bench_virtual(args.config.resolve(), args.duration, record=record)
     if not args.no_flight:  # an idle vehicle is the cheap case: the physics and the arm's loops work harder in flight
-        result["virtual_flight"] = bench_virtual(args.config.resolve(), args.duration, demo=True)
+        result["virtual_flight"] = bench_virtual(args.config.resolve(), args.duration, demo=True, record=record)
     if args.components:
         timed = bench_virtual(args.config.resolve(), args.duration, components=True)
         result["sim_components"] = {k: timed[k] for k in ("cpu_s_per_simulated_s", "components_ms_per_simulated_s",
